@@ -1,0 +1,362 @@
+//! One control period of the whole method: DMP + duration law + variable stiffness + tank
+//! + impedance.
+
+use serde::{Deserialize, Serialize};
+
+use crate::dmp::{Dmp, DmpModel, Reference};
+use crate::duration::{DurationAdapter, TimingParams};
+use crate::error::{Range, check};
+use crate::impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
+use crate::stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};
+use crate::tank::{EnergyTank, TankParams};
+use crate::{ParamError, Vec3};
+
+/// Longest period [`Controller::step`] accepts, s. Longer gaps are treated as invalid
+/// input: the caller has lost the robot and must not integrate across the gap.
+pub const MAX_DT: f64 = 0.1;
+
+/// When a movement counts as finished.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FinishParams {
+    /// The reference must be this close to the goal. Unit: m. Range (0, 1]. Default 0.001.
+    pub goal_tolerance: f64,
+    /// The reference speed must be below this. Unit: m/s. Range (0, 10]. Default 0.005.
+    pub speed_tolerance: f64,
+}
+
+impl Default for FinishParams {
+    fn default() -> Self {
+        Self {
+            goal_tolerance: 1e-3,
+            speed_tolerance: 5e-3,
+        }
+    }
+}
+
+/// Every parameter of the controller, grouped by law. Defaults: TABLE I of the paper.
+///
+/// This is also the shape of the `gains` the bridge reads and sets, and of the
+/// `[controller]` section of its configuration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerParams {
+    /// Duration law (5)-(6) and its guards.
+    pub timing: TimingParams,
+    /// Variable stiffness (12)-(15).
+    pub stiffness: StiffnessParams,
+    /// Conditioning of the force entering (14).
+    pub force_filter: ForceFilterParams,
+    /// Energy tank (16)-(19).
+    pub tank: TankParams,
+    /// Impedance law (10).
+    pub impedance: ImpedanceParams,
+    /// End-of-movement criterion.
+    pub finish: FinishParams,
+}
+
+impl ControllerParams {
+    /// Checks every parameter; the error names the first offending field.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        self.timing.validate()?;
+        self.stiffness.validate()?;
+        self.force_filter.validate()?;
+        self.tank.validate()?;
+        self.impedance.validate()?;
+        check(
+            "finish.goal_tolerance",
+            self.finish.goal_tolerance,
+            Range::open_closed(0.0, 1.0),
+        )?;
+        check(
+            "finish.speed_tolerance",
+            self.finish.speed_tolerance,
+            Range::open_closed(0.0, 10.0),
+        )
+    }
+}
+
+/// What the robot measured this period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlInput {
+    /// End-effector position `p`. Unit: m, base frame.
+    pub p: Vec3,
+    /// End-effector velocity `p_dot`. Unit: m/s, base frame.
+    pub v: Vec3,
+    /// Estimated external force `F_p` on the end-effector. Unit: N, base frame.
+    pub f_ext: Vec3,
+    /// Time since the previous period. Unit: s, in (0, [`MAX_DT`]].
+    pub dt: f64,
+    /// The Cartesian model, for the optional feedforward of (10).
+    pub model: Option<CartesianModel>,
+}
+
+/// Whether the period was computed from valid input.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StepStatus {
+    /// Normal period.
+    Ok,
+    /// An input was NaN or infinite, or `dt` was outside (0, MAX_DT]. The state was not
+    /// advanced and the output is the safe command: damping only.
+    InvalidInput,
+}
+
+/// Everything one period computed: the command and every internal signal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlOutput {
+    /// Desired position `p_d = y`. Unit: m, base frame.
+    pub p_d: Vec3,
+    /// Desired velocity `p_d_dot = y_dot`. Unit: m/s.
+    pub v_d: Vec3,
+    /// Desired acceleration `p_d_ddot = y_ddot`. Unit: m/s^2.
+    pub a_d: Vec3,
+    /// Commanded force `F_c` of (10). Unit: N, base frame.
+    pub f_c: Vec3,
+    /// Variable-stiffness input `u_c = -beta K_v p~` of (16). Unit: N.
+    pub u_c: Vec3,
+    /// Tracking error `p~ = p - p_d`. Unit: m.
+    pub e: Vec3,
+    /// Error velocity `p~_dot = p_dot - p_d_dot`. Unit: m/s.
+    pub e_dot: Vec3,
+    /// The force entering (14) after conditioning. Unit: N.
+    pub f_cond: Vec3,
+    /// Phase x of (4).
+    pub phase: f64,
+    /// Duration tau of (5). Unit: s.
+    pub tau: f64,
+    /// Its rate `tau_dot`. Unit: s/s.
+    pub tau_dot: f64,
+    /// `xi` of (6).
+    pub xi: f64,
+    /// Added stiffness k of (12). Unit: N/m.
+    pub k: f64,
+    /// `beta(p_t)` actually applied.
+    pub beta: f64,
+    /// `mu(p_t)`.
+    pub mu: f64,
+    /// Tank energy `p_t` after the period. Unit: J.
+    pub tank_energy: f64,
+    /// Power stored from damping in (17). Unit: W.
+    pub power_damping: f64,
+    /// Power exchanged with the variable stiffness in (17). Unit: W.
+    pub power_stiffness: f64,
+    /// The movement has finished: phase at or below `exp(-a_x)`, reference within the goal
+    /// and speed tolerances.
+    pub finished: bool,
+    /// Whether the input was valid.
+    pub status: StepStatus,
+}
+
+/// The paper's controller for one DMP: composes [`Dmp`], [`DurationAdapter`],
+/// [`ForceConditioner`], [`VariableStiffness`], [`EnergyTank`] and [`CartesianImpedance`].
+///
+/// Order within [`Controller::step`] for measurements at time t:
+/// 1. reference `y(t)`, `y_dot(t)` from the DMP state; `p~ = p - y`;
+/// 2. `xi` (6) and `tau_dot` (5); `y_ddot` with its tau_dot term;
+/// 3. conditioned force; tank switches and flow with `k(t)`; `u_c` (16); `F_c` (10);
+/// 4. advance k (13), tau (5) and the DMP to t + dt.
+///
+/// The output's reference is the one the command was computed against, `y(t)`.
+#[derive(Debug, Clone)]
+pub struct Controller {
+    params: ControllerParams,
+    dmp: Dmp,
+    timing: DurationAdapter,
+    filter: ForceConditioner,
+    stiffness: VariableStiffness,
+    tank: EnergyTank,
+    impedance: CartesianImpedance,
+    last: Reference,
+}
+
+impl Controller {
+    /// A controller at the start of `model`'s movement.
+    pub fn new(model: DmpModel, params: ControllerParams) -> Result<Self, ParamError> {
+        params.validate()?;
+        let tau_s = model.tau_s();
+        let dmp = Dmp::new(model);
+        let last = dmp.reference(tau_s, 0.0);
+        Ok(Self {
+            timing: DurationAdapter::new(params.timing, tau_s)?,
+            filter: ForceConditioner::new(params.force_filter)?,
+            stiffness: VariableStiffness::new(params.stiffness, params.impedance.k_c)?,
+            tank: EnergyTank::new(params.tank)?,
+            impedance: CartesianImpedance::new(params.impedance)?,
+            params,
+            dmp,
+            last,
+        })
+    }
+
+    /// Back to the start of the movement with every law's initial state.
+    pub fn reset(&mut self) {
+        self.dmp.reset();
+        self.timing.reset();
+        self.filter.reset();
+        self.stiffness.reset();
+        self.tank.reset();
+        self.last = self.dmp.reference(self.timing.tau(), 0.0);
+    }
+
+    /// Replaces the parameters, keeping the movement's progress. k and the tank energy
+    /// are kept and clamped into their new ranges (never raised); the force filter restarts.
+    /// Call between periods.
+    pub fn set_params(&mut self, params: ControllerParams) -> Result<(), ParamError> {
+        params.validate()?;
+        let tau = self.timing.tau();
+        let k = self.stiffness.k();
+        let energy = self.tank.energy();
+        let mut timing = DurationAdapter::new(params.timing, self.dmp.model().tau_s())?;
+        let (lo, hi) = timing.bounds();
+        timing.set_tau(tau.clamp(lo, hi));
+        let mut stiffness = VariableStiffness::new(params.stiffness, params.impedance.k_c)?;
+        stiffness.set_k(k.min(params.stiffness.k_max));
+        let mut tank = EnergyTank::new(params.tank)?;
+        tank.set_energy(energy.min(params.tank.max));
+        self.filter = ForceConditioner::new(params.force_filter)?;
+        self.impedance = CartesianImpedance::new(params.impedance)?;
+        self.timing = timing;
+        self.stiffness = stiffness;
+        self.tank = tank;
+        self.params = params;
+        Ok(())
+    }
+
+    /// The parameters in force.
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// The model being executed.
+    pub fn model(&self) -> &DmpModel {
+        self.dmp.model()
+    }
+
+    /// Current phase x.
+    pub fn phase(&self) -> f64 {
+        self.dmp.phase()
+    }
+
+    /// Current tau, s.
+    pub fn tau(&self) -> f64 {
+        self.timing.tau()
+    }
+
+    /// Current added stiffness k, N/m.
+    pub fn k(&self) -> f64 {
+        self.stiffness.k()
+    }
+
+    /// Current tank energy p_t, J.
+    pub fn tank_energy(&self) -> f64 {
+        self.tank.energy()
+    }
+
+    fn input_is_valid(input: &ControlInput) -> bool {
+        let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
+        let model_ok = input.model.is_none_or(|m| {
+            m.lambda.iter().all(|c| c.is_finite()) && m.coriolis.iter().all(|c| c.is_finite())
+        });
+        finite(&input.p)
+            && finite(&input.v)
+            && finite(&input.f_ext)
+            && input.dt.is_finite()
+            && input.dt > 0.0
+            && input.dt <= MAX_DT
+            && model_ok
+    }
+
+    /// One control period. Cannot fail, does not allocate, reads no clock.
+    pub fn step(&mut self, input: &ControlInput) -> ControlOutput {
+        if !Self::input_is_valid(input) {
+            return self.safe_output(input);
+        }
+        let dt = input.dt;
+        let tau = self.timing.tau();
+        let r0 = self.dmp.reference(tau, 0.0);
+        let e = input.p - r0.y;
+        let e_dot = input.v - r0.y_dot;
+        let xi = self.timing.xi(&e, &r0.y_dot);
+        let tau_dot = self.timing.rate(xi);
+        let reference = self.dmp.reference(tau, tau_dot);
+
+        let f_cond = self.filter.step(&input.f_ext, dt);
+        let k = self.stiffness.k();
+        let damping = self.params.impedance.damping();
+        let damping_power = e_dot.dot(&damping.component_mul(&e_dot));
+        let flow = self.tank.step(damping_power, k * e.dot(&e_dot), dt);
+        let u_c = -e * (flow.beta * k);
+        let f_c = self
+            .impedance
+            .force(&e, &e_dot, &u_c, &reference, input.model.as_ref());
+
+        let e_norm = e.norm();
+        self.stiffness.step(f_cond.norm(), e_norm, dt);
+        let tau_next = self.timing.step(xi, dt);
+        self.dmp
+            .advance(tau_next, self.timing.phase_rate(e_norm), dt);
+        self.last = reference;
+
+        let a_x = self.dmp.model().params().a_x;
+        let finished = self.dmp.phase() <= (-a_x).exp()
+            && (reference.y - self.dmp.model().goal()).norm() <= self.params.finish.goal_tolerance
+            && reference.y_dot.norm() <= self.params.finish.speed_tolerance;
+
+        ControlOutput {
+            p_d: reference.y,
+            v_d: reference.y_dot,
+            a_d: reference.y_ddot,
+            f_c,
+            u_c,
+            e,
+            e_dot,
+            f_cond,
+            phase: self.dmp.phase(),
+            tau,
+            tau_dot,
+            xi,
+            k,
+            beta: flow.beta,
+            mu: flow.mu,
+            tank_energy: flow.energy,
+            power_damping: flow.power_damping,
+            power_stiffness: flow.power_stiffness,
+            finished,
+            status: StepStatus::Ok,
+        }
+    }
+
+    /// The command for invalid input: damping on the measured velocity where it is
+    /// finite, otherwise no force; no stiffness, state unchanged.
+    fn safe_output(&self, input: &ControlInput) -> ControlOutput {
+        let v_ok = input.v.iter().all(|c| c.is_finite());
+        let f_c = if v_ok {
+            -self.params.impedance.damping().component_mul(&input.v)
+        } else {
+            Vec3::zeros()
+        };
+        ControlOutput {
+            p_d: self.last.y,
+            v_d: Vec3::zeros(),
+            a_d: Vec3::zeros(),
+            f_c,
+            u_c: Vec3::zeros(),
+            e: Vec3::zeros(),
+            e_dot: Vec3::zeros(),
+            f_cond: Vec3::zeros(),
+            phase: self.dmp.phase(),
+            tau: self.timing.tau(),
+            tau_dot: 0.0,
+            xi: 1.0,
+            k: self.stiffness.k(),
+            beta: 0.0,
+            mu: 0.0,
+            tank_energy: self.tank.energy(),
+            power_damping: 0.0,
+            power_stiffness: 0.0,
+            finished: false,
+            status: StepStatus::InvalidInput,
+        }
+    }
+}

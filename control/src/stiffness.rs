@@ -1,0 +1,276 @@
+//! Variable stiffness, eqs. (12)-(15), and the conditioning of the force that enters (14).
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Range, check};
+use crate::{ParamError, Vec3};
+
+/// Parameters of the stiffness law. Defaults: TABLE I and `k(0) = 1000` of section V.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StiffnessParams {
+    /// `k_max`, the largest added stiffness. Unit: N/m. Range (0, 1e5]. Default 2000.
+    pub k_max: f64,
+    /// `k_f`, gain of the stiffness rate (14). Unit: sqrt(N/m)/s. Range [0, 1e4]. Default 12.
+    pub k_f: f64,
+    /// `w_min` of (15), sets the rise rate at k = 0. Unit: sqrt(N/m). Range [0, 1e4]. Default 5.
+    pub w_min: f64,
+    /// `lambda_1`, tracking-error threshold of (14). Unit: m. Range (0, 10]. Default 0.1.
+    pub lambda_1: f64,
+    /// `lambda_2`, external-force threshold of (14). Unit: N. Range (0, 1e4]. Default 70.
+    pub lambda_2: f64,
+    /// `k(0)`, the added stiffness at the start of a cycle. Unit: N/m. Range [0, k_max].
+    /// Default 1000.
+    pub k_init: f64,
+}
+
+impl Default for StiffnessParams {
+    fn default() -> Self {
+        Self {
+            k_max: 2000.0,
+            k_f: 12.0,
+            w_min: 5.0,
+            lambda_1: 0.1,
+            lambda_2: 70.0,
+            k_init: 1000.0,
+        }
+    }
+}
+
+impl StiffnessParams {
+    /// Checks every field against its documented range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check("stiffness.k_max", self.k_max, Range::open_closed(0.0, 1e5))?;
+        check("stiffness.k_f", self.k_f, Range::closed(0.0, 1e4))?;
+        check("stiffness.w_min", self.w_min, Range::closed(0.0, 1e4))?;
+        check("stiffness.lambda_1", self.lambda_1, Range::open_closed(0.0, 10.0))?;
+        check("stiffness.lambda_2", self.lambda_2, Range::open_closed(0.0, 1e4))?;
+        check("stiffness.k_init", self.k_init, Range::closed(0.0, self.k_max))
+    }
+}
+
+/// The variable stiffness `K_v = k I` of eqs. (12)-(15):
+///
+/// ```text
+/// k_dot = max(w, 0)  if k = 0;   w  if 0 < k < k_max;   min(w, 0)  if k = k_max   (13)
+/// w     = k_f f(k) (1 - (k / k_c) |F_p| / lambda_2 - |p~| / lambda_1)              (14)
+/// f(k)  = sqrt(k) + w_min                                                         (15)
+/// ```
+///
+/// Discretization: forward Euler followed by clamping to `[0, k_max]`, which realizes the
+/// three cases of (13) exactly at the bounds. `k_c` is the constant stiffness of the
+/// impedance law (10).
+#[derive(Debug, Clone)]
+pub struct VariableStiffness {
+    params: StiffnessParams,
+    k_c: f64,
+    k: f64,
+}
+
+impl VariableStiffness {
+    /// A law with constant stiffness `k_c` (N/m, positive); `k` starts at `k_init`.
+    pub fn new(params: StiffnessParams, k_c: f64) -> Result<Self, ParamError> {
+        params.validate()?;
+        check("impedance.k_c", k_c, Range::POSITIVE)?;
+        Ok(Self {
+            params,
+            k_c,
+            k: params.k_init,
+        })
+    }
+
+    /// Back to `k = k_init`.
+    pub fn reset(&mut self) {
+        self.k = self.params.k_init;
+    }
+
+    /// Sets k (N/m), clamped to `[0, k_max]`. For parameter changes between periods.
+    pub(crate) fn set_k(&mut self, k: f64) {
+        self.k = k.clamp(0.0, self.params.k_max);
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &StiffnessParams {
+        &self.params
+    }
+
+    /// Current added stiffness k, N/m, in `[0, k_max]`.
+    pub fn k(&self) -> f64 {
+        self.k
+    }
+
+    /// `w` of eq. (14) for force norm `f_norm` (N) and error norm `e_norm` (m).
+    pub fn w(&self, f_norm: f64, e_norm: f64) -> f64 {
+        let p = &self.params;
+        p.k_f
+            * (self.k.sqrt() + p.w_min)
+            * (1.0 - self.k / self.k_c * f_norm / p.lambda_2 - e_norm / p.lambda_1)
+    }
+
+    /// Advances k by `dt` (s); returns the new k. Non-finite inputs hold k.
+    pub fn step(&mut self, f_norm: f64, e_norm: f64, dt: f64) -> f64 {
+        let w = self.w(f_norm, e_norm);
+        if w.is_finite() {
+            self.k = (self.k + w * dt).clamp(0.0, self.params.k_max);
+        }
+        self.k
+    }
+}
+
+/// How the measured external force is conditioned before it enters eq. (14).
+///
+/// Why: at `k = k_max` the force term of (14) is `(k_max / k_c) |F| / lambda_2 = |F| / 0.35 N`,
+/// so a raw force estimate with the LWR4+'s typical bias and noise (2-3 N, see
+/// specs/lwr4.md section 3.4) would hold the stiffness near zero in free motion.
+/// Defaults: a first-order low-pass at 5 Hz (voluntary human motion lies below it; white
+/// noise of 1.5 N at 1 kHz leaves about 0.2 N per axis) and a radial dead band of 5 N
+/// (above the bias plus several standard deviations of the filtered noise), so that k
+/// reaches k_max in free motion while a deliberate push of more than about 5.4 N starts
+/// lowering it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ForceFilterParams {
+    /// Low-pass cut-off. Unit: Hz. Range [0, 1000]; 0 disables the filter. Default 5.
+    pub cutoff_hz: f64,
+    /// Radial dead band: the force's norm is reduced by this much, and forces below it
+    /// count as zero; the direction is kept. Unit: N. Range [0, 100]. Default 5.
+    pub dead_band: f64,
+}
+
+impl Default for ForceFilterParams {
+    fn default() -> Self {
+        Self {
+            cutoff_hz: 5.0,
+            dead_band: 5.0,
+        }
+    }
+}
+
+impl ForceFilterParams {
+    /// Checks every field against its documented range.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check("force_filter.cutoff_hz", self.cutoff_hz, Range::closed(0.0, 1000.0))?;
+        check("force_filter.dead_band", self.dead_band, Range::closed(0.0, 100.0))
+    }
+}
+
+/// Low-pass filter and dead band for the force estimate (see [`ForceFilterParams`]).
+///
+/// The filter is the exact discretization of a first-order lag,
+/// `f_lp <- f_lp + (1 - exp(-2 pi f_c dt)) (f - f_lp)`, primed with the first sample.
+#[derive(Debug, Clone)]
+pub struct ForceConditioner {
+    params: ForceFilterParams,
+    state: Vec3,
+    primed: bool,
+}
+
+impl ForceConditioner {
+    /// A conditioner with validated parameters.
+    pub fn new(params: ForceFilterParams) -> Result<Self, ParamError> {
+        params.validate()?;
+        Ok(Self {
+            params,
+            state: Vec3::zeros(),
+            primed: false,
+        })
+    }
+
+    /// Forgets the filter state.
+    pub fn reset(&mut self) {
+        self.state = Vec3::zeros();
+        self.primed = false;
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &ForceFilterParams {
+        &self.params
+    }
+
+    /// Filters `f` (N) over `dt` (s) and applies the dead band; returns the conditioned
+    /// force (N, same frame). Non-finite samples are skipped (the filter holds).
+    pub fn step(&mut self, f: &Vec3, dt: f64) -> Vec3 {
+        if f.iter().all(|c| c.is_finite()) {
+            if !self.primed || self.params.cutoff_hz == 0.0 {
+                self.state = *f;
+                self.primed = true;
+            } else {
+                let alpha = 1.0 - (-2.0 * std::f64::consts::PI * self.params.cutoff_hz * dt).exp();
+                self.state += (f - self.state) * alpha;
+            }
+        }
+        let n = self.state.norm();
+        if n <= self.params.dead_band {
+            Vec3::zeros()
+        } else {
+            self.state * ((n - self.params.dead_band) / n)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rises_from_1000_to_2000_in_1_928_s() {
+        // Closed form of dk/dt = k_f (sqrt k + w_min): t = (2 / k_f) [u - w_min ln(u + w_min)].
+        let expected = 2.0
+            * ((2000f64.sqrt() - 1000f64.sqrt())
+                - 5.0 * ((2000f64.sqrt() + 5.0) / (1000f64.sqrt() + 5.0)).ln())
+            / 12.0;
+        assert!((expected - 1.928).abs() < 5e-4);
+        let mut s = VariableStiffness::new(StiffnessParams::default(), 10.0).unwrap();
+        let dt = 1e-3;
+        let mut steps = 0;
+        while s.k() < 2000.0 {
+            s.step(0.0, 0.0, dt);
+            steps += 1;
+            assert!(steps < 10_000);
+        }
+        let t = steps as f64 * dt;
+        assert!((t - expected).abs() <= dt, "reached k_max at {t} s, expected {expected} s");
+    }
+
+    #[test]
+    fn force_and_error_lower_k_and_the_bounds_hold() {
+        let mut s = VariableStiffness::new(StiffnessParams::default(), 10.0).unwrap();
+        s.step(20.0, 0.0, 1e-3);
+        assert!(s.k() < 1000.0);
+        for _ in 0..1000 {
+            s.step(50.0, 0.2, 1e-3);
+        }
+        assert_eq!(s.k(), 0.0);
+        // At k = 0 only the error term can act, and it cannot push below zero.
+        s.step(0.0, 0.5, 1e-3);
+        assert_eq!(s.k(), 0.0);
+        s.step(0.0, 0.0, 1e-3);
+        assert!((s.k() - 12.0 * 5.0 * 1e-3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn conditioner_keeps_noise_inside_the_dead_band() {
+        let mut c = ForceConditioner::new(ForceFilterParams::default()).unwrap();
+        let mut state = 7u64;
+        let mut uniform = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0
+        };
+        let bias = Vec3::new(1.5, -1.0, 2.0);
+        for _ in 0..10_000 {
+            // Uniform noise with a standard deviation of 1.5 N per axis.
+            let noise = Vec3::new(uniform(), uniform(), uniform()) * (1.5 * 3f64.sqrt());
+            assert_eq!(c.step(&(bias + noise), 1e-3), Vec3::zeros());
+        }
+    }
+
+    #[test]
+    fn conditioner_passes_a_deliberate_push_minus_the_dead_band() {
+        let mut c = ForceConditioner::new(ForceFilterParams::default()).unwrap();
+        let mut out = Vec3::zeros();
+        for _ in 0..2000 {
+            out = c.step(&Vec3::new(0.0, 30.0, 0.0), 1e-3);
+        }
+        assert!((out - Vec3::new(0.0, 25.0, 0.0)).norm() < 1e-6);
+    }
+}
