@@ -238,6 +238,13 @@ impl Controller {
         self.dmp.phase()
     }
 
+    /// The reference the next [`Controller::step`] will command against: `y`, `y_dot`
+    /// at the current state (its `y_ddot` omits the tau_dot term, which depends on the
+    /// next measurement).
+    pub fn reference(&self) -> Reference {
+        self.dmp.reference(self.timing.tau(), 0.0)
+    }
+
     /// Current tau, s.
     pub fn tau(&self) -> f64 {
         self.timing.tau()

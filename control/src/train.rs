@@ -18,7 +18,8 @@ pub struct TrainOptions {
     #[serde(flatten)]
     pub dmp: DmpParams,
     /// Full width of the local-regression window used to differentiate the demonstration.
-    /// Unit: s. Range [0, 2]. Default 0.04 (41 samples at 1 kHz). The window always holds
+    /// Unit: s. Range [0, 2]. Default 0.1 (101 samples at 1 kHz; see docs/control.md for the
+    /// trade-off between noise and bias). The window always holds
     /// at least two neighbours on each side, so 0 means "the minimal window".
     pub smoothing_window: f64,
 }
@@ -27,7 +28,7 @@ impl Default for TrainOptions {
     fn default() -> Self {
         Self {
             dmp: DmpParams::default(),
-            smoothing_window: 0.04,
+            smoothing_window: 0.1,
         }
     }
 }
@@ -49,42 +50,66 @@ struct Derivatives {
 
 /// Differentiates by local quadratic regression (a Savitzky-Golay filter generalised to
 /// non-uniform sampling): around each sample, a least-squares parabola through the
-/// samples within `±window/2` gives the smoothed position, velocity and acceleration.
-/// Unlike finite differences it does not amplify sensor noise: the acceleration is a
-/// weighted average over the whole window. At the ends the window is one-sided.
+/// samples within `±window/2` (at least two on each side) gives the smoothed position,
+/// velocity and acceleration. Unlike finite differences it does not amplify sensor noise:
+/// the acceleration is a weighted average over the whole window.
+///
+/// Boundaries: the demonstration is mirrored evenly about its first and last sample
+/// (`y(t0 - d) = y(t0 + d)`), so every window is symmetric. This estimates zero velocity
+/// at both ends, which is what the DMP itself does: it starts from rest (`z(0) = 0`) and
+/// comes to rest at the goal. Without it, the one-sided fit's velocity at `t = 0` carries
+/// the full noise of an extrapolation (about 15 mm/s for 0.2 mm of noise), and since the
+/// DMP starts at rest that velocity mismatch becomes a position error of many millimetres
+/// in the first seconds of the rollout.
 fn differentiate(t: &[f64], p: &[Vec3], window: f64) -> Derivatives {
+    const MIN_SIDE: usize = 2;
     let n = t.len();
     let half = 0.5 * window;
+    let reach = |ts: &mut dyn Iterator<Item = f64>| {
+        ts.take_while(|d| *d <= half * (1.0 + 1e-9)).count().max(MIN_SIDE).min(n - 1)
+    };
+    let head = reach(&mut t[1..].iter().map(|ti| ti - t[0]));
+    let tail = reach(&mut t[..n - 1].iter().rev().map(|ti| t[n - 1] - ti));
+    let mut ext_t = Vec::with_capacity(n + head + tail);
+    let mut ext_p = Vec::with_capacity(n + head + tail);
+    for j in (1..=head).rev() {
+        ext_t.push(2.0 * t[0] - t[j]);
+        ext_p.push(p[j]);
+    }
+    ext_t.extend_from_slice(t);
+    ext_p.extend_from_slice(p);
+    for j in (n - 1 - tail..n - 1).rev() {
+        ext_t.push(2.0 * t[n - 1] - t[j]);
+        ext_p.push(p[j]);
+    }
+    let (t, p) = (&ext_t[..], &ext_p[..]);
+    differentiate_uniform(t, p, head, n, half).unwrap_or_else(|| fit_general(t, p, head, n, half))
+}
+
+/// The local quadratic fit for any sampling, O(n * window).
+fn fit_general(t: &[f64], p: &[Vec3], head: usize, n: usize, half: f64) -> Derivatives {
     const MIN_SIDE: usize = 2;
+    // Tolerate rounding in the times so that a nominal ±half window keeps its end samples.
+    let half = half * (1.0 + 1e-9);
+
     let mut out = Derivatives {
         y: Vec::with_capacity(n),
         v: Vec::with_capacity(n),
         a: Vec::with_capacity(n),
     };
-    let (mut lo, mut hi) = (0usize, 0usize);
-    for k in 0..n {
+    let (mut lo, mut hi) = (0usize, head);
+    for k in head..head + n {
         while t[k] - t[lo] > half && lo + MIN_SIDE < k {
             lo += 1;
         }
         hi = hi.max(k);
-        while hi + 1 < n && (t[hi + 1] - t[k] <= half || hi < k + MIN_SIDE) {
+        while hi + 1 < t.len() && (t[hi + 1] - t[k] <= half || hi < k + MIN_SIDE) {
             hi += 1;
         }
-        // At least five points in all: extend a one-sided window at the ends.
-        let (mut a, mut b) = (lo, hi);
-        while b - a < 2 * MIN_SIDE {
-            if a > 0 {
-                a -= 1;
-            } else if b + 1 < n {
-                b += 1;
-            } else {
-                break;
-            }
-        }
-        let scale = (t[k] - t[a]).max(t[b] - t[k]);
+        let scale = (t[k] - t[lo]).max(t[hi] - t[k]);
         let mut s = [0.0f64; 5];
         let mut r = [Vec3::zeros(); 3];
-        for j in a..=b {
+        for j in lo..=hi {
             let u = (t[j] - t[k]) / scale;
             let u2 = u * u;
             s[0] += 1.0;
@@ -105,6 +130,76 @@ fn differentiate(t: &[f64], p: &[Vec3], window: f64) -> Derivatives {
         out.a.push(coef(2) * (2.0 / (scale * scale)));
     }
     out
+}
+
+/// The same fit for uniformly sampled data in O(n): the window is a fixed number of
+/// samples, so the normal matrix is constant and the three moments
+/// `M_m = sum_u u^m y_(k+u)` slide along with two additions each. They are recomputed from
+/// scratch every 256 samples so that rounding cannot accumulate. Returns `None` (use the
+/// general fit) unless every time lies within 1 % of a period of the uniform grid.
+fn differentiate_uniform(
+    t: &[f64],
+    p: &[Vec3],
+    head: usize,
+    n: usize,
+    half: f64,
+) -> Option<Derivatives> {
+    const MIN_SIDE: usize = 2;
+    let len = t.len();
+    let dt = (t[len - 1] - t[0]) / (len - 1) as f64;
+    if !t
+        .iter()
+        .enumerate()
+        .all(|(i, &ti)| (ti - (t[0] + i as f64 * dt)).abs() <= 0.01 * dt)
+    {
+        return None;
+    }
+    let m = ((half / dt + 1e-9).floor() as usize).max(MIN_SIDE);
+    let tail = len - head - n;
+    if m > head || m > tail {
+        return None;
+    }
+    let mf = m as f64;
+    let s0 = 2.0 * mf + 1.0;
+    // sum u^2 and sum u^4 over u = -m..=m.
+    let s2 = mf * (mf + 1.0) * (2.0 * mf + 1.0) / 3.0;
+    let s4 = (1..=m).map(|u| 2.0 * (u as f64).powi(4)).sum::<f64>();
+    let det = s0 * s4 - s2 * s2;
+    let moments = |k: usize| {
+        let mut mm = [Vec3::zeros(); 3];
+        for j in k - m..=k + m {
+            let u = j as f64 - k as f64;
+            mm[0] += p[j];
+            mm[1] += p[j] * u;
+            mm[2] += p[j] * (u * u);
+        }
+        mm
+    };
+    let mut out = Derivatives {
+        y: Vec::with_capacity(n),
+        v: Vec::with_capacity(n),
+        a: Vec::with_capacity(n),
+    };
+    let mut mm = moments(head);
+    for k in head..head + n {
+        if (k - head) % 256 == 0 {
+            mm = moments(k);
+        }
+        let [m0, m1, m2] = mm;
+        out.y.push((m0 * s4 - m2 * s2) / det);
+        out.v.push(m1 / (s2 * dt));
+        out.a.push((m2 * s0 - m0 * s2) * (2.0 / (det * dt * dt)));
+        if k + 1 < head + n {
+            // Slide the window from centre k to k + 1.
+            let (gone, new) = (p[k - m], p[k + m + 1]);
+            mm = [
+                m0 - gone + new,
+                m1 - m0 + gone * (mf + 1.0) + new * mf,
+                m2 - m1 * 2.0 + m0 - gone * ((mf + 1.0) * (mf + 1.0)) + new * (mf * mf),
+            ];
+        }
+    }
+    Some(out)
 }
 
 /// Learns a DMP from `demo`: `tau_s` is the demonstration's duration, `y0` and `g` its
@@ -242,12 +337,43 @@ mod tests {
             .map(|&t| Vec3::new(1.0 + 2.0 * t - 3.0 * t * t, 0.5 * t * t, -t))
             .collect();
         let d = differentiate(&t, &p, 0.1);
-        for k in 0..t.len() {
+        // Exact away from the mirrored ends.
+        for k in 10..t.len() - 10 {
             let tk = t[k];
             assert!((d.y[k] - p[k]).norm() < 1e-9);
             assert!((d.v[k] - Vec3::new(2.0 - 6.0 * tk, tk, -1.0)).norm() < 1e-8);
             assert!((d.a[k] - Vec3::new(-6.0, 1.0, 0.0)).norm() < 1e-6);
         }
+    }
+
+    #[test]
+    fn uniform_fast_path_matches_the_general_fit() {
+        let t: Vec<f64> = (0..3000).map(|i| i as f64 * 1e-3).collect();
+        let p: Vec<Vec3> = t
+            .iter()
+            .map(|&t| Vec3::new((3.0 * t).sin(), t * t * t, (7.0 * t).cos() * 0.1))
+            .collect();
+        let fast = differentiate_uniform(&t, &p, 100, 2800, 0.05).unwrap();
+        let general = fit_general(&t, &p, 100, 2800, 0.05);
+        for k in 0..2800 {
+            assert!((fast.y[k] - general.y[k]).norm() < 1e-9, "y at {k}");
+            assert!((fast.v[k] - general.v[k]).norm() < 1e-7, "v at {k}");
+            assert!((fast.a[k] - general.a[k]).norm() < 1e-4, "a at {k}");
+        }
+        // Without padding for the window, or off a uniform grid, it declines.
+        assert!(differentiate_uniform(&t, &p, 0, 3000, 0.05).is_none());
+        let mut jittered = t.clone();
+        jittered[10] += 2e-5;
+        assert!(differentiate_uniform(&jittered, &p, 100, 2800, 0.05).is_none());
+    }
+
+    #[test]
+    fn ends_are_estimated_at_rest() {
+        let t: Vec<f64> = (0..300).map(|i| i as f64 * 0.01).collect();
+        let p: Vec<Vec3> = t.iter().map(|&t| Vec3::repeat((t / 3.0 * std::f64::consts::PI).cos())).collect();
+        let d = differentiate(&t, &p, 0.1);
+        assert!(d.v[0].norm() < 1e-9 && d.v[299].norm() < 1e-9, "{} {}", d.v[0], d.v[299]);
+        assert!((d.y[0] - p[0]).norm() < 1e-3);
     }
 
     #[test]

@@ -1,0 +1,216 @@
+//! The composed controller: the paper's headline behaviours and its invariants.
+
+mod common;
+
+use control::{
+    ControlInput, ControlOutput, Controller, ControllerParams, DmpModel, StepStatus, TankParams,
+    TankSwitching, TrainOptions, Vec3, train,
+};
+use proptest::prelude::*;
+
+const DT: f64 = 1e-3;
+
+fn model(duration: f64) -> DmpModel {
+    train(
+        &common::demonstration(duration, 1000.0, 0.0),
+        &TrainOptions::default(),
+    )
+    .unwrap()
+}
+
+fn input(p: Vec3, v: Vec3, f_ext: Vec3) -> ControlInput {
+    ControlInput {
+        p,
+        v,
+        f_ext,
+        dt: DT,
+        model: None,
+    }
+}
+
+/// Runs `steps` periods with the robot placed at `offset(reference)` each period.
+fn run_with(
+    c: &mut Controller,
+    steps: usize,
+    mut robot: impl FnMut(&control::Reference) -> (Vec3, Vec3),
+) -> Vec<ControlOutput> {
+    (0..steps)
+        .map(|_| {
+            let r = c.reference();
+            let (p, v) = robot(&r);
+            c.step(&input(p, v, Vec3::zeros()))
+        })
+        .collect()
+}
+
+#[test]
+fn stiffness_reaches_k_max_after_1_928_s_with_perfect_tracking() {
+    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    let out = run_with(&mut c, 3000, |r| (r.y, r.y_dot));
+    let first = out.iter().position(|o| o.k >= 2000.0).unwrap();
+    let t = first as f64 * DT;
+    let expected = 2.0
+        * ((2000f64.sqrt() - 1000f64.sqrt())
+            - 5.0 * ((2000f64.sqrt() + 5.0) / (1000f64.sqrt() + 5.0)).ln())
+        / 12.0;
+    assert!((t - expected).abs() <= DT, "k_max at {t} s, expected {expected} s");
+    assert_eq!(out[0].k, 1000.0);
+}
+
+#[test]
+fn perfect_tracking_keeps_tau_at_tau_s_and_the_phase_reaches_exp_minus_a_x() {
+    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    let out = run_with(&mut c, 13_700, |r| (r.y, r.y_dot));
+    for o in &out {
+        assert!((o.tau - 13.7).abs() < 13.7 * 1e-5, "tau = {}", o.tau);
+        assert!((o.xi - 1.0).abs() < 1e-9);
+        assert_eq!(o.status, StepStatus::Ok);
+    }
+    // After 13 700 periods of 1 ms the phase is exp(-a_x), up to the eps in (5).
+    let x = c.phase();
+    assert!((x / (-3.0f64).exp() - 1.0).abs() < 1e-4, "phase {x}");
+    // And the movement finishes within a few periods of there.
+    let more = run_with(&mut c, 2000, |r| (r.y, r.y_dot));
+    assert!(more.iter().any(|o| o.finished));
+}
+
+#[test]
+fn leading_shortens_tau_and_lagging_lengthens_it() {
+    let m = model(13.7);
+    let mut lead = Controller::new(m.clone(), ControllerParams::default()).unwrap();
+    let mut lag = Controller::new(m, ControllerParams::default()).unwrap();
+    // Let the reference get going, then place the robot 0.2 mm ahead / behind along y_dot.
+    run_with(&mut lead, 2000, |r| (r.y, r.y_dot));
+    run_with(&mut lag, 2000, |r| (r.y, r.y_dot));
+    let along = |r: &control::Reference, d: f64| {
+        let dir = r.y_dot / r.y_dot.norm().max(1e-12);
+        (r.y + dir * d, r.y_dot)
+    };
+    let lead_out = run_with(&mut lead, 50, |r| along(r, 2e-4));
+    let lag_out = run_with(&mut lag, 50, |r| along(r, -2e-4));
+    let (a, b) = (lead_out.last().unwrap(), lag_out.last().unwrap());
+    assert!(a.xi > 1.0 && a.tau < 13.7 * 0.9, "lead: xi {} tau {}", a.xi, a.tau);
+    assert!(b.xi < 1.0 && b.tau > 13.7 * 1.1, "lag: xi {} tau {}", b.xi, b.tau);
+}
+
+#[test]
+fn a_hold_stops_the_phase_and_a_push_drops_the_stiffness() {
+    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    run_with(&mut c, 3000, |r| (r.y, r.y_dot));
+    let mut free = c.clone();
+    let held = c.reference().y;
+    let x_before = c.phase();
+    let mut last = None;
+    for _ in 0..500 {
+        last = Some(c.step(&input(held, Vec3::zeros(), Vec3::new(0.0, 0.0, 30.0))));
+    }
+    run_with(&mut free, 500, |r| (r.y, r.y_dot));
+    let o = last.unwrap();
+    // Held back, xi < 0 drives tau up until y_dot = z / tau is small enough; tau settles
+    // near tau_s + n_y |e^T z|, far beyond tau_s.
+    assert!(o.tau > 10.0 * 13.7, "tau during a hold {}", o.tau);
+    let held_progress = x_before - c.phase();
+    let free_progress = x_before - free.phase();
+    assert!(
+        held_progress < 0.15 * free_progress,
+        "the phase moved on: {held_progress} against {free_progress} in free motion"
+    );
+    // A steady push F settles k where w of (14) vanishes, k = k_c lambda_2 / |F| (1 - |e| / lambda_1),
+    // about 28 N/m for the 25 N left after the dead band: far below k_max = 2000.
+    assert!(o.k < 100.0, "k = {}", o.k);
+}
+
+#[test]
+fn invalid_input_yields_damping_only_and_leaves_the_state_alone() {
+    let mut c = Controller::new(model(3.0), ControllerParams::default()).unwrap();
+    run_with(&mut c, 100, |r| (r.y, r.y_dot));
+    let (x, tau, k, tank) = (c.phase(), c.tau(), c.k(), c.tank_energy());
+    let v = Vec3::new(0.1, 0.0, 0.0);
+    let bad = [
+        input(Vec3::new(f64::NAN, 0.0, 0.0), v, Vec3::zeros()),
+        input(Vec3::zeros(), v, Vec3::new(0.0, f64::INFINITY, 0.0)),
+        ControlInput { dt: 0.0, ..input(Vec3::zeros(), v, Vec3::zeros()) },
+        ControlInput { dt: f64::NAN, ..input(Vec3::zeros(), v, Vec3::zeros()) },
+        ControlInput { dt: 1.0, ..input(Vec3::zeros(), v, Vec3::zeros()) },
+    ];
+    for b in bad {
+        let o = c.step(&b);
+        assert_eq!(o.status, StepStatus::InvalidInput);
+        assert_eq!(o.f_c, Vec3::new(-2.5, 0.0, 0.0));
+        assert_eq!(o.u_c, Vec3::zeros());
+        assert!(!o.finished);
+    }
+    let o = c.step(&input(Vec3::zeros(), Vec3::new(f64::NAN, 0.0, 0.0), Vec3::zeros()));
+    assert_eq!(o.f_c, Vec3::zeros());
+    assert_eq!((c.phase(), c.tau(), c.k(), c.tank_energy()), (x, tau, k, tank));
+}
+
+#[test]
+fn set_params_keeps_progress_and_never_raises_stiffness() {
+    let mut c = Controller::new(model(3.0), ControllerParams::default()).unwrap();
+    run_with(&mut c, 500, |r| (r.y, r.y_dot));
+    let x = c.phase();
+    let mut p = ControllerParams::default();
+    p.stiffness.k_max = 800.0;
+    p.stiffness.k_init = 500.0;
+    c.set_params(p).unwrap();
+    assert_eq!(c.k(), 800.0);
+    assert_eq!(c.phase(), x);
+    p.stiffness.k_max = -1.0;
+    let err = c.set_params(p).unwrap_err();
+    assert_eq!(err.field, "stiffness.k_max");
+    assert_eq!(c.params().stiffness.k_max, 800.0, "a rejected change must change nothing");
+}
+
+fn arb_vec(scale: f64) -> impl Strategy<Value = Vec3> {
+    (-1.0..1.0f64, -1.0..1.0f64, -1.0..1.0f64).prop_map(move |(a, b, c)| Vec3::new(a, b, c) * scale)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 2000, ..ProptestConfig::default() })]
+
+    /// Random errors, error velocities and forces up to 200 N from random stiffness and
+    /// tank states: the tank stays in [0, p_max], k in [0, k_max], everything finite.
+    #[test]
+    fn tank_and_stiffness_stay_in_their_ranges(
+        k_init in 0.0..2000.0f64,
+        tank_init in 0.0..10.0f64,
+        smooth in any::<bool>(),
+        seq in prop::collection::vec((arb_vec(0.2), arb_vec(2.0), arb_vec(200.0)), 1..60),
+    ) {
+        let mut params = ControllerParams::default();
+        params.stiffness.k_init = k_init;
+        params.tank = TankParams {
+            initial: tank_init,
+            switching: if smooth {
+                TankSwitching::Smooth { band_low: 0.01, band_high: 0.5, band_power: 1e-3 }
+            } else {
+                TankSwitching::Hard
+            },
+            ..TankParams::default()
+        };
+        static MODEL: std::sync::OnceLock<DmpModel> = std::sync::OnceLock::new();
+        let m = MODEL.get_or_init(|| model(2.0)).clone();
+        let mut c = Controller::new(m, params).unwrap();
+        for (e, e_dot, f) in seq {
+            let r = c.reference();
+            let before = c.tank_energy();
+            let o = c.step(&input(r.y + e, r.y_dot + e_dot, f));
+            prop_assert!(o.tank_energy >= 0.0 && o.tank_energy <= 10.0, "tank {}", o.tank_energy);
+            prop_assert!(o.k >= 0.0 && o.k <= 2000.0);
+            prop_assert!(c.k() >= 0.0 && c.k() <= 2000.0);
+            prop_assert!((0.0..=1.0).contains(&o.beta));
+            prop_assert!(o.tau.is_finite() && o.tau > 0.0);
+            for v in [o.p_d, o.v_d, o.a_d, o.f_c, o.u_c, o.f_cond] {
+                prop_assert!(v.iter().all(|c| c.is_finite()), "non-finite output {:?}", o);
+            }
+            // The stiffness term never takes more than the tank held plus what damping added,
+            // and the tank's books balance (up to what overflowed p_max).
+            let available = before + o.power_damping * DT;
+            // (Relative 1e-12: the test multiplies in another order than the tank does.)
+            prop_assert!(-o.power_stiffness * DT <= available * (1.0 + 1e-12), "took {} of {}", -o.power_stiffness * DT, available);
+            let expected = (available + o.power_stiffness * DT).clamp(0.0, 10.0);
+            prop_assert!((o.tank_energy - expected).abs() <= 1e-9, "tank {} expected {}", o.tank_energy, expected);
+        }
+    }
+}
