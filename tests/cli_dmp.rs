@@ -17,7 +17,12 @@ fn demo_csv(rows: usize) -> String {
         let u = t / ((rows - 1) as f64 * 0.01);
         let m = u * u * u * (10.0 - 15.0 * u + 6.0 * u * u);
         let bump = 64.0 * (u * (1.0 - u)).powi(3);
-        s.push_str(&format!("{t},{},{},{}\n", 0.4 + 0.2 * m, -0.1 + 0.1 * m, 0.3 + 0.05 * bump));
+        s.push_str(&format!(
+            "{t},{},{},{}\n",
+            0.4 + 0.2 * m,
+            -0.1 + 0.1 * m,
+            0.3 + 0.05 * bump
+        ));
     }
     s
 }
@@ -28,14 +33,37 @@ fn train_then_rollout_reproduces_the_demonstration() {
     let demo = dir.path().join("demo.csv");
     std::fs::write(&demo, demo_csv(301)).unwrap();
     let model = dir.path().join("model.json");
-    let out = phri(&["dmp", "train", demo.to_str().unwrap(), "--out", model.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = phri(&[
+        "dmp",
+        "train",
+        demo.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(stdout.contains("trained 110 kernels on 301 samples"), "{stdout}");
+    assert!(
+        stdout.contains("trained 110 kernels on 301 samples"),
+        "{stdout}"
+    );
 
     let rollout = dir.path().join("rollout.csv");
-    let out = phri(&["dmp", "rollout", model.to_str().unwrap(), "--out", rollout.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = phri(&[
+        "dmp",
+        "rollout",
+        model.to_str().unwrap(),
+        "--out",
+        rollout.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = std::fs::read_to_string(&rollout).unwrap();
     let rows: Vec<Vec<f64>> = text
         .lines()
@@ -46,20 +74,35 @@ fn train_then_rollout_reproduces_the_demonstration() {
     assert_eq!(rows.len(), 3001);
     let last = rows.last().unwrap();
     assert!((last[0] - 3.0).abs() < 1e-9);
-    assert!((last[1] - 0.6).abs() < 1e-3 && (last[3] - 0.3).abs() < 1e-3, "{last:?}");
+    assert!(
+        (last[1] - 0.6).abs() < 1e-3 && (last[3] - 0.3).abs() < 1e-3,
+        "{last:?}"
+    );
     let mid = &rows[1500];
-    assert!((mid[3] - 0.35).abs() < 1e-3, "the lift on z is reproduced: {mid:?}");
+    assert!(
+        (mid[3] - 0.35).abs() < 1e-3,
+        "the lift on z is reproduced: {mid:?}"
+    );
 }
 
 fn assert_input_error(dir: &Path, csv: &str, expected: &str) {
     let demo = dir.join("bad.csv");
     std::fs::write(&demo, csv).unwrap();
     let model = dir.join("never.json");
-    let out = phri(&["dmp", "train", demo.to_str().unwrap(), "--out", model.to_str().unwrap()]);
+    let out = phri(&[
+        "dmp",
+        "train",
+        demo.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+    ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{stderr}");
     assert_eq!(stderr.lines().count(), 1, "one line: {stderr}");
-    assert!(stderr.contains(expected), "{stderr:?} should contain {expected:?}");
+    assert!(
+        stderr.contains(expected),
+        "{stderr:?} should contain {expected:?}"
+    );
     assert!(!model.exists(), "nothing may be written");
     let leftovers: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
@@ -74,13 +117,38 @@ fn bad_demonstrations_give_one_line_exit_2_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let good = demo_csv(100);
     let line = |n: usize| good.lines().nth(n - 1).unwrap().to_string();
-    let replace_line = |n: usize, with: &str| good.replacen(&format!("{}\n", line(n)), &format!("{with}\n"), 1);
-    assert_input_error(dir.path(), &good.replacen("t,x,y,z", "t,x,y", 1), "no column `z`");
-    assert_input_error(dir.path(), &good.replacen("t,x,y,z", "t,x,y,z,w", 1), "unexpected column `w`");
-    assert_input_error(dir.path(), &replace_line(5, "0.03,abc,0,0"), "line 5, column x: `abc` is not a number");
-    assert_input_error(dir.path(), &replace_line(7, "0.05,0.4,NaN,0.3"), "line 7, column y: value is NaN");
-    assert_input_error(dir.path(), &replace_line(7, "0.05,0.4,0.1,inf"), "line 7, column z: value is NaN or infinite");
-    assert_input_error(dir.path(), &replace_line(9, "0.01,0.4,0.1,0.3"), "line 9: time 0.01 s is not after");
+    let replace_line =
+        |n: usize, with: &str| good.replacen(&format!("{}\n", line(n)), &format!("{with}\n"), 1);
+    assert_input_error(
+        dir.path(),
+        &good.replacen("t,x,y,z", "t,x,y", 1),
+        "no column `z`",
+    );
+    assert_input_error(
+        dir.path(),
+        &good.replacen("t,x,y,z", "t,x,y,z,w", 1),
+        "unexpected column `w`",
+    );
+    assert_input_error(
+        dir.path(),
+        &replace_line(5, "0.03,abc,0,0"),
+        "line 5, column x: `abc` is not a number",
+    );
+    assert_input_error(
+        dir.path(),
+        &replace_line(7, "0.05,0.4,NaN,0.3"),
+        "line 7, column y: value is NaN",
+    );
+    assert_input_error(
+        dir.path(),
+        &replace_line(7, "0.05,0.4,0.1,inf"),
+        "line 7, column z: value is NaN or infinite",
+    );
+    assert_input_error(
+        dir.path(),
+        &replace_line(9, "0.01,0.4,0.1,0.3"),
+        "line 9: time 0.01 s is not after",
+    );
     assert_input_error(dir.path(), &replace_line(9, &line(8)), "line 9: time");
     assert_input_error(dir.path(), &demo_csv(10), "10 samples, at least 30 needed");
     let flat: String = std::iter::once("t,x,y,z\n".to_string())
@@ -96,19 +164,42 @@ fn bad_arguments_and_models_are_input_errors() {
     let demo = dir.path().join("demo.csv");
     std::fs::write(&demo, demo_csv(100)).unwrap();
     let model = dir.path().join("m.json");
-    let out = phri(&["dmp", "train", demo.to_str().unwrap(), "--out", model.to_str().unwrap(), "--kernels", "1"]);
+    let out = phri(&[
+        "dmp",
+        "train",
+        demo.to_str().unwrap(),
+        "--out",
+        model.to_str().unwrap(),
+        "--kernels",
+        "1",
+    ]);
     assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("--kernels = 1 is outside the allowed range [2, 5000]"));
+    assert!(
+        String::from_utf8_lossy(&out.stderr)
+            .contains("--kernels = 1 is outside the allowed range [2, 5000]")
+    );
     assert!(!model.exists());
 
     std::fs::write(&model, "{\"schema_version\": 1}").unwrap();
     let rollout = dir.path().join("r.csv");
-    let out = phri(&["dmp", "rollout", model.to_str().unwrap(), "--out", rollout.to_str().unwrap()]);
+    let out = phri(&[
+        "dmp",
+        "rollout",
+        model.to_str().unwrap(),
+        "--out",
+        rollout.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("missing field"));
     assert!(!rollout.exists());
 
-    let out = phri(&["dmp", "rollout", "/nonexistent/m.json", "--out", rollout.to_str().unwrap()]);
+    let out = phri(&[
+        "dmp",
+        "rollout",
+        "/nonexistent/m.json",
+        "--out",
+        rollout.to_str().unwrap(),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot read"));
 }

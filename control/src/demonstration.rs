@@ -101,15 +101,24 @@ pub enum DemoError {
 impl fmt::Display for DemoError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
-            DemoError::Empty => write!(f, "the demonstration is empty: expected a header `t,x,y,z`"),
+            DemoError::Empty => {
+                write!(f, "the demonstration is empty: expected a header `t,x,y,z`")
+            }
             DemoError::MissingColumn { name } => {
-                write!(f, "line 1: the header has no column `{name}` (expected t,x,y,z)")
+                write!(
+                    f,
+                    "line 1: the header has no column `{name}` (expected t,x,y,z)"
+                )
             }
             DemoError::UnexpectedColumn { name, column } => write!(
                 f,
                 "line 1, column {column}: unexpected column `{name}` (expected exactly t,x,y,z)"
             ),
-            DemoError::FieldCount { at, expected, found } => {
+            DemoError::FieldCount {
+                at,
+                expected,
+                found,
+            } => {
                 write!(f, "{at}: {found} cells, expected {expected}")
             }
             DemoError::NotANumber { at, column, text } => {
@@ -295,7 +304,11 @@ mod tests {
     fn csv(rows: usize) -> String {
         let mut s = String::from("t,x,y,z\n");
         for i in 0..rows {
-            s.push_str(&format!("{},{},0.1,0.2\n", i as f64 * 0.01, i as f64 * 0.001));
+            s.push_str(&format!(
+                "{},{},0.1,0.2\n",
+                i as f64 * 0.01,
+                i as f64 * 0.001
+            ));
         }
         s
     }
@@ -326,17 +339,38 @@ mod tests {
             ("t,x,y\n".into(), "no column `z`"),
             ("t,x,y,z,w\n".into(), "column 5: unexpected column `w`"),
             ("t,x,x,z\n".into(), "column 3: unexpected column `x`"),
-            (csv(40).replace("0.05,0.005", "0.05,abc"), "line 7, column x: `abc` is not a number"),
-            (csv(40).replace("0.05,0.005", "0.05,NaN"), "line 7, column x: value is NaN"),
-            (csv(40).replace("0.05,0.005", "0.05,inf"), "line 7, column x: value is NaN"),
-            (csv(40).replace("0.05,0.005,0.1,0.2", "0.05,0.005,0.1"), "line 7: 3 cells"),
-            (csv(40).replace("0.05,", "0.04,"), "line 7: time 0.04 s is not after"),
-            (csv(40).replace("0.05,", "0.01,"), "line 7: time 0.01 s is not after"),
+            (
+                csv(40).replace("0.05,0.005", "0.05,abc"),
+                "line 7, column x: `abc` is not a number",
+            ),
+            (
+                csv(40).replace("0.05,0.005", "0.05,NaN"),
+                "line 7, column x: value is NaN",
+            ),
+            (
+                csv(40).replace("0.05,0.005", "0.05,inf"),
+                "line 7, column x: value is NaN",
+            ),
+            (
+                csv(40).replace("0.05,0.005,0.1,0.2", "0.05,0.005,0.1"),
+                "line 7: 3 cells",
+            ),
+            (
+                csv(40).replace("0.05,", "0.04,"),
+                "line 7: time 0.04 s is not after",
+            ),
+            (
+                csv(40).replace("0.05,", "0.01,"),
+                "line 7: time 0.01 s is not after",
+            ),
             (csv(10), "10 samples, at least 30 needed"),
         ];
         for (text, expected) in cases {
             let err = Demonstration::from_csv(&text).unwrap_err().to_string();
-            assert!(err.contains(expected), "{err:?} does not contain {expected:?}");
+            assert!(
+                err.contains(expected),
+                "{err:?} does not contain {expected:?}"
+            );
         }
     }
 
@@ -355,7 +389,10 @@ mod tests {
         let mut p = vec![[0.0; 3]; 40];
         p[12][2] = f64::NAN;
         let err = Demonstration::new(t.clone(), p).unwrap_err();
-        assert_eq!(err.to_string(), "sample 12, column z: value is NaN or infinite");
+        assert_eq!(
+            err.to_string(),
+            "sample 12, column z: value is NaN or infinite"
+        );
         assert!(matches!(
             Demonstration::new(t, vec![[0.0; 3]; 3]),
             Err(DemoError::LengthMismatch { .. })

@@ -41,7 +41,11 @@ impl DmpParams {
         check("dmp.a_z", self.a_z, Range::POSITIVE)?;
         check("dmp.b_z", self.b_z, Range::POSITIVE)?;
         check("dmp.a_x", self.a_x, Range::open_closed(0.0, 50.0))?;
-        check("dmp.kernels", self.kernels as f64, Range::closed(2.0, 5000.0))
+        check(
+            "dmp.kernels",
+            self.kernels as f64,
+            Range::closed(2.0, 5000.0),
+        )
     }
 }
 
@@ -236,12 +240,11 @@ impl DmpModel {
                 reason: "a zero scale cannot reproduce its axis".into(),
             });
         }
-        let basis = KernelBasis::from_parts(f.centres, f.widths).map_err(|reason| {
-            ModelError::Invalid {
+        let basis =
+            KernelBasis::from_parts(f.centres, f.widths).map_err(|reason| ModelError::Invalid {
                 field: "centres/widths",
                 reason,
-            }
-        })?;
+            })?;
         if f.weights.len() != basis.len() {
             return Err(ModelError::Invalid {
                 field: "weights",

@@ -63,8 +63,16 @@ impl TimingParams {
         check("timing.a_tau", self.a_tau, Range::open_closed(0.0, 1e5))?;
         check("timing.n_y", self.n_y, Range::closed(0.0, 1e9))?;
         check("timing.eps", self.eps, Range::open_closed(0.0, 1e-3))?;
-        check("timing.tau_min_ratio", self.tau_min_ratio, Range::open(0.0, 1.0))?;
-        check("timing.tau_max_ratio", self.tau_max_ratio, Range::open_closed(1.0, 1e9))?;
+        check(
+            "timing.tau_min_ratio",
+            self.tau_min_ratio,
+            Range::open(0.0, 1.0),
+        )?;
+        check(
+            "timing.tau_max_ratio",
+            self.tau_max_ratio,
+            Range::open_closed(1.0, 1e9),
+        )?;
         check_less(
             "timing.tau_min_ratio",
             self.tau_min_ratio,
@@ -273,7 +281,9 @@ mod tests {
             "timing.tau_min_ratio"
         );
         assert_eq!(
-            DurationAdapter::new(TimingParams::default(), 0.0).unwrap_err().field,
+            DurationAdapter::new(TimingParams::default(), 0.0)
+                .unwrap_err()
+                .field,
             "tau_s"
         );
     }

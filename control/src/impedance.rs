@@ -93,10 +93,10 @@ impl CartesianImpedance {
         model: Option<&CartesianModel>,
     ) -> Vec3 {
         let mut f = -self.params.damping().component_mul(e_dot) - e * self.params.k_c + u_c;
-        if self.params.feedforward {
-            if let Some(m) = model {
-                f += m.lambda * reference.y_ddot + m.coriolis * reference.y_dot;
-            }
+        if self.params.feedforward
+            && let Some(m) = model
+        {
+            f += m.lambda * reference.y_ddot + m.coriolis * reference.y_dot;
         }
         f
     }

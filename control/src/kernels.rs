@@ -66,7 +66,10 @@ impl KernelBasis {
                 return Err(format!("centres[{i}] = {c} is not in (0, 1]"));
             }
             if i > 0 && c >= centres[i - 1] {
-                return Err(format!("centres[{i}] = {c} is not below centres[{}]", i - 1));
+                return Err(format!(
+                    "centres[{i}] = {c} is not below centres[{}]",
+                    i - 1
+                ));
             }
         }
         for (i, &h) in widths.iter().enumerate() {
@@ -146,9 +149,9 @@ impl KernelBasis {
         let (lo, hi, e_min) = self.active(x);
         let mut num = Vec3::zeros();
         let mut den = 0.0;
-        for i in lo..=hi {
+        for (w, i) in weights[lo..=hi].iter().zip(lo..=hi) {
             let psi = (e_min - self.exponent(i, x)).exp();
-            num += weights[i] * psi;
+            num += w * psi;
             den += psi;
         }
         // den >= 1: the strongest kernel contributes exp(0).
@@ -173,9 +176,9 @@ mod tests {
     fn full_mixture(b: &KernelBasis, w: &[Vec3], x: f64) -> Vec3 {
         let mut num = Vec3::zeros();
         let mut den = 0.0;
-        for i in 0..b.len() {
+        for (i, wi) in w.iter().enumerate() {
             let psi = b.psi(i, x);
-            num += w[i] * psi;
+            num += wi * psi;
             den += psi;
         }
         num / den
@@ -206,7 +209,10 @@ mod tests {
             let x = 0.06 + 0.94 * k as f64 / 1999.0;
             let a = b.mixture(&w, x);
             let e = full_mixture(&b, &w, x);
-            assert!((a - e).norm() <= 1e-12 * (1.0 + e.norm()), "x = {x}: {a} vs {e}");
+            assert!(
+                (a - e).norm() <= 1e-12 * (1.0 + e.norm()),
+                "x = {x}: {a} vs {e}"
+            );
         }
     }
 

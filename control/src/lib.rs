@@ -35,7 +35,9 @@ pub use controller::{
     ControlInput, ControlOutput, Controller, ControllerParams, FinishParams, MAX_DT, StepStatus,
 };
 pub use demonstration::{DemoError, Demonstration, MIN_SAMPLES, Row};
-pub use dmp::{Dmp, DmpModel, DmpParams, MODEL_SCHEMA_VERSION, ModelError, Reference, TrainingInfo};
+pub use dmp::{
+    Dmp, DmpModel, DmpParams, MODEL_SCHEMA_VERSION, ModelError, Reference, TrainingInfo,
+};
 pub use duration::{DurationAdapter, TimingLaw, TimingParams};
 pub use error::ParamError;
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};

@@ -43,9 +43,21 @@ impl StiffnessParams {
         check("stiffness.k_max", self.k_max, Range::open_closed(0.0, 1e5))?;
         check("stiffness.k_f", self.k_f, Range::closed(0.0, 1e4))?;
         check("stiffness.w_min", self.w_min, Range::closed(0.0, 1e4))?;
-        check("stiffness.lambda_1", self.lambda_1, Range::open_closed(0.0, 10.0))?;
-        check("stiffness.lambda_2", self.lambda_2, Range::open_closed(0.0, 1e4))?;
-        check("stiffness.k_init", self.k_init, Range::closed(0.0, self.k_max))
+        check(
+            "stiffness.lambda_1",
+            self.lambda_1,
+            Range::open_closed(0.0, 10.0),
+        )?;
+        check(
+            "stiffness.lambda_2",
+            self.lambda_2,
+            Range::open_closed(0.0, 1e4),
+        )?;
+        check(
+            "stiffness.k_init",
+            self.k_init,
+            Range::closed(0.0, self.k_max),
+        )
     }
 }
 
@@ -149,8 +161,16 @@ impl Default for ForceFilterParams {
 impl ForceFilterParams {
     /// Checks every field against its documented range.
     pub fn validate(&self) -> Result<(), ParamError> {
-        check("force_filter.cutoff_hz", self.cutoff_hz, Range::closed(0.0, 1000.0))?;
-        check("force_filter.dead_band", self.dead_band, Range::closed(0.0, 100.0))
+        check(
+            "force_filter.cutoff_hz",
+            self.cutoff_hz,
+            Range::closed(0.0, 1000.0),
+        )?;
+        check(
+            "force_filter.dead_band",
+            self.dead_band,
+            Range::closed(0.0, 100.0),
+        )
     }
 }
 
@@ -229,7 +249,10 @@ mod tests {
             assert!(steps < 10_000);
         }
         let t = steps as f64 * dt;
-        assert!((t - expected).abs() <= dt, "reached k_max at {t} s, expected {expected} s");
+        assert!(
+            (t - expected).abs() <= dt,
+            "reached k_max at {t} s, expected {expected} s"
+        );
     }
 
     #[test]
@@ -253,7 +276,9 @@ mod tests {
         let mut c = ForceConditioner::new(ForceFilterParams::default()).unwrap();
         let mut state = 7u64;
         let mut uniform = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             ((state >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0
         };
         let bias = Vec3::new(1.5, -1.0, 2.0);

@@ -78,9 +78,21 @@ impl TankParams {
             band_power,
         } = self.switching
         {
-            check("tank.switching.band_low", band_low, Range::open(0.0, self.max))?;
-            check("tank.switching.band_high", band_high, Range::open(0.0, self.max))?;
-            check("tank.switching.band_power", band_power, Range::open_closed(0.0, 1e3))?;
+            check(
+                "tank.switching.band_low",
+                band_low,
+                Range::open(0.0, self.max),
+            )?;
+            check(
+                "tank.switching.band_high",
+                band_high,
+                Range::open(0.0, self.max),
+            )?;
+            check(
+                "tank.switching.band_power",
+                band_power,
+                Range::open_closed(0.0, 1e3),
+            )?;
         }
         Ok(())
     }
@@ -162,7 +174,8 @@ impl EnergyTank {
         match self.params.switching {
             TankSwitching::Hard => {
                 let mu = if e <= max { 1.0 } else { 0.0 };
-                let off = (e >= max && stiffness_power > 0.0) || (e <= 0.0 && stiffness_power < 0.0);
+                let off =
+                    (e >= max && stiffness_power > 0.0) || (e <= 0.0 && stiffness_power < 0.0);
                 (mu, if off { 0.0 } else { 1.0 })
             }
             TankSwitching::Smooth {

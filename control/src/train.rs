@@ -37,7 +37,11 @@ impl TrainOptions {
     /// Checks every field against its documented range.
     pub fn validate(&self) -> Result<(), ParamError> {
         self.dmp.validate()?;
-        check("smoothing_window", self.smoothing_window, Range::closed(0.0, 2.0))
+        check(
+            "smoothing_window",
+            self.smoothing_window,
+            Range::closed(0.0, 2.0),
+        )
     }
 }
 
@@ -66,7 +70,10 @@ fn differentiate(t: &[f64], p: &[Vec3], window: f64) -> Derivatives {
     let n = t.len();
     let half = 0.5 * window;
     let reach = |ts: &mut dyn Iterator<Item = f64>| {
-        ts.take_while(|d| *d <= half * (1.0 + 1e-9)).count().max(MIN_SIDE).min(n - 1)
+        ts.take_while(|d| *d <= half * (1.0 + 1e-9))
+            .count()
+            .max(MIN_SIDE)
+            .min(n - 1)
     };
     let head = reach(&mut t[1..].iter().map(|ti| ti - t[0]));
     let tail = reach(&mut t[..n - 1].iter().rev().map(|ti| t[n - 1] - ti));
@@ -167,11 +174,11 @@ fn differentiate_uniform(
     let det = s0 * s4 - s2 * s2;
     let moments = |k: usize| {
         let mut mm = [Vec3::zeros(); 3];
-        for j in k - m..=k + m {
-            let u = j as f64 - k as f64;
-            mm[0] += p[j];
-            mm[1] += p[j] * u;
-            mm[2] += p[j] * (u * u);
+        for (offset, pj) in p[k - m..=k + m].iter().enumerate() {
+            let u = offset as f64 - m as f64;
+            mm[0] += pj;
+            mm[1] += pj * u;
+            mm[2] += pj * (u * u);
         }
         mm
     };
@@ -182,7 +189,7 @@ fn differentiate_uniform(
     };
     let mut mm = moments(head);
     for k in head..head + n {
-        if (k - head) % 256 == 0 {
+        if (k - head).is_multiple_of(256) {
             mm = moments(k);
         }
         let [m0, m1, m2] = mm;
@@ -241,9 +248,7 @@ pub fn train(demo: &Demonstration, opts: &TrainOptions) -> Result<DmpModel, Para
 
     let x: Vec<f64> = t.iter().map(|t| (-p.a_x * t / tau_s).exp()).collect();
     let f: Vec<Vec3> = (0..n)
-        .map(|k| {
-            d.a[k] * (tau_s * tau_s) - ((goal - d.y[k]) * p.b_z - d.v[k] * tau_s) * p.a_z
-        })
+        .map(|k| d.a[k] * (tau_s * tau_s) - ((goal - d.y[k]) * p.b_z - d.v[k] * tau_s) * p.a_z)
         .collect();
 
     let basis = KernelBasis::new(p.kernels, p.a_x);
@@ -331,7 +336,9 @@ mod tests {
 
     #[test]
     fn differentiation_is_exact_for_parabolas_on_non_uniform_grids() {
-        let t: Vec<f64> = (0..200).map(|i| i as f64 * 0.01 + 0.003 * (i as f64).sin()).collect();
+        let t: Vec<f64> = (0..200)
+            .map(|i| i as f64 * 0.01 + 0.003 * (i as f64).sin())
+            .collect();
         let p: Vec<Vec3> = t
             .iter()
             .map(|&t| Vec3::new(1.0 + 2.0 * t - 3.0 * t * t, 0.5 * t * t, -t))
@@ -370,9 +377,17 @@ mod tests {
     #[test]
     fn ends_are_estimated_at_rest() {
         let t: Vec<f64> = (0..300).map(|i| i as f64 * 0.01).collect();
-        let p: Vec<Vec3> = t.iter().map(|&t| Vec3::repeat((t / 3.0 * std::f64::consts::PI).cos())).collect();
+        let p: Vec<Vec3> = t
+            .iter()
+            .map(|&t| Vec3::repeat((t / 3.0 * std::f64::consts::PI).cos()))
+            .collect();
         let d = differentiate(&t, &p, 0.1);
-        assert!(d.v[0].norm() < 1e-9 && d.v[299].norm() < 1e-9, "{} {}", d.v[0], d.v[299]);
+        assert!(
+            d.v[0].norm() < 1e-9 && d.v[299].norm() < 1e-9,
+            "{} {}",
+            d.v[0],
+            d.v[299]
+        );
         assert!((d.y[0] - p[0]).norm() < 1e-3);
     }
 
@@ -388,7 +403,10 @@ mod tests {
             (state as f64 / u64::MAX as f64 - 0.5) * 2e-4 * 3f64.sqrt()
         };
         let t: Vec<f64> = (0..2000).map(|i| i as f64 * 1e-3).collect();
-        let p: Vec<Vec3> = t.iter().map(|_| Vec3::new(noise(), noise(), noise())).collect();
+        let p: Vec<Vec3> = t
+            .iter()
+            .map(|_| Vec3::new(noise(), noise(), noise()))
+            .collect();
         let d = differentiate(&t, &p, 0.04);
         let a_rms = (d.a[100..1900].iter().map(|a| a.norm_squared()).sum::<f64>() / 1800.0).sqrt();
         assert!(a_rms < 5.0, "acceleration noise {a_rms} m/s^2");

@@ -53,7 +53,10 @@ fn stiffness_reaches_k_max_after_1_928_s_with_perfect_tracking() {
         * ((2000f64.sqrt() - 1000f64.sqrt())
             - 5.0 * ((2000f64.sqrt() + 5.0) / (1000f64.sqrt() + 5.0)).ln())
         / 12.0;
-    assert!((t - expected).abs() <= DT, "k_max at {t} s, expected {expected} s");
+    assert!(
+        (t - expected).abs() <= DT,
+        "k_max at {t} s, expected {expected} s"
+    );
     assert_eq!(out[0].k, 1000.0);
 }
 
@@ -89,8 +92,18 @@ fn leading_shortens_tau_and_lagging_lengthens_it() {
     let lead_out = run_with(&mut lead, 50, |r| along(r, 2e-4));
     let lag_out = run_with(&mut lag, 50, |r| along(r, -2e-4));
     let (a, b) = (lead_out.last().unwrap(), lag_out.last().unwrap());
-    assert!(a.xi > 1.0 && a.tau < 13.7 * 0.9, "lead: xi {} tau {}", a.xi, a.tau);
-    assert!(b.xi < 1.0 && b.tau > 13.7 * 1.1, "lag: xi {} tau {}", b.xi, b.tau);
+    assert!(
+        a.xi > 1.0 && a.tau < 13.7 * 0.9,
+        "lead: xi {} tau {}",
+        a.xi,
+        a.tau
+    );
+    assert!(
+        b.xi < 1.0 && b.tau > 13.7 * 1.1,
+        "lag: xi {} tau {}",
+        b.xi,
+        b.tau
+    );
 }
 
 #[test]
@@ -129,9 +142,18 @@ fn invalid_input_yields_damping_only_and_leaves_the_state_alone() {
     let bad = [
         input(Vec3::new(f64::NAN, 0.0, 0.0), v, Vec3::zeros()),
         input(Vec3::zeros(), v, Vec3::new(0.0, f64::INFINITY, 0.0)),
-        ControlInput { dt: 0.0, ..input(Vec3::zeros(), v, Vec3::zeros()) },
-        ControlInput { dt: f64::NAN, ..input(Vec3::zeros(), v, Vec3::zeros()) },
-        ControlInput { dt: 1.0, ..input(Vec3::zeros(), v, Vec3::zeros()) },
+        ControlInput {
+            dt: 0.0,
+            ..input(Vec3::zeros(), v, Vec3::zeros())
+        },
+        ControlInput {
+            dt: f64::NAN,
+            ..input(Vec3::zeros(), v, Vec3::zeros())
+        },
+        ControlInput {
+            dt: 1.0,
+            ..input(Vec3::zeros(), v, Vec3::zeros())
+        },
     ];
     for b in bad {
         let o = c.step(&b);
@@ -140,9 +162,16 @@ fn invalid_input_yields_damping_only_and_leaves_the_state_alone() {
         assert_eq!(o.u_c, Vec3::zeros());
         assert!(!o.finished);
     }
-    let o = c.step(&input(Vec3::zeros(), Vec3::new(f64::NAN, 0.0, 0.0), Vec3::zeros()));
+    let o = c.step(&input(
+        Vec3::zeros(),
+        Vec3::new(f64::NAN, 0.0, 0.0),
+        Vec3::zeros(),
+    ));
     assert_eq!(o.f_c, Vec3::zeros());
-    assert_eq!((c.phase(), c.tau(), c.k(), c.tank_energy()), (x, tau, k, tank));
+    assert_eq!(
+        (c.phase(), c.tau(), c.k(), c.tank_energy()),
+        (x, tau, k, tank)
+    );
 }
 
 #[test]
@@ -159,7 +188,11 @@ fn set_params_keeps_progress_and_never_raises_stiffness() {
     p.stiffness.k_max = -1.0;
     let err = c.set_params(p).unwrap_err();
     assert_eq!(err.field, "stiffness.k_max");
-    assert_eq!(c.params().stiffness.k_max, 800.0, "a rejected change must change nothing");
+    assert_eq!(
+        c.params().stiffness.k_max,
+        800.0,
+        "a rejected change must change nothing"
+    );
 }
 
 fn arb_vec(scale: f64) -> impl Strategy<Value = Vec3> {

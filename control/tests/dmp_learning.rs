@@ -2,7 +2,7 @@
 
 mod common;
 
-use control::{DmpModel, Dmp, TrainOptions, Vec3, rms_error, train};
+use control::{Dmp, DmpModel, TrainOptions, rms_error, train};
 
 #[test]
 fn reproduces_a_13_7_s_demonstration_with_an_axis_returning_to_its_start() {
@@ -19,7 +19,11 @@ fn reproduces_a_13_7_s_demonstration_with_an_axis_returning_to_its_start() {
     let rollout = model.rollout(1e-3, 13.7);
     let (_, end) = rollout.last().unwrap();
     let goal = common::path(13.7, 13.7);
-    assert!((end - goal).norm() < 1e-3, "ends {:.3} mm from the goal", (end - goal).norm() * 1e3);
+    assert!(
+        (end - goal).norm() < 1e-3,
+        "ends {:.3} mm from the goal",
+        (end - goal).norm() * 1e3
+    );
     // The lift on z really is reproduced, not flattened by a zero scaling.
     let (_, mid) = rollout[6850];
     assert!((mid.z - common::path(6.85, 13.7).z).abs() < 1e-3);
@@ -32,7 +36,11 @@ fn noisy_kinesthetic_data_is_learned_without_amplifying_the_noise() {
     let model = train(&demo, &TrainOptions::default()).unwrap();
     let clean = common::demonstration(13.7, 1000.0, 0.0);
     let rms = rms_error(&model, &clean);
-    assert!(rms < 1e-3, "RMS error against the clean path {:.4} mm", rms * 1e3);
+    assert!(
+        rms < 1e-3,
+        "RMS error against the clean path {:.4} mm",
+        rms * 1e3
+    );
 }
 
 #[test]
@@ -59,7 +67,12 @@ fn non_uniform_and_sparse_sampling_is_accepted() {
     assert!(t.len() >= 30 && t.len() < 100, "{} samples", t.len());
     let sparse = control::Demonstration::new(t, p).unwrap();
     let model = train(&sparse, &TrainOptions::default()).unwrap();
-    assert!(model.weights().iter().all(|w| w.iter().all(|c| c.is_finite())));
+    assert!(
+        model
+            .weights()
+            .iter()
+            .all(|w| w.iter().all(|c| c.is_finite()))
+    );
     let rms = rms_error(&model, &dense);
     assert!(rms < 3e-3, "RMS error {:.3} mm", rms * 1e3);
 }
@@ -74,22 +87,35 @@ fn model_json_round_trips_and_rejects_tampering() {
     assert_eq!(back, model);
 
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
-    let cases: Vec<(Box<dyn Fn(&mut serde_json::Value)>, &str)> = vec![
-        (Box::new(|v| v["schema_version"] = 99.into()), "schema_version 99"),
+    type Tamper = Box<dyn Fn(&mut serde_json::Value)>;
+    let cases: Vec<(Tamper, &str)> = vec![
+        (
+            Box::new(|v| v["schema_version"] = 99.into()),
+            "schema_version 99",
+        ),
         (Box::new(|v| v["tau_s"] = (-1.0).into()), "tau_s"),
         (Box::new(|v| v["a_z"] = 0.0.into()), "dmp.a_z"),
-        (Box::new(|v| v["weights"].as_array_mut().unwrap().truncate(3)), "weights"),
+        (
+            Box::new(|v| v["weights"].as_array_mut().unwrap().truncate(3)),
+            "weights",
+        ),
         (Box::new(|v| v["centres"][3] = 2.0.into()), "centres[3]"),
         (Box::new(|v| v["widths"][0] = (-1.0).into()), "widths[0]"),
         (Box::new(|v| v["scale"][1] = 0.0.into()), "scale"),
-        (Box::new(|v| v["weights"][5][0] = 1e300.into()), "weights[5]"),
+        (
+            Box::new(|v| v["weights"][5][0] = 1e300.into()),
+            "weights[5]",
+        ),
         (Box::new(|v| v["extra"] = 1.into()), "unknown field"),
     ];
     for (tamper, expected) in cases {
         let mut w = v.clone();
         tamper(&mut w);
         let err = DmpModel::from_json(&w.to_string()).unwrap_err().to_string();
-        assert!(err.contains(expected), "{err:?} should mention {expected:?}");
+        assert!(
+            err.contains(expected),
+            "{err:?} should mention {expected:?}"
+        );
     }
     assert!(DmpModel::from_json("{").is_err());
 }
@@ -105,5 +131,4 @@ fn slower_tau_stretches_the_same_path() {
     }
     let half = model.rollout(1e-3, 2.0).last().unwrap().1;
     assert!((dmp.position() - half).norm() < 1e-4);
-    let _unused: Vec3 = dmp.position();
 }

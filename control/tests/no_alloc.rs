@@ -41,7 +41,11 @@ static GLOBAL: Counting = Counting;
 
 #[test]
 fn controller_step_allocates_nothing() {
-    let model = train(&common::demonstration(3.0, 1000.0, 0.0), &TrainOptions::default()).unwrap();
+    let model = train(
+        &common::demonstration(3.0, 1000.0, 0.0),
+        &TrainOptions::default(),
+    )
+    .unwrap();
     let mut c = Controller::new(model, ControllerParams::default()).unwrap();
     let inputs: Vec<ControlInput> = (0..4000)
         .map(|i| {
@@ -69,5 +73,9 @@ fn controller_step_allocates_nothing() {
     assert_eq!(outputs.len(), 4000);
     // The sequence exercised the interesting branches.
     assert!(outputs.iter().any(|o| o.k < 100.0));
-    assert!(outputs.iter().any(|o| o.status == control::StepStatus::InvalidInput));
+    assert!(
+        outputs
+            .iter()
+            .any(|o| o.status == control::StepStatus::InvalidInput)
+    );
 }

@@ -35,7 +35,9 @@ pub fn demonstration(duration: f64, rate: f64, noise: f64) -> Demonstration {
         seed ^= seed << 17;
         ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * 3f64.sqrt()
     };
-    let t: Vec<f64> = (0..n).map(|i| i as f64 * duration / (n - 1) as f64).collect();
+    let t: Vec<f64> = (0..n)
+        .map(|i| i as f64 * duration / (n - 1) as f64)
+        .collect();
     let p = t
         .iter()
         .map(|&t| {
