@@ -9,7 +9,9 @@ mod common;
 use control::{TrainOptions, rms_error, train};
 
 fn main() {
-    println!("| window (s) | 13.7 s clean | 13.7 s, 0.2 mm noise | 2 s clean | 2 s, 0.2 mm noise |");
+    println!(
+        "| window (s) | 13.7 s clean | 13.7 s, 0.2 mm noise | 2 s clean | 2 s, 0.2 mm noise |"
+    );
     println!("|---|---|---|---|---|");
     for window in [0.02, 0.04, 0.1, 0.2, 0.3] {
         let opts = TrainOptions {

@@ -27,7 +27,9 @@ fn variants_and_range_errors_name_the_key() {
     )
     .unwrap();
     assert_eq!(params.timing.law, TimingLaw::PhaseStopping);
-    assert!(matches!(params.tank.switching, TankSwitching::Smooth { band_low, .. } if band_low == 0.01));
+    assert!(
+        matches!(params.tank.switching, TankSwitching::Smooth { band_low, .. } if band_low == 0.01)
+    );
     let params: ControllerParams = toml::from_str("[stiffness]\nk_max = -1.0\n").unwrap();
     assert_eq!(
         params.validate().unwrap_err().to_string(),
