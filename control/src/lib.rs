@@ -16,6 +16,41 @@
 //! knows no robot. The simulator, the robot bridge and the command-line tool are callers
 //! of the same `step`s. Parameters default to TABLE I of the paper and are validated once,
 //! at construction, with a [`ParamError`] naming the field and its allowed range.
+//!
+//! ```
+//! use control::{ControlInput, Controller, ControllerParams, Demonstration, TrainOptions, Vec3};
+//!
+//! // A 2 s demonstration at 100 Hz: 20 cm along x, lifting 5 cm on z and back.
+//! let t: Vec<f64> = (0..=200).map(|i| i as f64 * 0.01).collect();
+//! let p: Vec<[f64; 3]> = t
+//!     .iter()
+//!     .map(|t| {
+//!         let s = t / 2.0;
+//!         let m = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+//!         [0.4 + 0.2 * m, 0.0, 0.3 + 0.05 * 64.0 * (s * (1.0 - s)).powi(3)]
+//!     })
+//!     .collect();
+//! let demo = Demonstration::new(t, p)?;
+//! let model = control::train(&demo, &TrainOptions::default())?;
+//!
+//! // Execute it: each period, hand the controller what the robot measured.
+//! let mut controller = Controller::new(model, ControllerParams::default())?;
+//! let mut finished = false;
+//! for _ in 0..3000 {
+//!     let r = controller.reference(); // a perfectly tracking robot
+//!     let out = controller.step(&ControlInput {
+//!         p: r.y,
+//!         v: r.y_dot,
+//!         f_ext: Vec3::zeros(),
+//!         dt: 1e-3,
+//!         model: None,
+//!     });
+//!     finished |= out.finished;
+//! }
+//! assert!(finished);
+//! assert!((controller.tau() - 2.0).abs() < 1e-3);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 mod controller;
 mod demonstration;
