@@ -61,6 +61,54 @@ fn stiffness_reaches_k_max_after_1_928_s_with_perfect_tracking() {
 }
 
 #[test]
+fn k_reaches_k_max_in_free_motion_under_realistic_force_sensor_noise() {
+    // The LWR4+'s estimate: a bias of a few newtons and about 1.5 N of noise per axis.
+    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    let mut seed = 42u64;
+    let mut uniform = move || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 2.0 * 3f64.sqrt()
+    };
+    let bias = Vec3::new(1.5, -1.0, 2.0);
+    let mut reached = None;
+    for i in 0..4000 {
+        let r = c.reference();
+        let noise = Vec3::new(uniform(), uniform(), uniform()) * 1.5;
+        let o = c.step(&input(r.y, r.y_dot, bias + noise));
+        if o.k >= 2000.0 && reached.is_none() {
+            reached = Some(i);
+        }
+    }
+    let reached = reached.expect("k never reached k_max under sensor noise");
+    assert!(
+        reached <= 1930,
+        "reached k_max only after {reached} periods"
+    );
+    // Without conditioning the same noise holds k far below k_max.
+    let mut raw = ControllerParams::default();
+    raw.force_filter.cutoff_hz = 0.0;
+    raw.force_filter.dead_band = 0.0;
+    let mut c = Controller::new(model(13.7), raw).unwrap();
+    let out = run_with(&mut c, 4000, |r| (r.y, r.y_dot));
+    assert!(
+        out.last().unwrap().k >= 2000.0,
+        "zero force still reaches k_max"
+    );
+    let mut c = Controller::new(model(13.7), raw).unwrap();
+    let mut last = 0.0;
+    for _ in 0..4000 {
+        let r = c.reference();
+        last = c.step(&input(r.y, r.y_dot, bias)).k;
+    }
+    assert!(
+        last < 200.0,
+        "a raw 2.7 N bias should hold k down, got {last}"
+    );
+}
+
+#[test]
 fn perfect_tracking_keeps_tau_at_tau_s_and_the_phase_reaches_exp_minus_a_x() {
     let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
     let out = run_with(&mut c, 13_700, |r| (r.y, r.y_dot));
