@@ -102,8 +102,9 @@ fn k_reaches_k_max_in_free_motion_under_realistic_force_sensor_noise() {
         let r = c.reference();
         last = c.step(&input(r.y, r.y_dot, bias)).k;
     }
+    // k settles where (14) vanishes, k_c lambda_2 / |bias| = 700 / 2.69 = 260 N/m.
     assert!(
-        last < 200.0,
+        last < 300.0,
         "a raw 2.7 N bias should hold k down, got {last}"
     );
 }
