@@ -1,0 +1,259 @@
+//! A serial chain of seven revolute joints and its kinematics and dynamics.
+
+// The recursions index several per-joint arrays in step; an index loop says that best.
+#![allow(clippy::needless_range_loop)]
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+
+/// Number of joints of the LWR4+.
+pub const N: usize = 7;
+
+/// Seven joint values (positions rad, velocities rad/s, torques Nm, ...), in the physical
+/// order A1, A2, E1, A3, A4, A5, A6.
+pub type JointVector = SVector<f64, N>;
+/// The 7 x 7 joint-space mass matrix, kg m^2.
+pub type MassMatrix = SMatrix<f64, N, N>;
+
+/// One revolute joint: its origin in the parent link's frame and its axis.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Joint {
+    /// Origin of the joint (and of the child link's frame) in the parent frame. Unit: m.
+    /// The LWR4+'s joint origins have no rotation (URDF rpy = 0).
+    pub origin: Vector3<f64>,
+    /// Unit rotation axis in the child frame (equal in the parent frame at q = 0).
+    pub axis: Vector3<f64>,
+}
+
+/// Mass properties of one link, in its own frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Inertial {
+    /// Mass. Unit: kg.
+    pub mass: f64,
+    /// Centre of mass in the link frame. Unit: m.
+    pub com: Vector3<f64>,
+    /// Inertia about the centre of mass, link-frame axes. Unit: kg m^2.
+    pub inertia: Matrix3<f64>,
+}
+
+/// A frame in the base frame: rotation and origin.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pose {
+    /// Rotation from the frame to the base frame.
+    pub rotation: Matrix3<f64>,
+    /// Origin in the base frame. Unit: m.
+    pub translation: Vector3<f64>,
+}
+
+/// The pose of every link frame (link 1 .. link 7 = flange).
+pub type LinkPoses = [Pose; N];
+
+/// The kinematic and dynamic description of a 7-joint serial arm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Chain {
+    /// Joints from the base outwards.
+    pub joints: [Joint; N],
+    /// The moving links 1..7 (link i follows joint i).
+    pub links: [Inertial; N],
+    /// Gravity in the base frame. Unit: m/s^2. The LWR4+ on a floor: (0, 0, -9.81).
+    pub gravity: Vector3<f64>,
+}
+
+fn rotation(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
+    nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), angle).into_inner()
+}
+
+fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
+    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
+}
+
+impl Chain {
+    /// Poses of every link frame at joint positions `q` (rad).
+    pub fn link_poses(&self, q: &JointVector) -> LinkPoses {
+        let mut r = Matrix3::identity();
+        let mut p = Vector3::zeros();
+        let mut out = [Pose {
+            rotation: r,
+            translation: p,
+        }; N];
+        for i in 0..N {
+            p += r * self.joints[i].origin;
+            r *= rotation(&self.joints[i].axis, q[i]);
+            out[i] = Pose {
+                rotation: r,
+                translation: p,
+            };
+        }
+        out
+    }
+
+    /// Pose of the flange (link 7 frame) at `q`.
+    pub fn flange(&self, q: &JointVector) -> Pose {
+        self.link_poses(q)[N - 1]
+    }
+
+    /// Geometric Jacobian of the flange origin, base-aligned axes; rows vx, vy, vz, wx, wy, wz.
+    pub fn jacobian(&self, q: &JointVector) -> SMatrix<f64, 6, N> {
+        let poses = self.link_poses(q);
+        let tip = poses[N - 1].translation;
+        let mut j = SMatrix::<f64, 6, N>::zeros();
+        for i in 0..N {
+            let z = poses[i].rotation * self.joints[i].axis;
+            let v = z.cross(&(tip - poses[i].translation));
+            j.fixed_view_mut::<3, 1>(0, i).copy_from(&v);
+            j.fixed_view_mut::<3, 1>(3, i).copy_from(&z);
+        }
+        j
+    }
+
+    /// Recursive Newton-Euler: the joint torques (Nm) that produce accelerations `qdd`
+    /// (rad/s^2) at positions `q` and velocities `qd`, including gravity:
+    /// `tau = M(q) qdd + C(q, qd) qd + g(q)`. Computed in base-frame coordinates.
+    pub fn inverse_dynamics(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        qdd: &JointVector,
+    ) -> JointVector {
+        self.rnea(q, qd, qdd, true)
+    }
+
+    /// Gravity torques `g(q)`, Nm.
+    pub fn gravity_torques(&self, q: &JointVector) -> JointVector {
+        self.rnea(q, &JointVector::zeros(), &JointVector::zeros(), true)
+    }
+
+    /// Coriolis and centrifugal torques `C(q, qd) qd`, Nm.
+    pub fn coriolis_torques(&self, q: &JointVector, qd: &JointVector) -> JointVector {
+        self.rnea(q, qd, &JointVector::zeros(), false)
+    }
+
+    fn rnea(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        qdd: &JointVector,
+        with_gravity: bool,
+    ) -> JointVector {
+        let poses = self.link_poses(q);
+        let mut w = Vector3::zeros();
+        let mut wd = Vector3::zeros();
+        // Acceleration of the current link origin; gravity enters as a base acceleration.
+        let mut a = if with_gravity {
+            -self.gravity
+        } else {
+            Vector3::zeros()
+        };
+        let mut prev_origin = Vector3::zeros();
+        let mut force = [Vector3::zeros(); N];
+        let mut moment = [Vector3::zeros(); N];
+        let mut com = [Vector3::zeros(); N];
+        let mut axes = [Vector3::zeros(); N];
+        for i in 0..N {
+            let pose = &poses[i];
+            let r = pose.translation - prev_origin;
+            // The joint sits at this link's origin: its origin moves with the parent.
+            a += wd.cross(&r) + w.cross(&w.cross(&r));
+            let z = pose.rotation * self.joints[i].axis;
+            let w_parent = w;
+            w = w_parent + z * qd[i];
+            wd = wd + z * qdd[i] + w_parent.cross(&(z * qd[i]));
+            let link = &self.links[i];
+            let c = pose.rotation * link.com;
+            let a_c = a + wd.cross(&c) + w.cross(&w.cross(&c));
+            let inertia = pose.rotation * link.inertia * pose.rotation.transpose();
+            force[i] = a_c * link.mass;
+            moment[i] = inertia * wd + w.cross(&(inertia * w));
+            com[i] = c;
+            axes[i] = z;
+            prev_origin = pose.translation;
+        }
+        let mut tau = JointVector::zeros();
+        let mut f_next = Vector3::zeros();
+        let mut n_next = Vector3::zeros();
+        for i in (0..N).rev() {
+            let to_next = if i + 1 < N {
+                poses[i + 1].translation - poses[i].translation
+            } else {
+                Vector3::zeros()
+            };
+            let f = force[i] + f_next;
+            let n = moment[i] + n_next + com[i].cross(&force[i]) + to_next.cross(&f_next);
+            tau[i] = axes[i].dot(&n);
+            f_next = f;
+            n_next = n;
+        }
+        tau
+    }
+
+    /// Joint-space mass matrix `M(q)` by the composite-rigid-body algorithm: every link's
+    /// spatial inertia about the base origin, summed from the tip inwards, projected on the
+    /// joints' motion axes, `M_ij = S_i^T I^c_max(i,j) S_j`.
+    pub fn mass_matrix(&self, q: &JointVector) -> MassMatrix {
+        let poses = self.link_poses(q);
+        let mut s = [Vector6::zeros(); N];
+        let mut composite = [Matrix6::zeros(); N];
+        let mut acc = Matrix6::zeros();
+        for i in (0..N).rev() {
+            let pose = &poses[i];
+            let link = &self.links[i];
+            let c = pose.translation + pose.rotation * link.com;
+            let inertia = pose.rotation * link.inertia * pose.rotation.transpose();
+            let cx = skew(&c);
+            // Angular-first spatial inertia about the base origin.
+            let mut spatial = Matrix6::zeros();
+            spatial
+                .fixed_view_mut::<3, 3>(0, 0)
+                .copy_from(&(inertia + cx * cx.transpose() * link.mass));
+            spatial
+                .fixed_view_mut::<3, 3>(0, 3)
+                .copy_from(&(cx * link.mass));
+            spatial
+                .fixed_view_mut::<3, 3>(3, 0)
+                .copy_from(&(cx.transpose() * link.mass));
+            spatial
+                .fixed_view_mut::<3, 3>(3, 3)
+                .copy_from(&(Matrix3::identity() * link.mass));
+            acc += spatial;
+            composite[i] = acc;
+            let z = pose.rotation * self.joints[i].axis;
+            let v = pose.translation.cross(&z);
+            s[i] = Vector6::new(z.x, z.y, z.z, v.x, v.y, v.z);
+        }
+        let mut m = MassMatrix::zeros();
+        for j in 0..N {
+            let f = composite[j] * s[j];
+            for i in 0..=j {
+                let v = s[i].dot(&f);
+                m[(i, j)] = v;
+                m[(j, i)] = v;
+            }
+        }
+        m
+    }
+
+    /// Forward dynamics: `qdd = M^-1 (tau - C qd - g)` (rad/s^2) for applied joint torques
+    /// `tau` (Nm). `None` only if M is not positive definite, which a physical parameter
+    /// set excludes.
+    pub fn forward_dynamics(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        tau: &JointVector,
+    ) -> Option<JointVector> {
+        let bias = self.rnea(q, qd, &JointVector::zeros(), true);
+        let m = self.mass_matrix(q);
+        m.cholesky().map(|c| c.solve(&(tau - bias)))
+    }
+
+    /// Kinetic plus potential energy (J), potential measured from the base origin.
+    pub fn energy(&self, q: &JointVector, qd: &JointVector) -> f64 {
+        let poses = self.link_poses(q);
+        let potential: f64 = (0..N)
+            .map(|i| {
+                let c = poses[i].translation + poses[i].rotation * self.links[i].com;
+                -self.links[i].mass * self.gravity.dot(&c)
+            })
+            .sum();
+        0.5 * qd.dot(&(self.mass_matrix(q) * qd)) + potential
+    }
+}
