@@ -1,6 +1,7 @@
 //! Simulation models for phri, starting with the KUKA LWR4+ rigid-body model.
 //!
-//! What it is: the arm's kinematics and dynamics (forward kinematics, geometric Jacobian,
+//! What it is: the Cartesian point-mass model of eq. (7) for fast tests, and the arm's
+//! kinematics and dynamics (forward kinematics, geometric Jacobian,
 //! recursive Newton-Euler, composite-rigid-body mass matrix, forward dynamics) for a serial
 //! chain of seven revolute joints, with the parameter set of shared/specs/lwr4.md.
 //! What it is not: it reads no clock, opens nothing and logs nothing; every function is a
@@ -8,6 +9,8 @@
 
 mod chain;
 mod lwr4;
+mod point_mass;
 
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkPoses, MassMatrix, Pose};
 pub use lwr4::{JOINT_NAMES, JointLimits, centro_epiaggio_kinematics, isir, limits_set_a};
+pub use point_mass::PointMass;
