@@ -101,7 +101,7 @@ pub fn centro_epiaggio_kinematics() -> Chain {
 /// Joint position, velocity and torque limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimits {
-    /// Symmetric position limit |q_i| <= position[i]. Unit: rad.
+    /// Symmetric position limit: `|q_i| <= position[i]`. Unit: rad.
     pub position: [f64; N],
     /// Velocity limit. Unit: rad/s.
     pub velocity: [f64; N],
