@@ -1,6 +1,6 @@
 //! Simulation models for phri, starting with the KUKA LWR4+ rigid-body model.
 //!
-//! What it is: the Cartesian point-mass model of eq. (7) for fast tests, and the arm's
+//! What it is: a virtual human hand, the Cartesian point-mass model of eq. (7) for fast tests, and the arm's
 //! kinematics and dynamics (forward kinematics, geometric Jacobian,
 //! recursive Newton-Euler, composite-rigid-body mass matrix, forward dynamics) for a serial
 //! chain of seven revolute joints, with the parameter set of shared/specs/lwr4.md.
@@ -8,9 +8,11 @@
 //! pure computation on fixed-size nalgebra types and allocates nothing.
 
 mod chain;
+mod human;
 mod lwr4;
 mod point_mass;
 
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkPoses, MassMatrix, Pose};
+pub use human::{HandParams, Intention, VirtualHuman};
 pub use lwr4::{JOINT_NAMES, JointLimits, centro_epiaggio_kinematics, isir, limits_set_a};
 pub use point_mass::PointMass;

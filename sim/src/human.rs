@@ -1,0 +1,169 @@
+//! A virtual person who grasps the end-effector, guides it along an intended path, and
+//! lets go.
+
+use nalgebra::Vector3;
+
+/// How the hand behaves. Defaults are those of a relaxed adult hand guiding a light
+/// load (an order of magnitude; tune per scenario).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HandParams {
+    /// Hand stiffness towards the intended position. Unit: N/m. Default 400.
+    pub stiffness: f64,
+    /// Hand damping towards the intended velocity. Unit: N s/m. Default 40.
+    pub damping: f64,
+    /// The largest force the person applies. Unit: N. Default 100.
+    pub max_force: f64,
+    /// Duration of the smooth grasp onset. Unit: s. Default 0.3.
+    pub onset: f64,
+    /// Duration of the smooth release. Unit: s. Default 0.3.
+    pub release: f64,
+}
+
+impl Default for HandParams {
+    fn default() -> Self {
+        Self {
+            stiffness: 400.0,
+            damping: 40.0,
+            max_force: 100.0,
+            onset: 0.3,
+            release: 0.3,
+        }
+    }
+}
+
+/// Where the person wants the end-effector at time t: position (m) and velocity (m/s).
+///
+/// Any `Fn(f64) -> (Vector3, Vector3)` is an intention: a hold is a constant position, a
+/// faster user is the learned path with time scaled, a repair is the path plus a detour.
+pub trait Intention {
+    /// Intended position and velocity at time `t` (s).
+    fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>);
+}
+
+impl<F: Fn(f64) -> (Vector3<f64>, Vector3<f64>)> Intention for F {
+    fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        self(t)
+    }
+}
+
+/// A hand as a spring-damper pulling the end-effector towards an intended motion,
+/// engaged between `grasp` and `release` with C1-smooth onset and release, and limited to
+/// `max_force`:
+///
+/// ```text
+/// F_h = s(t) sat( K_h (p_i(t) - p) + D_h (v_i(t) - v) ),   s: 0 -> 1 -> 0
+/// ```
+#[derive(Debug, Clone)]
+pub struct VirtualHuman<I> {
+    params: HandParams,
+    grasp: f64,
+    release: f64,
+    intention: I,
+}
+
+fn smoothstep(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
+}
+
+impl<I: Intention> VirtualHuman<I> {
+    /// A person who grasps at `grasp` (s) and has let go completely at `release` (s).
+    pub fn new(params: HandParams, grasp: f64, release: f64, intention: I) -> Self {
+        Self {
+            params,
+            grasp,
+            release,
+            intention,
+        }
+    }
+
+    /// How firmly the hand holds at `t`, in [0, 1].
+    pub fn engagement(&self, t: f64) -> f64 {
+        let on = smoothstep((t - self.grasp) / self.params.onset.max(1e-9));
+        let off = smoothstep((self.release - t) / self.params.release.max(1e-9));
+        on.min(off)
+    }
+
+    /// The force (N, base frame) the hand applies at time `t` to an end-effector at `p` (m)
+    /// moving at `v` (m/s).
+    pub fn force(&self, t: f64, p: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+        let s = self.engagement(t);
+        if s == 0.0 {
+            return Vector3::zeros();
+        }
+        let (p_i, v_i) = self.intention.at(t);
+        let f = (p_i - p) * self.params.stiffness + (v_i - v) * self.params.damping;
+        let n = f.norm();
+        let f = if n > self.params.max_force {
+            f * (self.params.max_force / n)
+        } else {
+            f
+        };
+        f * s
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn hold_at(x: f64) -> impl Fn(f64) -> (Vector3<f64>, Vector3<f64>) {
+        move |_| (Vector3::new(x, 0.0, 0.0), Vector3::zeros())
+    }
+
+    #[test]
+    fn no_force_outside_the_grasp_and_a_smooth_onset() {
+        let h = VirtualHuman::new(HandParams::default(), 1.0, 3.0, hold_at(0.1));
+        let p = Vector3::zeros();
+        let v = Vector3::zeros();
+        assert_eq!(h.force(0.99, &p, &v), Vector3::zeros());
+        assert_eq!(h.force(3.01, &p, &v), Vector3::zeros());
+        assert!((h.force(2.0, &p, &v) - Vector3::new(40.0, 0.0, 0.0)).norm() < 1e-12);
+        // Continuous at the start of the onset and at the end of the release.
+        assert!(h.force(1.001, &p, &v).norm() < 1e-2);
+        assert!(h.force(2.999, &p, &v).norm() < 1e-2);
+        let mid = h.force(1.15, &p, &v).x;
+        assert!(
+            (mid - 20.0).abs() < 1e-9,
+            "half engaged at half the onset: {mid}"
+        );
+    }
+
+    #[test]
+    fn force_is_limited_and_points_at_the_intention() {
+        let h = VirtualHuman::new(HandParams::default(), 0.0, 10.0, hold_at(5.0));
+        let f = h.force(5.0, &Vector3::zeros(), &Vector3::zeros());
+        assert!((f.norm() - 100.0).abs() < 1e-9);
+        assert!(f.x > 0.0 && f.y == 0.0);
+        // Damping resists moving away from the intended velocity.
+        let h = VirtualHuman::new(HandParams::default(), 0.0, 10.0, hold_at(0.0));
+        let f = h.force(5.0, &Vector3::zeros(), &Vector3::new(0.0, 1.0, 0.0));
+        assert!((f - Vector3::new(0.0, -40.0, 0.0)).norm() < 1e-12);
+    }
+
+    #[test]
+    fn a_faster_user_follows_the_path_with_scaled_time() {
+        let path = |t: f64| Vector3::new(0.1 * t, 0.0, 0.0);
+        let faster = move |t: f64| (path(1.5 * t), Vector3::new(0.15, 0.0, 0.0));
+        let h = VirtualHuman::new(HandParams::default(), 0.0, 100.0, faster);
+        // At the intended state the hand applies nothing.
+        assert!(
+            h.force(
+                2.0,
+                &Vector3::new(0.3, 0.0, 0.0),
+                &Vector3::new(0.15, 0.0, 0.0)
+            )
+            .norm()
+                < 1e-12
+        );
+        // Lagging behind it, the hand pushes forward.
+        assert!(
+            h.force(
+                2.0,
+                &Vector3::new(0.2, 0.0, 0.0),
+                &Vector3::new(0.1, 0.0, 0.0)
+            )
+            .x > 0.0
+        );
+    }
+}
