@@ -294,9 +294,13 @@ impl Controller {
         let damping_power = e_dot.dot(&damping.component_mul(&e_dot));
         let flow = self.tank.step(damping_power, k * e.dot(&e_dot), dt);
         let u_c = -e * (flow.beta * k);
+        // The feedforward uses the DMP's acceleration at the current tau (`r0`), not the
+        // output's `y_ddot`: its tau_dot term is the reference reacting to the robot through
+        // (5)-(6), and feeding it forward closes a positive loop of stiffness about
+        // Lambda a_tau n_y |y_dot|^2 along the path (millions of N/m with TABLE I).
         let f_c = self
             .impedance
-            .force(&e, &e_dot, &u_c, &reference, input.model.as_ref());
+            .force(&e, &e_dot, &u_c, &r0, input.model.as_ref());
 
         let e_norm = e.norm();
         self.stiffness.step(f_cond.norm(), e_norm, dt);

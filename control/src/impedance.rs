@@ -17,8 +17,8 @@ pub struct ImpedanceParams {
     pub d_d: [f64; 3],
     /// Feed the desired motion forward through the Cartesian model,
     /// `Lambda p_d_ddot + C p_d_dot`, when the caller supplies one. The paper's experiment
-    /// leaves this off. Default false. Unstable with TABLE I timing gains for now (the
-    /// `tau_dot` term of `p_d_ddot` closes a loop through eq. (6)); see docs/control.md.
+    /// leaves this off. Default false. The controller feeds forward the DMP's acceleration
+    /// at the current tau, without the `tau_dot` term (see docs/control.md).
     pub feedforward: bool,
 }
 

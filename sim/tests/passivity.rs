@@ -1,0 +1,184 @@
+//! Theorem 1 of the paper in closed loop on the point-mass model of eq. (7): the storage
+//! function V of eq. (22) obeys V(t) - V(0) <= integral of F_p^T e_dot, the tank stays in
+//! [0, p_t_max] and the state stays bounded (28), for random human force profiles (up to
+//! 150 N, random onsets and durations), random stiffness and tank states, both switchings.
+//!
+//! Stated error of the discrete-time check: 1 mJ plus 1 % of the energy exchanged. The
+//! continuous proof does not see the zero-order hold; it stays inside the damping margin
+//! when D_d > (k_c + k_max) T / 2 (Colgate and Schenkel's sampled-data condition), so the
+//! random damping respects it. With the synchronized timing law the reference reacts to
+//! the robot through (5)-(6) and is no longer exogenous, as the theorem assumes; the energy
+//! it brings, `integral e_dot^T Lambda (a_ff - p_d_ddot)`, is booked as a second supply.
+
+use control::{
+    CartesianModel, ControlInput, Controller, ControllerParams, Demonstration, DmpModel,
+    TankSwitching, TimingLaw, TrainOptions, Vec3, train,
+};
+use nalgebra::Matrix3;
+use proptest::prelude::*;
+use sim::PointMass;
+
+const DT: f64 = 1e-3;
+
+fn model() -> DmpModel {
+    static MODEL: std::sync::OnceLock<DmpModel> = std::sync::OnceLock::new();
+    MODEL
+        .get_or_init(|| {
+            let t: Vec<f64> = (0..=3000).map(|i| i as f64 * 1e-3).collect();
+            let p = t
+                .iter()
+                .map(|t| {
+                    let s = t / 3.0;
+                    let m = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s);
+                    [
+                        0.5 + 0.3 * m,
+                        -0.1 + 0.1 * m,
+                        0.4 + 0.1 * 64.0 * (s * (1.0 - s)).powi(3),
+                    ]
+                })
+                .collect();
+            train(&Demonstration::new(t, p).unwrap(), &TrainOptions::default()).unwrap()
+        })
+        .clone()
+}
+
+/// Runs one cycle with a human force pulse and returns the largest excess over the cycle of
+/// V(t) - V(0) over the supplied energy (the integral of F_p^T e_dot up to t, plus what the
+/// reference supplied), the energy exchanged with the human and the reference in all (for
+/// the tolerance), and the largest excess of
+/// V(t) - V(0) over the bound (28) (checked for exogenous references only).
+fn run(
+    law: TimingLaw,
+    smooth: bool,
+    tank_max: f64,
+    k_init: f64,
+    damping: f64,
+    force: impl Fn(f64) -> Vec3,
+) -> Result<(f64, f64, f64), TestCaseError> {
+    let m = model();
+    let lambda = Matrix3::from_diagonal(&Vec3::new(7.4, 2.9, 2.9));
+    let mut params = ControllerParams::default();
+    // Theorem 1 assumes the model terms of (10); the point mass has no Coriolis term.
+    params.impedance.feedforward = true;
+    params.timing.law = law;
+    params.impedance.d_d = [damping; 3];
+    params.tank.max = tank_max;
+    params.tank.initial = params.tank.initial.min(tank_max);
+    params.stiffness.k_init = k_init;
+    if smooth {
+        params.tank.switching = TankSwitching::Smooth {
+            band_low: 0.1 * tank_max,
+            band_high: 0.1 * tank_max,
+            band_power: 1e-3,
+        };
+    }
+    let k_c = params.impedance.k_c;
+    let mut c = Controller::new(m.clone(), params).unwrap();
+    let mut arm = PointMass::new(lambda, m.start()).unwrap();
+    let cart = CartesianModel {
+        lambda,
+        coriolis: Matrix3::zeros(),
+    };
+    let mut v0 = None;
+    let mut passivity_excess = f64::NEG_INFINITY;
+    // Energy that enters through the reference itself: the part of its velocity change that
+    // is not fed forward, sum of e_dot^T Lambda (a_ff dt - (y_dot(k+1) - y_dot(k))). Zero in
+    // continuous time when p_d is exogenous (Theorem 1's premise); with synchronization
+    // p_d reacts to p through (5)-(6) and this is how that coupling shows.
+    let mut reference_supply = 0.0;
+    let mut reference_moved = 0.0;
+    // (e, e_dot, v_d, a_ff, F_p) of the previous period.
+    let mut previous: Option<(Vec3, Vec3, Vec3, Vec3, Vec3)> = None;
+    let lambda_inv = lambda.try_inverse().unwrap();
+    let damping_vec = Vec3::repeat(damping);
+    let mut supplied = 0.0;
+    let mut bound = 0.0;
+    let mut excess = f64::NEG_INFINITY;
+    for i in 0..5000 {
+        let f_p = force(i as f64 * DT);
+        let tank_before = c.tank_energy();
+        let out = c.step(&ControlInput {
+            p: arm.p,
+            v: arm.v,
+            f_ext: f_p,
+            dt: DT,
+            model: Some(cart),
+        });
+        let v = 0.5 * out.e_dot.dot(&(lambda * out.e_dot))
+            + 0.5 * k_c * out.e.norm_squared()
+            + tank_before;
+        v0.get_or_insert(v);
+        if let Some((e, e_dot, v_d, a_ff, f_prev)) = previous {
+            // Forces are held over the period, so their work is exact on the increment of e.
+            let de = out.e - e;
+            supplied += f_prev.dot(&de);
+            // The reference's velocity jumps between samples (tau can change fast), so the
+            // error velocity is taken at the midpoint, which books a jump's kinetic energy
+            // exactly: (e1 + e0)/2 . L (e1 - e0) = e1.L.e1/2 - e0.L.e0/2.
+            let e_mid = (e_dot + out.e_dot) * 0.5;
+            let term = (lambda * a_ff).dot(&de) - e_mid.dot(&(lambda * (out.v_d - v_d)));
+            reference_supply += term;
+            reference_moved += term.abs();
+        }
+        let a_ff =
+            lambda_inv * (out.f_c + damping_vec.component_mul(&out.e_dot) + out.e * k_c - out.u_c);
+        previous = Some((out.e, out.e_dot, out.v_d, a_ff, f_p));
+        passivity_excess = passivity_excess.max(v - v0.unwrap() - supplied - reference_supply);
+        prop_assert!(out.tank_energy >= 0.0 && out.tank_energy <= tank_max);
+        // (28): V(t) <= V(0) + integral of F_p^T D_d^-1 F_p / 2.
+        if law == TimingLaw::Fixed {
+            excess = excess.max(v - v0.unwrap() - bound);
+        }
+        bound += 0.5 * f_p.norm_squared() / damping * DT;
+        arm.step(&(out.f_c + f_p), DT);
+    }
+    Ok((passivity_excess, supplied + reference_moved, excess))
+}
+
+fn pulse(
+    onset: f64,
+    duration: f64,
+    magnitude: f64,
+    dir: [f64; 3],
+    wobble: f64,
+) -> impl Fn(f64) -> Vec3 {
+    let dir = Vec3::from(dir);
+    let dir = if dir.norm() > 1e-3 {
+        dir.normalize()
+    } else {
+        Vec3::x()
+    };
+    move |t| {
+        let s = ((t - onset) / duration).clamp(0.0, 1.0);
+        let envelope = (std::f64::consts::PI * s).sin().powi(2);
+        (dir * magnitude + Vec3::new(0.0, 0.0, (20.0 * t).sin() * wobble)) * envelope
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
+
+    #[test]
+    fn storage_function_is_bounded_by_the_supplied_energy(
+        onset in 0.1..2.0f64,
+        duration in 0.05..1.5f64,
+        magnitude in 0.0..150.0f64,
+        dir in prop::array::uniform3(-1.0..1.0f64),
+        wobble in 0.0..20.0f64,
+        smooth in any::<bool>(),
+        tank_max in prop_oneof![0.01..0.2f64, 0.2..10.0f64],
+        k_init in 0.0..2000.0f64,
+        // Sampled-data passivity needs D_d > (k_c + k_max) T / 2 (Colgate and Schenkel, 1997),
+        // 1.005 N s/m at 1 kHz; twice that keeps the zero-order hold inside the margin.
+        damping in prop_oneof![2.1..5.0f64, 5.0..50.0f64],
+        law in prop_oneof![Just(TimingLaw::Fixed), Just(TimingLaw::Synchronized)],
+    ) {
+        let (dv, supplied, excess) = run(law, smooth, tank_max, k_init, damping, pulse(onset, duration, magnitude, dir, wobble))?;
+        // Integrator error: the force is held over each period (zero-order hold), which the
+        // continuous proof does not see. 1 mJ plus 1 % of the energy supplied covers it.
+        let tol = 1e-3 + 0.01 * supplied.abs();
+        prop_assert!(dv <= tol, "V rose {dv} J above the energy supplied so far ({supplied} J in all)");
+        // Boundedness, statement 2 of Theorem 1.
+        prop_assert!(excess <= tol, "V exceeded the bound (28) by {excess} J");
+    }
+}
