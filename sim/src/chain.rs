@@ -93,7 +93,11 @@ impl Chain {
 
     /// Geometric Jacobian of the flange origin, base-aligned axes; rows vx, vy, vz, wx, wy, wz.
     pub fn jacobian(&self, q: &JointVector) -> SMatrix<f64, 6, N> {
-        let poses = self.link_poses(q);
+        self.jacobian_at(&self.link_poses(q))
+    }
+
+    /// [`Chain::jacobian`] from poses already computed by [`Chain::link_poses`].
+    pub fn jacobian_at(&self, poses: &LinkPoses) -> SMatrix<f64, 6, N> {
         let tip = poses[N - 1].translation;
         let mut j = SMatrix::<f64, 6, N>::zeros();
         for i in 0..N {
@@ -134,7 +138,21 @@ impl Chain {
         qdd: &JointVector,
         with_gravity: bool,
     ) -> JointVector {
-        let poses = self.link_poses(q);
+        self.rnea_at(&self.link_poses(q), qd, qdd, with_gravity)
+    }
+
+    /// [`Chain::coriolis_torques`] from poses already computed by [`Chain::link_poses`].
+    pub fn coriolis_torques_at(&self, poses: &LinkPoses, qd: &JointVector) -> JointVector {
+        self.rnea_at(poses, qd, &JointVector::zeros(), false)
+    }
+
+    fn rnea_at(
+        &self,
+        poses: &LinkPoses,
+        qd: &JointVector,
+        qdd: &JointVector,
+        with_gravity: bool,
+    ) -> JointVector {
         let mut w = Vector3::zeros();
         let mut wd = Vector3::zeros();
         // Acceleration of the current link origin; gravity enters as a base acceleration.
@@ -189,7 +207,11 @@ impl Chain {
     /// spatial inertia about the base origin, summed from the tip inwards, projected on the
     /// joints' motion axes, `M_ij = S_i^T I^c_max(i,j) S_j`.
     pub fn mass_matrix(&self, q: &JointVector) -> MassMatrix {
-        let poses = self.link_poses(q);
+        self.mass_matrix_at(&self.link_poses(q))
+    }
+
+    /// [`Chain::mass_matrix`] from poses already computed by [`Chain::link_poses`].
+    pub fn mass_matrix_at(&self, poses: &LinkPoses) -> MassMatrix {
         let mut s = [Vector6::zeros(); N];
         let mut composite = [Matrix6::zeros(); N];
         let mut acc = Matrix6::zeros();

@@ -7,12 +7,16 @@
 //! What it is not: it reads no clock, opens nothing and logs nothing; every function is a
 //! pure computation on fixed-size nalgebra types and allocates nothing.
 
+mod arm;
 mod chain;
 mod human;
 mod lwr4;
 mod point_mass;
+mod rng;
 
+pub use arm::{ArmMeasurement, ArmParams, SimulatedArm};
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkPoses, MassMatrix, Pose};
 pub use human::{HandParams, Intention, VirtualHuman};
 pub use lwr4::{JOINT_NAMES, JointLimits, centro_epiaggio_kinematics, isir, limits_set_a};
 pub use point_mass::PointMass;
+pub use rng::Rng;

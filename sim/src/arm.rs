@@ -1,0 +1,261 @@
+//! The simulated LWR4+ as the paper's controller sees it: the rigid-body arm, what the KUKA
+//! controller does around it, residual friction, and a noisy external-force estimate.
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
+
+use crate::chain::{Chain, JointVector, N};
+use crate::lwr4::JointLimits;
+use crate::rng::Rng;
+
+/// Jubien et al.'s identified Coulomb friction per joint (spec 2.5), Nm.
+const COULOMB: [f64; N] = [11.9, 11.5, 8.98, 8.35, 8.31, 4.72, 6.04];
+/// Jubien et al.'s identified viscous friction per joint (spec 2.5), Nm s/rad.
+const VISCOUS: [f64; N] = [14.4, 15.3, 6.55, 11.0, 4.29, 2.26, 1.6];
+
+/// Settings of the simulated arm and of the KUKA controller around it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmParams {
+    /// Rotational stiffness holding the end-effector orientation. Unit: Nm/rad. Default 50.
+    pub rot_stiffness: f64,
+    /// Rotational damping. Unit: Nm s/rad. Default 0.12, about critical for the smallest
+    /// inertia it acts on (link 7 about the flange axis, 7e-5 kg m^2): a larger value makes
+    /// that mode faster than the integrator can follow.
+    pub rot_damping: f64,
+    /// Joint damping applied in the null space of the Jacobian (the redundant joint).
+    /// Unit: Nm s/rad. Default 1.
+    pub null_damping: f64,
+    /// Residual joint friction as a fraction of Jubien's identified values (spec 2.5):
+    /// what KUKA's torque control leaves uncompensated. Range [0, 1]. Default 0.05.
+    pub friction_fraction: f64,
+    /// Velocity at which Coulomb friction reaches 76 % of its value (tanh smoothing).
+    /// Unit: rad/s. Default 0.02.
+    pub friction_smoothing: f64,
+    /// Standard deviation of the white noise on the external force estimate, per axis.
+    /// Unit: N. Default 1.5 (spec 3.4).
+    pub force_noise: f64,
+    /// Constant bias of the external force estimate. Unit: N, base frame. Default (1, -1.5, 0.8).
+    pub force_bias: [f64; 3],
+    /// Below this smallest singular value of the translational Jacobian (m) the estimate is
+    /// flagged unreliable and reported as zero, as libfranka does near singularities.
+    /// Default 0.05.
+    pub singular_threshold: f64,
+    /// Seed of the sensor noise.
+    pub seed: u64,
+    /// Runge-Kutta sub-steps per period. Default 2 (0.5 ms at 1 kHz): the wrist's
+    /// rotational mode (about 850 rad/s, damped at 1700/s with the defaults) needs it.
+    pub substeps: usize,
+}
+
+impl Default for ArmParams {
+    fn default() -> Self {
+        Self {
+            rot_stiffness: 50.0,
+            rot_damping: 0.12,
+            null_damping: 1.0,
+            friction_fraction: 0.05,
+            friction_smoothing: 0.02,
+            force_noise: 1.5,
+            force_bias: [1.0, -1.5, 0.8],
+            singular_threshold: 0.05,
+            seed: 1,
+            substeps: 2,
+        }
+    }
+}
+
+/// What the robot reports each period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ArmMeasurement {
+    /// Joint positions, rad.
+    pub q: JointVector,
+    /// Joint velocities, rad/s.
+    pub qd: JointVector,
+    /// Flange position. Unit: m, base frame.
+    pub p: Vector3<f64>,
+    /// Flange velocity. Unit: m/s, base frame.
+    pub v: Vector3<f64>,
+    /// Estimated external force at the flange, with bias and noise. Unit: N, base frame.
+    /// Zero when not reliable.
+    pub f_ext_hat: Vector3<f64>,
+    /// Whether the estimate is reliable (away from singularities).
+    pub f_ext_reliable: bool,
+    /// A joint is beyond its position limit.
+    pub position_limit: bool,
+    /// A joint is beyond its velocity limit.
+    pub velocity_limit: bool,
+    /// A commanded joint torque was saturated at its limit during the last period.
+    pub torque_saturated: bool,
+    /// Task-space inertia of the flange position, `(J_v M^-1 J_v^T)^-1`. Unit: kg.
+    pub lambda: Matrix3<f64>,
+}
+
+/// The LWR4+ in the paper's set-up: gravity compensated; the commanded Cartesian force
+/// of eq. (10) applied through `J_v^T`; the orientation held by a rotational
+/// spring-damper; joint damping in the null space for the redundant joint. The KUKA terms
+/// are evaluated at every integration stage (KUKA's inner loop runs faster than 1 kHz);
+/// the commanded and the human force are held over the period. Integration: classical
+/// Runge-Kutta 4 over the period, in `substeps` pieces.
+#[derive(Debug, Clone)]
+pub struct SimulatedArm {
+    chain: Chain,
+    limits: JointLimits,
+    params: ArmParams,
+    q: JointVector,
+    qd: JointVector,
+    orientation: Matrix3<f64>,
+    rng: Rng,
+    saturated: bool,
+    substeps: usize,
+}
+
+fn rotation_error(r: &Matrix3<f64>, r_d: &Matrix3<f64>) -> Vector3<f64> {
+    // Axis-angle of r r_d^T, in the base frame.
+    nalgebra::Rotation3::from_matrix_unchecked(r * r_d.transpose()).scaled_axis()
+}
+
+impl SimulatedArm {
+    /// An arm at rest at `q0`, holding the flange orientation it has there.
+    pub fn new(chain: Chain, limits: JointLimits, params: ArmParams, q0: JointVector) -> Self {
+        let orientation = chain.flange(&q0).rotation;
+        Self {
+            chain,
+            limits,
+            rng: Rng::new(params.seed),
+            params,
+            q: q0,
+            qd: JointVector::zeros(),
+            orientation,
+            saturated: false,
+            substeps: params.substeps.max(1),
+        }
+    }
+
+    /// The rigid-body model.
+    pub fn chain(&self) -> &Chain {
+        &self.chain
+    }
+
+    /// Joint positions, rad.
+    pub fn q(&self) -> &JointVector {
+        &self.q
+    }
+
+    /// Joint velocities, rad/s.
+    pub fn qd(&self) -> &JointVector {
+        &self.qd
+    }
+
+    /// True flange position, m.
+    pub fn position(&self) -> Vector3<f64> {
+        self.chain.flange(&self.q).translation
+    }
+
+    /// True flange velocity, m/s.
+    pub fn velocity(&self) -> Vector3<f64> {
+        let j = self.chain.jacobian(&self.q);
+        j.fixed_rows::<3>(0) * self.qd
+    }
+
+    /// The measurement of this period, given the true external force `f_h` (N) acting
+    /// at the flange.
+    pub fn measure(&mut self, f_h: &Vector3<f64>) -> ArmMeasurement {
+        let j = self.chain.jacobian(&self.q);
+        let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
+        let jjt = jv * jv.transpose();
+        let sigma_min = jjt.symmetric_eigenvalues().min().max(0.0).sqrt();
+        let reliable = sigma_min >= self.params.singular_threshold;
+        let noise = Vector3::new(self.rng.normal(), self.rng.normal(), self.rng.normal())
+            * self.params.force_noise;
+        let f_ext_hat = if reliable {
+            f_h + Vector3::from(self.params.force_bias) + noise
+        } else {
+            Vector3::zeros()
+        };
+        let m = self.chain.mass_matrix(&self.q);
+        let lambda = m
+            .cholesky()
+            .and_then(|c| (jv * c.inverse() * jv.transpose()).try_inverse())
+            .unwrap_or_else(Matrix3::identity);
+        ArmMeasurement {
+            q: self.q,
+            qd: self.qd,
+            p: self.chain.flange(&self.q).translation,
+            v: jv * self.qd,
+            f_ext_hat,
+            f_ext_reliable: reliable,
+            position_limit: (0..N).any(|i| self.q[i].abs() > self.limits.position[i]),
+            velocity_limit: (0..N).any(|i| self.qd[i].abs() > self.limits.velocity[i]),
+            torque_saturated: self.saturated,
+            lambda,
+        }
+    }
+
+    /// Joint acceleration at state (q, qd): the KUKA controller's torques (Cartesian force
+    /// through `J_v^T`, orientation spring-damper through `J_w^T`, null-space damping,
+    /// saturated at the torque limits), residual friction and the human force. Gravity is
+    /// compensated exactly, so only the Coriolis/centrifugal bias remains.
+    fn acceleration(
+        &self,
+        q: &JointVector,
+        qd: &JointVector,
+        f_c: &Vector3<f64>,
+        f_h: &Vector3<f64>,
+    ) -> (JointVector, bool) {
+        let poses = self.chain.link_poses(q);
+        let j = self.chain.jacobian_at(&poses);
+        let jv = j.fixed_rows::<3>(0);
+        let jw = j.fixed_rows::<3>(3);
+        let omega = jw * qd;
+        let moment = -rotation_error(&poses[N - 1].rotation, &self.orientation)
+            * self.params.rot_stiffness
+            - omega * self.params.rot_damping;
+        let mut tau = jv.transpose() * f_c + jw.transpose() * moment;
+        // Null-space joint damping: (I - J^T (J J^T + l^2 I)^-1 J)(-D_n qd).
+        let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
+        let damping = -qd * self.params.null_damping;
+        if let Some(inv) = jjt.try_inverse() {
+            tau += damping - j.transpose() * (inv * (j * damping));
+        }
+        let mut saturated = false;
+        let c = self.params.friction_fraction;
+        for i in 0..N {
+            let limit = self.limits.torque[i];
+            if tau[i].abs() > limit {
+                tau[i] = tau[i].clamp(-limit, limit);
+                saturated = true;
+            }
+            tau[i] -= c
+                * (COULOMB[i] * (qd[i] / self.params.friction_smoothing).tanh()
+                    + VISCOUS[i] * qd[i]);
+        }
+        let tau = tau + jv.transpose() * f_h - self.chain.coriolis_torques_at(&poses, qd);
+        let qdd = self
+            .chain
+            .mass_matrix_at(&poses)
+            .cholesky()
+            .map(|m| m.solve(&tau))
+            .unwrap_or_else(JointVector::zeros);
+        (qdd, saturated)
+    }
+
+    /// Advances by `dt` (s) under the commanded force `f_c` and the human force `f_h`
+    /// (N, base frame, at the flange), both held over the period.
+    pub fn step(&mut self, f_c: &Vector3<f64>, f_h: &Vector3<f64>, dt: f64) {
+        let h = dt / self.substeps as f64;
+        let mut saturated = false;
+        for _ in 0..self.substeps {
+            let (q, v) = (self.q, self.qd);
+            let (a1, s1) = self.acceleration(&q, &v, f_c, f_h);
+            let (q2, v2) = (q + v * (h / 2.0), v + a1 * (h / 2.0));
+            let (a2, s2) = self.acceleration(&q2, &v2, f_c, f_h);
+            let (q3, v3) = (q + v2 * (h / 2.0), v + a2 * (h / 2.0));
+            let (a3, s3) = self.acceleration(&q3, &v3, f_c, f_h);
+            let (q4, v4) = (q + v3 * h, v + a3 * h);
+            let (a4, s4) = self.acceleration(&q4, &v4, f_c, f_h);
+            self.q = q + (v + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
+            self.qd = v + (a1 + a2 * 2.0 + a3 * 2.0 + a4) * (h / 6.0);
+            saturated |= s1 || s2 || s3 || s4;
+        }
+        self.saturated = saturated;
+    }
+}
