@@ -3,7 +3,7 @@
 
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
 
-use crate::chain::{Chain, JointVector, N};
+use crate::chain::{Chain, JointVector, MassMatrix, N};
 use crate::lwr4::JointLimits;
 use crate::rng::Rng;
 
@@ -41,7 +41,7 @@ pub struct ArmParams {
     pub singular_threshold: f64,
     /// Seed of the sensor noise.
     pub seed: u64,
-    /// Runge-Kutta sub-steps per period. Default 2 (0.5 ms at 1 kHz): the wrist's
+    /// Integration sub-steps per period. Default 4 (0.25 ms at 1 kHz): the wrist's
     /// rotational mode (about 850 rad/s, damped at 1700/s with the defaults) needs it.
     pub substeps: usize,
 }
@@ -58,7 +58,7 @@ impl Default for ArmParams {
             force_bias: [1.0, -1.5, 0.8],
             singular_threshold: 0.05,
             seed: 1,
-            substeps: 2,
+            substeps: 4,
         }
     }
 }
@@ -92,9 +92,8 @@ pub struct ArmMeasurement {
 /// The LWR4+ in the paper's set-up: gravity compensated; the commanded Cartesian force
 /// of eq. (10) applied through `J_v^T`; the orientation held by a rotational
 /// spring-damper; joint damping in the null space for the redundant joint. The KUKA terms
-/// are evaluated at every integration stage (KUKA's inner loop runs faster than 1 kHz);
-/// the commanded and the human force are held over the period. Integration: classical
-/// Runge-Kutta 4 over the period, in `substeps` pieces.
+/// are evaluated at every integration sub-step (KUKA's inner loop runs faster than 1 kHz);
+/// the commanded and the human force are held over the period.
 #[derive(Debug, Clone)]
 pub struct SimulatedArm {
     chain: Chain,
@@ -106,6 +105,28 @@ pub struct SimulatedArm {
     rng: Rng,
     saturated: bool,
     substeps: usize,
+    last_mass: Option<nalgebra::Cholesky<f64, nalgebra::Const<N>>>,
+}
+
+/// The quantities held over a period's sub-steps.
+struct Frozen {
+    mass: Option<nalgebra::Cholesky<f64, nalgebra::Const<N>>>,
+    null_projector: MassMatrix,
+}
+
+/// Smallest eigenvalue of a symmetric 3 x 3 matrix (closed form, Smith 1961).
+fn smallest_eigenvalue(a: &Matrix3<f64>) -> f64 {
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let q = a.trace() / 3.0;
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if p == 0.0 {
+        return q;
+    }
+    let b = (a - Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
 }
 
 fn rotation_error(r: &Matrix3<f64>, r_d: &Matrix3<f64>) -> Vector3<f64> {
@@ -127,6 +148,7 @@ impl SimulatedArm {
             orientation,
             saturated: false,
             substeps: params.substeps.max(1),
+            last_mass: None,
         }
     }
 
@@ -159,10 +181,10 @@ impl SimulatedArm {
     /// The measurement of this period, given the true external force `f_h` (N) acting
     /// at the flange.
     pub fn measure(&mut self, f_h: &Vector3<f64>) -> ArmMeasurement {
-        let j = self.chain.jacobian(&self.q);
+        let poses = self.chain.link_poses(&self.q);
+        let j = self.chain.jacobian_at(&poses);
         let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
-        let jjt = jv * jv.transpose();
-        let sigma_min = jjt.symmetric_eigenvalues().min().max(0.0).sqrt();
+        let sigma_min = smallest_eigenvalue(&(jv * jv.transpose())).max(0.0).sqrt();
         let reliable = sigma_min >= self.params.singular_threshold;
         let noise = Vector3::new(self.rng.normal(), self.rng.normal(), self.rng.normal())
             * self.params.force_noise;
@@ -171,15 +193,21 @@ impl SimulatedArm {
         } else {
             Vector3::zeros()
         };
-        let m = self.chain.mass_matrix(&self.q);
-        let lambda = m
-            .cholesky()
-            .and_then(|c| (jv * c.inverse() * jv.transpose()).try_inverse())
+        // Lambda = (J_v M^-1 J_v^T)^-1, with the mass matrix of the last sub-step (at most
+        // half a period old) when there is one.
+        let mass = match self.last_mass.take() {
+            Some(m) => Some(m),
+            None => self.chain.mass_matrix_at(&poses).cholesky(),
+        };
+        let lambda = mass
+            .as_ref()
+            .and_then(|m| (jv * m.solve(&jv.transpose())).try_inverse())
             .unwrap_or_else(Matrix3::identity);
+        self.last_mass = mass;
         ArmMeasurement {
             q: self.q,
             qd: self.qd,
-            p: self.chain.flange(&self.q).translation,
+            p: poses[N - 1].translation,
             v: jv * self.qd,
             f_ext_hat,
             f_ext_reliable: reliable,
@@ -193,13 +221,17 @@ impl SimulatedArm {
     /// Joint acceleration at state (q, qd): the KUKA controller's torques (Cartesian force
     /// through `J_v^T`, orientation spring-damper through `J_w^T`, null-space damping,
     /// saturated at the torque limits), residual friction and the human force. Gravity is
-    /// compensated exactly, so only the Coriolis/centrifugal bias remains.
+    /// compensated exactly, so only the Coriolis/centrifugal bias remains. The mass matrix
+    /// and the null-space projector are those of the period's start (`frozen`): over
+    /// 1 ms the joints move by about 1e-4 rad and both change by far less than the
+    /// integration error, at a fraction of the cost.
     fn acceleration(
         &self,
         q: &JointVector,
         qd: &JointVector,
         f_c: &Vector3<f64>,
         f_h: &Vector3<f64>,
+        frozen: &Frozen,
     ) -> (JointVector, bool) {
         let poses = self.chain.link_poses(q);
         let j = self.chain.jacobian_at(&poses);
@@ -209,13 +241,9 @@ impl SimulatedArm {
         let moment = -rotation_error(&poses[N - 1].rotation, &self.orientation)
             * self.params.rot_stiffness
             - omega * self.params.rot_damping;
-        let mut tau = jv.transpose() * f_c + jw.transpose() * moment;
-        // Null-space joint damping: (I - J^T (J J^T + l^2 I)^-1 J)(-D_n qd).
-        let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
-        let damping = -qd * self.params.null_damping;
-        if let Some(inv) = jjt.try_inverse() {
-            tau += damping - j.transpose() * (inv * (j * damping));
-        }
+        let mut tau = jv.transpose() * f_c
+            + jw.transpose() * moment
+            + frozen.null_projector * (-qd * self.params.null_damping);
         let mut saturated = false;
         let c = self.params.friction_fraction;
         for i in 0..N {
@@ -229,33 +257,58 @@ impl SimulatedArm {
                     + VISCOUS[i] * qd[i]);
         }
         let tau = tau + jv.transpose() * f_h - self.chain.coriolis_torques_at(&poses, qd);
-        let qdd = self
-            .chain
-            .mass_matrix_at(&poses)
-            .cholesky()
+        let qdd = frozen
+            .mass
+            .as_ref()
             .map(|m| m.solve(&tau))
             .unwrap_or_else(JointVector::zeros);
         (qdd, saturated)
     }
 
+    fn freeze(&self) -> Frozen {
+        let poses = self.chain.link_poses(&self.q);
+        let j = self.chain.jacobian_at(&poses);
+        // Null-space projector for torques: I - J^T (J J^T + l^2 I)^-1 J.
+        let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
+        let null_projector = match jjt.try_inverse() {
+            Some(inv) => MassMatrix::identity() - j.transpose() * inv * j,
+            None => MassMatrix::zeros(),
+        };
+        Frozen {
+            mass: self.chain.mass_matrix_at(&poses).cholesky(),
+            null_projector,
+        }
+    }
+
     /// Advances by `dt` (s) under the commanded force `f_c` and the human force `f_h`
-    /// (N, base frame, at the flange), both held over the period.
+    /// (N, base frame, at the flange), both held over the period. Semi-implicit
+    /// (symplectic) Euler in `substeps` pieces: stable for the wrist's stiff, damped
+    /// rotational mode where explicit schemes of the same cost are not, and free of the
+    /// energy drift of explicit Euler.
     pub fn step(&mut self, f_c: &Vector3<f64>, f_h: &Vector3<f64>, dt: f64) {
         let h = dt / self.substeps as f64;
+        let frozen = self.freeze();
         let mut saturated = false;
         for _ in 0..self.substeps {
-            let (q, v) = (self.q, self.qd);
-            let (a1, s1) = self.acceleration(&q, &v, f_c, f_h);
-            let (q2, v2) = (q + v * (h / 2.0), v + a1 * (h / 2.0));
-            let (a2, s2) = self.acceleration(&q2, &v2, f_c, f_h);
-            let (q3, v3) = (q + v2 * (h / 2.0), v + a2 * (h / 2.0));
-            let (a3, s3) = self.acceleration(&q3, &v3, f_c, f_h);
-            let (q4, v4) = (q + v3 * h, v + a3 * h);
-            let (a4, s4) = self.acceleration(&q4, &v4, f_c, f_h);
-            self.q = q + (v + v2 * 2.0 + v3 * 2.0 + v4) * (h / 6.0);
-            self.qd = v + (a1 + a2 * 2.0 + a3 * 2.0 + a4) * (h / 6.0);
-            saturated |= s1 || s2 || s3 || s4;
+            let (a, sat) = self.acceleration(&self.q, &self.qd, f_c, f_h, &frozen);
+            self.qd += a * h;
+            self.q += self.qd * h;
+            saturated |= sat;
         }
+        self.last_mass = frozen.mass;
         self.saturated = saturated;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_eigenvalue_matches_the_iterative_one() {
+        let m = Matrix3::new(2.0, 0.3, -0.1, 0.3, 1.5, 0.2, -0.1, 0.2, 0.4);
+        let expected = m.symmetric_eigenvalues().min();
+        assert!((smallest_eigenvalue(&m) - expected).abs() < 1e-12);
+        assert_eq!(smallest_eigenvalue(&Matrix3::identity()), 1.0);
     }
 }

@@ -58,6 +58,23 @@ pub struct Chain {
     pub gravity: Vector3<f64>,
 }
 
+/// `r <- r * Rot(axis, angle)`. Axes along a coordinate axis (all of the LWR4+'s) only mix
+/// two columns of `r`; any other axis takes the general rotation.
+fn rotate_about(r: &mut Matrix3<f64>, axis: &Vector3<f64>, angle: f64) {
+    let coordinate =
+        (0..3).find(|&k| axis[k].abs() == 1.0 && axis.iter().filter(|c| **c == 0.0).count() == 2);
+    let Some(k) = coordinate else {
+        *r *= rotation(axis, angle);
+        return;
+    };
+    let (s, c) = (angle * axis[k]).sin_cos();
+    // Rotation about coordinate axis k turns column a towards column b.
+    let (a, b) = ((k + 1) % 3, (k + 2) % 3);
+    let (ca, cb) = (r.column(a).into_owned(), r.column(b).into_owned());
+    r.set_column(a, &(ca * c + cb * s));
+    r.set_column(b, &(cb * c - ca * s));
+}
+
 fn rotation(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), angle).into_inner()
 }
@@ -77,7 +94,7 @@ impl Chain {
         }; N];
         for i in 0..N {
             p += r * self.joints[i].origin;
-            r *= rotation(&self.joints[i].axis, q[i]);
+            rotate_about(&mut r, &self.joints[i].axis, q[i]);
             out[i] = Pose {
                 rotation: r,
                 translation: p,

@@ -11,12 +11,15 @@ mod arm;
 mod chain;
 mod human;
 mod lwr4;
+mod plant;
 mod point_mass;
 mod rng;
+pub mod scenario;
 
 pub use arm::{ArmMeasurement, ArmParams, SimulatedArm};
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkPoses, MassMatrix, Pose};
 pub use human::{HandParams, Intention, VirtualHuman};
 pub use lwr4::{JOINT_NAMES, JointLimits, centro_epiaggio_kinematics, isir, limits_set_a};
+pub use plant::{Plant, PlantKind, Sensed, SensedPointMass, home, home_position, make_plant};
 pub use point_mass::PointMass;
 pub use rng::Rng;

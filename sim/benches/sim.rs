@@ -1,0 +1,44 @@
+//! One control period of the simulated LWR4+: measurement, controller, KUKA layer and
+//! dynamics. The `repair` scenario's speed-up over real time is 1 ms / this.
+#![allow(missing_docs)] // criterion_group! generates undocumented items
+
+use std::hint::black_box;
+
+use control::{ControlInput, Controller, ControllerParams, TrainOptions, Vec3, train};
+use criterion::{Criterion, criterion_group, criterion_main};
+use sim::scenario::reference_demonstration;
+use sim::{ArmParams, Plant, SimulatedArm, home, isir, limits_set_a};
+
+fn sim_step_lwr4(c: &mut Criterion) {
+    let model = train(&reference_demonstration(13.7), &TrainOptions::default()).unwrap();
+    let fresh = || {
+        (
+            Controller::new(model.clone(), ControllerParams::default()).unwrap(),
+            SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home()),
+        )
+    };
+    let (mut ctl, mut arm) = fresh();
+    let mut i = 0u64;
+    c.bench_function("sim_step_lwr4", |b| {
+        b.iter(|| {
+            i += 1;
+            if i.is_multiple_of(10_000) {
+                (ctl, arm) = fresh();
+            }
+            let f_h = Vec3::new(0.0, if i % 5000 > 2500 { 15.0 } else { 0.0 }, 0.0);
+            let s = arm.sense(&f_h);
+            let out = ctl.step(&ControlInput {
+                p: s.p,
+                v: s.v,
+                f_ext: s.f_ext_hat,
+                dt: 1e-3,
+                model: Some(s.model),
+            });
+            arm.advance(&out.f_c, &f_h, 1e-3);
+            black_box(out.k)
+        })
+    });
+}
+
+criterion_group!(benches, sim_step_lwr4);
+criterion_main!(benches);
