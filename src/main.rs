@@ -2,6 +2,7 @@
 //! interaction. Subcommands train and replay DMPs offline; later ones start the system.
 
 mod cli;
+mod plot;
 
 use std::process::ExitCode;
 

@@ -40,5 +40,16 @@ fn sim_step_lwr4(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, sim_step_lwr4);
+/// The whole `repair` scenario on the LWR4+ (23 s of simulated time, training included).
+fn scenario_repair(c: &mut Criterion) {
+    let config = sim::scenario::ScenarioConfig::default();
+    let mut group = c.benchmark_group("scenario");
+    group.sample_size(20);
+    group.bench_function("repair_lwr4", |b| {
+        b.iter(|| black_box(sim::scenario::run(sim::scenario::ScenarioName::Repair, &config)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sim_step_lwr4, scenario_repair);
 criterion_main!(benches);

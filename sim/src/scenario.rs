@@ -376,11 +376,8 @@ pub fn path_distance_rms(a: &[Vec3], b: &[Vec3]) -> f64 {
         return f64::NAN;
     }
     let mut sum = 0.0;
-    let mut hint = 0usize;
     for p in a {
-        // Search a window around the previous match first, then everywhere if needed.
         let mut best = f64::INFINITY;
-        let mut best_i = hint;
         for i in 0..b.len() - 1 {
             let (s0, s1) = (b[i], b[i + 1]);
             let d = s1 - s0;
@@ -389,13 +386,8 @@ pub fn path_distance_rms(a: &[Vec3], b: &[Vec3]) -> f64 {
             } else {
                 0.0
             };
-            let dist = (p - (s0 + d * u)).norm_squared();
-            if dist < best {
-                best = dist;
-                best_i = i;
-            }
+            best = best.min((p - (s0 + d * u)).norm_squared());
         }
-        hint = best_i;
         sum += best;
     }
     (sum / a.len() as f64).sqrt()
@@ -712,7 +704,7 @@ fn repair_figures(
     let original: Vec<Vec3> = (0..=1370)
         .map(|i| path(i as f64 * tau_s / 1370.0))
         .collect();
-    let executed: Vec<Vec3> = decimate(c.rows.iter().map(|r| r.p), 10);
+    let executed: Vec<Vec3> = decimate(c.rows.iter().map(|r| r.p), 50);
     let peak = executed
         .iter()
         .map(|p| path_distance_rms(std::slice::from_ref(p), &original))

@@ -1,14 +1,12 @@
 //! `phri dmp train` and `phri dmp rollout`.
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use clap::Subcommand;
 use control::{Demonstration, DmpModel, DmpParams, TrainOptions, train_and_evaluate};
 
-use super::CliError;
+use super::{CliError, write_atomically};
 
 #[derive(Debug, Subcommand)]
 pub enum DmpCommand {
@@ -101,32 +99,4 @@ fn cli_name(msg: &str) -> String {
 fn read(path: &Path) -> Result<String, CliError> {
     fs::read_to_string(path)
         .map_err(|e| CliError::Input(format!("{}: cannot read: {e}", path.display())))
-}
-
-/// Writes through a temporary file in the same directory and renames it into place, so
-/// a failure never leaves a half-written output.
-fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
-        _ => PathBuf::from("."),
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| CliError::Input(format!("{}: not a file name", path.display())))?;
-    let tmp = dir.join(format!(
-        ".{}.tmp{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let result = (|| -> anyhow::Result<()> {
-        let mut f = fs::File::create(&tmp).with_context(|| format!("create {}", tmp.display()))?;
-        f.write_all(bytes)?;
-        f.sync_all()?;
-        fs::rename(&tmp, path).with_context(|| format!("rename to {}", path.display()))?;
-        Ok(())
-    })();
-    if result.is_err() {
-        let _ = fs::remove_file(&tmp);
-    }
-    result.map_err(CliError::Other)
 }

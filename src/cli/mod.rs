@@ -1,8 +1,14 @@
 //! Argument parsing and dispatch for the `phri` command.
 
 mod dmp;
+mod sim;
 
 use std::fmt;
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
 
 use clap::{Parser, Subcommand};
 
@@ -19,12 +25,15 @@ enum Command {
     /// Train and replay dynamical movement primitives offline.
     #[command(subcommand)]
     Dmp(dmp::DmpCommand),
+    /// Run a simulated experiment of the paper; writes trace.csv, summary.json and figures.
+    Sim(sim::SimArgs),
 }
 
 /// Runs the parsed command.
 pub fn run(args: Args) -> Result<(), CliError> {
     match args.command {
         Command::Dmp(cmd) => dmp::run(cmd),
+        Command::Sim(args) => sim::run_cli(args),
     }
 }
 
@@ -61,4 +70,32 @@ impl From<anyhow::Error> for CliError {
     fn from(err: anyhow::Error) -> Self {
         CliError::Other(err)
     }
+}
+
+/// Writes through a temporary file in the same directory and renames it into place, so
+/// a failure never leaves a half-written output.
+pub(crate) fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| CliError::Input(format!("{}: not a file name", path.display())))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let result = (|| -> anyhow::Result<()> {
+        let mut f = fs::File::create(&tmp).with_context(|| format!("create {}", tmp.display()))?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path).with_context(|| format!("rename to {}", path.display()))?;
+        Ok(())
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.map_err(CliError::Other)
 }

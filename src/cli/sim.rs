@@ -1,0 +1,250 @@
+//! `phri sim`: run a scenario of the paper in the simulator and write its trace, summary
+//! and figures.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use sim::PlantKind;
+use sim::scenario::{Cycle, ScenarioConfig, ScenarioName, ScenarioOutput, TRACE_COLUMNS};
+
+use super::{CliError, write_atomically};
+use crate::plot::{COLORS, Panel, Series, paths, stacked};
+
+#[derive(Debug, Args)]
+pub struct SimArgs {
+    /// The scenario: autonomous, repair, faster-user, slower-user, teach or retrain.
+    #[arg(long, value_parser = parse_scenario)]
+    scenario: ScenarioName,
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Robot model: lwr4 (7 joints, KUKA layer) or point-mass (eq. 7).
+    #[arg(long, default_value = "lwr4", value_parser = parse_plant)]
+    plant: PlantKind,
+    /// Residual joint friction as a fraction of the identified values (lwr4 only).
+    #[arg(long, default_value_t = sim::ArmParams::default().friction_fraction)]
+    friction: f64,
+    /// Feed the desired motion forward through the Cartesian model, eq. (10).
+    #[arg(long)]
+    feedforward: bool,
+    /// Seed of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Skip the PNG figures.
+    #[arg(long)]
+    no_figures: bool,
+}
+
+fn parse_scenario(s: &str) -> Result<ScenarioName, String> {
+    s.parse()
+}
+
+fn parse_plant(s: &str) -> Result<PlantKind, String> {
+    match s {
+        "lwr4" => Ok(PlantKind::Lwr4),
+        "point-mass" => Ok(PlantKind::PointMass),
+        _ => Err(format!("unknown plant `{s}` (lwr4 or point-mass)")),
+    }
+}
+
+pub fn run_cli(args: SimArgs) -> Result<(), CliError> {
+    if !(0.0..=1.0).contains(&args.friction) {
+        return Err(CliError::Input(format!(
+            "--friction = {} is outside the allowed range [0, 1]",
+            args.friction
+        )));
+    }
+    let mut config = ScenarioConfig {
+        plant: args.plant,
+        ..ScenarioConfig::default()
+    };
+    config.arm.friction_fraction = args.friction;
+    config.arm.seed = args.seed;
+    config.controller.impedance.feedforward = args.feedforward;
+    let output = sim::scenario::run(args.scenario, &config);
+
+    std::fs::create_dir_all(&args.out).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot create the directory: {e}",
+            args.out.display()
+        ))
+    })?;
+    write_atomically(
+        &args.out.join("trace.csv"),
+        trace_csv(&output.cycles).as_bytes(),
+    )?;
+    let summary = serde_json::to_string_pretty(&output.summary)
+        .map_err(|e| CliError::Other(anyhow::anyhow!("summary: {e}")))?;
+    write_atomically(&args.out.join("summary.json"), summary.as_bytes())?;
+    if !args.no_figures {
+        figures(&args.out, &output, &config).map_err(CliError::Other)?;
+    }
+    println!(
+        "{} ({} cycle(s)) -> {}",
+        args.scenario,
+        output.cycles.len(),
+        args.out.display()
+    );
+    for (name, value) in &output.summary.figures {
+        println!("  {name}: {value:.4}");
+    }
+    Ok(())
+}
+
+/// The trace: the columns of [`TRACE_COLUMNS`] and the cycle number, one row per period.
+pub fn trace_csv(cycles: &[Cycle]) -> String {
+    let mut out = String::with_capacity(cycles.iter().map(|c| c.rows.len()).sum::<usize>() * 300);
+    out.push_str(&TRACE_COLUMNS.join(","));
+    out.push_str(",cycle\n");
+    for (n, cycle) in cycles.iter().enumerate() {
+        for row in &cycle.rows {
+            for v in row.values() {
+                // Writing into a String cannot fail.
+                let _ = write!(out, "{v},");
+            }
+            let _ = writeln!(out, "{}", n + 1);
+        }
+    }
+    out
+}
+
+fn every<T: Copy>(items: &[T], n: usize) -> Vec<T> {
+    items.iter().step_by(n.max(1)).copied().collect()
+}
+
+fn figures(dir: &Path, output: &ScenarioOutput, config: &ScenarioConfig) -> anyhow::Result<()> {
+    let k_max = config.controller.stiffness.k_max;
+    let tau_s = config.tau_s;
+    let many = output.cycles.len() > 1;
+    for (n, cycle) in output.cycles.iter().enumerate() {
+        let prefix = if many {
+            format!("cycle{}_", n + 1)
+        } else {
+            String::new()
+        };
+        let rows = every(&cycle.rows, 10);
+        let series = |label, color, f: &dyn Fn(&sim::scenario::TraceRow) -> f64| Series {
+            label,
+            points: rows.iter().map(|r| (r.t, f(r))).collect(),
+            color,
+        };
+        let axes = ["x", "y", "z"];
+        let mut tracking: Vec<Panel> = (0..3)
+            .map(|a| Panel {
+                y_label: axes[a],
+                series: vec![
+                    series("p (m)", COLORS[0], &|r| r.p[a]),
+                    series("p_d (m)", COLORS[1], &|r| r.pd[a]),
+                ],
+                marks: vec![],
+            })
+            .collect();
+        tracking.push(Panel {
+            y_label: "|p - p_d| (mm)",
+            series: vec![series("|e|", COLORS[2], &|r| (r.p - r.pd).norm() * 1e3)],
+            marks: vec![],
+        });
+        stacked(
+            &dir.join(format!("{prefix}tracking.png")),
+            "Position and tracking error (Fig. 3, 5)",
+            "t (s)",
+            &tracking,
+        )?;
+        stacked(
+            &dir.join(format!("{prefix}stiffness.png")),
+            "Variable stiffness, force and error (Fig. 4, 6)",
+            "t (s)",
+            &[
+                Panel {
+                    y_label: "k (N/m)",
+                    series: vec![series("k", COLORS[0], &|r| r.k)],
+                    marks: vec![(k_max, "k_max")],
+                },
+                Panel {
+                    y_label: "force (N)",
+                    series: vec![
+                        series("|F_h| true", COLORS[1], &|r| r.fh.norm()),
+                        series("|f| conditioned", COLORS[2], &|r| r.f.norm()),
+                    ],
+                    marks: vec![],
+                },
+                Panel {
+                    y_label: "|e| (mm)",
+                    series: vec![series("|e|", COLORS[3], &|r| (r.p - r.pd).norm() * 1e3)],
+                    marks: vec![],
+                },
+            ],
+        )?;
+        let clip = 4.0 * tau_s;
+        stacked(
+            &dir.join(format!("{prefix}timing.png")),
+            "Phase and duration (Fig. 4, 8)",
+            "t (s)",
+            &[
+                Panel {
+                    y_label: "phase x",
+                    series: vec![series("x", COLORS[0], &|r| r.x)],
+                    marks: vec![],
+                },
+                Panel {
+                    y_label: "tau (s, clipped at 4 tau_s)",
+                    series: vec![series("tau", COLORS[1], &|r| r.tau.min(clip))],
+                    marks: vec![(tau_s, "tau_s")],
+                },
+            ],
+        )?;
+        stacked(
+            &dir.join(format!("{prefix}tank.png")),
+            "Energy tank and control input (Fig. 7, 9)",
+            "t (s)",
+            &[
+                Panel {
+                    y_label: "p_t (J)",
+                    series: vec![series("tank energy", COLORS[0], &|r| r.tank)],
+                    marks: vec![],
+                },
+                Panel {
+                    y_label: "|u_c| (N)",
+                    series: vec![series("|u_c|", COLORS[4], &|r| r.uc_norm)],
+                    marks: vec![],
+                },
+            ],
+        )?;
+    }
+    let to3 = |v: &control::Vec3| [v.x, v.y, v.z];
+    let mut lines = vec![(
+        "demonstration",
+        every(output.demonstration.positions(), 10)
+            .iter()
+            .map(to3)
+            .collect::<Vec<_>>(),
+        COLORS[3],
+    )];
+    for (n, cycle) in output.cycles.iter().enumerate() {
+        let label = match (n, many) {
+            (0, false) => "executed p",
+            (0, true) => "cycle 1 p",
+            _ => "cycle 2 p",
+        };
+        if n == 0 {
+            lines.push((
+                "DMP p_d",
+                every(&cycle.rows, 10).iter().map(|r| to3(&r.pd)).collect(),
+                COLORS[1],
+            ));
+        }
+        lines.push((
+            label,
+            every(&cycle.rows, 10).iter().map(|r| to3(&r.p)).collect(),
+            COLORS[if n == 0 { 0 } else { 2 }],
+        ));
+    }
+    paths(
+        &dir.join("path.png"),
+        "Paths: demonstrated, DMP reference, executed (Fig. 5)",
+        &[("x (m)", "y (m)", 0, 1), ("y (m)", "z (m)", 1, 2)],
+        &lines,
+    )?;
+    Ok(())
+}
