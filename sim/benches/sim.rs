@@ -46,7 +46,12 @@ fn scenario_repair(c: &mut Criterion) {
     let mut group = c.benchmark_group("scenario");
     group.sample_size(20);
     group.bench_function("repair_lwr4", |b| {
-        b.iter(|| black_box(sim::scenario::run(sim::scenario::ScenarioName::Repair, &config)))
+        b.iter(|| {
+            black_box(sim::scenario::run(
+                sim::scenario::ScenarioName::Repair,
+                &config,
+            ))
+        })
     });
     group.finish();
 }

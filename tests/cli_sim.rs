@@ -1,0 +1,92 @@
+//! `phri sim` as a user runs it: the real binary writes the trace, summary and figures.
+
+use std::process::Command;
+
+fn phri(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_phri"))
+        .args(args)
+        .output()
+        .expect("run phri")
+}
+
+const COLUMNS: &str = "t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x,pd_y,pd_z,vd_x,vd_y,vd_z,v_x,v_y,v_z,f_x,f_y,f_z,fh_x,fh_y,fh_z,uc_norm";
+
+#[test]
+fn every_scenario_writes_its_trace_summary_and_figures() {
+    let dir = tempfile::tempdir().unwrap();
+    for scenario in [
+        "autonomous",
+        "repair",
+        "faster-user",
+        "slower-user",
+        "teach",
+        "retrain",
+    ] {
+        let out_dir = dir.path().join(scenario);
+        let out = phri(&[
+            "sim",
+            "--scenario",
+            scenario,
+            "--out",
+            out_dir.to_str().unwrap(),
+        ]);
+        assert!(
+            out.status.success(),
+            "{scenario}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let trace = std::fs::read_to_string(out_dir.join("trace.csv")).unwrap();
+        let mut lines = trace.lines();
+        let header = lines.next().unwrap();
+        assert!(header.starts_with(COLUMNS), "{header}");
+        let rows: Vec<&str> = lines.collect();
+        assert!(rows.len() > 10_000, "{scenario}: {} rows", rows.len());
+        assert!(rows.iter().all(|r| r.split(',').count() == 27));
+        let summary: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(summary["scenario"], scenario);
+        assert_eq!(
+            summary["config"]["controller"]["stiffness"]["k_max"],
+            2000.0
+        );
+        assert!(summary["figures"].as_object().unwrap().len() >= 4);
+        let figures: Vec<_> = std::fs::read_dir(&out_dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.path().extension().is_some_and(|x| x == "png"))
+            .collect();
+        assert!(figures.len() >= 5, "{scenario}: {} figures", figures.len());
+        for f in figures {
+            let bytes = std::fs::read(f.path()).unwrap();
+            assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+        }
+    }
+}
+
+#[test]
+fn bad_arguments_exit_2_with_a_message() {
+    let dir = tempfile::tempdir().unwrap();
+    let out_dir = dir.path().join("x");
+    let out = phri(&[
+        "sim",
+        "--scenario",
+        "dance",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("unknown scenario `dance`"));
+    let out = phri(&[
+        "sim",
+        "--scenario",
+        "repair",
+        "--friction",
+        "2",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--friction = 2 is outside"));
+    assert!(!out_dir.exists(), "nothing may be written");
+}
