@@ -4,6 +4,8 @@
 //! `lwr_description/model/kuka_lwr.urdf.xacro`; link masses, centres of mass and inertias
 //! from the ISIR SolidWorks export, kuka-isir/rtt_lwr `lwr_description/urdf/lwr.urdf.xacro`
 //! at commit da09857 (licence CeCILL-C), rounded to five digits as in the spec's table 2.2.
+//! The same model ships as a URDF, `sim/urdf/lwr4plus.urdf`; `sim/tests/urdf.rs` parses it
+//! with urdf-rs and checks these constants against it.
 
 #![allow(clippy::needless_range_loop)] // per-joint arrays built in step
 
