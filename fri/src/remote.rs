@@ -478,7 +478,7 @@ impl RemoteSession {
             .as_ref()
             .map(|m| m.desired_msr_sample_time)
             .filter(|t| t.is_finite() && *t > 0.0 && *t <= 1.0)
-            .map_or(self.config.nominal_period, |t| Duration::from_secs_f32(t))
+            .map_or(self.config.nominal_period, Duration::from_secs_f32)
     }
 
     /// Checks for missing measurements at `now`.
