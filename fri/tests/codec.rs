@@ -1,4 +1,5 @@
 //! The wire format field by field (fri.md sections 3-5), round trips and hostile input.
+#![allow(clippy::field_reassign_with_default)] // field-by-field markers read best as assignments
 
 use fri::{
     CMD_SIZE, CmdFlags, Command, ControlScheme, DecodeError, FriState, MSR_SIZE, Measurement,
