@@ -335,10 +335,11 @@ impl KrcSession {
     }
 
     fn run_program(&mut self, robot: &Measurement) {
-        let (request, strategy) = self
-            .command
-            .as_ref()
-            .map_or((0, 0), |c| (c.krl.int[0], c.krl.int[1]));
+        // Only a received answer says anything about the remote's wishes.
+        let Some((request, strategy)) = self.command.as_ref().map(|c| (c.krl.int[0], c.krl.int[1]))
+        else {
+            return;
+        };
         match self.state {
             FriState::Monitor => {
                 let wanted = match strategy {
