@@ -10,6 +10,7 @@
 
 pub mod convert;
 mod datagram;
+pub mod drive;
 mod events;
 mod krc;
 mod remote;

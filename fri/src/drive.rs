@@ -1,0 +1,273 @@
+//! The two ways the paper's controller drives the arm through FRI, from the commanded force
+//! `F_c` of eq. (10) and what the controller measured.
+//!
+//! - **Torque mode** (JNT_IMP, zero joint stiffness and damping): `tau = J^T [F_c; M] +
+//!   (I - J^T (J J^T)^-1 J)(-D_n q_dot)`, with the Jacobian the controller sends and
+//!   `M = -K_r log(R R_d^T) - D_r w` holding the orientation. This realizes eq. (10) with the
+//!   paper's D_d exactly.
+//! - **Cartesian impedance mode** (CART_IMP): pose `p_d` with the held orientation,
+//!   translational stiffness `K_c + beta k`, KUKA's normalised damping, and an additional
+//!   force. KUKA designs its damping from a damping ratio and the Cartesian inertia
+//!   (specs/lwr4.md 3.3): per axis `D_kuka = 2 xi sqrt(K Lambda_ii)`. The paper's D_d maps
+//!   to `xi = D_d / (2 sqrt(K Lambda_ii))`, clamped to KUKA's [0.1, 1]; what the clamp cannot
+//!   express, and the damping of the reference velocity (KUKA damps the measured velocity,
+//!   eq. (10) the error velocity), go into the additional force:
+//!   `F_add = D_d p_d_dot - (D_d - D_kuka) p_dot`.
+
+use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
+
+use crate::convert::{
+    Frame, Joints, frame_from_kuka, jacobian_from_kuka, joints_from_kuka, mass_matrix_from_kuka,
+};
+use crate::datagram::Measurement;
+use crate::remote::Setpoint;
+use crate::wire::JOINTS;
+
+/// How the orientation is held while the paper's controller drives the position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OrientationHold {
+    /// The orientation to hold.
+    pub rotation: Matrix3<f64>,
+    /// Rotational stiffness, Nm/rad.
+    pub stiffness: f64,
+    /// Rotational damping (torque mode, Nm s/rad) or normalised damping (Cartesian mode).
+    pub damping: f64,
+}
+
+/// Axis-angle of `r r_d^T` in the base frame, finite for matrices orthonormal only up to
+/// rounding.
+pub fn rotation_error(r: &Matrix3<f64>, r_d: &Matrix3<f64>) -> Vector3<f64> {
+    let e = r * r_d.transpose();
+    let v = Vector3::new(
+        e[(2, 1)] - e[(1, 2)],
+        e[(0, 2)] - e[(2, 0)],
+        e[(1, 0)] - e[(0, 1)],
+    ) * 0.5;
+    let s = v.norm();
+    if s < 1e-12 {
+        return v;
+    }
+    v * (s.atan2((e.trace() - 1.0) * 0.5) / s)
+}
+
+/// Torque mode: the additional joint torques for force `f_c` (N, base frame) given the
+/// measurement, the estimated joint velocity `qd` (rad/s, from differentiating msrJntPos)
+/// and null-space damping `null_damping` (Nm s/rad).
+pub fn torque_setpoint(
+    m: &Measurement,
+    f_c: &Vector3<f64>,
+    qd: &Joints,
+    hold: &OrientationHold,
+    null_damping: f64,
+) -> Setpoint {
+    let j = jacobian_from_kuka(&m.jacobian);
+    let frame = frame_from_kuka(&m.msr_cart_pos);
+    let omega = j.fixed_rows::<3>(3) * qd;
+    let moment =
+        -rotation_error(&frame.rotation, &hold.rotation) * hold.stiffness - omega * hold.damping;
+    let wrench = nalgebra::Vector6::new(f_c.x, f_c.y, f_c.z, moment.x, moment.y, moment.z);
+    let mut tau = j.transpose() * wrench;
+    let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
+    if let Some(inv) = jjt.try_inverse() {
+        let d = -qd * null_damping;
+        tau += d - j.transpose() * (inv * (j * d));
+    }
+    let mut torque = [0.0; JOINTS];
+    for (t, v) in torque.iter_mut().zip(tau.iter()) {
+        *t = *v;
+    }
+    Setpoint::JointTorque { torque }
+}
+
+/// Translational Cartesian inertia `(J_v M^-1 J_v^T)^-1` from the measurement, kg; identity
+/// if the mass matrix or the product is singular.
+pub fn cartesian_inertia(m: &Measurement) -> Matrix3<f64> {
+    let j = jacobian_from_kuka(&m.jacobian);
+    let jv: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(0).into_owned();
+    mass_matrix_from_kuka(&m.mass_matrix)
+        .cholesky()
+        .and_then(|c| (jv * c.solve(&jv.transpose())).try_inverse())
+        .unwrap_or_else(Matrix3::identity)
+}
+
+/// Inputs of the Cartesian impedance mapping.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CartesianInput {
+    /// Desired position `p_d`, m.
+    pub p_d: Vector3<f64>,
+    /// Desired velocity `p_d_dot`, m/s.
+    pub v_d: Vector3<f64>,
+    /// Measured velocity `p_dot`, m/s.
+    pub v: Vector3<f64>,
+    /// Translational stiffness `k_c + beta k`, N/m.
+    pub stiffness: f64,
+    /// The paper's D_d diagonal, N s/m.
+    pub d_d: Vector3<f64>,
+}
+
+/// Cartesian impedance mode: the set-point for `input` and the orientation `hold`.
+pub fn cartesian_setpoint(
+    m: &Measurement,
+    input: &CartesianInput,
+    hold: &OrientationHold,
+) -> Setpoint {
+    let lambda = cartesian_inertia(m);
+    let k = input.stiffness.max(0.0);
+    let mut xi = [0.0; 3];
+    let mut d_kuka = Vector3::zeros();
+    for i in 0..3 {
+        let scale = 2.0 * (k * lambda[(i, i)].max(0.0)).sqrt();
+        let ratio = if scale > 0.0 {
+            input.d_d[i] / scale
+        } else {
+            1.0
+        };
+        xi[i] = ratio.clamp(0.1, 1.0);
+        d_kuka[i] = xi[i] * scale;
+    }
+    let force = input.d_d.component_mul(&input.v_d) - (input.d_d - d_kuka).component_mul(&input.v);
+    Setpoint::Cartesian {
+        frame: Frame {
+            rotation: hold.rotation,
+            translation: input.p_d,
+        },
+        stiffness: [k, k, k, hold.stiffness, hold.stiffness, hold.stiffness],
+        damping: [
+            xi[0],
+            xi[1],
+            xi[2],
+            hold.damping,
+            hold.damping,
+            hold.damping,
+        ],
+        wrench: ([force.x, force.y, force.z], [0.0; 3]),
+    }
+}
+
+/// Joint positions of the measurement as f64, rad.
+pub fn measured_joints(m: &Measurement) -> Joints {
+    joints_from_kuka(&m.msr_jnt_pos)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::convert::{jacobian_to_kuka, mass_matrix_to_kuka};
+
+    fn measurement() -> Measurement {
+        let mut m = Measurement::default();
+        // A Jacobian whose first three columns move the tip along x, y, z and whose last
+        // three rotate it about x, y, z; joint 7 is redundant with joint 1.
+        let mut j = SMatrix::<f64, 6, JOINTS>::zeros();
+        for i in 0..6 {
+            j[(i, i)] = 1.0;
+        }
+        j[(0, 6)] = 1.0;
+        m.jacobian = jacobian_to_kuka(&j);
+        m.mass_matrix = mass_matrix_to_kuka(&(SMatrix::<f64, JOINTS, JOINTS>::identity() * 2.0));
+        m.msr_cart_pos = [1.0, 0.0, 0.0, 0.5, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.3];
+        m
+    }
+
+    #[test]
+    fn torque_mode_maps_the_force_through_j_transpose() {
+        let m = measurement();
+        let hold = OrientationHold {
+            rotation: Matrix3::identity(),
+            stiffness: 50.0,
+            damping: 0.0,
+        };
+        let Setpoint::JointTorque { torque } = torque_setpoint(
+            &m,
+            &Vector3::new(1.0, 2.0, 3.0),
+            &Joints::zeros(),
+            &hold,
+            1.0,
+        ) else {
+            panic!("torque mode gives joint torques");
+        };
+        assert!(
+            (torque[0] - 1.0).abs() < 1e-9
+                && (torque[1] - 2.0).abs() < 1e-9
+                && (torque[2] - 3.0).abs() < 1e-9
+        );
+        assert!(
+            (torque[6] - 1.0).abs() < 1e-9,
+            "joint 7 shares the x direction"
+        );
+        assert!(torque[3].abs() < 1e-9, "no orientation error, no moment");
+    }
+
+    #[test]
+    fn null_space_damping_does_not_disturb_the_tip() {
+        let m = measurement();
+        let hold = OrientationHold {
+            rotation: Matrix3::identity(),
+            stiffness: 0.0,
+            damping: 0.0,
+        };
+        // Motion in the null space: joints 1 and 7 opposite.
+        let qd = Joints::from([1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1.0]);
+        let Setpoint::JointTorque { torque } =
+            torque_setpoint(&m, &Vector3::zeros(), &qd, &hold, 2.0)
+        else {
+            panic!();
+        };
+        let j = jacobian_from_kuka(&m.jacobian);
+        let tip = j * SMatrix::<f64, JOINTS, 1>::from(torque);
+        // The damping opposes the null-space motion and satisfies J tau = 0: it does not
+        // act on the task.
+        assert!(
+            (torque[0] + 2.0).abs() < 1e-6 && (torque[6] - 2.0).abs() < 1e-6,
+            "{torque:?}"
+        );
+        assert!(tip.norm() < 1e-6, "{tip}");
+    }
+
+    #[test]
+    fn cartesian_mode_maps_the_paper_damping_to_kuka_normalised_damping() {
+        let m = measurement();
+        let lambda = cartesian_inertia(&m);
+        let hold = OrientationHold {
+            rotation: Matrix3::identity(),
+            stiffness: 100.0,
+            damping: 0.7,
+        };
+        let input = CartesianInput {
+            p_d: Vector3::new(0.5, 0.0, 0.3),
+            v_d: Vector3::new(0.1, 0.0, 0.0),
+            v: Vector3::new(0.08, 0.0, 0.0),
+            stiffness: 2010.0,
+            d_d: Vector3::repeat(25.0),
+        };
+        let Setpoint::Cartesian {
+            stiffness,
+            damping,
+            wrench,
+            frame,
+        } = cartesian_setpoint(&m, &input, &hold)
+        else {
+            panic!();
+        };
+        assert_eq!(stiffness[0], 2010.0);
+        let expected = 25.0 / (2.0 * (2010.0 * lambda[(0, 0)]).sqrt());
+        assert!((damping[0] - expected).abs() < 1e-12, "{damping:?}");
+        assert_eq!(frame.translation, input.p_d);
+        // D_d fully expressed: the force carries only D_d times the reference velocity.
+        assert!((wrench.0[0] - 2.5).abs() < 1e-9, "{wrench:?}");
+        // At low stiffness the ratio clamps at 1 and the rest becomes a force.
+        let soft = CartesianInput {
+            stiffness: 10.0,
+            ..input
+        };
+        let Setpoint::Cartesian {
+            damping, wrench, ..
+        } = cartesian_setpoint(&m, &soft, &hold)
+        else {
+            panic!()
+        };
+        assert_eq!(damping[0], 1.0);
+        let d_kuka = 2.0 * (10.0 * lambda[(0, 0)]).sqrt();
+        assert!((wrench.0[0] - (2.5 - (25.0 - d_kuka) * 0.08)).abs() < 1e-9);
+    }
+}
