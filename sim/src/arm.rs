@@ -112,6 +112,48 @@ pub struct SimulatedArm {
 struct Frozen {
     mass: Option<nalgebra::Cholesky<f64, nalgebra::Const<N>>>,
     null_projector: MassMatrix,
+    mass_diagonal: JointVector,
+    lambda: Matrix3<f64>,
+}
+
+/// Nominal inertia for KUKA's rotational Cartesian damping, kg m^2 (the wrist about the
+/// flange; the true value depends on the axis).
+const WRIST_INERTIA: f64 = 7e-5;
+
+/// What KUKA's controller is asked to do over a period.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ArmCommand {
+    /// The paper's set-up: a Cartesian force (N) through `J_v^T`, orientation held by the
+    /// rotational spring-damper of [`ArmParams`], null-space damping.
+    Cartesian(Vector3<f64>),
+    /// Joint impedance (FRI strategy 30): `tau = k (q_d - q) - D qd + tau_add` with
+    /// `D = 2 xi sqrt(k M_ii)`; zero stiffness and damping make it torque control.
+    JointImpedance {
+        /// Set-point, rad.
+        q_d: [f64; N],
+        /// Stiffness, Nm/rad.
+        stiffness: [f64; N],
+        /// Normalised damping xi.
+        damping: [f64; N],
+        /// Additional torque, Nm.
+        torque: [f64; N],
+    },
+    /// Cartesian impedance (FRI strategy 20): spring-damper to a pose, damping from a ratio
+    /// and the Cartesian inertia, plus an additional wrench; null-space damping.
+    CartesianImpedance {
+        /// Set-point orientation.
+        rotation: Matrix3<f64>,
+        /// Set-point position, m.
+        translation: [f64; 3],
+        /// Stiffness: x, y, z (N/m), about x, y, z (Nm/rad).
+        stiffness: [f64; 6],
+        /// Normalised damping, same order.
+        damping: [f64; 6],
+        /// Additional force, N.
+        force: [f64; 3],
+        /// Additional moment, Nm.
+        moment: [f64; 3],
+    },
 }
 
 /// Smallest eigenvalue of a symmetric 3 x 3 matrix (closed form, Smith 1961).
@@ -245,7 +287,7 @@ impl SimulatedArm {
         &self,
         q: &JointVector,
         qd: &JointVector,
-        f_c: &Vector3<f64>,
+        command: &ArmCommand,
         f_h: &Vector3<f64>,
         frozen: &Frozen,
     ) -> (JointVector, bool) {
@@ -254,12 +296,52 @@ impl SimulatedArm {
         let jv = j.fixed_rows::<3>(0);
         let jw = j.fixed_rows::<3>(3);
         let omega = jw * qd;
-        let moment = -rotation_error(&poses[N - 1].rotation, &self.orientation)
-            * self.params.rot_stiffness
-            - omega * self.params.rot_damping;
-        let mut tau = jv.transpose() * f_c
-            + jw.transpose() * moment
-            + frozen.null_projector * (-qd * self.params.null_damping);
+        let null = frozen.null_projector * (-qd * self.params.null_damping);
+        let mut tau = match command {
+            ArmCommand::Cartesian(f_c) => {
+                let moment = -rotation_error(&poses[N - 1].rotation, &self.orientation)
+                    * self.params.rot_stiffness
+                    - omega * self.params.rot_damping;
+                jv.transpose() * f_c + jw.transpose() * moment + null
+            }
+            ArmCommand::JointImpedance {
+                q_d,
+                stiffness,
+                damping,
+                torque,
+            } => {
+                let mut tau = JointVector::from(*torque);
+                for i in 0..N {
+                    let d =
+                        2.0 * damping[i] * (stiffness[i] * frozen.mass_diagonal[i]).max(0.0).sqrt();
+                    tau[i] += stiffness[i] * (q_d[i] - q[i]) - d * qd[i];
+                }
+                tau
+            }
+            ArmCommand::CartesianImpedance {
+                rotation,
+                translation,
+                stiffness,
+                damping,
+                force,
+                moment,
+            } => {
+                let p = poses[N - 1].translation;
+                let mut f = Vector3::from(*force);
+                let mut m = Vector3::from(*moment);
+                let v = jv * qd;
+                let err_r = rotation_error(&poses[N - 1].rotation, rotation);
+                for i in 0..3 {
+                    let d_lin =
+                        2.0 * damping[i] * (stiffness[i] * frozen.lambda[(i, i)]).max(0.0).sqrt();
+                    f[i] += stiffness[i] * (translation[i] - p[i]) - d_lin * v[i];
+                    // Rotational damping from the same ratio and a nominal wrist inertia.
+                    let d_rot = 2.0 * damping[3 + i] * (stiffness[3 + i] * WRIST_INERTIA).sqrt();
+                    m[i] += -stiffness[3 + i] * err_r[i] - d_rot * omega[i];
+                }
+                jv.transpose() * f + jw.transpose() * m + null
+            }
+        };
         let mut saturated = false;
         let c = self.params.friction_fraction;
         for i in 0..N {
@@ -281,7 +363,7 @@ impl SimulatedArm {
         (qdd, saturated)
     }
 
-    fn freeze(&self) -> Frozen {
+    fn freeze(&self, need_lambda: bool) -> Frozen {
         let poses = self.chain.link_poses(&self.q);
         let j = self.chain.jacobian_at(&poses);
         // Null-space projector for torques: I - J^T (J J^T + l^2 I)^-1 J.
@@ -290,9 +372,21 @@ impl SimulatedArm {
             Some(inv) => MassMatrix::identity() - j.transpose() * inv * j,
             None => MassMatrix::zeros(),
         };
+        let m = self.chain.mass_matrix_at(&poses);
+        let mass = m.cholesky();
+        let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
+        let lambda = if need_lambda {
+            mass.as_ref()
+                .and_then(|c| (jv * c.solve(&jv.transpose())).try_inverse())
+                .unwrap_or_else(Matrix3::identity)
+        } else {
+            Matrix3::identity()
+        };
         Frozen {
-            mass: self.chain.mass_matrix_at(&poses).cholesky(),
+            mass,
             null_projector,
+            mass_diagonal: m.diagonal(),
+            lambda,
         }
     }
 
@@ -302,11 +396,18 @@ impl SimulatedArm {
     /// rotational mode where explicit schemes of the same cost are not, and free of the
     /// energy drift of explicit Euler.
     pub fn step(&mut self, f_c: &Vector3<f64>, f_h: &Vector3<f64>, dt: f64) {
+        self.step_command(&ArmCommand::Cartesian(*f_c), f_h, dt);
+    }
+
+    /// Advances by `dt` under a joint-level or Cartesian-impedance command as KUKA's
+    /// controller executes it (evaluated at every sub-step, gravity compensated), and the
+    /// human force `f_h`.
+    pub fn step_command(&mut self, command: &ArmCommand, f_h: &Vector3<f64>, dt: f64) {
         let h = dt / self.substeps as f64;
-        let frozen = self.freeze();
+        let frozen = self.freeze(matches!(command, ArmCommand::CartesianImpedance { .. }));
         let mut saturated = false;
         for _ in 0..self.substeps {
-            let (a, sat) = self.acceleration(&self.q, &self.qd, f_c, f_h, &frozen);
+            let (a, sat) = self.acceleration(&self.q, &self.qd, command, f_h, &frozen);
             self.qd += a * h;
             self.q += self.qd * h;
             saturated |= sat;

@@ -16,7 +16,7 @@ mod point_mass;
 mod rng;
 pub mod scenario;
 
-pub use arm::{ArmMeasurement, ArmParams, SimulatedArm};
+pub use arm::{ArmCommand, ArmMeasurement, ArmParams, SimulatedArm};
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkPoses, MassMatrix, Pose};
 pub use human::{HandParams, Intention, VirtualHuman};
 pub use lwr4::{JOINT_NAMES, JointLimits, centro_epiaggio_kinematics, isir, limits_set_a};

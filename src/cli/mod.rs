@@ -1,6 +1,7 @@
 //! Argument parsing and dispatch for the `phri` command.
 
 mod dmp;
+mod krc_sim;
 mod sim;
 
 use std::fmt;
@@ -27,6 +28,8 @@ enum Command {
     Dmp(dmp::DmpCommand),
     /// Run a simulated experiment of the paper; writes trace.csv, summary.json and figures.
     Sim(sim::SimArgs),
+    /// Simulated KUKA KRC: the LWR4+ simulator on the controller's side of FRI 1.0 (UDP).
+    KrcSim(krc_sim::KrcSimArgs),
 }
 
 /// Runs the parsed command.
@@ -34,6 +37,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
     match args.command {
         Command::Dmp(cmd) => dmp::run(cmd),
         Command::Sim(args) => sim::run_cli(args),
+        Command::KrcSim(args) => krc_sim::run_cli(args),
     }
 }
 

@@ -1,0 +1,315 @@
+//! `phri krc-sim`: a simulated KUKA KRC that owns the LWR4+ simulator and plays the
+//! controller's side of FRI 1.0 on a real UDP socket, with fault injection.
+//!
+//! Each period: build the measurement from the arm, send it to the remote, collect answers
+//! until the period ends, then move the arm as the KRC would (hold in monitor mode, the
+//! commanded scheme in command mode).
+
+use std::net::{SocketAddr, UdpSocket};
+use std::time::{Duration, Instant};
+
+use clap::Args;
+use fri::convert::{
+    frame_to_kuka, jacobian_to_kuka, joints_to_kuka, mass_matrix_to_kuka, six_to_kuka,
+};
+use fri::{Applied, FriState, KrcConfig, KrcEvent, KrcSession, MSR_SIZE, Quality, RobotData};
+use nalgebra::Vector3;
+use sim::{ArmCommand, ArmParams, Rng, SimulatedArm, home, isir, limits_set_a};
+
+use super::CliError;
+
+#[derive(Debug, Args)]
+pub struct KrcSimArgs {
+    /// The remote (the bridge) to send measurements to.
+    #[arg(long, default_value = "127.0.0.1:49938")]
+    remote: SocketAddr,
+    /// Local address to send from.
+    #[arg(long, default_value = "127.0.0.1:0")]
+    bind: SocketAddr,
+    /// Period of measurement datagrams, ms (1-100).
+    #[arg(long, default_value_t = 1)]
+    period_ms: u64,
+    /// Stop after this many periods (default: run until interrupted).
+    #[arg(long)]
+    cycles: Option<u64>,
+    /// Fault: probability of dropping each datagram, both directions.
+    #[arg(long, default_value_t = 0.0)]
+    drop_rate: f64,
+    /// Fault: an outage of `--outage-ms` every `--outage-every-s` seconds.
+    #[arg(long)]
+    outage_every_s: Option<f64>,
+    /// Fault: length of each outage, ms.
+    #[arg(long, default_value_t = 50)]
+    outage_ms: u64,
+    /// Fault: probability of sending a measurement twice.
+    #[arg(long, default_value_t = 0.0)]
+    duplicate_rate: f64,
+    /// Fault: probability of swapping a measurement with the next one.
+    #[arg(long, default_value_t = 0.0)]
+    reorder_rate: f64,
+    /// Fault: probability of sending a measurement late, after `--late-ms`.
+    #[arg(long, default_value_t = 0.0)]
+    late_rate: f64,
+    /// Fault: how late, ms.
+    #[arg(long, default_value_t = 3)]
+    late_ms: u64,
+    /// Fault: report quality BAD from this time on, s, for `--quality-drop-s`.
+    #[arg(long)]
+    quality_drop_at_s: Option<f64>,
+    /// Fault: how long the quality drop lasts, s.
+    #[arg(long, default_value_t = 1.0)]
+    quality_drop_s: f64,
+    /// Fault: a drive error at this time, s.
+    #[arg(long)]
+    drive_error_at_s: Option<f64>,
+    /// Seed of the noise and of the fault injection.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Print one JSON line of statistics per second.
+    #[arg(long)]
+    verbose: bool,
+}
+
+fn robot_data(arm: &mut SimulatedArm, error: u16) -> RobotData {
+    let chain = isir();
+    let m = arm.measure(&Vector3::zeros());
+    let mut d = RobotData::default();
+    let r = &mut d.measurement;
+    let pose = chain.flange(&m.q);
+    r.msr_jnt_pos = joints_to_kuka(&m.q);
+    r.msr_cart_pos = frame_to_kuka(&fri::convert::Frame {
+        rotation: pose.rotation,
+        translation: pose.translation,
+    });
+    let g = chain.gravity_torques(&m.q);
+    r.gravity = joints_to_kuka(&g);
+    r.msr_jnt_trq = joints_to_kuka(&g);
+    let j = chain.jacobian(&m.q);
+    r.jacobian = jacobian_to_kuka(&j);
+    r.mass_matrix = mass_matrix_to_kuka(&chain.mass_matrix(&m.q));
+    let tau_ext = j.fixed_rows::<3>(0).transpose() * m.f_ext_hat;
+    r.est_ext_jnt_trq = joints_to_kuka(&tau_ext);
+    r.est_ext_tcp_ft = six_to_kuka(&m.f_ext_hat, &Vector3::zeros());
+    r.temperature = [35.0; 7];
+    r.power = if error == 0 { 0x7F } else { 0 };
+    r.error = error;
+    d.limit_violation = m.position_limit || m.velocity_limit;
+    d
+}
+
+fn arm_command(applied: &Applied) -> ArmCommand {
+    const HOLD_STIFFNESS: [f64; 7] = [2000.0, 2000.0, 1000.0, 1000.0, 300.0, 100.0, 50.0];
+    match *applied {
+        Applied::Hold { q } => ArmCommand::JointImpedance {
+            q_d: q,
+            stiffness: HOLD_STIFFNESS,
+            damping: [0.7; 7],
+            torque: [0.0; 7],
+        },
+        Applied::JointImpedance {
+            q_d,
+            stiffness,
+            damping,
+            torque,
+        } => ArmCommand::JointImpedance {
+            q_d,
+            stiffness,
+            damping,
+            torque,
+        },
+        Applied::CartesianImpedance {
+            frame,
+            stiffness,
+            damping,
+            wrench,
+        } => ArmCommand::CartesianImpedance {
+            rotation: frame.rotation,
+            translation: frame.translation.into(),
+            stiffness,
+            damping,
+            force: wrench.0,
+            moment: wrench.1,
+        },
+    }
+}
+
+pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
+    if !(1..=100).contains(&args.period_ms) {
+        return Err(CliError::Input(format!(
+            "--period-ms = {} is outside the allowed range [1, 100]",
+            args.period_ms
+        )));
+    }
+    for (name, p) in [
+        ("--drop-rate", args.drop_rate),
+        ("--duplicate-rate", args.duplicate_rate),
+        ("--reorder-rate", args.reorder_rate),
+        ("--late-rate", args.late_rate),
+    ] {
+        if !(0.0..=1.0).contains(&p) {
+            return Err(CliError::Input(format!(
+                "{name} = {p} is outside the allowed range [0, 1]"
+            )));
+        }
+    }
+    let socket = UdpSocket::bind(args.bind)
+        .map_err(|e| CliError::Input(format!("--bind {}: {e}", args.bind)))?;
+    socket
+        .set_nonblocking(true)
+        .map_err(|e| CliError::Other(anyhow::anyhow!("non-blocking socket: {e}")))?;
+    let period = Duration::from_millis(args.period_ms);
+    let mut arm = SimulatedArm::new(
+        isir(),
+        limits_set_a(),
+        ArmParams {
+            seed: args.seed,
+            ..ArmParams::default()
+        },
+        home(),
+    );
+    let first = robot_data(&mut arm, 0);
+    let mut krc = KrcSession::open(
+        KrcConfig {
+            period,
+            ..KrcConfig::default()
+        },
+        first.measurement.msr_jnt_pos,
+        first.measurement.msr_cart_pos,
+    );
+    let mut rng = Rng::new(args.seed ^ 0xF417);
+    let start = Instant::now();
+    let mut next = start;
+    let mut held: Option<[u8; MSR_SIZE]> = None;
+    let mut late: Vec<(Instant, [u8; MSR_SIZE])> = Vec::new();
+    let mut sent: u64 = 0;
+    let mut last_report = start;
+    let mut buf = [0u8; 2048];
+    let mut cycle: u64 = 0;
+    let mut error: u16 = 0;
+    loop {
+        if args.cycles.is_some_and(|n| cycle >= n) {
+            break;
+        }
+        let now = next.duration_since(start);
+        let t = now.as_secs_f64();
+        if let Some(at) = args.quality_drop_at_s {
+            krc.force_quality((t >= at && t < at + args.quality_drop_s).then_some(Quality::Bad));
+        }
+        if args.drive_error_at_s.is_some_and(|at| t >= at) {
+            error = 0x0001;
+        }
+        let robot = robot_data(&mut arm, error);
+        // The datagram's time is when it leaves, not when the period began.
+        let m = krc.measurement(Instant::now().duration_since(start), &robot);
+        let mut out = [0u8; MSR_SIZE];
+        m.encode(&mut out);
+        let in_outage = args.outage_every_s.is_some_and(|every| {
+            let phase = t % every;
+            t >= every && phase < args.outage_ms as f64 / 1000.0
+        });
+        let mut send = |bytes: &[u8]| {
+            if socket.send_to(bytes, args.remote).is_ok() {
+                sent += 1;
+            }
+        };
+        if !in_outage && rng.uniform() >= args.drop_rate {
+            if rng.uniform() < args.late_rate {
+                late.push((Instant::now() + Duration::from_millis(args.late_ms), out));
+            } else if rng.uniform() < args.reorder_rate && held.is_none() {
+                held = Some(out);
+            } else {
+                send(&out);
+                if let Some(h) = held.take() {
+                    send(&h);
+                }
+                if rng.uniform() < args.duplicate_rate {
+                    send(&out);
+                }
+            }
+        }
+        late.retain(|(due, bytes)| {
+            if Instant::now() >= *due {
+                let _ = socket.send_to(bytes, args.remote);
+                false
+            } else {
+                true
+            }
+        });
+        // Collect answers until the period ends. SO_RCVTIMEO is rounded up to kernel ticks
+        // (several ms on Linux), so the socket is non-blocking and the wait is a short
+        // high-resolution sleep between polls.
+        let deadline = next + period;
+        loop {
+            match socket.recv_from(&mut buf) {
+                Ok((n, from)) if from == args.remote => {
+                    if in_outage || rng.uniform() < args.drop_rate {
+                        continue;
+                    }
+                    let at = Instant::now().duration_since(start);
+                    krc.handle_datagram(at, &buf[..n], &robot.measurement);
+                }
+                Ok(_) => {}
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    let left = deadline.saturating_duration_since(Instant::now());
+                    if left.is_zero() {
+                        break;
+                    }
+                    std::thread::sleep(left.min(Duration::from_micros(50)));
+                }
+                Err(_) => {
+                    // ICMP errors (remote not listening yet) are reported here; keep going.
+                    if Instant::now() >= deadline {
+                        break;
+                    }
+                }
+            }
+        }
+        let command = arm_command(&krc.applied());
+        arm.step_command(&command, &Vector3::zeros(), period.as_secs_f64());
+        while let Some(e) = krc.poll_event() {
+            if args.verbose {
+                eprintln!("krc-sim: {}", describe(&e));
+            }
+        }
+        if args.verbose && last_report.elapsed() >= Duration::from_secs(1) {
+            last_report = Instant::now();
+            println!("{}", report(&krc, sent));
+        }
+        next = deadline;
+        cycle += 1;
+        // If we fell behind (the machine stalled), do not try to catch up with a burst.
+        let now = Instant::now();
+        if now > next + period * 10 {
+            next = now;
+        }
+    }
+    println!("{}", report(&krc, sent));
+    Ok(())
+}
+
+fn describe(e: &KrcEvent) -> String {
+    match e {
+        KrcEvent::StateChanged { from, to } => format!("state {from:?} -> {to:?}"),
+        KrcEvent::FellBack { reason } => format!("fell back to monitor mode: {reason}"),
+        KrcEvent::SchemeChanged(s) => format!("control scheme {s:?}"),
+        KrcEvent::Malformed(err) => format!("dropped a malformed datagram: {err}"),
+        KrcEvent::Late { refl_seq } => format!("late answer to {refl_seq}"),
+    }
+}
+
+fn report(krc: &KrcSession, sent: u64) -> String {
+    let s = krc.statistics();
+    let state = match krc.state() {
+        FriState::Off => "off",
+        FriState::Monitor => "monitor",
+        FriState::Command => "command",
+    };
+    format!(
+        "{{\"sent\":{sent},\"state\":\"{state}\",\"quality\":\"{:?}\",\"answer_rate\":{},\"latency_s\":{},\"jitter_s\":{},\"miss_counter\":{}}}",
+        krc.quality(),
+        s.answer_rate,
+        s.latency,
+        s.jitter,
+        s.miss_counter
+    )
+}
