@@ -1,27 +1,37 @@
 //! `phri krc-sim` against a remote session over real UDP on loopback: 10,000 cycles at
-//! 1 kHz, every measurement answered, command mode entered through the KRL hand-shake.
+//! 1 kHz with every measurement answered, command mode entered through the KRL hand-shake,
+//! and the simulator's fault injection seen from the remote side.
 
 use std::net::UdpSocket;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-use fri::{CMD_SIZE, FriState, RemoteConfig, RemoteSession, Setpoint};
+use fri::{CMD_SIZE, Counters, Event, RemoteConfig, RemoteSession, Setpoint};
 
-#[test]
-fn ten_thousand_cycles_over_loopback_all_answered() {
+struct Run {
+    counters: Counters,
+    report: serde_json::Value,
+    saw_command_mode: bool,
+    events: Vec<Event>,
+}
+
+/// Runs the simulator for `cycles` periods with `extra` flags against a remote session that
+/// requests command mode and commands zero torque.
+fn run(cycles: u32, extra: &[&str]) -> Run {
+    // One simulator at a time: they are real-time processes on a small machine.
+    static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = socket.local_addr().unwrap().port();
     socket
         .set_read_timeout(Some(Duration::from_secs(2)))
         .unwrap();
+    let remote = format!("127.0.0.1:{port}");
+    let cycles = cycles.to_string();
+    let mut args = vec!["krc-sim", "--remote", &remote, "--cycles", &cycles];
+    args.extend_from_slice(extra);
     let child = Command::new(env!("CARGO_BIN_EXE_phri"))
-        .args([
-            "krc-sim",
-            "--remote",
-            &format!("127.0.0.1:{port}"),
-            "--cycles",
-            "10000",
-        ])
+        .args(&args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -34,9 +44,11 @@ fn ten_thousand_cycles_over_loopback_all_answered() {
     let mut buf = [0u8; 2048];
     let mut out = [0u8; CMD_SIZE];
     let mut saw_command_mode = false;
+    let mut events = Vec::new();
     // Until the simulator has finished (no datagram for 2 s).
     while let Ok((n, from)) = socket.recv_from(&mut buf) {
         let now = start.elapsed();
+        session.handle_timeout(now);
         session.handle_datagram(now, from, &buf[..n]);
         if session.commanding() {
             saw_command_mode = true;
@@ -45,7 +57,9 @@ fn ten_thousand_cycles_over_loopback_all_answered() {
         while let Some((to, len)) = session.poll_transmit(now, &mut out) {
             socket.send_to(&out[..len], to).unwrap();
         }
-        while session.poll_event().is_some() {}
+        while let Some(e) = session.poll_event() {
+            events.push(e);
+        }
         if start.elapsed() > Duration::from_secs(120) {
             break;
         }
@@ -56,22 +70,93 @@ fn ten_thousand_cycles_over_loopback_all_answered() {
         "{}",
         String::from_utf8_lossy(&output.stderr)
     );
-    let report = String::from_utf8_lossy(&output.stdout);
-    let last = report.lines().last().unwrap_or_default();
-    let stats: serde_json::Value = serde_json::from_str(last).expect("a JSON report");
+    let stdout = String::from_utf8_lossy(&output.stdout);
+    let report =
+        serde_json::from_str(stdout.lines().last().unwrap_or_default()).expect("a JSON report");
+    Run {
+        counters: session.counters(),
+        report,
+        saw_command_mode,
+        events,
+    }
+}
 
-    let c = session.counters();
-    assert_eq!(stats["sent"], 10_000, "{stats}");
+#[test]
+fn ten_thousand_cycles_over_loopback_all_answered() {
+    let r = run(10_000, &[]);
+    let c = r.counters;
+    assert_eq!(r.report["sent"], 10_000, "{}", r.report);
     assert_eq!(c.received, 10_000, "every measurement arrived: {c:?}");
     assert_eq!(c.answered, c.received, "every measurement answered: {c:?}");
     assert_eq!(c.lost + c.stale + c.malformed + c.foreign, 0, "{c:?}");
     assert!(
-        saw_command_mode,
-        "the hand-shake reached command mode: {stats}"
+        r.saw_command_mode,
+        "the hand-shake reached command mode: {}",
+        r.report
     );
     // Whether each answer also arrived within its period depends on this shared machine's
     // scheduling (a stall of a few ms makes the simulated KRC fall back, as the real one
-    // would); the simulator reports it, and the quality must have been PERFECT at the end.
-    assert_eq!(stats["quality"], "Perfect", "{stats}");
-    let _ = FriState::Command;
+    // would); the simulator reports it, and the quality must be PERFECT at the end.
+    assert_eq!(r.report["quality"], "Perfect", "{}", r.report);
+}
+
+#[test]
+fn injected_loss_duplicates_and_reordering_reach_the_remote() {
+    let r = run(
+        2000,
+        &[
+            "--drop-rate",
+            "0.05",
+            "--duplicate-rate",
+            "0.02",
+            "--reorder-rate",
+            "0.02",
+            "--seed",
+            "7",
+        ],
+    );
+    let c = r.counters;
+    assert!(c.lost > 0, "{c:?}");
+    assert!(
+        c.stale > 0,
+        "duplicates and reordered datagrams are ignored: {c:?}"
+    );
+    assert_eq!(c.answered, c.received);
+    assert!(
+        r.events
+            .iter()
+            .any(|e| matches!(e, Event::SequenceGap { .. }))
+    );
+    // 5 % loss each way keeps the quality below PERFECT: no command mode.
+    assert!(!r.saw_command_mode, "{}", r.report);
+    assert_ne!(r.report["quality"], "Perfect", "{}", r.report);
+}
+
+#[test]
+fn a_drive_error_falls_back_to_monitor_mode() {
+    let r = run(2500, &["--drive-error-at-s", "1.5"]);
+    assert!(r.saw_command_mode, "{}", r.report);
+    assert_eq!(r.report["state"], "monitor", "{}", r.report);
+    assert_eq!(r.report["last_fall_back"], "drive error", "{}", r.report);
+    assert!(
+        r.events
+            .iter()
+            .any(|e| matches!(e, Event::PowerChanged { on: false }))
+    );
+}
+
+#[test]
+fn an_outage_raises_the_remote_fault_and_the_controller_falls_back() {
+    let r = run(3000, &["--outage-every-s", "1.5", "--outage-ms", "50"]);
+    assert!(
+        r.events
+            .iter()
+            .any(|e| matches!(e, Event::MeasurementsMissing { .. }))
+            || r.counters.lost >= 40,
+        "{:?} {}",
+        r.counters,
+        r.report
+    );
+    assert!(r.counters.lost >= 40, "{:?}", r.counters);
+    assert_eq!(r.report["last_fall_back"], "missed answers", "{}", r.report);
 }

@@ -186,6 +186,7 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     let mut buf = [0u8; 2048];
     let mut cycle: u64 = 0;
     let mut error: u16 = 0;
+    let mut last_fall_back: Option<&'static str> = None;
     loop {
         if args.cycles.is_some_and(|n| cycle >= n) {
             break;
@@ -267,13 +268,16 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         let command = arm_command(&krc.applied());
         arm.step_command(&command, &Vector3::zeros(), period.as_secs_f64());
         while let Some(e) = krc.poll_event() {
+            if let KrcEvent::FellBack { reason } = e {
+                last_fall_back = Some(reason);
+            }
             if args.verbose {
                 eprintln!("krc-sim: {}", describe(&e));
             }
         }
         if args.verbose && last_report.elapsed() >= Duration::from_secs(1) {
             last_report = Instant::now();
-            println!("{}", report(&krc, sent));
+            println!("{}", report(&krc, sent, last_fall_back));
         }
         next = deadline;
         cycle += 1;
@@ -283,7 +287,7 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
             next = now;
         }
     }
-    println!("{}", report(&krc, sent));
+    println!("{}", report(&krc, sent, last_fall_back));
     Ok(())
 }
 
@@ -297,7 +301,7 @@ fn describe(e: &KrcEvent) -> String {
     }
 }
 
-fn report(krc: &KrcSession, sent: u64) -> String {
+fn report(krc: &KrcSession, sent: u64, fall_back: Option<&str>) -> String {
     let s = krc.statistics();
     let state = match krc.state() {
         FriState::Off => "off",
@@ -305,11 +309,12 @@ fn report(krc: &KrcSession, sent: u64) -> String {
         FriState::Command => "command",
     };
     format!(
-        "{{\"sent\":{sent},\"state\":\"{state}\",\"quality\":\"{:?}\",\"answer_rate\":{},\"latency_s\":{},\"jitter_s\":{},\"miss_counter\":{}}}",
+        "{{\"sent\":{sent},\"state\":\"{state}\",\"quality\":\"{:?}\",\"answer_rate\":{},\"latency_s\":{},\"jitter_s\":{},\"miss_counter\":{},\"last_fall_back\":{}}}",
         krc.quality(),
         s.answer_rate,
         s.latency,
         s.jitter,
-        s.miss_counter
+        s.miss_counter,
+        fall_back.map_or("null".to_string(), |r| format!("\"{r}\""))
     )
 }
