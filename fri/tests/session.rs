@@ -45,8 +45,8 @@ struct Pair {
     commands: Vec<Command>,
     remote_events: Vec<Event>,
     krc_events: Vec<KrcEvent>,
-    /// What the remote does once commanding.
-    torque: [f64; 7],
+    /// What the remote does once commanding (None: the test sets set-points itself).
+    torque: Option<[f64; 7]>,
 }
 
 impl Pair {
@@ -77,17 +77,17 @@ impl Pair {
             commands: Vec::new(),
             remote_events: Vec::new(),
             krc_events: Vec::new(),
-            torque: [0.5; 7],
+            torque: Some([0.5; 7]),
         }
     }
 
     fn deliver_to_remote(&mut self, bytes: &[u8]) {
         let at = self.now + LATENCY;
         self.remote.handle_datagram(at, self.krc_addr, bytes);
-        if self.remote.commanding() {
-            self.remote.set_setpoint(Setpoint::JointTorque {
-                torque: self.torque,
-            });
+        if let Some(torque) = self.torque
+            && self.remote.commanding()
+        {
+            self.remote.set_setpoint(Setpoint::JointTorque { torque });
         }
         let mut out = [0u8; CMD_SIZE];
         while let Some((to, len)) = self.remote.poll_transmit(at, &mut out) {
@@ -430,4 +430,72 @@ fn sequence_counters_wrap() {
             .any(|e| matches!(e, Event::SequenceGap { .. } | Event::Stale { .. }))
     );
     assert_eq!(p.krc.state(), FriState::Command);
+}
+
+#[test]
+fn cartesian_impedance_mode_mirrors_the_pose_and_switches_the_strategy() {
+    let mut p = Pair::new();
+    p.torque = None;
+    p.remote.set_mode(DriveMode::CartesianImpedance).unwrap();
+    p.remote.set_krl_int(1, 20);
+    p.run(5);
+    assert_eq!(p.krc.scheme(), fri::ControlScheme::CartImp);
+    assert!(
+        p.krc_events
+            .iter()
+            .any(|e| matches!(e, KrcEvent::SchemeChanged(fri::ControlScheme::CartImp)))
+    );
+    // Mirroring: the commanded pose of the controller, with the hold stiffness.
+    let m = *p.remote.measurement().unwrap();
+    let last = p.commands.last().unwrap();
+    assert_eq!(last.cart_pos, m.cmd_cart_pos);
+    assert_eq!(
+        last.cart_stiffness,
+        [1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0]
+    );
+    assert!(
+        last.flags
+            .contains(fri::CmdFlags::CARTPOS | fri::CmdFlags::CARTSTIFF)
+    );
+    // A set-point at the current pose once commanding: no jump, and the KRC applies it.
+    let frame = fri::convert::frame_from_kuka(&m.cmd_cart_pos);
+    p.remote.set_mode(DriveMode::CartesianImpedance).unwrap();
+    for _ in 0..300 {
+        p.step();
+        if p.remote.commanding() {
+            p.remote.set_setpoint(Setpoint::Cartesian {
+                frame,
+                stiffness: [2010.0, 2010.0, 2010.0, 100.0, 100.0, 100.0],
+                damping: [0.7; 6],
+                wrench: ([1.0, 0.0, 0.0], [0.0; 3]),
+            });
+        }
+    }
+    assert_eq!(p.krc.state(), FriState::Command, "{:?}", p.krc_events);
+    match p.krc.applied() {
+        fri::Applied::CartesianImpedance {
+            stiffness, wrench, ..
+        } => {
+            assert_eq!(stiffness[0], 2010.0);
+            assert_eq!(wrench.0[0], 1.0);
+        }
+        other => panic!("expected Cartesian impedance, got {other:?}"),
+    }
+    // A set-point that jumps by 5 cm is refused: the controller falls back.
+    let mut far = frame;
+    far.translation.x += 0.05;
+    p.remote.set_setpoint(Setpoint::Cartesian {
+        frame: far,
+        stiffness: [2010.0; 6],
+        damping: [0.7; 6],
+        wrench: ([0.0; 3], [0.0; 3]),
+    });
+    p.step();
+    assert!(p.krc_events.iter().any(|e| matches!(
+        e,
+        KrcEvent::FellBack {
+            reason: "set-point jump"
+        }
+    )));
+    assert_eq!(p.krc.state(), FriState::Monitor);
 }

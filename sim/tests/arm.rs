@@ -106,3 +106,52 @@ fn limits_are_reported() {
     a.step(&Vector3::new(5000.0, 0.0, 0.0), &Vector3::zeros(), 1e-3);
     assert!(a.measure(&Vector3::zeros()).torque_saturated);
 }
+
+#[test]
+fn kuka_joint_and_cartesian_impedance_commands_hold_the_arm() {
+    use sim::ArmCommand;
+    let mut a = arm(ArmParams::default());
+    let q0 = *a.q();
+    let p0 = a.position();
+    // KUKA's joint impedance hold, as in monitor mode.
+    for _ in 0..2000 {
+        a.step_command(
+            &ArmCommand::JointImpedance {
+                q_d: q0.into(),
+                stiffness: [2000.0, 2000.0, 1000.0, 1000.0, 300.0, 100.0, 50.0],
+                damping: [0.7; 7],
+                torque: [0.0; 7],
+            },
+            &Vector3::new(0.0, 5.0, 0.0),
+            1e-3,
+        );
+    }
+    assert!(
+        (a.q() - q0).norm() < 0.01,
+        "joint hold drifted {}",
+        (a.q() - q0).norm()
+    );
+    // Cartesian impedance to a pose 1 cm away.
+    let rotation = isir().flange(&q0).rotation;
+    let target = p0 + Vector3::new(0.01, 0.0, 0.0);
+    for _ in 0..3000 {
+        a.step_command(
+            &ArmCommand::CartesianImpedance {
+                rotation,
+                translation: target.into(),
+                stiffness: [2000.0, 2000.0, 2000.0, 50.0, 50.0, 50.0],
+                damping: [0.7; 6],
+                force: [0.0; 3],
+                moment: [0.0; 3],
+            },
+            &Vector3::zeros(),
+            1e-3,
+        );
+        assert!(a.q().iter().all(|x| x.is_finite()));
+    }
+    assert!(
+        (a.position() - target).norm() < 2e-3,
+        "{}",
+        (a.position() - target).norm()
+    );
+}
