@@ -1,0 +1,733 @@
+//! The paper's workflow as a state machine, one step per control period: idle, moving to
+//! the DMP's start, running a cycle, teaching, fault. No IO, no clock, no allocation in
+//! [`BridgeCore::step`] (recordings use buffers handed in from outside).
+
+use std::fmt;
+
+use control::{
+    CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, ParamError, Vec3,
+};
+use serde::Serialize;
+
+use crate::supervisor::{Fault, JointObservation, Limits, Observation, Supervisor};
+
+/// What the robot link reports each period.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RobotState {
+    /// Time since the bridge started, s.
+    pub t: f64,
+    /// Time since the previous period, s.
+    pub dt: f64,
+    /// Measured end-effector position, m, base frame.
+    pub p: Vec3,
+    /// Measured velocity, m/s.
+    pub v: Vec3,
+    /// Estimated external force, N.
+    pub f_ext: Vec3,
+    /// The Cartesian model, when the link has one.
+    pub model: Option<CartesianModel>,
+    /// Joint measurements, when the link has them.
+    pub joints: Option<JointObservation>,
+    /// Consecutive missing measurements.
+    pub missed: u32,
+    /// A fault the link reports (FRI fell back, drive error, ...).
+    pub link_fault: Option<&'static str>,
+}
+
+/// The bridge's mode.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Holding the current pose, stiff.
+    Idle,
+    /// A smooth, speed-limited move to the DMP's start.
+    MovingToStart,
+    /// A DMP execution cycle with synchronization, variable stiffness and the tank.
+    Running,
+    /// Kinesthetic demonstration: gravity compensation, no added stiffness, recording.
+    Teach,
+    /// Controlled stop after a fault; needs an explicit reset.
+    Fault,
+}
+
+impl Mode {
+    /// The name used on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Idle => "idle",
+            Mode::MovingToStart => "moving_to_start",
+            Mode::Running => "running",
+            Mode::Teach => "teach",
+            Mode::Fault => "fault",
+        }
+    }
+}
+
+/// Requests to the bridge, applied between periods.
+#[derive(Debug)]
+pub enum BridgeCommand {
+    /// Load a DMP for the next cycle.
+    LoadModel(Box<DmpModel>),
+    /// Replace the controller parameters.
+    SetGains(Box<ControllerParams>),
+    /// Start a cycle with the loaded model.
+    StartCycle,
+    /// Stop whatever runs and hold the current pose.
+    Stop,
+    /// Start a kinesthetic demonstration.
+    StartTeach,
+    /// End the demonstration.
+    StopTeach,
+    /// Leave the fault state.
+    ResetFault,
+}
+
+/// Why a command was refused; nothing changed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CommandError {
+    /// No model is loaded.
+    NoModel,
+    /// A cycle or teach session is running.
+    Busy(Mode),
+    /// The bridge is in fault; reset first.
+    Faulted,
+    /// The command does not apply in this mode (e.g. stop teach while not teaching).
+    NotApplicable(Mode),
+    /// Invalid parameters.
+    Param(ParamError),
+    /// No measurement has arrived yet: the robot's position is unknown.
+    NoMeasurement,
+}
+
+impl fmt::Display for CommandError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            CommandError::NoModel => f.write_str("no model loaded: a cycle needs one"),
+            CommandError::Busy(m) => write!(f, "not while {}", m.as_str()),
+            CommandError::Faulted => f.write_str("the bridge is in fault: reset it first"),
+            CommandError::NotApplicable(m) => write!(f, "does not apply while {}", m.as_str()),
+            CommandError::Param(e) => write!(f, "{e}"),
+            CommandError::NoMeasurement => f.write_str("no measurement from the robot yet"),
+        }
+    }
+}
+
+impl std::error::Error for CommandError {}
+
+/// Something that happened, for the events topic.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum BridgeEvent {
+    /// A model was swapped in.
+    ModelSwapped,
+    /// Gains were applied.
+    GainsApplied,
+    /// Moving to the DMP's start.
+    MovingToStart {
+        /// Cycle number.
+        cycle: u64,
+    },
+    /// A cycle started.
+    CycleStarted {
+        /// Cycle number.
+        cycle: u64,
+    },
+    /// A cycle finished on its own.
+    CycleFinished {
+        /// Cycle number.
+        cycle: u64,
+        /// Duration, s.
+        duration: f64,
+    },
+    /// A cycle was stopped or faulted.
+    CycleAborted {
+        /// Cycle number.
+        cycle: u64,
+    },
+    /// A teach session started.
+    TeachStarted {
+        /// Recording number (shares the cycle counter).
+        cycle: u64,
+    },
+    /// A teach session ended.
+    TeachFinished {
+        /// Recording number.
+        cycle: u64,
+        /// Samples recorded.
+        samples: usize,
+    },
+    /// The supervisor or the link stopped the robot.
+    Faulted {
+        /// Why.
+        fault: Fault,
+    },
+    /// The fault was reset.
+    FaultReset,
+}
+
+/// One period as published on `state` and recorded for retraining.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Sample {
+    /// Period counter, +1 per period.
+    pub seq: u64,
+    /// Time since the bridge started, s.
+    pub t: f64,
+    /// Cycle number (0 before the first).
+    pub cycle: u64,
+    /// Phase x.
+    pub x: f64,
+    /// Duration tau, s.
+    pub tau: f64,
+    /// xi of eq. (6).
+    pub xi: f64,
+    /// Added stiffness k, N/m.
+    pub k: f64,
+    /// Tank beta.
+    pub beta: f64,
+    /// Tank energy, J.
+    pub tank: f64,
+    /// Measured position, m.
+    pub p: [f64; 3],
+    /// Desired position, m.
+    pub p_d: [f64; 3],
+    /// Desired velocity, m/s.
+    pub v_d: [f64; 3],
+    /// Measured velocity, m/s.
+    pub v: [f64; 3],
+    /// External force estimate, N.
+    pub f_ext: [f64; 3],
+    /// The conditioned force entering eq. (14), N.
+    pub f: [f64; 3],
+    /// |p - p_d|, m.
+    pub err: f64,
+    /// |u_c|, N.
+    pub uc_norm: f64,
+}
+
+/// What a recording holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecordingKind {
+    /// An execution cycle.
+    Cycle,
+    /// A teach session.
+    Teach,
+}
+
+/// The full trajectory of one cycle or teach session at the control rate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Recording {
+    /// Cycle or teach.
+    pub kind: RecordingKind,
+    /// Its number.
+    pub cycle: u64,
+    /// Every period.
+    pub samples: Vec<Sample>,
+    /// Finished on its own (false: stopped, faulted or the buffer was full).
+    pub complete: bool,
+    /// Samples that did not fit in the buffer.
+    pub dropped: u64,
+}
+
+/// What one period produced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepOutput {
+    /// The commanded force F_c, N, base frame.
+    pub f_c: Vec3,
+    /// True when the link should stop commanding and let the robot hold itself (FRI:
+    /// mirror). The sim link applies `f_c` (the hold) either way.
+    pub release: bool,
+    /// The published sample.
+    pub sample: Sample,
+    /// The mode after this period.
+    pub mode: Mode,
+}
+
+/// Settings of the state machine besides the controller's.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreConfig {
+    /// Stiffness holding the pose in idle, N/m. Default 2010 (k_c + k_max).
+    pub idle_stiffness: f64,
+    /// Stiffness of the move to the start, N/m. Default 1010 (k_c + k(0)).
+    pub move_stiffness: f64,
+    /// Peak speed of the move to the start, m/s. Default 0.1.
+    pub move_speed: f64,
+    /// Within this distance of the start the cycle begins at once, m. Default 0.002.
+    pub start_tolerance: f64,
+    /// Damping of the hold, the move and the controlled stop, N s/m. Default 25 (D_d).
+    pub damping: f64,
+    /// Samples a recording holds (a longer cycle is truncated and flagged). Default 300 000
+    /// (5 minutes at 1 kHz).
+    pub recording_capacity: usize,
+    /// Supervisor limits.
+    pub limits: Limits,
+}
+
+impl Default for CoreConfig {
+    fn default() -> Self {
+        Self {
+            idle_stiffness: 2010.0,
+            move_stiffness: 1010.0,
+            move_speed: 0.1,
+            start_tolerance: 0.002,
+            damping: 25.0,
+            recording_capacity: 300_000,
+            limits: Limits::default(),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Move {
+    from: Vec3,
+    to: Vec3,
+    duration: f64,
+    t: f64,
+}
+
+fn min_jerk(s: f64) -> (f64, f64) {
+    let s = s.clamp(0.0, 1.0);
+    (
+        s * s * s * (10.0 - 15.0 * s + 6.0 * s * s),
+        30.0 * s * s * (1.0 - s) * (1.0 - s),
+    )
+}
+
+/// The bridge's state machine. See the module documentation.
+#[derive(Debug)]
+pub struct BridgeCore {
+    config: CoreConfig,
+    params: ControllerParams,
+    controller: Option<Controller>,
+    supervisor: Supervisor,
+    mode: Mode,
+    hold: Option<(Vec3, f64)>,
+    motion: Option<Move>,
+    cycle: u64,
+    cycle_start: f64,
+    seq: u64,
+    recording: Option<Recording>,
+    spare: Option<Vec<Sample>>,
+    finished: Option<Recording>,
+    events: [Option<BridgeEvent>; 8],
+    fault: Option<Fault>,
+    last_p: Vec3,
+    pending_start: bool,
+    restart_supervisor: bool,
+}
+
+impl BridgeCore {
+    /// A bridge in idle with validated controller parameters and no model.
+    pub fn new(config: CoreConfig, params: ControllerParams) -> Result<Self, ParamError> {
+        params.validate()?;
+        Ok(Self {
+            config,
+            params,
+            controller: None,
+            supervisor: Supervisor::new(config.limits),
+            mode: Mode::Idle,
+            hold: None,
+            motion: None,
+            cycle: 0,
+            cycle_start: 0.0,
+            seq: 0,
+            recording: None,
+            spare: Some(Vec::with_capacity(config.recording_capacity)),
+            finished: None,
+            events: [None; 8],
+            fault: None,
+            last_p: Vec3::zeros(),
+            pending_start: false,
+            restart_supervisor: false,
+        })
+    }
+
+    /// The current mode.
+    pub fn mode(&self) -> Mode {
+        self.mode
+    }
+
+    /// The latched fault, if any.
+    pub fn fault(&self) -> Option<Fault> {
+        self.fault
+    }
+
+    /// The parameters in force.
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// The loaded model.
+    pub fn model(&self) -> Option<&DmpModel> {
+        self.controller.as_ref().map(|c| c.model())
+    }
+
+    /// The number of the current or last cycle.
+    pub fn cycle(&self) -> u64 {
+        self.cycle
+    }
+
+    fn emit(&mut self, e: BridgeEvent) {
+        if let Some(slot) = self.events.iter_mut().find(|s| s.is_none()) {
+            *slot = Some(e);
+        }
+    }
+
+    /// Events since the last call (at most 8 per period).
+    pub fn drain_events(&mut self) -> impl Iterator<Item = BridgeEvent> + '_ {
+        self.events.iter_mut().filter_map(Option::take)
+    }
+
+    /// A finished recording, once, for the non-real-time side to store.
+    pub fn take_finished(&mut self) -> Option<Recording> {
+        self.finished.take()
+    }
+
+    /// Hands in an empty buffer for the next recording (its capacity is kept).
+    pub fn provide_buffer(&mut self, mut buffer: Vec<Sample>) {
+        buffer.clear();
+        if self.spare.is_none() {
+            self.spare = Some(buffer);
+        }
+    }
+
+    /// Whether the next recording has a buffer.
+    pub fn has_buffer(&self) -> bool {
+        self.spare.is_some()
+    }
+
+    fn begin_recording(&mut self, kind: RecordingKind) {
+        self.recording = self.spare.take().map(|samples| Recording {
+            kind,
+            cycle: self.cycle,
+            samples,
+            complete: false,
+            dropped: 0,
+        });
+    }
+
+    fn end_recording(&mut self, complete: bool) -> usize {
+        match self.recording.take() {
+            Some(mut r) => {
+                r.complete = complete && r.dropped == 0;
+                let n = r.samples.len();
+                // The previous finished recording, if nobody took it, is replaced: the
+                // non-real-time side keeps the history (the last several cycles).
+                self.finished = Some(r);
+                n
+            }
+            None => 0,
+        }
+    }
+
+    /// Applies a command between periods. Refused commands change nothing.
+    pub fn apply(&mut self, command: BridgeCommand) -> Result<(), CommandError> {
+        match command {
+            BridgeCommand::LoadModel(model) => {
+                if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
+                    return Err(CommandError::Busy(self.mode));
+                }
+                let controller =
+                    Controller::new(*model, self.params).map_err(CommandError::Param)?;
+                self.controller = Some(controller);
+                self.emit(BridgeEvent::ModelSwapped);
+                Ok(())
+            }
+            BridgeCommand::SetGains(params) => {
+                let params = *params;
+                params.validate().map_err(CommandError::Param)?;
+                if let Some(c) = self.controller.as_mut() {
+                    c.set_params(params).map_err(CommandError::Param)?;
+                }
+                self.params = params;
+                self.emit(BridgeEvent::GainsApplied);
+                Ok(())
+            }
+            BridgeCommand::StartCycle => {
+                match self.mode {
+                    Mode::Fault => return Err(CommandError::Faulted),
+                    Mode::Idle => {}
+                    m => return Err(CommandError::Busy(m)),
+                }
+                let Some(c) = self.controller.as_ref() else {
+                    return Err(CommandError::NoModel);
+                };
+                if self.seq == 0 {
+                    return Err(CommandError::NoMeasurement);
+                }
+                let start = c.model().start();
+                self.cycle += 1;
+                let distance = (start - self.last_p).norm();
+                self.supervisor.restart();
+                if distance <= self.config.start_tolerance {
+                    self.pending_start = true;
+                } else {
+                    // Min-jerk peak speed is 1.875 d / T: the duration keeps it at move_speed.
+                    let duration = (1.875 * distance / self.config.move_speed).max(1.0);
+                    self.motion = Some(Move {
+                        from: self.last_p,
+                        to: start,
+                        duration,
+                        t: 0.0,
+                    });
+                    self.mode = Mode::MovingToStart;
+                    self.emit(BridgeEvent::MovingToStart { cycle: self.cycle });
+                }
+                Ok(())
+            }
+            BridgeCommand::Stop => {
+                match self.mode {
+                    Mode::Running | Mode::MovingToStart => {
+                        self.end_recording(false);
+                        self.emit(BridgeEvent::CycleAborted { cycle: self.cycle });
+                    }
+                    Mode::Teach => {
+                        let samples = self.end_recording(true);
+                        self.emit(BridgeEvent::TeachFinished {
+                            cycle: self.cycle,
+                            samples,
+                        });
+                    }
+                    Mode::Idle | Mode::Fault => {}
+                }
+                if self.mode != Mode::Fault {
+                    self.mode = Mode::Idle;
+                    self.hold = None;
+                }
+                Ok(())
+            }
+            BridgeCommand::StartTeach => {
+                match self.mode {
+                    Mode::Fault => return Err(CommandError::Faulted),
+                    Mode::Idle => {}
+                    m => return Err(CommandError::Busy(m)),
+                }
+                self.cycle += 1;
+                self.mode = Mode::Teach;
+                self.cycle_start = f64::NAN;
+                self.begin_recording(RecordingKind::Teach);
+                self.emit(BridgeEvent::TeachStarted { cycle: self.cycle });
+                Ok(())
+            }
+            BridgeCommand::StopTeach => {
+                if self.mode != Mode::Teach {
+                    return Err(CommandError::NotApplicable(self.mode));
+                }
+                let samples = self.end_recording(true);
+                self.mode = Mode::Idle;
+                self.hold = None;
+                self.emit(BridgeEvent::TeachFinished {
+                    cycle: self.cycle,
+                    samples,
+                });
+                Ok(())
+            }
+            BridgeCommand::ResetFault => {
+                if self.mode != Mode::Fault {
+                    return Err(CommandError::NotApplicable(self.mode));
+                }
+                self.mode = Mode::Idle;
+                self.fault = None;
+                self.hold = None;
+                self.supervisor.restart();
+                self.emit(BridgeEvent::FaultReset);
+                Ok(())
+            }
+        }
+    }
+
+    fn begin_cycle(&mut self, t: f64) {
+        if let Some(c) = self.controller.as_mut() {
+            c.reset();
+        }
+        self.mode = Mode::Running;
+        self.cycle_start = t;
+        // The DMP's stiffness starts at k(0): not a rise from the move's.
+        self.restart_supervisor = true;
+        self.begin_recording(RecordingKind::Cycle);
+        self.emit(BridgeEvent::CycleStarted { cycle: self.cycle });
+    }
+
+    fn hold_force(&self, s: &RobotState, at: Vec3, stiffness: f64) -> Vec3 {
+        (at - s.p) * stiffness - s.v * self.config.damping
+    }
+
+    /// One control period. Cannot fail, allocates nothing, reads no clock.
+    pub fn step(&mut self, s: &RobotState) -> StepOutput {
+        self.seq += 1;
+        // The hold after a fault uses the position from before the faulting period: the
+        // faulting measurement itself is suspect.
+        let trusted = self.last_p;
+        if s.p.iter().all(|c| c.is_finite()) {
+            self.last_p = s.p;
+        }
+        if self.pending_start {
+            self.pending_start = false;
+            self.begin_cycle(s.t);
+        }
+        let mut sample = Sample {
+            seq: self.seq,
+            t: s.t,
+            cycle: self.cycle,
+            p: s.p.into(),
+            v: s.v.into(),
+            f_ext: s.f_ext.into(),
+            p_d: s.p.into(),
+            ..Sample::default()
+        };
+        let mut observation = Observation {
+            p: s.p,
+            v: s.v,
+            f_ext: s.f_ext,
+            p_d: s.p,
+            joints: s.joints,
+            missed: s.missed,
+            link_fault: s.link_fault,
+            ..Observation::default()
+        };
+        let mut release = false;
+        let mut stiffness_in_force = self.config.idle_stiffness;
+
+        let f_c = match self.mode {
+            Mode::Idle => {
+                let (at, k) = *self.hold.get_or_insert((s.p, self.config.idle_stiffness));
+                sample.p_d = at.into();
+                observation.p_d = at;
+                observation.spring = (at - s.p) * k;
+                stiffness_in_force = k;
+                self.hold_force(s, at, k)
+            }
+            Mode::Fault => {
+                release = true;
+                let (at, k) = *self.hold.get_or_insert((s.p, self.config.idle_stiffness));
+                sample.p_d = at.into();
+                stiffness_in_force = k;
+                self.hold_force(s, at, k)
+            }
+            Mode::Teach => {
+                stiffness_in_force = 0.0;
+                Vec3::zeros()
+            }
+            Mode::MovingToStart => {
+                // Start-up of a cycle: a min-jerk move, then the cycle itself.
+                let mut m = self.motion.unwrap_or(Move {
+                    from: s.p,
+                    to: s.p,
+                    duration: 1.0,
+                    t: 0.0,
+                });
+                m.t += s.dt;
+                let (u, du) = min_jerk(m.t / m.duration);
+                let p_ref = m.from + (m.to - m.from) * u;
+                let v_ref = (m.to - m.from) * (du / m.duration);
+                self.motion = Some(m);
+                sample.p_d = p_ref.into();
+                sample.v_d = v_ref.into();
+                observation.p_d = p_ref;
+                observation.v_d = v_ref;
+                observation.spring = (p_ref - s.p) * self.config.move_stiffness;
+                observation.reference_active = true;
+                stiffness_in_force = self.config.move_stiffness;
+                // The cycle starts once the move is over and the robot has arrived; until
+                // then the end of the move is held.
+                if m.t >= m.duration && (s.p - m.to).norm() <= self.config.start_tolerance {
+                    self.begin_cycle(s.t);
+                }
+                (p_ref - s.p) * self.config.move_stiffness + (v_ref - s.v) * self.config.damping
+            }
+            Mode::Running => match self.controller.as_mut() {
+                Some(c) => {
+                    let out = c.step(&ControlInput {
+                        p: s.p,
+                        v: s.v,
+                        f_ext: s.f_ext,
+                        dt: s.dt,
+                        model: s.model,
+                    });
+                    sample.x = out.phase;
+                    sample.tau = out.tau;
+                    sample.xi = out.xi;
+                    sample.k = out.k;
+                    sample.beta = out.beta;
+                    sample.tank = out.tank_energy;
+                    sample.p_d = out.p_d.into();
+                    sample.v_d = out.v_d.into();
+                    sample.f = out.f_cond.into();
+                    sample.uc_norm = out.u_c.norm();
+                    observation.p_d = out.p_d;
+                    observation.v_d = out.v_d;
+                    observation.u_c = out.u_c;
+                    observation.spring = out.e * self.params.impedance.k_c;
+                    observation.k = out.k;
+                    observation.reference_active = true;
+                    stiffness_in_force = self.params.impedance.k_c + out.beta * out.k;
+                    if out.finished {
+                        let duration = s.t - self.cycle_start;
+                        self.end_recording(true);
+                        self.mode = Mode::Idle;
+                        self.hold = Some((s.p, self.config.idle_stiffness));
+                        self.emit(BridgeEvent::CycleFinished {
+                            cycle: self.cycle,
+                            duration,
+                        });
+                    }
+                    out.f_c
+                }
+                None => {
+                    // Unreachable by construction (a cycle starts only with a model); hold.
+                    self.mode = Mode::Idle;
+                    Vec3::zeros()
+                }
+            },
+        };
+
+        let mut f_c = f_c;
+        let verdict = self.supervisor.check(&observation);
+        if self.restart_supervisor {
+            self.restart_supervisor = false;
+            self.supervisor.restart();
+        }
+        if self.mode != Mode::Fault
+            && let Some(fault) = verdict
+        {
+            // Controlled stop: hold the measured pose with damping, never raising stiffness.
+            if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
+                self.end_recording(false);
+                self.emit(BridgeEvent::CycleAborted { cycle: self.cycle });
+            } else if self.mode == Mode::Teach {
+                self.end_recording(false);
+            }
+            self.mode = Mode::Fault;
+            self.fault = Some(fault);
+            let k = stiffness_in_force.min(self.config.idle_stiffness);
+            self.hold = Some((trusted, k));
+            f_c = -s.v * self.config.damping;
+            release = true;
+            self.emit(BridgeEvent::Faulted { fault });
+        }
+
+        // Whatever went wrong, the command stays finite: damping only, or nothing.
+        if !f_c.iter().all(|c| c.is_finite()) {
+            f_c = if s.v.iter().all(|c| c.is_finite()) {
+                -s.v * self.config.damping
+            } else {
+                Vec3::zeros()
+            };
+        }
+        let e = Vec3::from(sample.p) - Vec3::from(sample.p_d);
+        sample.err = e.norm();
+        if let Some(r) = self.recording.as_mut() {
+            if r.samples.len() < r.samples.capacity() {
+                r.samples.push(sample);
+            } else {
+                r.dropped += 1;
+            }
+        }
+        StepOutput {
+            f_c,
+            release,
+            sample,
+            mode: self.mode,
+        }
+    }
+}

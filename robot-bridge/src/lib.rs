@@ -1,0 +1,16 @@
+//! The robot bridge of phri: what runs next to the robot.
+//!
+//! This crate holds the parts of the bridge that decide: [`BridgeCore`], the paper's
+//! workflow as a state machine stepped once per control period (idle, moving to the DMP's
+//! start, running a cycle, teaching, fault), and [`Supervisor`], the safety checks made every
+//! period. Neither does IO, reads a clock or allocates in its step. The real-time loop, the
+//! robot links (simulator, FRI) and Zenoh build on them.
+
+mod core;
+pub mod supervisor;
+
+pub use crate::core::{
+    BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Mode, Recording,
+    RecordingKind, RobotState, Sample, StepOutput,
+};
+pub use supervisor::{Fault, JointObservation, Limits, Observation, Supervisor};

@@ -1,0 +1,499 @@
+//! The safety supervisor: checked every period, a plain type with its own tests.
+//!
+//! Limits and defaults follow shared/specs/lwr4.md section 5: the reference speed of hand
+//! guiding (0.25 m/s), the ISO/TS 15066 quasi-static hand limit for the external force and the
+//! clamping-force budget (140 N), the stricter of the two LWR4+ joint-limit sets, and the
+//! FRI link's quality and missed measurements. Any violation is a fault: the bridge performs a
+//! controlled stop and waits for an explicit reset.
+
+use std::fmt;
+
+use control::Vec3;
+use serde::{Deserialize, Serialize};
+
+/// Joints of the LWR4+.
+pub const JOINTS: usize = 7;
+
+/// The supervisor's limits. Every field documents its unit and default.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Limits {
+    /// Lower corner of the allowed workspace box for the measured and desired positions.
+    /// Unit: m, base frame. Default (-0.95, -0.95, 0.05): the LWR4+'s reach, above its base plate.
+    pub workspace_min: [f64; 3],
+    /// Upper corner. Unit: m. Default (0.95, 0.95, 1.25).
+    pub workspace_max: [f64; 3],
+    /// Largest speed of the reference p_d_dot. Unit: m/s. Default 0.25 (hand guiding).
+    pub max_reference_speed: f64,
+    /// Largest measured end-effector speed. Unit: m/s. Default 0.5.
+    pub max_speed: f64,
+    /// Largest external force estimate. Unit: N. Default 140 (ISO/TS 15066 hand, quasi-static).
+    pub max_external_force: f64,
+    /// Largest clamping force the controller may exert, `|k_c e| + |u_c|`. Unit: N. Default 140.
+    pub max_clamping_force: f64,
+    /// Largest rise of the added stiffness k in one period. Unit: N/m. Default 5 (the law of
+    /// (13) rises by at most k_f (sqrt(k_max) + w_min) T = 0.6 N/m per ms with TABLE I).
+    pub max_stiffness_rise: f64,
+    /// Largest jump of the reference between two periods. Unit: m. Default 0.002.
+    pub max_reference_step: f64,
+    /// Margin inside the joint position limits. Unit: rad. Default 0.05.
+    pub joint_position_margin: f64,
+    /// Joint position limits (symmetric). Unit: rad. Default 170/120 degrees alternating.
+    pub joint_position: [f64; JOINTS],
+    /// Joint velocity limits. Unit: rad/s. Default the stricter set of specs/lwr4.md 1.5.
+    pub joint_velocity: [f64; JOINTS],
+    /// Joint torque limits. Unit: Nm. Default the stricter set of specs/lwr4.md 1.5.
+    pub joint_torque: [f64; JOINTS],
+    /// Most consecutive missing measurements tolerated. Default 10 (10 ms at 1 kHz).
+    pub max_missed_measurements: u32,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        let deg = std::f64::consts::PI / 180.0;
+        Self {
+            workspace_min: [-0.95, -0.95, 0.05],
+            workspace_max: [0.95, 0.95, 1.25],
+            max_reference_speed: 0.25,
+            max_speed: 0.5,
+            max_external_force: 140.0,
+            max_clamping_force: 140.0,
+            max_stiffness_rise: 5.0,
+            max_reference_step: 0.002,
+            joint_position_margin: 0.05,
+            joint_position: [170.0, 120.0, 170.0, 120.0, 170.0, 120.0, 170.0].map(|d| d * deg),
+            joint_velocity: [110.0, 110.0, 112.5, 112.5, 180.0, 112.5, 112.5].map(|d| d * deg),
+            joint_torque: [176.0, 176.0, 100.0, 100.0, 100.0, 30.0, 30.0],
+            max_missed_measurements: 10,
+        }
+    }
+}
+
+/// Why the supervisor stopped the robot. Every variant names what and how much.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Fault {
+    /// A value was NaN or infinite.
+    NonFinite {
+        /// Which signal.
+        signal: &'static str,
+    },
+    /// A position left the workspace box.
+    Workspace {
+        /// Which position ("measured" or "desired").
+        signal: &'static str,
+        /// Axis 0, 1, 2.
+        axis: usize,
+        /// Its value, m.
+        value: f64,
+    },
+    /// The reference moved too fast.
+    ReferenceSpeed {
+        /// Speed, m/s.
+        speed: f64,
+    },
+    /// The end-effector moved too fast.
+    Speed {
+        /// Speed, m/s.
+        speed: f64,
+    },
+    /// The external force was too large.
+    ExternalForce {
+        /// Force, N.
+        force: f64,
+    },
+    /// The controller's clamping force exceeded the budget.
+    ClampingForce {
+        /// Force, N.
+        force: f64,
+    },
+    /// The added stiffness rose too fast.
+    StiffnessJump {
+        /// Before, N/m.
+        from: f64,
+        /// After, N/m.
+        to: f64,
+    },
+    /// The reference jumped.
+    ReferenceJump {
+        /// Distance, m.
+        distance: f64,
+    },
+    /// A joint is near or beyond its position limit.
+    JointPosition {
+        /// Joint index 0..7.
+        joint: usize,
+        /// Value, rad.
+        value: f64,
+    },
+    /// A joint moved too fast.
+    JointVelocity {
+        /// Joint index.
+        joint: usize,
+        /// Value, rad/s.
+        value: f64,
+    },
+    /// A joint torque exceeded its limit.
+    JointTorque {
+        /// Joint index.
+        joint: usize,
+        /// Value, Nm.
+        value: f64,
+    },
+    /// Too many measurements missing in a row.
+    MissedMeasurements {
+        /// How many.
+        count: u32,
+    },
+    /// The robot link reported a fault (FRI fell back to monitor mode while running, a
+    /// drive error, quality unacceptable).
+    Link {
+        /// What the link said.
+        reason: &'static str,
+    },
+    /// The operator stopped the robot with the stop command while faults were latched.
+    Commanded,
+}
+
+impl fmt::Display for Fault {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Fault::NonFinite { signal } => write!(f, "{signal} is not finite"),
+            Fault::Workspace {
+                signal,
+                axis,
+                value,
+            } => write!(
+                f,
+                "{signal} position {} = {value:.3} m is outside the workspace",
+                ["x", "y", "z"][*axis]
+            ),
+            Fault::ReferenceSpeed { speed } => {
+                write!(f, "reference speed {speed:.3} m/s above the limit")
+            }
+            Fault::Speed { speed } => {
+                write!(f, "end-effector speed {speed:.3} m/s above the limit")
+            }
+            Fault::ExternalForce { force } => {
+                write!(f, "external force {force:.1} N above the limit")
+            }
+            Fault::ClampingForce { force } => {
+                write!(f, "clamping force {force:.1} N above the budget")
+            }
+            Fault::StiffnessJump { from, to } => write!(
+                f,
+                "stiffness rose from {from:.1} to {to:.1} N/m in one period"
+            ),
+            Fault::ReferenceJump { distance } => {
+                write!(f, "reference jumped {:.1} mm in one period", distance * 1e3)
+            }
+            Fault::JointPosition { joint, value } => {
+                write!(f, "joint {} at {value:.3} rad is at its limit", joint + 1)
+            }
+            Fault::JointVelocity { joint, value } => {
+                write!(f, "joint {} at {value:.3} rad/s above its limit", joint + 1)
+            }
+            Fault::JointTorque { joint, value } => write!(
+                f,
+                "joint {} torque {value:.1} Nm above its limit",
+                joint + 1
+            ),
+            Fault::MissedMeasurements { count } => {
+                write!(f, "{count} measurements missing in a row")
+            }
+            Fault::Link { reason } => write!(f, "robot link: {reason}"),
+            Fault::Commanded => write!(f, "stopped by command"),
+        }
+    }
+}
+
+/// What the supervisor looks at in one period.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Observation {
+    /// Measured position, m.
+    pub p: Vec3,
+    /// Measured velocity, m/s.
+    pub v: Vec3,
+    /// External force estimate, N.
+    pub f_ext: Vec3,
+    /// Desired position, m (equal to p when no reference is active).
+    pub p_d: Vec3,
+    /// Desired velocity, m/s.
+    pub v_d: Vec3,
+    /// The controller's spring force `k_c e`, N.
+    pub spring: Vec3,
+    /// The variable-stiffness input u_c, N.
+    pub u_c: Vec3,
+    /// Added stiffness k, N/m.
+    pub k: f64,
+    /// Joint positions, velocities and torques, when the link reports them.
+    pub joints: Option<JointObservation>,
+    /// Consecutive missing measurements.
+    pub missed: u32,
+    /// A fault reported by the link itself.
+    pub link_fault: Option<&'static str>,
+    /// Whether a reference (cycle or move) is active: jumps and speeds of p_d are checked.
+    pub reference_active: bool,
+}
+
+/// Joint-level measurements.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointObservation {
+    /// Positions, rad.
+    pub q: [f64; JOINTS],
+    /// Velocities, rad/s.
+    pub qd: [f64; JOINTS],
+    /// Torques, Nm.
+    pub tau: [f64; JOINTS],
+}
+
+/// Checks each period against [`Limits`]; remembers the previous period for jumps.
+#[derive(Debug, Clone)]
+pub struct Supervisor {
+    limits: Limits,
+    previous: Option<(Vec3, f64)>,
+}
+
+fn finite(v: &Vec3) -> bool {
+    v.iter().all(|c| c.is_finite())
+}
+
+impl Supervisor {
+    /// A supervisor with `limits`.
+    pub fn new(limits: Limits) -> Self {
+        Self {
+            limits,
+            previous: None,
+        }
+    }
+
+    /// The limits.
+    pub fn limits(&self) -> &Limits {
+        &self.limits
+    }
+
+    /// Forgets the previous period (after a reset, or when a new reference starts).
+    pub fn restart(&mut self) {
+        self.previous = None;
+    }
+
+    /// Checks one period; the first violation found, in order of severity.
+    pub fn check(&mut self, o: &Observation) -> Option<Fault> {
+        let l = &self.limits;
+        for (signal, v) in [
+            ("measured position", &o.p),
+            ("measured velocity", &o.v),
+            ("external force", &o.f_ext),
+            ("desired position", &o.p_d),
+            ("desired velocity", &o.v_d),
+            ("control input", &o.u_c),
+            ("spring force", &o.spring),
+        ] {
+            if !finite(v) {
+                return Some(Fault::NonFinite { signal });
+            }
+        }
+        if !o.k.is_finite() {
+            return Some(Fault::NonFinite {
+                signal: "stiffness",
+            });
+        }
+        if let Some(reason) = o.link_fault {
+            return Some(Fault::Link { reason });
+        }
+        if o.missed > l.max_missed_measurements {
+            return Some(Fault::MissedMeasurements { count: o.missed });
+        }
+        for (signal, p) in [("measured", &o.p), ("desired", &o.p_d)] {
+            for axis in 0..3 {
+                if p[axis] < l.workspace_min[axis] || p[axis] > l.workspace_max[axis] {
+                    return Some(Fault::Workspace {
+                        signal,
+                        axis,
+                        value: p[axis],
+                    });
+                }
+            }
+        }
+        if let Some(j) = &o.joints {
+            for i in 0..JOINTS {
+                if !(j.q[i].is_finite() && j.qd[i].is_finite() && j.tau[i].is_finite()) {
+                    return Some(Fault::NonFinite {
+                        signal: "joint state",
+                    });
+                }
+                if j.q[i].abs() > l.joint_position[i] - l.joint_position_margin {
+                    return Some(Fault::JointPosition {
+                        joint: i,
+                        value: j.q[i],
+                    });
+                }
+                if j.qd[i].abs() > l.joint_velocity[i] {
+                    return Some(Fault::JointVelocity {
+                        joint: i,
+                        value: j.qd[i],
+                    });
+                }
+                if j.tau[i].abs() > l.joint_torque[i] {
+                    return Some(Fault::JointTorque {
+                        joint: i,
+                        value: j.tau[i],
+                    });
+                }
+            }
+        }
+        let force = o.f_ext.norm();
+        if force > l.max_external_force {
+            return Some(Fault::ExternalForce { force });
+        }
+        let clamping = o.spring.norm() + o.u_c.norm();
+        if clamping > l.max_clamping_force {
+            return Some(Fault::ClampingForce { force: clamping });
+        }
+        let speed = o.v.norm();
+        if speed > l.max_speed {
+            return Some(Fault::Speed { speed });
+        }
+        if o.reference_active {
+            let speed = o.v_d.norm();
+            if speed > l.max_reference_speed {
+                return Some(Fault::ReferenceSpeed { speed });
+            }
+            if let Some((p_d, k)) = self.previous {
+                let distance = (o.p_d - p_d).norm();
+                if distance > l.max_reference_step {
+                    return Some(Fault::ReferenceJump { distance });
+                }
+                if o.k - k > l.max_stiffness_rise {
+                    return Some(Fault::StiffnessJump { from: k, to: o.k });
+                }
+            }
+            self.previous = Some((o.p_d, o.k));
+        } else {
+            self.previous = None;
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn nominal() -> Observation {
+        Observation {
+            p: Vec3::new(-0.6, 0.0, 0.4),
+            p_d: Vec3::new(-0.6, 0.0, 0.4),
+            v_d: Vec3::new(0.05, 0.0, 0.0),
+            k: 1000.0,
+            reference_active: true,
+            ..Observation::default()
+        }
+    }
+
+    #[test]
+    fn nominal_motion_passes() {
+        let mut s = Supervisor::new(Limits::default());
+        let mut o = nominal();
+        for _ in 0..1000 {
+            o.p_d.x += 0.05e-3;
+            o.k += 0.6;
+            assert_eq!(s.check(&o), None);
+        }
+    }
+
+    #[test]
+    fn each_limit_has_its_fault() {
+        type Tamper = fn(&mut Observation);
+        let cases: [(Tamper, &str); 12] = [
+            (|o| o.v.x = f64::NAN, "measured velocity is not finite"),
+            (|o| o.k = f64::INFINITY, "stiffness is not finite"),
+            (
+                |o| o.p.y = 1.0,
+                "measured position y = 1.000 m is outside the workspace",
+            ),
+            (
+                |o| o.p_d.z = 0.0,
+                "desired position z = 0.000 m is outside the workspace",
+            ),
+            (
+                |o| o.v_d.x = 0.3,
+                "reference speed 0.300 m/s above the limit",
+            ),
+            (
+                |o| o.v.y = 0.6,
+                "end-effector speed 0.600 m/s above the limit",
+            ),
+            (
+                |o| o.f_ext.z = -150.0,
+                "external force 150.0 N above the limit",
+            ),
+            (
+                |o| {
+                    o.spring.x = 100.0;
+                    o.u_c.x = 50.0
+                },
+                "clamping force 150.0 N above the budget",
+            ),
+            (|o| o.missed = 11, "11 measurements missing in a row"),
+            (
+                |o| o.link_fault = Some("fell back to monitor mode"),
+                "robot link: fell back to monitor mode",
+            ),
+            (
+                |o| {
+                    o.joints = Some(JointObservation {
+                        q: [0.0, 0.0, 0.0, 2.05, 0.0, 0.0, 0.0],
+                        ..Default::default()
+                    })
+                },
+                "joint 4 at 2.050 rad is at its limit",
+            ),
+            (
+                |o| {
+                    o.joints = Some(JointObservation {
+                        qd: [2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+                        ..Default::default()
+                    })
+                },
+                "joint 1 at 2.000 rad/s above its limit",
+            ),
+        ];
+        for (tamper, message) in cases {
+            let mut s = Supervisor::new(Limits::default());
+            let mut o = nominal();
+            tamper(&mut o);
+            let fault = s
+                .check(&o)
+                .unwrap_or_else(|| panic!("no fault for {message}"));
+            assert_eq!(fault.to_string(), message);
+        }
+    }
+
+    #[test]
+    fn jumps_are_faults_only_while_a_reference_is_active() {
+        let mut s = Supervisor::new(Limits::default());
+        let mut o = nominal();
+        assert_eq!(s.check(&o), None);
+        o.p_d.x += 0.01;
+        assert!(matches!(s.check(&o), Some(Fault::ReferenceJump { .. })));
+        let mut s = Supervisor::new(Limits::default());
+        let mut o = nominal();
+        s.check(&o);
+        o.k += 50.0;
+        assert!(matches!(s.check(&o), Some(Fault::StiffnessJump { .. })));
+        // Falling stiffness is always allowed.
+        let mut s = Supervisor::new(Limits::default());
+        let mut o = nominal();
+        s.check(&o);
+        o.k = 0.0;
+        assert_eq!(s.check(&o), None);
+        // Without an active reference (idle), a new hold position is no jump.
+        let mut s = Supervisor::new(Limits::default());
+        let mut o = nominal();
+        o.reference_active = false;
+        s.check(&o);
+        o.p_d.x += 0.05;
+        assert_eq!(s.check(&o), None);
+    }
+}

@@ -1,0 +1,404 @@
+//! The bridge's state machine driven period by period against a simulated robot with a
+//! virtual clock: the cycle lifecycle, model swaps only between cycles, teach recording, and
+//! each supervisor reaction.
+
+use bridge::{
+    BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Fault, Mode, RecordingKind,
+    RobotState,
+};
+use control::{ControllerParams, DmpModel, TrainOptions, Vec3, train};
+use sim::scenario::reference_demonstration;
+use sim::{ArmParams, Plant, SensedPointMass, SimulatedArm, home, isir, limits_set_a};
+
+const DT: f64 = 1e-3;
+
+/// Rewrites what the link reports at time t (fault injection).
+type Tamper = Box<dyn FnMut(f64, &mut RobotState)>;
+
+fn model(duration: f64) -> DmpModel {
+    train(&reference_demonstration(duration), &TrainOptions::default()).unwrap()
+}
+
+struct Rig {
+    core: BridgeCore,
+    plant: Box<dyn Plant>,
+    t: f64,
+    events: Vec<BridgeEvent>,
+    /// Force the "person" applies, N.
+    push: Vec3,
+    /// Overrides of what the link reports (fault injection).
+    tamper: Tamper,
+}
+
+impl Rig {
+    fn new(plant: Box<dyn Plant>) -> Self {
+        Self {
+            core: BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap(),
+            plant,
+            t: 0.0,
+            events: Vec::new(),
+            push: Vec3::zeros(),
+            tamper: Box::new(|_, _| {}),
+        }
+    }
+
+    fn point_mass() -> Self {
+        Self::new(Box::new(SensedPointMass::at_home(ArmParams {
+            force_noise: 0.0,
+            force_bias: [0.0; 3],
+            ..ArmParams::default()
+        })))
+    }
+
+    fn step(&mut self) -> bridge::StepOutput {
+        let sensed = self.plant.sense(&self.push);
+        let mut state = RobotState {
+            t: self.t,
+            dt: DT,
+            p: sensed.p,
+            v: sensed.v,
+            f_ext: sensed.f_ext_hat,
+            model: None,
+            ..RobotState::default()
+        };
+        (self.tamper)(self.t, &mut state);
+        let out = self.core.step(&state);
+        self.plant.advance(&out.f_c, &self.push, DT);
+        self.events.extend(self.core.drain_events());
+        self.t += DT;
+        out
+    }
+
+    fn run(&mut self, seconds: f64) -> bridge::StepOutput {
+        let mut out = self.step();
+        for _ in 1..(seconds / DT).round() as usize {
+            out = self.step();
+        }
+        out
+    }
+
+    fn run_until(
+        &mut self,
+        limit: f64,
+        done: impl Fn(&bridge::StepOutput) -> bool,
+    ) -> bridge::StepOutput {
+        let end = self.t + limit;
+        loop {
+            let out = self.step();
+            if done(&out) || self.t > end {
+                return out;
+            }
+        }
+    }
+}
+
+#[test]
+fn a_cycle_moves_to_the_start_runs_finishes_and_leaves_its_recording() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.1);
+    assert_eq!(
+        rig.core.apply(BridgeCommand::StartCycle),
+        Err(CommandError::NoModel)
+    );
+    // A movement that starts 6 cm from where the robot is.
+    let demo = reference_demonstration(4.0);
+    let shifted = control::Demonstration::new(
+        demo.times().to_vec(),
+        demo.positions()
+            .iter()
+            .map(|p| [p.x, p.y + 0.06, p.z])
+            .collect(),
+    )
+    .unwrap();
+    let m = train(&shifted, &TrainOptions::default()).unwrap();
+    let start = m.start();
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(m)))
+        .unwrap();
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Idle);
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    assert_eq!(rig.core.mode(), Mode::MovingToStart);
+    let out = rig.run_until(10.0, |o| o.mode == Mode::Running);
+    assert_eq!(out.mode, Mode::Running);
+    assert!((Vec3::from(out.sample.p) - start).norm() < 0.003);
+    // Model swaps and new cycles are refused while running.
+    assert_eq!(
+        rig.core
+            .apply(BridgeCommand::LoadModel(Box::new(model(3.0)))),
+        Err(CommandError::Busy(Mode::Running))
+    );
+    assert_eq!(
+        rig.core.apply(BridgeCommand::StartCycle),
+        Err(CommandError::Busy(Mode::Running))
+    );
+    let out = rig.run_until(20.0, |o| o.mode != Mode::Running);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    let rec = rig.core.take_finished().expect("the cycle's trajectory");
+    assert_eq!(rec.kind, RecordingKind::Cycle);
+    assert_eq!(rec.cycle, 1);
+    assert!(rec.complete);
+    assert!(rec.samples.len() >= 4000, "{} samples", rec.samples.len());
+    for w in rec.samples.windows(2) {
+        assert_eq!(w[1].seq, w[0].seq + 1, "one sample per period");
+    }
+    assert!(
+        rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::CycleStarted { cycle: 1 }))
+    );
+    assert!(
+        rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::CycleFinished { cycle: 1, .. }))
+    );
+    assert!(rig.core.take_finished().is_none(), "handed out once");
+    // Without a new buffer the next cycle runs but records nothing; with one it records.
+    assert!(!rig.core.has_buffer());
+    rig.core.provide_buffer(rec.samples);
+    assert!(rig.core.has_buffer());
+    // Between cycles a model swap is accepted.
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .unwrap();
+    rig.step();
+    assert!(
+        rig.events
+            .iter()
+            .filter(|e| matches!(e, BridgeEvent::ModelSwapped))
+            .count()
+            == 2
+    );
+}
+
+#[test]
+fn at_the_start_already_the_cycle_begins_at_once() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Running);
+}
+
+#[test]
+fn stop_aborts_a_cycle_and_keeps_its_trajectory() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(4.0))))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.run(1.0);
+    rig.core.apply(BridgeCommand::Stop).unwrap();
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Idle);
+    let rec = rig.core.take_finished().unwrap();
+    assert!(!rec.complete);
+    assert!((rec.samples.len() as i64 - 1000).abs() <= 2);
+    assert!(
+        rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::CycleAborted { cycle: 1 }))
+    );
+}
+
+#[test]
+fn teach_records_a_demonstration_with_no_added_stiffness() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.core.apply(BridgeCommand::StartTeach).unwrap();
+    assert_eq!(
+        rig.core.apply(BridgeCommand::StartCycle),
+        Err(CommandError::Busy(Mode::Teach))
+    );
+    // The person pushes gently: with no added stiffness the robot moves freely.
+    rig.push = Vec3::new(0.0, 0.5, 0.0);
+    let before = rig.plant.state().0;
+    let out = rig.run(1.0);
+    assert_eq!(out.mode, Mode::Teach, "{:?}", rig.core.fault());
+    assert_eq!(out.f_c, Vec3::zeros());
+    assert!(
+        (rig.plant.state().0 - before).y > 0.05,
+        "the robot yields to 0.5 N"
+    );
+    rig.push = Vec3::zeros();
+    rig.core.apply(BridgeCommand::StopTeach).unwrap();
+    rig.step();
+    let rec = rig.core.take_finished().unwrap();
+    assert_eq!(rec.kind, RecordingKind::Teach);
+    assert!((rec.samples.len() as i64 - 1000).abs() <= 2);
+    assert!(
+        rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::TeachFinished { samples, .. } if *samples > 900))
+    );
+    assert_eq!(
+        rig.core.apply(BridgeCommand::StopTeach),
+        Err(CommandError::NotApplicable(Mode::Idle))
+    );
+}
+
+/// Runs a cycle and injects `tamper` from `at` seconds on; returns the fault.
+fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fault, Rig) {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(4.0))))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.run(1.0);
+    assert_eq!(rig.core.mode(), Mode::Running);
+    rig.tamper = Box::new(tamper);
+    let out = rig.run_until(2.0, |o| o.mode == Mode::Fault);
+    assert_eq!(out.mode, Mode::Fault, "no fault raised");
+    assert!(out.release, "a fault releases the FRI command (mirror)");
+    (rig.core.fault().unwrap(), rig)
+}
+
+#[test]
+fn each_supervisor_limit_stops_the_cycle() {
+    let cases: Vec<(Tamper, fn(&Fault) -> bool)> = vec![
+        (Box::new(|_, s| s.f_ext = Vec3::new(0.0, 200.0, 0.0)), |f| {
+            matches!(f, Fault::ExternalForce { .. })
+        }),
+        (Box::new(|_, s| s.p.x = f64::NAN), |f| {
+            matches!(f, Fault::NonFinite { .. })
+        }),
+        (Box::new(|_, s| s.p.z = 2.0), |f| {
+            matches!(f, Fault::Workspace { axis: 2, .. })
+        }),
+        (Box::new(|_, s| s.v = Vec3::new(1.0, 0.0, 0.0)), |f| {
+            matches!(f, Fault::Speed { .. })
+        }),
+        (Box::new(|_, s| s.missed = 11), |f| {
+            matches!(f, Fault::MissedMeasurements { count: 11 })
+        }),
+        (
+            Box::new(|_, s| s.link_fault = Some("fell back to monitor mode")),
+            |f| matches!(f, Fault::Link { .. }),
+        ),
+        (
+            Box::new(|_, s| {
+                s.joints = Some(bridge::JointObservation {
+                    q: [0.0, 2.1, 0.0, 0.0, 0.0, 0.0, 0.0],
+                    ..Default::default()
+                })
+            }),
+            |f| matches!(f, Fault::JointPosition { joint: 1, .. }),
+        ),
+        (
+            Box::new(|_, s| {
+                s.joints = Some(bridge::JointObservation {
+                    tau: [0.0, 0.0, 0.0, 0.0, 0.0, 31.0, 0.0],
+                    ..Default::default()
+                })
+            }),
+            |f| matches!(f, Fault::JointTorque { joint: 5, .. }),
+        ),
+        // The robot held 10 cm from the reference: the spring force exceeds the budget
+        // before anything else.
+        (Box::new(|_, s| s.p.y += 0.2), |f| {
+            matches!(f, Fault::ClampingForce { .. } | Fault::ReferenceJump { .. })
+        }),
+    ];
+    for (tamper, expected) in cases {
+        let (fault, mut rig) = fault_during_cycle(tamper);
+        assert!(expected(&fault), "unexpected fault {fault:?}");
+        assert!(
+            rig.events
+                .iter()
+                .any(|e| matches!(e, BridgeEvent::CycleAborted { .. }))
+        );
+        assert!(
+            rig.events
+                .iter()
+                .any(|e| matches!(e, BridgeEvent::Faulted { .. }))
+        );
+        // A fault needs an explicit reset; nothing starts before.
+        assert_eq!(
+            rig.core.apply(BridgeCommand::StartCycle),
+            Err(CommandError::Faulted)
+        );
+        rig.tamper = Box::new(|_, _| {});
+        rig.run(0.2);
+        assert_eq!(rig.core.mode(), Mode::Fault);
+        rig.core.apply(BridgeCommand::ResetFault).unwrap();
+        let out = rig.step();
+        assert_eq!(
+            out.mode,
+            Mode::Idle,
+            "{fault:?} then {:?}",
+            rig.core.fault()
+        );
+        assert!(rig.core.fault().is_none());
+    }
+}
+
+#[test]
+fn the_controlled_stop_never_raises_stiffness() {
+    // Fault while the person has lowered k: the hold keeps the low stiffness.
+    let (fault, mut rig) = fault_during_cycle(|t, s| {
+        if t > 1.6 {
+            s.missed = 20;
+        }
+        s.f_ext = Vec3::new(0.0, 30.0, 0.0);
+    });
+    assert!(matches!(fault, Fault::MissedMeasurements { .. }));
+    // Displace the robot: the restoring force reflects the stiffness at the fault (low).
+    rig.tamper = Box::new(|_, _| {});
+    let p0 = rig.plant.state().0;
+    rig.push = Vec3::new(0.0, 0.0, 5.0);
+    rig.run(3.0);
+    let moved = (rig.plant.state().0 - p0).norm();
+    assert!(
+        moved > 5.0 / 2010.0 * 3.0,
+        "held at full stiffness: moved only {moved} m"
+    );
+}
+
+#[test]
+fn gains_are_validated_and_applied_between_periods() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    let mut bad = ControllerParams::default();
+    bad.stiffness.k_max = -1.0;
+    let err = rig
+        .core
+        .apply(BridgeCommand::SetGains(Box::new(bad)))
+        .unwrap_err();
+    assert!(err.to_string().contains("stiffness.k_max"), "{err}");
+    assert_eq!(
+        rig.core.params().stiffness.k_max,
+        2000.0,
+        "a refused change changes nothing"
+    );
+    let mut good = ControllerParams::default();
+    good.stiffness.k_max = 1500.0;
+    good.stiffness.k_init = 800.0;
+    rig.core
+        .apply(BridgeCommand::SetGains(Box::new(good)))
+        .unwrap();
+    assert_eq!(rig.core.params().stiffness.k_max, 1500.0);
+}
+
+#[test]
+fn a_cycle_on_the_seven_joint_arm() {
+    let params = ArmParams {
+        friction_fraction: 0.0,
+        ..ArmParams::default()
+    };
+    let arm = SimulatedArm::new(isir(), limits_set_a(), params, home());
+    let mut rig = Rig::new(Box::new(arm));
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    let rec = rig.core.take_finished().unwrap();
+    assert!(rec.complete && rec.samples.len() > 3000);
+}
