@@ -260,7 +260,8 @@ fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fa
 
 #[test]
 fn each_supervisor_limit_stops_the_cycle() {
-    let cases: Vec<(Tamper, fn(&Fault) -> bool)> = vec![
+    type Expect = fn(&Fault) -> bool;
+    let cases: Vec<(Tamper, Expect)> = vec![
         (Box::new(|_, s| s.f_ext = Vec3::new(0.0, 200.0, 0.0)), |f| {
             matches!(f, Fault::ExternalForce { .. })
         }),
