@@ -7,6 +7,9 @@
 //! robot links (simulator, FRI) and Zenoh build on them.
 
 mod core;
+pub mod health;
+pub mod link;
+pub mod runtime;
 pub mod supervisor;
 
 pub use crate::core::{

@@ -1,0 +1,279 @@
+//! The real-time loop: one thread owns the [`BridgeCore`] and the [`RobotLink`]; everything
+//! else talks to it through wait-free single-producer single-consumer queues (rtrb).
+//!
+//! Inside the loop there is no lock, no logging and no network call. Commands are applied at
+//! the period boundary; state samples, events, health reports and finished recordings leave
+//! through bounded queues that drop and count when the other side is behind, so the loop keeps
+//! its period whatever the publishing side does. Allocation: none per period; recordings use
+//! buffers handed back through the `buffers` queue. Commands should be validated before they
+//! are sent (a refused command's error is built in the loop).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use rtrb::{Consumer, Producer, RingBuffer};
+
+use crate::core::{BridgeCommand, BridgeCore, BridgeEvent, CommandError, Recording, Sample};
+use crate::health::{HealthReport, Histogram};
+use crate::link::{LinkError, RobotLink};
+
+/// Real-time scheduling of the loop thread.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RealTime {
+    /// SCHED_FIFO priority (1-99); `None` keeps the normal scheduler. Default 80.
+    pub priority: Option<i32>,
+    /// Pin the loop to this CPU. Default none.
+    pub cpu: Option<usize>,
+    /// Lock all memory (mlockall) so the loop never page-faults. Default true.
+    pub lock_memory: bool,
+}
+
+impl Default for RealTime {
+    fn default() -> Self {
+        Self {
+            priority: Some(80),
+            cpu: None,
+            lock_memory: true,
+        }
+    }
+}
+
+/// Settings of the loop.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LoopConfig {
+    /// Scheduling; `None` for tests with a virtual clock.
+    pub realtime: Option<RealTime>,
+    /// State samples the queue to the publisher holds. Default 8192 (8 s at 1 kHz).
+    pub sample_queue: usize,
+    /// How often a health report is made. Default 1 s.
+    pub report_every: Duration,
+    /// After a stop request, periods of controlled stop before the loop exits. Default 50.
+    pub stop_periods: u32,
+}
+
+impl Default for LoopConfig {
+    fn default() -> Self {
+        Self {
+            realtime: Some(RealTime::default()),
+            sample_queue: 8192,
+            report_every: Duration::from_secs(1),
+            stop_periods: 50,
+        }
+    }
+}
+
+/// A command with the id its reply carries.
+#[derive(Debug)]
+pub struct Request {
+    /// Chosen by the sender.
+    pub id: u64,
+    /// The command.
+    pub command: BridgeCommand,
+}
+
+/// The result of a [`Request`].
+#[derive(Debug)]
+pub struct Reply {
+    /// The request's id.
+    pub id: u64,
+    /// What happened.
+    pub result: Result<(), CommandError>,
+}
+
+/// The non-real-time side's ends of the queues.
+pub struct BridgeHandle {
+    /// Commands into the loop.
+    pub requests: Producer<Request>,
+    /// Their replies.
+    pub replies: Consumer<Reply>,
+    /// One sample per period.
+    pub samples: Consumer<Sample>,
+    /// Events.
+    pub events: Consumer<BridgeEvent>,
+    /// Health reports.
+    pub health: Consumer<HealthReport>,
+    /// Finished cycles and teach sessions.
+    pub recordings: Consumer<Recording>,
+    /// Empty buffers for the next recordings (hand back what `recordings` gave, emptied).
+    pub buffers: Producer<Vec<Sample>>,
+    /// Warnings from the real-time set-up (SCHED_FIFO or mlockall refused).
+    pub warnings: Vec<String>,
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<Result<(), LinkError>>>,
+}
+
+impl BridgeHandle {
+    /// Asks the loop for a controlled stop and waits for it to end.
+    pub fn stop(mut self) -> Result<(), LinkError> {
+        self.stop.store(true, Ordering::Release);
+        match self.thread.take().map(JoinHandle::join) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) | None => Ok(()),
+        }
+    }
+
+    /// Whether the loop thread is still running.
+    pub fn is_running(&self) -> bool {
+        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+}
+
+fn set_realtime(rt: &RealTime) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if rt.lock_memory {
+        // SAFETY: mlockall has no memory-safety preconditions.
+        if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } != 0 {
+            warnings.push(format!(
+                "mlockall refused ({}): the loop may page-fault",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    if let Some(priority) = rt.priority {
+        let param = libc::sched_param {
+            sched_priority: priority,
+        };
+        // SAFETY: 0 is the calling thread; param is valid.
+        if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 {
+            warnings.push(format!(
+                "SCHED_FIFO priority {priority} refused ({}): running with the normal scheduler",
+                std::io::Error::last_os_error()
+            ));
+        }
+    }
+    if let Some(cpu) = rt.cpu {
+        // SAFETY: cpu_set_t is plain data; CPU_SET writes inside it.
+        unsafe {
+            let mut set: libc::cpu_set_t = std::mem::zeroed();
+            libc::CPU_SET(cpu, &mut set);
+            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                warnings.push(format!(
+                    "pinning to CPU {cpu} refused ({})",
+                    std::io::Error::last_os_error()
+                ));
+            }
+        }
+    }
+    // Pre-fault a generous part of the stack.
+    let mut stack = [0u8; 256 * 1024];
+    std::hint::black_box(&mut stack);
+    warnings
+}
+
+/// Starts the loop thread.
+pub fn spawn(
+    mut core: BridgeCore,
+    mut link: Box<dyn RobotLink>,
+    config: LoopConfig,
+) -> BridgeHandle {
+    let (req_tx, mut req_rx) = RingBuffer::<Request>::new(64);
+    let (mut rep_tx, rep_rx) = RingBuffer::<Reply>::new(64);
+    let (mut sample_tx, sample_rx) = RingBuffer::<Sample>::new(config.sample_queue.max(16));
+    let (mut event_tx, event_rx) = RingBuffer::<BridgeEvent>::new(1024);
+    let (mut health_tx, health_rx) = RingBuffer::<HealthReport>::new(64);
+    let (mut rec_tx, rec_rx) = RingBuffer::<Recording>::new(16);
+    let (buf_tx, mut buf_rx) = RingBuffer::<Vec<Sample>>::new(16);
+    let stop = Arc::new(AtomicBool::new(false));
+    let stop_flag = stop.clone();
+    let (warn_tx, warn_rx) = std::sync::mpsc::channel();
+    let thread = std::thread::Builder::new()
+        .name("phri-loop".into())
+        .spawn(move || {
+            let warnings = config
+                .realtime
+                .as_ref()
+                .map(set_realtime)
+                .unwrap_or_default();
+            let _ = warn_tx.send(warnings);
+            let mut wakeup = Histogram::default();
+            let mut compute = Histogram::default();
+            let mut missed_deadlines = 0u64;
+            let mut drops = 0u64;
+            let mut last_report = Instant::now();
+            let mut stopping: Option<u32> = None;
+            loop {
+                let period = link.next()?;
+                let t0 = Instant::now();
+                if stopping.is_none() && stop_flag.load(Ordering::Acquire) {
+                    let _ = core.apply(BridgeCommand::Stop);
+                    stopping = Some(config.stop_periods);
+                }
+                while !core.has_buffer() {
+                    match buf_rx.pop() {
+                        Ok(b) => core.provide_buffer(b),
+                        Err(_) => break,
+                    }
+                }
+                let out = core.step(&period.state);
+                link.send(&out)?;
+                let done = Instant::now();
+                // Commands take effect between this period and the next, after the answer has
+                // gone out.
+                if stopping.is_none() {
+                    while let Ok(req) = req_rx.pop() {
+                        let reset = matches!(req.command, BridgeCommand::ResetFault);
+                        let result = core.apply(req.command);
+                        if reset && result.is_ok() {
+                            link.reset();
+                        }
+                        let _ = rep_tx.push(Reply { id: req.id, result });
+                    }
+                }
+                compute.record((done - t0).as_secs_f64() * 1e6);
+                wakeup.record(period.wakeup_us);
+                if done > period.deadline {
+                    missed_deadlines += 1;
+                }
+                if sample_tx.push(out.sample).is_err() {
+                    drops += 1;
+                }
+                for e in core.drain_events() {
+                    let _ = event_tx.push(e);
+                }
+                if let Some(r) = core.take_finished() {
+                    let _ = rec_tx.push(r);
+                }
+                if done.duration_since(last_report) >= config.report_every {
+                    last_report = done;
+                    let status = link.status();
+                    let _ = health_tx.push(HealthReport {
+                        seq: out.sample.seq,
+                        t: out.sample.t,
+                        wakeup: wakeup.percentiles(),
+                        compute: compute.percentiles(),
+                        missed_deadlines,
+                        queue_drops: drops,
+                        missed_measurements: period.state.missed,
+                        fri_quality: status.quality,
+                        fri_state: status.state,
+                    });
+                    wakeup.reset();
+                    compute.reset();
+                }
+                if let Some(n) = stopping.as_mut() {
+                    if *n == 0 {
+                        return Ok(());
+                    }
+                    *n -= 1;
+                }
+            }
+        })
+        .expect("spawn the loop thread");
+    let warnings = warn_rx
+        .recv_timeout(Duration::from_secs(5))
+        .unwrap_or_default();
+    BridgeHandle {
+        requests: req_tx,
+        replies: rep_rx,
+        samples: sample_rx,
+        events: event_rx,
+        health: health_rx,
+        recordings: rec_rx,
+        buffers: buf_tx,
+        warnings,
+        stop,
+        thread: Some(thread),
+    }
+}

@@ -1,0 +1,178 @@
+//! The loop thread with the simulator: commands in, samples, events, health and recordings
+//! out, and a publishing side that stalls without the loop noticing.
+
+use std::time::{Duration, Instant};
+
+use bridge::link::{Pacing, SimLink};
+use bridge::runtime::{BridgeHandle, LoopConfig, RealTime, Request, spawn};
+use bridge::{BridgeCommand, BridgeCore, BridgeEvent, CoreConfig};
+use control::{ControllerParams, TrainOptions, train};
+use sim::ArmParams;
+use sim::scenario::reference_demonstration;
+
+fn start(pacing: Pacing, config: LoopConfig) -> BridgeHandle {
+    let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap();
+    // No residual friction: the lag it causes stretches tau (docs/reproduction.md) and with
+    // it the test.
+    let params = ArmParams {
+        friction_fraction: 0.0,
+        ..ArmParams::default()
+    };
+    let link = SimLink::new(params, Duration::from_millis(1), pacing);
+    spawn(core, Box::new(link), config)
+}
+
+fn virtual_config() -> LoopConfig {
+    LoopConfig {
+        realtime: None,
+        report_every: Duration::from_millis(50),
+        ..LoopConfig::default()
+    }
+}
+
+fn wait_for(
+    h: &mut BridgeHandle,
+    limit: Duration,
+    mut want: impl FnMut(&BridgeEvent) -> bool,
+    samples: &mut Vec<u64>,
+) -> bool {
+    let end = Instant::now() + limit;
+    while Instant::now() < end {
+        while let Ok(s) = h.samples.pop() {
+            samples.push(s.seq);
+        }
+        while let Ok(e) = h.events.pop() {
+            if want(&e) {
+                return true;
+            }
+        }
+        std::thread::yield_now();
+    }
+    false
+}
+
+#[test]
+fn a_cycle_through_the_queues() {
+    let mut h = start(Pacing::Virtual, virtual_config());
+    let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
+    h.requests
+        .push(Request {
+            id: 1,
+            command: BridgeCommand::LoadModel(Box::new(model)),
+        })
+        .unwrap();
+    h.requests
+        .push(Request {
+            id: 2,
+            command: BridgeCommand::StartCycle,
+        })
+        .unwrap();
+    let mut seqs = Vec::new();
+    assert!(wait_for(
+        &mut h,
+        Duration::from_secs(60),
+        |e| matches!(e, BridgeEvent::CycleFinished { .. }),
+        &mut seqs
+    ));
+    let r1 = h.replies.pop().unwrap();
+    let r2 = h.replies.pop().unwrap();
+    assert_eq!((r1.id, r2.id), (1, 2));
+    assert!(r1.result.is_ok() && r2.result.is_ok(), "{r1:?} {r2:?}");
+    let rec = loop {
+        if let Ok(r) = h.recordings.pop() {
+            break r;
+        }
+        std::thread::yield_now();
+    };
+    assert!(rec.complete && rec.samples.len() > 3000);
+    // The queue kept up: consecutive periods.
+    for w in seqs.windows(2) {
+        assert_eq!(w[1], w[0] + 1);
+    }
+    // Hand the buffer back for the next cycle.
+    h.buffers.push(rec.samples).unwrap();
+    h.stop().unwrap();
+}
+
+#[test]
+fn a_stalled_publisher_costs_samples_not_periods() {
+    let mut h = start(
+        Pacing::Virtual,
+        LoopConfig {
+            sample_queue: 256,
+            ..virtual_config()
+        },
+    );
+    // Nobody drains the samples for a while.
+    std::thread::sleep(Duration::from_millis(300));
+    let mut reports = Vec::new();
+    while let Ok(r) = h.health.pop() {
+        reports.push(r);
+    }
+    let last = *reports.last().expect("health reports keep coming");
+    assert!(last.queue_drops > 0, "{last:?}");
+    assert!(
+        last.seq > 256 + last.queue_drops / 2,
+        "the loop ran on: {last:?}"
+    );
+    // Draining again, samples flow with consecutive numbers.
+    while h.samples.pop().is_ok() {}
+    std::thread::sleep(Duration::from_millis(20));
+    let a = h.samples.pop().unwrap().seq;
+    let b = h.samples.pop().unwrap().seq;
+    assert_eq!(b, a + 1);
+    h.stop().unwrap();
+}
+
+#[test]
+fn the_real_time_pacing_reports_its_health() {
+    let mut h = start(
+        Pacing::RealTime,
+        LoopConfig {
+            realtime: Some(RealTime {
+                lock_memory: false,
+                ..RealTime::default()
+            }),
+            report_every: Duration::from_millis(200),
+            ..LoopConfig::default()
+        },
+    );
+    std::thread::sleep(Duration::from_millis(700));
+    let mut reports = Vec::new();
+    while let Ok(r) = h.health.pop() {
+        reports.push(r);
+    }
+    while h.samples.pop().is_ok() {}
+    assert!(!reports.is_empty());
+    let r = reports.last().unwrap();
+    // About 200 periods per report at 1 kHz (counts, not timing, are asserted).
+    assert!(
+        r.wakeup.count > 50 && r.compute.count == r.wakeup.count,
+        "{r:?}"
+    );
+    assert_eq!(r.fri_state, 2);
+    h.stop().unwrap();
+}
+
+#[test]
+fn invalid_commands_are_refused_with_a_reply() {
+    let mut h = start(Pacing::Virtual, virtual_config());
+    h.requests
+        .push(Request {
+            id: 7,
+            command: BridgeCommand::StartCycle,
+        })
+        .unwrap();
+    let reply = loop {
+        if let Ok(r) = h.replies.pop() {
+            break r;
+        }
+        std::thread::yield_now();
+    };
+    assert_eq!(reply.id, 7);
+    assert_eq!(
+        reply.result.unwrap_err().to_string(),
+        "no model loaded: a cycle needs one"
+    );
+    h.stop().unwrap();
+}
