@@ -69,6 +69,42 @@ impl Default for Limits {
     }
 }
 
+impl Limits {
+    /// Checks that every limit is positive and finite and the workspace box is not empty.
+    pub fn validate(&self) -> Result<(), String> {
+        let positive: [(&str, f64); 6] = [
+            ("max_reference_speed", self.max_reference_speed),
+            ("max_speed", self.max_speed),
+            ("max_external_force", self.max_external_force),
+            ("max_clamping_force", self.max_clamping_force),
+            ("max_stiffness_rise", self.max_stiffness_rise),
+            ("max_reference_step", self.max_reference_step),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(format!("{name} = {v} is invalid: positive and finite"));
+            }
+        }
+        for axis in 0..3 {
+            if !(self.workspace_min[axis].is_finite() && self.workspace_max[axis].is_finite() && self.workspace_min[axis] < self.workspace_max[axis]) {
+                return Err(format!(
+                    "workspace_min[{axis}] = {} is invalid: finite and below workspace_max[{axis}] = {}",
+                    self.workspace_min[axis], self.workspace_max[axis]
+                ));
+            }
+        }
+        for (name, values) in [("joint_position", self.joint_position), ("joint_velocity", self.joint_velocity), ("joint_torque", self.joint_torque)] {
+            if let Some(i) = values.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
+                return Err(format!("{name}[{i}] = {} is invalid: positive and finite", values[i]));
+            }
+        }
+        if !(self.joint_position_margin.is_finite() && self.joint_position_margin >= 0.0) {
+            return Err(format!("joint_position_margin = {} is invalid: non-negative", self.joint_position_margin));
+        }
+        Ok(())
+    }
+}
+
 /// Why the supervisor stopped the robot. Every variant names what and how much.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 #[serde(tag = "kind", rename_all = "snake_case")]

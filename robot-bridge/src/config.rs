@@ -1,0 +1,268 @@
+//! The bridge's configuration: what serde reads from TOML, then a checked form (the two
+//! stages of STYLE.md 8). Every error names the key.
+
+use std::fmt;
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use control::ControllerParams;
+use fri::DriveMode;
+use serde::Deserialize;
+
+use crate::link::FriLinkConfig;
+use crate::runtime::RealTime;
+use crate::supervisor::Limits;
+
+/// Which robot link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// The in-process LWR4+ simulator, paced by the bridge's clock.
+    Sim,
+    /// FRI 1.0 over UDP: a real KRC or `phri krc-sim`, paced by its datagrams.
+    Fri,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    #[serde(default = "default_robot")]
+    robot: String,
+    #[serde(default = "default_backend")]
+    backend: Backend,
+    #[serde(default)]
+    fri: FriSection,
+    #[serde(default)]
+    sim: SimSection,
+    #[serde(default)]
+    realtime: RealtimeSection,
+    #[serde(default)]
+    controller: ControllerParams,
+    #[serde(default)]
+    limits: Limits,
+    #[serde(default)]
+    zenoh: ZenohSection,
+}
+
+fn default_robot() -> String {
+    "lwr".into()
+}
+fn default_backend() -> Backend {
+    Backend::Sim
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct FriSection {
+    listen: String,
+    mode: String,
+    rot_stiffness: f64,
+    rot_damping: f64,
+    null_damping: f64,
+    velocity_cutoff_hz: f64,
+}
+
+impl Default for FriSection {
+    fn default() -> Self {
+        let d = FriLinkConfig::default();
+        Self {
+            listen: d.listen.to_string(),
+            mode: "torque".into(),
+            rot_stiffness: d.rot_stiffness,
+            rot_damping: d.rot_damping,
+            null_damping: d.null_damping,
+            velocity_cutoff_hz: d.velocity_cutoff_hz,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct SimSection {
+    friction: f64,
+    force_noise: f64,
+    seed: u64,
+    period_ms: u64,
+}
+
+impl Default for SimSection {
+    fn default() -> Self {
+        Self {
+            friction: 0.05,
+            force_noise: 1.5,
+            seed: 1,
+            period_ms: 1,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+struct RealtimeSection {
+    priority: i32,
+    cpu: i64,
+    lock_memory: bool,
+}
+
+impl Default for RealtimeSection {
+    fn default() -> Self {
+        Self {
+            priority: 80,
+            cpu: -1,
+            lock_memory: true,
+        }
+    }
+}
+
+/// Zenoh settings.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohSection {
+    /// "peer" or "client". Default "peer".
+    pub mode: String,
+    /// Endpoints to connect to. Default the server's router, tcp/127.0.0.1:7447.
+    pub connect: Vec<String>,
+    /// Endpoints to listen on. Default none.
+    pub listen: Vec<String>,
+    /// Multicast scouting. Default false (unrelated processes would find each other).
+    pub multicast_scouting: bool,
+    /// A full Zenoh configuration file (JSON5) used instead of the keys above, for the
+    /// secured profile (TLS, user/password). Default none.
+    pub config_file: Option<String>,
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        Self {
+            mode: "peer".into(),
+            connect: vec!["tcp/127.0.0.1:7447".into()],
+            listen: Vec::new(),
+            multicast_scouting: false,
+            config_file: None,
+        }
+    }
+}
+
+/// Simulator settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SimConfig {
+    /// Residual friction fraction, [0, 1].
+    pub friction: f64,
+    /// Force-sensor noise, N.
+    pub force_noise: f64,
+    /// Noise seed.
+    pub seed: u64,
+    /// Control period.
+    pub period: Duration,
+}
+
+/// The checked configuration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BridgeConfig {
+    /// Robot id; Zenoh keys live under `phri/<robot>/`.
+    pub robot: String,
+    /// The robot link.
+    pub backend: Backend,
+    /// FRI link settings.
+    pub fri: FriLinkConfig,
+    /// Simulator settings.
+    pub sim: SimConfig,
+    /// Real-time scheduling.
+    pub realtime: RealTime,
+    /// Controller parameters.
+    pub controller: ControllerParams,
+    /// Supervisor limits.
+    pub limits: Limits,
+    /// Zenoh settings.
+    pub zenoh: ZenohSection,
+}
+
+/// A configuration that could not be used; the message names the key.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConfigError(pub String);
+
+impl fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+fn invalid(key: &str, value: impl fmt::Display, allowed: &str) -> ConfigError {
+    ConfigError(format!("{key} = {value} is invalid: {allowed}"))
+}
+
+impl BridgeConfig {
+    /// Parses and checks TOML text.
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
+        let f: File = toml::from_str(text).map_err(|e| ConfigError(e.to_string().trim().replace('\n', " ")))?;
+        if f.robot.is_empty() || !f.robot.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+            return Err(invalid("robot", &f.robot, "letters, digits, '_' and '-' only (it is a Zenoh key segment)"));
+        }
+        f.controller
+            .validate()
+            .map_err(|e| ConfigError(format!("controller.{e}")))?;
+        f.limits.validate().map_err(|e| ConfigError(format!("limits.{e}")))?;
+        let listen: SocketAddr = f
+            .fri
+            .listen
+            .parse()
+            .map_err(|_| invalid("fri.listen", &f.fri.listen, "an address like 0.0.0.0:49938"))?;
+        let mode = match f.fri.mode.as_str() {
+            "torque" => DriveMode::JointTorque,
+            "cartesian" => DriveMode::CartesianImpedance,
+            other => return Err(invalid("fri.mode", other, "\"torque\" or \"cartesian\"")),
+        };
+        for (key, v, lo, hi) in [
+            ("fri.rot_stiffness", f.fri.rot_stiffness, 0.0, 1000.0),
+            ("fri.rot_damping", f.fri.rot_damping, 0.0, 100.0),
+            ("fri.null_damping", f.fri.null_damping, 0.0, 100.0),
+            ("fri.velocity_cutoff_hz", f.fri.velocity_cutoff_hz, 1.0, 500.0),
+            ("sim.friction", f.sim.friction, 0.0, 1.0),
+            ("sim.force_noise", f.sim.force_noise, 0.0, 50.0),
+        ] {
+            if !(v.is_finite() && v >= lo && v <= hi) {
+                return Err(invalid(key, v, &format!("in [{lo}, {hi}]")));
+            }
+        }
+        if !(1..=100).contains(&f.sim.period_ms) {
+            return Err(invalid("sim.period_ms", f.sim.period_ms, "in [1, 100]"));
+        }
+        if !(0..=99).contains(&f.realtime.priority) {
+            return Err(invalid("realtime.priority", f.realtime.priority, "0 (normal scheduler) to 99"));
+        }
+        if f.realtime.cpu < -1 {
+            return Err(invalid("realtime.cpu", f.realtime.cpu, "a CPU index, or -1 for no pinning"));
+        }
+        if f.zenoh.mode != "peer" && f.zenoh.mode != "client" {
+            return Err(invalid("zenoh.mode", &f.zenoh.mode, "\"peer\" or \"client\""));
+        }
+        Ok(Self {
+            robot: f.robot,
+            backend: f.backend,
+            fri: FriLinkConfig {
+                listen,
+                mode,
+                rot_stiffness: f.fri.rot_stiffness,
+                rot_damping: f.fri.rot_damping,
+                null_damping: f.fri.null_damping,
+                velocity_cutoff_hz: f.fri.velocity_cutoff_hz,
+            },
+            sim: SimConfig {
+                friction: f.sim.friction,
+                force_noise: f.sim.force_noise,
+                seed: f.sim.seed,
+                period: Duration::from_millis(f.sim.period_ms),
+            },
+            realtime: RealTime {
+                priority: (f.realtime.priority > 0).then_some(f.realtime.priority),
+                cpu: usize::try_from(f.realtime.cpu).ok(),
+                lock_memory: f.realtime.lock_memory,
+            },
+            controller: f.controller,
+            limits: f.limits,
+            zenoh: f.zenoh,
+        })
+    }
+}
