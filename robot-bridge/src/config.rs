@@ -196,19 +196,30 @@ fn invalid(key: &str, value: impl fmt::Display, allowed: &str) -> ConfigError {
 impl BridgeConfig {
     /// Parses and checks TOML text.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
-        let f: File = toml::from_str(text).map_err(|e| ConfigError(e.to_string().trim().replace('\n', " ")))?;
-        if f.robot.is_empty() || !f.robot.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
-            return Err(invalid("robot", &f.robot, "letters, digits, '_' and '-' only (it is a Zenoh key segment)"));
+        let f: File = toml::from_str(text)
+            .map_err(|e| ConfigError(e.to_string().trim().replace('\n', " ")))?;
+        if f.robot.is_empty()
+            || !f
+                .robot
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(invalid(
+                "robot",
+                &f.robot,
+                "letters, digits, '_' and '-' only (it is a Zenoh key segment)",
+            ));
         }
         f.controller
             .validate()
             .map_err(|e| ConfigError(format!("controller.{e}")))?;
-        f.limits.validate().map_err(|e| ConfigError(format!("limits.{e}")))?;
-        let listen: SocketAddr = f
-            .fri
-            .listen
-            .parse()
-            .map_err(|_| invalid("fri.listen", &f.fri.listen, "an address like 0.0.0.0:49938"))?;
+        f.limits
+            .validate()
+            .map_err(|e| ConfigError(format!("limits.{e}")))?;
+        let listen: SocketAddr =
+            f.fri.listen.parse().map_err(|_| {
+                invalid("fri.listen", &f.fri.listen, "an address like 0.0.0.0:49938")
+            })?;
         let mode = match f.fri.mode.as_str() {
             "torque" => DriveMode::JointTorque,
             "cartesian" => DriveMode::CartesianImpedance,
@@ -218,7 +229,12 @@ impl BridgeConfig {
             ("fri.rot_stiffness", f.fri.rot_stiffness, 0.0, 1000.0),
             ("fri.rot_damping", f.fri.rot_damping, 0.0, 100.0),
             ("fri.null_damping", f.fri.null_damping, 0.0, 100.0),
-            ("fri.velocity_cutoff_hz", f.fri.velocity_cutoff_hz, 1.0, 500.0),
+            (
+                "fri.velocity_cutoff_hz",
+                f.fri.velocity_cutoff_hz,
+                1.0,
+                500.0,
+            ),
             ("sim.friction", f.sim.friction, 0.0, 1.0),
             ("sim.force_noise", f.sim.force_noise, 0.0, 50.0),
         ] {
@@ -230,13 +246,25 @@ impl BridgeConfig {
             return Err(invalid("sim.period_ms", f.sim.period_ms, "in [1, 100]"));
         }
         if !(0..=99).contains(&f.realtime.priority) {
-            return Err(invalid("realtime.priority", f.realtime.priority, "0 (normal scheduler) to 99"));
+            return Err(invalid(
+                "realtime.priority",
+                f.realtime.priority,
+                "0 (normal scheduler) to 99",
+            ));
         }
         if f.realtime.cpu < -1 {
-            return Err(invalid("realtime.cpu", f.realtime.cpu, "a CPU index, or -1 for no pinning"));
+            return Err(invalid(
+                "realtime.cpu",
+                f.realtime.cpu,
+                "a CPU index, or -1 for no pinning",
+            ));
         }
         if f.zenoh.mode != "peer" && f.zenoh.mode != "client" {
-            return Err(invalid("zenoh.mode", &f.zenoh.mode, "\"peer\" or \"client\""));
+            return Err(invalid(
+                "zenoh.mode",
+                &f.zenoh.mode,
+                "\"peer\" or \"client\"",
+            ));
         }
         Ok(Self {
             robot: f.robot,

@@ -166,10 +166,12 @@ pub enum BridgeEvent {
 }
 
 /// One period as published on `state` and recorded for retraining.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Sample {
     /// Period counter, +1 per period.
     pub seq: u64,
+    /// The bridge's mode.
+    pub mode: Mode,
     /// Time since the bridge started, s.
     pub t: f64,
     /// Cycle number (0 before the first).
@@ -567,13 +569,23 @@ impl BridgeCore {
         }
         let mut sample = Sample {
             seq: self.seq,
+            mode: self.mode,
             t: s.t,
             cycle: self.cycle,
             p: s.p.into(),
             v: s.v.into(),
             f_ext: s.f_ext.into(),
             p_d: s.p.into(),
-            ..Sample::default()
+            x: 0.0,
+            tau: 0.0,
+            xi: 0.0,
+            k: 0.0,
+            beta: 0.0,
+            tank: 0.0,
+            v_d: [0.0; 3],
+            f: [0.0; 3],
+            err: 0.0,
+            uc_norm: 0.0,
         };
         let mut observation = Observation {
             p: s.p,
@@ -716,6 +728,7 @@ impl BridgeCore {
         }
         let e = Vec3::from(sample.p) - Vec3::from(sample.p_d);
         sample.err = e.norm();
+        sample.mode = self.mode;
         if let Some(r) = self.recording.as_mut() {
             if r.samples.len() < r.samples.capacity() {
                 r.samples.push(sample);

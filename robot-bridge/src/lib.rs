@@ -12,6 +12,7 @@ pub mod health;
 pub mod link;
 pub mod runtime;
 pub mod supervisor;
+pub mod zenoh_io;
 
 pub use crate::core::{
     BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Mode, Recording,

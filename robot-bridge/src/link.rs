@@ -76,6 +76,7 @@ pub struct VirtualForce {
     y: AtomicU64,
     z: AtomicU64,
     expires_ns: AtomicU64,
+    now_ns: AtomicU64,
 }
 
 impl VirtualForce {
@@ -87,6 +88,17 @@ impl VirtualForce {
         self.z.store(f[2].to_bits(), Ordering::Relaxed);
         self.expires_ns.store(expires_ns, Ordering::Relaxed);
         self.version.fetch_add(1, Ordering::AcqRel);
+    }
+
+    /// Sets the force (N) for `ttl` from the link's current time.
+    pub fn set_for(&self, f: [f64; 3], ttl: Duration) {
+        let now = self.now_ns.load(Ordering::Acquire);
+        self.set(f, now + ttl.as_nanos() as u64);
+    }
+
+    /// The link's clock, ns (written by the link each period).
+    pub fn tick(&self, now_ns: u64) {
+        self.now_ns.store(now_ns, Ordering::Release);
     }
 
     /// The force in effect at `now_ns`, zero when expired.
@@ -218,6 +230,7 @@ impl RobotLink for SimLink {
                 .as_secs_f64()
                 * 1e6;
         }
+        self.push.tick(self.now_ns());
         self.f_h = self.push.get(self.now_ns());
         let m = self.arm.measure(&self.f_h);
         self.periods += 1;

@@ -100,11 +100,17 @@ pub struct BridgeHandle {
     pub buffers: Producer<Vec<Sample>>,
     /// Warnings from the real-time set-up (SCHED_FIFO or mlockall refused).
     pub warnings: Vec<String>,
+    /// Stops the loop.
+    pub control: LoopControl,
+}
+
+/// Stops the loop thread.
+pub struct LoopControl {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<(), LinkError>>>,
 }
 
-impl BridgeHandle {
+impl LoopControl {
     /// Asks the loop for a controlled stop and waits for it to end.
     pub fn stop(mut self) -> Result<(), LinkError> {
         self.stop.store(true, Ordering::Release);
@@ -117,6 +123,13 @@ impl BridgeHandle {
     /// Whether the loop thread is still running.
     pub fn is_running(&self) -> bool {
         self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+}
+
+impl BridgeHandle {
+    /// Asks the loop for a controlled stop and waits for it to end.
+    pub fn stop(self) -> Result<(), LinkError> {
+        self.control.stop()
     }
 }
 
@@ -273,7 +286,9 @@ pub fn spawn(
         recordings: rec_rx,
         buffers: buf_tx,
         warnings,
-        stop,
-        thread: Some(thread),
+        control: LoopControl {
+            stop,
+            thread: Some(thread),
+        },
     }
 }

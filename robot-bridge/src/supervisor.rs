@@ -86,20 +86,33 @@ impl Limits {
             }
         }
         for axis in 0..3 {
-            if !(self.workspace_min[axis].is_finite() && self.workspace_max[axis].is_finite() && self.workspace_min[axis] < self.workspace_max[axis]) {
+            if !(self.workspace_min[axis].is_finite()
+                && self.workspace_max[axis].is_finite()
+                && self.workspace_min[axis] < self.workspace_max[axis])
+            {
                 return Err(format!(
                     "workspace_min[{axis}] = {} is invalid: finite and below workspace_max[{axis}] = {}",
                     self.workspace_min[axis], self.workspace_max[axis]
                 ));
             }
         }
-        for (name, values) in [("joint_position", self.joint_position), ("joint_velocity", self.joint_velocity), ("joint_torque", self.joint_torque)] {
+        for (name, values) in [
+            ("joint_position", self.joint_position),
+            ("joint_velocity", self.joint_velocity),
+            ("joint_torque", self.joint_torque),
+        ] {
             if let Some(i) = values.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(format!("{name}[{i}] = {} is invalid: positive and finite", values[i]));
+                return Err(format!(
+                    "{name}[{i}] = {} is invalid: positive and finite",
+                    values[i]
+                ));
             }
         }
         if !(self.joint_position_margin.is_finite() && self.joint_position_margin >= 0.0) {
-            return Err(format!("joint_position_margin = {} is invalid: non-negative", self.joint_position_margin));
+            return Err(format!(
+                "joint_position_margin = {} is invalid: non-negative",
+                self.joint_position_margin
+            ));
         }
         Ok(())
     }

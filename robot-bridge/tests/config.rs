@@ -22,18 +22,39 @@ fn errors_name_the_key() {
         ("backend = \"usb\"", "backend"),
         ("robot = \"a/b\"", "robot = a/b is invalid"),
         ("[fri]\nmode = \"joint\"", "fri.mode = joint is invalid"),
-        ("[fri]\nlisten = \"nowhere\"", "fri.listen = nowhere is invalid"),
+        (
+            "[fri]\nlisten = \"nowhere\"",
+            "fri.listen = nowhere is invalid",
+        ),
         ("[sim]\nfriction = 2.0", "sim.friction = 2 is invalid"),
-        ("[realtime]\npriority = 120", "realtime.priority = 120 is invalid"),
-        ("[controller.stiffness]\nk_max = -5.0", "controller.stiffness.k_max = -5"),
-        ("[limits]\nmax_speed = 0.0", "limits.max_speed = 0 is invalid"),
-        ("[limits]\nworkspace_min = [0.0, 0.0, 2.0]", "limits.workspace_min[2]"),
-        ("[zenoh]\nmode = \"router\"", "zenoh.mode = router is invalid"),
+        (
+            "[realtime]\npriority = 120",
+            "realtime.priority = 120 is invalid",
+        ),
+        (
+            "[controller.stiffness]\nk_max = -5.0",
+            "controller.stiffness.k_max = -5",
+        ),
+        (
+            "[limits]\nmax_speed = 0.0",
+            "limits.max_speed = 0 is invalid",
+        ),
+        (
+            "[limits]\nworkspace_min = [0.0, 0.0, 2.0]",
+            "limits.workspace_min[2]",
+        ),
+        (
+            "[zenoh]\nmode = \"router\"",
+            "zenoh.mode = router is invalid",
+        ),
         ("[sim]\nfrictoin = 0.1", "frictoin"),
         ("[fri]\nrot_stiffness = \"high\"", "rot_stiffness"),
     ] {
         let err = BridgeConfig::from_toml(text).unwrap_err().to_string();
-        assert!(err.contains(expected), "{text:?}: {err:?} lacks {expected:?}");
+        assert!(
+            err.contains(expected),
+            "{text:?}: {err:?} lacks {expected:?}"
+        );
         assert_eq!(err.lines().count(), 1, "one line: {err}");
     }
 }

@@ -1,0 +1,315 @@
+//! The bridge's Zenoh side, outside the real-time loop: a publisher thread (state at every
+//! period, health once a second, events, finished recordings) and a command thread
+//! (queryables that turn requests into loop commands and answer with the result or an
+//! error). Keys under `phri/<robot>/`; docs/topics.md documents them.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use control::{ControllerParams, DmpModel};
+use serde::Deserialize;
+use zenoh::Wait;
+use zenoh::qos::CongestionControl;
+
+use crate::config::ZenohSection;
+use crate::core::{BridgeCommand, Recording, RecordingKind};
+use crate::link::VirtualForce;
+use crate::runtime::{BridgeHandle, LoopControl, Request};
+
+/// How many finished recordings the bridge keeps for `cycles/<n>`.
+pub const KEPT_RECORDINGS: usize = 8;
+
+/// Builds the Zenoh configuration from the `[zenoh]` section.
+pub fn zenoh_config(z: &ZenohSection) -> Result<zenoh::Config, String> {
+    if let Some(path) = &z.config_file {
+        return zenoh::Config::from_file(path)
+            .map_err(|e| format!("zenoh.config_file {path}: {e}"));
+    }
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, key: &str, value: String| {
+        c.insert_json5(key, &value)
+            .map_err(|e| format!("zenoh {key}: {e}"))
+    };
+    set(&mut c, "mode", format!("\"{}\"", z.mode))?;
+    let list = |v: &[String]| {
+        format!(
+            "[{}]",
+            v.iter()
+                .map(|e| format!("\"{e}\""))
+                .collect::<Vec<_>>()
+                .join(",")
+        )
+    };
+    set(&mut c, "connect/endpoints", list(&z.connect))?;
+    set(&mut c, "listen/endpoints", list(&z.listen))?;
+    set(
+        &mut c,
+        "scouting/multicast/enabled",
+        z.multicast_scouting.to_string(),
+    )?;
+    set(&mut c, "scouting/gossip/enabled", "false".into())?;
+    Ok(c)
+}
+
+/// The threads of the Zenoh side.
+pub struct ZenohSide {
+    stop: Arc<AtomicBool>,
+    threads: Vec<std::thread::JoinHandle<()>>,
+    session: zenoh::Session,
+}
+
+impl ZenohSide {
+    /// Stops the threads and closes the session.
+    pub fn close(self) {
+        self.stop.store(true, Ordering::Release);
+        for t in self.threads {
+            let _ = t.join();
+        }
+        let _ = self.session.close().wait();
+    }
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Action {
+    action: String,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct ForceRequest {
+    force: [f64; 3],
+}
+
+fn recording_json(r: &Recording) -> String {
+    #[derive(serde::Serialize)]
+    struct Out<'a> {
+        cycle: u64,
+        kind: RecordingKind,
+        complete: bool,
+        dropped: u64,
+        samples: &'a [crate::core::Sample],
+    }
+    serde_json::to_string(&Out {
+        cycle: r.cycle,
+        kind: r.kind,
+        complete: r.complete,
+        dropped: r.dropped,
+        samples: &r.samples,
+    })
+    .unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
+}
+
+/// Starts the Zenoh side for the loop behind `handle`; returns it and the loop's control.
+pub fn start(
+    robot: &str,
+    zenoh: &ZenohSection,
+    handle: BridgeHandle,
+    params: ControllerParams,
+    virtual_force: Option<Arc<VirtualForce>>,
+) -> Result<(ZenohSide, LoopControl), String> {
+    let session = zenoh::open(zenoh_config(zenoh)?)
+        .wait()
+        .map_err(|e| format!("zenoh session: {e}"))?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let prefix = format!("phri/{robot}");
+    let recordings: Arc<Mutex<VecDeque<Recording>>> = Arc::new(Mutex::new(VecDeque::new()));
+    let gains = Arc::new(Mutex::new(params));
+
+    let BridgeHandle {
+        requests,
+        mut replies,
+        mut samples,
+        mut events,
+        mut health,
+        recordings: mut rec_rx,
+        mut buffers,
+        control,
+        ..
+    } = handle;
+
+    // Publisher thread.
+    let publisher = {
+        let session = session.clone();
+        let stop = stop.clone();
+        let prefix = prefix.clone();
+        let store = recordings.clone();
+        std::thread::Builder::new()
+            .name("phri-publish".into())
+            .spawn(move || {
+                let token = session.liveliness().declare_token(format!("{prefix}/alive")).wait();
+                let state = session.declare_publisher(format!("{prefix}/state")).congestion_control(CongestionControl::Drop).express(true).wait();
+                let health_pub = session.declare_publisher(format!("{prefix}/health")).wait();
+                let event_pub = session.declare_publisher(format!("{prefix}/events")).congestion_control(CongestionControl::Block).wait();
+                let (Ok(state), Ok(health_pub), Ok(event_pub)) = (state, health_pub, event_pub) else {
+                    return;
+                };
+                let _token = token;
+                while !stop.load(Ordering::Acquire) {
+                    let mut idle = true;
+                    while let Ok(s) = samples.pop() {
+                        idle = false;
+                        if let Ok(json) = serde_json::to_string(&s) {
+                            let _ = state.put(json).wait();
+                        }
+                    }
+                    while let Ok(e) = events.pop() {
+                        idle = false;
+                        if let Ok(json) = serde_json::to_string(&e) {
+                            let _ = event_pub.put(json).wait();
+                        }
+                    }
+                    while let Ok(h) = health.pop() {
+                        if let Ok(json) = serde_json::to_string(&h) {
+                            let _ = health_pub.put(json).wait();
+                        }
+                    }
+                    while let Ok(r) = rec_rx.pop() {
+                        let event = format!("{{\"event\":\"recording_ready\",\"cycle\":{},\"kind\":\"{}\",\"samples\":{}}}", r.cycle, if r.kind == RecordingKind::Cycle { "cycle" } else { "teach" }, r.samples.len());
+                        let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
+                        store.push_back(r);
+                        while store.len() > KEPT_RECORDINGS {
+                            if let Some(old) = store.pop_front() {
+                                // Recycle the oldest buffer for the next recording.
+                                let _ = buffers.push(old.samples);
+                            }
+                        }
+                        drop(store);
+                        let _ = event_pub.put(event).wait();
+                    }
+                    // Keep the loop supplied with recording buffers.
+                    if buffers.slots() > 0 && buffers.buffer().capacity() - buffers.slots() < 2 {
+                        let _ = buffers.push(Vec::with_capacity(300_000));
+                    }
+                    if idle {
+                        std::thread::sleep(Duration::from_micros(500));
+                    }
+                }
+            })
+            .map_err(|e| e.to_string())?
+    };
+
+    // Command thread.
+    let commander = {
+        let session = session.clone();
+        let stop = stop.clone();
+        let prefix = prefix.clone();
+        let store = recordings.clone();
+        let gains = gains.clone();
+        let mut requests = requests;
+        std::thread::Builder::new()
+            .name("phri-commands".into())
+            .spawn(move || {
+                let keys = ["cmd/gains", "cmd/model", "cmd/cycle", "cmd/teach", "cmd/virtual_force", "cycles/*"];
+                let queryables: Vec<_> = keys.iter().filter_map(|k| session.declare_queryable(format!("{prefix}/{k}")).wait().ok()).collect();
+                let mut next_id = 1u64;
+                let mut send = |command: BridgeCommand| -> Result<(), String> {
+                    let id = next_id;
+                    next_id += 1;
+                    requests.push(Request { id, command }).map_err(|_| "the control loop is not taking commands".to_string())?;
+                    let end = Instant::now() + Duration::from_secs(2);
+                    while Instant::now() < end {
+                        if let Ok(r) = replies.pop()
+                            && r.id == id
+                        {
+                            return r.result.map_err(|e| e.to_string());
+                        }
+                        std::thread::sleep(Duration::from_micros(200));
+                    }
+                    Err("the control loop did not answer within 2 s".into())
+                };
+                while !stop.load(Ordering::Acquire) {
+                    let mut idle = true;
+                    for q in &queryables {
+                        while let Ok(Some(query)) = q.try_recv() {
+                            idle = false;
+                            let key = query.key_expr().as_str().to_string();
+                            let suffix = key.strip_prefix(&format!("{prefix}/")).unwrap_or(&key).to_string();
+                            let payload = query.payload().map(|p| p.to_bytes().to_vec()).unwrap_or_default();
+                            let text = String::from_utf8_lossy(&payload).to_string();
+                            let result: Result<String, String> = match suffix.as_str() {
+                                "cmd/gains" if text.trim().is_empty() => {
+                                    serde_json::to_string(&*gains.lock().unwrap_or_else(|e| e.into_inner())).map_err(|e| e.to_string())
+                                }
+                                "cmd/gains" => match serde_json::from_str::<ControllerParams>(&text) {
+                                    Err(e) => Err(format!("gains: {e}")),
+                                    Ok(p) => match p.validate() {
+                                        Err(e) => Err(format!("gains: {e}")),
+                                        Ok(()) => send(BridgeCommand::SetGains(Box::new(p))).map(|()| {
+                                            *gains.lock().unwrap_or_else(|e| e.into_inner()) = p;
+                                            serde_json::to_string(&p).unwrap_or_default()
+                                        }),
+                                    },
+                                },
+                                "cmd/model" => match DmpModel::from_json(&text) {
+                                    Err(e) => Err(e.to_string()),
+                                    Ok(m) => send(BridgeCommand::LoadModel(Box::new(m))).map(|()| "{\"ok\":true}".into()),
+                                },
+                                "cmd/cycle" | "cmd/teach" => match serde_json::from_str::<Action>(&text) {
+                                    Err(e) => Err(format!("{suffix}: {e}; expected {{\"action\": \"start\" | \"stop\" | \"reset\"}}")),
+                                    Ok(a) => {
+                                        let command = match (suffix.as_str(), a.action.as_str()) {
+                                            ("cmd/cycle", "start") => Some(BridgeCommand::StartCycle),
+                                            ("cmd/cycle", "stop") => Some(BridgeCommand::Stop),
+                                            ("cmd/cycle", "reset") => Some(BridgeCommand::ResetFault),
+                                            ("cmd/teach", "start") => Some(BridgeCommand::StartTeach),
+                                            ("cmd/teach", "stop") => Some(BridgeCommand::StopTeach),
+                                            _ => None,
+                                        };
+                                        match command {
+                                            Some(c) => send(c).map(|()| "{\"ok\":true}".into()),
+                                            None => Err(format!("{suffix}: unknown action `{}`", a.action)),
+                                        }
+                                    }
+                                },
+                                "cmd/virtual_force" => match (&virtual_force, serde_json::from_str::<ForceRequest>(&text)) {
+                                    (None, _) => Err("virtual forces exist only with the simulator backend".into()),
+                                    (_, Err(e)) => Err(format!("virtual_force: {e}; expected {{\"force\": [x, y, z]}}")),
+                                    (Some(vf), Ok(f)) => {
+                                        if f.force.iter().all(|c| c.is_finite() && c.abs() <= 200.0) {
+                                            vf.set_for(f.force, Duration::from_millis(200));
+                                            Ok("{\"ok\":true,\"expires_ms\":200}".into())
+                                        } else {
+                                            Err("virtual_force: each component finite and within 200 N".into())
+                                        }
+                                    }
+                                },
+                                s if s.starts_with("cycles/") => {
+                                    let which = &s["cycles/".len()..];
+                                    let store = store.lock().unwrap_or_else(|e| e.into_inner());
+                                    let found = if which == "latest" {
+                                        store.back()
+                                    } else {
+                                        which.parse::<u64>().ok().and_then(|n| store.iter().find(|r| r.cycle == n))
+                                    };
+                                    match found {
+                                        Some(r) => Ok(recording_json(r)),
+                                        None => Err(format!("no recording of cycle {which} (the last {KEPT_RECORDINGS} are kept)")),
+                                    }
+                                }
+                                _ => Err(format!("unknown key {key}")),
+                            };
+                            let _ = match result {
+                                Ok(body) => query.reply(key.as_str(), body).wait(),
+                                Err(msg) => query.reply_err(format!("{{\"error\":{}}}", serde_json::to_string(&msg).unwrap_or_default())).wait(),
+                            };
+                        }
+                    }
+                    if idle {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                }
+            })
+            .map_err(|e| e.to_string())?
+    };
+    Ok((
+        ZenohSide {
+            stop,
+            threads: vec![publisher, commander],
+            session,
+        },
+        control,
+    ))
+}
