@@ -1,0 +1,267 @@
+//! The real `phri-bridge` process with the simulator, driven over a real Zenoh session:
+//! liveliness, the state stream, every command queryable, recorded cycles, the virtual
+//! force, and a controlled stop on SIGTERM.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use control::{TrainOptions, train};
+use serde_json::Value;
+use sim::scenario::reference_demonstration;
+use zenoh::Wait;
+
+struct Bridge {
+    child: Child,
+    robot: String,
+    port: u16,
+    _dir: tempfile::TempDir,
+}
+
+impl Drop for Bridge {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+fn start_bridge() -> Bridge {
+    let dir = tempfile::tempdir().unwrap();
+    let port = free_port();
+    let robot = format!("t{}", std::process::id());
+    let config = format!(
+        "robot = \"{robot}\"\nbackend = \"sim\"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = \"peer\"\nconnect = []\nlisten = [\"tcp/127.0.0.1:{port}\"]\n"
+    );
+    let path = dir.path().join("bridge.toml");
+    std::fs::write(&path, config).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_phri-bridge"))
+        .args(["--config", path.to_str().unwrap()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    Bridge {
+        child,
+        robot,
+        port,
+        _dir: dir,
+    }
+}
+
+fn client(port: u16) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let end = Instant::now() + Duration::from_secs(20);
+    loop {
+        match zenoh::open(c.clone()).wait() {
+            Ok(s) => return s,
+            Err(e) if Instant::now() > end => panic!("cannot reach the bridge: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
+}
+
+/// One query; Ok(body) or Err(error body).
+fn query(s: &zenoh::Session, key: &str, payload: &str) -> Result<Value, String> {
+    let mut get = s.get(key).timeout(Duration::from_secs(5));
+    if !payload.is_empty() {
+        get = get.payload(payload.to_string());
+    }
+    let replies = get.wait().unwrap();
+    let reply = replies
+        .recv_timeout(Duration::from_secs(6))
+        .ok()
+        .flatten()
+        .expect("a reply");
+    match reply.result() {
+        Ok(sample) => Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap()),
+        Err(err) => Err(String::from_utf8_lossy(&err.payload().to_bytes()).to_string()),
+    }
+}
+
+#[test]
+fn the_bridge_over_zenoh() {
+    let bridge = start_bridge();
+    let s = client(bridge.port);
+    let prefix = format!("phri/{}", bridge.robot);
+
+    // Liveliness.
+    let end = Instant::now() + Duration::from_secs(10);
+    let alive = loop {
+        let replies = s
+            .liveliness()
+            .get(format!("{prefix}/alive"))
+            .timeout(Duration::from_secs(1))
+            .wait()
+            .unwrap();
+        if replies
+            .recv_timeout(Duration::from_secs(2))
+            .ok()
+            .flatten()
+            .is_some()
+        {
+            break true;
+        }
+        if Instant::now() > end {
+            break false;
+        }
+    };
+    assert!(alive, "liveliness token");
+
+    // The state stream: consecutive seq, every period.
+    let state = s
+        .declare_subscriber(format!("{prefix}/state"))
+        .wait()
+        .unwrap();
+    let events = s
+        .declare_subscriber(format!("{prefix}/events"))
+        .wait()
+        .unwrap();
+    let mut seqs = Vec::new();
+    let end = Instant::now() + Duration::from_secs(2);
+    while Instant::now() < end {
+        if let Ok(Some(sample)) = state.recv_timeout(Duration::from_millis(100)) {
+            let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+            seqs.push(v["seq"].as_u64().unwrap());
+            for field in [
+                "t", "mode", "cycle", "x", "tau", "xi", "k", "beta", "tank", "p", "p_d", "v_d",
+                "v", "f_ext", "err",
+            ] {
+                assert!(v.get(field).is_some(), "state lacks {field}: {v}");
+            }
+        }
+    }
+    assert!(seqs.len() > 1000, "{} samples in 2 s", seqs.len());
+
+    // Gains: read, set, refuse.
+    let gains = query(&s, &format!("{prefix}/cmd/gains"), "").unwrap();
+    assert_eq!(gains["stiffness"]["k_max"], 2000.0);
+    let mut changed = gains.clone();
+    changed["stiffness"]["k_max"] = 1800.0.into();
+    let effective = query(&s, &format!("{prefix}/cmd/gains"), &changed.to_string()).unwrap();
+    assert_eq!(effective["stiffness"]["k_max"], 1800.0);
+    let mut bad = gains.clone();
+    bad["stiffness"]["k_max"] = (-1.0).into();
+    let err = query(&s, &format!("{prefix}/cmd/gains"), &bad.to_string()).unwrap_err();
+    assert!(err.contains("stiffness.k_max"), "{err}");
+    let err = query(
+        &s,
+        &format!("{prefix}/cmd/gains"),
+        "{\"stiffness\": {\"k_maxx\": 1}}",
+    )
+    .unwrap_err();
+    assert!(err.contains("k_maxx"), "{err}");
+    query(&s, &format!("{prefix}/cmd/gains"), &gains.to_string()).unwrap();
+
+    // A cycle needs a model; bad models and actions are refused.
+    let err = query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap_err();
+    assert!(err.contains("no model"), "{err}");
+    let err = query(
+        &s,
+        &format!("{prefix}/cmd/model"),
+        "{\"schema_version\": 1}",
+    )
+    .unwrap_err();
+    assert!(err.contains("missing field"), "{err}");
+    let err = query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"dance\"}").unwrap_err();
+    assert!(err.contains("unknown action"), "{err}");
+    let model = train(&reference_demonstration(5.0), &TrainOptions::default()).unwrap();
+    query(&s, &format!("{prefix}/cmd/model"), &model.to_json()).unwrap();
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
+
+    // The cycle finishes; its trajectory is offered.
+    let end = Instant::now() + Duration::from_secs(30);
+    let mut finished = false;
+    while Instant::now() < end && !finished {
+        // Keep the state subscriber drained: a full FIFO would stall the session.
+        while state.try_recv().ok().flatten().is_some() {}
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            finished |= v["event"] == "recording_ready" && v["kind"] == "cycle";
+        }
+    }
+    assert!(finished, "the cycle finished and its recording is ready");
+    let rec = query(&s, &format!("{prefix}/cycles/1"), "").unwrap();
+    assert_eq!(rec["complete"], true);
+    assert!(rec["samples"].as_array().unwrap().len() > 4900);
+    assert!(query(&s, &format!("{prefix}/cycles/99"), "").is_err());
+
+    // A second cycle (after the move back to the start), pushed by the virtual force: the
+    // stiffness falls.
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
+    let end = Instant::now() + Duration::from_secs(20);
+    'wait: while Instant::now() < end {
+        while let Ok(Some(sample)) = state.try_recv() {
+            let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+            if v["mode"] == "running" {
+                break 'wait;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let mut k_min: f64 = f64::INFINITY;
+    let mut k_running: f64 = 0.0;
+    let mut modes = std::collections::BTreeSet::new();
+    let end = Instant::now() + Duration::from_millis(1500);
+    let mut last_push = Instant::now() - Duration::from_secs(1);
+    while Instant::now() < end {
+        if last_push.elapsed() > Duration::from_millis(50) {
+            query(
+                &s,
+                &format!("{prefix}/cmd/virtual_force"),
+                // A gentle push against the lift (leading the path would speed the DMP up past
+                // the 0.25 m/s reference limit); the terminal speed F / D_d stays under 0.5 m/s.
+                "{\"force\": [0.0, 0.0, -10.0]}",
+            )
+            .unwrap();
+            last_push = Instant::now();
+        }
+        while let Ok(Some(sample)) = state.try_recv() {
+            let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+            modes.insert(v["mode"].as_str().unwrap().to_string());
+            if v["mode"] == "running" {
+                let k = v["k"].as_f64().unwrap();
+                k_running = k_running.max(k);
+                k_min = k_min.min(k);
+            }
+        }
+    }
+    assert!(
+        k_running >= 1000.0 && k_min < 400.0,
+        "k from {k_running} down to {k_min}; modes {modes:?}"
+    );
+    let err = query(
+        &s,
+        &format!("{prefix}/cmd/virtual_force"),
+        "{\"force\": [0.0, 1e9, 0.0]}",
+    )
+    .unwrap_err();
+    assert!(err.contains("200 N"), "{err}");
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"stop\"}").unwrap();
+
+    // SIGTERM: a controlled stop and a clean exit.
+    let mut bridge = bridge;
+    // SAFETY: kill with a valid pid.
+    unsafe { libc::kill(bridge.child.id() as i32, libc::SIGTERM) };
+    let end = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(st) = bridge.child.try_wait().unwrap() {
+            break st;
+        }
+        assert!(Instant::now() < end, "the bridge did not stop");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    assert!(status.success(), "{status:?}");
+    let _ = s.close().wait();
+}
