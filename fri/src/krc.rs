@@ -155,6 +155,11 @@ pub enum KrcEvent {
         /// The measurement it answered.
         refl_seq: u16,
     },
+    /// A measurement got no answer within its period.
+    Missed {
+        /// Its counter.
+        seq: u16,
+    },
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -283,6 +288,7 @@ impl KrcSession {
             } else {
                 self.miss_counter += 1;
                 self.consecutive_misses += 1;
+                self.events.push(KrcEvent::Missed { seq: slot.seq });
             }
             self.window[self.head] = slot;
             self.head = (self.head + 1) % WINDOW;

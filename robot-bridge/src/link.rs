@@ -20,12 +20,15 @@ use crate::supervisor::JointObservation;
 pub enum LinkError {
     /// The socket failed.
     Io(std::io::Error),
+    /// No measurement has ever arrived (the controller is not sending yet); the loop waits.
+    NotConnected,
 }
 
 impl std::fmt::Display for LinkError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             LinkError::Io(e) => write!(f, "robot link: {e}"),
+            LinkError::NotConnected => f.write_str("robot link: no measurement yet"),
         }
     }
 }
@@ -406,6 +409,17 @@ impl FriLink {
 impl RobotLink for FriLink {
     fn next(&mut self) -> Result<Period, LinkError> {
         let period = self.session.period();
+        if self.session.measurement().is_none() {
+            // Not connected yet: nothing to control, nothing missing.
+            return match self.wait(Duration::from_millis(100)) {
+                Some((n, from)) => {
+                    self.session
+                        .handle_datagram(self.start.elapsed(), from, &self.buf[..n]);
+                    Err(LinkError::NotConnected)
+                }
+                None => Err(LinkError::NotConnected),
+            };
+        }
         let Some((n, from)) = self.wait(period * 2) else {
             // A missing measurement: the loop still runs a period so the supervisor sees it.
             self.missed += 1;

@@ -207,7 +207,16 @@ pub fn spawn(
             let mut last_report = Instant::now();
             let mut stopping: Option<u32> = None;
             loop {
-                let period = link.next()?;
+                let period = match link.next() {
+                    Ok(p) => p,
+                    Err(LinkError::NotConnected) => {
+                        if stop_flag.load(Ordering::Acquire) {
+                            return Ok(());
+                        }
+                        continue;
+                    }
+                    Err(e) => return Err(e),
+                };
                 let t0 = Instant::now();
                 if stopping.is_none() && stop_flag.load(Ordering::Acquire) {
                     let _ = core.apply(BridgeCommand::Stop);

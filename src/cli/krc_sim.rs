@@ -62,6 +62,14 @@ pub struct KrcSimArgs {
     /// Fault: a drive error at this time, s.
     #[arg(long)]
     drive_error_at_s: Option<f64>,
+    /// In command mode, more consecutive missing answers than this fall back to monitor
+    /// mode (KUKA does not publish its own figure).
+    #[arg(long, default_value_t = KrcConfig::default().max_consecutive_misses)]
+    max_missed: u32,
+    /// Answer rate over the last 100 datagrams below which the quality is worse than OK
+    /// (command mode then falls back).
+    #[arg(long, default_value_t = fri::QualityThresholds::default().ok_rate)]
+    ok_rate: f32,
     /// Seed of the noise and of the fault injection.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -158,6 +166,13 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         .set_nonblocking(true)
         .map_err(|e| CliError::Other(anyhow::anyhow!("non-blocking socket: {e}")))?;
     let period = Duration::from_millis(args.period_ms);
+    // The simulated controller keeps its period like the real one: SCHED_FIFO where
+    // permitted (root or CAP_SYS_NICE), the normal scheduler otherwise.
+    let param = libc::sched_param { sched_priority: 60 };
+    // SAFETY: 0 is the calling thread; param is valid.
+    if unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) } != 0 && args.verbose {
+        eprintln!("krc-sim: SCHED_FIFO refused, running with the normal scheduler");
+    }
     let mut arm = SimulatedArm::new(
         isir(),
         limits_set_a(),
@@ -171,6 +186,12 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     let mut krc = KrcSession::open(
         KrcConfig {
             period,
+            max_consecutive_misses: args.max_missed,
+            thresholds: fri::QualityThresholds {
+                ok_rate: args.ok_rate,
+                bad_rate: args.ok_rate.min(fri::QualityThresholds::default().bad_rate),
+                ..fri::QualityThresholds::default()
+            },
             ..KrcConfig::default()
         },
         first.measurement.msr_jnt_pos,
@@ -201,7 +222,8 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         }
         let robot = robot_data(&mut arm, error);
         // The datagram's time is when it leaves, not when the period began.
-        let m = krc.measurement(Instant::now().duration_since(start), &robot);
+        let sent_at = Instant::now();
+        let m = krc.measurement(sent_at.duration_since(start), &robot);
         let mut out = [0u8; MSR_SIZE];
         m.encode(&mut out);
         let in_outage = args.outage_every_s.is_some_and(|every| {
@@ -239,7 +261,10 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         // Collect answers until the period ends. SO_RCVTIMEO is rounded up to kernel ticks
         // (several ms on Linux), so the socket is non-blocking and the wait is a short
         // high-resolution sleep between polls.
-        let deadline = next + period;
+        // The answer window: the period, but never less than most of a period after the
+        // measurement actually left (a real KRC never falls behind its own clock; a
+        // simulated one on a busy machine can, and must not blame the remote for it).
+        let deadline = (next + period).max(sent_at + period * 9 / 10);
         loop {
             match socket.recv_from(&mut buf) {
                 Ok((n, from)) if from == args.remote => {
@@ -281,9 +306,10 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         }
         next = deadline;
         cycle += 1;
-        // If we fell behind (the machine stalled), do not try to catch up with a burst.
+        // If we fell behind (the machine stalled), start the next period now rather than
+        // catching up with a burst of short periods.
         let now = Instant::now();
-        if now > next + period * 10 {
+        if now > next + period / 2 {
             next = now;
         }
     }
@@ -298,6 +324,7 @@ fn describe(e: &KrcEvent) -> String {
         KrcEvent::SchemeChanged(s) => format!("control scheme {s:?}"),
         KrcEvent::Malformed(err) => format!("dropped a malformed datagram: {err}"),
         KrcEvent::Late { refl_seq } => format!("late answer to {refl_seq}"),
+        KrcEvent::Missed { seq } => format!("no answer to {seq}"),
     }
 }
 
