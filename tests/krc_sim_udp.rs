@@ -158,5 +158,15 @@ fn an_outage_raises_the_remote_fault_and_the_controller_falls_back() {
         r.report
     );
     assert!(r.counters.lost >= 40, "{:?}", r.counters);
-    assert_eq!(r.report["last_fall_back"], "missed answers", "{}", r.report);
+    // The outage misses every answer: the controller falls back, for the run of missing
+    // answers or, if other misses came first, for the quality they add up to.
+    let reason = r.report["last_fall_back"]
+        .as_str()
+        .unwrap_or_default()
+        .to_string();
+    assert!(
+        reason == "missed answers" || reason == "quality",
+        "{}",
+        r.report
+    );
 }
