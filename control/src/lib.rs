@@ -57,6 +57,7 @@ mod demonstration;
 mod dmp;
 mod duration;
 mod error;
+mod geometry;
 mod impedance;
 mod kernels;
 mod stiffness;
@@ -75,6 +76,7 @@ pub use dmp::{
 };
 pub use duration::{DurationAdapter, TimingLaw, TimingParams};
 pub use error::ParamError;
+pub use geometry::rotation_error;
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::KernelBasis;
 pub use stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};

@@ -34,21 +34,7 @@ pub struct OrientationHold {
     pub damping: f64,
 }
 
-/// Axis-angle of `r r_d^T` in the base frame, finite for matrices orthonormal only up to
-/// rounding.
-pub fn rotation_error(r: &Matrix3<f64>, r_d: &Matrix3<f64>) -> Vector3<f64> {
-    let e = r * r_d.transpose();
-    let v = Vector3::new(
-        e[(2, 1)] - e[(1, 2)],
-        e[(0, 2)] - e[(2, 0)],
-        e[(1, 0)] - e[(0, 1)],
-    ) * 0.5;
-    let s = v.norm();
-    if s < 1e-12 {
-        return v;
-    }
-    v * (s.atan2((e.trace() - 1.0) * 0.5) / s)
-}
+pub use control::rotation_error;
 
 /// Torque mode: the additional joint torques for force `f_c` (N, base frame) given the
 /// measurement, the estimated joint velocity `qd` (rad/s, from differentiating msrJntPos)

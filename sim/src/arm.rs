@@ -1,6 +1,7 @@
 //! The simulated LWR4+ as the paper's controller sees it: the rigid-body arm, what the KUKA
 //! controller does around it, residual friction, and a noisy external-force estimate.
 
+use control::rotation_error;
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
 
 use crate::chain::{Chain, JointVector, MassMatrix, N};
@@ -169,27 +170,6 @@ fn smallest_eigenvalue(a: &Matrix3<f64>) -> f64 {
     let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
     let phi = r.acos() / 3.0;
     q + 2.0 * p * (phi + 2.0 * std::f64::consts::PI / 3.0).cos()
-}
-
-fn rotation_error(r: &Matrix3<f64>, r_d: &Matrix3<f64>) -> Vector3<f64> {
-    // Axis-angle of e = r r_d^T, in the base frame, from its skew part: the angle is
-    // atan2(|v|, (tr e - 1) / 2) with v = vee(e - e^T) / 2, which stays finite for matrices
-    // that are orthonormal only up to rounding (acos of the trace alone does not).
-    let e = r * r_d.transpose();
-    let v = Vector3::new(
-        e[(2, 1)] - e[(1, 2)],
-        e[(0, 2)] - e[(2, 0)],
-        e[(1, 0)] - e[(0, 1)],
-    ) * 0.5;
-    let s = v.norm();
-    let c = (e.trace() - 1.0) * 0.5;
-    let angle = s.atan2(c);
-    if s < 1e-12 {
-        // Small angle: log(e) ~ v.
-        v
-    } else {
-        v * (angle / s)
-    }
 }
 
 impl SimulatedArm {
@@ -420,19 +400,6 @@ impl SimulatedArm {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn rotation_error_is_the_axis_angle_and_finite_near_identity() {
-        let r_d = nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 0.1).into_inner();
-        let delta =
-            nalgebra::Rotation3::from_scaled_axis(Vector3::new(0.2, -0.1, 0.05)).into_inner();
-        let e = rotation_error(&(delta * r_d), &r_d);
-        assert!((e - Vector3::new(0.2, -0.1, 0.05)).norm() < 1e-12);
-        // Slightly non-orthonormal input, as rounding produces.
-        let noisy = r_d * (1.0 + 1e-15);
-        assert!(rotation_error(&noisy, &r_d).iter().all(|c| c.is_finite()));
-        assert!(rotation_error(&noisy, &r_d).norm() < 1e-12);
-    }
 
     #[test]
     fn closed_form_eigenvalue_matches_the_iterative_one() {
