@@ -4,6 +4,7 @@ use std::path::Path;
 use std::sync::Once;
 
 use anyhow::{Context, anyhow};
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 /// DejaVu Sans (Bitstream Vera licence, see assets/fonts/DejaVuSans.LICENSE), embedded so
@@ -70,6 +71,35 @@ fn bounds(points: impl Iterator<Item = (f64, f64)>) -> ((f64, f64), (f64, f64)) 
     ((x0, x1), (y0 - pad, y1 + pad))
 }
 
+type Chart<'a> = ChartContext<'a, BitMapBackend<'a>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// One labelled line.
+fn line(
+    chart: &mut Chart<'_>,
+    points: impl IntoIterator<Item = (f64, f64)>,
+    label: &str,
+    color: RGBColor,
+) -> anyhow::Result<()> {
+    chart
+        .draw_series(LineSeries::new(points, color.stroke_width(2)))
+        .map_err(|e| anyhow!("{e}"))?
+        .label(label)
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2)));
+    Ok(())
+}
+
+/// The legend box.
+fn legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> anyhow::Result<()> {
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK.mix(0.3))
+        .label_font(("sans-serif", 14))
+        .position(position)
+        .draw()
+        .map_err(|e| anyhow!("{e}"))
+}
+
 /// Draws `panels` stacked vertically over a shared x axis into a PNG at `path`.
 pub fn stacked(
     path: &Path,
@@ -116,34 +146,17 @@ pub fn stacked(
                 .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.mix(0.4)));
         }
         for s in &panel.series {
-            let color = s.color;
-            chart
-                .draw_series(LineSeries::new(
-                    s.points.iter().copied(),
-                    color.stroke_width(2),
-                ))
-                .map_err(|e| anyhow!("{e}"))?
-                .label(s.label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            line(&mut chart, s.points.iter().copied(), s.label, s.color)?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
     }
     root.present()
         .with_context(|| format!("write {}", path.display()))?;
     Ok(())
 }
 
-/// Side-by-side projections of 3-D paths: top view (x, y) and side view (x, z)... in
-/// the axes given by `views`.
+/// Side-by-side projections of 3-D paths, one chart per entry of `views` (axis labels and
+/// the two coordinates shown), with equal scales on both axes.
 pub fn paths(
     path: &Path,
     title: &str,
@@ -180,26 +193,14 @@ pub fn paths(
             .draw()
             .map_err(|e| anyhow!("{e}"))?;
         for (label, pts, color) in lines {
-            let color = *color;
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p[*a], p[*b])),
-                    color.stroke_width(2),
-                ))
-                .map_err(|e| anyhow!("{e}"))?
-                .label(*label)
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], color.stroke_width(2))
-                });
+            line(
+                &mut chart,
+                pts.iter().map(|p| (p[*a], p[*b])),
+                label,
+                *color,
+            )?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK.mix(0.3))
-            .label_font(("sans-serif", 14))
-            .position(SeriesLabelPosition::UpperLeft)
-            .draw()
-            .map_err(|e| anyhow!("{e}"))?;
+        legend(&mut chart, SeriesLabelPosition::UpperLeft)?;
     }
     root.present()
         .with_context(|| format!("write {}", path.display()))?;

@@ -297,25 +297,24 @@ impl KrcSession {
     }
 
     fn update_statistics(&mut self) {
-        let slots = &self.window[..self.filled.max(1)];
-        let answered: Vec<f32> = slots
-            .iter()
-            .take(self.filled)
-            .filter_map(|s| s.latency.map(|l| l.as_secs_f32()))
-            .collect();
-        let n = self.filled.max(1) as f32;
-        let rate = answered.len() as f32 / n;
-        let latency = if answered.is_empty() {
-            0.0
-        } else {
-            answered.iter().sum::<f32>() / answered.len() as f32
+        // Over the filled part of the window; allocation-free.
+        let window = &self.window[..self.filled];
+        let latencies = || {
+            window
+                .iter()
+                .filter_map(|s| s.latency.map(|l| l.as_secs_f32()))
         };
-        let jitter = if answered.is_empty() {
-            0.0
+        let answered = latencies().count();
+        let rate = answered as f32 / self.filled.max(1) as f32;
+        let (latency, jitter) = if answered == 0 {
+            (0.0, 0.0)
         } else {
-            answered.iter().map(|l| (l - latency).abs()).sum::<f32>() / answered.len() as f32
+            let mean = latencies().sum::<f32>() / answered as f32;
+            (
+                mean,
+                latencies().map(|l| (l - mean).abs()).sum::<f32>() / answered as f32,
+            )
         };
-        let _ = slots;
         self.stats = Statistics {
             answer_rate: rate,
             latency,
@@ -498,55 +497,43 @@ impl KrcSession {
             self.fall_back("non-finite command", robot);
             return;
         }
-        let joint_scheme = matches!(self.scheme, ControlScheme::JntImp | ControlScheme::Position);
         let reference = if self.entering_command {
             None
         } else {
             self.previous_setpoint
         };
-        if joint_scheme {
-            let base = reference.map_or(self.held_q, |p| p.jnt_pos);
-            let step = c
-                .jnt_pos
-                .iter()
-                .zip(base)
-                .map(|(a, b)| (a - b).abs())
-                .fold(0.0f32, f32::max);
-            let limit = if self.entering_command {
-                1e-4
-            } else {
-                self.config.max_joint_step
-            };
-            if step > limit {
-                let reason = if self.entering_command {
-                    "interpolation error"
-                } else {
-                    "set-point jump"
-                };
-                self.fall_back(reason, robot);
-                return;
+        // How far the set-point moved since the last one (or, entering command mode, from
+        // what the controller itself commands), and how far it may.
+        let (step, max_step) = match self.scheme {
+            ControlScheme::JntImp | ControlScheme::Position => {
+                let base = reference.map_or(self.held_q, |p| p.jnt_pos);
+                let step = c
+                    .jnt_pos
+                    .iter()
+                    .zip(base)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0f32, f32::max);
+                (step, self.config.max_joint_step)
             }
-        } else if self.scheme == ControlScheme::CartImp {
-            let base = reference.map_or(self.held_frame, |p| p.cart_pos);
-            let step = [3usize, 7, 11]
-                .iter()
-                .map(|&i| (c.cart_pos[i] - base[i]).powi(2))
-                .sum::<f32>()
-                .sqrt();
-            let limit = if self.entering_command {
-                1e-4
-            } else {
-                self.config.max_cart_step
-            };
-            if step > limit {
-                let reason = if self.entering_command {
-                    "interpolation error"
-                } else {
-                    "set-point jump"
-                };
-                self.fall_back(reason, robot);
-                return;
+            ControlScheme::CartImp => {
+                let base = reference.map_or(self.held_frame, |p| p.cart_pos);
+                let step = [3usize, 7, 11]
+                    .iter()
+                    .map(|&i| (c.cart_pos[i] - base[i]).powi(2))
+                    .sum::<f32>()
+                    .sqrt();
+                (step, self.config.max_cart_step)
             }
+            ControlScheme::Other => (0.0, f32::INFINITY),
+        };
+        let (limit, reason) = if self.entering_command {
+            (1e-4, "interpolation error")
+        } else {
+            (max_step, "set-point jump")
+        };
+        if step > limit {
+            self.fall_back(reason, robot);
+            return;
         }
         self.entering_command = false;
     }

@@ -166,22 +166,25 @@ pub fn start(
                             let _ = health_pub.put(json).wait();
                         }
                     }
-                    while let Ok(r) = rec_rx.pop() {
-                        let event = format!("{{\"event\":\"recording_ready\",\"cycle\":{},\"kind\":\"{}\",\"samples\":{}}}", r.cycle, if r.kind == RecordingKind::Cycle { "cycle" } else { "teach" }, r.samples.len());
+                    while let Ok(mut r) = rec_rx.pop() {
+                        // Keep an exact-size copy and hand the loop's preallocated buffer
+                        // straight back for its next recording.
+                        let buffer = std::mem::take(&mut r.samples);
+                        r.samples = buffer.clone();
+                        let _ = buffers.push(buffer);
+                        let kind = if r.kind == RecordingKind::Cycle { "cycle" } else { "teach" };
+                        let event = format!(
+                            "{{\"event\":\"recording_ready\",\"cycle\":{},\"kind\":\"{kind}\",\"samples\":{}}}",
+                            r.cycle,
+                            r.samples.len()
+                        );
                         let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
                         store.push_back(r);
                         while store.len() > KEPT_RECORDINGS {
-                            if let Some(old) = store.pop_front() {
-                                // Recycle the oldest buffer for the next recording.
-                                let _ = buffers.push(old.samples);
-                            }
+                            store.pop_front();
                         }
                         drop(store);
                         let _ = event_pub.put(event).wait();
-                    }
-                    // Keep the loop supplied with recording buffers.
-                    if buffers.slots() > 0 && buffers.buffer().capacity() - buffers.slots() < 2 {
-                        let _ = buffers.push(Vec::with_capacity(300_000));
                     }
                     if idle {
                         std::thread::sleep(Duration::from_micros(500));
