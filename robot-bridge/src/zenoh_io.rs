@@ -140,7 +140,11 @@ pub fn start(
             .name("phri-publish".into())
             .spawn(move || {
                 let token = session.liveliness().declare_token(format!("{prefix}/alive")).wait();
-                let state = session.declare_publisher(format!("{prefix}/state")).congestion_control(CongestionControl::Drop).express(true).wait();
+                // State is live telemetry: under congestion it drops rather than stalls (the
+                // lossless record is the cycle recording). Not `express`: an express message
+                // takes a whole batch of the two-batch TX queue, so a subscriber pausing for a
+                // millisecond would already lose samples; batched, the queue holds ~250 ms.
+                let state = session.declare_publisher(format!("{prefix}/state")).congestion_control(CongestionControl::Drop).wait();
                 let health_pub = session.declare_publisher(format!("{prefix}/health")).wait();
                 let event_pub = session.declare_publisher(format!("{prefix}/events")).congestion_control(CongestionControl::Block).wait();
                 let (Ok(state), Ok(health_pub), Ok(event_pub)) = (state, health_pub, event_pub) else {

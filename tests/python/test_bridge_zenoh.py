@@ -49,6 +49,7 @@ def test_state_at_1khz_without_gaps_and_gains_over_zenoh():
     port = free_port()
     with tempfile.TemporaryDirectory() as tmp:
         bridge = start_bridge(tmp, robot, port)
+        session = None
         try:
             session = open_client(port)
             seqs = []
@@ -88,7 +89,9 @@ def test_state_at_1khz_without_gaps_and_gains_over_zenoh():
             replies = list(session.get(f"phri/{robot}/cmd/gains", payload=json.dumps(gains), timeout=5.0))
             assert replies[0].err is not None
             assert "stiffness.k_max" in replies[0].err.payload.to_string()
-            session.close()
         finally:
+            # An open session left to the interpreter's exit can hang it, failing test or not.
+            if session is not None:
+                session.close()
             bridge.terminate()
             bridge.wait(timeout=20)
