@@ -362,7 +362,8 @@ impl KrcSession {
                 if request != 1 {
                     self.armed = true;
                 }
-                if request == 1 && self.armed && self.quality == Quality::Perfect {
+                if request == 1 && self.armed && self.quality == Quality::Perfect && self.power != 0
+                {
                     self.armed = false;
                     self.entering_command = true;
                     self.program_status = 20;
@@ -392,6 +393,10 @@ impl KrcSession {
         if r.error != 0 {
             self.power = 0;
             self.fall_back("drive error", r);
+        } else if self.power == 0 && self.state != FriState::Command {
+            // The error is gone: the drives are enabled again (on the real controller, once
+            // the operator has acknowledged it), in monitor mode.
+            self.power = 0x7F;
         }
         if self.state == FriState::Command {
             if self.consecutive_misses > self.config.max_consecutive_misses {

@@ -499,3 +499,46 @@ fn cartesian_impedance_mode_mirrors_the_pose_and_switches_the_strategy() {
     )));
     assert_eq!(p.krc.state(), FriState::Monitor);
 }
+
+#[test]
+fn a_drive_error_powers_off_and_command_mode_waits_for_the_drives() {
+    let mut p = Pair::new();
+    p.run(200);
+    assert_eq!(p.krc.state(), FriState::Command);
+    p.robot.measurement.error = 0x0001;
+    p.run(3);
+    assert_eq!(p.krc.state(), FriState::Monitor);
+    assert!(p.krc_events.iter().any(|e| matches!(
+        e,
+        KrcEvent::FellBack {
+            reason: "drive error"
+        }
+    )));
+    assert!(
+        p.remote_events
+            .iter()
+            .any(|e| matches!(e, Event::PowerChanged { on: false }))
+    );
+    // A fresh request while the error stands does not enter command mode.
+    p.remote.set_krl_int(0, 0);
+    p.run(2);
+    p.remote.set_krl_int(0, 1);
+    p.run(200);
+    assert_eq!(p.krc.state(), FriState::Monitor);
+    assert!(matches!(p.krc.applied(), fri::Applied::Hold { .. }));
+    // The error cleared (acknowledged), the drives come back in monitor mode.
+    p.robot.measurement.error = 0;
+    p.run(3);
+    assert!(
+        p.remote_events
+            .iter()
+            .any(|e| matches!(e, Event::PowerChanged { on: true }))
+    );
+    // The drives are back; a request made while they were off does not count, a new one does.
+    assert_eq!(p.krc.state(), FriState::Monitor);
+    p.remote.set_krl_int(0, 0);
+    p.run(2);
+    p.remote.set_krl_int(0, 1);
+    p.run(2);
+    assert_eq!(p.krc.state(), FriState::Command);
+}

@@ -327,7 +327,10 @@ pub struct FriLink {
     config: FriLinkConfig,
     start: Instant,
     hold: Option<OrientationHold>,
-    last_q: Option<(fri::convert::Joints, Instant)>,
+    /// The last measured joints and the measurement's sequence number.
+    last_q: Option<(fri::convert::Joints, u16)>,
+    /// Measurements read and handled in a batch with a newer one (never answered), total.
+    coalesced: u64,
     qd: fri::convert::Joints,
     missed: u32,
     fault: Option<&'static str>,
@@ -354,6 +357,7 @@ impl FriLink {
             start: Instant::now(),
             hold: None,
             last_q: None,
+            coalesced: 0,
             qd: fri::convert::Joints::zeros(),
             missed: 0,
             fault: None,
@@ -361,6 +365,12 @@ impl FriLink {
             renew_in: 0,
             buf: [0; 2048],
         })
+    }
+
+    /// Measurements that were superseded by a newer one in the socket before they were
+    /// answered, since the link started.
+    pub fn coalesced(&self) -> u64 {
+        self.coalesced
     }
 
     /// The local address.
@@ -442,6 +452,14 @@ impl RobotLink for FriLink {
             }
         }
         self.session.handle_datagram(now, from, &self.buf[..n]);
+        // Measurements that queued up while this thread was held off (a virtual machine's
+        // CPU descheduled, say) are all handed to the session, which answers only the newest:
+        // answering stale ones late would only delay the answer that still counts.
+        while let Ok((n, from)) = self.socket.recv_from(&mut self.buf) {
+            self.coalesced += 1;
+            self.session
+                .handle_datagram(arrived - self.start, from, &self.buf[..n]);
+        }
         let was_commanding = self.session.commanding();
         while let Some(e) = self.session.poll_event() {
             match e {
@@ -464,13 +482,16 @@ impl RobotLink for FriLink {
         self.missed = 0;
         let q = fri::drive::measured_joints(&m);
         let dt = period.as_secs_f64();
-        if let Some((q_prev, _)) = self.last_q {
-            let raw = (q - q_prev) / dt;
+        let seq = m.header.send_seq;
+        if let Some((q_prev, seq_prev)) = self.last_q {
+            // Over the measurements actually between the two (lost or coalesced ones too).
+            let steps = seq.wrapping_sub(seq_prev).clamp(1, 1000);
+            let raw = (q - q_prev) / (dt * f64::from(steps));
             let alpha =
                 1.0 - (-2.0 * std::f64::consts::PI * self.config.velocity_cutoff_hz * dt).exp();
             self.qd += (raw - self.qd) * alpha;
         }
-        self.last_q = Some((q, arrived));
+        self.last_q = Some((q, seq));
         let frame = fri::convert::frame_from_kuka(&m.msr_cart_pos);
         if self.hold.is_none() {
             self.hold = Some(OrientationHold {

@@ -35,6 +35,12 @@ pub struct KrcSimArgs {
     /// Fault: probability of dropping each datagram, both directions.
     #[arg(long, default_value_t = 0.0)]
     drop_rate: f64,
+    /// Fault: random loss (`--drop-rate`) only from this time on, s (default: from the start).
+    #[arg(long)]
+    drop_from_s: Option<f64>,
+    /// Fault: random loss (`--drop-rate`) only before this time, s (default: always).
+    #[arg(long)]
+    drop_until_s: Option<f64>,
     /// Fault: an outage of `--outage-ms` every `--outage-every-s` seconds.
     #[arg(long)]
     outage_every_s: Option<f64>,
@@ -62,6 +68,9 @@ pub struct KrcSimArgs {
     /// Fault: a drive error at this time, s.
     #[arg(long)]
     drive_error_at_s: Option<f64>,
+    /// Fault: how long the drive error lasts, s (default: until the simulator stops).
+    #[arg(long)]
+    drive_error_s: Option<f64>,
     /// In command mode, more consecutive missing answers than this fall back to monitor
     /// mode (KUKA does not publish its own figure).
     #[arg(long, default_value_t = KrcConfig::default().max_consecutive_misses)]
@@ -206,7 +215,6 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     let mut last_report = start;
     let mut buf = [0u8; 2048];
     let mut cycle: u64 = 0;
-    let mut error: u16 = 0;
     let mut last_fall_back: Option<&'static str> = None;
     loop {
         if args.cycles.is_some_and(|n| cycle >= n) {
@@ -217,9 +225,17 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         if let Some(at) = args.quality_drop_at_s {
             krc.force_quality((t >= at && t < at + args.quality_drop_s).then_some(Quality::Bad));
         }
-        if args.drive_error_at_s.is_some_and(|at| t >= at) {
-            error = 0x0001;
-        }
+        let error = match args.drive_error_at_s {
+            Some(at) if t >= at && args.drive_error_s.is_none_or(|d| t < at + d) => 0x0001,
+            _ => 0,
+        };
+        let drop_rate = if args.drop_from_s.is_none_or(|from| t >= from)
+            && args.drop_until_s.is_none_or(|until| t < until)
+        {
+            args.drop_rate
+        } else {
+            0.0
+        };
         let robot = robot_data(&mut arm, error);
         // The datagram's time is when it leaves, not when the period began.
         let sent_at = Instant::now();
@@ -235,7 +251,7 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 sent += 1;
             }
         };
-        if !in_outage && rng.uniform() >= args.drop_rate {
+        if !in_outage && rng.uniform() >= drop_rate {
             if rng.uniform() < args.late_rate {
                 late.push((Instant::now() + Duration::from_millis(args.late_ms), out));
             } else if rng.uniform() < args.reorder_rate && held.is_none() {
@@ -268,7 +284,7 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         loop {
             match socket.recv_from(&mut buf) {
                 Ok((n, from)) if from == args.remote => {
-                    if in_outage || rng.uniform() < args.drop_rate {
+                    if in_outage || rng.uniform() < drop_rate {
                         continue;
                     }
                     let at = Instant::now().duration_since(start);
