@@ -1,6 +1,7 @@
 //! The real `phri-bridge` process with the simulator, driven over a real Zenoh session:
 //! liveliness, the state stream, every command queryable, recorded cycles, the virtual
-//! force, and a controlled stop on SIGTERM.
+//! force, and a controlled stop on SIGTERM. And the router gone for 5 s: the loop goes on at
+//! its period and the bridge publishes again once the router is back.
 
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
@@ -33,11 +34,20 @@ fn free_port() -> u16 {
 }
 
 fn start_bridge() -> Bridge {
-    let dir = tempfile::tempdir().unwrap();
     let port = free_port();
     let robot = format!("t{}", std::process::id());
+    start_bridge_with(
+        &robot,
+        port,
+        &format!("connect = []\nlisten = [\"tcp/127.0.0.1:{port}\"]"),
+    )
+}
+
+fn start_bridge_with(robot: &str, port: u16, endpoints: &str) -> Bridge {
+    let dir = tempfile::tempdir().unwrap();
+    let robot = robot.to_string();
     let config = format!(
-        "robot = \"{robot}\"\nbackend = \"sim\"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = \"peer\"\nconnect = []\nlisten = [\"tcp/127.0.0.1:{port}\"]\n"
+        "robot = \"{robot}\"\nbackend = \"sim\"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = \"peer\"\n{endpoints}\n"
     );
     let path = dir.path().join("bridge.toml");
     std::fs::write(&path, config).unwrap();
@@ -264,4 +274,120 @@ fn the_bridge_over_zenoh() {
     };
     assert!(status.success(), "{status:?}");
     let _ = s.close().wait();
+}
+
+/// A Zenoh router in this process, as the server or zenohd would run it.
+fn router(port: u16) -> zenoh::Session {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"router\"").unwrap();
+    c.insert_json5("listen/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    c.insert_json5("scouting/gossip/enabled", "false").unwrap();
+    let end = Instant::now() + Duration::from_secs(20);
+    loop {
+        match zenoh::open(c.clone()).wait() {
+            Ok(s) => return s,
+            // The port may still be held by the previous router's closing socket.
+            Err(e) if Instant::now() > end => panic!("router on {port}: {e}"),
+            Err(_) => std::thread::sleep(Duration::from_millis(100)),
+        }
+    }
+}
+
+/// The newest `seq` of `state` and the newest health report seen through `router`.
+fn watch(
+    router: &zenoh::Session,
+    robot: &str,
+) -> (
+    std::sync::Arc<std::sync::Mutex<Option<(u64, Instant)>>>,
+    std::sync::Arc<std::sync::Mutex<Option<Value>>>,
+    impl Sized,
+) {
+    let state = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let health = std::sync::Arc::new(std::sync::Mutex::new(None));
+    let (s, h) = (state.clone(), health.clone());
+    let sub_state = router
+        .declare_subscriber(format!("phri/{robot}/state"))
+        .callback(move |sample| {
+            if let Ok(v) = serde_json::from_slice::<Value>(&sample.payload().to_bytes()) {
+                *s.lock().unwrap() = Some((v["seq"].as_u64().unwrap(), Instant::now()));
+            }
+        })
+        .wait()
+        .unwrap();
+    let sub_health = router
+        .declare_subscriber(format!("phri/{robot}/health"))
+        .callback(move |sample| {
+            if let Ok(v) = serde_json::from_slice::<Value>(&sample.payload().to_bytes()) {
+                *h.lock().unwrap() = Some(v);
+            }
+        })
+        .wait()
+        .unwrap();
+    (state, health, (sub_state, sub_health))
+}
+
+fn wait_until(limit: Duration, mut done: impl FnMut() -> bool) -> bool {
+    let end = Instant::now() + limit;
+    while Instant::now() < end {
+        if done() {
+            return true;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    false
+}
+
+#[test]
+fn the_router_gone_for_5_s_costs_no_period_and_publishing_resumes() {
+    let port = free_port();
+    let robot = format!("r{}", std::process::id());
+    let first = router(port);
+    let _bridge = start_bridge_with(
+        &robot,
+        port,
+        &format!("connect = [\"tcp/127.0.0.1:{port}\"]\nlisten = []"),
+    );
+    let (state, health, subs) = watch(&first, &robot);
+    assert!(
+        wait_until(Duration::from_secs(30), || health.lock().unwrap().is_some()
+            && state.lock().unwrap().is_some()),
+        "the bridge publishes through the router"
+    );
+    let (seq_before, at_before) = state.lock().unwrap().unwrap();
+    let missed_before = health.lock().unwrap().as_ref().unwrap()["missed_deadlines"]
+        .as_u64()
+        .unwrap();
+    drop(subs);
+    first.close().wait().unwrap();
+    std::thread::sleep(Duration::from_secs(5));
+
+    let second = router(port);
+    let (state, health, _subs) = watch(&second, &robot);
+    // The bridge reconnects by itself (zenoh retries a configured endpoint every 1-4 s).
+    assert!(
+        wait_until(Duration::from_secs(30), || health.lock().unwrap().is_some()
+            && state.lock().unwrap().is_some()),
+        "publishing resumes after the router is back"
+    );
+    let (seq_after, at_after) = state.lock().unwrap().unwrap();
+    let report = health.lock().unwrap().clone().unwrap();
+    // The loop kept counting periods while nobody listened: one per millisecond.
+    let elapsed_ms = (at_after - at_before).as_secs_f64() * 1e3;
+    let periods = (seq_after - seq_before) as f64;
+    assert!(
+        periods > 0.9 * elapsed_ms && periods < 1.1 * elapsed_ms + 50.0,
+        "{periods} periods in {elapsed_ms} ms"
+    );
+    // Missed deadlines are counted; none may come from the outage. The loop runs without
+    // real-time priority here, so the machine itself may cost the odd one: allow a handful.
+    let missed = report["missed_deadlines"].as_u64().unwrap();
+    assert!(
+        missed - missed_before <= 20,
+        "{} missed deadlines across the outage",
+        missed - missed_before
+    );
+    second.close().wait().unwrap();
 }
