@@ -16,6 +16,9 @@ use crate::supervisor::{Fault, JointObservation, Limits, Observation, Supervisor
 pub struct RobotState {
     /// Time since the bridge started, s.
     pub t: f64,
+    /// Wall-clock time of the measurement (CLOCK_REALTIME, ns since the Unix epoch); 0 when
+    /// the link has no clock (virtual time in tests).
+    pub stamp_ns: u64,
     /// Time since the previous period, s.
     pub dt: f64,
     /// Measured end-effector position, m, base frame.
@@ -174,6 +177,9 @@ pub struct Sample {
     pub mode: Mode,
     /// Time since the bridge started, s.
     pub t: f64,
+    /// Wall-clock time of the period's measurement, ns since the Unix epoch (0 in virtual
+    /// time). Lets a subscriber on another machine line samples up with its own clock.
+    pub stamp_ns: u64,
     /// Cycle number (0 before the first).
     pub cycle: u64,
     /// Phase x.
@@ -571,6 +577,7 @@ impl BridgeCore {
             seq: self.seq,
             mode: self.mode,
             t: s.t,
+            stamp_ns: s.stamp_ns,
             cycle: self.cycle,
             p: s.p.into(),
             v: s.v.into(),

@@ -180,6 +180,13 @@ impl SimLink {
     }
 }
 
+/// CLOCK_REALTIME in ns since the Unix epoch (a vDSO read: no system call, no allocation).
+pub fn wall_clock_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
 fn sleep_until(deadline: Instant) {
     // Absolute deadline on CLOCK_MONOTONIC, as std's Instant uses: no drift.
     let now = Instant::now();
@@ -239,6 +246,11 @@ impl RobotLink for SimLink {
         self.periods += 1;
         let state = RobotState {
             t: self.periods as f64 * self.period.as_secs_f64(),
+            stamp_ns: if self.pacing == Pacing::RealTime {
+                wall_clock_ns()
+            } else {
+                0
+            },
             dt: self.period.as_secs_f64(),
             p: m.p,
             v: m.v,
@@ -437,6 +449,7 @@ impl RobotLink for FriLink {
             let mut state = self.last_state;
             state.missed = self.missed;
             state.t = self.start.elapsed().as_secs_f64();
+            state.stamp_ns = wall_clock_ns();
             return Ok(Period {
                 state,
                 deadline: Instant::now() + period,
@@ -508,6 +521,7 @@ impl RobotLink for FriLink {
         let tau = fri::convert::joints_from_kuka(&m.msr_jnt_trq);
         let state = RobotState {
             t: now.as_secs_f64(),
+            stamp_ns: wall_clock_ns(),
             dt,
             p: frame.translation,
             v,

@@ -191,7 +191,8 @@ pub fn start(
                         let _ = event_pub.put(event).wait();
                     }
                     if idle {
-                        std::thread::sleep(Duration::from_micros(500));
+                        // Short: this sleep is most of the end-to-end latency of `state`.
+                        std::thread::sleep(Duration::from_micros(100));
                     }
                 }
             })
