@@ -83,9 +83,10 @@ struct ForceRequest {
     force: [f64; 3],
 }
 
-fn recording_json(r: &Recording) -> String {
+fn recording_json(r: &Recording, bridge: &str) -> String {
     #[derive(serde::Serialize)]
     struct Out<'a> {
+        bridge: &'a str,
         cycle: u64,
         kind: RecordingKind,
         complete: bool,
@@ -93,6 +94,7 @@ fn recording_json(r: &Recording) -> String {
         samples: &'a [crate::core::Sample],
     }
     serde_json::to_string(&Out {
+        bridge,
         cycle: r.cycle,
         kind: r.kind,
         complete: r.complete,
@@ -178,7 +180,8 @@ pub fn start(
                         let _ = buffers.push(buffer);
                         let kind = if r.kind == RecordingKind::Cycle { "cycle" } else { "teach" };
                         let event = format!(
-                            "{{\"event\":\"recording_ready\",\"cycle\":{},\"kind\":\"{kind}\",\"samples\":{}}}",
+                            "{{\"event\":\"recording_ready\",\"bridge\":\"{}\",\"cycle\":{},\"kind\":\"{kind}\",\"samples\":{}}}",
+                            session.zid(),
                             r.cycle,
                             r.samples.len()
                         );
@@ -210,6 +213,9 @@ pub fn start(
         std::thread::Builder::new()
             .name("phri-commands".into())
             .spawn(move || {
+                // Cycle numbers start at 1 with every bridge process; the session id tells
+                // the processes apart.
+                let zid = session.zid().to_string();
                 let keys = ["cmd/gains", "cmd/model", "cmd/cycle", "cmd/teach", "cmd/virtual_force", "cycles/*"];
                 let queryables: Vec<_> = keys.iter().filter_map(|k| session.declare_queryable(format!("{prefix}/{k}")).wait().ok()).collect();
                 let mut next_id = 1u64;
@@ -284,6 +290,14 @@ pub fn start(
                                         }
                                     }
                                 },
+                                "cycles/index" => {
+                                    let store = store.lock().unwrap_or_else(|e| e.into_inner());
+                                    let cycles: Vec<_> = store
+                                        .iter()
+                                        .map(|r| serde_json::json!({"cycle": r.cycle, "kind": r.kind, "complete": r.complete, "samples": r.samples.len()}))
+                                        .collect();
+                                    Ok(serde_json::json!({"bridge": zid, "cycles": cycles}).to_string())
+                                }
                                 s if s.starts_with("cycles/") => {
                                     let which = &s["cycles/".len()..];
                                     let store = store.lock().unwrap_or_else(|e| e.into_inner());
@@ -293,7 +307,7 @@ pub fn start(
                                         which.parse::<u64>().ok().and_then(|n| store.iter().find(|r| r.cycle == n))
                                     };
                                     match found {
-                                        Some(r) => Ok(recording_json(r)),
+                                        Some(r) => Ok(recording_json(r, &zid)),
                                         None => Err(format!("no recording of cycle {which} (the last {KEPT_RECORDINGS} are kept)")),
                                     }
                                 }

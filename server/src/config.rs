@@ -1,0 +1,230 @@
+//! The server's configuration (config/server.toml). Every key has a documented default; an
+//! invalid file gives one message naming the key.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use serde::Deserialize;
+
+/// The whole file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ServerConfig {
+    /// HTTP side.
+    pub http: HttpSection,
+    /// Where the data lives.
+    pub storage: StorageSection,
+    /// The Zenoh session.
+    pub zenoh: ZenohSection,
+    /// The robots' side.
+    pub robots: RobotsSection,
+    /// The workspace demonstrations must stay in.
+    pub workspace: WorkspaceSection,
+}
+
+/// `[http]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct HttpSection {
+    /// Address to listen on. Default 127.0.0.1:8080.
+    pub listen: SocketAddr,
+    /// The bearer token for mutating requests. Default none: the PHRI_TOKEN environment
+    /// variable, else the token stored in the data directory, else a new one generated at
+    /// the first start, stored there and printed once.
+    pub token: Option<String>,
+    /// Read-only requests from loopback need no token. Default true; from other addresses
+    /// they always need it.
+    pub open_reads_on_loopback: bool,
+    /// Largest request body, bytes. Default 8 MiB (a 13.7 s demonstration at 1 kHz is about
+    /// 0.6 MB of CSV).
+    pub body_limit: usize,
+    /// Rate of the dashboard's state stream, Hz (1-1000). Default 100.
+    pub stream_hz: u32,
+}
+
+/// `[storage]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StorageSection {
+    /// The data directory: `phri.sqlite3`, `runs/*.mcap`, `token`. Default `data`.
+    pub data_dir: PathBuf,
+}
+
+/// `[zenoh]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ZenohSection {
+    /// "router" (default: this machine needs no zenohd), "peer" or "client".
+    pub mode: String,
+    /// Endpoints to listen on. Default `tcp/127.0.0.1:7447`; `tcp/0.0.0.0:7447` lets other
+    /// machines subscribe.
+    pub listen: Vec<String>,
+    /// Endpoints to connect to (an external zenohd). Default none.
+    pub connect: Vec<String>,
+    /// Multicast scouting. Default false.
+    pub multicast_scouting: bool,
+    /// A full Zenoh configuration file (JSON5) used instead of the keys above (TLS,
+    /// user/password, access control). Default none.
+    pub config_file: Option<PathBuf>,
+}
+
+/// `[robots]`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobotsSection {
+    /// How long a robot may take to answer a command, ms. Default 3000; then 504.
+    pub timeout_ms: u64,
+    /// After a cycle in which the user intervened, train the next model from it and load it
+    /// for the next cycle. Default false.
+    pub auto_retrain: bool,
+}
+
+/// `[workspace]`: demonstrations outside this box are refused (m, robot base frame).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct WorkspaceSection {
+    /// Lower corner. Default (-0.95, -0.95, 0.05), the bridge's own box.
+    pub min: [f64; 3],
+    /// Upper corner. Default (0.95, 0.95, 1.25).
+    pub max: [f64; 3],
+}
+
+impl Default for HttpSection {
+    fn default() -> Self {
+        Self {
+            listen: SocketAddr::from(([127, 0, 0, 1], 8080)),
+            token: None,
+            open_reads_on_loopback: true,
+            body_limit: 8 << 20,
+            stream_hz: 100,
+        }
+    }
+}
+
+impl Default for StorageSection {
+    fn default() -> Self {
+        Self {
+            data_dir: PathBuf::from("data"),
+        }
+    }
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        Self {
+            mode: "router".into(),
+            listen: vec!["tcp/127.0.0.1:7447".into()],
+            connect: Vec::new(),
+            multicast_scouting: false,
+            config_file: None,
+        }
+    }
+}
+
+impl Default for RobotsSection {
+    fn default() -> Self {
+        Self {
+            timeout_ms: 3000,
+            auto_retrain: false,
+        }
+    }
+}
+
+impl Default for WorkspaceSection {
+    fn default() -> Self {
+        let l = bridge_limits_box();
+        Self { min: l.0, max: l.1 }
+    }
+}
+
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            http: HttpSection::default(),
+            storage: StorageSection::default(),
+            zenoh: ZenohSection::default(),
+            robots: RobotsSection::default(),
+            workspace: WorkspaceSection::default(),
+        }
+    }
+}
+
+fn bridge_limits_box() -> ([f64; 3], [f64; 3]) {
+    ([-0.95, -0.95, 0.05], [0.95, 0.95, 1.25])
+}
+
+impl ServerConfig {
+    /// Parses and checks a TOML text.
+    pub fn from_toml(text: &str) -> Result<Self, String> {
+        let c: ServerConfig = toml::from_str(text).map_err(|e| {
+            let e = e.to_string();
+            e.lines().collect::<Vec<_>>().join(" ")
+        })?;
+        c.validate()?;
+        Ok(c)
+    }
+
+    /// Checks values toml cannot.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=1000).contains(&self.http.stream_hz) {
+            return Err(format!(
+                "http.stream_hz = {} is outside [1, 1000]",
+                self.http.stream_hz
+            ));
+        }
+        if self.http.body_limit < 1024 {
+            return Err(format!(
+                "http.body_limit = {} is below 1024 bytes",
+                self.http.body_limit
+            ));
+        }
+        if let Some(t) = &self.http.token
+            && t.len() < 16
+        {
+            return Err("http.token must be at least 16 characters".into());
+        }
+        if !["router", "peer", "client"].contains(&self.zenoh.mode.as_str()) {
+            return Err(format!(
+                "zenoh.mode = {:?}: expected router, peer or client",
+                self.zenoh.mode
+            ));
+        }
+        if !(100..=60_000).contains(&self.robots.timeout_ms) {
+            return Err(format!(
+                "robots.timeout_ms = {} is outside [100, 60000]",
+                self.robots.timeout_ms
+            ));
+        }
+        for i in 0..3 {
+            let (lo, hi) = (self.workspace.min[i], self.workspace.max[i]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
+                return Err(format!(
+                    "workspace.min[{i}] = {lo} must be finite and below workspace.max[{i}] = {hi}"
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The Zenoh configuration this file describes.
+    pub fn zenoh_config(&self) -> Result<zenoh::Config, String> {
+        let z = &self.zenoh;
+        if let Some(path) = &z.config_file {
+            return zenoh::Config::from_file(path)
+                .map_err(|e| format!("zenoh.config_file {}: {e}", path.display()));
+        }
+        let mut c = zenoh::Config::default();
+        let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
+        for (key, value) in [
+            ("mode", format!("\"{}\"", z.mode)),
+            ("listen/endpoints", list(&z.listen)),
+            ("connect/endpoints", list(&z.connect)),
+            ("scouting/multicast/enabled", z.multicast_scouting.to_string()),
+            ("scouting/gossip/enabled", "false".into()),
+        ] {
+            c.insert_json5(key, &value)
+                .map_err(|e| format!("zenoh {key}: {e}"))?;
+        }
+        Ok(c)
+    }
+}
