@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use serde::Deserialize;
 
 /// The whole file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServerConfig {
     /// HTTP side.
@@ -137,18 +137,6 @@ impl Default for WorkspaceSection {
     }
 }
 
-impl Default for ServerConfig {
-    fn default() -> Self {
-        Self {
-            http: HttpSection::default(),
-            storage: StorageSection::default(),
-            zenoh: ZenohSection::default(),
-            robots: RobotsSection::default(),
-            workspace: WorkspaceSection::default(),
-        }
-    }
-}
-
 fn bridge_limits_box() -> ([f64; 3], [f64; 3]) {
     ([-0.95, -0.95, 0.05], [0.95, 0.95, 1.25])
 }
@@ -219,7 +207,10 @@ impl ServerConfig {
             ("mode", format!("\"{}\"", z.mode)),
             ("listen/endpoints", list(&z.listen)),
             ("connect/endpoints", list(&z.connect)),
-            ("scouting/multicast/enabled", z.multicast_scouting.to_string()),
+            (
+                "scouting/multicast/enabled",
+                z.multicast_scouting.to_string(),
+            ),
             ("scouting/gossip/enabled", "false".into()),
         ] {
             c.insert_json5(key, &value)

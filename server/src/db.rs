@@ -163,6 +163,24 @@ pub struct NewModel<'a> {
     pub model: &'a control::DmpModel,
 }
 
+/// A new run to store.
+pub struct NewRun<'a> {
+    /// The robot.
+    pub robot: &'a str,
+    /// The bridge process.
+    pub bridge: &'a str,
+    /// Its cycle number.
+    pub cycle: u64,
+    /// `cycle` or `teach`.
+    pub kind: &'a str,
+    /// The model executed.
+    pub model_id: Option<i64>,
+    /// Its figures.
+    pub summary: &'a RunSummary,
+    /// The MCAP file name in the runs directory.
+    pub mcap: &'a str,
+}
+
 /// The database.
 pub struct Db {
     conn: Mutex<Connection>,
@@ -174,9 +192,7 @@ fn now() -> String {
 
 /// UTC RFC 3339 with milliseconds.
 pub fn rfc3339(t: std::time::SystemTime) -> String {
-    let d = t
-        .duration_since(std::time::UNIX_EPOCH)
-        .unwrap_or_default();
+    let d = t.duration_since(std::time::UNIX_EPOCH).unwrap_or_default();
     let secs = d.as_secs() as i64;
     let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
     // Civil from days (H. Hinnant's algorithm).
@@ -298,7 +314,10 @@ impl Db {
     }
 
     /// One demonstration with its samples.
-    pub fn demonstration(&self, id: i64) -> rusqlite::Result<Option<(DemonstrationInfo, Demonstration)>> {
+    pub fn demonstration(
+        &self,
+        id: i64,
+    ) -> rusqlite::Result<Option<(DemonstrationInfo, Demonstration)>> {
         let conn = self.conn();
         let row = conn
             .query_row(
@@ -310,10 +329,12 @@ impl Db {
         let Some((info, data)) = row else {
             return Ok(None);
         };
-        let s: Samples = serde_json::from_str(&data)
-            .map_err(|e| rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, Box::new(e)))?;
-        let demo = Demonstration::new(s.t, s.p)
-            .map_err(|e| rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, Box::new(e)))?;
+        let s: Samples = serde_json::from_str(&data).map_err(|e| {
+            rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, Box::new(e))
+        })?;
+        let demo = Demonstration::new(s.t, s.p).map_err(|e| {
+            rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, Box::new(e))
+        })?;
         Ok(Some((info, demo)))
     }
 
@@ -340,7 +361,9 @@ impl Db {
         let tx = conn.transaction()?;
         let version: i64 = match m.parent_id {
             Some(p) => tx
-                .query_row("SELECT version FROM models WHERE id = ?1", [p], |r| r.get::<_, i64>(0))
+                .query_row("SELECT version FROM models WHERE id = ?1", [p], |r| {
+                    r.get::<_, i64>(0)
+                })
                 .optional()?
                 .map_or(1, |v| v + 1),
             None => 1,
@@ -374,8 +397,8 @@ impl Db {
             run_id: m.run_id,
             options: m.options.clone(),
             tau_s: m.model.tau_s(),
-            kernels: m.model.weights.len(),
-            rms_error: m.model.training.rms_error,
+            kernels: m.model.weights().len(),
+            rms_error: Some(m.model.training().rms_error),
         })
     }
 
@@ -395,8 +418,7 @@ impl Db {
         })
     }
 
-    const MODEL_COLUMNS: &'static str =
-        "id, version, parent_id, created_at, demonstration_id, run_id, options, tau_s, kernels, rms_error";
+    const MODEL_COLUMNS: &'static str = "id, version, parent_id, created_at, demonstration_id, run_id, options, tau_s, kernels, rms_error";
 
     /// Every model, oldest first.
     pub fn models(&self) -> rusqlite::Result<Vec<ModelInfo>> {
@@ -412,7 +434,10 @@ impl Db {
     pub fn model(&self, id: i64) -> rusqlite::Result<Option<(ModelInfo, String)>> {
         let conn = self.conn();
         conn.query_row(
-            &format!("SELECT {}, model FROM models WHERE id = ?1", Self::MODEL_COLUMNS),
+            &format!(
+                "SELECT {}, model FROM models WHERE id = ?1",
+                Self::MODEL_COLUMNS
+            ),
             [id],
             |r| Ok((Self::model_info(r)?, r.get::<_, String>(10)?)),
         )
@@ -455,30 +480,21 @@ impl Db {
 
     /// Stores a run whose MCAP file is already in place. `None` if this cycle was stored
     /// before.
-    pub fn insert_run(
-        &self,
-        robot: &str,
-        bridge: &str,
-        cycle: u64,
-        kind: &str,
-        model_id: Option<i64>,
-        summary: &RunSummary,
-        mcap: &str,
-    ) -> rusqlite::Result<Option<RunInfo>> {
+    pub fn insert_run(&self, run: &NewRun<'_>) -> rusqlite::Result<Option<RunInfo>> {
         let created_at = now();
         let conn = self.conn();
         let n = conn.execute(
             "INSERT OR IGNORE INTO runs (robot, bridge, cycle, kind, model_id, created_at, summary, mcap)
              VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)",
             params![
-                robot,
-                bridge,
-                cycle as i64,
-                kind,
-                model_id,
+                run.robot,
+                run.bridge,
+                run.cycle as i64,
+                run.kind,
+                run.model_id,
                 created_at,
-                serde_json::to_string(summary).unwrap_or_default(),
-                mcap
+                serde_json::to_string(run.summary).unwrap_or_default(),
+                run.mcap
             ],
         )?;
         if n == 0 {
@@ -486,13 +502,13 @@ impl Db {
         }
         Ok(Some(RunInfo {
             id: conn.last_insert_rowid(),
-            robot: robot.to_string(),
-            bridge: bridge.to_string(),
-            cycle,
-            kind: kind.to_string(),
-            model_id,
+            robot: run.robot.to_string(),
+            bridge: run.bridge.to_string(),
+            cycle: run.cycle,
+            kind: run.kind.to_string(),
+            model_id: run.model_id,
             created_at,
-            summary: summary.clone(),
+            summary: run.summary.clone(),
         }))
     }
 
@@ -556,11 +572,9 @@ mod tests {
         let path = dir.path().join("db.sqlite3");
         {
             let db = Db::open(&path).unwrap();
-            let demo = Demonstration::new(
-                vec![0.0, 0.5, 1.0, 1.5, 2.0],
-                vec![[0.0, 0.0, 0.5]; 5],
-            )
-            .unwrap();
+            let demo =
+                Demonstration::new((0..40).map(f64::from).collect(), vec![[0.0, 0.0, 0.5]; 40])
+                    .unwrap();
             db.insert_demonstration("a", "upload", None, &demo).unwrap();
         }
         let db = Db::open(&path).unwrap();

@@ -1,1 +1,164 @@
-//! x
+//! The phri server: what people and scripts talk to. It stores demonstrations, trains DMPs,
+//! drives the bridges' cycles, records every run and streams live state to browsers. It
+//! talks to bridges only over Zenoh (docs/topics.md), so one server serves several robots and
+//! a bridge keeps running when the server does not.
+//!
+//! - [`api`], the REST API under `/api` (docs/server.md), the WebSocket stream, the ingest
+//!   of runs;
+//! - [`db`], SQLite storage;
+//! - [`record`], runs as MCAP files, their summaries and traces;
+//! - [`robots`], the Zenoh side;
+//! - [`config`], the file config/server.toml.
+
+pub mod api;
+pub mod config;
+pub mod db;
+pub mod error;
+pub mod record;
+pub mod robots;
+
+use std::net::SocketAddr;
+use std::path::Path;
+use std::sync::atomic::AtomicBool;
+
+pub use api::{AppState, Inner, app};
+pub use config::ServerConfig;
+
+/// The token: the configuration's, else PHRI_TOKEN, else the one stored in `data_dir/token`,
+/// else a new one, stored there (mode 0600). The flag says whether it is new.
+pub fn resolve_token(config: &ServerConfig, data_dir: &Path) -> anyhow::Result<(String, bool)> {
+    if let Some(t) = &config.http.token {
+        return Ok((t.clone(), false));
+    }
+    if let Ok(t) = std::env::var("PHRI_TOKEN")
+        && !t.is_empty()
+    {
+        anyhow::ensure!(t.len() >= 16, "PHRI_TOKEN must be at least 16 characters");
+        return Ok((t, false));
+    }
+    let path = data_dir.join("token");
+    if let Ok(t) = std::fs::read_to_string(&path) {
+        let t = t.trim().to_string();
+        anyhow::ensure!(
+            t.len() >= 16,
+            "{}: the stored token is too short",
+            path.display()
+        );
+        return Ok((t, false));
+    }
+    let mut bytes = [0u8; 24];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut bytes))
+        .map_err(|e| anyhow::anyhow!("/dev/urandom: {e}"))?;
+    let token: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    let tmp = path.with_extension("tmp");
+    {
+        use std::io::Write;
+        let mut options = std::fs::OpenOptions::new();
+        options.write(true).create(true).truncate(true);
+        #[cfg(unix)]
+        std::os::unix::fs::OpenOptionsExt::mode(&mut options, 0o600);
+        let mut f = options.open(&tmp)?;
+        f.write_all(token.as_bytes())?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, &path)?;
+    Ok((token, true))
+}
+
+/// A running server.
+pub struct Server {
+    /// The HTTP address it listens on.
+    pub http: SocketAddr,
+    /// The token.
+    pub token: String,
+    /// Whether the token was generated at this start.
+    pub new_token: bool,
+    state: AppState,
+    shutdown: tokio::sync::oneshot::Sender<()>,
+    task: tokio::task::JoinHandle<std::io::Result<()>>,
+}
+
+impl Server {
+    /// Opens the data directory, the database, the Zenoh session and the HTTP listener.
+    pub async fn start(config: ServerConfig) -> anyhow::Result<Self> {
+        let data_dir = config.storage.data_dir.clone();
+        std::fs::create_dir_all(&data_dir)
+            .map_err(|e| anyhow::anyhow!("storage.data_dir {}: {e}", data_dir.display()))?;
+        let runs_dir = record::runs_dir(&data_dir);
+        std::fs::create_dir_all(&runs_dir)?;
+        // Leftovers of a crash while a recording was written: never pointed at by a row.
+        for entry in std::fs::read_dir(&runs_dir)?.flatten() {
+            if entry.path().extension().is_some_and(|e| e == "tmp") {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+        let (token, new_token) = resolve_token(&config, &data_dir)?;
+        let db = db::Db::open(&data_dir.join("phri.sqlite3")).map_err(|e| {
+            anyhow::anyhow!("database {}: {e}", data_dir.join("phri.sqlite3").display())
+        })?;
+        let session = zenoh::open(config.zenoh_config().map_err(anyhow::Error::msg)?)
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+        let (ingest_tx, ingest_rx) = tokio::sync::mpsc::unbounded_channel();
+        let robots = robots::Robots::start(
+            session,
+            std::time::Duration::from_millis(config.robots.timeout_ms),
+            ingest_tx.clone(),
+        )
+        .await
+        .map_err(anyhow::Error::msg)?;
+        let listener = tokio::net::TcpListener::bind(config.http.listen)
+            .await
+            .map_err(|e| anyhow::anyhow!("http.listen {}: {e}", config.http.listen))?;
+        let http = listener.local_addr()?;
+        let state = AppState::new(Inner {
+            db,
+            robots,
+            auto_retrain: AtomicBool::new(config.robots.auto_retrain),
+            config,
+            token: token.clone(),
+            runs_dir,
+            ingest: ingest_tx,
+        });
+        tokio::spawn(api::run_ingest(state.clone(), ingest_rx));
+        let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
+        let router = app(state.clone());
+        let task = tokio::spawn(async move {
+            axum::serve(
+                listener,
+                router.into_make_service_with_connect_info::<SocketAddr>(),
+            )
+            .with_graceful_shutdown(async {
+                let _ = rx.await;
+            })
+            .await
+        });
+        Ok(Self {
+            http,
+            token,
+            new_token,
+            state,
+            shutdown,
+            task,
+        })
+    }
+
+    /// The shared state.
+    pub fn state(&self) -> &AppState {
+        &self.state
+    }
+
+    /// Stops accepting requests, finishes those under way and closes the Zenoh session.
+    pub async fn stop(self) -> anyhow::Result<()> {
+        let _ = self.shutdown.send(());
+        self.task.await??;
+        self.state
+            .robots
+            .session()
+            .close()
+            .await
+            .map_err(|e| anyhow::anyhow!("zenoh close: {e}"))?;
+        Ok(())
+    }
+}

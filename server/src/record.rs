@@ -1,0 +1,394 @@
+//! Runs: a bridge's recording, its summary figures, and its MCAP file.
+//!
+//! The MCAP file holds every sample on `/phri/state` (JSON, with a JSON Schema), the actual and
+//! desired poses on `/phri/pose/actual` and `/phri/pose/desired` as `foxglove.PoseInFrame`,
+//! and once, at the end, the whole paths on `/phri/path/actual`, `/phri/path/desired` and
+//! (when the run's model is known) `/phri/path/demonstrated` as `foxglove.PosesInFrame`, so
+//! Foxglove's 3D panel draws the three paths. zstd chunks, with summary and indexes. A file
+//! is written under a temporary name, synced and renamed: it exists whole or not at all.
+
+use std::collections::BTreeMap;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use control::{Demonstration, DmpModel};
+use serde::{Deserialize, Serialize};
+
+use crate::db::RunSummary;
+
+/// One period of a bridge's recording (the `state` fields).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default)]
+pub struct StateSample {
+    /// Period counter.
+    pub seq: u64,
+    /// The bridge's mode.
+    pub mode: Mode,
+    /// Time since the bridge started, s.
+    pub t: f64,
+    /// Wall clock, ns since the Unix epoch (0 if unknown).
+    pub stamp_ns: u64,
+    /// Cycle number.
+    pub cycle: u64,
+    /// Phase.
+    pub x: f64,
+    /// Duration, s.
+    pub tau: f64,
+    /// xi of eq. (6).
+    pub xi: f64,
+    /// Added stiffness, N/m.
+    pub k: f64,
+    /// Tank beta.
+    pub beta: f64,
+    /// Tank energy, J.
+    pub tank: f64,
+    /// Measured position, m.
+    pub p: [f64; 3],
+    /// Desired position, m.
+    pub p_d: [f64; 3],
+    /// Desired velocity, m/s.
+    pub v_d: [f64; 3],
+    /// Measured velocity, m/s.
+    pub v: [f64; 3],
+    /// External force estimate, N.
+    pub f_ext: [f64; 3],
+    /// Conditioned force, N.
+    pub f: [f64; 3],
+    /// |p - p_d|, m.
+    pub err: f64,
+    /// |u_c|, N.
+    pub uc_norm: f64,
+}
+
+/// The bridge's modes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Holding.
+    #[default]
+    Idle,
+    /// Moving to the DMP's start.
+    MovingToStart,
+    /// Executing.
+    Running,
+    /// Kinesthetic teaching.
+    Teach,
+    /// Controlled stop.
+    Fault,
+}
+
+/// A recording as the bridge offers it on `cycles/<n>`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct Recording {
+    /// The bridge process.
+    pub bridge: String,
+    /// Cycle number.
+    pub cycle: u64,
+    /// `cycle` or `teach`.
+    pub kind: String,
+    /// Ran to its end.
+    pub complete: bool,
+    /// Samples the bridge could not keep.
+    pub dropped: u64,
+    /// The samples.
+    pub samples: Vec<StateSample>,
+}
+
+impl Recording {
+    /// The samples of the movement itself: `running` for a cycle, `teach` for a teach
+    /// session.
+    pub fn movement(&self) -> impl Iterator<Item = &StateSample> {
+        let mode = if self.kind == "teach" {
+            Mode::Teach
+        } else {
+            Mode::Running
+        };
+        self.samples.iter().filter(move |s| s.mode == mode)
+    }
+
+    /// The figures of the run list.
+    pub fn summary(&self) -> RunSummary {
+        let mut s = RunSummary {
+            samples: self.samples.len(),
+            dropped: self.dropped,
+            complete: self.complete,
+            min_k: f64::INFINITY,
+            tank_min: f64::INFINITY,
+            tank_max: f64::NEG_INFINITY,
+            ..RunSummary::default()
+        };
+        s.gaps = self
+            .samples
+            .windows(2)
+            .map(|w| w[1].seq.saturating_sub(w[0].seq + 1))
+            .sum();
+        let mut max_k = 0.0f64;
+        let (mut first, mut last) = (None, None);
+        for m in self.movement() {
+            first.get_or_insert(m.t);
+            last = Some(m.t);
+            s.final_tau = m.tau;
+            s.min_k = s.min_k.min(m.k);
+            max_k = max_k.max(m.k);
+            s.tank_min = s.tank_min.min(m.tank);
+            s.tank_max = s.tank_max.max(m.tank);
+        }
+        for m in &self.samples {
+            let f = (m.f_ext[0].powi(2) + m.f_ext[1].powi(2) + m.f_ext[2].powi(2)).sqrt();
+            s.peak_force = s.peak_force.max(f);
+        }
+        if let (Some(a), Some(b)) = (first, last) {
+            s.duration = b - a;
+        }
+        // The stiffness law lowers k only when the person pushes against the reference.
+        s.intervened = self.kind == "cycle" && max_k > 0.0 && s.min_k < 0.9 * max_k;
+        for v in [&mut s.min_k, &mut s.tank_min, &mut s.tank_max] {
+            if !v.is_finite() {
+                *v = 0.0;
+            }
+        }
+        s
+    }
+
+    /// The executed path as a demonstration (what retraining learns from): the movement's
+    /// measured positions against time.
+    pub fn demonstration(&self) -> Result<Demonstration, control::DemoError> {
+        let (t, p): (Vec<f64>, Vec<[f64; 3]>) = self.movement().map(|s| (s.t, s.p)).unzip();
+        Demonstration::new(t, p)
+    }
+}
+
+/// The JSON Schema of `/phri/state` messages.
+pub fn state_schema() -> serde_json::Value {
+    let number = serde_json::json!({"type": "number"});
+    let vec3 = serde_json::json!({"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3});
+    let mut props = serde_json::Map::new();
+    for k in ["t", "x", "tau", "xi", "k", "beta", "tank", "err", "uc_norm"] {
+        props.insert(k.into(), number.clone());
+    }
+    for k in ["seq", "stamp_ns", "cycle"] {
+        props.insert(
+            k.into(),
+            serde_json::json!({"type": "integer", "minimum": 0}),
+        );
+    }
+    for k in ["p", "p_d", "v_d", "v", "f_ext", "f"] {
+        props.insert(k.into(), vec3.clone());
+    }
+    props.insert(
+        "mode".into(),
+        serde_json::json!({"type": "string", "enum": ["idle", "moving_to_start", "running", "teach", "fault"]}),
+    );
+    serde_json::json!({
+        "title": "phri.State",
+        "description": "One control period of the robot bridge (docs/topics.md): metres, m/s, newtons, base frame.",
+        "type": "object",
+        "properties": props,
+    })
+}
+
+fn time_json(ns: u64) -> serde_json::Value {
+    serde_json::json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
+}
+
+fn pose_json(p: [f64; 3]) -> serde_json::Value {
+    serde_json::json!({
+        "position": {"x": p[0], "y": p[1], "z": p[2]},
+        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+    })
+}
+
+const TIME_SCHEMA: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
+
+fn pose_schema() -> String {
+    r#"{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#.to_string()
+}
+
+/// Foxglove's `foxglove.PoseInFrame` as JSON Schema.
+fn pose_in_frame_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.PoseInFrame","type":"object","properties":{{"timestamp":{TIME_SCHEMA},"frame_id":{{"type":"string"}},"pose":{}}}}}"#,
+        pose_schema()
+    )
+}
+
+/// Foxglove's `foxglove.PosesInFrame` as JSON Schema.
+fn poses_in_frame_schema() -> String {
+    format!(
+        r#"{{"title":"foxglove.PosesInFrame","type":"object","properties":{{"timestamp":{TIME_SCHEMA},"frame_id":{{"type":"string"}},"poses":{{"type":"array","items":{}}}}}}}"#,
+        pose_schema()
+    )
+}
+
+/// The frame every pose is in.
+pub const FRAME: &str = "base";
+
+/// A sample's log time: its wall clock, or its bridge time when that is unknown.
+fn log_time(s: &StateSample) -> u64 {
+    if s.stamp_ns != 0 {
+        s.stamp_ns
+    } else {
+        (s.t.max(0.0) * 1e9) as u64
+    }
+}
+
+/// Writes `rec` to `path` as MCAP, atomically. `model` (the run's DMP) adds the
+/// demonstrated path.
+pub fn write_mcap(path: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Result<()> {
+    let tmp = path.with_extension("mcap.tmp");
+    let result = write_to(&tmp, rec, model);
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+        return result;
+    }
+    std::fs::rename(&tmp, path)?;
+    if let Some(dir) = path.parent() {
+        std::fs::File::open(dir)?.sync_all()?;
+    }
+    Ok(())
+}
+
+fn write_to(tmp: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Result<()> {
+    let file = std::fs::File::create(tmp)?;
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .profile("")
+        .library("phri-server")
+        .create(BufWriter::new(file))?;
+    let no_meta = BTreeMap::new();
+    let state_schema = w.add_schema(
+        "phri.State",
+        "jsonschema",
+        state_schema().to_string().as_bytes(),
+    )?;
+    let pose = w.add_schema(
+        "foxglove.PoseInFrame",
+        "jsonschema",
+        pose_in_frame_schema().as_bytes(),
+    )?;
+    let poses = w.add_schema(
+        "foxglove.PosesInFrame",
+        "jsonschema",
+        poses_in_frame_schema().as_bytes(),
+    )?;
+    let state = w.add_channel(state_schema, "/phri/state", "json", &no_meta)?;
+    let actual = w.add_channel(pose, "/phri/pose/actual", "json", &no_meta)?;
+    let desired = w.add_channel(pose, "/phri/pose/desired", "json", &no_meta)?;
+    let path_actual = w.add_channel(poses, "/phri/path/actual", "json", &no_meta)?;
+    let path_desired = w.add_channel(poses, "/phri/path/desired", "json", &no_meta)?;
+    let path_demo = w.add_channel(poses, "/phri/path/demonstrated", "json", &no_meta)?;
+    let mut sequence = 0u32;
+    let mut put = |w: &mut mcap::Writer<_>, channel: u16, time: u64, data: &[u8]| {
+        sequence += 1;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id: channel,
+                sequence,
+                log_time: time,
+                publish_time: time,
+            },
+            data,
+        )
+    };
+    for s in &rec.samples {
+        let time = log_time(s);
+        put(&mut w, state, time, &serde_json::to_vec(s)?)?;
+        for (channel, p) in [(actual, s.p), (desired, s.p_d)] {
+            let msg = serde_json::json!({"timestamp": time_json(time), "frame_id": FRAME, "pose": pose_json(p)});
+            put(&mut w, channel, time, msg.to_string().as_bytes())?;
+        }
+    }
+    if let Some(last) = rec.samples.last() {
+        let time = log_time(last);
+        // Paths at 100 Hz: enough for a smooth line, small enough for a 3D panel.
+        let path = |points: &mut dyn Iterator<Item = [f64; 3]>| {
+            let poses: Vec<_> = points.step_by(10).map(pose_json).collect();
+            serde_json::json!({"timestamp": time_json(time), "frame_id": FRAME, "poses": poses})
+                .to_string()
+        };
+        let moving: Vec<&StateSample> = rec.movement().collect();
+        let a = path(&mut moving.iter().map(|s| s.p));
+        put(&mut w, path_actual, time, a.as_bytes())?;
+        let d = path(&mut moving.iter().map(|s| s.p_d));
+        put(&mut w, path_desired, time, d.as_bytes())?;
+        if let Some(m) = model {
+            let rollout = m.rollout(0.001, m.tau_s());
+            let demo = path(&mut rollout.iter().map(|(_, p)| [p.x, p.y, p.z]));
+            put(&mut w, path_demo, time, demo.as_bytes())?;
+        }
+    }
+    let mut meta = BTreeMap::new();
+    meta.insert("bridge".to_string(), rec.bridge.clone());
+    meta.insert("cycle".to_string(), rec.cycle.to_string());
+    meta.insert("kind".to_string(), rec.kind.clone());
+    w.write_metadata(&mcap::records::Metadata {
+        name: "phri.run".into(),
+        metadata: meta,
+    })?;
+    w.finish()?;
+    let mut inner = w.into_inner();
+    inner.flush()?;
+    let file = inner.into_inner().map_err(|e| e.into_error())?;
+    file.sync_all()?;
+    Ok(())
+}
+
+/// Reads the state samples back from a run's MCAP file.
+pub fn read_states(path: &Path) -> anyhow::Result<Vec<StateSample>> {
+    let bytes = std::fs::read(path)?;
+    let mut out = Vec::new();
+    for message in mcap::MessageStream::new(&bytes)? {
+        let message = message?;
+        if message.channel.topic == "/phri/state" {
+            out.push(serde_json::from_slice(&message.data)?);
+        }
+    }
+    Ok(out)
+}
+
+/// The runs directory under the data directory.
+pub fn runs_dir(data_dir: &Path) -> PathBuf {
+    data_dir.join("runs")
+}
+
+/// The MCAP file name of a run.
+pub fn file_name(robot: &str, bridge: &str, cycle: u64) -> String {
+    let safe = |s: &str| {
+        s.chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect::<String>()
+    };
+    format!("{}-{}-{cycle:06}.mcap", safe(robot), safe(bridge))
+}
+
+/// The trace as CSV with the simulator's columns (sim::scenario::TRACE_COLUMNS, `fh` being
+/// the force estimate here) plus `seq` and `mode`; time since the run's first sample.
+pub fn trace_csv(samples: &[StateSample]) -> String {
+    let mut out = String::from(
+        "seq,mode,t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x,pd_y,pd_z,vd_x,vd_y,vd_z,v_x,v_y,v_z,f_x,f_y,f_z,fh_x,fh_y,fh_z,uc_norm\n",
+    );
+    let t0 = samples.first().map_or(0.0, |s| s.t);
+    for s in samples {
+        let mode = serde_json::to_value(s.mode)
+            .ok()
+            .and_then(|v| v.as_str().map(str::to_string))
+            .unwrap_or_default();
+        let mut row = vec![s.seq.to_string(), mode, format!("{}", s.t - t0)];
+        for v in [s.x, s.tau, s.xi, s.k, s.beta, s.tank] {
+            row.push(v.to_string());
+        }
+        for a in [s.p, s.p_d, s.v_d, s.v, s.f, s.f_ext] {
+            row.extend(a.iter().map(|v| v.to_string()));
+        }
+        row.push(s.uc_norm.to_string());
+        out.push_str(&row.join(","));
+        out.push('\n');
+    }
+    out
+}

@@ -1,0 +1,1002 @@
+//! Every endpoint and error class in process: `app(state)` with `tower::ServiceExt::oneshot`,
+//! a real SQLite file, a real Zenoh session (robots are played on it: liveliness tokens,
+//! queryables, published events).
+
+use std::net::SocketAddr;
+use std::sync::atomic::AtomicBool;
+use std::time::{Duration, Instant};
+
+use axum::Router;
+use axum::body::Body;
+use axum::extract::connect_info::MockConnectInfo;
+use axum::http::{Request, StatusCode, header};
+use http_body_util::BodyExt;
+use serde_json::{Value, json};
+use server::config::ServerConfig;
+use server::robots::Robots;
+use server::{AppState, Inner, app};
+use tower::ServiceExt;
+use zenoh::Wait;
+
+const TOKEN: &str = "test-token-0123456789";
+
+struct T {
+    state: AppState,
+    _dir: tempfile::TempDir,
+}
+
+async fn setup() -> T {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = ServerConfig::default();
+    config.storage.data_dir = dir.path().to_path_buf();
+    config.http.body_limit = 1 << 20;
+    config.robots.timeout_ms = 300;
+    config.zenoh.mode = "peer".into();
+    config.zenoh.listen = vec![];
+    let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let robots = Robots::start(session, Duration::from_millis(300), tx.clone())
+        .await
+        .unwrap();
+    let runs_dir = dir.path().join("runs");
+    std::fs::create_dir_all(&runs_dir).unwrap();
+    let state = AppState::new(Inner {
+        db: server::db::Db::open(&dir.path().join("phri.sqlite3")).unwrap(),
+        robots,
+        config,
+        token: TOKEN.into(),
+        runs_dir,
+        auto_retrain: AtomicBool::new(false),
+        ingest: tx,
+    });
+    tokio::spawn(server::api::run_ingest(state.clone(), rx));
+    T { state, _dir: dir }
+}
+
+struct Answer {
+    status: StatusCode,
+    content_type: String,
+    body: Vec<u8>,
+}
+
+impl Answer {
+    fn json(&self) -> Value {
+        serde_json::from_slice(&self.body)
+            .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&self.body)))
+    }
+    fn problem(&self) -> Value {
+        assert_eq!(
+            self.content_type,
+            "application/problem+json",
+            "{}",
+            String::from_utf8_lossy(&self.body)
+        );
+        let v = self.json();
+        assert_eq!(v["status"], self.status.as_u16());
+        v
+    }
+}
+
+fn router(t: &T, from: [u8; 4]) -> Router {
+    app(t.state.clone()).layer(MockConnectInfo(SocketAddr::from((from, 40000))))
+}
+
+async fn call_from(
+    t: &T,
+    from: [u8; 4],
+    method: &str,
+    uri: &str,
+    ct: Option<&str>,
+    body: impl Into<Body>,
+    token: Option<&str>,
+) -> Answer {
+    let mut req = Request::builder().method(method).uri(uri);
+    if let Some(ct) = ct {
+        req = req.header(header::CONTENT_TYPE, ct);
+    }
+    if let Some(tok) = token {
+        req = req.header(header::AUTHORIZATION, format!("Bearer {tok}"));
+    }
+    let res = router(t, from)
+        .oneshot(req.body(body.into()).unwrap())
+        .await
+        .unwrap();
+    let status = res.status();
+    let content_type = res
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .map(|v| v.to_str().unwrap().to_string())
+        .unwrap_or_default();
+    let body = res.into_body().collect().await.unwrap().to_bytes().to_vec();
+    Answer {
+        status,
+        content_type,
+        body,
+    }
+}
+
+async fn call(t: &T, method: &str, uri: &str, ct: Option<&str>, body: impl Into<Body>) -> Answer {
+    call_from(t, [127, 0, 0, 1], method, uri, ct, body, Some(TOKEN)).await
+}
+
+async fn get(t: &T, uri: &str) -> Answer {
+    call(t, "GET", uri, None, Body::empty()).await
+}
+
+async fn post_json(t: &T, uri: &str, v: Value) -> Answer {
+    call(t, "POST", uri, Some("application/json"), v.to_string()).await
+}
+
+fn demo_csv(seconds: f64) -> String {
+    sim::scenario::reference_demonstration(seconds).to_csv()
+}
+
+async fn upload(t: &T, seconds: f64) -> i64 {
+    let a = call(
+        t,
+        "POST",
+        "/api/demonstrations?name=reference",
+        Some("text/csv"),
+        demo_csv(seconds),
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    a.json()["id"].as_i64().unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn health_openapi_and_docs_are_open() {
+    let t = setup().await;
+    let a = call_from(
+        &t,
+        [10, 0, 0, 9],
+        "GET",
+        "/api/health",
+        None,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::OK);
+    assert_eq!(a.json()["status"], "ok");
+    let a = call_from(
+        &t,
+        [10, 0, 0, 9],
+        "GET",
+        "/api/openapi.json",
+        None,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::OK);
+    let doc = a.json();
+    assert!(doc["openapi"].as_str().unwrap().starts_with("3.1"));
+    for path in [
+        "/api/demonstrations",
+        "/api/models",
+        "/api/runs/{id}/retrain",
+        "/api/robots/{id}/stream",
+        "/api/robots/{id}/gains",
+    ] {
+        assert!(doc["paths"][path].is_object(), "{path} documented");
+    }
+    assert!(doc["components"]["securitySchemes"]["bearer"].is_object());
+    let a = get(&t, "/api/docs").await;
+    assert_eq!(a.status, StatusCode::OK);
+    let html = String::from_utf8(a.body).unwrap();
+    assert!(
+        html.contains("openapi.json") && !html.contains("https://"),
+        "offline page"
+    );
+    let a = get(&t, "/api/nothing-here").await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    a.problem();
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn mutations_need_the_token_and_reads_need_it_off_loopback() {
+    let t = setup().await;
+    let csv = demo_csv(1.0);
+    let a = call_from(
+        &t,
+        [127, 0, 0, 1],
+        "POST",
+        "/api/demonstrations",
+        Some("text/csv"),
+        csv.clone(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
+    assert_eq!(a.problem()["field"], "Authorization");
+    let a = call_from(
+        &t,
+        [127, 0, 0, 1],
+        "POST",
+        "/api/demonstrations",
+        Some("text/csv"),
+        csv.clone(),
+        Some("wrong-token-0123456789"),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
+    let a = call_from(
+        &t,
+        [127, 0, 0, 1],
+        "GET",
+        "/api/demonstrations",
+        None,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::OK, "open read on loopback");
+    let a = call_from(
+        &t,
+        [10, 1, 2, 3],
+        "GET",
+        "/api/demonstrations",
+        None,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::UNAUTHORIZED,
+        "reads from elsewhere need the token"
+    );
+    let a = call_from(
+        &t,
+        [10, 1, 2, 3],
+        "GET",
+        "/api/demonstrations",
+        None,
+        Body::empty(),
+        Some(TOKEN),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::OK);
+    let a = call_from(
+        &t,
+        [10, 1, 2, 3],
+        "GET",
+        &format!("/api/demonstrations?access_token={TOKEN}"),
+        None,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::OK,
+        "the token as a query parameter, for WebSockets"
+    );
+    assert_eq!(
+        get(&t, "/api/demonstrations").await.json(),
+        json!([]),
+        "nothing stored"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn demonstrations_round_trip_in_csv_and_json() {
+    let t = setup().await;
+    let id = upload(&t, 2.0).await;
+    let a = post_json(&t, "/api/demonstrations", json!({"name": "line", "t": (0..50).map(|i| i as f64 * 0.02).collect::<Vec<_>>(), "p": (0..50).map(|i| [0.5, i as f64 * 0.002, 0.4]).collect::<Vec<_>>()})).await;
+    assert_eq!(a.status, StatusCode::CREATED);
+    let second = a.json();
+    assert_eq!(second["name"], "line");
+    assert_eq!(second["samples"], 50);
+    let list = get(&t, "/api/demonstrations").await.json();
+    assert_eq!(list.as_array().unwrap().len(), 2);
+    assert_eq!(list[0]["id"], id, "newest last");
+    let one = get(&t, &format!("/api/demonstrations/{id}")).await.json();
+    assert_eq!(one["name"], "reference");
+    assert_eq!(one["source"], "upload");
+    assert_eq!(one["t"].as_array().unwrap().len(), 2001);
+    assert!((one["duration"].as_f64().unwrap() - 2.0).abs() < 1e-9);
+    let a = call(
+        &t,
+        "DELETE",
+        &format!("/api/demonstrations/{}", second["id"]),
+        None,
+        Body::empty(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::NO_CONTENT);
+    let a = get(&t, &format!("/api/demonstrations/{}", second["id"])).await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    a.problem();
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn bad_demonstrations_are_refused_with_where_and_nothing_is_stored() {
+    let t = setup().await;
+    let good = "t,x,y,z\n".to_string()
+        + &(0..40)
+            .map(|i| format!("{},0.5,0.0,0.4\n", i as f64 * 0.01))
+            .collect::<String>();
+    let with_line = |line: usize, text: &str| {
+        let mut lines: Vec<String> = good.lines().map(str::to_string).collect();
+        lines[line - 1] = text.to_string();
+        lines.join("\n") + "\n"
+    };
+    let cases: Vec<(String, &str, StatusCode, &str)> = vec![
+        (String::new(), "text/csv", StatusCode::BAD_REQUEST, "body"),
+        (
+            "t,x,y\n0,1,2\n".into(),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 1, z",
+        ),
+        (
+            "t,x,y,z,w\n".into(),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 1, column 5",
+        ),
+        (
+            with_line(5, "0.03,abc,0,0.4"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 5, x",
+        ),
+        (
+            with_line(6, "0.04,0.5,NaN,0.4"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 6, y",
+        ),
+        (
+            with_line(7, "0.05,0.5,0,inf"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 7, z",
+        ),
+        (
+            with_line(8, "0.01,0.5,0,0.4"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 8",
+        ),
+        (
+            with_line(9, "0.06,0.5,0,0.4"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 9",
+        ),
+        (
+            with_line(10, "0.08,0.5,0"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 10",
+        ),
+        (
+            with_line(11, "0.09,0.5,0,0.4,1"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 11",
+        ),
+        (
+            with_line(12, "0.10,0.5,3.0,0.4"),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "line 12, y",
+        ),
+        (
+            "t,x,y,z\n0,0.5,0,0.4\n0.1,0.5,0,0.4\n".into(),
+            "text/csv",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "",
+        ),
+        (
+            good.clone(),
+            "text/plain",
+            StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            "Content-Type",
+        ),
+        (
+            "{\"t\": [0, 1], \"p\": 3}".into(),
+            "application/json",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "p",
+        ),
+        (
+            "{\"t\": [0, 1], \"p\": [[0,0,0.5],[0,0,0.5]], \"colour\": 1}".into(),
+            "application/json",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "",
+        ),
+        (
+            "{\"t\": [0, 1".into(),
+            "application/json",
+            StatusCode::BAD_REQUEST,
+            "body",
+        ),
+        (
+            json!({"t": vec![0.0; 40], "p": vec![[0.5, 0.0, 0.4]; 40]}).to_string(),
+            "application/json",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "",
+        ),
+        (
+            json!({"t": (0..40).map(|_| 1.0).collect::<Vec<_>>(), "p": vec![[0.5, 0.0, 0.4]; 39]})
+                .to_string(),
+            "application/json",
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "",
+        ),
+        (
+            "x".repeat(1100 * 1024),
+            "text/csv",
+            StatusCode::PAYLOAD_TOO_LARGE,
+            "body",
+        ),
+    ];
+    for (body, ct, status, field) in cases {
+        let a = call(&t, "POST", "/api/demonstrations", Some(ct), body.clone()).await;
+        assert_eq!(
+            a.status,
+            status,
+            "{ct} {:?}: {}",
+            &body[..body.len().min(60)],
+            String::from_utf8_lossy(&a.body)
+        );
+        let p = a.problem();
+        assert!(!p["detail"].as_str().unwrap().is_empty());
+        if !field.is_empty() {
+            assert_eq!(p["field"], field, "{p}");
+        }
+    }
+    // Zero duration: every time the same is caught as "not increasing"; one sample of 30
+    // identical times too. A demonstration that spans 0 s cannot exist otherwise.
+    let a = call(
+        &t,
+        "POST",
+        "/api/demonstrations",
+        Some("text/csv"),
+        "t,x,y,z\n".to_string() + &"0,0.5,0,0.4\n".repeat(40),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(
+        get(&t, "/api/demonstrations").await.json(),
+        json!([]),
+        "nothing was stored"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn models_train_record_their_source_and_refuse_bad_options() {
+    let t = setup().await;
+    let demo = upload(&t, 4.0).await;
+    let a = post_json(&t, "/api/models", json!({"demonstration_id": demo})).await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    let m = a.json();
+    assert_eq!(m["version"], 1);
+    assert_eq!(m["kernels"], 110);
+    assert_eq!(m["demonstration_id"], demo);
+    assert!((m["tau_s"].as_f64().unwrap() - 4.0).abs() < 1e-9);
+    assert!(m["rms_error"].as_f64().unwrap() < 1e-3, "{m}");
+    let one = get(&t, &format!("/api/models/{}", m["id"])).await.json();
+    assert_eq!(one["dmp"]["schema_version"], 1);
+    assert!(
+        control::DmpModel::from_json(&one["dmp"].to_string()).is_ok(),
+        "the bridge can read it"
+    );
+    let a = post_json(
+        &t,
+        "/api/models",
+        json!({"demonstration_id": demo, "kernels": 20, "smoothing_window": 0.05}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::CREATED);
+    assert_eq!(a.json()["kernels"], 20);
+    assert_eq!(a.json()["options"]["kernels"], 20);
+
+    for (body, status, field) in [
+        (
+            json!({"demonstration_id": 999}),
+            StatusCode::NOT_FOUND,
+            "demonstration_id",
+        ),
+        (
+            json!({"demonstration_id": demo, "kernels": 1}),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "kernels",
+        ),
+        (
+            json!({"demonstration_id": demo, "a_z": -1.0}),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "a_z",
+        ),
+        (
+            json!({"demonstration_id": demo, "kernels": "many"}),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "kernels",
+        ),
+        (
+            json!({"demonstration_id": demo, "smoothing_window": 5.0}),
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "smoothing_window",
+        ),
+        (json!({"demo": demo}), StatusCode::UNPROCESSABLE_ENTITY, ""),
+        (json!([1, 2]), StatusCode::UNPROCESSABLE_ENTITY, ""),
+    ] {
+        let a = post_json(&t, "/api/models", body.clone()).await;
+        assert_eq!(
+            a.status,
+            status,
+            "{body}: {}",
+            String::from_utf8_lossy(&a.body)
+        );
+        let p = a.problem();
+        if !field.is_empty() {
+            assert_eq!(p["field"], field, "{p}");
+        }
+    }
+    let a = call(
+        &t,
+        "POST",
+        "/api/models",
+        Some("text/csv"),
+        "demonstration_id=1",
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNSUPPORTED_MEDIA_TYPE);
+    let a = call(&t, "POST", "/api/models", Some("application/json"), "").await;
+    assert_eq!(a.status, StatusCode::BAD_REQUEST);
+    assert_eq!(
+        get(&t, "/api/models")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len(),
+        2,
+        "only the good ones"
+    );
+    // A demonstration a model was trained from stays.
+    let a = call(
+        &t,
+        "DELETE",
+        &format!("/api/demonstrations/{demo}"),
+        None,
+        Body::empty(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::CONFLICT);
+    a.problem();
+    for bad in ["/api/models/0", "/api/models/abc", "/api/models/77"] {
+        let a = get(&t, bad).await;
+        assert_eq!(a.status, StatusCode::NOT_FOUND, "{bad}");
+        a.problem();
+    }
+}
+
+/// A synthetic recording: idle, then a 2 s movement in which k dips (the user pushed).
+fn recording(
+    bridge: &str,
+    cycle: u64,
+    kind: &str,
+    with_movement: bool,
+    gap_at: Option<u64>,
+) -> Value {
+    let mut samples = Vec::new();
+    let moving = if kind == "teach" { "teach" } else { "running" };
+    for i in 0..2500u64 {
+        if gap_at == Some(i) {
+            continue;
+        }
+        let t = i as f64 * 0.001;
+        let mode = if with_movement && (200..2200).contains(&i) {
+            moving
+        } else {
+            "idle"
+        };
+        let s = (i as f64 - 200.0).clamp(0.0, 2000.0) / 2000.0;
+        let k = if (800..1200).contains(&i) {
+            400.0
+        } else {
+            2000.0
+        };
+        samples.push(json!({
+            "seq": 10_000 + i, "mode": mode, "t": t, "stamp_ns": 1_700_000_000_000_000_000u64 + i * 1_000_000,
+            "cycle": cycle, "x": 1.0 - s, "tau": 2.0 + s, "xi": 0.0, "k": k, "beta": 1.0, "tank": 5.0 - s,
+            "p": [0.5, 0.2 * s, 0.4], "p_d": [0.5, 0.2 * s, 0.41], "v_d": [0.0, 0.1, 0.0], "v": [0.0, 0.1, 0.0],
+            "f_ext": [0.0, if k < 1000.0 { 12.0 } else { 0.5 }, 0.0], "f": [0.0, 0.0, 0.0], "err": 0.01, "uc_norm": 1.0
+        }));
+    }
+    json!({"bridge": bridge, "cycle": cycle, "kind": kind, "complete": true, "dropped": 0, "samples": samples})
+}
+
+/// Plays a bridge on the server's own Zenoh session: a liveliness token, `cycles/*` and
+/// `cmd/*` queryables answering from `answer`, and `events`.
+struct FakeBridge {
+    _token: zenoh::liveliness::LivelinessToken,
+    _queryable: zenoh::query::Queryable<()>,
+    session: zenoh::Session,
+    robot: String,
+}
+
+impl FakeBridge {
+    fn start(t: &T, robot: &str, recordings: Vec<Value>, answer_commands: bool) -> Self {
+        let session = t.state.robots.session().clone();
+        let token = session
+            .liveliness()
+            .declare_token(format!("phri/{robot}/alive"))
+            .wait()
+            .unwrap();
+        let prefix = format!("phri/{robot}/");
+        let queryable = session
+            .declare_queryable(format!("phri/{robot}/**"))
+            .callback(move |q| {
+                let key = q
+                    .key_expr()
+                    .as_str()
+                    .strip_prefix(&prefix)
+                    .unwrap_or("")
+                    .to_string();
+                if key == "cycles/index" {
+                    let cycles: Vec<Value> = recordings
+                        .iter()
+                        .map(|r| json!({"cycle": r["cycle"], "kind": r["kind"]}))
+                        .collect();
+                    let bridge = recordings
+                        .first()
+                        .map_or(json!("b"), |r| r["bridge"].clone());
+                    let _ = q
+                        .reply(
+                            q.key_expr().clone(),
+                            json!({"bridge": bridge, "cycles": cycles}).to_string(),
+                        )
+                        .wait();
+                } else if let Some(n) = key.strip_prefix("cycles/") {
+                    if let Some(r) = recordings
+                        .iter()
+                        .find(|r| r["cycle"].as_u64().map(|c| c.to_string()).as_deref() == Some(n))
+                    {
+                        let _ = q.reply(q.key_expr().clone(), r.to_string()).wait();
+                    }
+                } else if answer_commands {
+                    let _ = q.reply(q.key_expr().clone(), "{\"ok\":true}").wait();
+                } else {
+                    // A robot that does not answer: the query is held until it times out.
+                    std::thread::sleep(Duration::from_millis(600));
+                }
+            })
+            .wait()
+            .unwrap();
+        FakeBridge {
+            _token: token,
+            _queryable: queryable,
+            session,
+            robot: robot.to_string(),
+        }
+    }
+
+    fn state(&self, mode: &str) {
+        self.session
+            .put(
+                format!("phri/{}/state", self.robot),
+                json!({"seq": 1, "mode": mode, "t": 0.1}).to_string(),
+            )
+            .wait()
+            .unwrap();
+    }
+
+    fn recording_ready(&self, cycle: u64) {
+        self.session
+            .put(format!("phri/{}/events", self.robot), json!({"event": "recording_ready", "bridge": "b1", "cycle": cycle, "kind": "cycle", "samples": 2500}).to_string())
+            .wait()
+            .unwrap();
+    }
+}
+
+async fn wait_for(limit: Duration, mut f: impl AsyncFnMut() -> bool) -> bool {
+    let end = Instant::now() + limit;
+    while Instant::now() < end {
+        if f().await {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    false
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn runs_are_stored_summarised_traced_recorded_and_retrained_from() {
+    let t = setup().await;
+    // Cycle 1 is kept by the bridge before the server sees it (catch-up); cycle 2 announced.
+    let bridge = FakeBridge::start(
+        &t,
+        "sim1",
+        vec![
+            recording("b1", 1, "cycle", true, Some(1500)),
+            recording("b1", 2, "cycle", true, None),
+            recording("b1", 3, "cycle", false, None),
+        ],
+        true,
+    );
+    assert!(
+        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len()
+            == 3)
+        .await,
+        "catch-up stores what the bridge kept"
+    );
+    bridge.recording_ready(2);
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let runs = get(&t, "/api/runs").await.json();
+    assert_eq!(runs.as_array().unwrap().len(), 3, "stored once: {runs}");
+    let r1 = runs
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["cycle"] == 1)
+        .unwrap()
+        .clone();
+    assert_eq!(r1["robot"], "sim1");
+    assert_eq!(r1["bridge"], "b1");
+    assert_eq!(r1["samples"], 2499);
+    assert_eq!(r1["gaps"], 1);
+    assert!(r1["intervened"].as_bool().unwrap());
+    assert_eq!(r1["min_k"], 400.0);
+    assert!((r1["peak_force"].as_f64().unwrap() - 12.0).abs() < 1e-9);
+    assert!((r1["duration"].as_f64().unwrap() - 1.999).abs() < 1e-6);
+    assert!((r1["final_tau"].as_f64().unwrap() - 2.9995).abs() < 1e-3);
+    let id = r1["id"].as_i64().unwrap();
+
+    let csv = get(&t, &format!("/api/runs/{id}/trace")).await;
+    assert_eq!(csv.content_type, "text/csv");
+    let text = String::from_utf8(csv.body).unwrap();
+    assert!(text.starts_with("seq,mode,t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x"));
+    assert_eq!(text.lines().count(), 2500);
+    let js = get(&t, &format!("/api/runs/{id}/trace?format=json"))
+        .await
+        .json();
+    assert_eq!(js.as_array().unwrap().len(), 2499);
+    let a = get(&t, &format!("/api/runs/{id}/trace?format=xml")).await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "format");
+
+    let mcap = get(&t, &format!("/api/runs/{id}/mcap")).await;
+    assert_eq!(mcap.status, StatusCode::OK);
+    assert_eq!(&mcap.body[..8], b"\x89MCAP0\r\n");
+    let path = t.state.runs_dir.join("mcap-check.mcap");
+    std::fs::write(&path, &mcap.body).unwrap();
+    let states = server::record::read_states(&path).unwrap();
+    assert_eq!(states.len(), 2499);
+    assert!(states.windows(2).all(|w| w[1].seq > w[0].seq));
+
+    // Retrain: the executed path becomes the next model, its duration tau_s.
+    let a = call(
+        &t,
+        "POST",
+        &format!("/api/runs/{id}/retrain"),
+        None,
+        Body::empty(),
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    let m = a.json();
+    assert_eq!(m["run_id"], id);
+    assert!((m["tau_s"].as_f64().unwrap() - 1.999).abs() < 1e-6);
+    let a = post_json(
+        &t,
+        &format!("/api/runs/{id}/retrain"),
+        json!({"kernels": 0}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "kernels");
+    // A demonstration from the run.
+    let a = post_json(&t, "/api/demonstrations/from-run", json!({"run_id": id})).await;
+    assert_eq!(a.status, StatusCode::CREATED);
+    assert_eq!(a.json()["source"], "run");
+    assert_eq!(a.json()["run_id"], id);
+    // A run with no movement cannot be learnt from.
+    let r3 = runs
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["cycle"] == 3)
+        .unwrap()["id"]
+        .as_i64()
+        .unwrap();
+    let a = call(
+        &t,
+        "POST",
+        &format!("/api/runs/{r3}/retrain"),
+        None,
+        Body::empty(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert!(
+        a.problem()["detail"]
+            .as_str()
+            .unwrap()
+            .contains("no executed trajectory")
+    );
+    let a = call(&t, "POST", "/api/runs/4242/retrain", None, Body::empty()).await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    assert_eq!(
+        get(&t, "/api/models")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len(),
+        1
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
+    let t = setup().await;
+    assert_eq!(get(&t, "/api/robots").await.json(), json!([]));
+    let a = get(&t, "/api/robots/nobody/gains").await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    assert!(
+        a.problem()["detail"]
+            .as_str()
+            .unwrap()
+            .contains("not connected")
+    );
+    let a = get(&t, "/api/robots/bad%20id/gains").await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    // Out-of-range and mistyped gains are refused before any robot is asked.
+    let mut gains = serde_json::to_value(control::ControllerParams::default()).unwrap();
+    gains["stiffness"]["k_max"] = json!(-3.0);
+    let a = call(
+        &t,
+        "PUT",
+        "/api/robots/nobody/gains",
+        Some("application/json"),
+        gains.to_string(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "stiffness.k_max");
+    gains["stiffness"]["k_max"] = json!("stiff");
+    let a = call(
+        &t,
+        "PUT",
+        "/api/robots/nobody/gains",
+        Some("application/json"),
+        gains.to_string(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "stiffness.k_max");
+    let a = post_json(
+        &t,
+        "/api/robots/nobody/virtual-force",
+        json!({"force": [0.0, 500.0, 0.0]}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "force[1]");
+    let a = post_json(&t, "/api/robots/nobody/teach", json!({"action": "dance"})).await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+
+    // A robot that never answers: 504 with a message.
+    let _mute = FakeBridge::start(&t, "mute", vec![], false);
+    assert!(
+        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len()
+            == 1)
+        .await
+    );
+    let a = get(&t, "/api/robots/mute/gains").await;
+    assert_eq!(a.status, StatusCode::GATEWAY_TIMEOUT);
+    assert!(
+        a.problem()["detail"]
+            .as_str()
+            .unwrap()
+            .contains("did not answer within 300 ms")
+    );
+
+    // A robot in the middle of a cycle: a new one is refused and its model is left alone.
+    let demo = upload(&t, 2.0).await;
+    let model = post_json(&t, "/api/models", json!({"demonstration_id": demo}))
+        .await
+        .json()["id"]
+        .as_i64()
+        .unwrap();
+    let busy = FakeBridge::start(&t, "busy", vec![], true);
+    busy.state("running");
+    assert!(
+        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots/busy")
+            .await
+            .json()["mode"]
+            == "running")
+        .await
+    );
+    let a = post_json(&t, "/api/robots/busy/cycles", json!({"model_id": model})).await;
+    assert_eq!(a.status, StatusCode::CONFLICT);
+    assert!(a.problem()["detail"].as_str().unwrap().contains("running"));
+    assert_eq!(
+        get(&t, "/api/robots/busy").await.json()["model_id"],
+        Value::Null,
+        "model untouched"
+    );
+    let a = post_json(&t, "/api/robots/busy/cycles", json!({"model_id": 999})).await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    assert_eq!(a.problem()["field"], "model_id");
+    // Idle: the cycle starts and the server remembers the model.
+    busy.state("idle");
+    assert!(
+        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots/busy")
+            .await
+            .json()["mode"]
+            == "idle")
+        .await
+    );
+    let a = post_json(&t, "/api/robots/busy/cycles", json!({"model_id": model})).await;
+    assert_eq!(
+        a.status,
+        StatusCode::ACCEPTED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    assert_eq!(get(&t, "/api/robots/busy").await.json()["model_id"], model);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn settings_toggle_auto_retrain() {
+    let t = setup().await;
+    assert_eq!(
+        get(&t, "/api/settings").await.json(),
+        json!({"auto_retrain": false})
+    );
+    let a = call(
+        &t,
+        "PUT",
+        "/api/settings",
+        Some("application/json"),
+        json!({"auto_retrain": true}).to_string(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::OK);
+    assert_eq!(
+        get(&t, "/api/settings").await.json(),
+        json!({"auto_retrain": true})
+    );
+    let a = call(
+        &t,
+        "PUT",
+        "/api/settings",
+        Some("application/json"),
+        json!({"auto_retrain": "yes"}).to_string(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "auto_retrain");
+}
