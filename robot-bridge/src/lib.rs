@@ -6,6 +6,7 @@
 //! period. Neither does IO, reads a clock or allocates in its step. The real-time loop, the
 //! robot links (simulator, FRI) and Zenoh build on them.
 
+pub mod cli;
 pub mod config;
 mod core;
 pub mod health;

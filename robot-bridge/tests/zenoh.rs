@@ -296,15 +296,13 @@ fn router(port: u16) -> zenoh::Session {
     }
 }
 
+type Latest<T> = std::sync::Arc<std::sync::Mutex<Option<T>>>;
+
 /// The newest `seq` of `state` and the newest health report seen through `router`.
 fn watch(
     router: &zenoh::Session,
     robot: &str,
-) -> (
-    std::sync::Arc<std::sync::Mutex<Option<(u64, Instant)>>>,
-    std::sync::Arc<std::sync::Mutex<Option<Value>>>,
-    impl Sized,
-) {
+) -> (Latest<(u64, Instant)>, Latest<Value>, impl Sized) {
     let state = std::sync::Arc::new(std::sync::Mutex::new(None));
     let health = std::sync::Arc::new(std::sync::Mutex::new(None));
     let (s, h) = (state.clone(), health.clone());

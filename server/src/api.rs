@@ -7,7 +7,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use axum::body::Bytes;
-use axum::extract::rejection::BytesRejection;
+use axum::extract::rejection::{BytesRejection, QueryRejection};
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::extract::{ConnectInfo, Path, Query, Request, State};
 use axum::http::{HeaderMap, Method, StatusCode, header};
@@ -170,6 +170,12 @@ fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
             Err(ApiError::bad_request(format!("the request body cannot be read: {e}")).at("body"))
         }
     }
+}
+
+/// The query string, or a problem naming what is wrong in it.
+fn query<T>(q: Result<Query<T>, QueryRejection>) -> ApiResult<T> {
+    q.map(|Query(q)| q)
+        .map_err(|e| ApiError::invalid(format!("query string: {}", e.body_text())).at("query"))
 }
 
 fn content_type(headers: &HeaderMap) -> String {
@@ -396,10 +402,11 @@ fn demo_error(e: control::DemoError) -> ApiError {
     security(("bearer" = [])))]
 async fn create_demonstration(
     State(state): State<AppState>,
-    Query(q): Query<NameQuery>,
+    q: Result<Query<NameQuery>, QueryRejection>,
     headers: HeaderMap,
     b: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Response> {
+    let q = query(q)?;
     let b = body(b, state.config.http.body_limit)?;
     let ct = content_type(&headers);
     let (name, demo, csv) = match ct.as_str() {
@@ -763,13 +770,16 @@ pub struct TraceQuery {
 /// A run's full-rate trace.
 #[utoipa::path(get, path = "/api/runs/{id}/trace", tag = "runs",
     params(("id" = i64, Path, description = "run id"), TraceQuery),
-    responses((status = 200, content_type = "text/csv", body = String),
+    responses((status = 200, description = "the trace", content(
+            (String = "text/csv"),
+            (Vec<Object> = "application/json"))),
         (status = "4XX", body = Problem, content_type = "application/problem+json")))]
 async fn run_trace(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<TraceQuery>,
+    q: Result<Query<TraceQuery>, QueryRejection>,
 ) -> ApiResult<Response> {
+    let q = query(q)?;
     let id = parse_id(&id)?;
     let format = q.format.unwrap_or_else(|| "csv".into());
     if format != "csv" && format != "json" {
@@ -1246,9 +1256,10 @@ pub struct StreamQuery {
 async fn stream(
     State(state): State<AppState>,
     Path(id): Path<String>,
-    Query(q): Query<StreamQuery>,
+    q: Result<Query<StreamQuery>, QueryRejection>,
     ws: Result<WebSocketUpgrade, axum::extract::ws::rejection::WebSocketUpgradeRejection>,
 ) -> ApiResult<Response> {
+    let q = query(q)?;
     let id = robot_id(&id)?;
     let hz = q.hz.unwrap_or(state.config.http.stream_hz);
     if !(1..=1000).contains(&hz) {

@@ -123,7 +123,8 @@ pub struct RunSummary {
     pub tank_min: f64,
     /// Largest tank energy, J.
     pub tank_max: f64,
-    /// Whether the user intervened (k fell below its maximum).
+    /// Whether the user intervened: the conditioned force of eq. (14) left its dead band
+    /// during the movement.
     pub intervened: bool,
 }
 

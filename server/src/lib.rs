@@ -11,6 +11,7 @@
 //! - [`config`], the file config/server.toml.
 
 pub mod api;
+pub mod cli;
 pub mod config;
 pub mod db;
 pub mod error;

@@ -1,71 +1,13 @@
 //! `phri-server`: the REST API, storage, recording and live stream (docs/server.md).
 
-use std::path::PathBuf;
-
 use clap::Parser;
-use server::{Server, ServerConfig};
 
-/// The phri server.
-#[derive(Parser)]
-#[command(version, about)]
-struct Args {
-    /// Configuration file (TOML; config/server.toml documents every key).
-    #[arg(long)]
-    config: Option<PathBuf>,
-    /// Overrides http.listen.
-    #[arg(long)]
-    http: Option<std::net::SocketAddr>,
-    /// Overrides storage.data_dir.
-    #[arg(long)]
-    data_dir: Option<PathBuf>,
-    /// Overrides zenoh.listen (one endpoint, e.g. tcp/0.0.0.0:7447).
-    #[arg(long)]
-    zenoh_listen: Option<String>,
-}
-
-#[tokio::main(flavor = "multi_thread")]
-async fn main() {
-    if let Err(e) = run(Args::parse()).await {
-        eprintln!("phri-server: {e:#}");
-        std::process::exit(1);
-    }
-}
-
-async fn run(args: Args) -> anyhow::Result<()> {
-    let mut config = match &args.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-            ServerConfig::from_toml(&text)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+fn main() -> std::process::ExitCode {
+    match server::cli::run(server::cli::ServerArgs::parse()) {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("phri-server: {e:#}");
+            std::process::ExitCode::from(1)
         }
-        None => ServerConfig::default(),
-    };
-    if let Some(h) = args.http {
-        config.http.listen = h;
     }
-    if let Some(d) = args.data_dir {
-        config.storage.data_dir = d;
-    }
-    if let Some(z) = args.zenoh_listen {
-        config.zenoh.listen = vec![z];
-    }
-    let server = Server::start(config).await?;
-    if server.new_token {
-        eprintln!(
-            "phri-server: generated an API token (stored in the data directory; shown once):\n  {}",
-            server.token
-        );
-    }
-    eprintln!(
-        "phri-server: http://{}/api (docs at /api/docs)",
-        server.http
-    );
-    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
-    tokio::select! {
-        _ = tokio::signal::ctrl_c() => {}
-        _ = term.recv() => {}
-    }
-    eprintln!("phri-server: stopping");
-    server.stop().await
 }

@@ -122,14 +122,14 @@ impl Recording {
             .windows(2)
             .map(|w| w[1].seq.saturating_sub(w[0].seq + 1))
             .sum();
-        let mut max_k = 0.0f64;
+        let mut pushed = false;
         let (mut first, mut last) = (None, None);
         for m in self.movement() {
             first.get_or_insert(m.t);
             last = Some(m.t);
             s.final_tau = m.tau;
             s.min_k = s.min_k.min(m.k);
-            max_k = max_k.max(m.k);
+            pushed |= m.f.iter().any(|c| *c != 0.0);
             s.tank_min = s.tank_min.min(m.tank);
             s.tank_max = s.tank_max.max(m.tank);
         }
@@ -140,8 +140,9 @@ impl Recording {
         if let (Some(a), Some(b)) = (first, last) {
             s.duration = b - a;
         }
-        // The stiffness law lowers k only when the person pushes against the reference.
-        s.intervened = self.kind == "cycle" && max_k > 0.0 && s.min_k < 0.9 * max_k;
+        // The conditioned force of eq. (14) is zero inside its dead band: noise and the
+        // estimate's bias never pass it, a person pushing does.
+        s.intervened = self.kind == "cycle" && pushed;
         for v in [&mut s.min_k, &mut s.tank_min, &mut s.tank_max] {
             if !v.is_finite() {
                 *v = 0.0;

@@ -616,7 +616,7 @@ fn recording(
             "seq": 10_000 + i, "mode": mode, "t": t, "stamp_ns": 1_700_000_000_000_000_000u64 + i * 1_000_000,
             "cycle": cycle, "x": 1.0 - s, "tau": 2.0 + s, "xi": 0.0, "k": k, "beta": 1.0, "tank": 5.0 - s,
             "p": [0.5, 0.2 * s, 0.4], "p_d": [0.5, 0.2 * s, 0.41], "v_d": [0.0, 0.1, 0.0], "v": [0.0, 0.1, 0.0],
-            "f_ext": [0.0, if k < 1000.0 { 12.0 } else { 0.5 }, 0.0], "f": [0.0, 0.0, 0.0], "err": 0.01, "uc_norm": 1.0
+            "f_ext": [0.0, if k < 1000.0 { 12.0 } else { 0.5 }, 0.0], "f": [0.0, if k < 1000.0 { 7.0 } else { 0.0 }, 0.0], "err": 0.01, "uc_norm": 1.0
         }));
     }
     json!({"bridge": bridge, "cycle": cycle, "kind": kind, "complete": true, "dropped": 0, "samples": samples})

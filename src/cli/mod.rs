@@ -30,6 +30,10 @@ enum Command {
     Sim(sim::SimArgs),
     /// Simulated KUKA KRC: the LWR4+ simulator on the controller's side of FRI 1.0 (UDP).
     KrcSim(krc_sim::KrcSimArgs),
+    /// The robot bridge: the 1 kHz loop next to the robot (as `phri-bridge`).
+    Bridge(bridge::cli::BridgeArgs),
+    /// The server: REST, storage, recording, live stream (as `phri-server`).
+    Server(server::cli::ServerArgs),
 }
 
 /// Runs the parsed command.
@@ -38,6 +42,8 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Command::Dmp(cmd) => dmp::run(cmd),
         Command::Sim(args) => sim::run_cli(args),
         Command::KrcSim(args) => krc_sim::run_cli(args),
+        Command::Bridge(args) => bridge::cli::run(args).map_err(CliError::Other),
+        Command::Server(args) => server::cli::run(args).map_err(CliError::Other),
     }
 }
 

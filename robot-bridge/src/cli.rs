@@ -1,0 +1,159 @@
+//! The bridge process's command line (`phri-bridge`, and `phri bridge` of the root tool):
+//! reads the configuration, starts the loop on the chosen backend and the Zenoh side, and
+//! performs a controlled stop on SIGINT or SIGTERM.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::config::{Backend, BridgeConfig};
+use crate::link::{FriLink, Pacing, RobotLink, SimLink};
+use crate::runtime::{LoopConfig, spawn};
+use crate::{BridgeCore, CoreConfig};
+use anyhow::Context;
+use clap::Parser;
+use sim::ArmParams;
+
+/// The phri robot bridge.
+#[derive(Debug, Parser)]
+#[command(name = "phri-bridge", version, about)]
+pub struct BridgeArgs {
+    /// Configuration file (config/bridge.toml documents every key).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Override the backend: sim or fri.
+    #[arg(long)]
+    backend: Option<String>,
+    /// Override the robot id.
+    #[arg(long)]
+    robot: Option<String>,
+    /// Override the Zenoh endpoint to connect to.
+    #[arg(long)]
+    connect: Option<String>,
+    /// Override the FRI listen address.
+    #[arg(long)]
+    fri_listen: Option<String>,
+    /// Run without real-time scheduling (no SCHED_FIFO, no mlockall).
+    #[arg(long)]
+    no_realtime: bool,
+}
+
+/// Runs the bridge until SIGINT or SIGTERM.
+pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
+    let text = match &args.config {
+        Some(p) => std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?,
+        None => String::new(),
+    };
+    let mut overrides = String::new();
+    let mut config = BridgeConfig::from_toml(&text).map_err(|e| {
+        anyhow::anyhow!(
+            "{}: {e}",
+            args.config
+                .as_ref()
+                .map_or("defaults".into(), |p| p.display().to_string())
+        )
+    })?;
+    if let Some(b) = &args.backend {
+        config.backend = match b.as_str() {
+            "sim" => Backend::Sim,
+            "fri" => Backend::Fri,
+            other => anyhow::bail!("--backend {other}: expected sim or fri"),
+        };
+    }
+    if let Some(r) = args.robot {
+        overrides.push_str(&format!("robot = \"{r}\"\n"));
+        config.robot = BridgeConfig::from_toml(&overrides)
+            .map_err(|e| anyhow::anyhow!("--robot: {e}"))?
+            .robot;
+    }
+    if let Some(c) = args.connect {
+        config.zenoh.connect = vec![c];
+    }
+    if let Some(l) = args.fri_listen {
+        config.fri.listen = l.parse().with_context(|| format!("--fri-listen {l}"))?;
+    }
+    let core = BridgeCore::new(
+        CoreConfig {
+            limits: config.limits,
+            ..CoreConfig::default()
+        },
+        config.controller,
+    )
+    .map_err(|e| anyhow::anyhow!("controller.{e}"))?;
+    let (link, virtual_force): (Box<dyn RobotLink>, _) = match config.backend {
+        Backend::Sim => {
+            let link = SimLink::new(
+                ArmParams {
+                    friction_fraction: config.sim.friction,
+                    force_noise: config.sim.force_noise,
+                    seed: config.sim.seed,
+                    ..ArmParams::default()
+                },
+                config.sim.period,
+                Pacing::RealTime,
+            );
+            let vf = link.virtual_force();
+            (Box::new(link), Some(vf))
+        }
+        Backend::Fri => (
+            Box::new(
+                FriLink::bind(config.fri)
+                    .with_context(|| format!("fri.listen {}", config.fri.listen))?,
+            ),
+            None,
+        ),
+    };
+    let realtime = (!args.no_realtime).then_some(config.realtime);
+    let handle = spawn(
+        core,
+        link,
+        LoopConfig {
+            realtime,
+            ..LoopConfig::default()
+        },
+    );
+    for w in &handle.warnings {
+        eprintln!("phri-bridge: warning: {w}");
+    }
+    let (zenoh, control) = crate::zenoh_io::start(
+        &config.robot,
+        &config.zenoh,
+        handle,
+        config.controller,
+        virtual_force,
+    )
+    .map_err(|e| anyhow::anyhow!(e))?;
+    eprintln!(
+        "phri-bridge: robot `{}` on {:?}, keys under phri/{}/",
+        config.robot, config.backend, config.robot
+    );
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        // SIGINT/SIGTERM: a flag the main thread polls.
+        STOP.store(Arc::as_ptr(&stop) as usize, Ordering::Release);
+        // SAFETY: the handler only stores to an atomic.
+        unsafe {
+            libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+            libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+        }
+    }
+    while !stop.load(Ordering::Acquire) {
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
+    eprintln!("phri-bridge: stopping (controlled stop)");
+    let result = control.stop();
+    zenoh.close();
+    result.context("the control loop")?;
+    Ok(())
+}
+
+static STOP: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    let p = STOP.load(Ordering::Acquire) as *const AtomicBool;
+    if !p.is_null() {
+        // SAFETY: the pointer is the Arc kept alive by `run` until after the flag is read.
+        unsafe { (*p).store(true, Ordering::Release) };
+    }
+}

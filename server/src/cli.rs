@@ -1,0 +1,71 @@
+//! The server process's command line (`phri-server`, and `phri server` of the root tool).
+
+use std::path::PathBuf;
+
+use crate::{Server, ServerConfig};
+use clap::Parser;
+
+/// The phri server.
+#[derive(Debug, Parser)]
+#[command(name = "phri-server", version, about)]
+pub struct ServerArgs {
+    /// Configuration file (TOML; config/server.toml documents every key).
+    #[arg(long)]
+    config: Option<PathBuf>,
+    /// Overrides http.listen.
+    #[arg(long)]
+    http: Option<std::net::SocketAddr>,
+    /// Overrides storage.data_dir.
+    #[arg(long)]
+    data_dir: Option<PathBuf>,
+    /// Overrides zenoh.listen (one endpoint, e.g. tcp/0.0.0.0:7447).
+    #[arg(long)]
+    zenoh_listen: Option<String>,
+}
+
+/// Runs the server until SIGINT or SIGTERM, on a runtime of its own.
+pub fn run(args: ServerArgs) -> anyhow::Result<()> {
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()?
+        .block_on(serve(args))
+}
+
+async fn serve(args: ServerArgs) -> anyhow::Result<()> {
+    let mut config = match &args.config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+            ServerConfig::from_toml(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?
+        }
+        None => ServerConfig::default(),
+    };
+    if let Some(h) = args.http {
+        config.http.listen = h;
+    }
+    if let Some(d) = args.data_dir {
+        config.storage.data_dir = d;
+    }
+    if let Some(z) = args.zenoh_listen {
+        config.zenoh.listen = vec![z];
+    }
+    let server = Server::start(config).await?;
+    if server.new_token {
+        eprintln!(
+            "phri-server: generated an API token (stored in the data directory; shown once):\n  {}",
+            server.token
+        );
+    }
+    eprintln!(
+        "phri-server: http://{}/api (docs at /api/docs)",
+        server.http
+    );
+    let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+    tokio::select! {
+        _ = tokio::signal::ctrl_c() => {}
+        _ = term.recv() => {}
+    }
+    eprintln!("phri-server: stopping");
+    server.stop().await
+}

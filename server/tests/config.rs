@@ -1,0 +1,32 @@
+//! config/server.toml loads and equals the defaults; bad files name the key.
+
+use server::ServerConfig;
+
+#[test]
+fn the_example_file_is_the_defaults() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/server.toml"
+    ))
+    .unwrap();
+    assert_eq!(
+        ServerConfig::from_toml(&text).unwrap(),
+        ServerConfig::default()
+    );
+}
+
+#[test]
+fn errors_name_the_key() {
+    for (text, key) in [
+        ("[http]\nstream_hz = 0\n", "http.stream_hz"),
+        ("[http]\nlisten = \"nowhere\"\n", "listen"),
+        ("[http]\ntoken = \"short\"\n", "http.token"),
+        ("[zenoh]\nmode = \"hub\"\n", "zenoh.mode"),
+        ("[robots]\ntimeout_ms = 5\n", "robots.timeout_ms"),
+        ("[workspace]\nmin = [0, 0, 2]\n", "workspace.min[2]"),
+        ("[http]\ncolour = 1\n", "colour"),
+    ] {
+        let e = ServerConfig::from_toml(text).unwrap_err();
+        assert!(e.contains(key), "{text:?}: {e}");
+    }
+}

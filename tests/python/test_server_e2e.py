@@ -1,0 +1,258 @@
+"""The server and a simulated bridge as real processes over a real Zenoh router (the server's):
+a demonstration uploaded, a model trained, a cycle run and recorded, the MCAP file read with
+the Python `mcap` package, a model retrained from the run and a second cycle run with it.
+Then the server restarted in the middle of a cycle, and schemathesis against the OpenAPI
+document.
+
+The `phri` binary comes from the PHRI environment variable (scripts/test sets it).
+"""
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.error
+import urllib.request
+
+from mcap.reader import make_reader
+
+TOKEN = "e2e-token-0123456789abcdef"
+
+
+def free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class Api:
+    def __init__(self, port):
+        self.base = f"http://127.0.0.1:{port}/api"
+
+    def call(self, method, path, body=None, content_type="application/json", raw=False):
+        data = None
+        headers = {"Authorization": f"Bearer {TOKEN}"}
+        if body is not None:
+            data = body.encode() if isinstance(body, str) else json.dumps(body).encode()
+            headers["Content-Type"] = content_type
+        req = urllib.request.Request(self.base + path, data=data, method=method, headers=headers)
+        try:
+            with urllib.request.urlopen(req, timeout=30) as r:
+                payload = r.read()
+                return r.status, (payload if raw else json.loads(payload or b"null"))
+        except urllib.error.HTTPError as e:
+            return e.code, json.loads(e.read() or b"null")
+
+    def get(self, path, raw=False):
+        return self.call("GET", path, raw=raw)
+
+    def post(self, path, body=None, **kw):
+        return self.call("POST", path, body, **kw)
+
+
+def wait(what, f, limit=60.0):
+    end = time.time() + limit
+    while time.time() < end:
+        try:
+            v = f()
+            if v:
+                return v
+        except (urllib.error.URLError, ConnectionError, OSError):
+            pass
+        time.sleep(0.1)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+class System:
+    """A server and a bridge in a temporary directory."""
+
+    def __init__(self, tmp):
+        self.tmp = tmp
+        self.http = free_port()
+        self.zenoh = free_port()
+        self.robot = "e2e%d" % os.getpid()
+        self.api = Api(self.http)
+        with open(os.path.join(tmp, "server.toml"), "w") as f:
+            f.write(
+                f'[http]\nlisten = "127.0.0.1:{self.http}"\n'
+                f'[storage]\ndata_dir = "{os.path.join(tmp, "data")}"\n'
+                f'[zenoh]\nlisten = ["tcp/127.0.0.1:{self.zenoh}"]\n'
+            )
+        with open(os.path.join(tmp, "bridge.toml"), "w") as f:
+            f.write(
+                f'robot = "{self.robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n'
+                f'[realtime]\npriority = 0\nlock_memory = false\n'
+                f'[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:{self.zenoh}"]\nlisten = []\n'
+            )
+        self.server = None
+        self.bridge = None
+
+    def start_server(self):
+        env = dict(os.environ, PHRI_TOKEN=TOKEN)
+        self.server = subprocess.Popen(
+            [os.environ["PHRI"], "server", "--config", os.path.join(self.tmp, "server.toml")],
+            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        wait("the server", lambda: self.api.get("/health")[0] == 200)
+
+    def stop_server(self):
+        self.server.send_signal(signal.SIGTERM)
+        assert self.server.wait(timeout=30) == 0
+
+    def start_bridge(self):
+        self.bridge_log = open(os.path.join(self.tmp, "bridge.log"), "w")
+        self.bridge = subprocess.Popen(
+            [os.environ["PHRI"], "bridge", "--config", os.path.join(self.tmp, "bridge.toml")],
+            stdout=self.bridge_log, stderr=self.bridge_log)
+        wait("the robot", lambda: self.robot_state() is not None)
+
+    def robot_state(self):
+        code, body = self.api.get(f"/robots/{self.robot}")
+        return body.get("state") if code == 200 and body.get("alive") else None
+
+    def close(self):
+        for p in (self.bridge, self.server):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait(timeout=20)
+
+
+def demonstration_csv(start, seconds):
+    """A minimum-jerk move of 12 cm along y and 5 cm down from `start`, at 1 kHz."""
+    lines = ["t,x,y,z"]
+    n = int(seconds * 1000)
+    for i in range(n + 1):
+        s = i / n
+        h = 10 * s**3 - 15 * s**4 + 6 * s**5
+        lines.append(f"{i / 1000.0},{start[0]},{start[1] + 0.12 * h},{start[2] - 0.05 * h}")
+    return "\n".join(lines) + "\n"
+
+
+def run_cycle(system, model_id, push=False):
+    api, robot = system.api, system.robot
+    before = len(api.get("/runs")[1])
+    code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model_id})
+    assert code == 202, body
+    if push:
+        # The person pushes the simulated arm sideways (across the path), mid-cycle.
+        wait("the cycle", lambda: (system.robot_state() or {}).get("mode") == "running", 30)
+        time.sleep(1.0)
+        # 10 N for about 0.4 s: the stiffness falls and the arm yields a few centimetres
+        # (pushed longer, it yields until a joint limit stops the cycle).
+        for _ in range(3):
+            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [10.0, 0.0, 0.0]})
+            assert code == 200, body
+            time.sleep(0.1)
+    runs = wait("the run", lambda: (lambda r: r if len(r) > before else None)(api.get("/runs")[1]), 90)
+    return runs[-1]
+
+
+def read_mcap(data, path):
+    with open(path, "wb") as f:
+        f.write(data)
+    topics, seqs, schemas = {}, [], {}
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            topics[channel.topic] = topics.get(channel.topic, 0) + 1
+            schemas[channel.topic] = schema.name
+            if channel.topic == "/phri/state":
+                seqs.append(json.loads(message.data)["seq"])
+    return topics, seqs, schemas
+
+
+def test_demonstration_train_cycle_mcap_retrain_second_cycle():
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        try:
+            system.start_server()
+            system.start_bridge()
+            api = system.api
+            start = system.robot_state()["p"]
+            code, demo = api.post("/demonstrations", demonstration_csv(start, 3.0), content_type="text/csv")
+            assert code == 201, demo
+            code, model = api.post("/models", {"demonstration_id": demo["id"]})
+            assert code == 201, model
+            assert model["version"] == 1
+
+            run = run_cycle(system, model["id"], push=True)
+            assert run["robot"] == system.robot and run["kind"] == "cycle"
+            assert run["model_id"] == model["id"]
+            assert run["complete"] and run["gaps"] == 0 and run["dropped"] == 0, run
+            assert run["intervened"], run
+            assert run["peak_force"] > 7.0
+
+            code, data = api.get(f"/runs/{run['id']}/mcap", raw=True)
+            assert code == 200
+            topics, seqs, schemas = read_mcap(data, os.path.join(tmp, "run.mcap"))
+            assert len(seqs) == run["samples"], (len(seqs), run["samples"])
+            assert all(b - a == 1 for a, b in zip(seqs, seqs[1:])), "every sample, no seq gap"
+            assert topics["/phri/pose/actual"] == len(seqs)
+            assert schemas["/phri/pose/actual"] == "foxglove.PoseInFrame"
+            assert schemas["/phri/path/demonstrated"] == "foxglove.PosesInFrame"
+
+            code, trace = api.get(f"/runs/{run['id']}/trace", raw=True)
+            assert code == 200 and trace.decode().count("\n") == run["samples"] + 1
+
+            code, model2 = api.post(f"/runs/{run['id']}/retrain")
+            assert code == 201, model2
+            assert model2["version"] == 2 and model2["parent_id"] == model["id"]
+            assert model2["run_id"] == run["id"]
+            # The executed duration becomes tau_s.
+            assert math.isclose(model2["tau_s"], run["duration"], rel_tol=1e-6)
+
+            run2 = run_cycle(system, model2["id"])
+            assert run2["cycle"] == run["cycle"] + 1 and run2["model_id"] == model2["id"]
+            assert run2["complete"] and run2["gaps"] == 0
+            assert not run2["intervened"]
+        finally:
+            system.close()
+
+
+def test_server_restarted_mid_cycle_still_gets_the_run():
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        try:
+            system.start_server()
+            system.start_bridge()
+            api = system.api
+            start = system.robot_state()["p"]
+            _, demo = api.post("/demonstrations", demonstration_csv(start, 6.0), content_type="text/csv")
+            _, model = api.post("/models", {"demonstration_id": demo["id"]})
+            code, body = api.post(f"/robots/{system.robot}/cycles", {"model_id": model["id"]})
+            assert code == 202, body
+            wait("the cycle", lambda: (system.robot_state() or {}).get("mode") == "running", 30)
+            system.stop_server()
+            # The bridge goes on alone and finishes the cycle.
+            time.sleep(7.0)
+            assert system.bridge.poll() is None
+            system.start_server()
+            runs = wait("the run", lambda: api.get("/runs")[1], 60)
+            assert len(runs) == 1
+            assert runs[0]["complete"] and runs[0]["gaps"] == 0
+            assert runs[0]["model_id"] == model["id"]
+        finally:
+            system.close()
+
+
+def test_schemathesis_finds_no_server_error_and_no_schema_mismatch():
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        try:
+            system.start_server()
+            st = os.path.join(os.path.dirname(sys.executable), "schemathesis")
+            # positive_data_acceptance is left out: a schema cannot say that an id must exist
+            # or that kernels must fit the demonstration, so valid-looking requests get 404/422.
+            result = subprocess.run(
+                [st, "run", f"{system.api.base}/openapi.json", "-H", f"Authorization: Bearer {TOKEN}",
+                 "--checks", "all", "--exclude-checks", "positive_data_acceptance",
+                 "-n", "30", "--seed", "1", "--no-color"],
+                capture_output=True, text=True, timeout=600)
+            assert result.returncode == 0, result.stdout[-6000:] + result.stderr[-2000:]
+            assert "passed" in result.stdout
+        finally:
+            system.close()
