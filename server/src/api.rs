@@ -459,7 +459,7 @@ async fn create_demonstration(
 pub struct FromRun {
     /// The run (a cycle or a teach session).
     pub run_id: i64,
-    /// A name for people. Default "run <id>".
+    /// A name for people. Default "run N" (N the run id).
     #[serde(default)]
     pub name: Option<String>,
 }
