@@ -1000,3 +1000,78 @@ async fn settings_toggle_auto_retrain() {
     assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
     assert_eq!(a.problem()["field"], "auto_retrain");
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
+    let t = setup().await;
+    let a = call(
+        &t,
+        "PUT",
+        "/api/settings",
+        Some("application/json"),
+        json!({"auto_retrain": true}).to_string(),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::OK);
+    // Cycle 1 with a push, cycle 2 without: only the first is learnt from.
+    let mut calm = recording("b7", 2, "cycle", true, None);
+    for s in calm["samples"].as_array_mut().unwrap() {
+        s["f"] = json!([0.0, 0.0, 0.0]);
+    }
+    let _bridge = FakeBridge::start(
+        &t,
+        "auto",
+        vec![recording("b7", 1, "cycle", true, None), calm],
+        true,
+    );
+    assert!(
+        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len()
+            == 2)
+        .await
+    );
+    assert!(
+        wait_for(Duration::from_secs(10), async || !get(&t, "/api/models")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .is_empty())
+        .await
+    );
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let runs = get(&t, "/api/runs").await.json();
+    let pushed = runs
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|r| r["cycle"] == 1)
+        .unwrap()
+        .clone();
+    assert!(pushed["intervened"].as_bool().unwrap());
+    assert!(
+        !runs
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["cycle"] == 2)
+            .unwrap()["intervened"]
+            .as_bool()
+            .unwrap()
+    );
+    let models = get(&t, "/api/models").await.json();
+    assert_eq!(models.as_array().unwrap().len(), 1, "{models}");
+    assert_eq!(models[0]["run_id"], pushed["id"]);
+    // ... and it was loaded onto the robot for its next cycle.
+    assert!(
+        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots/auto")
+            .await
+            .json()["model_id"]
+            == models[0]["id"])
+        .await
+    );
+}

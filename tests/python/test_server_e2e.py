@@ -14,11 +14,13 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.error
 import urllib.request
 
 from mcap.reader import make_reader
+from websockets.sync.client import connect as ws_connect
 
 TOKEN = "e2e-token-0123456789abcdef"
 
@@ -179,7 +181,32 @@ def test_demonstration_train_cycle_mcap_retrain_second_cycle():
             assert code == 201, model
             assert model["version"] == 1
 
-            run = run_cycle(system, model["id"], push=True)
+            # The dashboard's stream, at 20 Hz, while the cycle runs.
+            messages, done = [], threading.Event()
+
+            def watch():
+                url = f"ws://127.0.0.1:{system.http}/api/robots/{system.robot}/stream?hz=20"
+                with ws_connect(url) as ws:
+                    while not done.is_set():
+                        try:
+                            messages.append(json.loads(ws.recv(timeout=1.0)))
+                        except TimeoutError:
+                            pass
+
+            watcher = threading.Thread(target=watch)
+            watcher.start()
+            try:
+                run = run_cycle(system, model["id"], push=True)
+            finally:
+                time.sleep(0.5)  # the run_stored event follows the row
+                done.set()
+                watcher.join(timeout=10)
+            states = [m["data"]["seq"] for m in messages if m["type"] == "state"]
+            events = [m["data"]["event"] for m in messages if m["type"] == "event"]
+            assert len(states) > 5 and any(m["type"] == "health" for m in messages)
+            gaps = sorted(b - a for a, b in zip(states, states[1:]))
+            assert gaps[len(gaps) // 2] >= 25, "decimated from 1 kHz to about 20 Hz"
+            assert "cycle_started" in events and "run_stored" in events, events
             assert run["robot"] == system.robot and run["kind"] == "cycle"
             assert run["model_id"] == model["id"]
             assert run["complete"] and run["gaps"] == 0 and run["dropped"] == 0, run
