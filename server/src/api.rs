@@ -98,6 +98,7 @@ pub fn app(state: AppState) -> Router {
         .fallback(|| async { ApiError::new(StatusCode::NOT_FOUND, "no such endpoint") });
     Router::new()
         .nest("/api", api)
+        .fallback(get(dashboard_file))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth))
         .layer(axum::extract::DefaultBodyLimit::max(
             state.config.http.body_limit,
@@ -121,7 +122,11 @@ async fn auth(
     let read = matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     let loopback = peer.is_ok_and(|c| c.0.ip().is_loopback());
     let path = req.uri().path();
-    let public = path == "/api/health" || path == "/api/openapi.json" || path == "/api/docs";
+    // The dashboard's own files hold no data; the page asks for the token itself.
+    let public = path == "/api/health"
+        || path == "/api/openapi.json"
+        || path == "/api/docs"
+        || !path.starts_with("/api");
     if public || (read && loopback && state.config.http.open_reads_on_loopback) {
         return next.run(req).await;
     }
@@ -1494,6 +1499,45 @@ async fn openapi_json() -> Response {
         ApiDoc::openapi().to_json().unwrap_or_default(),
     )
         .into_response()
+}
+
+/// The dashboard's files: `/` is index.html; no path leaves the directory.
+async fn dashboard_file(
+    State(state): State<AppState>,
+    uri: axum::http::Uri,
+) -> ApiResult<Response> {
+    let rel = uri.path().trim_start_matches('/');
+    let rel = if rel.is_empty() { "index.html" } else { rel };
+    let safe = std::path::Path::new(rel)
+        .components()
+        .all(|c| matches!(c, std::path::Component::Normal(_)));
+    if !safe {
+        return Err(ApiError::new(StatusCode::NOT_FOUND, "no such file"));
+    }
+    let dir = state.config.http.dashboard();
+    let path = dir.join(rel);
+    match tokio::fs::read(&path).await {
+        Ok(bytes) => {
+            let ct = match path.extension().and_then(|e| e.to_str()) {
+                Some("html") => "text/html; charset=utf-8",
+                Some("js") => "text/javascript",
+                Some("css") => "text/css",
+                Some("svg") => "image/svg+xml",
+                Some("png") => "image/png",
+                Some("json") => "application/json",
+                _ => "application/octet-stream",
+            };
+            Ok(([(header::CONTENT_TYPE, ct)], bytes).into_response())
+        }
+        Err(_) if !dir.join("index.html").exists() => Err(ApiError::new(
+            StatusCode::NOT_FOUND,
+            format!(
+                "the dashboard is not built in {}: run `npm ci && npm run build` in dashboard/",
+                dir.display()
+            ),
+        )),
+        Err(_) => Err(ApiError::new(StatusCode::NOT_FOUND, "no such file")),
+    }
 }
 
 async fn docs_page() -> Html<&'static str> {

@@ -40,6 +40,9 @@ pub struct HttpSection {
     pub body_limit: usize,
     /// Rate of the dashboard's state stream, Hz (1-1000). Default 100.
     pub stream_hz: u32,
+    /// The built dashboard (`npm run build` in dashboard/), served at `/`. Default the
+    /// source tree's `dashboard/dist`.
+    pub dashboard_dir: Option<PathBuf>,
 }
 
 /// `[storage]`.
@@ -97,6 +100,7 @@ impl Default for HttpSection {
             open_reads_on_loopback: true,
             body_limit: 8 << 20,
             stream_hz: 100,
+            dashboard_dir: None,
         }
     }
 }
@@ -139,6 +143,15 @@ impl Default for WorkspaceSection {
 
 fn bridge_limits_box() -> ([f64; 3], [f64; 3]) {
     ([-0.95, -0.95, 0.05], [0.95, 0.95, 1.25])
+}
+
+impl HttpSection {
+    /// Where the dashboard's files are.
+    pub fn dashboard(&self) -> PathBuf {
+        self.dashboard_dir.clone().unwrap_or_else(|| {
+            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../dashboard/dist"))
+        })
+    }
 }
 
 impl ServerConfig {

@@ -1,0 +1,47 @@
+/** The REST API: JSON in and out; a refused request throws an ApiError with the problem. */
+
+export class ApiError extends Error {
+  constructor(public status: number, public detail: string, public field?: string) {
+    super(field ? `${detail} (${field})` : detail);
+  }
+}
+
+const TOKEN_KEY = "phri.token";
+
+export function token(): string {
+  return localStorage.getItem(TOKEN_KEY) ?? "";
+}
+
+export function setToken(t: string) {
+  localStorage.setItem(TOKEN_KEY, t.trim());
+}
+
+export async function api<T = any>(method: string, path: string, body?: unknown, contentType = "application/json"): Promise<T> {
+  const headers: Record<string, string> = {};
+  const t = token();
+  if (t) headers["Authorization"] = `Bearer ${t}`;
+  let payload: BodyInit | undefined;
+  if (body !== undefined) {
+    headers["Content-Type"] = contentType;
+    payload = typeof body === "string" ? body : JSON.stringify(body);
+  }
+  const r = await fetch(`/api${path}`, { method, headers, body: payload });
+  const text = await r.text();
+  let json: any = null;
+  try {
+    json = text ? JSON.parse(text) : null;
+  } catch {
+    json = null;
+  }
+  if (!r.ok) {
+    throw new ApiError(r.status, json?.detail ?? `${r.status} ${r.statusText}`, json?.field);
+  }
+  return json as T;
+}
+
+export function streamUrl(robot: string, hz: number): string {
+  const proto = location.protocol === "https:" ? "wss" : "ws";
+  const t = token();
+  const q = `hz=${hz}` + (t ? `&access_token=${encodeURIComponent(t)}` : "");
+  return `${proto}://${location.host}/api/robots/${encodeURIComponent(robot)}/stream?${q}`;
+}

@@ -1,0 +1,194 @@
+// The dashboard in headless Chromium (Debian's, driven by playwright-core) against a real
+// `phri server` and a simulated `phri bridge` started here. Screenshots of each view go to
+// dashboard/test-artifacts/. Run: PHRI=../target/debug/phri node tests/e2e.mjs
+import { spawn } from "node:child_process";
+import { mkdirSync, mkdtempSync, writeFileSync } from "node:fs";
+import { createServer } from "node:net";
+import { tmpdir } from "node:os";
+import { join, resolve } from "node:path";
+import { chromium } from "playwright-core";
+
+const PHRI = resolve(process.env.PHRI ?? "../target/debug/phri");
+const TOKEN = "dashboard-e2e-token-0123456789";
+const ART = resolve("test-artifacts");
+mkdirSync(ART, { recursive: true });
+
+const freePort = () =>
+  new Promise((ok) => {
+    const s = createServer();
+    s.listen(0, "127.0.0.1", () => {
+      const p = s.address().port;
+      s.close(() => ok(p));
+    });
+  });
+
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+async function until(what, f, ms = 30000) {
+  const end = Date.now() + ms;
+  for (;;) {
+    try {
+      const v = await f();
+      if (v) return v;
+    } catch {}
+    if (Date.now() > end) throw new Error(`timed out: ${what}`);
+    await sleep(100);
+  }
+}
+
+let failures = 0;
+const results = [];
+async function step(name, f) {
+  try {
+    await f();
+    results.push(`ok   ${name}`);
+  } catch (e) {
+    failures++;
+    results.push(`FAIL ${name}: ${e.message}`);
+  }
+}
+
+const tmp = mkdtempSync(join(tmpdir(), "phri-dash-"));
+const [http, zport] = [await freePort(), await freePort()];
+const robot = `dash${process.pid}`;
+writeFileSync(join(tmp, "server.toml"), `[http]\nlisten = "127.0.0.1:${http}"\n[storage]\ndata_dir = "${tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:${zport}"]\n`);
+writeFileSync(join(tmp, "bridge.toml"), `robot = "${robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:${zport}"]\nlisten = []\n`);
+const env = { ...process.env, PHRI_TOKEN: TOKEN };
+const procs = [
+  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { env, stdio: "ignore" }),
+  spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore" }),
+];
+const base = `http://127.0.0.1:${http}`;
+const rest = async (method, path, body) => {
+  const r = await fetch(`${base}/api${path}`, { method, headers: { Authorization: `Bearer ${TOKEN}`, ...(body ? { "Content-Type": "application/json" } : {}) }, body: body && JSON.stringify(body) });
+  return r.json();
+};
+
+let browser;
+try {
+  const state = await until("the robot's state", async () => (await rest("GET", `/robots/${robot}`)).state);
+  // A 3 s minimum-jerk move from where the simulated arm is.
+  const [x0, y0, z0] = state.p;
+  let csv = "t,x,y,z\n";
+  for (let i = 0; i <= 3000; i++) {
+    const s = i / 3000;
+    const h = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5;
+    csv += `${i / 1000},${x0},${y0 + 0.12 * h},${z0 - 0.05 * h}\n`;
+  }
+
+  browser = await chromium.launch({
+    executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
+    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+  });
+  const page = await browser.newPage({ viewport: { width: 1400, height: 1300 } });
+  const errors = [];
+  page.on("pageerror", (e) => errors.push(String(e)));
+  await page.goto(`${base}/?token=${TOKEN}`);
+
+  await step("the Live view receives data and its values change", async () => {
+    await until("live", () => page.evaluate(() => window.phri.status === "live"));
+    const a = await page.evaluate(() => window.phri.latest.seq);
+    await sleep(500);
+    const b = await page.evaluate(() => window.phri.latest.seq);
+    if (!(b > a)) throw new Error(`seq ${a} -> ${b}`);
+    const k = await page.textContent('[data-readout="k"]');
+    if (!k || k === "–") throw new Error(`readout ${k}`);
+    await page.screenshot({ path: join(ART, "live.png") });
+  });
+
+  await step("an invalid upload shows the server's error", async () => {
+    await page.click('[data-view="models"]');
+    await page.setInputFiles("#upload", { name: "bad.csv", mimeType: "text/csv", buffer: Buffer.from("t,x,y,z\n0,0.5,0,0.4\n0.1,abc,0,0.4\n") });
+    await until("error", async () => (await page.textContent("#upload-msg")).includes("line 3"));
+    await page.screenshot({ path: join(ART, "upload-error.png") });
+  });
+
+  await step("upload a demonstration and train a model", async () => {
+    await page.setInputFiles("#upload", { name: "demo.csv", mimeType: "text/csv", buffer: Buffer.from(csv) });
+    await until("stored", async () => (await page.textContent("#upload-msg")).includes("stored demonstration"));
+    await page.click("[data-train]");
+    await until("model row", async () => (await page.locator("#models tr").count()) > 1);
+    await page.locator("#models button").first().click();
+    await sleep(300);
+    await page.screenshot({ path: join(ART, "models.png") });
+  });
+
+  await step("start a cycle, see it finish and the run appear", async () => {
+    await page.click('[data-view="live"]');
+    await until("model option", async () => (await page.locator("#model option").count()) > 0);
+    await page.click("#start");
+    await until("running", () => page.evaluate(() => window.phri.latest?.mode === "running"), 15000);
+    await sleep(1000);
+    await page.screenshot({ path: join(ART, "live-cycle.png") });
+    await until("run stored", async () => (await rest("GET", "/runs")).length === 1, 60000);
+    await page.click('[data-view="runs"]');
+    await until("run row", async () => (await page.locator("#runs tr").count()) === 2);
+    await page.click("[data-run]");
+    await until("run plot", async () => (await page.locator("#run-plot canvas").count()) > 0);
+    await page.screenshot({ path: join(ART, "runs.png") });
+  });
+
+  await step("apply a gain change; a bad value is shown next to its field", async () => {
+    await page.click('[data-view="gains"]');
+    await until("gains form", async () => (await page.locator('input[name="stiffness.k_max"]').count()) === 1);
+    await page.fill('input[name="stiffness.k_max"]', "-3");
+    await page.click("#apply");
+    await until("field error", async () => (await page.textContent('[data-error="stiffness.k_max"]')).includes("k_max"));
+    await page.fill('input[name="stiffness.k_max"]', "1500");
+    await page.click("#apply");
+    await until("applied", async () => (await rest("GET", `/robots/${robot}/gains`)).stiffness.k_max === 1500);
+    await page.screenshot({ path: join(ART, "gains.png") });
+  });
+
+  await step("a drag in the sim applies a force and k drops", async () => {
+    await page.click('[data-view="live"]');
+    await until("idle", () => page.evaluate(() => window.phri.latest?.mode === "idle"), 30000);
+    await page.click("#start");
+    await until("running", () => page.evaluate(() => window.phri.latest?.mode === "running"), 15000);
+    await sleep(800);
+    const before = await page.evaluate(() => window.phri.latest.k);
+    // Grab the end-effector in the top view and pull it 4 cm sideways (in x).
+    await page.locator("#path").scrollIntoViewIfNeeded();
+    const box = await page.locator("#path").boundingBox();
+    const [sx, sy] = await page.evaluate(() => window.phri.screen(0));
+    const size = await page.evaluate(() => [document.getElementById("path").width, document.getElementById("path").height]);
+    const cx = box.x + (sx * box.width) / size[0];
+    const cy = box.y + (sy * box.height) / size[1];
+    await page.mouse.move(cx, cy);
+    await page.mouse.down();
+    let minK = before;
+    for (let i = 0; i < 12; i++) {
+      await page.mouse.move(cx + 60, cy, { steps: 2 });
+      await sleep(100);
+      minK = Math.min(minK, await page.evaluate(() => window.phri.latest.k));
+    }
+    await page.screenshot({ path: join(ART, "drag.png") });
+    await page.mouse.up();
+    if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
+  });
+
+  await step("the page keeps its frame rate with 7 signals x 30 s at 100 Hz (info)", async () => {
+    await page.click('[data-view="live"]');
+    await sleep(31000); // fill the 30 s window
+    const [f0, t0] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
+    await sleep(5000);
+    const [f1, t1] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
+    const fps = ((f1 - f0) * 1000) / (t1 - t0);
+    const lat = await page.evaluate(() => window.phri.drawLatency.slice(-2000).sort((a, b) => a - b));
+    const q = (p) => lat[Math.floor(p * (lat.length - 1))];
+    console.log(`fps ${fps.toFixed(1)}; bridge period to page: p50 ${q(0.5).toFixed(1)} ms, p95 ${q(0.95).toFixed(1)} ms (${lat.length} samples)`);
+  });
+
+  await step("no script error on the page", async () => {
+    if (errors.length) throw new Error(errors.join("; "));
+  });
+} catch (e) {
+  failures++;
+  results.push(`FAIL setup: ${e.message}`);
+} finally {
+  await browser?.close();
+  for (const p of procs) p.kill("SIGTERM");
+}
+console.log(results.join("\n"));
+console.log(`dashboard e2e: ${results.length - failures} passed, ${failures} failed`);
+process.exit(failures ? 1 : 0);

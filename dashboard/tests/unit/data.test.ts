@@ -1,0 +1,96 @@
+import { readFileSync } from "node:fs";
+import { describe, expect, it } from "vitest";
+import { duration, fmt, norm } from "../../src/format";
+import { flatten, GAINS, parseValue, setPath } from "../../src/gains";
+import { decimate, Ring } from "../../src/ring";
+import { decode } from "../../src/stream";
+
+describe("Ring", () => {
+  it("keeps the newest samples in order when full", () => {
+    const r = new Ring(3, ["a", "b"]);
+    for (let i = 1; i <= 5; i++) r.push(i, [i * 10, -i]);
+    expect(r.length).toBe(3);
+    expect(r.window(-Infinity, Infinity)).toEqual([[3, 4, 5], [30, 40, 50], [-3, -4, -5]]);
+    expect(r.window(4, 5)).toEqual([[4, 5], [40, 50], [-4, -5]]);
+    expect(r.lastTime()).toBe(5);
+  });
+  it("starts over when time goes back (a restarted bridge)", () => {
+    const r = new Ring(10, ["a"]);
+    r.push(5, [1]);
+    r.push(6, [2]);
+    r.push(0.001, [3]);
+    expect(r.window(-Infinity, Infinity)).toEqual([[0.001], [3]]);
+  });
+  it("refuses a wrong number of values and a bad capacity", () => {
+    const r = new Ring(2, ["a", "b"]);
+    expect(() => r.push(1, [1])).toThrow(/expected 2 values/);
+    expect(() => new Ring(0, ["a"])).toThrow(/capacity/);
+  });
+});
+
+describe("decimate", () => {
+  it("keeps the newest sample of each slot", () => {
+    const t = [0, 0.004, 0.009, 0.011, 0.019, 0.02, 0.05];
+    expect(decimate(t, 0.01)).toEqual([2, 4, 5, 6]);
+    expect(decimate([], 0.01)).toEqual([]);
+  });
+});
+
+describe("decode", () => {
+  const state = { seq: 1, t: 0.001, mode: "idle", p: [0, 0, 0.5], p_d: [0, 0, 0.5], f_ext: [0, 0, 0] };
+  it("reads the three message kinds", () => {
+    expect(decode(JSON.stringify({ type: "state", data: state }))?.type).toBe("state");
+    expect(decode(JSON.stringify({ type: "health", data: { seq: 1 } }))?.type).toBe("health");
+    expect(decode(JSON.stringify({ type: "event", data: { event: "cycle_started", cycle: 2 } }))).toEqual({ type: "event", data: { event: "cycle_started", cycle: 2 } });
+  });
+  it("returns null for anything malformed, never throws", () => {
+    for (const bad of ["", "{", "null", "[]", '{"type":"state"}', JSON.stringify({ type: "state", data: { ...state, p: [0, 0] } }), JSON.stringify({ type: "state", data: { ...state, seq: "1" } }), JSON.stringify({ type: "event", data: { cycle: 1 } }), JSON.stringify({ type: "other", data: {} })]) {
+      expect(decode(bad)).toBeNull();
+    }
+  });
+});
+
+describe("format", () => {
+  it("formats with units and significant digits", () => {
+    expect(fmt(1234.5678, "N/m")).toBe("1230 N/m");
+    expect(fmt(0.0123456, "m")).toBe("0.0123 m");
+    expect(fmt(0.00001234, "m")).toBe("1.23e-5 m");
+    expect(fmt(NaN)).toBe("–");
+    expect(fmt(undefined)).toBe("–");
+    expect(fmt(Infinity)).toBe("∞");
+    expect(fmt(0, "J")).toBe("0 J");
+  });
+  it("norms and durations", () => {
+    expect(norm([3, 4, 12])).toBe(13);
+    expect(duration(75.25)).toBe("1:15.3");
+    expect(duration(-1)).toBe("–");
+  });
+});
+
+describe("gains", () => {
+  it("has a unit and range for every parameter of config/controller.toml", () => {
+    const toml = readFileSync(new URL("../../../config/controller.toml", import.meta.url), "utf8");
+    let section = "";
+    const keys: string[] = [];
+    for (const line of toml.split("\n")) {
+      const s = line.match(/^\[(\w+)\]/);
+      if (s) section = s[1];
+      const k = line.match(/^(\w+)\s*=/);
+      if (k && section) keys.push(`${section}.${k[1]}`);
+    }
+    expect(keys.length).toBeGreaterThan(15);
+    for (const k of keys.filter((k) => k !== "tank.switching")) expect(GAINS[k], k).toBeDefined();
+  });
+  it("flattens, sets and parses", () => {
+    const g = { stiffness: { k_max: 2000 }, tank: { switching: { kind: "hard" } }, impedance: { d_d: [25, 25, 25] } };
+    expect(flatten(g)).toEqual([["stiffness.k_max", 2000], ["tank.switching", { kind: "hard" }], ["impedance.d_d", [25, 25, 25]]]);
+    setPath(g, "stiffness.k_max", 1500);
+    expect(g.stiffness.k_max).toBe(1500);
+    expect(parseValue("12.5", 1)).toBe(12.5);
+    expect(parseValue("abc", 1)).toBeUndefined();
+    expect(parseValue("", 1)).toBeUndefined();
+    expect(parseValue("true", false)).toBe(true);
+    expect(parseValue("[1,2,3]", [0, 0, 0])).toEqual([1, 2, 3]);
+    expect(parseValue("[1,", [0])).toBeUndefined();
+  });
+});

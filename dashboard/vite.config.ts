@@ -1,0 +1,8 @@
+import { defineConfig } from "vite";
+
+// The server serves dist/ at /; assets are referenced relatively.
+export default defineConfig({
+  base: "./",
+  build: { outDir: "dist", emptyOutDir: true, sourcemap: false },
+  test: { include: ["tests/unit/**/*.test.ts"] },
+} as any);
