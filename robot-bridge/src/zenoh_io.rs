@@ -141,7 +141,6 @@ pub fn start(
         std::thread::Builder::new()
             .name("phri-publish".into())
             .spawn(move || {
-                let token = session.liveliness().declare_token(format!("{prefix}/alive")).wait();
                 // State is live telemetry: under congestion it drops rather than stalls (the
                 // lossless record is the cycle recording). Not `express`: an express message
                 // takes a whole batch of the two-batch TX queue, so a subscriber pausing for a
@@ -152,7 +151,6 @@ pub fn start(
                 let (Ok(state), Ok(health_pub), Ok(event_pub)) = (state, health_pub, event_pub) else {
                     return;
                 };
-                let _token = token;
                 while !stop.load(Ordering::Acquire) {
                     let mut idle = true;
                     while let Ok(s) = samples.pop() {
@@ -218,6 +216,8 @@ pub fn start(
                 let zid = session.zid().to_string();
                 let keys = ["cmd/gains", "cmd/model", "cmd/cycle", "cmd/teach", "cmd/virtual_force", "cycles/*"];
                 let queryables: Vec<_> = keys.iter().filter_map(|k| session.declare_queryable(format!("{prefix}/{k}")).wait().ok()).collect();
+                // Alive only once it can answer: whoever sees the token may ask at once.
+                let _token = session.liveliness().declare_token(format!("{prefix}/alive")).wait();
                 let mut next_id = 1u64;
                 let mut send = |command: BridgeCommand| -> Result<(), String> {
                     let id = next_id;

@@ -1326,13 +1326,27 @@ pub async fn run_ingest(state: AppState, mut rx: mpsc::UnboundedReceiver<Ingest>
                 }
             }
             Ingest::CatchUp { robot } => {
-                let index = state
-                    .robots
-                    .query(&robot, "cycles/index", None)
-                    .await
-                    .ok()
-                    .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-                let Some(index) = index else { continue };
+                // A robot that just appeared may still be opening its queryables: ask a few
+                // times.
+                let mut index = None;
+                for attempt in 0..3 {
+                    if attempt > 0 {
+                        tokio::time::sleep(Duration::from_secs(1)).await;
+                    }
+                    index = state
+                        .robots
+                        .query(&robot, "cycles/index", None)
+                        .await
+                        .ok()
+                        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
+                    if index.is_some() {
+                        break;
+                    }
+                }
+                let Some(index) = index else {
+                    eprintln!("phri-server: robot {robot} did not say which cycles it kept");
+                    continue;
+                };
                 let bridge = index["bridge"].as_str().unwrap_or_default().to_string();
                 for c in index["cycles"].as_array().into_iter().flatten() {
                     if let Some(cycle) = c["cycle"].as_u64()

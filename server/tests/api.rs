@@ -634,11 +634,6 @@ struct FakeBridge {
 impl FakeBridge {
     fn start(t: &T, robot: &str, recordings: Vec<Value>, answer_commands: bool) -> Self {
         let session = t.state.robots.session().clone();
-        let token = session
-            .liveliness()
-            .declare_token(format!("phri/{robot}/alive"))
-            .wait()
-            .unwrap();
         let prefix = format!("phri/{robot}/");
         let queryable = session
             .declare_queryable(format!("phri/{robot}/**"))
@@ -677,6 +672,12 @@ impl FakeBridge {
                     std::thread::sleep(Duration::from_millis(600));
                 }
             })
+            .wait()
+            .unwrap();
+        // Alive once it can answer, as the real bridge.
+        let token = session
+            .liveliness()
+            .declare_token(format!("phri/{robot}/alive"))
             .wait()
             .unwrap();
         FakeBridge {
