@@ -1,5 +1,7 @@
 //! `phri`: the command-line tool of phri, a shared-control server for physical human-robot
-//! interaction. Subcommands train and replay DMPs offline; later ones start the system.
+//! interaction: with no subcommand (`phri up`) it starts the whole system on this machine;
+//! subcommands train and replay DMPs offline, run the paper's experiments in the simulator,
+//! play a KUKA controller, or run the bridge or the server alone.
 
 mod cli;
 mod plot;

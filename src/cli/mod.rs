@@ -3,6 +3,7 @@
 mod dmp;
 mod krc_sim;
 mod sim;
+mod up;
 
 use std::fmt;
 use std::fs;
@@ -17,8 +18,9 @@ use clap::{Parser, Subcommand};
 #[derive(Debug, Parser)]
 #[command(name = "phri", version, about)]
 pub struct Args {
+    /// Without a subcommand: `phri up`.
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -34,11 +36,18 @@ enum Command {
     Bridge(bridge::cli::BridgeArgs),
     /// The server: REST, storage, recording, live stream (as `phri-server`).
     Server(server::cli::ServerArgs),
+    /// The whole system on this machine: server, dashboard, Zenoh router and a simulated
+    /// (or `--backend fri`) robot, with an example model. The default command.
+    Up(up::UpArgs),
 }
 
 /// Runs the parsed command.
 pub fn run(args: Args) -> Result<(), CliError> {
-    match args.command {
+    match args
+        .command
+        .unwrap_or_else(|| Command::Up(up::UpArgs::default()))
+    {
+        Command::Up(args) => up::run(args),
         Command::Dmp(cmd) => dmp::run(cmd),
         Command::Sim(args) => sim::run_cli(args),
         Command::KrcSim(args) => krc_sim::run_cli(args),

@@ -1,0 +1,187 @@
+//! `phri up` (and `phri` with no subcommand): the whole system on one machine. The server
+//! (with its Zenoh router on loopback and the dashboard) and a bridge (the simulated LWR4+,
+//! or `--backend fri`) run as two child processes of this one; a data directory is created
+//! if missing and, when it holds no demonstration yet, seeded with the paper's movement and a
+//! model trained from it, so the first thing to do is press "start cycle".
+//!
+//! Ctrl-C reaches the children too (one process group): the bridge performs its controlled
+//! stop, the server finishes its requests and closes its files; this process waits for both.
+
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use clap::Args;
+
+use super::CliError;
+
+/// Flags of `phri up`.
+#[derive(Debug, Args, Default)]
+pub struct UpArgs {
+    /// HTTP address of the REST API and the dashboard.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub http: Option<SocketAddr>,
+    /// Zenoh endpoint the server's router listens on and the bridge connects to.
+    #[arg(long, default_value = "tcp/127.0.0.1:7447")]
+    pub zenoh: Option<String>,
+    /// Data directory (created if missing): database, runs, token, generated configuration.
+    #[arg(long, default_value = "data")]
+    pub data_dir: Option<PathBuf>,
+    /// `sim` (the simulated LWR4+) or `fri` (the real robot through FRI on UDP 49938).
+    #[arg(long, default_value = "sim")]
+    pub backend: Option<String>,
+    /// Do not seed an empty data directory with the example demonstration and model.
+    #[arg(long)]
+    pub no_example: bool,
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Release);
+}
+
+fn quote(s: &str) -> String {
+    serde_json::to_string(s).unwrap_or_default()
+}
+
+/// Seeds an empty database with the paper's movement (13.7 s from the simulator's home
+/// pose) and a model trained from it with TABLE I's parameters.
+fn seed(data_dir: &Path) -> anyhow::Result<Option<(i64, i64)>> {
+    let db = server::db::Db::open(&data_dir.join("phri.sqlite3"))
+        .map_err(|e| anyhow::anyhow!("database in {}: {e}", data_dir.display()))?;
+    if !db.demonstrations()?.is_empty() {
+        return Ok(None);
+    }
+    let demo = sim::scenario::reference_demonstration(13.7);
+    let info = db.insert_demonstration("example: the paper's movement", "upload", None, &demo)?;
+    let options = control::TrainOptions::default();
+    let model = control::train_and_evaluate(&demo, &options).map_err(|e| anyhow::anyhow!("{e}"))?;
+    let m = db.insert_model(&server::db::NewModel {
+        parent_id: None,
+        demonstration_id: Some(info.id),
+        run_id: None,
+        options: serde_json::json!({}),
+        model: &model,
+    })?;
+    Ok(Some((info.id, m.id)))
+}
+
+/// Runs `phri up`.
+pub fn run(args: UpArgs) -> Result<(), CliError> {
+    let http = args
+        .http
+        .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080)));
+    let zenoh = args.zenoh.unwrap_or_else(|| "tcp/127.0.0.1:7447".into());
+    let data_dir = args.data_dir.unwrap_or_else(|| PathBuf::from("data"));
+    let backend = args.backend.unwrap_or_else(|| "sim".into());
+    if backend != "sim" && backend != "fri" {
+        return Err(CliError::Input(format!(
+            "--backend {backend}: expected sim or fri"
+        )));
+    }
+    std::fs::create_dir_all(&data_dir)
+        .with_context(|| format!("--data-dir {}", data_dir.display()))?;
+    let data_dir = data_dir
+        .canonicalize()
+        .with_context(|| format!("--data-dir {}", data_dir.display()))?;
+    let conf = data_dir.join("up");
+    std::fs::create_dir_all(&conf).with_context(|| conf.display().to_string())?;
+    let server_toml = conf.join("server.toml");
+    let bridge_toml = conf.join("bridge.toml");
+    let server_text = format!(
+        "# Written by `phri up`; config/server.toml documents every key.\n[http]\nlisten = {}\n[storage]\ndata_dir = {}\n[zenoh]\nmode = \"router\"\nlisten = [{}]\n",
+        quote(&http.to_string()),
+        quote(&data_dir.to_string_lossy()),
+        quote(&zenoh),
+    );
+    let bridge_text = format!(
+        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"lwr\"\nbackend = {}\n[zenoh]\nmode = \"peer\"\nconnect = [{}]\nlisten = []\n",
+        quote(&backend),
+        quote(&zenoh),
+    );
+    // Checked by the same code the children use, before anything starts.
+    server::ServerConfig::from_toml(&server_text)
+        .map_err(|e| CliError::Input(format!("--http / --zenoh / --data-dir: {e}")))?;
+    bridge::config::BridgeConfig::from_toml(&bridge_text)
+        .map_err(|e| CliError::Input(format!("--zenoh / --backend: {e}")))?;
+    super::write_atomically(&server_toml, server_text.as_bytes())?;
+    super::write_atomically(&bridge_toml, bridge_text.as_bytes())?;
+
+    let (token, new_token) = server::resolve_token(&server::ServerConfig::default(), &data_dir)?;
+    if !args.no_example
+        && let Some((demo, model)) = seed(&data_dir)?
+    {
+        eprintln!("phri: seeded the data directory: demonstration {demo} and model {model}");
+    }
+
+    // SAFETY: the handler only stores to an atomic.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
+    let exe = std::env::current_exe().context("the phri executable")?;
+    let spawn = |what: &str, config: &Path| -> anyhow::Result<Child> {
+        Command::new(&exe)
+            .arg(what)
+            .arg("--config")
+            .arg(config)
+            .env("PHRI_TOKEN", &token)
+            .spawn()
+            .with_context(|| format!("starting the {what}"))
+    };
+    let mut server = spawn("server", &server_toml)?;
+    let mut bridge = match spawn("bridge", &bridge_toml) {
+        Ok(b) => b,
+        Err(e) => {
+            stop(&mut [&mut server]);
+            return Err(e.into());
+        }
+    };
+    eprintln!(
+        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/?token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  data       {}\nCtrl-C stops everything.",
+        if new_token {
+            ", with a new API token"
+        } else {
+            ""
+        },
+        data_dir.display()
+    );
+    let result = loop {
+        if STOP.load(Ordering::Acquire) {
+            break Ok(());
+        }
+        if let Some(status) = server.try_wait().context("the server")? {
+            break Err(anyhow::anyhow!("the server stopped: {status}"));
+        }
+        if let Some(status) = bridge.try_wait().context("the bridge")? {
+            break Err(anyhow::anyhow!("the bridge stopped: {status}"));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    eprintln!("phri: stopping (the bridge first, with a controlled stop)");
+    stop(&mut [&mut bridge, &mut server]);
+    result.map_err(CliError::Other)
+}
+
+/// SIGTERM to each child in turn (a no-op for one already gone), then waits up to 30 s
+/// each before killing it.
+fn stop(children: &mut [&mut Child]) {
+    for child in children.iter_mut() {
+        if child.try_wait().ok().flatten().is_none() {
+            // SAFETY: a plain kill(2) of our own child.
+            unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+        }
+        let end = Instant::now() + Duration::from_secs(30);
+        while child.try_wait().ok().flatten().is_none() && Instant::now() < end {
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        if child.try_wait().ok().flatten().is_none() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}

@@ -1,0 +1,92 @@
+"""`phri up` as a newcomer runs it (a fresh data directory, the example seeded, Ctrl-C stops
+everything), and the scripting examples of examples/python run against it."""
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+TOKEN = "up-test-token-0123456789"
+
+
+def free_port():
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    p = s.getsockname()[1]
+    s.close()
+    return p
+
+
+def get(url):
+    with urllib.request.urlopen(url, timeout=10) as r:
+        body = r.read()
+        return json.loads(body) if r.headers.get_content_type() == "application/json" else body
+
+
+def wait(what, f, limit=60):
+    end = time.time() + limit
+    while time.time() < end:
+        try:
+            v = f()
+            if v:
+                return v
+        except OSError:
+            pass
+        time.sleep(0.2)
+    raise AssertionError(f"timed out waiting for {what}")
+
+
+def up(data, http, zport):
+    return subprocess.Popen(
+        [os.environ["PHRI"], "up", "--http", f"127.0.0.1:{http}", "--zenoh", f"tcp/127.0.0.1:{zport}",
+         "--data-dir", data],
+        env=dict(os.environ, PHRI_TOKEN=TOKEN), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
+    with tempfile.TemporaryDirectory() as tmp:
+        data = os.path.join(tmp, "data")
+        http, zport = free_port(), free_port()
+        base = f"http://127.0.0.1:{http}"
+        p = up(data, http, zport)
+        try:
+            robots = wait("the robot", lambda: [r for r in get(f"{base}/api/robots") if r["alive"]])
+            assert robots[0]["id"] == "lwr"
+            assert len(get(f"{base}/api/demonstrations")) == 1
+            models = get(f"{base}/api/models")
+            assert len(models) == 1 and models[0]["tau_s"] == 13.7
+            assert b"phri dashboard" in get(f"{base}/")
+
+            sub = subprocess.run(
+                [sys.executable, os.path.join(ROOT, "examples/python/subscribe.py"),
+                 "--connect", f"tcp/127.0.0.1:{zport}", "--count", "5"],
+                capture_output=True, text=True, timeout=60)
+            assert sub.returncode == 0, sub.stderr
+            rows = sub.stdout.strip().splitlines()
+            assert len(rows) == 6 and rows[1].split()[0] == "lwr", sub.stdout
+
+            out = os.path.join(tmp, "run.mcap")
+            flow = subprocess.run(
+                [sys.executable, os.path.join(ROOT, "examples/python/rest_workflow.py"),
+                 "--server", base, "--token", TOKEN, "--out", out],
+                capture_output=True, text=True, timeout=180)
+            assert flow.returncode == 0, flow.stdout + flow.stderr
+            assert "learnt from run" in flow.stdout and os.path.getsize(out) > 1000
+        finally:
+            p.send_signal(signal.SIGINT)
+            code = p.wait(timeout=60)
+        assert code == 0, p.stderr.read()
+        # Started again on the same directory: nothing is seeded twice.
+        p = up(data, http, zport)
+        try:
+            wait("the server", lambda: get(f"{base}/api/health"))
+            assert len(get(f"{base}/api/models")) == 3  # the example, the workflow and its retrained one
+            assert len(get(f"{base}/api/demonstrations")) == 2
+        finally:
+            p.send_signal(signal.SIGINT)
+            assert p.wait(timeout=60) == 0
