@@ -58,3 +58,11 @@ fn errors_name_the_key() {
         assert_eq!(err.lines().count(), 1, "one line: {err}");
     }
 }
+
+#[test]
+fn the_compose_configuration_loads() {
+    let c = BridgeConfig::from_toml(include_str!("../../config/compose/bridge.toml")).unwrap();
+    assert_eq!(c.backend, Backend::Fri);
+    assert_eq!(c.fri.listen.port(), 49938);
+    assert_eq!(c.zenoh.connect, vec!["tcp/127.0.0.1:7447".to_string()]);
+}

@@ -30,3 +30,15 @@ fn errors_name_the_key() {
         assert!(e.contains(key), "{text:?}: {e}");
     }
 }
+
+#[test]
+fn the_compose_configuration_loads() {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/compose/server.toml"
+    ))
+    .unwrap();
+    let c = ServerConfig::from_toml(&text).unwrap();
+    assert_eq!(c.zenoh.connect, vec!["tcp/zenohd:7447".to_string()]);
+    assert!(!c.http.open_reads_on_loopback);
+}

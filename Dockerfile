@@ -1,0 +1,22 @@
+# Multi-stage build of the one `phri` binary (server, bridge, launcher) and the dashboard.
+#   docker compose build        (docker-compose.yml uses this file)
+FROM node:20-bookworm AS dashboard
+WORKDIR /src/dashboard
+COPY dashboard/package.json dashboard/package-lock.json ./
+RUN npm ci --no-audit --no-fund
+COPY dashboard/ ./
+RUN npm run build
+
+FROM rust:1.88-bookworm AS build
+WORKDIR /src
+COPY . .
+RUN cargo build --release --locked -p phri
+
+FROM debian:bookworm-slim
+RUN useradd --system --home /data phri && mkdir -p /data && chown phri /data
+COPY --from=build /src/target/release/phri /usr/local/bin/phri
+COPY --from=dashboard /src/dashboard/dist /opt/phri/dashboard
+COPY config /etc/phri
+USER phri
+ENTRYPOINT ["phri"]
+CMD ["server", "--config", "/etc/phri/compose/server.toml"]
