@@ -50,6 +50,11 @@ pub fn zenoh_config(z: &ZenohSection) -> Result<zenoh::Config, String> {
         z.multicast_scouting.to_string(),
     )?;
     set(&mut c, "scouting/gossip/enabled", "false".into())?;
+    // `state` is 1 kHz telemetry published with congestion control Drop. Zenoh's default
+    // data queue holds two batches (~0.2 s of `state`); sixteen, its maximum, let a
+    // subscriber or router pause for about 1.5 s (a GC pause, a stalled VM) before samples
+    // are dropped, for about 1 MB per link.
+    set(&mut c, "transport/link/tx/queue/size/data", "16".into())?;
     Ok(c)
 }
 

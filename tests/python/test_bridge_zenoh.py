@@ -4,20 +4,13 @@ The bridge binary comes from the PHRI_BRIDGE environment variable (scripts/test 
 """
 import json
 import os
-import socket
 import subprocess
 import tempfile
 import time
 
 import zenoh
 
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
+from helpers import free_port
 
 
 def start_bridge(tmp, robot, port):

@@ -4,24 +4,16 @@ server's router serves a bridge over TLS; the server commands it; a viewer subsc
 reads recordings but its commands are refused; a wrong password does not connect."""
 import json
 import os
-import socket
 import subprocess
 import tempfile
-import time
 import urllib.request
 
 import zenoh
 
+from helpers import free_port, wait
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TOKEN = "secure-test-token-0123456789"
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def rest(method, url, body=None):
@@ -29,19 +21,6 @@ def rest(method, url, body=None):
                                  headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"})
     with urllib.request.urlopen(req, timeout=10) as r:
         return json.loads(r.read())
-
-
-def wait(what, f, limit=60):
-    end = time.time() + limit
-    while time.time() < end:
-        try:
-            v = f()
-            if v:
-                return v
-        except OSError:
-            pass
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def localise(name, tmp, port):

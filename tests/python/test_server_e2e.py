@@ -10,7 +10,6 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -22,15 +21,9 @@ import urllib.request
 from mcap.reader import make_reader
 from websockets.sync.client import connect as ws_connect
 
+from helpers import free_port, wait
+
 TOKEN = "e2e-token-0123456789abcdef"
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 class Api:
@@ -56,19 +49,6 @@ class Api:
 
     def post(self, path, body=None, **kw):
         return self.call("POST", path, body, **kw)
-
-
-def wait(what, f, limit=60.0):
-    end = time.time() + limit
-    while time.time() < end:
-        try:
-            v = f()
-            if v:
-                return v
-        except (urllib.error.URLError, ConnectionError, OSError):
-            pass
-        time.sleep(0.1)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 class System:

@@ -3,42 +3,21 @@ everything), and the scripting examples of examples/python run against it."""
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
-import time
 import urllib.request
+
+from helpers import free_port, wait
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TOKEN = "up-test-token-0123456789"
-
-
-def free_port():
-    s = socket.socket()
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 def get(url):
     with urllib.request.urlopen(url, timeout=10) as r:
         body = r.read()
         return json.loads(body) if r.headers.get_content_type() == "application/json" else body
-
-
-def wait(what, f, limit=60):
-    end = time.time() + limit
-    while time.time() < end:
-        try:
-            v = f()
-            if v:
-                return v
-        except OSError:
-            pass
-        time.sleep(0.2)
-    raise AssertionError(f"timed out waiting for {what}")
 
 
 def up(data, http, zport):
