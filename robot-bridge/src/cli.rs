@@ -36,6 +36,10 @@ pub struct BridgeArgs {
     /// Run without real-time scheduling (no SCHED_FIFO, no mlockall).
     #[arg(long)]
     no_realtime: bool,
+    /// Check the configuration (file, overrides, the controller's ranges, the Zenoh keys),
+    /// print what would run, and exit without opening a socket.
+    #[arg(long)]
+    check: bool,
 }
 
 /// Runs the bridge until SIGINT or SIGTERM.
@@ -80,6 +84,35 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         config.controller,
     )
     .map_err(|e| anyhow::anyhow!("controller.{e}"))?;
+    if args.check {
+        crate::zenoh_io::zenoh_config(&config.zenoh).map_err(|e| anyhow::anyhow!(e))?;
+        let link = match config.backend {
+            Backend::Sim => format!(
+                "the simulated LWR4+ (friction {}, force noise {} N, period {:?})",
+                config.sim.friction, config.sim.force_noise, config.sim.period
+            ),
+            Backend::Fri => format!(
+                "FRI on udp/{} in {} mode",
+                config.fri.listen,
+                match config.fri.mode {
+                    fri::DriveMode::JointTorque => "torque",
+                    fri::DriveMode::CartesianImpedance => "cartesian",
+                }
+            ),
+        };
+        let zenoh = match &config.zenoh.config_file {
+            Some(f) => format!("the Zenoh configuration {f}"),
+            None => format!(
+                "Zenoh {} connecting to {:?}",
+                config.zenoh.mode, config.zenoh.connect
+            ),
+        };
+        println!(
+            "configuration valid: robot `{}` (keys under phri/{}/), {link}, {zenoh}",
+            config.robot, config.robot
+        );
+        return Ok(());
+    }
     let (link, virtual_force): (Box<dyn RobotLink>, _) = match config.backend {
         Backend::Sim => {
             let link = SimLink::new(

@@ -21,10 +21,53 @@ pub struct ServerArgs {
     /// Overrides zenoh.listen (one endpoint, e.g. tcp/0.0.0.0:7447).
     #[arg(long)]
     zenoh_listen: Option<String>,
+    /// Check the configuration and the overrides, print what would run, and exit without
+    /// opening the database or a socket.
+    #[arg(long)]
+    check: bool,
+    #[command(subcommand)]
+    command: Option<ServerCommand>,
+}
+
+/// What the server's command line does besides serving.
+#[derive(Debug, clap::Subcommand)]
+pub enum ServerCommand {
+    /// Prints the OpenAPI document (no server is started, nothing is read).
+    Openapi {
+        /// `json` (the document served at /api/openapi.json) or `markdown` (docs/rest.md).
+        #[arg(long, value_enum, default_value = "json")]
+        format: OpenapiFormat,
+    },
+}
+
+/// How `openapi` prints the document.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum OpenapiFormat {
+    /// The OpenAPI 3.1 JSON document, pretty-printed.
+    Json,
+    /// The REST reference in Markdown.
+    Markdown,
+}
+
+/// The OpenAPI document in `format`, as `openapi` prints it.
+pub fn openapi_text(format: OpenapiFormat) -> String {
+    use utoipa::OpenApi;
+    let doc = crate::api::ApiDoc::openapi();
+    match format {
+        OpenapiFormat::Json => doc.to_pretty_json().unwrap_or_default() + "\n",
+        OpenapiFormat::Markdown => {
+            let value = serde_json::to_value(&doc).unwrap_or_default();
+            crate::reference::markdown(&value)
+        }
+    }
 }
 
 /// Runs the server until SIGINT or SIGTERM, on a runtime of its own.
 pub fn run(args: ServerArgs) -> anyhow::Result<()> {
+    if let Some(ServerCommand::Openapi { format }) = args.command {
+        print!("{}", openapi_text(format));
+        return Ok(());
+    }
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?
@@ -49,6 +92,16 @@ async fn serve(args: ServerArgs) -> anyhow::Result<()> {
     }
     if let Some(z) = args.zenoh_listen {
         config.zenoh.listen = vec![z];
+    }
+    if args.check {
+        println!(
+            "configuration valid: http on {}, data in {}, Zenoh {} listening on {:?}",
+            config.http.listen,
+            config.storage.data_dir.display(),
+            config.zenoh.mode,
+            config.zenoh.listen
+        );
+        return Ok(());
     }
     let server = Server::start(config).await?;
     if server.new_token {

@@ -16,6 +16,7 @@ pub mod config;
 pub mod db;
 pub mod error;
 pub mod record;
+pub mod reference;
 pub mod robots;
 
 use std::net::SocketAddr;

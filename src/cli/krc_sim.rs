@@ -6,6 +6,7 @@
 //! commanded scheme in command mode).
 
 use std::net::{SocketAddr, UdpSocket};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use clap::Args;
@@ -216,8 +217,14 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     let mut buf = [0u8; 2048];
     let mut cycle: u64 = 0;
     let mut last_fall_back: Option<&'static str> = None;
+    // Ctrl-C (or SIGTERM) ends the run after the current period, with the final report.
+    // SAFETY: the handler only stores to an atomic.
+    unsafe {
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+    }
     loop {
-        if args.cycles.is_some_and(|n| cycle >= n) {
+        if STOP.load(Ordering::Acquire) || args.cycles.is_some_and(|n| cycle >= n) {
             break;
         }
         let now = next.duration_since(start);
@@ -331,6 +338,12 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     }
     println!("{}", report(&krc, sent, last_fall_back));
     Ok(())
+}
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::Release);
 }
 
 fn describe(e: &KrcEvent) -> String {

@@ -1,0 +1,384 @@
+"""Every command shown in the documentation is run by a test.
+
+The commands are read from the Markdown itself: each line of a ```sh block, each ```python
+block, and each inline `cargo ...` span of README.md, ARCHITECTURE.md and docs/*.md.
+`test_every_command_shown_is_known_here` fails for a command no test here runs (add it to
+COMMANDS and run it) and for a command of COMMANDS the docs no longer show. The other tests run
+the commands as written, from a scratch directory under target/docs-test (cargo finds the
+workspace from there; `config` is linked in), so their files land there. The few changes are
+named in COMMANDS: a benchmark or latency run is shortened, criterion benchmarks run once each
+(`-- --test`), never their measurement.
+
+scripts/test runs ./scripts/setup first, so `cargo run --release` finds its binaries built.
+"""
+import glob
+import json
+import os
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+from helpers import wait
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+DOCS = ["README.md", "ARCHITECTURE.md"] + sorted(
+    os.path.relpath(p, ROOT) for p in glob.glob(os.path.join(ROOT, "docs", "*.md")))
+
+# Each command the docs show, as they show it, with the test that runs it or what runs it.
+# "shorter": the test runs it with these replacements (a long measurement, shortened).
+COMMANDS = {
+    # README
+    "cargo run --release -- dmp train demo.csv --out model.json": "test_dmp_train_and_rollout",
+    "cargo run --release -- dmp rollout model.json --out rollout.csv": "test_dmp_train_and_rollout",
+    "cargo run --release -- sim --scenario repair --out out/repair": "test_sim_scenarios",
+    "./scripts/setup": "scripts/test",
+    "cargo run --release": "test_up_as_the_readme_says",
+    "cargo run --release -- server --config config/server.toml": "test_server_bridge_and_topics_snippet",
+    "cargo run --release -- bridge --config config/bridge.toml": "test_server_bridge_and_topics_snippet",
+    "./scripts/test": ".ci/run",
+    "cargo bench -p phri-control": "test_benchmarks_run_once",
+    # docs/benchmarks.md
+    "cargo bench -p phri-control --bench control": "test_benchmarks_run_once",
+    "cargo bench -p phri-sim --bench sim": "test_benchmarks_run_once",
+    "cargo bench -p phri-fri --bench fri": "test_benchmarks_run_once",
+    "cargo bench -p phri-server --bench api": "test_benchmarks_run_once",
+    "cargo run --release -p phri-fri --example loopback_latency": "test_latency_examples",
+    "cargo build --release -p phri-bridge --example loop_latency": "test_latency_examples",
+    "./target/release/examples/loop_latency --seconds 60 --bare --load": "test_latency_examples",
+    "./target/release/examples/loop_latency --seconds 60 --load": "test_latency_examples",
+    "./target/release/examples/loop_latency --seconds 60": "test_latency_examples",
+    "cargo build --release && .venv/bin/python scripts/bench_ws_load.py --seconds 30": "test_ws_load_bench",
+    "cd dashboard && PHRI=../target/release/phri node tests/e2e.mjs": "scripts/test",
+    # docs/control.md, docs/reproduction.md
+    "cargo run --release -p phri-control --example smoothing_window": "test_examples_of_the_method",
+    "cargo run --release -p phri-sim --example tau_sensitivity": "test_examples_of_the_method",
+    "cargo run --release -- sim --scenario repair --out out/repair --friction 0": "test_sim_scenarios",
+    # docs/configuration.md
+    "cargo run --release -- bridge --config config/bridge.toml --check": "test_config_checks",
+    "cargo run --release -- server --config config/server.toml --check": "test_config_checks",
+    "cargo run --release -- bridge --config config/compose/bridge.toml --check": "test_config_checks",
+    "cargo run --release -- server --config config/compose/server.toml --check": "test_config_checks",
+    "cargo run --release -- server openapi --format markdown > docs/rest.md": "test_rest_reference_command",
+    # docs/deployment.md
+    "export PHRI_TOKEN=$(openssl rand -hex 24)": "no Docker engine here",
+    "docker compose up --build": "no Docker engine here",
+    # docs/fri.md
+    "cargo install cargo-fuzz --locked": "test_fuzzer",
+    "cd fri && RUSTC_BOOTSTRAP=1 cargo fuzz run decode -- -max_total_time=60": "test_fuzzer",
+    # docs/real-robot.md
+    "cargo run --release -- up --backend fri": "test_up_with_fri_and_krc_sim",
+    "cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose": "test_up_with_fri_and_krc_sim",
+    # docs/topics.md: the Python snippet, by its first line
+    "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
+}
+
+# What the table's non-test entries mean; each is checked where it can be.
+ELSEWHERE = {
+    "scripts/test": "scripts/test runs it verbatim before the Python tests",
+    ".ci/run": ".ci/run runs it on a clean clone",
+    "no Docker engine here": "this machine has no Docker engine and no registry; the compose file "
+                             "is validated against the Compose specification by scripts/test "
+                             "and its configs are loaded by tests/python/test_secure_profile.py",
+}
+
+
+def shown():
+    """(file, line, command) for every command the docs show."""
+    out = []
+    for doc in DOCS:
+        lines = open(os.path.join(ROOT, doc)).read().splitlines()
+        fence = None
+        pending = ""
+        for n, line in enumerate(lines, 1):
+            if line.startswith("```"):
+                if fence is None:
+                    fence = line[3:].strip()
+                    if fence == "python":
+                        out.append((doc, n + 1, "python: " + lines[n].strip()))
+                else:
+                    fence = None
+                continue
+            if fence == "sh":
+                text = re.sub(r"\s+#.*$", "", line).strip()
+                if not text or text.startswith("#"):
+                    continue
+                if text.endswith("\\"):
+                    pending += text[:-1] + " "
+                    continue
+                out.append((doc, n, pending + text))
+                pending = ""
+            elif fence is None:
+                for span in re.findall(r"`([^`]+)`", line):
+                    if span.startswith("cargo ") and " " in span[6:] or span == "cargo run --release":
+                        out.append((doc, n, span))
+    return out
+
+
+def cmd(text):
+    """`text` as the docs show it (failing if they no longer do)."""
+    assert text in {c for _, _, c in shown()}, f"the docs no longer show `{text}`"
+    return text
+
+
+def test_every_command_shown_is_known_here():
+    unknown = [f"{d}:{n}: {c}" for d, n, c in shown() if c not in COMMANDS]
+    assert not unknown, "commands in the docs that no test runs (add them to tests/python/test_docs.py):\n" + "\n".join(unknown)
+    gone = sorted(set(COMMANDS) - {c for _, _, c in shown()})
+    assert not gone, f"commands of tests/python/test_docs.py the docs no longer show: {gone}"
+    tests = {name for name in globals() if name.startswith("test_")}
+    for c, by in COMMANDS.items():
+        assert by in tests or by in ELSEWHERE, f"`{c}`: {by} is neither a test here nor explained"
+
+
+def test_commands_run_elsewhere_are_run_there_verbatim():
+    script = open(os.path.join(ROOT, "scripts/test")).read()
+    for c, by in COMMANDS.items():
+        if by == "scripts/test":
+            assert c in script, f"scripts/test does not run `{c}` as the docs show it"
+    assert "./scripts/test" in open(os.path.join(ROOT, ".ci/run")).read()
+    compose = open(os.path.join(ROOT, "docker-compose.yml")).read()
+    assert "PHRI_TOKEN" in compose
+
+
+# ---------------------------------------------------------------------------------------------
+
+def scratch(name):
+    """A clean directory under target/docs-test, with the repository's config linked in."""
+    d = os.path.join(ROOT, "target", "docs-test", name)
+    shutil.rmtree(d, ignore_errors=True)
+    os.makedirs(d)
+    os.symlink(os.path.join(ROOT, "config"), os.path.join(d, "config"))
+    return d
+
+
+def run(text, cwd, timeout=600, **replace):
+    for old, new in replace.items():
+        assert old in text, (old, text)
+        text = text.replace(old, new)
+    p = subprocess.run(["bash", "-c", text], cwd=cwd, capture_output=True, text=True, timeout=timeout)
+    assert p.returncode == 0, f"`{text}` exited {p.returncode}:\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}"
+    return p.stdout + p.stderr
+
+
+class Started:
+    """A long-running command, started as a terminal would (its own process group) and stopped
+    as Ctrl-C stops it: SIGINT to the group, then a clean exit is expected."""
+
+    def __init__(self, text, cwd, env=None):
+        self.text = text
+        self.log = open(os.path.join(cwd, re.sub(r"\W+", "_", text)[:60] + ".log"), "w+")
+        self.p = subprocess.Popen(["bash", "-c", "exec " + text], cwd=cwd, stdout=self.log,
+                                  stderr=subprocess.STDOUT, start_new_session=True,
+                                  env=dict(os.environ, **(env or {})))
+
+    def output(self):
+        self.log.flush()
+        with open(self.log.name) as f:
+            return f.read()
+
+    def wait_for(self, what, limit=120):
+        def seen():
+            assert self.p.poll() is None, f"`{self.text}` exited {self.p.returncode}:\n{self.output()[-3000:]}"
+            return what in self.output()
+        wait(f"`{what}` from `{self.text}`", seen, limit)
+
+    def stop(self):
+        if self.p.poll() is None:
+            os.killpg(self.p.pid, signal.SIGINT)
+        try:
+            rc = self.p.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            os.killpg(self.p.pid, signal.SIGKILL)
+            self.p.wait()
+            raise AssertionError(f"`{self.text}` did not stop on Ctrl-C:\n{self.output()[-3000:]}")
+        return rc
+
+
+def stop_all(*started):
+    """Stops in order; every one must have exited cleanly."""
+    codes = [s.stop() for s in started]
+    for s, rc in zip(started, codes):
+        assert rc == 0, f"`{s.text}` exited {rc} on Ctrl-C:\n{s.output()[-3000:]}"
+
+
+def ports_free(*ports):
+    for port in ports:
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port)) != 0, (
+                f"port {port} is taken: the documented commands use the default ports")
+
+
+def get(url, token=None):
+    req = urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"} if token else {})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        body = r.read()
+        return json.loads(body) if r.headers.get_content_type() == "application/json" else body
+
+
+def post(url, token, body):
+    req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST", headers={
+        "Authorization": f"Bearer {token}", "Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.loads(r.read() or b"null")
+
+
+# ---------------------------------------------------------------------------------------------
+
+def test_dmp_train_and_rollout():
+    d = scratch("dmp")
+    # A demonstration as the README describes it: t,x,y,z in seconds and metres, 200 Hz.
+    with open(os.path.join(d, "demo.csv"), "w") as f:
+        f.write("t,x,y,z\n")
+        for i in range(401):
+            t = i / 200.0
+            s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5
+            f.write(f"{t},{-0.5 + 0.2 * s},{0.1 * s},{0.5 + 0.05 * s}\n")
+    run(cmd("cargo run --release -- dmp train demo.csv --out model.json"), d)
+    model = json.load(open(os.path.join(d, "model.json")))
+    assert abs(model["tau_s"] - 2.0) < 1e-9, model["tau_s"]
+    run(cmd("cargo run --release -- dmp rollout model.json --out rollout.csv"), d)
+    rows = open(os.path.join(d, "rollout.csv")).read().splitlines()
+    assert rows[0] == "t,x,y,z" and len(rows) >= 2000, rows[:2]
+    last = [float(v) for v in rows[-1].split(",")]
+    assert abs(last[1] - -0.3) < 0.005 and abs(last[2] - 0.1) < 0.005, last
+
+
+def test_sim_scenarios():
+    d = scratch("sim")
+    run(cmd("cargo run --release -- sim --scenario repair --out out/repair"), d)
+    summary = json.load(open(os.path.join(d, "out/repair/summary.json")))
+    run(cmd("cargo run --release -- sim --scenario repair --out out/repair --friction 0"), d)
+    frictionless = json.load(open(os.path.join(d, "out/repair/summary.json")))
+    assert summary != frictionless
+    assert glob.glob(os.path.join(d, "out/repair/*.png")), os.listdir(os.path.join(d, "out/repair"))
+
+
+def test_config_checks():
+    d = scratch("config")
+    for text in ["cargo run --release -- bridge --config config/bridge.toml --check",
+                 "cargo run --release -- server --config config/server.toml --check",
+                 "cargo run --release -- bridge --config config/compose/bridge.toml --check",
+                 "cargo run --release -- server --config config/compose/server.toml --check"]:
+        assert "configuration valid" in run(cmd(text), d)
+    # A broken file is refused with the key named, and nothing starts.
+    with open(os.path.join(d, "bad.toml"), "w") as f:
+        f.write("[controller.stiffness]\nk_max = -1\n")
+    p = subprocess.run(["bash", "-c", "cargo run --release -- bridge --config bad.toml --check"],
+                       cwd=d, capture_output=True, text=True, timeout=300)
+    assert p.returncode != 0 and "k_max" in p.stderr, p.stderr
+
+
+def test_rest_reference_command():
+    d = scratch("rest")
+    os.makedirs(os.path.join(d, "docs"))
+    run(cmd("cargo run --release -- server openapi --format markdown > docs/rest.md"), d)
+    assert open(os.path.join(d, "docs/rest.md")).read() == open(os.path.join(ROOT, "docs/rest.md")).read()
+
+
+def test_up_as_the_readme_says():
+    d = scratch("up")
+    ports_free(8080, 7447)
+    up = Started(cmd("cargo run --release"), d)
+    try:
+        up.wait_for("http://127.0.0.1:8080")
+        robots = wait("the robot", lambda: [r for r in get("http://127.0.0.1:8080/api/robots") if r["alive"]])
+        assert robots[0]["id"] == "lwr"
+        assert b"phri dashboard" in get("http://127.0.0.1:8080/")
+        token = open(os.path.join(d, "data", "token")).read().strip()
+        assert token in up.output(), "the token is printed"
+    finally:
+        stop_all(up)
+    assert os.path.exists(os.path.join(d, "data", "phri.sqlite3"))
+
+
+def test_server_bridge_and_topics_snippet():
+    d = scratch("server")
+    ports_free(8080, 7447)
+    server = Started(cmd("cargo run --release -- server --config config/server.toml"), d)
+    bridge = None
+    try:
+        server.wait_for("phri-server: http://127.0.0.1:8080")
+        bridge = Started(cmd("cargo run --release -- bridge --config config/bridge.toml"), d)
+        wait("the robot", lambda: [r for r in get("http://127.0.0.1:8080/api/robots") if r["alive"]])
+        # docs/topics.md's Python snippet, as shown, with the venv's eclipse-zenoh.
+        text = open(os.path.join(ROOT, "docs/topics.md")).read()
+        snippet = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+        assert snippet.startswith(cmd("python: import json, zenoh")[len("python: "):])
+        p = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        lines = p.stdout.strip().splitlines()
+        assert len(lines) == 1001, len(lines)
+        k, tau, tank = (float(v) for v in lines[0].split())
+        assert k >= 0 and tau >= 0 and tank >= 0  # idle, no model yet: tau is 0
+        assert json.loads(lines[-1])["stiffness"]["k_max"] == 2000.0
+    finally:
+        stop_all(*([bridge] if bridge else []), server)
+    assert "controlled stop" in bridge.output()
+
+
+def test_up_with_fri_and_krc_sim():
+    d = scratch("up-fri")
+    ports_free(8080, 7447)
+    up = Started(cmd("cargo run --release -- up --backend fri"), d, env={"PHRI_TOKEN": "docs-test-token-0123456789"})
+    krc = None
+    try:
+        up.wait_for("http://127.0.0.1:8080")
+        krc = Started(cmd("cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose"), d)
+        base = "http://127.0.0.1:8080/api"
+        wait("the robot over FRI", lambda: [r for r in get(f"{base}/robots") if r["alive"] and r["mode"] == "idle"])
+        model = get(f"{base}/models")[0]
+        post(f"{base}/robots/lwr/cycles", "docs-test-token-0123456789", {"model_id": model["id"]})
+        wait("the cycle running over FRI", lambda: get(f"{base}/robots/lwr")["mode"] == "running", limit=120)
+        # Over FRI the KRC has the last word: on this shared machine a stall of the host can make
+        # it fall back to monitor mode, which ends the cycle early; either way the run is kept.
+        run_ = wait("the cycle's run", lambda: get(f"{base}/runs"), limit=300)[0]
+        assert run_["model_id"] == model["id"] and run_["samples"] > 1000, run_
+    finally:
+        stop_all(*([krc] if krc else []), up)
+
+
+def test_benchmarks_run_once():
+    d = scratch("bench")
+    for text in ["cargo bench -p phri-control --bench control", "cargo bench -p phri-sim --bench sim",
+                 "cargo bench -p phri-fri --bench fri", "cargo bench -p phri-server --bench api"]:
+        out = run(cmd(text) + " -- --test", d, timeout=1200)
+        assert "Success" in out or "Testing" in out, out[-2000:]
+    cmd("cargo bench -p phri-control")  # README's short form of the first
+
+
+def test_latency_examples():
+    d = scratch("latency")
+    out = run(cmd("cargo run --release -p phri-fri --example loopback_latency"), d)
+    assert "p99" in out, out
+    run(cmd("cargo build --release -p phri-bridge --example loop_latency"), d)
+    for text in ["./target/release/examples/loop_latency --seconds 60 --bare --load",
+                 "./target/release/examples/loop_latency --seconds 60 --load",
+                 "./target/release/examples/loop_latency --seconds 60"]:
+        out = run(cmd(text), ROOT, **{"--seconds 60": "--seconds 2"})
+        assert "p99" in out, out
+
+
+def test_ws_load_bench():
+    out = run(cmd("cargo build --release && .venv/bin/python scripts/bench_ws_load.py --seconds 30"), ROOT,
+              **{"--seconds 30": "--seconds 3", ".venv/bin/python": sys.executable})
+    messages = [int(m) for m in re.findall(r'"stream_messages": (\d+)', out)]
+    assert len(messages) == 2 and messages[0] == 0 and messages[1] > 0, out[-2000:]
+
+
+def test_examples_of_the_method():
+    d = scratch("method")
+    assert run(cmd("cargo run --release -p phri-control --example smoothing_window"), d)
+    assert run(cmd("cargo run --release -p phri-sim --example tau_sensitivity"), d)
+
+
+def test_fuzzer():
+    d = scratch("fuzz")
+    run(cmd("cargo install cargo-fuzz --locked"), d, timeout=1800)
+    out = run(cmd("cd fri && RUSTC_BOOTSTRAP=1 cargo fuzz run decode -- -max_total_time=60"), ROOT,
+              timeout=1800, **{"-max_total_time=60": "-max_total_time=10"})
+    assert "Done" in out, out[-2000:]
