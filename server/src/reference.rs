@@ -37,7 +37,7 @@ pub fn markdown(doc: &Value) -> String {
             "| {} | [`{}`](#{}) | {} | {} |",
             op.method.to_uppercase(),
             op.path,
-            anchor(&op.method, &op.path),
+            anchor(op.method, op.path),
             cell(op.value["summary"].as_str().unwrap_or("")),
             if needs_token(op.value) { "yes" } else { "no" }
         );
