@@ -41,22 +41,22 @@ COMMANDS = {
     "cargo run --release -- server --config config/server.toml": "test_server_bridge_and_topics_snippet",
     "cargo run --release -- bridge --config config/bridge.toml": "test_server_bridge_and_topics_snippet",
     "./scripts/test": ".ci/run",
-    "cargo bench -p phri-control": "test_benchmarks_run_once",
+    "cargo bench --workspace": "test_benchmarks_run_once",
     # docs/benchmarks.md
-    "cargo bench -p phri-control --bench control": "test_benchmarks_run_once",
-    "cargo bench -p phri-sim --bench sim": "test_benchmarks_run_once",
-    "cargo bench -p phri-fri --bench fri": "test_benchmarks_run_once",
-    "cargo bench -p phri-server --bench api": "test_benchmarks_run_once",
-    "cargo run --release -p phri-fri --example loopback_latency": "test_latency_examples",
-    "cargo build --release -p phri-bridge --example loop_latency": "test_latency_examples",
+    "cargo bench --workspace --bench control": "test_benchmarks_run_once",
+    "cargo bench --workspace --bench sim": "test_benchmarks_run_once",
+    "cargo bench --workspace --bench fri": "test_benchmarks_run_once",
+    "cargo bench --workspace --bench api": "test_benchmarks_run_once",
+    "cargo build --release --workspace --examples && ./target/release/examples/loopback_latency": "test_latency_examples",
+    "cargo build --release --workspace --examples": "test_latency_examples",
     "./target/release/examples/loop_latency --seconds 60 --bare --load": "test_latency_examples",
     "./target/release/examples/loop_latency --seconds 60 --load": "test_latency_examples",
     "./target/release/examples/loop_latency --seconds 60": "test_latency_examples",
     "cargo build --release && .venv/bin/python scripts/bench_ws_load.py --seconds 30": "test_ws_load_bench",
     "cd dashboard && PHRI=../target/release/phri node tests/e2e.mjs": "scripts/test",
     # docs/control.md, docs/reproduction.md
-    "cargo run --release -p phri-control --example smoothing_window": "test_examples_of_the_method",
-    "cargo run --release -p phri-sim --example tau_sensitivity": "test_examples_of_the_method",
+    "cargo build --release --workspace --examples && ./target/release/examples/smoothing_window": "test_examples_of_the_method",
+    "cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity": "test_examples_of_the_method",
     "cargo run --release -- sim --scenario repair --out out/repair --friction 0": "test_sim_scenarios",
     # docs/configuration.md
     "cargo run --release -- bridge --config config/bridge.toml --check": "test_config_checks",
@@ -344,18 +344,21 @@ def test_up_with_fri_and_krc_sim():
 
 def test_benchmarks_run_once():
     d = scratch("bench")
-    for text in ["cargo bench -p phri-control --bench control", "cargo bench -p phri-sim --bench sim",
-                 "cargo bench -p phri-fri --bench fri", "cargo bench -p phri-server --bench api"]:
+    # `-- --test`: criterion runs each benchmark once, to check it works, and measures nothing.
+    out = run(cmd("cargo bench --workspace") + " -- --test", ROOT, timeout=1800)
+    for name in ["control_tick", "sim_step_lwr4", "fri_decode_encode", "post_models_13_7s_n110"]:
+        assert f"Testing {name}" in out, (name, out[-3000:])
+    for text in ["cargo bench --workspace --bench control", "cargo bench --workspace --bench sim",
+                 "cargo bench --workspace --bench fri", "cargo bench --workspace --bench api"]:
         out = run(cmd(text) + " -- --test", d, timeout=1200)
-        assert "Success" in out or "Testing" in out, out[-2000:]
-    cmd("cargo bench -p phri-control")  # README's short form of the first
+        assert "Success" in out, out[-2000:]
 
 
 def test_latency_examples():
     d = scratch("latency")
-    out = run(cmd("cargo run --release -p phri-fri --example loopback_latency"), d)
+    run(cmd("cargo build --release --workspace --examples"), d, timeout=1800)
+    out = run(cmd("cargo build --release --workspace --examples && ./target/release/examples/loopback_latency"), ROOT)
     assert "p99" in out, out
-    run(cmd("cargo build --release -p phri-bridge --example loop_latency"), d)
     for text in ["./target/release/examples/loop_latency --seconds 60 --bare --load",
                  "./target/release/examples/loop_latency --seconds 60 --load",
                  "./target/release/examples/loop_latency --seconds 60"]:
@@ -371,9 +374,9 @@ def test_ws_load_bench():
 
 
 def test_examples_of_the_method():
-    d = scratch("method")
-    assert run(cmd("cargo run --release -p phri-control --example smoothing_window"), d)
-    assert run(cmd("cargo run --release -p phri-sim --example tau_sensitivity"), d)
+    for text in ["cargo build --release --workspace --examples && ./target/release/examples/smoothing_window",
+                 "cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity"]:
+        assert run(cmd(text), ROOT).strip()
 
 
 def test_fuzzer():
