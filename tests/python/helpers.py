@@ -1,6 +1,8 @@
-"""What the Python tests share: free ports and waiting for a condition."""
+"""What the Python tests share: free ports, waiting for a condition, plain REST calls."""
+import json
 import socket
 import time
+import urllib.request
 
 
 def free_port():
@@ -24,3 +26,19 @@ def wait(what, f, limit=60.0):
             pass
         time.sleep(0.1)
     raise AssertionError(f"timed out waiting for {what}")
+
+
+def get(url, token=None):
+    """GET `url`: the decoded JSON, or the raw bytes of another content type."""
+    req = urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"} if token else {})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        body = r.read()
+        return json.loads(body) if r.headers.get_content_type() == "application/json" else body
+
+
+def post(url, token, body):
+    """POST `body` as JSON with the bearer token; the decoded answer (None if empty)."""
+    req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST", headers={
+        "Authorization": f"Bearer {token}", "Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.loads(r.read() or b"null")

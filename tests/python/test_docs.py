@@ -5,7 +5,7 @@ block, and each inline `cargo ...` span of README.md, ARCHITECTURE.md and docs/*
 `test_every_command_shown_is_known_here` fails for a command no test here runs (add it to
 COMMANDS and run it) and for a command of COMMANDS the docs no longer show. The other tests run
 the commands as written, from a scratch directory under target/docs-test (cargo finds the
-workspace from there; `config` is linked in), so their files land there. The few changes are
+workspace from there; `config` and `examples` are linked in), so their files land there. The few changes are
 named in COMMANDS: a benchmark or latency run is shortened, criterion benchmarks run once each
 (`-- --test`), never their measurement.
 
@@ -20,10 +20,8 @@ import signal
 import socket
 import subprocess
 import sys
-import time
-import urllib.request
 
-from helpers import wait
+from helpers import get, post, wait
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DOCS = ["README.md", "ARCHITECTURE.md"] + sorted(
@@ -33,7 +31,7 @@ DOCS = ["README.md", "ARCHITECTURE.md"] + sorted(
 # "shorter": the test runs it with these replacements (a long measurement, shortened).
 COMMANDS = {
     # README
-    "cargo run --release -- dmp train demo.csv --out model.json": "test_dmp_train_and_rollout",
+    "cargo run --release -- dmp train examples/data/paper_movement.csv --out model.json": "test_dmp_train_and_rollout",
     "cargo run --release -- dmp rollout model.json --out rollout.csv": "test_dmp_train_and_rollout",
     "cargo run --release -- sim --scenario repair --out out/repair": "test_sim_scenarios",
     "./scripts/setup": "scripts/test",
@@ -148,11 +146,13 @@ def test_commands_run_elsewhere_are_run_there_verbatim():
 # ---------------------------------------------------------------------------------------------
 
 def scratch(name):
-    """A clean directory under target/docs-test, with the repository's config linked in."""
+    """A clean directory under target/docs-test, with the repository's config/ and examples/
+    linked in."""
     d = os.path.join(ROOT, "target", "docs-test", name)
     shutil.rmtree(d, ignore_errors=True)
     os.makedirs(d)
-    os.symlink(os.path.join(ROOT, "config"), os.path.join(d, "config"))
+    for shared in ("config", "examples"):
+        os.symlink(os.path.join(ROOT, shared), os.path.join(d, shared))
     return d
 
 
@@ -213,39 +213,19 @@ def ports_free(*ports):
                 f"port {port} is taken: the documented commands use the default ports")
 
 
-def get(url, token=None):
-    req = urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"} if token else {})
-    with urllib.request.urlopen(req, timeout=10) as r:
-        body = r.read()
-        return json.loads(body) if r.headers.get_content_type() == "application/json" else body
-
-
-def post(url, token, body):
-    req = urllib.request.Request(url, data=json.dumps(body).encode(), method="POST", headers={
-        "Authorization": f"Bearer {token}", "Content-Type": "application/json"})
-    with urllib.request.urlopen(req, timeout=10) as r:
-        return json.loads(r.read() or b"null")
-
-
 # ---------------------------------------------------------------------------------------------
 
 def test_dmp_train_and_rollout():
     d = scratch("dmp")
-    # A demonstration as the README describes it: t,x,y,z in seconds and metres, 200 Hz.
-    with open(os.path.join(d, "demo.csv"), "w") as f:
-        f.write("t,x,y,z\n")
-        for i in range(401):
-            t = i / 200.0
-            s = 10 * (t / 2) ** 3 - 15 * (t / 2) ** 4 + 6 * (t / 2) ** 5
-            f.write(f"{t},{-0.5 + 0.2 * s},{0.1 * s},{0.5 + 0.05 * s}\n")
-    run(cmd("cargo run --release -- dmp train demo.csv --out model.json"), d)
+    run(cmd("cargo run --release -- dmp train examples/data/paper_movement.csv --out model.json"), d)
     model = json.load(open(os.path.join(d, "model.json")))
-    assert abs(model["tau_s"] - 2.0) < 1e-9, model["tau_s"]
+    assert model["tau_s"] == 13.7, model["tau_s"]
     run(cmd("cargo run --release -- dmp rollout model.json --out rollout.csv"), d)
     rows = open(os.path.join(d, "rollout.csv")).read().splitlines()
-    assert rows[0] == "t,x,y,z" and len(rows) >= 2000, rows[:2]
+    assert rows[0] == "t,x,y,z" and len(rows) == 13702, (rows[:2], len(rows))
+    # The movement's end: 0.1 m along x and 0.3 m along y from its start.
     last = [float(v) for v in rows[-1].split(",")]
-    assert abs(last[1] - -0.3) < 0.005 and abs(last[2] - 0.1) < 0.005, last
+    assert abs(last[1] - -0.513819) < 0.002 and abs(last[2] - 0.3) < 0.002, last
 
 
 def test_sim_scenarios():

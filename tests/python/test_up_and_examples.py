@@ -1,23 +1,15 @@
 """`phri up` as a newcomer runs it (a fresh data directory, the example seeded, Ctrl-C stops
 everything), and the scripting examples of examples/python run against it."""
-import json
 import os
 import signal
 import subprocess
 import sys
 import tempfile
-import urllib.request
 
-from helpers import free_port, wait
+from helpers import free_port, get, wait
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TOKEN = "up-test-token-0123456789"
-
-
-def get(url):
-    with urllib.request.urlopen(url, timeout=10) as r:
-        body = r.read()
-        return json.loads(body) if r.headers.get_content_type() == "application/json" else body
 
 
 def up(data, http, zport):
