@@ -59,7 +59,10 @@ def test_tls_passwords_and_access_control():
             procs.append(subprocess.Popen([os.environ["PHRI"], "bridge", "--config", f"{tmp}/bridge.toml"],
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
             # The bridge reached the router over TLS as "bridge"; the server commands it.
-            wait("the robot over TLS", lambda: rest("GET", f"{base}/robots/{robot}").get("state"))
+            # Alive (its liveliness token, declared once its queryables answer), not only
+            # publishing: state flows a moment before the bridge takes commands.
+            wait("the robot over TLS", lambda: (lambda r: r["alive"] and r.get("state"))(
+                rest("GET", f"{base}/robots/{robot}")))
             gains = rest("GET", f"{base}/robots/{robot}/gains")
             gains["stiffness"]["k_max"] = 1800.0
             assert rest("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1800.0
