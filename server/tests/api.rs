@@ -123,6 +123,11 @@ async fn get(t: &T, uri: &str) -> Answer {
     call(t, "GET", uri, None, Body::empty()).await
 }
 
+/// A GET without a token from `from`.
+async fn get_from(t: &T, from: [u8; 4], uri: &str) -> Answer {
+    call_from(t, from, "GET", uri, None, Body::empty(), None).await
+}
+
 async fn post_json(t: &T, uri: &str, v: Value) -> Answer {
     call(t, "POST", uri, Some("application/json"), v.to_string()).await
 }
@@ -152,28 +157,10 @@ async fn upload(t: &T, seconds: f64) -> i64 {
 #[tokio::test(flavor = "multi_thread")]
 async fn health_openapi_and_docs_are_open() {
     let t = setup().await;
-    let a = call_from(
-        &t,
-        [10, 0, 0, 9],
-        "GET",
-        "/api/health",
-        None,
-        Body::empty(),
-        None,
-    )
-    .await;
+    let a = get_from(&t, [10, 0, 0, 9], "/api/health").await;
     assert_eq!(a.status, StatusCode::OK);
     assert_eq!(a.json()["status"], "ok");
-    let a = call_from(
-        &t,
-        [10, 0, 0, 9],
-        "GET",
-        "/api/openapi.json",
-        None,
-        Body::empty(),
-        None,
-    )
-    .await;
+    let a = get_from(&t, [10, 0, 0, 9], "/api/openapi.json").await;
     assert_eq!(a.status, StatusCode::OK);
     let doc = a.json();
     assert!(doc["openapi"].as_str().unwrap().starts_with("3.1"));
@@ -226,27 +213,9 @@ async fn mutations_need_the_token_and_reads_need_it_off_loopback() {
     )
     .await;
     assert_eq!(a.status, StatusCode::UNAUTHORIZED);
-    let a = call_from(
-        &t,
-        [127, 0, 0, 1],
-        "GET",
-        "/api/demonstrations",
-        None,
-        Body::empty(),
-        None,
-    )
-    .await;
+    let a = get_from(&t, [127, 0, 0, 1], "/api/demonstrations").await;
     assert_eq!(a.status, StatusCode::OK, "open read on loopback");
-    let a = call_from(
-        &t,
-        [10, 1, 2, 3],
-        "GET",
-        "/api/demonstrations",
-        None,
-        Body::empty(),
-        None,
-    )
-    .await;
+    let a = get_from(&t, [10, 1, 2, 3], "/api/demonstrations").await;
     assert_eq!(
         a.status,
         StatusCode::UNAUTHORIZED,
@@ -263,14 +232,10 @@ async fn mutations_need_the_token_and_reads_need_it_off_loopback() {
     )
     .await;
     assert_eq!(a.status, StatusCode::OK);
-    let a = call_from(
+    let a = get_from(
         &t,
         [10, 1, 2, 3],
-        "GET",
         &format!("/api/demonstrations?access_token={TOKEN}"),
-        None,
-        Body::empty(),
-        None,
     )
     .await;
     assert_eq!(
