@@ -125,7 +125,7 @@ pub struct ControlOutput {
     pub phase: f64,
     /// Duration tau of (5). Unit: s.
     pub tau: f64,
-    /// Its rate `tau_dot`. Unit: s/s.
+    /// Its rate over this period, `(tau(t + dt) - tau(t)) / dt`. Unit: s/s.
     pub tau_dot: f64,
     /// `xi` of (6).
     pub xi: f64,
@@ -153,9 +153,9 @@ pub struct ControlOutput {
 ///
 /// Order within [`Controller::step`] for measurements at time t:
 /// 1. reference `y(t)`, `y_dot(t)` from the DMP state; `p~ = p - y`;
-/// 2. `xi` (6) and `tau_dot` (5); `y_ddot` with its tau_dot term;
+/// 2. `xi` (6) and the implicit step of tau (5); `y_ddot` with its tau_dot term;
 /// 3. conditioned force; tank switches and flow with `k(t)`; `u_c` (16); `F_c` (10);
-/// 4. advance k (13), tau (5) and the DMP to t + dt.
+/// 4. advance k (13) and the DMP to t + dt with the new tau.
 ///
 /// The output's reference is the one the command was computed against, `y(t)`.
 #[derive(Debug, Clone)]
@@ -284,15 +284,21 @@ impl Controller {
         let r0 = self.dmp.reference(tau, 0.0);
         let e = input.p - r0.y;
         let e_dot = input.v - r0.y_dot;
-        let xi = self.timing.xi(&e, &r0.y_dot);
-        let tau_dot = self.timing.rate(xi);
-        let reference = self.dmp.reference(tau, tau_dot);
 
         let f_cond = self.filter.step(&input.f_ext, dt);
         let k = self.stiffness.k();
         let damping = self.params.impedance.damping();
         let damping_power = e_dot.dot(&damping.component_mul(&e_dot));
         let flow = self.tank.step(damping_power, k * e.dot(&e_dot), dt);
+
+        // (6) with y_dot = z / tau, and the step of (5) (control/src/duration.rs).
+        let advance = self
+            .timing
+            .advance(&e, &input.v, &self.dmp.velocity_state(), flow.beta, dt);
+        let tau_next = advance.tau;
+        let xi = self.timing.xi_at(advance.coupling, tau);
+        let tau_dot = (tau_next - tau) / dt;
+        let reference = self.dmp.reference(tau, tau_dot);
         let u_c = -e * (flow.beta * k);
         // The feedforward uses the DMP's acceleration at the current tau (`r0`), not the
         // output's `y_ddot`: its tau_dot term is the reference reacting to the robot through
@@ -304,9 +310,10 @@ impl Controller {
 
         let e_norm = e.norm();
         self.stiffness.step(f_cond.norm(), e_norm, dt);
-        let tau_next = self.timing.step(xi, dt);
+        // Over the period tau moved from `tau` to `tau_next`: the DMP integrates with the
+        // constant tau that scales time as tau's path did.
         self.dmp
-            .advance(tau_next, self.timing.phase_rate(e_norm), dt);
+            .advance(advance.tau_effective, self.timing.phase_rate(e_norm), dt);
         self.last = reference;
 
         let a_x = self.dmp.model().params().a_x;

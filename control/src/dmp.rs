@@ -356,6 +356,11 @@ impl Dmp {
         (self.model.goal - y) * (p.a_z * p.b_z) - z * p.a_z + f
     }
 
+    /// The velocity state `z = tau y_dot` of (1), m.
+    pub fn velocity_state(&self) -> Vec3 {
+        self.z
+    }
+
     /// The reference at the current state for duration `tau` and its rate `tau_dot`
     /// (eq. (1) solved for the derivatives; the `tau_dot` term makes `y_ddot` consistent
     /// while tau varies).

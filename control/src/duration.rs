@@ -5,12 +5,35 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Range, check, check_less};
 use crate::{ParamError, Vec3};
 
+/// What one period of the duration law gives the rest of the controller.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Advance {
+    /// tau at the period's end, s.
+    pub tau: f64,
+    /// The constant tau that advances the DMP as far as tau's path over the period did:
+    /// `dt / integral(1 / tau)` (trapezoid over the sub-steps), s.
+    pub tau_effective: f64,
+    /// The coupling `c` at the period's start (for xi of (6)), s.
+    pub coupling: f64,
+}
+
+/// Implicit steps per control period of the literal law (see [`DurationAdapter::advance`]).
+pub const TAU_SUBSTEPS: usize = 8;
+
 /// Which timing law drives the DMP's evolution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum TimingLaw {
-    /// The paper's duration adaptation, eqs. (5)-(6). The default.
+    /// The default. Eqs. (5)-(6) with two changes (docs/control.md): the along-path error
+    /// enters only beyond a band that residual friction and tracking lag explain
+    /// (`timing.lag_band`), and xi measures it against the DMP's speed at the demonstrated
+    /// timing, `z / tau_s`, instead of its current speed `z / tau`. Without a person tau
+    /// stays at tau_s on an arm that lags its reference; a person who leads drives
+    /// `tau_s / tau = xi`; a person who holds the arm stops the phase (xi <= 0).
     #[default]
+    Robust,
+    /// The paper's duration adaptation, eqs. (5)-(6), literally: every along-path error,
+    /// whoever caused it, changes tau.
     Synchronized,
     /// The classic baseline of section III.A: constant `tau = tau_s` and the phase-stopping
     /// canonical system `tau x_dot = -a_x x / (1 + n_x |p - y|)`.
@@ -19,12 +42,37 @@ pub enum TimingLaw {
     Fixed,
 }
 
+impl TimingLaw {
+    /// Every law, in documentation order.
+    pub const ALL: [TimingLaw; 4] = [
+        TimingLaw::Robust,
+        TimingLaw::Synchronized,
+        TimingLaw::PhaseStopping,
+        TimingLaw::Fixed,
+    ];
+
+    /// The name used in configuration files and on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            TimingLaw::Robust => "robust",
+            TimingLaw::Synchronized => "synchronized",
+            TimingLaw::PhaseStopping => "phase_stopping",
+            TimingLaw::Fixed => "fixed",
+        }
+    }
+
+    /// Whether this law adapts tau (eq. (5)).
+    pub fn adapts_tau(self) -> bool {
+        matches!(self, TimingLaw::Robust | TimingLaw::Synchronized)
+    }
+}
+
 /// Parameters of the timing law. Defaults: TABLE I, plus the guards the paper leaves
-/// implicit.
+/// implicit and the band of the robust law.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TimingParams {
-    /// Which law. Default `synchronized`.
+    /// Which law. Default `robust`.
     pub law: TimingLaw,
     /// `a_tau` of eq. (5). Unit: 1/s. Range (0, 1e5]. Default 800.
     pub a_tau: f64,
@@ -32,11 +80,19 @@ pub struct TimingParams {
     pub n_y: f64,
     /// `epsilon` of eq. (5). Unit: 1. Range (0, 1e-3]. Default 1e-6.
     pub eps: f64,
+    /// Half-width of the along-path band the `robust` law ignores: the lead or lag of the
+    /// arm along its reference that nobody's intent explains (residual joint friction,
+    /// unmodelled inertia). Unit: m. Range [0, 0.05]. Default 0.003: the largest lag the
+    /// simulated LWR4+ shows at full stiffness with 10 % of the identified joint friction
+    /// (specs/lwr4.md 2.5), 2.3 mm, with margin (docs/control.md).
+    pub lag_band: f64,
     /// Guard: tau never falls below `tau_min_ratio * tau_s` (the DMP runs at most
     /// `1 / tau_min_ratio` times faster than demonstrated). Unit: 1. Range (0, 1). Default 0.1.
     pub tau_min_ratio: f64,
     /// Guard: tau never exceeds `tau_max_ratio * tau_s`. Unit: 1. Range (1, 1e9]. Default 1e4
-    /// (the phase then advances 10^4 times slower: stopped for any practical purpose).
+    /// (the phase then advances 10^4 times slower: stopped for any practical purpose). A
+    /// guard against runaway values only: no figure relies on it (the discrete law is
+    /// stable without it).
     pub tau_max_ratio: f64,
     /// `n_x` of the phase-stopping canonical system (used only by `phase_stopping`).
     /// Unit: 1/m. Range [0, 1e6]. Default 100 (1 cm of error halves the phase speed).
@@ -46,10 +102,11 @@ pub struct TimingParams {
 impl Default for TimingParams {
     fn default() -> Self {
         Self {
-            law: TimingLaw::Synchronized,
+            law: TimingLaw::Robust,
             a_tau: 800.0,
             n_y: 1e5,
             eps: 1e-6,
+            lag_band: 3e-3,
             tau_min_ratio: 0.1,
             tau_max_ratio: 1e4,
             n_x: 100.0,
@@ -63,6 +120,7 @@ impl TimingParams {
         check("timing.a_tau", self.a_tau, Range::open_closed(0.0, 1e5))?;
         check("timing.n_y", self.n_y, Range::closed(0.0, 1e9))?;
         check("timing.eps", self.eps, Range::open_closed(0.0, 1e-3))?;
+        check("timing.lag_band", self.lag_band, Range::closed(0.0, 0.05))?;
         check(
             "timing.tau_min_ratio",
             self.tau_min_ratio,
@@ -86,25 +144,37 @@ impl TimingParams {
 /// The duration adaptation law of eqs. (5)-(6):
 ///
 /// ```text
-/// xi      = 1 + n_y (p - y)^T y_dot                          (6)
-/// tau_dot = a_tau (tau_s / (xi + eps) - tau)   if xi > 0     (5)
+/// xi      = 1 + n_y (p - y)^T y_dot,   y_dot = z / tau           (6)
+/// tau_dot = a_tau (tau_s / (xi + eps) - tau)   if xi > 0         (5)
 ///           a_tau (tau_s / eps        - tau)   otherwise
 /// tau(0)  = tau_s
 /// ```
 ///
-/// Discretization: over one period the target `tau*` of (5) is held, and tau moves
-/// towards it exactly, `tau <- tau* + (tau - tau*) exp(-a_tau dt)`. Unlike forward Euler
-/// (unstable for `a_tau dt > 2`, and at TABLE I's `a_tau = 800` already 0.8 at 1 kHz) this
-/// never overshoots.
+/// Write `c = n_y (p - y)^T z` (s): then `xi = 1 + c / tau` depends on tau itself. The
+/// `robust` law replaces `(p - y)^T z` by its part beyond the band,
+/// `sign(e^T z) max(|e^T z| - lag_band |z|, 0)` (the along-path error less `lag_band`),
+/// and uses `xi = 1 + c / tau_s`, which does not depend on tau: its exponential step
+/// `tau' = T + (tau - T) exp(-a_tau dt)` is exact.
+///
+/// Discretization of the literal law (docs/control.md derives it): over one period `e`
+/// and `z` are held and tau solves the implicit exponential step
+/// `tau' = E tau + (1 - E) T(tau')` with `E = exp(-a_tau dt)` and `T` the target of (5)
+/// evaluated at the *new* tau. With `xi(tau') = 1 + c / tau'` this is a quadratic in tau'
+/// whose larger root is the answer, in closed form. Its linearisation about the
+/// equilibrium multiplies deviations by `E / (1 + (1 - E) |c| / tau_s) in (0, 1)`: it is
+/// stable and never alternates in sign, for any `n_y`, error and `a_tau dt` (the old
+/// zero-order hold of the target diverged once `|c| > 2.6 tau_s` at TABLE I's gains).
 ///
 /// Guards: the target is clamped to `[tau_min, tau_max]` (see [`TimingParams`]), so tau
-/// stays there and finite; `tau_s / eps` is a finite constant, so the second branch cannot
-/// overflow; a NaN `xi` (only possible from non-finite inputs) holds tau.
+/// stays there and finite; a NaN input holds tau.
 #[derive(Debug, Clone)]
 pub struct DurationAdapter {
     params: TimingParams,
     tau_s: f64,
     tau: f64,
+    /// `(dt, exp(-a_tau dt))` of the last step: the exponential is computed once per
+    /// period length, not every period.
+    decay: (f64, f64),
 }
 
 impl DurationAdapter {
@@ -116,6 +186,7 @@ impl DurationAdapter {
             params,
             tau_s,
             tau: tau_s,
+            decay: (0.0, 1.0),
         })
     }
 
@@ -148,9 +219,41 @@ impl DurationAdapter {
         )
     }
 
-    /// `xi` of eq. (6) for tracking error `e = p - y` (m) and DMP velocity `y_dot` (m/s).
-    pub fn xi(&self, e: &Vec3, y_dot: &Vec3) -> f64 {
-        1.0 + self.params.n_y * e.dot(y_dot)
+    /// `c = n_y e_eff^T z` (s) for tracking error `e = p - y` (m) and the DMP's velocity
+    /// state `z = tau y_dot` (m): the literal `e^T z` for `synchronized`, its part beyond
+    /// the band for `robust`, 0 for the laws that do not adapt tau.
+    ///
+    /// `beta` is the tank's `beta(p_t)` of this period: the robust law counts a lag only as
+    /// far as the added stiffness can act (`beta` of it), so that a robot the controller
+    /// cannot pull (tank empty, only `k_c` left) is not waited for by a stopped DMP.
+    pub fn coupling(&self, e: &Vec3, z: &Vec3, beta: f64) -> f64 {
+        let ez = e.dot(z);
+        let effective = match self.params.law {
+            TimingLaw::Synchronized => ez,
+            TimingLaw::Robust => {
+                let band = self.params.lag_band * z.norm();
+                let beyond = ez.signum() * (ez.abs() - band).max(0.0);
+                if beyond < 0.0 { beyond * beta } else { beyond }
+            }
+            TimingLaw::PhaseStopping | TimingLaw::Fixed => 0.0,
+        };
+        self.params.n_y * effective
+    }
+
+    /// `xi` of eq. (6) for a coupling `c` (see [`DurationAdapter::coupling`]):
+    /// `1 + c / tau` (the paper's `y_dot = z / tau`) for `synchronized`, `1 + c / tau_s`
+    /// (the speed at the demonstrated timing) for `robust`.
+    pub fn xi(&self, c: f64) -> f64 {
+        self.xi_at(c, self.tau)
+    }
+
+    /// `xi` for a coupling `c` at duration `tau` (s).
+    pub fn xi_at(&self, c: f64, tau: f64) -> f64 {
+        if self.params.law == TimingLaw::Robust {
+            1.0 + c / self.tau_s
+        } else {
+            1.0 + c / tau
+        }
     }
 
     /// The target of eq. (5) for a given `xi`, with the guards applied.
@@ -167,22 +270,77 @@ impl DurationAdapter {
         raw.clamp(lo, hi)
     }
 
-    /// `tau_dot` of eq. (5) at the current tau, s/s.
-    pub fn rate(&self, xi: f64) -> f64 {
-        if self.params.law != TimingLaw::Synchronized {
+    /// `tau_dot` of the continuous law (5) at the current tau for coupling `c`, s/s.
+    pub fn rate(&self, c: f64) -> f64 {
+        if !self.params.law.adapts_tau() {
             return 0.0;
         }
-        self.params.a_tau * (self.target(xi) - self.tau)
+        self.params.a_tau * (self.target(self.xi(c)) - self.tau)
     }
 
-    /// Advances tau by `dt` (s) for this period's `xi`; returns the new tau. With a law
-    /// other than `synchronized`, tau stays at `tau_s`.
-    pub fn step(&mut self, xi: f64, dt: f64) -> f64 {
-        if self.params.law == TimingLaw::Synchronized {
-            let target = self.target(xi);
-            self.tau = target + (self.tau - target) * (-self.params.a_tau * dt).exp();
+    /// Advances tau by `dt` (s) for this period's coupling `c` (held over the period);
+    /// returns the new tau. Laws that do not adapt tau keep it at `tau_s`.
+    pub fn step(&mut self, c: f64, dt: f64) -> f64 {
+        if !self.params.law.adapts_tau() || c.is_nan() {
+            return self.tau;
         }
+        if self.decay.0 != dt {
+            self.decay = (dt, (-self.params.a_tau * dt).exp());
+        }
+        if self.params.law == TimingLaw::Robust {
+            // xi does not depend on tau: the target is constant over the period and the
+            // exponential step is the exact solution of (5).
+            let target = self.target(self.xi(c));
+            self.tau = target + (self.tau - target) * self.decay.1;
+            return self.tau;
+        }
+        self.tau = implicit_step(
+            self.tau,
+            c,
+            self.tau_s,
+            self.params.eps,
+            self.decay.1,
+            self.bounds(),
+        );
         self.tau
+    }
+
+    /// One control period of (5)-(6) for the robot's error `e = p - y` (m) and velocity
+    /// `v` (m/s) measured at the period's start, the DMP's velocity state `z` (m) and the
+    /// tank's `beta`.
+    ///
+    /// Over the period the robot moves on at `v` and the reference at `z / tau`:
+    /// `e(s) = e + (v - z / tau) s`. The literal law, whose xi reacts to that within a
+    /// period, takes [`TAU_SUBSTEPS`] implicit steps with the error at each one's midpoint;
+    /// the robust law takes its exact step with the error at the period's midpoint.
+    pub fn advance(&mut self, e: &Vec3, v: &Vec3, z: &Vec3, beta: f64, dt: f64) -> Advance {
+        let tau0 = self.tau;
+        let c0 = self.coupling(e, z, beta);
+        let mut inverse_integral = 0.0;
+        match self.params.law {
+            TimingLaw::Synchronized => {
+                let h = dt / TAU_SUBSTEPS as f64;
+                for j in 0..TAU_SUBSTEPS {
+                    let before = self.tau;
+                    let e_j = e + (v - z / before) * ((j as f64 + 0.5) * h);
+                    let c = self.coupling(&e_j, z, beta);
+                    let after = self.step(c, h);
+                    inverse_integral += 0.5 * h * (1.0 / before + 1.0 / after);
+                }
+            }
+            TimingLaw::Robust => {
+                let e_mid = e + (v - z / tau0) * (0.5 * dt);
+                let c = self.coupling(&e_mid, z, beta);
+                let after = self.step(c, dt);
+                inverse_integral = 0.5 * dt * (1.0 / tau0 + 1.0 / after);
+            }
+            TimingLaw::PhaseStopping | TimingLaw::Fixed => inverse_integral = dt / tau0,
+        }
+        Advance {
+            tau: self.tau,
+            tau_effective: dt / inverse_integral,
+            coupling: c0,
+        }
     }
 
     /// Multiplier of the phase speed: `1 / (1 + n_x |e|)` with phase stopping, else 1.
@@ -195,63 +353,175 @@ impl DurationAdapter {
     }
 }
 
+/// One implicit exponential step of (5) with `xi = 1 + c / tau'`:
+/// `tau' = E tau + (1 - E) clamp(T(tau'), lo, hi)`, `T(t) = tau_s t / ((1 + eps) t + c)`.
+///
+/// Multiplying by `(1 + eps) tau' + c` gives `b tau'^2 + B tau' - E tau c = 0` with
+/// `b = 1 + eps`, `B = c - E b tau - (1 - E) tau_s`. Its larger root is the one on the
+/// `xi > 0` branch (for `c < 0` the quadratic is negative at `tau' = -c / b`, where
+/// `xi = 0`); it is computed without cancellation. When that root's target falls outside
+/// `[lo, hi]`, the clamped target is the fixed point instead.
+fn implicit_step(tau: f64, c: f64, tau_s: f64, eps: f64, e: f64, (lo, hi): (f64, f64)) -> f64 {
+    let towards = |target: f64| (e * tau + (1.0 - e) * target).clamp(lo, hi);
+    if c == f64::INFINITY {
+        return towards(lo);
+    }
+    if c == f64::NEG_INFINITY {
+        return towards(hi);
+    }
+    let b = 1.0 + eps;
+    let big_b = c - e * b * tau - (1.0 - e) * tau_s;
+    let disc = (big_b * big_b + 4.0 * b * e * tau * c).max(0.0);
+    let root = disc.sqrt();
+    let t = if big_b <= 0.0 {
+        (root - big_b) / (2.0 * b)
+    } else {
+        2.0 * e * tau * c / (big_b + root)
+    };
+    let target = tau_s * t / (b * t + c);
+    if !t.is_finite() || !target.is_finite() || target > hi || b * t + c <= 0.0 {
+        towards(hi)
+    } else if target < lo {
+        towards(lo)
+    } else {
+        t.clamp(lo, hi)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn law_of(law: TimingLaw) -> DurationAdapter {
+        DurationAdapter::new(
+            TimingParams {
+                law,
+                ..TimingParams::default()
+            },
+            13.7,
+        )
+        .unwrap()
+    }
+
     fn law() -> DurationAdapter {
-        DurationAdapter::new(TimingParams::default(), 13.7).unwrap()
+        law_of(TimingLaw::Synchronized)
     }
 
     #[test]
     fn no_error_keeps_tau_at_tau_s() {
-        let mut d = law();
-        for _ in 0..20_000 {
-            d.step(1.0, 1e-3);
+        for l in [TimingLaw::Synchronized, TimingLaw::Robust] {
+            let mut d = law_of(l);
+            for _ in 0..20_000 {
+                d.step(0.0, 1e-3);
+            }
+            assert!((d.tau() - 13.7).abs() < 13.7 * 2e-6, "{l:?}: {}", d.tau());
         }
-        assert!((d.tau() - 13.7).abs() < 13.7 * 2e-6);
     }
 
     #[test]
-    fn leading_shortens_lagging_lengthens() {
-        let y_dot = Vec3::new(0.05, 0.0, 0.0);
+    fn leading_shortens_lagging_lengthens_to_the_fixed_points() {
+        // With xi = 1 + c / tau the fixed point of (5) is tau = (tau_s - c) / (1 + eps).
         let mut lead = law();
         let mut lag = law();
         for _ in 0..100 {
-            let xi = lead.xi(&Vec3::new(1e-4, 0.0, 0.0), &y_dot);
-            lead.step(xi, 1e-3);
-            let xi = lag.xi(&Vec3::new(-1e-4, 0.0, 0.0), &y_dot);
-            lag.step(xi, 1e-3);
+            lead.step(4.0, 1e-3);
+            lag.step(-40.0, 1e-3);
         }
-        // xi = 1 +- 0.5: tau -> tau_s / 1.5 and tau_s / 0.5.
-        assert!((lead.tau() - 13.7 / 1.5).abs() < 1e-3, "{}", lead.tau());
-        assert!((lag.tau() - 13.7 / 0.5).abs() < 1e-3, "{}", lag.tau());
+        assert!(
+            (lead.tau() - 9.7 / (1.0 + 1e-6)).abs() < 1e-6,
+            "{}",
+            lead.tau()
+        );
+        assert!(
+            (lag.tau() - 53.7 / (1.0 + 1e-6)).abs() < 1e-6,
+            "{}",
+            lag.tau()
+        );
     }
 
     #[test]
-    fn second_branch_is_finite_and_bounded() {
+    fn a_held_input_converges_without_alternating() {
+        // The case that made the zero-order hold oscillate: |c| far above 2.6 tau_s.
+        for c in [-1e2, -1e4, -1e6, 5.0, 13.0, 1e3] {
+            let mut d = law();
+            let mut last = d.tau();
+            let mut last_delta = 0.0f64;
+            for i in 0..3000 {
+                let tau = d.step(c, 1e-3);
+                let delta = tau - last;
+                // Converged to rounding: a last-bit wobble is not an oscillation.
+                let delta = if delta.abs() < 1e-12 * tau {
+                    0.0
+                } else {
+                    delta
+                };
+                assert!(
+                    delta * last_delta >= 0.0,
+                    "c = {c}: delta-tau changed sign at period {i}"
+                );
+                if delta != 0.0 {
+                    last_delta = delta;
+                }
+                last = tau;
+            }
+            let (lo, hi) = d.bounds();
+            let fixed = ((13.7 - c) / (1.0 + 1e-6)).clamp(lo, hi);
+            assert!(
+                (d.tau() - fixed).abs() < 1e-6 * fixed,
+                "c = {c}: {}",
+                d.tau()
+            );
+        }
+    }
+
+    #[test]
+    fn extreme_couplings_stay_finite_and_bounded() {
         let mut d = law();
-        for xi in [0.0, -1.0, -1e300, f64::NEG_INFINITY] {
+        let (lo, hi) = d.bounds();
+        for c in [-1e300, f64::NEG_INFINITY, 1e300, f64::INFINITY, f64::MAX] {
             d.reset();
             for _ in 0..1000 {
-                d.step(xi, 1e-3);
+                d.step(c, 1e-3);
             }
-            let (_, hi) = d.bounds();
-            assert!(d.tau().is_finite() && d.tau() <= hi && d.tau() > 13.7);
+            assert!(d.tau().is_finite() && d.tau() >= lo && d.tau() <= hi, "{c}");
         }
-        d.reset();
-        d.step(f64::INFINITY, 1e-3);
-        assert!(d.tau() >= d.bounds().0);
         d.reset();
         d.step(f64::NAN, 1e-3);
         assert_eq!(d.tau(), 13.7);
     }
 
     #[test]
-    fn exact_step_never_overshoots_even_for_huge_steps() {
+    fn a_huge_step_lands_on_the_fixed_point() {
         let mut d = law();
-        d.step(2.0, 10.0);
-        assert!((d.tau() - 13.7 / (2.0 + 1e-6)).abs() < 1e-9);
+        d.step(-13.7, 10.0);
+        assert!((d.tau() - 27.4 / (1.0 + 1e-6)).abs() < 1e-9, "{}", d.tau());
+    }
+
+    #[test]
+    fn the_robust_law_ignores_the_band_and_passes_the_rest() {
+        let d = law_of(TimingLaw::Robust);
+        let z = Vec3::new(0.5, 0.0, 0.0);
+        // A 2.5 mm lag, inside the 3 mm band: no coupling.
+        assert_eq!(d.coupling(&Vec3::new(-2.5e-3, 0.0, 0.0), &z, 1.0), 0.0);
+        // Normal errors never couple.
+        assert_eq!(d.coupling(&Vec3::new(0.0, 0.01, 0.0), &z, 1.0), 0.0);
+        // 5 mm of lead or lag: 2 mm beyond the band, as the paper's law would see 2 mm.
+        let c = d.coupling(&Vec3::new(5e-3, 0.0, 0.0), &z, 1.0);
+        assert!((c - 1e5 * 2e-3 * 0.5).abs() < 1e-9, "{c}");
+        let c = d.coupling(&Vec3::new(-5e-3, 0.0, 0.0), &z, 1.0);
+        assert!((c + 1e5 * 2e-3 * 0.5).abs() < 1e-9, "{c}");
+        // xi against the demonstrated timing: tau_s / tau settles at xi, and a lag of more
+        // than tau_s / n_y beyond the band stops the phase (tau at its guard).
+        let mut lead = law_of(TimingLaw::Robust);
+        let mut hold = law_of(TimingLaw::Robust);
+        for _ in 0..100 {
+            lead.step(0.5 * 13.7, 1e-3);
+            hold.step(-2.0 * 13.7, 1e-3);
+        }
+        assert!((13.7 / lead.tau() - 1.5).abs() < 1e-5, "{}", lead.tau());
+        assert!(hold.tau() > 0.99 * hold.bounds().1, "{}", hold.tau());
+        let literal = law().coupling(&Vec3::new(-1.5e-3, 0.0, 0.0), &z, 1.0);
+        assert!((literal + 1e5 * 1.5e-3 * 0.5).abs() < 1e-9);
     }
 
     #[test]
@@ -267,6 +537,10 @@ mod tests {
         d.step(-5.0, 1e-3);
         assert_eq!(d.tau(), 2.0);
         assert_eq!(d.rate(-5.0), 0.0);
+        assert_eq!(
+            d.coupling(&Vec3::new(1.0, 0.0, 0.0), &Vec3::new(1.0, 0.0, 0.0), 1.0),
+            0.0
+        );
         assert!((d.phase_rate(0.01) - 0.5).abs() < 1e-12);
     }
 
@@ -279,6 +553,14 @@ mod tests {
         assert_eq!(
             DurationAdapter::new(p, 1.0).unwrap_err().field,
             "timing.tau_min_ratio"
+        );
+        let p = TimingParams {
+            lag_band: 0.1,
+            ..TimingParams::default()
+        };
+        assert_eq!(
+            DurationAdapter::new(p, 1.0).unwrap_err().field,
+            "timing.lag_band"
         );
         assert_eq!(
             DurationAdapter::new(TimingParams::default(), 0.0)

@@ -74,7 +74,7 @@ pub use demonstration::{DemoError, Demonstration, MIN_SAMPLES, Row};
 pub use dmp::{
     Dmp, DmpModel, DmpParams, MODEL_SCHEMA_VERSION, ModelError, Reference, TrainingInfo,
 };
-pub use duration::{DurationAdapter, TimingLaw, TimingParams};
+pub use duration::{Advance, DurationAdapter, TAU_SUBSTEPS, TimingLaw, TimingParams};
 pub use error::ParamError;
 pub use geometry::rotation_error;
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};

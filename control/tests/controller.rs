@@ -4,7 +4,7 @@ mod common;
 
 use control::{
     ControlInput, ControlOutput, Controller, ControllerParams, DmpModel, StepStatus, TankParams,
-    TankSwitching, TrainOptions, Vec3, train,
+    TankSwitching, TimingLaw, TrainOptions, Vec3, train,
 };
 use proptest::prelude::*;
 
@@ -126,60 +126,110 @@ fn perfect_tracking_keeps_tau_at_tau_s_and_the_phase_reaches_exp_minus_a_x() {
     assert!(more.iter().any(|o| o.finished));
 }
 
-#[test]
-fn leading_shortens_tau_and_lagging_lengthens_it() {
-    let m = model(13.7);
-    let mut lead = Controller::new(m.clone(), ControllerParams::default()).unwrap();
-    let mut lag = Controller::new(m, ControllerParams::default()).unwrap();
-    // Let the reference get going, then place the robot 0.2 mm ahead / behind along y_dot.
-    run_with(&mut lead, 2000, |r| (r.y, r.y_dot));
-    run_with(&mut lag, 2000, |r| (r.y, r.y_dot));
-    let along = |r: &control::Reference, d: f64| {
-        let dir = r.y_dot / r.y_dot.norm().max(1e-12);
-        (r.y + dir * d, r.y_dot)
-    };
-    let lead_out = run_with(&mut lead, 50, |r| along(r, 2e-4));
-    let lag_out = run_with(&mut lag, 50, |r| along(r, -2e-4));
-    let (a, b) = (lead_out.last().unwrap(), lag_out.last().unwrap());
-    assert!(
-        a.xi > 1.0 && a.tau < 13.7 * 0.9,
-        "lead: xi {} tau {}",
-        a.xi,
-        a.tau
-    );
-    assert!(
-        b.xi < 1.0 && b.tau > 13.7 * 1.1,
-        "lag: xi {} tau {}",
-        b.xi,
-        b.tau
-    );
+fn params_with(law: TimingLaw) -> ControllerParams {
+    let mut p = ControllerParams::default();
+    p.timing.law = law;
+    p
 }
 
 #[test]
-fn a_hold_stops_the_phase_and_a_push_drops_the_stiffness() {
-    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+fn leading_shortens_tau_and_lagging_lengthens_it() {
+    // The literal law reacts to 0.2 mm; the robust law ignores it (inside its 3 mm band)
+    // and reacts to 0.2 mm beyond the band as the literal law does to 0.2 mm.
+    let m = model(13.7);
+    for (law, offset, reacts) in [
+        (TimingLaw::Synchronized, 2e-4, true),
+        (TimingLaw::Robust, 2e-4, false),
+        (TimingLaw::Robust, 3.2e-3, true),
+    ] {
+        let mut lead = Controller::new(m.clone(), params_with(law)).unwrap();
+        let mut lag = Controller::new(m.clone(), params_with(law)).unwrap();
+        // Let the reference get going, then place the robot ahead / behind along y_dot.
+        run_with(&mut lead, 2000, |r| (r.y, r.y_dot));
+        run_with(&mut lag, 2000, |r| (r.y, r.y_dot));
+        let along = |r: &control::Reference, d: f64| {
+            let dir = r.y_dot / r.y_dot.norm().max(1e-12);
+            (r.y + dir * d, r.y_dot)
+        };
+        let lead_out = run_with(&mut lead, 50, |r| along(r, offset));
+        let lag_out = run_with(&mut lag, 50, |r| along(r, -offset));
+        let (a, b) = (lead_out.last().unwrap(), lag_out.last().unwrap());
+        if reacts {
+            assert!(
+                a.xi > 1.0 && a.tau < 13.7 * 0.9,
+                "{law:?} lead {offset}: xi {} tau {}",
+                a.xi,
+                a.tau
+            );
+            assert!(
+                b.xi < 1.0 && b.tau > 13.7 * 1.1,
+                "{law:?} lag {offset}: xi {} tau {}",
+                b.xi,
+                b.tau
+            );
+        } else {
+            assert!(
+                a.xi == 1.0 && b.xi == 1.0 && (a.tau - 13.7).abs() < 1e-4,
+                "{law:?} {offset}: xi {} / {}, tau {}",
+                a.xi,
+                b.xi,
+                a.tau
+            );
+        }
+    }
+}
+
+/// Holds the robot where the reference is after 3 s for 1000 periods, pushing with 30 N;
+/// the phase's progress over the last 500 of them, held and in free motion.
+fn hold(law: TimingLaw) -> (Controller, ControlOutput, f64, f64) {
+    let mut c = Controller::new(model(13.7), params_with(law)).unwrap();
     run_with(&mut c, 3000, |r| (r.y, r.y_dot));
     let mut free = c.clone();
     let held = c.reference().y;
-    let x_before = c.phase();
     let mut last = None;
+    for _ in 0..500 {
+        c.step(&input(held, Vec3::zeros(), Vec3::new(0.0, 0.0, 30.0)));
+    }
+    let x_before = c.phase();
+    run_with(&mut free, 500, |r| (r.y, r.y_dot));
+    let free_start = free.phase();
     for _ in 0..500 {
         last = Some(c.step(&input(held, Vec3::zeros(), Vec3::new(0.0, 0.0, 30.0))));
     }
     run_with(&mut free, 500, |r| (r.y, r.y_dot));
-    let o = last.unwrap();
-    // Held back, xi < 0 drives tau up until y_dot = z / tau is small enough; tau settles
-    // near tau_s + n_y |e^T z|, far beyond tau_s.
-    assert!(o.tau > 10.0 * 13.7, "tau during a hold {}", o.tau);
-    let held_progress = x_before - c.phase();
-    let free_progress = x_before - free.phase();
+    let (held_progress, free_progress) = (x_before - c.phase(), free_start - free.phase());
+    (c, last.unwrap(), held_progress, free_progress)
+}
+
+#[test]
+fn a_hold_stops_the_phase_and_a_push_drops_the_stiffness() {
+    // The robust law: once the lag passes the band (+ tau_s / (n_y |z|)), xi <= 0 and the
+    // phase stops.
+    let (_, o, held, free) = hold(TimingLaw::Robust);
     assert!(
-        held_progress < 0.15 * free_progress,
-        "the phase moved on: {held_progress} against {free_progress} in free motion"
+        held < 0.02 * free,
+        "the phase moved on: {held} against {free} in free motion"
     );
     // A steady push F settles k where w of (14) vanishes, k = k_c lambda_2 / |F| (1 - |e| / lambda_1),
     // about 28 N/m for the 25 N left after the dead band: far below k_max = 2000.
     assert!(o.k < 100.0, "k = {}", o.k);
+}
+
+#[test]
+fn the_literal_law_settles_at_its_fixed_point_in_a_hold() {
+    // With y_dot = z / tau in (6), tau settles where (5) vanishes: tau = tau_s - n_y e^T z
+    // (over 1 + eps), computed here from the controller's error and the DMP's z = tau y_dot.
+    let (c, o, held, free) = hold(TimingLaw::Synchronized);
+    let z = o.v_d * o.tau;
+    let fixed = (13.7 - 1e5 * o.e.dot(&z)) / (1.0 + 1e-6);
+    assert!(
+        (c.tau() / fixed - 1.0).abs() < 0.01,
+        "tau {} against the fixed point {fixed}",
+        c.tau()
+    );
+    assert!(o.tau > 5.0 * 13.7, "tau during a hold {}", o.tau);
+    // The phase slows but does not stop: the paper's law lets it creep on.
+    assert!(held < 0.3 * free && held > 0.0, "{held} against {free}");
 }
 
 #[test]
