@@ -206,3 +206,123 @@ pub fn paths(
         .with_context(|| format!("write {}", path.display()))?;
     Ok(())
 }
+
+/// The colour of a heat-map cell for an error of `percent`: green at 0, yellow at 3 %
+/// (the targets' tolerance), red from 30 %; grey where there is no value.
+fn error_color(percent: f64) -> RGBColor {
+    if !percent.is_finite() {
+        return RGBColor(200, 200, 200);
+    }
+    let a = percent.abs();
+    let mix = |from: (f64, f64, f64), to: (f64, f64, f64), s: f64| {
+        let s = s.clamp(0.0, 1.0);
+        RGBColor(
+            (from.0 + (to.0 - from.0) * s) as u8,
+            (from.1 + (to.1 - from.1) * s) as u8,
+            (from.2 + (to.2 - from.2) * s) as u8,
+        )
+    };
+    if a <= 3.0 {
+        mix((120.0, 200.0, 120.0), (250.0, 230.0, 110.0), a / 3.0)
+    } else {
+        mix(
+            (250.0, 230.0, 110.0),
+            (215.0, 60.0, 50.0),
+            (a.log10() - 3f64.log10()) / 1.0,
+        )
+    }
+}
+
+/// The sweep's heat maps: one row per law; left the autonomous cycle's duration error,
+/// right the worst synchronization error over the user ratios; cells are n_y (rows) by
+/// residual friction (columns), each labelled with its value in %.
+pub fn sweep_heat_maps(
+    path: &Path,
+    axes: &crate::cli::SweepAxes<'_>,
+    results: &[sim::study::SweepResult],
+) -> anyhow::Result<()> {
+    register_font();
+    let (laws, frictions, n_ys) = (axes.laws, axes.frictions, axes.n_ys);
+    let root = BitMapBackend::new(path, (1100, 60 + 330 * laws.len() as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
+    let root = root
+        .titled(
+            "Sweep: cycle-duration error (autonomous) and synchronization error (users), %",
+            ("sans-serif", 20),
+        )
+        .map_err(|e| anyhow!("{e}"))?;
+    let panels = root.split_evenly((laws.len(), 2));
+    let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
+    for (row, &law) in laws.iter().enumerate() {
+        for column in 0..2 {
+            let area = &panels[row * 2 + column];
+            let title = if column == 0 {
+                format!("{}: cycle duration vs tau_s", law.as_str())
+            } else {
+                format!("{}: worst |speed ratio / user ratio - 1|", law.as_str())
+            };
+            let area = area
+                .titled(&title, ("sans-serif", 16))
+                .map_err(|e| anyhow!("{e}"))?;
+            let (w, h) = area.dim_in_pixel();
+            let (left, top, bottom) = (90i32, 10i32, 40i32);
+            let cw = (w as i32 - left - 10) / frictions.len().max(1) as i32;
+            let ch = (h as i32 - top - bottom) / n_ys.len().max(1) as i32;
+            for (j, &n_y) in n_ys.iter().enumerate() {
+                let y0 = top + j as i32 * ch;
+                area.draw(&Text::new(
+                    format!("n_y {n_y:.0e}"),
+                    (4, y0 + ch / 2 - 8),
+                    ("sans-serif", 14),
+                ))
+                .map_err(|e| anyhow!("{e}"))?;
+                for (i, &friction) in frictions.iter().enumerate() {
+                    let x0 = left + i as i32 * cw;
+                    let matching = results.iter().filter(|r| {
+                        r.point.law == law
+                            && same(r.point.friction, friction)
+                            && same(r.point.n_y, n_y)
+                            && r.point.user_ratio.is_some() == (column == 1)
+                    });
+                    let value = if column == 0 {
+                        matching
+                            .map(|r| r.duration_error_percent)
+                            .fold(f64::NAN, |a, b| if a.is_nan() { b } else { a.max(b) })
+                    } else {
+                        matching
+                            .map(|r| r.sync_error_percent.abs())
+                            .fold(f64::NAN, |a, b| if a.is_nan() { b } else { a.max(b) })
+                    };
+                    area.draw(&Rectangle::new(
+                        [(x0, y0), (x0 + cw - 2, y0 + ch - 2)],
+                        error_color(value).filled(),
+                    ))
+                    .map_err(|e| anyhow!("{e}"))?;
+                    let label = if value.is_finite() {
+                        // No "-0.0 %" for a value that rounds to zero.
+                        let shown = if value.abs() < 0.05 { 0.0 } else { value };
+                        format!("{shown:.1} %")
+                    } else {
+                        "n/a".to_string()
+                    };
+                    area.draw(&Text::new(
+                        label,
+                        (x0 + cw / 2 - 24, y0 + ch / 2 - 8),
+                        ("sans-serif", 15),
+                    ))
+                    .map_err(|e| anyhow!("{e}"))?;
+                    if j + 1 == n_ys.len() {
+                        area.draw(&Text::new(
+                            format!("friction {:.0} %", friction * 100.0),
+                            (x0 + cw / 2 - 40, y0 + ch + 6),
+                            ("sans-serif", 14),
+                        ))
+                        .map_err(|e| anyhow!("{e}"))?;
+                    }
+                }
+            }
+        }
+    }
+    root.present().map_err(|e| anyhow!("{e}"))?;
+    Ok(())
+}

@@ -56,5 +56,24 @@ fn scenario_repair(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sim_step_lwr4, scenario_repair);
+/// One point of `phri sim sweep` on the LWR4+: the faster user (1.5x) with the default law,
+/// 11.4 s simulated, training included. Real-time factor per core = 11.4 s / this.
+fn sweep_point_lwr4(c: &mut Criterion) {
+    let point = sim::study::SweepPoint {
+        law: control::TimingLaw::Robust,
+        friction: 0.05,
+        n_y: 1e5,
+        user_ratio: Some(1.5),
+    };
+    let simulated = sim::study::sweep_point(point).simulated_s;
+    eprintln!("sweep point: {simulated} s simulated");
+    let mut group = c.benchmark_group("sweep");
+    group.sample_size(20);
+    group.bench_function("point_lwr4", |b| {
+        b.iter(|| black_box(sim::study::sweep_point(point)))
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sim_step_lwr4, scenario_repair, sweep_point_lwr4);
 criterion_main!(benches);

@@ -4,7 +4,7 @@
 use control::rotation_error;
 use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
 
-use crate::chain::{Chain, JointVector, MassMatrix, N};
+use crate::chain::{Chain, JointVector, LinkPoses, MassMatrix, N};
 use crate::lwr4::JointLimits;
 use crate::rng::Rng;
 
@@ -107,6 +107,17 @@ pub struct SimulatedArm {
     saturated: bool,
     substeps: usize,
     last_mass: Option<nalgebra::Cholesky<f64, nalgebra::Const<N>>>,
+    /// Link poses and Jacobian at `q` as it is now: a period's measurement, its frozen
+    /// quantities and its first sub-step all need them at the same joint angles.
+    kinematics: Option<Kinematics>,
+}
+
+/// Forward kinematics and the geometric Jacobian at one joint vector.
+#[derive(Debug, Clone)]
+struct Kinematics {
+    q: JointVector,
+    poses: LinkPoses,
+    jacobian: SMatrix<f64, 6, N>,
 }
 
 /// The quantities held over a period's sub-steps.
@@ -187,6 +198,7 @@ impl SimulatedArm {
             saturated: false,
             substeps: params.substeps.max(1),
             last_mass: None,
+            kinematics: None,
         }
     }
 
@@ -219,8 +231,9 @@ impl SimulatedArm {
     /// The measurement of this period, given the true external force `f_h` (N) acting
     /// at the flange.
     pub fn measure(&mut self, f_h: &Vector3<f64>) -> ArmMeasurement {
-        let poses = self.chain.link_poses(&self.q);
-        let j = self.chain.jacobian_at(&poses);
+        let Kinematics {
+            poses, jacobian: j, ..
+        } = self.kinematics_at(&self.q.clone());
         let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
         let sigma_min = smallest_eigenvalue(&(jv * jv.transpose())).max(0.0).sqrt();
         let reliable = sigma_min >= self.params.singular_threshold;
@@ -271,8 +284,15 @@ impl SimulatedArm {
         f_h: &Vector3<f64>,
         frozen: &Frozen,
     ) -> (JointVector, bool) {
-        let poses = self.chain.link_poses(q);
-        let j = self.chain.jacobian_at(&poses);
+        let (poses, j) = match &self.kinematics {
+            // Bit-identical joint angles: the same poses and Jacobian.
+            Some(k) if k.q == *q => (k.poses, k.jacobian),
+            _ => {
+                let poses = self.chain.link_poses(q);
+                let j = self.chain.jacobian_at(&poses);
+                (poses, j)
+            }
+        };
         let jv = j.fixed_rows::<3>(0);
         let jw = j.fixed_rows::<3>(3);
         let omega = jw * qd;
@@ -343,9 +363,27 @@ impl SimulatedArm {
         (qdd, saturated)
     }
 
-    fn freeze(&self, need_lambda: bool) -> Frozen {
-        let poses = self.chain.link_poses(&self.q);
-        let j = self.chain.jacobian_at(&poses);
+    /// Poses and Jacobian at `q`, from the cache when `q` is the one cached.
+    fn kinematics_at(&mut self, q: &JointVector) -> Kinematics {
+        match &self.kinematics {
+            Some(k) if k.q == *q => k.clone(),
+            _ => {
+                let poses = self.chain.link_poses(q);
+                let k = Kinematics {
+                    q: *q,
+                    jacobian: self.chain.jacobian_at(&poses),
+                    poses,
+                };
+                self.kinematics = Some(k.clone());
+                k
+            }
+        }
+    }
+
+    fn freeze(&mut self, need_lambda: bool) -> Frozen {
+        let Kinematics {
+            poses, jacobian: j, ..
+        } = self.kinematics_at(&self.q.clone());
         // Null-space projector for torques: I - J^T (J J^T + l^2 I)^-1 J.
         let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
         let null_projector = match jjt.try_inverse() {

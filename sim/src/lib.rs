@@ -15,6 +15,7 @@ mod plant;
 mod point_mass;
 mod rng;
 pub mod scenario;
+pub mod study;
 
 pub use arm::{ArmCommand, ArmMeasurement, ArmParams, SimulatedArm};
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkPoses, MassMatrix, Pose};

@@ -425,6 +425,10 @@ pub fn run(name: ScenarioName, config: &ScenarioConfig) -> ScenarioOutput {
         ScenarioName::Repair | ScenarioName::Retrain => {
             let c1 = run_repair(plant.as_mut(), &model, config, &path);
             repair_figures(&c1, &path, tau_s, &mut figures);
+            // How far the phase moved in the hold's last second, as a share of free motion.
+            let (x0, x1) = (figures["phase_at_3_5_s"], figures["phase_at_4_5_s"]);
+            let free = x0 * (1.0 - (-model.params().a_x / tau_s).exp());
+            figures.insert("hold_phase_percent", (x0 - x1) / free * 100.0);
             if name == ScenarioName::Repair {
                 vec![c1]
             } else {
@@ -462,48 +466,22 @@ pub fn run(name: ScenarioName, config: &ScenarioConfig) -> ScenarioOutput {
             } else {
                 0.6
             };
-            let grasp = 2.0;
-            let end_u = 0.8 * tau_s;
-            let release = grasp + (end_u - grasp) / ratio;
-            let h = VirtualHuman::new(
-                config.hand,
-                grasp,
-                release,
-                intention(move |t| {
-                    path(if t < grasp {
-                        t
-                    } else {
-                        grasp + ratio * (t - grasp)
-                    })
-                }),
-            );
-            let f = human_fn(&h);
-            let c = run_cycle(
-                plant.as_mut(),
-                model.clone(),
-                config.controller,
-                dt,
-                Some(&f),
-                max_time,
-            );
-            // Mean of tau_s / tau over the middle half of the guided window.
-            let (a, b) = (
-                grasp + 0.25 * (release - grasp),
-                grasp + 0.75 * (release - grasp),
-            );
-            let window: Vec<f64> = c
-                .rows
-                .iter()
-                .filter(|r| r.t >= a && r.t <= b)
-                .map(|r| tau_s / r.tau)
-                .collect();
-            let mean = window.iter().sum::<f64>() / window.len().max(1) as f64;
+            let (c, user) = run_user(plant.as_mut(), &model, config, ratio);
             figures.insert("user_speed_ratio", ratio);
-            figures.insert("tau_s_over_tau_mean", mean);
-            figures.insert("ratio_error_percent", (mean / ratio - 1.0) * 100.0);
-            figures.insert("grasp_s", grasp);
-            figures.insert("release_s", release);
+            figures.insert("tau_s_over_tau_mean", user.tau_s_over_tau);
+            figures.insert("speed_ratio_mean", user.speed_ratio);
+            figures.insert(
+                "ratio_error_percent",
+                (user.tau_s_over_tau / ratio - 1.0) * 100.0,
+            );
+            figures.insert(
+                "speed_ratio_error_percent",
+                (user.speed_ratio / ratio - 1.0) * 100.0,
+            );
+            figures.insert("grasp_s", user.grasp);
+            figures.insert("release_s", user.release);
             figures.insert("duration_s", c.duration());
+            figures.insert("finished", f64::from(u8::from(c.finished)));
             figures.insert(
                 "k_min",
                 c.rows.iter().map(|r| r.k).fold(f64::INFINITY, f64::min),
@@ -589,6 +567,82 @@ pub fn run(name: ScenarioName, config: &ScenarioConfig) -> ScenarioOutput {
             figures,
         },
     }
+}
+
+/// How a cycle with a user moving along the learned path at a speed ratio went.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UserFigures {
+    /// When the user grasps, s.
+    pub grasp: f64,
+    /// When the user lets go, s.
+    pub release: f64,
+    /// Mean of `tau_s / tau` over the middle half of the guided window.
+    pub tau_s_over_tau: f64,
+    /// The DMP's speed against its demonstrated speed over the same window, from the phase:
+    /// `tau_s ln(x(a) / x(b)) / (a_x (b - a))`. Equal to `tau_s / tau` for the laws that
+    /// adapt tau; what phase stopping achieves instead.
+    pub speed_ratio: f64,
+}
+
+/// A user who grasps at 2 s and moves along the learned path at `ratio` times the
+/// demonstrated speed until 80 % of the way, then lets go (the `faster-user` and
+/// `slower-user` scenarios, and the sweep).
+pub fn run_user(
+    plant: &mut dyn Plant,
+    model: &DmpModel,
+    config: &ScenarioConfig,
+    ratio: f64,
+) -> (Cycle, UserFigures) {
+    let tau_s = config.tau_s;
+    let path = move |u: f64| reference_path(u, tau_s);
+    let grasp = 2.0;
+    let end_u = 0.8 * tau_s;
+    let release = grasp + (end_u - grasp) / ratio;
+    let h = VirtualHuman::new(
+        config.hand,
+        grasp,
+        release,
+        intention(move |t| {
+            path(if t < grasp {
+                t
+            } else {
+                grasp + ratio * (t - grasp)
+            })
+        }),
+    );
+    let f = human_fn(&h);
+    let max_time = 3.0 * tau_s.max(end_u / ratio + grasp);
+    let c = run_cycle(
+        plant,
+        model.clone(),
+        config.controller,
+        config.dt,
+        Some(&f),
+        max_time,
+    );
+    // The middle half of the guided window.
+    let (a, b) = (
+        grasp + 0.25 * (release - grasp),
+        grasp + 0.75 * (release - grasp),
+    );
+    let window: Vec<&TraceRow> = c.rows.iter().filter(|r| r.t >= a && r.t <= b).collect();
+    let tau_s_over_tau =
+        window.iter().map(|r| tau_s / r.tau).sum::<f64>() / window.len().max(1) as f64;
+    let speed_ratio = match (window.first(), window.last()) {
+        (Some(first), Some(last)) if last.t > first.t && first.x > 0.0 && last.x > 0.0 => {
+            tau_s * (first.x / last.x).ln() / (model.params().a_x * (last.t - first.t))
+        }
+        _ => f64::NAN,
+    };
+    (
+        c,
+        UserFigures {
+            grasp,
+            release,
+            tau_s_over_tau,
+            speed_ratio,
+        },
+    )
 }
 
 fn run_repair(
@@ -677,6 +731,19 @@ fn repair_figures(
         x_or_nan(c.rows.iter().find(|r| r.t >= 10.0).map(|r| r.k)),
     );
     figures.insert("k_final", x_or_nan(c.rows.last().map(|r| r.k)));
+    figures.insert(
+        "k_at_5_s",
+        x_or_nan(c.rows.iter().find(|r| r.t >= 5.0).map(|r| r.k)),
+    );
+    figures.insert(
+        "k_below_half_s",
+        x_or_nan(
+            c.rows
+                .iter()
+                .find(|r| r.t >= 3.0 && r.k < 1000.0)
+                .map(|r| r.t),
+        ),
+    );
     figures.insert("k_mean_guiding", {
         let v: Vec<f64> = during(5.0, 9.5).map(|r| r.k).collect();
         v.iter().sum::<f64>() / v.len().max(1) as f64

@@ -1,8 +1,12 @@
 //! Each scenario's headline figures, asserted with tolerances (docs/reproduction.md sets
 //! them against the paper's).
 
-use sim::scenario::{ScenarioConfig, ScenarioName, TRACE_COLUMNS, run};
-use sim::{ArmParams, PlantKind};
+use control::{TimingLaw, TrainOptions, Vec3, train};
+use sim::scenario::{
+    ScenarioConfig, ScenarioName, TRACE_COLUMNS, TraceRow, path_distance_rms,
+    reference_demonstration, run, run_cycle,
+};
+use sim::{ArmParams, PlantKind, make_plant};
 
 fn config(friction: f64) -> ScenarioConfig {
     let base = ScenarioConfig::default();
@@ -22,9 +26,14 @@ fn figure(out: &sim::scenario::ScenarioOutput, name: &str) -> f64 {
         .unwrap_or_else(|| panic!("no figure {name}: {:?}", out.summary.figures))
 }
 
+fn with_law(mut c: ScenarioConfig, law: TimingLaw) -> ScenarioConfig {
+    c.controller.timing.law = law;
+    c
+}
+
 #[test]
-fn autonomous_reaches_k_max_at_1_93_s_and_without_friction_keeps_tau_at_tau_s() {
-    for friction in [0.05, 0.0] {
+fn autonomous_reaches_k_max_at_1_93_s_and_keeps_tau_at_tau_s_despite_friction() {
+    for friction in [0.0, 0.05, 0.1] {
         let out = run(ScenarioName::Autonomous, &config(friction));
         let t = figure(&out, "k_max_reached_s");
         assert!(
@@ -33,9 +42,23 @@ fn autonomous_reaches_k_max_at_1_93_s_and_without_friction_keeps_tau_at_tau_s() 
         );
         assert_eq!(figure(&out, "finished"), 1.0);
         assert!(figure(&out, "goal_error_mm") < 1.0);
+        // The default (robust) law: tau and the cycle within 3 % of tau_s, whatever the
+        // residual friction (the paper's Fig. 4b).
+        let rows = &out.cycles[0].rows;
+        let worst = rows
+            .iter()
+            .map(|r| (r.tau / 13.7 - 1.0).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 0.03, "friction {friction}: tau off by {worst}");
+        let d = figure(&out, "duration_s");
+        assert!((d / 13.7 - 1.0).abs() < 0.03, "friction {friction}: {d} s");
     }
-    // Without residual friction (KUKA's compensation taken as perfect) the paper's flat tau.
-    let out = run(ScenarioName::Autonomous, &config(0.0));
+    // The paper's literal law: without friction its flat tau; with 5 % residual friction the
+    // lag along the path stretches tau (docs/reproduction.md).
+    let out = run(
+        ScenarioName::Autonomous,
+        &with_law(config(0.0), TimingLaw::Synchronized),
+    );
     assert!(
         figure(&out, "tau_max_s") < 13.7 * 1.1,
         "{:?}",
@@ -43,8 +66,10 @@ fn autonomous_reaches_k_max_at_1_93_s_and_without_friction_keeps_tau_at_tau_s() 
     );
     assert!((figure(&out, "duration_s") - 13.7).abs() < 0.3);
     assert!(figure(&out, "tracking_error_rms_mm") < 1.0);
-    // With 5 % residual friction the lag along the path stretches tau (docs/reproduction.md).
-    let out = run(ScenarioName::Autonomous, &config(0.05));
+    let out = run(
+        ScenarioName::Autonomous,
+        &with_law(config(0.05), TimingLaw::Synchronized),
+    );
     assert!(figure(&out, "tau_max_s") > 13.7 * 1.5);
 }
 
@@ -54,50 +79,87 @@ fn faster_and_slower_users_synchronize_tau() {
         (ScenarioName::FasterUser, 1.5),
         (ScenarioName::SlowerUser, 0.6),
     ] {
-        let out = run(name, &config(0.05));
+        for friction in [0.0, 0.05, 0.1] {
+            let out = run(name, &config(friction));
+            let measured = figure(&out, "tau_s_over_tau_mean");
+            assert!(
+                (measured / ratio - 1.0).abs() < 0.03,
+                "{name}, friction {friction}: tau_s / tau = {measured}, user ratio {ratio}"
+            );
+            assert_eq!(figure(&out, "finished"), 1.0, "{name}, friction {friction}");
+        }
+        let out = run(name, &with_law(config(0.05), TimingLaw::Synchronized));
         let measured = figure(&out, "tau_s_over_tau_mean");
-        assert!(
-            (measured / ratio - 1.0).abs() < 0.1,
-            "{name}: tau_s / tau = {measured}, user ratio {ratio}"
-        );
+        assert!((measured / ratio - 1.0).abs() < 0.03, "literal law, {name}");
     }
+}
+
+/// The tank's books recomputed from the trace: every period's change is
+/// `dt (1/2 e_dot^T D_d e_dot + beta k e^T e_dot)` of (17), from the measured error, its
+/// rate and k, not from the tank's own report (D_d = 25 I, mu = 1 below the tank's top).
+fn assert_tank_books_balance(rows: &[TraceRow], dt: f64) {
+    let mut worst: f64 = 0.0;
+    let mut flow: f64 = 0.0;
+    for w in rows.windows(2) {
+        let r = &w[1];
+        if r.tank <= 0.0 || r.tank >= 10.0 {
+            continue;
+        }
+        let (e, e_dot) = (r.p - r.pd, r.v - r.vd);
+        let power = 0.5 * 25.0 * e_dot.norm_squared() + r.beta * r.k * e.dot(&e_dot);
+        worst = worst.max((r.tank - w[0].tank - power * dt).abs());
+        flow += (power * dt).abs();
+    }
+    assert!(flow > 0.0, "the tank exchanged energy");
+    assert!(
+        worst < 1e-9,
+        "a period's change differs from (17) by {worst} J"
+    );
 }
 
 #[test]
 fn repair_holds_yields_and_recovers() {
-    let out = run(ScenarioName::Repair, &config(0.0));
-    assert_eq!(figure(&out, "finished"), 1.0);
-    // The hold: tau very large, the phase (nearly) stopped.
-    assert!(figure(&out, "tau_max_s") > 100.0 * 13.7);
-    let (x0, x1) = (
-        figure(&out, "phase_at_3_5_s"),
-        figure(&out, "phase_at_4_5_s"),
+    for friction in [0.0, 0.05] {
+        let out = run(ScenarioName::Repair, &config(friction));
+        assert_eq!(figure(&out, "finished"), 1.0);
+        // The hold: the phase stops (the robust law's xi <= 0 once the lag passes its band).
+        let (x0, x1) = (
+            figure(&out, "phase_at_3_5_s"),
+            figure(&out, "phase_at_4_5_s"),
+        );
+        let nominal = x0 * (1.0 - (-3.0f64 / 13.7).exp());
+        assert!(
+            x0 - x1 < 0.1 * nominal,
+            "friction {friction}: phase moved {} during the hold, {nominal} in free motion",
+            x0 - x1
+        );
+        // The stiffness falls while the user guides and is back at k_max by the end.
+        assert!(figure(&out, "k_min") < 0.1 * 2000.0);
+        assert_eq!(figure(&out, "k_final"), 2000.0);
+        // The path was modified by several centimetres, and the duration grew.
+        assert!(figure(&out, "detour_peak_mm") > 40.0);
+        let d = figure(&out, "duration_s");
+        assert!(d > 13.7 + 0.5 && d < 20.0, "duration {d}");
+        assert_tank_books_balance(&out.cycles[0].rows, 1e-3);
+        assert!(figure(&out, "tank_max_j") > 0.04, "the tank stored energy");
+    }
+    // The paper's law with the stable discrete step: tau large during the hold, but at the
+    // continuous law's value (hundreds of seconds), not the 75 476 s the old step produced.
+    let out = run(
+        ScenarioName::Repair,
+        &with_law(config(0.0), TimingLaw::Synchronized),
     );
-    let nominal = x0 * (1.0 - (-3.0f64 / 13.7).exp());
-    assert!(
-        x0 - x1 < 0.25 * nominal,
-        "phase moved {} during the hold",
-        x0 - x1
-    );
-    // The stiffness falls while the user guides and is back at k_max by the end.
-    assert!(figure(&out, "k_min") < 0.1 * 2000.0);
-    assert_eq!(figure(&out, "k_final"), 2000.0);
-    // The path was modified by several centimetres, and the duration grew.
-    assert!(figure(&out, "detour_peak_mm") > 40.0);
-    let d = figure(&out, "duration_s");
-    assert!(d > 13.7 + 0.5 && d < 20.0, "duration {d}");
-    let tank = (figure(&out, "tank_min_j"), figure(&out, "tank_max_j"));
-    assert!(tank.0 >= 0.0 && tank.1 <= 10.0 && tank.1 > 0.04, "{tank:?}");
+    let tau_max = figure(&out, "tau_max_s");
+    assert!(tau_max > 5.0 * 13.7 && tau_max < 50.0 * 13.7, "{tau_max}");
     // Every trace row has the documented columns.
     assert_eq!(out.cycles[0].rows[0].values().len(), TRACE_COLUMNS.len());
 }
 
 #[test]
-fn retrain_cycle_2_reproduces_the_modified_path() {
+fn retrain_cycle_2_reproduces_the_modified_path_and_its_timing() {
     for friction in [0.0, 0.05] {
         let out = run(ScenarioName::Retrain, &config(friction));
         assert_eq!(out.cycles.len(), 2);
-        assert_eq!(figure(&out, "new_tau_s"), out.cycles[0].duration());
         let rms = figure(&out, "cycle2_rms_to_cycle1_path_mm");
         assert!(
             rms < 3.0,
@@ -105,7 +167,44 @@ fn retrain_cycle_2_reproduces_the_modified_path() {
         );
         assert!(figure(&out, "cycle2_rms_to_original_path_mm") > 5.0 * rms.max(1.0));
         assert_eq!(figure(&out, "cycle2_finished"), 1.0);
+        // Untouched, cycle 2 lasts what cycle 1 (the modified run it learned) lasted.
+        let (d1, d2) = (out.cycles[0].duration(), out.cycles[1].duration());
+        assert!((d2 / d1 - 1.0).abs() < 0.03, "{d1} s, then {d2} s");
     }
+}
+
+#[test]
+fn five_untouched_cycles_each_retrained_from_the_last_keep_their_duration() {
+    // The auto-retrain loop with nobody touching the arm, 5 % residual friction, defaults.
+    let config = config(0.05);
+    let demo = reference_demonstration(13.7);
+    let mut model = train(&demo, &TrainOptions::default()).unwrap();
+    let original: Vec<Vec3> = demo.positions().iter().step_by(10).copied().collect();
+    let mut durations = Vec::new();
+    for n in 0..5 {
+        let mut plant = make_plant(config.plant, config.arm);
+        let c = run_cycle(
+            plant.as_mut(),
+            model.clone(),
+            config.controller,
+            config.dt,
+            None,
+            3.0 * 13.7,
+        );
+        assert!(c.finished, "cycle {n}");
+        durations.push(c.duration());
+        let executed: Vec<Vec3> = c.rows.iter().step_by(10).map(|r| r.p).collect();
+        let rms = path_distance_rms(&executed, &original) * 1e3;
+        assert!(rms < 1.0, "cycle {n}: {rms} mm from the demonstrated path");
+        model = train(&c.executed().unwrap(), &TrainOptions::default()).unwrap();
+        assert!(
+            (model.tau_s() / 13.7 - 1.0).abs() < 0.03,
+            "cycle {n} retrained to tau_s = {}",
+            model.tau_s()
+        );
+    }
+    let drift = durations.last().unwrap() / durations[0] - 1.0;
+    assert!(drift.abs() < 0.03, "durations {durations:?}");
 }
 
 #[test]

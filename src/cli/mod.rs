@@ -3,6 +3,7 @@
 mod dmp;
 mod krc_sim;
 mod sim;
+mod sim_study;
 mod up;
 
 use std::fmt;
@@ -54,6 +55,16 @@ pub fn run(args: Args) -> Result<(), CliError> {
         Command::Bridge(args) => bridge::cli::run(args).map_err(CliError::Other),
         Command::Server(args) => server::cli::run(args).map_err(CliError::Other),
     }
+}
+
+/// The axes of a sweep, for its heat maps.
+pub struct SweepAxes<'a> {
+    /// The timing laws.
+    pub laws: &'a [control::TimingLaw],
+    /// Residual friction levels.
+    pub frictions: &'a [f64],
+    /// Gains n_y.
+    pub n_ys: &'a [f64],
 }
 
 /// A failure with the exit code it maps to: 2 for bad input (the user can fix it),

@@ -5,6 +5,7 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Args;
+use control::TimingLaw;
 use sim::PlantKind;
 use sim::scenario::{Cycle, ScenarioConfig, ScenarioName, ScenarioOutput, TRACE_COLUMNS};
 
@@ -12,13 +13,16 @@ use super::{CliError, write_atomically};
 use crate::plot::{COLORS, Panel, Series, paths, stacked};
 
 #[derive(Debug, Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
 pub struct SimArgs {
+    #[command(subcommand)]
+    study: Option<super::sim_study::Study>,
     /// The scenario: autonomous, repair, faster-user, slower-user, teach or retrain.
-    #[arg(long, value_parser = parse_scenario)]
-    scenario: ScenarioName,
+    #[arg(long, value_parser = parse_scenario, required = true)]
+    scenario: Option<ScenarioName>,
     /// Output directory (created if missing).
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required = true)]
+    out: Option<PathBuf>,
     /// Robot model: lwr4 (7 joints, KUKA layer) or point-mass (eq. 7).
     #[arg(long, default_value = "lwr4", value_parser = parse_plant)]
     plant: PlantKind,
@@ -28,6 +32,10 @@ pub struct SimArgs {
     /// Feed the desired motion forward through the Cartesian model, eq. (10).
     #[arg(long)]
     feedforward: bool,
+    /// Timing law: robust (the default), synchronized (the paper's, literally),
+    /// phase_stopping or fixed.
+    #[arg(long, default_value = "robust", value_parser = parse_law)]
+    law: TimingLaw,
     /// Seed of the sensor noise.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -40,6 +48,16 @@ fn parse_scenario(s: &str) -> Result<ScenarioName, String> {
     s.parse()
 }
 
+pub(crate) fn parse_law(s: &str) -> Result<TimingLaw, String> {
+    TimingLaw::ALL
+        .into_iter()
+        .find(|l| l.as_str() == s)
+        .ok_or_else(|| {
+            let names: Vec<&str> = TimingLaw::ALL.iter().map(|l| l.as_str()).collect();
+            format!("unknown timing law `{s}` (one of {})", names.join(", "))
+        })
+}
+
 fn parse_plant(s: &str) -> Result<PlantKind, String> {
     match s {
         "lwr4" => Ok(PlantKind::Lwr4),
@@ -49,6 +67,14 @@ fn parse_plant(s: &str) -> Result<PlantKind, String> {
 }
 
 pub fn run_cli(args: SimArgs) -> Result<(), CliError> {
+    if let Some(study) = args.study {
+        return super::sim_study::run_cli(study);
+    }
+    let (Some(scenario), Some(out)) = (args.scenario, args.out.clone()) else {
+        return Err(CliError::Input(
+            "phri sim needs --scenario and --out (or a study: report, sweep)".into(),
+        ));
+    };
     if !(0.0..=1.0).contains(&args.friction) {
         return Err(CliError::Input(format!(
             "--friction = {} is outside the allowed range [0, 1]",
@@ -62,29 +88,27 @@ pub fn run_cli(args: SimArgs) -> Result<(), CliError> {
     config.arm.friction_fraction = args.friction;
     config.arm.seed = args.seed;
     config.controller.impedance.feedforward = args.feedforward;
-    let output = sim::scenario::run(args.scenario, &config);
+    config.controller.timing.law = args.law;
+    let output = sim::scenario::run(scenario, &config);
 
-    std::fs::create_dir_all(&args.out).map_err(|e| {
+    std::fs::create_dir_all(&out).map_err(|e| {
         CliError::Input(format!(
             "{}: cannot create the directory: {e}",
-            args.out.display()
+            out.display()
         ))
     })?;
-    write_atomically(
-        &args.out.join("trace.csv"),
-        trace_csv(&output.cycles).as_bytes(),
-    )?;
+    write_atomically(&out.join("trace.csv"), trace_csv(&output.cycles).as_bytes())?;
     let summary = serde_json::to_string_pretty(&output.summary)
         .map_err(|e| CliError::Other(anyhow::anyhow!("summary: {e}")))?;
-    write_atomically(&args.out.join("summary.json"), summary.as_bytes())?;
+    write_atomically(&out.join("summary.json"), summary.as_bytes())?;
     if !args.no_figures {
-        figures(&args.out, &output, &config).map_err(CliError::Other)?;
+        figures(&out, &output, &config).map_err(CliError::Other)?;
     }
     println!(
         "{} ({} cycle(s)) -> {}",
-        args.scenario,
+        scenario,
         output.cycles.len(),
-        args.out.display()
+        out.display()
     );
     for (name, value) in &output.summary.figures {
         println!("  {name}: {value:.4}");

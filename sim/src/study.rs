@@ -1,0 +1,273 @@
+//! Studies over the scenarios: the reproduction report (every timing law at several
+//! residual-friction levels, the figures docs/reproduction.md tabulates) and the parameter
+//! sweep of `phri sim sweep`. Each case is one pure function of its parameters; running
+//! cases in parallel and writing files is the command line's business.
+
+use control::{DmpModel, TimingLaw, TrainOptions, Vec3, train};
+
+use crate::plant::make_plant;
+use crate::scenario::{
+    Cycle, ScenarioConfig, ScenarioName, path_distance_rms, reference_demonstration, run,
+    run_cycle, run_user,
+};
+
+/// A scenario configuration with the given law, residual friction and `n_y`.
+pub fn configured(law: TimingLaw, friction: f64, n_y: f64) -> ScenarioConfig {
+    let mut c = ScenarioConfig::default();
+    c.controller.timing.law = law;
+    c.controller.timing.n_y = n_y;
+    c.arm.friction_fraction = friction;
+    c
+}
+
+fn learned(config: &ScenarioConfig) -> (DmpModel, Vec<Vec3>) {
+    let demo = reference_demonstration(config.tau_s);
+    // The reference demonstration is valid by construction, the options are the defaults.
+    let model = train(&demo, &TrainOptions::default()).expect("default training options");
+    let path = demo.positions().iter().step_by(10).copied().collect();
+    (model, path)
+}
+
+fn autonomous(model: &DmpModel, config: &ScenarioConfig) -> Cycle {
+    let mut plant = make_plant(config.plant, config.arm);
+    run_cycle(
+        plant.as_mut(),
+        model.clone(),
+        config.controller,
+        config.dt,
+        None,
+        3.0 * model.tau_s(),
+    )
+}
+
+/// The figures of one timing law at one residual-friction level (docs/reproduction.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LawFigures {
+    /// The timing law.
+    pub law: TimingLaw,
+    /// Residual joint friction, fraction of the identified values.
+    pub friction: f64,
+    /// Autonomous: the largest `|tau / tau_s - 1|` over the cycle, %.
+    pub autonomous_tau_percent: f64,
+    /// Autonomous: the cycle's duration, s.
+    pub autonomous_duration_s: f64,
+    /// Autonomous: whether it finished within 3 tau_s.
+    pub autonomous_finished: bool,
+    /// Faster user (1.5x): the DMP's speed ratio while guided (phase-based).
+    pub faster_speed_ratio: f64,
+    /// Slower user (0.6x): the DMP's speed ratio while guided.
+    pub slower_speed_ratio: f64,
+    /// Repair: how far the phase moved in the hold's last second, % of free motion.
+    pub hold_phase_percent: f64,
+    /// Repair: the lowest k, N/m.
+    pub k_min: f64,
+    /// Repair: k at the end, N/m.
+    pub k_final: f64,
+    /// Repair: the tank's lowest and highest energy, J.
+    pub tank_j: (f64, f64),
+    /// Repair: the modified run's duration, s.
+    pub repair_duration_s: f64,
+    /// The untouched autonomous run retrained: the new model's tau_s, s.
+    pub retrained_tau_s: f64,
+    /// The retrained model's run: RMS distance from the demonstrated path, mm.
+    pub retrained_rms_mm: f64,
+    /// Five untouched cycles, each retrained from the last: last duration / first - 1, %.
+    pub five_cycle_drift_percent: f64,
+}
+
+/// Every figure of `law` at `friction` (TABLE I otherwise): autonomous, both users, the
+/// repair, and five untouched cycles each retrained from the last.
+pub fn law_figures(law: TimingLaw, friction: f64) -> LawFigures {
+    let config = configured(
+        law,
+        friction,
+        ScenarioConfig::default().controller.timing.n_y,
+    );
+    let (model, demonstrated) = learned(&config);
+    let tau_s = model.tau_s();
+
+    let mut cycles = vec![autonomous(&model, &config)];
+    let mut retrained_tau_s = f64::NAN;
+    for n in 1..5 {
+        let Some(executed) = cycles[n - 1].executed() else {
+            break;
+        };
+        let Ok(next) = train(&executed, &TrainOptions::default()) else {
+            break;
+        };
+        if n == 1 {
+            retrained_tau_s = next.tau_s();
+        }
+        cycles.push(autonomous(&next, &config));
+    }
+    let first = &cycles[0];
+    let retrained_rms_mm = cycles.get(1).map_or(f64::NAN, |c| {
+        let p: Vec<Vec3> = c.rows.iter().step_by(10).map(|r| r.p).collect();
+        path_distance_rms(&p, &demonstrated) * 1e3
+    });
+    let durations: Vec<f64> = cycles.iter().map(Cycle::duration).collect();
+
+    let user = |ratio: f64| {
+        let mut plant = make_plant(config.plant, config.arm);
+        run_user(plant.as_mut(), &model, &config, ratio)
+            .1
+            .speed_ratio
+    };
+    let repair = run(ScenarioName::Repair, &config);
+    let f = |name: &str| {
+        repair
+            .summary
+            .figures
+            .get(name)
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
+
+    LawFigures {
+        law,
+        friction,
+        autonomous_tau_percent: first
+            .rows
+            .iter()
+            .map(|r| (r.tau / tau_s - 1.0).abs() * 100.0)
+            .fold(0.0, f64::max),
+        autonomous_duration_s: first.duration(),
+        autonomous_finished: first.finished,
+        faster_speed_ratio: user(1.5),
+        slower_speed_ratio: user(0.6),
+        hold_phase_percent: f("hold_phase_percent"),
+        k_min: f("k_min"),
+        k_final: f("k_final"),
+        tank_j: (f("tank_min_j"), f("tank_max_j")),
+        repair_duration_s: f("duration_s"),
+        retrained_tau_s,
+        retrained_rms_mm,
+        five_cycle_drift_percent: (durations[durations.len() - 1] / durations[0] - 1.0) * 100.0,
+    }
+}
+
+/// The repair with the default sensing against a perfect force sensor (no noise, no bias)
+/// with no dead band: how much the force conditioning reshapes Fig. 6.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SensingFigures {
+    /// Perfect sensor and `force_filter.dead_band = 0`.
+    pub perfect: bool,
+    /// First time after the grasp (3 s) that k is below half of k_max, s.
+    pub k_below_half_s: f64,
+    /// k at 5 s, N/m.
+    pub k_at_5_s: f64,
+    /// The lowest k, N/m.
+    pub k_min: f64,
+    /// The run's duration, s.
+    pub duration_s: f64,
+}
+
+/// The repair (default law, no residual friction) with the default or a perfect sensor.
+pub fn sensing_figures(perfect: bool) -> SensingFigures {
+    let mut config = configured(TimingLaw::default(), 0.0, 1e5);
+    if perfect {
+        config.arm.force_noise = 0.0;
+        config.arm.force_bias = [0.0; 3];
+        config.controller.force_filter.dead_band = 0.0;
+    }
+    let out = run(ScenarioName::Repair, &config);
+    let f = |name: &str| out.summary.figures.get(name).copied().unwrap_or(f64::NAN);
+    SensingFigures {
+        perfect,
+        k_below_half_s: f("k_below_half_s"),
+        k_at_5_s: f("k_at_5_s"),
+        k_min: f("k_min"),
+        duration_s: f("duration_s"),
+    }
+}
+
+/// One point of the sweep's grid. `user_ratio = None` is the autonomous cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepPoint {
+    /// The timing law.
+    pub law: TimingLaw,
+    /// Residual joint friction, fraction of the identified values.
+    pub friction: f64,
+    /// `n_y` of eq. (6), s/m^2.
+    pub n_y: f64,
+    /// The user's speed ratio, or none for the autonomous cycle.
+    pub user_ratio: Option<f64>,
+}
+
+/// The figures of merit of one sweep point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SweepResult {
+    /// The point.
+    pub point: SweepPoint,
+    /// The cycle's duration, s.
+    pub duration_s: f64,
+    /// Whether it finished within its time limit.
+    pub finished: bool,
+    /// Autonomous: the duration's error against tau_s, %.
+    pub duration_error_percent: f64,
+    /// With a user: the DMP's speed ratio while guided.
+    pub speed_ratio: f64,
+    /// With a user: its error against the user's ratio, %.
+    pub sync_error_percent: f64,
+    /// Simulated time, s (for the throughput figure).
+    pub simulated_s: f64,
+}
+
+/// Runs one sweep point.
+pub fn sweep_point(point: SweepPoint) -> SweepResult {
+    let config = configured(point.law, point.friction, point.n_y);
+    let (model, _) = learned(&config);
+    match point.user_ratio {
+        None => {
+            let c = autonomous(&model, &config);
+            SweepResult {
+                point,
+                duration_s: c.duration(),
+                finished: c.finished,
+                duration_error_percent: (c.duration() / model.tau_s() - 1.0) * 100.0,
+                speed_ratio: f64::NAN,
+                sync_error_percent: f64::NAN,
+                simulated_s: c.duration(),
+            }
+        }
+        Some(ratio) => {
+            let mut plant = make_plant(config.plant, config.arm);
+            let (c, user) = run_user(plant.as_mut(), &model, &config, ratio);
+            SweepResult {
+                point,
+                duration_s: c.duration(),
+                finished: c.finished,
+                duration_error_percent: f64::NAN,
+                speed_ratio: user.speed_ratio,
+                sync_error_percent: (user.speed_ratio / ratio - 1.0) * 100.0,
+                simulated_s: c.duration(),
+            }
+        }
+    }
+}
+
+/// The grid: every law x friction x n_y, each with the autonomous cycle and one run per
+/// user ratio.
+pub fn sweep_grid(
+    laws: &[TimingLaw],
+    frictions: &[f64],
+    n_ys: &[f64],
+    ratios: &[f64],
+) -> Vec<SweepPoint> {
+    let mut points = Vec::new();
+    for &law in laws {
+        for &friction in frictions {
+            for &n_y in n_ys {
+                for user_ratio in std::iter::once(None).chain(ratios.iter().map(|&r| Some(r))) {
+                    points.push(SweepPoint {
+                        law,
+                        friction,
+                        n_y,
+                        user_ratio,
+                    });
+                }
+            }
+        }
+    }
+    points
+}

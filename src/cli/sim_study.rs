@@ -1,0 +1,278 @@
+//! `phri sim report` and `phri sim sweep`: the studies of `sim::study`, run in parallel on
+//! every core, printed as the tables of docs/reproduction.md or written as sweep.csv and
+//! a heat map.
+
+use std::fmt::Write as _;
+use std::path::PathBuf;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::Instant;
+
+use clap::{Args, Subcommand};
+use control::TimingLaw;
+use sim::study::{
+    LawFigures, SensingFigures, SweepResult, law_figures, sensing_figures, sweep_grid, sweep_point,
+};
+
+use super::sim::parse_law;
+use super::{CliError, write_atomically};
+
+#[derive(Debug, Subcommand)]
+pub enum Study {
+    /// Print the reproduction tables of docs/reproduction.md: every timing law at 0, 5 and
+    /// 10 % residual friction, and the repair with a perfect sensor.
+    Report(ReportArgs),
+    /// Run a grid of (residual friction, user speed ratio, n_y, law) and write sweep.csv and
+    /// sweep.png (heat maps of the cycle-duration and synchronization errors).
+    Sweep(SweepArgs),
+}
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Output directory (created if missing).
+    #[arg(long)]
+    out: PathBuf,
+    /// Timing laws, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "robust,synchronized", value_parser = parse_law)]
+    law: Vec<TimingLaw>,
+    /// Residual joint friction levels (fractions of the identified values), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "0,0.05,0.1")]
+    friction: Vec<f64>,
+    /// Gains n_y of eq. (6), s/m^2, comma-separated.
+    #[arg(long = "n-y", value_delimiter = ',', default_value = "1e4,1e5,1e6")]
+    n_y: Vec<f64>,
+    /// User speed ratios, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "0.6,0.8,1.25,1.5")]
+    ratio: Vec<f64>,
+    /// Skip the heat-map PNG.
+    #[arg(long)]
+    no_figures: bool,
+    /// Worker threads (default: every core).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+pub fn run_cli(study: Study) -> Result<(), CliError> {
+    match study {
+        Study::Report(args) => {
+            print!("{}", report(threads(args.threads)?));
+            Ok(())
+        }
+        Study::Sweep(args) => sweep(&args),
+    }
+}
+
+fn threads(requested: Option<usize>) -> Result<usize, CliError> {
+    match requested {
+        Some(0) => Err(CliError::Input("--threads must be at least 1".into())),
+        Some(n) => Ok(n),
+        None => Ok(std::thread::available_parallelism().map_or(1, |n| n.get())),
+    }
+}
+
+/// `f` over `items` on `threads` workers; results in the items' order.
+fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R + Sync) -> Vec<R> {
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<R>>> = Mutex::new((0..items.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads.min(items.len()).max(1) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    let Some(item) = items.get(i) else { break };
+                    let r = f(item);
+                    results.lock().unwrap_or_else(|e| e.into_inner())[i] = Some(r);
+                }
+            });
+        }
+    });
+    results
+        .into_inner()
+        .unwrap_or_else(|e| e.into_inner())
+        .into_iter()
+        // Every index below the length was taken by exactly one worker.
+        .map(|r| r.expect("every item computed"))
+        .collect()
+}
+
+/// The report: two Markdown tables, exactly as docs/reproduction.md shows them.
+pub fn report(threads: usize) -> String {
+    let mut cases = Vec::new();
+    for law in [
+        TimingLaw::Robust,
+        TimingLaw::Synchronized,
+        TimingLaw::PhaseStopping,
+    ] {
+        for friction in [0.0, 0.05, 0.1] {
+            cases.push((law, friction));
+        }
+    }
+    let laws: Vec<LawFigures> = parallel(&cases, threads, |&(law, f)| law_figures(law, f));
+    let sensing: Vec<SensingFigures> = parallel(&[false, true], threads, |&p| sensing_figures(p));
+
+    let mut out = String::new();
+    out.push_str(
+        "| law | residual friction | autonomous: largest \\|tau / tau_s - 1\\| | autonomous: cycle (s) \
+         | faster user 1.5x: speed ratio | slower user 0.6x: speed ratio | repair: phase in the hold's \
+         last second (% of free motion) | repair: k min / end (N/m) | repair: tank (J) | repair: duration (s) \
+         | untouched run retrained: tau_s (s) | its path from the demonstration, RMS (mm) \
+         | 5 untouched cycles: duration drift |\n",
+    );
+    out.push_str("|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    out.push_str(
+        "| paper (TABLE I, LWR4+) | real arm | constant (Fig. 4b) | 13.7 | synchronizes (Fig. 1) \
+         | synchronizes | stopped (Fig. 8a) | drops, rises after release (Fig. 6) | stores, releases (Fig. 9) \
+         | 15.8 | | | |\n",
+    );
+    for l in &laws {
+        let finished = if l.autonomous_finished {
+            ""
+        } else {
+            " (not finished)"
+        };
+        let _ = writeln!(
+            out,
+            "| {} | {:.0} % | {:.2} % | {:.2}{} | {:.3} | {:.3} | {:.1} % | {:.0} / {:.0} | {:.3} to {:.3} | {:.2} | {:.2} | {:.2} | {:+.2} % |",
+            l.law.as_str(),
+            l.friction * 100.0,
+            l.autonomous_tau_percent,
+            l.autonomous_duration_s,
+            finished,
+            l.faster_speed_ratio,
+            l.slower_speed_ratio,
+            l.hold_phase_percent,
+            l.k_min,
+            l.k_final,
+            l.tank_j.0,
+            l.tank_j.1,
+            l.repair_duration_s,
+            l.retrained_tau_s,
+            l.retrained_rms_mm,
+            l.five_cycle_drift_percent,
+        );
+    }
+    out.push('\n');
+    out.push_str(
+        "| repair (robust law, no residual friction) | k below k_max / 2 at (s) | k at 5 s (N/m) | k min (N/m) | duration (s) |\n",
+    );
+    out.push_str("|---|---|---|---|---|\n");
+    for s in &sensing {
+        let name = if s.perfect {
+            "perfect force sensor, dead band 0"
+        } else {
+            "default: 1.5 N noise, bias, 5 N dead band"
+        };
+        let _ = writeln!(
+            out,
+            "| {name} | {:.2} | {:.0} | {:.0} | {:.2} |",
+            s.k_below_half_s, s.k_at_5_s, s.k_min, s.duration_s
+        );
+    }
+    out
+}
+
+fn check_grid(args: &SweepArgs) -> Result<(), CliError> {
+    let bad = |what: &str, v: f64| CliError::Input(format!("--{what} = {v} is outside its range"));
+    if args.law.is_empty()
+        || args.friction.is_empty()
+        || args.n_y.is_empty()
+        || args.ratio.is_empty()
+    {
+        return Err(CliError::Input(
+            "every grid axis needs at least one value".into(),
+        ));
+    }
+    for &f in &args.friction {
+        if !(0.0..=1.0).contains(&f) {
+            return Err(bad("friction", f));
+        }
+    }
+    for &n in &args.n_y {
+        if !(0.0..=1e9).contains(&n) {
+            return Err(bad("n-y", n));
+        }
+    }
+    for &r in &args.ratio {
+        if !(r > 0.05 && r <= 5.0) {
+            return Err(bad("ratio", r));
+        }
+    }
+    Ok(())
+}
+
+fn sweep(args: &SweepArgs) -> Result<(), CliError> {
+    check_grid(args)?;
+    let threads = threads(args.threads)?;
+    let points = sweep_grid(&args.law, &args.friction, &args.n_y, &args.ratio);
+    let start = Instant::now();
+    let results: Vec<SweepResult> = parallel(&points, threads, |&p| sweep_point(p));
+    let wall = start.elapsed().as_secs_f64();
+    std::fs::create_dir_all(&args.out).map_err(|e| {
+        CliError::Input(format!(
+            "{}: cannot create the directory: {e}",
+            args.out.display()
+        ))
+    })?;
+    write_atomically(&args.out.join("sweep.csv"), sweep_csv(&results).as_bytes())?;
+    if !args.no_figures {
+        let axes = super::SweepAxes {
+            laws: &args.law,
+            frictions: &args.friction,
+            n_ys: &args.n_y,
+        };
+        crate::plot::sweep_heat_maps(&args.out.join("sweep.png"), &axes, &results)
+            .map_err(CliError::Other)?;
+    }
+    let simulated: f64 = results.iter().map(|r| r.simulated_s).sum();
+    println!(
+        "{} runs, {simulated:.0} s simulated in {wall:.1} s on {threads} thread(s): {:.0}x real time per thread -> {}",
+        results.len(),
+        simulated / wall / threads as f64,
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn cell(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        String::new()
+    }
+}
+
+/// One row per run: the parameters and the figures of merit.
+pub fn sweep_csv(results: &[SweepResult]) -> String {
+    let mut out = String::from(
+        "law,friction,n_y,user_ratio,scenario,duration_s,finished,duration_error_percent,speed_ratio,sync_error_percent\n",
+    );
+    for r in results {
+        let p = r.point;
+        let _ = writeln!(
+            out,
+            "{},{},{},{},{},{},{},{},{},{}",
+            p.law.as_str(),
+            p.friction,
+            p.n_y,
+            p.user_ratio.map_or(String::new(), |v| v.to_string()),
+            if p.user_ratio.is_some() {
+                "user"
+            } else {
+                "autonomous"
+            },
+            r.duration_s,
+            r.finished,
+            cell(r.duration_error_percent),
+            cell(r.speed_ratio),
+            cell(r.sync_error_percent),
+        );
+    }
+    out
+}
