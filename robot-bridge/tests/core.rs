@@ -138,7 +138,11 @@ fn a_cycle_moves_to_the_start_runs_finishes_and_leaves_its_recording() {
     assert_eq!(rec.kind, RecordingKind::Cycle);
     assert_eq!(rec.cycle, 1);
     assert!(rec.complete);
-    assert!(rec.samples.len() >= 4000, "{} samples", rec.samples.len());
+    let n = rec.samples.len() as f64;
+    assert!(
+        (n / 4000.0 - 1.0).abs() < 0.03,
+        "{n} samples for a 4 s movement"
+    );
     for w in rec.samples.windows(2) {
         assert_eq!(w[1].seq, w[0].seq + 1, "one sample per period");
     }
@@ -401,5 +405,10 @@ fn a_cycle_on_the_seven_joint_arm() {
     let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
     assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
     let rec = rig.core.take_finished().unwrap();
-    assert!(rec.complete && rec.samples.len() > 3000);
+    // The 3 s movement, untouched, lasts 3 s on the seven-joint arm too.
+    let n = rec.samples.len() as f64;
+    assert!(
+        rec.complete && (n / 3000.0 - 1.0).abs() < 0.03,
+        "{n} samples"
+    );
 }

@@ -11,6 +11,8 @@ named in COMMANDS: a benchmark or latency run is shortened, criterion benchmarks
 
 scripts/test runs ./scripts/setup first, so `cargo run --release` finds its binaries built.
 """
+import csv
+import difflib
 import glob
 import json
 import os
@@ -56,6 +58,8 @@ COMMANDS = {
     "cargo build --release --workspace --examples && ./target/release/examples/smoothing_window": "test_examples_of_the_method",
     "cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity": "test_examples_of_the_method",
     "cargo run --release -- sim --scenario repair --out out/repair --friction 0": "test_sim_scenarios",
+    "cargo run --release -- sim report": "test_sim_report_matches_the_page",
+    "cargo run --release -- sim sweep --out out/sweep": "test_sim_sweep",
     # docs/configuration.md
     "cargo run --release -- bridge --config config/bridge.toml --check": "test_config_checks",
     "cargo run --release -- server --config config/server.toml --check": "test_config_checks",
@@ -234,8 +238,55 @@ def test_sim_scenarios():
     summary = json.load(open(os.path.join(d, "out/repair/summary.json")))
     run(cmd("cargo run --release -- sim --scenario repair --out out/repair --friction 0"), d)
     frictionless = json.load(open(os.path.join(d, "out/repair/summary.json")))
-    assert summary != frictionless
+    # Behaviour, not bookkeeping: with either friction the person's hold lengthens the run
+    # beyond tau_s, the stiffness falls while they guide and is back at k_max at the end,
+    # and residual friction makes the arm track its path less closely.
+    for s in (summary, frictionless):
+        f = s["figures"]
+        assert f["finished"] == 1.0 and f["duration_s"] > 13.7 + 0.5, f
+        assert f["k_min"] < 200.0 and f["k_final"] == 2000.0, f
+    assert summary["figures"]["error_peak_mm"] != frictionless["figures"]["error_peak_mm"]
     assert glob.glob(os.path.join(d, "out/repair/*.png")), os.listdir(os.path.join(d, "out/repair"))
+
+
+def test_sim_report_matches_the_page():
+    # docs/reproduction.md's tables are the command's output, verbatim: a change of law or
+    # model that moves a figure fails here until the page is regenerated.
+    d = scratch("report")
+    text = cmd("cargo run --release -- sim report")
+    p = subprocess.run(["bash", "-c", text], cwd=d, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    out = p.stdout
+    page = open(os.path.join(ROOT, "docs/reproduction.md")).read()
+    begin, end = "<!-- phri sim report -->\n", "<!-- end of phri sim report -->"
+    assert begin in page and end in page, "the markers of the generated block"
+    shown = page[page.index(begin) + len(begin):page.index(end)]
+    assert shown == out, "docs/reproduction.md differs from `phri sim report`:\n" + "".join(
+        difflib.unified_diff(shown.splitlines(True), out.splitlines(True), "page", "command"))
+    # And what the figures mean, checked against the targets for the default law.
+    rows = {tuple(c.strip() for c in line.split("|")[1:3]): [c.strip() for c in line.split("|")[1:-1]]
+            for line in out.splitlines() if line.startswith("| robust") or line.startswith("| phase_stopping")}
+    for friction in ("0 %", "5 %", "10 %"):
+        r = rows[("robust", friction)]
+        assert float(r[2].rstrip(" %")) < 3.0 and abs(float(r[3]) / 13.7 - 1) < 0.03, r
+        assert abs(float(r[4]) / 1.5 - 1) < 0.03 and abs(float(r[5]) / 0.6 - 1) < 0.03, r
+        assert abs(float(r[10]) / 13.7 - 1) < 0.03 and float(r[11]) < 1.0, r
+        assert abs(float(r[12].rstrip(" %"))) < 3.0, r
+        # Phase stopping cannot follow a faster user.
+        assert float(rows[("phase_stopping", friction)][4]) < 1.0
+
+
+def test_sim_sweep():
+    d = scratch("sweep")
+    out = run(cmd("cargo run --release -- sim sweep --out out/sweep"), d)
+    assert "x real time per thread" in out, out
+    with open(os.path.join(d, "out/sweep/sweep.csv")) as f:
+        rows = list(csv.DictReader(f))
+    # 2 laws x 3 frictions x 3 n_y, each autonomous and at 4 user ratios.
+    assert len(rows) == 2 * 3 * 3 * 5, len(rows)
+    auto = [r for r in rows if r["scenario"] == "autonomous" and r["law"] == "robust"]
+    assert all(abs(float(r["duration_error_percent"])) < 3.0 for r in auto), auto
+    assert os.path.getsize(os.path.join(d, "out/sweep/sweep.png")) > 10_000
 
 
 def test_config_checks():

@@ -1,6 +1,7 @@
 """`phri up` as a newcomer runs it (a fresh data directory, the example seeded, Ctrl-C stops
 everything), and the scripting examples of examples/python run against it."""
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -48,6 +49,11 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
                 capture_output=True, text=True, timeout=180)
             assert flow.returncode == 0, flow.stdout + flow.stderr
             assert "learnt from run" in flow.stdout and os.path.getsize(out) > 1000
+            # Nobody touched the arm: the 3 s demonstration runs 3 s (+- 3 %) on the simulated
+            # LWR4+ with its residual friction, and retraining from it keeps tau_s.
+            duration = float(re.search(r"\): ([0-9.]+) s, final tau", flow.stdout).group(1))
+            tau_s = float(re.search(r"tau_s ([0-9.]+) s", flow.stdout).group(1))
+            assert abs(duration / 3.0 - 1) < 0.03 and abs(tau_s / 3.0 - 1) < 0.03, flow.stdout
         finally:
             p.send_signal(signal.SIGINT)
             code = p.wait(timeout=60)
