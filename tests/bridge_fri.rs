@@ -51,7 +51,8 @@ impl Rig {
         static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
         let link = FriLink::bind(FriLinkConfig {
-            listen: "127.0.0.1:0".parse::<SocketAddr>().unwrap(),
+            bind: "127.0.0.1:0".parse::<SocketAddr>().unwrap(),
+            krc_address: Some("127.0.0.1".parse().unwrap()),
             ..FriLinkConfig::default()
         })
         .unwrap();
@@ -171,7 +172,7 @@ impl Rig {
         self.next_id += 1;
         self.h()
             .requests
-            .push(Request { id, command })
+            .push(Request::new(id, command))
             .map_err(|_| "queue full".to_string())?;
         let end = Instant::now() + Duration::from_secs(5);
         while Instant::now() < end {

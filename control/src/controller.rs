@@ -15,6 +15,26 @@ use crate::{ParamError, Vec3};
 /// input: the caller has lost the robot and must not integrate across the gap.
 pub const MAX_DT: f64 = 0.1;
 
+/// The stiffest translational impedance the LWR4+ holds, N/m: `k_c + k_max` may not exceed
+/// it (specs/lwr4.md 3.2, the documented 0-5000 N/m of KUKA's Cartesian impedance).
+pub const MAX_TOTAL_STIFFNESS: f64 = 5000.0;
+
+/// The heaviest Cartesian inertia of the LWR4+ at the paper's configuration, kg
+/// (specs/lwr4.md 3.3: 7.4 kg along x at q_t).
+pub const HEAVIEST_CARTESIAN_INERTIA: f64 = 7.4;
+
+/// The largest damping ratio allowed, at the stiffest setting and the heaviest direction
+/// (specs/lwr4.md 3.2: KUKA's normalised Cartesian damping spans 0.1-1.0).
+pub const MAX_DAMPING_RATIO: f64 = 1.0;
+
+/// The largest damping `D_d` allowed with the total stiffness `k_total = k_c + k_max`, N s/m:
+/// `2 zeta_max sqrt(k_total Lambda_max)`. With TABLE I (2010 N/m) that is 244 N s/m; the
+/// 1 kHz loop's own bound (one period of delay on the lightest direction, 2.9 kg:
+/// `D T / Lambda < 1`, 2900 N s/m) is an order of magnitude looser.
+pub fn max_damping(k_total: f64) -> f64 {
+    2.0 * MAX_DAMPING_RATIO * (k_total.max(0.0) * HEAVIEST_CARTESIAN_INERTIA).sqrt()
+}
+
 /// When a movement counts as finished.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -63,6 +83,7 @@ impl ControllerParams {
         self.force_filter.validate()?;
         self.tank.validate()?;
         self.impedance.validate()?;
+        self.check_envelope()?;
         check(
             "finish.goal_tolerance",
             self.finish.goal_tolerance,
@@ -73,6 +94,48 @@ impl ControllerParams {
             self.finish.speed_tolerance,
             Range::open_closed(0.0, 10.0),
         )
+    }
+}
+
+impl ControllerParams {
+    /// The LWR4+'s safe envelope across laws: the stiffness the arm's impedance holds and a
+    /// damping ratio of at most [`MAX_DAMPING_RATIO`] (see [`max_damping`]).
+    fn check_envelope(&self) -> Result<(), ParamError> {
+        let k_max = self.stiffness.k_max;
+        let room = MAX_TOTAL_STIFFNESS - k_max;
+        if room <= 0.0 {
+            return Err(ParamError {
+                field: "stiffness.k_max",
+                value: k_max,
+                allowed: format!(
+                    "(0, {MAX_TOTAL_STIFFNESS}): k_c + k_max is at most {MAX_TOTAL_STIFFNESS} N/m, the stiffest impedance of the LWR4+"
+                ),
+            });
+        }
+        if self.impedance.k_c > room {
+            return Err(ParamError {
+                field: "impedance.k_c",
+                value: self.impedance.k_c,
+                allowed: format!(
+                    "(0, {room}]: k_c + stiffness.k_max ({k_max}) is at most {MAX_TOTAL_STIFFNESS} N/m, the stiffest impedance of the LWR4+"
+                ),
+            });
+        }
+        let k_total = self.impedance.k_c + k_max;
+        let d_max = max_damping(k_total);
+        const NAMES: [&str; 3] = ["impedance.d_d[0]", "impedance.d_d[1]", "impedance.d_d[2]"];
+        for (field, d) in NAMES.into_iter().zip(self.impedance.d_d) {
+            if d > d_max {
+                return Err(ParamError {
+                    field,
+                    value: d,
+                    allowed: format!(
+                        "(0, {d_max:.0}]: a damping ratio of at most {MAX_DAMPING_RATIO} at k_c + k_max = {k_total} N/m on {HEAVIEST_CARTESIAN_INERTIA} kg"
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 }
 

@@ -68,7 +68,9 @@ mod train;
 pub type Vec3 = nalgebra::Vector3<f64>;
 
 pub use controller::{
-    ControlInput, ControlOutput, Controller, ControllerParams, FinishParams, MAX_DT, StepStatus,
+    ControlInput, ControlOutput, Controller, ControllerParams, FinishParams,
+    HEAVIEST_CARTESIAN_INERTIA, MAX_DAMPING_RATIO, MAX_DT, MAX_TOTAL_STIFFNESS, StepStatus,
+    max_damping,
 };
 pub use demonstration::{DemoError, Demonstration, MIN_SAMPLES, Row};
 pub use dmp::{

@@ -3,7 +3,7 @@
 export interface State {
   seq: number; t: number; mode: string; cycle: number; x: number; tau: number; xi: number;
   k: number; beta: number; tank: number; p: number[]; p_d: number[]; v_d: number[]; v: number[];
-  f_ext: number[]; f: number[]; err: number; uc_norm: number; stamp_ns: number;
+  f_ext: number[]; f: number[]; err: number; uc_norm: number; f_c: number[]; stamp_ns: number;
 }
 
 export type Message =

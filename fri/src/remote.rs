@@ -75,6 +75,9 @@ pub struct RemoteConfig {
     pub hold_stiffness: [f64; 6],
     /// Normalised damping sent while mirroring in CART_IMP. Default 0.7.
     pub hold_damping: f64,
+    /// Accept datagrams only from this address (the KRC's); `None` trusts the first valid
+    /// sender. Default `None`.
+    pub controller: Option<std::net::IpAddr>,
 }
 
 impl Default for RemoteConfig {
@@ -85,6 +88,7 @@ impl Default for RemoteConfig {
             nominal_period: Duration::from_millis(1),
             hold_stiffness: [1000.0, 1000.0, 1000.0, 100.0, 100.0, 100.0],
             hold_damping: 0.7,
+            controller: None,
         }
     }
 }
@@ -317,21 +321,27 @@ impl RemoteSession {
         }
     }
 
-    /// Feeds one received datagram from `from` at `now`.
-    pub fn handle_datagram(&mut self, now: Time, from: SocketAddr, bytes: &[u8]) {
-        if let Some(peer) = self.peer
-            && peer != from
-        {
+    /// Feeds one received datagram from `from` at `now`. True when it was a new, valid
+    /// measurement from the controller: only those count for the watchdog. A datagram from
+    /// another address than [`RemoteConfig::controller`] (or, without one, than the first
+    /// valid sender), a malformed one and a stale one are dropped and counted.
+    pub fn handle_datagram(&mut self, now: Time, from: SocketAddr, bytes: &[u8]) -> bool {
+        let foreign = match (self.peer, self.config.controller) {
+            (Some(peer), _) => peer != from,
+            (None, Some(ip)) => ip != from.ip(),
+            (None, None) => false,
+        };
+        if foreign {
             self.counters.foreign += 1;
             self.events.push(Event::ForeignSender { from });
-            return;
+            return false;
         }
         let m = match Measurement::decode(bytes) {
             Ok(m) => m,
             Err(e) => {
                 self.counters.malformed += 1;
                 self.events.push(Event::Malformed(e));
-                return;
+                return false;
             }
         };
         if self.peer.is_none() {
@@ -344,7 +354,7 @@ impl RemoteSession {
             if !wrapping_newer(seq, last) {
                 self.counters.stale += 1;
                 self.events.push(Event::Stale { seq });
-                return;
+                return false;
             }
             let expected = last.wrapping_add(1);
             if seq != expected {
@@ -390,6 +400,7 @@ impl RemoteSession {
         self.last = Some(m);
         self.last_rx = Some(now);
         self.reply_due = true;
+        true
     }
 
     /// The answer to the last measurement, if one is due: encodes into `buf` and returns

@@ -542,3 +542,36 @@ fn a_drive_error_powers_off_and_command_mode_waits_for_the_drives() {
     p.run(2);
     assert_eq!(p.krc.state(), FriState::Command);
 }
+
+#[test]
+fn only_new_measurements_from_the_configured_controller_count() {
+    let krc: SocketAddr = "192.168.0.10:49938".parse().unwrap();
+    let mut remote = RemoteSession::new(RemoteConfig {
+        controller: Some(krc.ip()),
+        ..RemoteConfig::default()
+    });
+    let mut robot = RobotData::default();
+    robot.measurement.msr_cart_pos = [1.0, 0.0, 0.0, -0.6, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.4];
+    let mut controller = KrcSession::open(
+        KrcConfig::default(),
+        robot.measurement.msr_jnt_pos,
+        robot.measurement.msr_cart_pos,
+    );
+    let mut buf = [0u8; MSR_SIZE];
+    controller
+        .measurement(Duration::ZERO, &robot)
+        .encode(&mut buf);
+    // A valid measurement from a foreign address is never the controller, even when first.
+    let stranger: SocketAddr = "192.168.0.66:49938".parse().unwrap();
+    assert!(!remote.handle_datagram(Duration::ZERO, stranger, &buf));
+    assert!(remote.peer().is_none() && remote.measurement().is_none());
+    assert!(remote.handle_datagram(Duration::ZERO, krc, &buf));
+    assert_eq!(remote.peer(), Some(krc));
+    // The same measurement again is stale; garbage is malformed: neither counts.
+    assert!(!remote.handle_datagram(PERIOD, krc, &buf));
+    assert!(!remote.handle_datagram(PERIOD, krc, &[0xAB; 100]));
+    controller.measurement(PERIOD, &robot).encode(&mut buf);
+    assert!(remote.handle_datagram(PERIOD, krc, &buf));
+    let c = remote.counters();
+    assert_eq!((c.received, c.foreign, c.stale, c.malformed), (2, 1, 1, 1));
+}

@@ -30,9 +30,12 @@ pub struct BridgeArgs {
     /// Override the Zenoh endpoint to connect to.
     #[arg(long)]
     connect: Option<String>,
-    /// Override the FRI listen address.
+    /// Override the FRI bind address (`fri.bind`: the network card facing the KRC).
+    #[arg(long, alias = "fri-listen")]
+    fri_bind: Option<String>,
+    /// Override the KRC's address (`fri.krc_address`; "any" trusts the first sender).
     #[arg(long)]
-    fri_listen: Option<String>,
+    krc_address: Option<String>,
     /// Run without real-time scheduling (no SCHED_FIFO, no mlockall).
     #[arg(long)]
     no_realtime: bool,
@@ -73,8 +76,14 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     if let Some(c) = args.connect {
         config.zenoh.connect = vec![c];
     }
-    if let Some(l) = args.fri_listen {
-        config.fri.listen = l.parse().with_context(|| format!("--fri-listen {l}"))?;
+    if let Some(l) = args.fri_bind {
+        config.fri.bind = l.parse().with_context(|| format!("--fri-bind {l}"))?;
+    }
+    if let Some(a) = args.krc_address {
+        config.fri.krc_address = match a.as_str() {
+            "any" => None,
+            _ => Some(a.parse().with_context(|| format!("--krc-address {a}"))?),
+        };
     }
     let core = BridgeCore::new(
         CoreConfig {
@@ -92,8 +101,14 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
                 config.sim.friction, config.sim.force_noise, config.sim.period
             ),
             Backend::Fri => format!(
-                "FRI on udp/{} in {} mode",
-                config.fri.listen,
+                "FRI on udp/{} from {} in {} mode",
+                config.fri.bind,
+                config
+                    .fri
+                    .krc_address
+                    .map_or("any KRC (the first sender)".into(), |a| format!(
+                        "the KRC at {a}"
+                    )),
                 match config.fri.mode {
                     fri::DriveMode::JointTorque => "torque",
                     fri::DriveMode::CartesianImpedance => "cartesian",
@@ -124,14 +139,16 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
                 },
                 config.sim.period,
                 Pacing::RealTime,
-            );
+            )
+            .with_torque_limits(config.limits.joint_torque)
+            .with_injected_fault(config.sim.inject.0, config.sim.inject.1);
             let vf = link.virtual_force();
             (Box::new(link), Some(vf))
         }
         Backend::Fri => (
             Box::new(
                 FriLink::bind(config.fri)
-                    .with_context(|| format!("fri.listen {}", config.fri.listen))?,
+                    .with_context(|| format!("fri.bind {}", config.fri.bind))?,
             ),
             None,
         ),
@@ -171,8 +188,20 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
         }
     }
-    while !stop.load(Ordering::Acquire) {
-        std::thread::sleep(std::time::Duration::from_millis(50));
+    // The loop ends only when asked to; if it ends on its own (a socket error, a panic), the
+    // process says so on `events`, drops its liveliness token and exits non-zero, so that a
+    // supervisor (systemd, compose) restarts it.
+    while !stop.load(Ordering::Acquire) && control.is_running() {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    if !control.is_running() && !stop.load(Ordering::Acquire) {
+        let reason = match control.stop() {
+            Err(e) => e.to_string(),
+            Ok(()) => "the control loop ended".to_string(),
+        };
+        eprintln!("phri-bridge: the control loop stopped: {reason}");
+        zenoh.close_after_loop_stopped(&reason);
+        anyhow::bail!("the control loop stopped: {reason}");
     }
     eprintln!("phri-bridge: stopping (controlled stop)");
     let result = control.stop();

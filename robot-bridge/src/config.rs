@@ -9,7 +9,7 @@ use control::ControllerParams;
 use fri::DriveMode;
 use serde::Deserialize;
 
-use crate::link::FriLinkConfig;
+use crate::link::{FriLinkConfig, InjectedFault};
 use crate::runtime::RealTime;
 use crate::supervisor::Limits;
 
@@ -54,7 +54,9 @@ fn default_backend() -> Backend {
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 struct FriSection {
-    listen: String,
+    #[serde(alias = "listen")]
+    bind: String,
+    krc_address: String,
     mode: String,
     rot_stiffness: f64,
     rot_damping: f64,
@@ -66,7 +68,8 @@ impl Default for FriSection {
     fn default() -> Self {
         let d = FriLinkConfig::default();
         Self {
-            listen: d.listen.to_string(),
+            bind: d.bind.to_string(),
+            krc_address: d.krc_address.map_or("any".into(), |a| a.to_string()),
             mode: "torque".into(),
             rot_stiffness: d.rot_stiffness,
             rot_damping: d.rot_damping,
@@ -83,6 +86,8 @@ struct SimSection {
     force_noise: f64,
     seed: u64,
     period_ms: u64,
+    inject_fault: String,
+    inject_after_ms: u64,
 }
 
 impl Default for SimSection {
@@ -92,6 +97,8 @@ impl Default for SimSection {
             force_noise: 1.5,
             seed: 1,
             period_ms: 1,
+            inject_fault: "none".into(),
+            inject_after_ms: 0,
         }
     }
 }
@@ -154,6 +161,8 @@ pub struct SimConfig {
     pub seed: u64,
     /// Control period.
     pub period: Duration,
+    /// A fault injected on purpose (tests of the loop's death), and after how many periods.
+    pub inject: (InjectedFault, u64),
 }
 
 /// The checked configuration.
@@ -216,10 +225,35 @@ impl BridgeConfig {
         f.limits
             .validate()
             .map_err(|e| ConfigError(format!("limits.{e}")))?;
-        let listen: SocketAddr =
-            f.fri.listen.parse().map_err(|_| {
-                invalid("fri.listen", &f.fri.listen, "an address like 0.0.0.0:49938")
-            })?;
+        let bind: SocketAddr = f.fri.bind.parse().map_err(|_| {
+            invalid(
+                "fri.bind",
+                &f.fri.bind,
+                "the address of the network card facing the KRC, like 192.168.0.100:49938",
+            )
+        })?;
+        let krc_address = match f.fri.krc_address.as_str() {
+            "any" => None,
+            a => Some(a.parse::<std::net::IpAddr>().map_err(|_| {
+                invalid(
+                    "fri.krc_address",
+                    a,
+                    "the KRC's IP address, like 192.168.0.10 (or \"any\": trust the first sender)",
+                )
+            })?),
+        };
+        let inject = match f.sim.inject_fault.as_str() {
+            "none" => InjectedFault::None,
+            "panic" => InjectedFault::Panic,
+            "send_error" => InjectedFault::SendError,
+            other => {
+                return Err(invalid(
+                    "sim.inject_fault",
+                    other,
+                    "\"none\", \"panic\" or \"send_error\"",
+                ));
+            }
+        };
         let mode = match f.fri.mode.as_str() {
             "torque" => DriveMode::JointTorque,
             "cartesian" => DriveMode::CartesianImpedance,
@@ -270,7 +304,9 @@ impl BridgeConfig {
             robot: f.robot,
             backend: f.backend,
             fri: FriLinkConfig {
-                listen,
+                bind,
+                krc_address,
+                torque_limits: f.limits.joint_torque,
                 mode,
                 rot_stiffness: f.fri.rot_stiffness,
                 rot_damping: f.fri.rot_damping,
@@ -282,6 +318,7 @@ impl BridgeConfig {
                 force_noise: f.sim.force_noise,
                 seed: f.sim.seed,
                 period: Duration::from_millis(f.sim.period_ms),
+                inject: (inject, f.sim.inject_after_ms / f.sim.period_ms.max(1)),
             },
             realtime: RealTime {
                 priority: (f.realtime.priority > 0).then_some(f.realtime.priority),

@@ -35,6 +35,9 @@ pub struct RobotState {
     pub missed: u32,
     /// A fault the link reports (FRI fell back, drive error, ...).
     pub link_fault: Option<&'static str>,
+    /// Whether the robot executes commands now: FRI command mode with the drives on; always
+    /// for the simulator. A cycle, teach session or model swap starts only when it does.
+    pub commandable: bool,
 }
 
 /// The bridge's mode.
@@ -100,6 +103,16 @@ pub enum CommandError {
     Param(ParamError),
     /// No measurement has arrived yet: the robot's position is unknown.
     NoMeasurement,
+    /// The robot does not execute commands now (FRI monitor mode, drives off).
+    NotCommandable,
+    /// Gains change only between cycles.
+    GainsLocked(Mode),
+    /// The command waited longer than its deadline before the loop could apply it; it was
+    /// dropped, nothing changed.
+    Expired {
+        /// How long it waited, ms.
+        waited_ms: u64,
+    },
 }
 
 impl fmt::Display for CommandError {
@@ -110,7 +123,21 @@ impl fmt::Display for CommandError {
             CommandError::Faulted => f.write_str("the bridge is in fault: reset it first"),
             CommandError::NotApplicable(m) => write!(f, "does not apply while {}", m.as_str()),
             CommandError::Param(e) => write!(f, "{e}"),
-            CommandError::NoMeasurement => f.write_str("no measurement from the robot yet"),
+            CommandError::NoMeasurement => f.write_str(
+                "no measurement from the robot yet: the KRC is not connected (nothing was queued)",
+            ),
+            CommandError::NotCommandable => f.write_str(
+                "the robot is not in command mode (FRI monitor mode or drives off): switch the KRC to command mode first",
+            ),
+            CommandError::GainsLocked(m) => write!(
+                f,
+                "gains change only between cycles, not while {}: stop the cycle or wait for it to finish",
+                m.as_str()
+            ),
+            CommandError::Expired { waited_ms } => write!(
+                f,
+                "the command expired after {waited_ms} ms in the queue and was dropped: nothing changed"
+            ),
         }
     }
 }
@@ -166,6 +193,14 @@ pub enum BridgeEvent {
     },
     /// The fault was reset.
     FaultReset,
+    /// The commanded force F_c was above the cap and was scaled down to it before it was
+    /// sent (once per episode: the first period above the cap).
+    ForceLimited {
+        /// |F_c| as computed, N.
+        force: f64,
+        /// The cap, N.
+        cap: f64,
+    },
 }
 
 /// One period as published on `state` and recorded for retraining.
@@ -210,6 +245,8 @@ pub struct Sample {
     pub err: f64,
     /// |u_c|, N.
     pub uc_norm: f64,
+    /// The commanded Cartesian force F_c of eq. (10) as sent, after the force cap, N.
+    pub f_c: [f64; 3],
 }
 
 /// What a recording holds.
@@ -322,6 +359,9 @@ pub struct BridgeCore {
     last_p: Vec3,
     pending_start: bool,
     restart_supervisor: bool,
+    commandable: bool,
+    force_limited: u64,
+    limiting: bool,
 }
 
 impl BridgeCore {
@@ -347,6 +387,9 @@ impl BridgeCore {
             last_p: Vec3::zeros(),
             pending_start: false,
             restart_supervisor: false,
+            commandable: false,
+            force_limited: 0,
+            limiting: false,
         })
     }
 
@@ -373,6 +416,16 @@ impl BridgeCore {
     /// The number of the current or last cycle.
     pub fn cycle(&self) -> u64 {
         self.cycle
+    }
+
+    /// Periods in which F_c was scaled down to the force cap, since start.
+    pub fn force_limited(&self) -> u64 {
+        self.force_limited
+    }
+
+    /// Whether a measurement has arrived (the robot's position is known).
+    pub fn has_measurement(&self) -> bool {
+        self.seq > 0
     }
 
     fn emit(&mut self, e: BridgeEvent) {
@@ -435,6 +488,7 @@ impl BridgeCore {
                 if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
                     return Err(CommandError::Busy(self.mode));
                 }
+                self.ready_to_command()?;
                 let controller =
                     Controller::new(*model, self.params).map_err(CommandError::Param)?;
                 self.controller = Some(controller);
@@ -442,6 +496,11 @@ impl BridgeCore {
                 Ok(())
             }
             BridgeCommand::SetGains(params) => {
+                // Refused, not ramped: a gain change mid-cycle changes the closed loop the
+                // person is holding (docs/safety.md).
+                if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
+                    return Err(CommandError::GainsLocked(self.mode));
+                }
                 let params = *params;
                 params.validate().map_err(CommandError::Param)?;
                 if let Some(c) = self.controller.as_mut() {
@@ -457,12 +516,10 @@ impl BridgeCore {
                     Mode::Idle => {}
                     m => return Err(CommandError::Busy(m)),
                 }
+                self.ready_to_command()?;
                 let Some(c) = self.controller.as_ref() else {
                     return Err(CommandError::NoModel);
                 };
-                if self.seq == 0 {
-                    return Err(CommandError::NoMeasurement);
-                }
                 let start = c.model().start();
                 self.cycle += 1;
                 let distance = (start - self.last_p).norm();
@@ -510,6 +567,7 @@ impl BridgeCore {
                     Mode::Idle => {}
                     m => return Err(CommandError::Busy(m)),
                 }
+                self.ready_to_command()?;
                 self.cycle += 1;
                 self.mode = Mode::Teach;
                 self.cycle_start = f64::NAN;
@@ -544,6 +602,17 @@ impl BridgeCore {
         }
     }
 
+    /// A measurement has arrived and the robot executes commands.
+    fn ready_to_command(&self) -> Result<(), CommandError> {
+        if self.seq == 0 {
+            return Err(CommandError::NoMeasurement);
+        }
+        if !self.commandable {
+            return Err(CommandError::NotCommandable);
+        }
+        Ok(())
+    }
+
     fn begin_cycle(&mut self, t: f64) {
         if let Some(c) = self.controller.as_mut() {
             c.reset();
@@ -563,6 +632,7 @@ impl BridgeCore {
     /// One control period. Cannot fail, allocates nothing, reads no clock.
     pub fn step(&mut self, s: &RobotState) -> StepOutput {
         self.seq += 1;
+        self.commandable = s.commandable;
         // The hold after a fault uses the position from before the faulting period: the
         // faulting measurement itself is suspect.
         let trusted = self.last_p;
@@ -593,6 +663,7 @@ impl BridgeCore {
             f: [0.0; 3],
             err: 0.0,
             uc_norm: 0.0,
+            f_c: [0.0; 3],
         };
         let mut observation = Observation {
             p: s.p,
@@ -701,6 +772,7 @@ impl BridgeCore {
         };
 
         let mut f_c = f_c;
+        observation.f_c = f_c;
         let verdict = self.supervisor.check(&observation);
         if self.restart_supervisor {
             self.restart_supervisor = false;
@@ -733,6 +805,21 @@ impl BridgeCore {
                 Vec3::zeros()
             };
         }
+        // One force budget: whatever the mode, |F_c| never leaves the bridge above the cap
+        // (the supervisor faults on it; this bounds the faulting period and the stop too).
+        let cap = self.config.limits.max_command_force;
+        let force = f_c.norm();
+        if force > cap {
+            f_c *= cap / force;
+            self.force_limited += 1;
+            if !self.limiting {
+                self.emit(BridgeEvent::ForceLimited { force, cap });
+            }
+            self.limiting = true;
+        } else {
+            self.limiting = false;
+        }
+        sample.f_c = f_c.into();
         let e = Vec3::from(sample.p) - Vec3::from(sample.p_d);
         sample.err = e.norm();
         sample.mode = self.mode;

@@ -126,6 +126,14 @@ pub struct HealthReport {
     pub fri_quality: u8,
     /// FRI state: 0 off, 1 monitor, 2 command; 2 for the simulator.
     pub fri_state: u8,
+    /// Periods in which F_c was scaled down to `limits.max_command_force` (total).
+    pub force_limited: u64,
+    /// Periods in which the joint torques were scaled down to `limits.joint_torque` (total).
+    pub torque_limited: u64,
+    /// Commands dropped because they waited past their deadline (total).
+    pub commands_expired: u64,
+    /// Datagrams that did not count as a measurement: foreign, stale or malformed (FRI, total).
+    pub rejected_datagrams: u64,
 }
 
 #[cfg(test)]

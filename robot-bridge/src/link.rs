@@ -53,6 +53,40 @@ pub struct LinkStatus {
     pub quality: u8,
     /// 0 off, 1 monitor, 2 command; 2 for the simulator.
     pub state: u8,
+    /// Periods whose joint torques were scaled down to the limits, total.
+    pub torque_limited: u64,
+    /// Datagrams that were not a new measurement from the KRC (foreign sender, stale,
+    /// malformed), total; 0 for the simulator.
+    pub rejected: u64,
+}
+
+/// Scales `tau` down, direction kept, so that no joint exceeds its limit; the factor applied
+/// (below 1) when it had to.
+pub fn limit_torques(tau: &mut [f64; 7], limits: &[f64; 7]) -> Option<f64> {
+    let ratio = tau
+        .iter()
+        .zip(limits)
+        .map(|(t, l)| t.abs() / l)
+        .fold(0.0f64, f64::max);
+    (ratio > 1.0).then(|| {
+        for t in tau.iter_mut() {
+            *t /= ratio;
+        }
+        1.0 / ratio
+    })
+}
+
+/// A fault the simulator injects on purpose, to test that a dying loop says so
+/// (`sim.inject_fault`; never on the FRI backend).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum InjectedFault {
+    /// None (the default).
+    #[default]
+    None,
+    /// The loop panics.
+    Panic,
+    /// Sending the command fails as a socket would.
+    SendError,
 }
 
 /// The robot, one period at a time. `next` blocks until the period's measurement; `send`
@@ -150,6 +184,9 @@ pub struct SimLink {
     push: Arc<VirtualForce>,
     f_h: Vec3,
     last_tau: [f64; 7],
+    torque_limits: [f64; 7],
+    torque_limited: u64,
+    inject: (InjectedFault, u64),
 }
 
 impl SimLink {
@@ -166,7 +203,22 @@ impl SimLink {
             push: Arc::new(VirtualForce::default()),
             f_h: Vec3::zeros(),
             last_tau: [0.0; 7],
+            torque_limits: limits_set_a().torque,
+            torque_limited: 0,
+            inject: (InjectedFault::None, 0),
         }
+    }
+
+    /// The joint torques the link sends at most (Nm; default the simulated arm's own).
+    pub fn with_torque_limits(mut self, limits: [f64; 7]) -> Self {
+        self.torque_limits = limits;
+        self
+    }
+
+    /// Injects `fault` once `after` periods have run (tests of the loop's death).
+    pub fn with_injected_fault(mut self, fault: InjectedFault, after: u64) -> Self {
+        self.inject = (fault, after);
+        self
     }
 
     /// The virtual force applied to the end-effector (for `cmd/virtual_force`).
@@ -266,6 +318,7 @@ impl RobotLink for SimLink {
             }),
             missed: 0,
             link_fault: m.torque_saturated.then_some("a joint torque saturated"),
+            commandable: true,
         };
         let deadline = if self.pacing == Pacing::RealTime {
             self.deadline + self.period
@@ -280,13 +333,32 @@ impl RobotLink for SimLink {
     }
 
     fn send(&mut self, out: &StepOutput) -> Result<(), LinkError> {
+        match self.inject {
+            (InjectedFault::Panic, after) if self.periods > after => {
+                panic!("injected fault (sim.inject_fault = \"panic\") after {after} periods")
+            }
+            (InjectedFault::SendError, after) if self.periods > after => {
+                return Err(LinkError::Io(std::io::Error::other(
+                    "injected fault (sim.inject_fault = \"send_error\")",
+                )));
+            }
+            _ => {}
+        }
         let j = isir().jacobian(self.arm.q());
         let tau = j.fixed_rows::<3>(0).transpose() * out.f_c;
-        for (o, t) in self.last_tau.iter_mut().zip(tau.iter()) {
+        let mut torque = [0.0; 7];
+        for (o, t) in torque.iter_mut().zip(tau.iter()) {
             *o = *t;
         }
-        self.arm
-            .step(&out.f_c, &self.f_h, self.period.as_secs_f64());
+        // The joint torques F_c asks for stay inside the limit set: F_c is scaled, its
+        // direction kept.
+        let mut f_c = out.f_c;
+        if let Some(scale) = limit_torques(&mut torque, &self.torque_limits) {
+            self.torque_limited += 1;
+            f_c *= scale;
+        }
+        self.last_tau = torque;
+        self.arm.step(&f_c, &self.f_h, self.period.as_secs_f64());
         Ok(())
     }
 
@@ -294,6 +366,8 @@ impl RobotLink for SimLink {
         LinkStatus {
             quality: 3,
             state: 2,
+            torque_limited: self.torque_limited,
+            rejected: 0,
         }
     }
 
@@ -302,11 +376,23 @@ impl RobotLink for SimLink {
     }
 }
 
+/// The robot PC's address on the network card dedicated to the KRC (docs/real-robot.md).
+pub const DEFAULT_FRI_BIND: &str = "192.168.0.100:49938";
+/// The KRC's real-time network address (`e=` in its vxwin.ini; docs/real-robot.md).
+pub const DEFAULT_KRC_ADDRESS: &str = "192.168.0.10";
+
 /// Settings of the FRI link.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FriLinkConfig {
-    /// Local address to listen on. Default 0.0.0.0:49938.
-    pub listen: SocketAddr,
+    /// Local address the socket binds: one network card, the one facing the KRC. Default
+    /// [`DEFAULT_FRI_BIND`].
+    pub bind: SocketAddr,
+    /// The only source accepted; `None` trusts the first valid sender. Default
+    /// [`DEFAULT_KRC_ADDRESS`].
+    pub krc_address: Option<std::net::IpAddr>,
+    /// The largest joint torques sent, Nm (scaled down, direction kept). Default the
+    /// supervisor's `limits.joint_torque`.
+    pub torque_limits: [f64; 7],
     /// How the arm is driven.
     pub mode: DriveMode,
     /// Orientation stiffness, Nm/rad (torque mode: computed at 1 kHz, keep it low). Default 10.
@@ -322,7 +408,13 @@ pub struct FriLinkConfig {
 impl Default for FriLinkConfig {
     fn default() -> Self {
         Self {
-            listen: "0.0.0.0:49938".parse().expect("a valid literal address"),
+            bind: DEFAULT_FRI_BIND.parse().expect("a valid literal address"),
+            krc_address: Some(
+                DEFAULT_KRC_ADDRESS
+                    .parse()
+                    .expect("a valid literal address"),
+            ),
+            torque_limits: crate::supervisor::Limits::default().joint_torque,
             mode: DriveMode::JointTorque,
             rot_stiffness: 10.0,
             rot_damping: 0.05,
@@ -348,16 +440,19 @@ pub struct FriLink {
     fault: Option<&'static str>,
     last_state: RobotState,
     renew_in: u32,
+    torque_limited: u64,
+    rejected: u64,
     buf: [u8; 2048],
 }
 
 impl FriLink {
     /// Binds the socket and requests command mode through the KRL hand-shake.
     pub fn bind(config: FriLinkConfig) -> Result<Self, LinkError> {
-        let socket = UdpSocket::bind(config.listen).map_err(LinkError::Io)?;
+        let socket = UdpSocket::bind(config.bind).map_err(LinkError::Io)?;
         socket.set_nonblocking(true).map_err(LinkError::Io)?;
         let mut session = RemoteSession::new(RemoteConfig {
             mode: config.mode,
+            controller: config.krc_address,
             ..RemoteConfig::default()
         });
         session.set_krl_int(0, 1);
@@ -375,6 +470,8 @@ impl FriLink {
             fault: None,
             last_state: RobotState::default(),
             renew_in: 0,
+            torque_limited: 0,
+            rejected: 0,
             buf: [0; 2048],
         })
     }
@@ -432,17 +529,38 @@ impl RobotLink for FriLink {
     fn next(&mut self) -> Result<Period, LinkError> {
         let period = self.session.period();
         if self.session.measurement().is_none() {
-            // Not connected yet: nothing to control, nothing missing.
-            return match self.wait(Duration::from_millis(100)) {
-                Some((n, from)) => {
-                    self.session
-                        .handle_datagram(self.start.elapsed(), from, &self.buf[..n]);
-                    Err(LinkError::NotConnected)
-                }
-                None => Err(LinkError::NotConnected),
-            };
+            // Not connected yet: nothing to control, nothing missing. Short waits, so that
+            // the loop refuses commands at once meanwhile.
+            if let Some((n, from)) = self.wait(Duration::from_millis(10))
+                && !self
+                    .session
+                    .handle_datagram(self.start.elapsed(), from, &self.buf[..n])
+            {
+                self.rejected += 1;
+            }
+            return Err(LinkError::NotConnected);
         }
-        let Some((n, from)) = self.wait(period * 2) else {
+        // Only a new, valid measurement from the KRC ends the wait: a foreign, stale or
+        // malformed datagram neither feeds the watchdog nor starts a period.
+        let end = Instant::now() + period * 2;
+        let mut valid = false;
+        while !valid {
+            let left = end.saturating_duration_since(Instant::now());
+            let Some((n, from)) = (if left.is_zero() {
+                None
+            } else {
+                self.wait(left)
+            }) else {
+                break;
+            };
+            valid = self
+                .session
+                .handle_datagram(self.start.elapsed(), from, &self.buf[..n]);
+            if !valid {
+                self.rejected += 1;
+            }
+        }
+        if !valid {
             // A missing measurement: the loop still runs a period so the supervisor sees it.
             self.missed += 1;
             self.session.handle_timeout(self.start.elapsed());
@@ -455,7 +573,7 @@ impl RobotLink for FriLink {
                 deadline: Instant::now() + period,
                 wakeup_us: 0.0,
             });
-        };
+        }
         let arrived = Instant::now();
         let now = arrived - self.start;
         if self.renew_in > 0 {
@@ -464,14 +582,18 @@ impl RobotLink for FriLink {
                 self.session.set_krl_int(0, 1);
             }
         }
-        self.session.handle_datagram(now, from, &self.buf[..n]);
         // Measurements that queued up while this thread was held off (a virtual machine's
         // CPU descheduled, say) are all handed to the session, which answers only the newest:
         // answering stale ones late would only delay the answer that still counts.
         while let Ok((n, from)) = self.socket.recv_from(&mut self.buf) {
-            self.coalesced += 1;
-            self.session
-                .handle_datagram(arrived - self.start, from, &self.buf[..n]);
+            if self
+                .session
+                .handle_datagram(arrived - self.start, from, &self.buf[..n])
+            {
+                self.coalesced += 1;
+            } else {
+                self.rejected += 1;
+            }
         }
         let was_commanding = self.session.commanding();
         while let Some(e) = self.session.poll_event() {
@@ -537,6 +659,7 @@ impl RobotLink for FriLink {
             }),
             missed: 0,
             link_fault: self.fault,
+            commandable: self.session.commanding(),
         };
         self.last_state = state;
         Ok(Period {
@@ -551,13 +674,14 @@ impl RobotLink for FriLink {
             if out.release || !self.session.commanding() {
                 self.session.clear_setpoint();
             } else if self.config.mode == DriveMode::JointTorque {
-                self.session.set_setpoint(torque_setpoint(
-                    &m,
-                    &out.f_c,
-                    &self.qd,
-                    &hold,
-                    self.config.null_damping,
-                ));
+                let mut setpoint =
+                    torque_setpoint(&m, &out.f_c, &self.qd, &hold, self.config.null_damping);
+                if let fri::Setpoint::JointTorque { torque } = &mut setpoint
+                    && limit_torques(torque, &self.config.torque_limits).is_some()
+                {
+                    self.torque_limited += 1;
+                }
+                self.session.set_setpoint(setpoint);
             } else {
                 // Cartesian impedance mode: the force is sent as the additional TCP force at
                 // zero added stiffness, the pose being the measured one (the paper's spring
@@ -590,16 +714,22 @@ impl RobotLink for FriLink {
     }
 
     fn status(&self) -> LinkStatus {
-        self.session
-            .measurement()
-            .map_or(LinkStatus::default(), |m| LinkStatus {
+        self.session.measurement().map_or(
+            LinkStatus {
+                rejected: self.rejected,
+                ..LinkStatus::default()
+            },
+            |m| LinkStatus {
                 quality: m.quality.to_wire() as u8,
                 state: match m.state {
                     FriState::Off => 0,
                     FriState::Monitor => 1,
                     FriState::Command => 2,
                 },
-            })
+                torque_limited: self.torque_limited,
+                rejected: self.rejected,
+            },
+        )
     }
 
     fn is_simulated(&self) -> bool {

@@ -64,6 +64,11 @@ impl Default for LoopConfig {
     }
 }
 
+/// How long a command may wait for the loop: older ones are dropped unapplied and answered
+/// [`CommandError::Expired`]. The sender waits a little longer than this for the answer, so a
+/// command it reports as failed never runs later.
+pub const COMMAND_DEADLINE: Duration = Duration::from_secs(1);
+
 /// A command with the id its reply carries.
 #[derive(Debug)]
 pub struct Request {
@@ -71,7 +76,40 @@ pub struct Request {
     pub id: u64,
     /// The command.
     pub command: BridgeCommand,
+    /// The loop applies it only before this instant.
+    pub deadline: Instant,
 }
+
+impl Request {
+    /// A request due within [`COMMAND_DEADLINE`] from now.
+    pub fn new(id: u64, command: BridgeCommand) -> Self {
+        Self {
+            id,
+            command,
+            deadline: Instant::now() + COMMAND_DEADLINE,
+        }
+    }
+}
+
+/// Why the loop thread ended without being asked to.
+#[derive(Debug)]
+pub enum LoopExit {
+    /// The robot link failed (a socket error).
+    Link(LinkError),
+    /// The loop panicked; the message.
+    Panicked(String),
+}
+
+impl std::fmt::Display for LoopExit {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LoopExit::Link(e) => write!(f, "{e}"),
+            LoopExit::Panicked(m) => write!(f, "the control loop panicked: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for LoopExit {}
 
 /// The result of a [`Request`].
 #[derive(Debug)]
@@ -110,13 +148,23 @@ pub struct LoopControl {
     thread: Option<JoinHandle<Result<(), LinkError>>>,
 }
 
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| (*s).to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
 impl LoopControl {
-    /// Asks the loop for a controlled stop and waits for it to end.
-    pub fn stop(mut self) -> Result<(), LinkError> {
+    /// Asks the loop for a controlled stop and waits for it to end. An error when the loop
+    /// had ended on its own: the link failed or the loop panicked.
+    pub fn stop(mut self) -> Result<(), LoopExit> {
         self.stop.store(true, Ordering::Release);
         match self.thread.take().map(JoinHandle::join) {
-            Some(Ok(r)) => r,
-            Some(Err(_)) | None => Ok(()),
+            Some(Ok(r)) => r.map_err(LoopExit::Link),
+            Some(Err(payload)) => Err(LoopExit::Panicked(panic_message(&*payload))),
+            None => Ok(()),
         }
     }
 
@@ -128,7 +176,7 @@ impl LoopControl {
 
 impl BridgeHandle {
     /// Asks the loop for a controlled stop and waits for it to end.
-    pub fn stop(self) -> Result<(), LinkError> {
+    pub fn stop(self) -> Result<(), LoopExit> {
         self.control.stop()
     }
 }
@@ -206,12 +254,24 @@ pub fn spawn(
             let mut drops = 0u64;
             let mut last_report = Instant::now();
             let mut stopping: Option<u32> = None;
+            let mut expired = 0u64;
             loop {
                 let period = match link.next() {
                     Ok(p) => p,
                     Err(LinkError::NotConnected) => {
                         if stop_flag.load(Ordering::Acquire) {
                             return Ok(());
+                        }
+                        // Nothing is queued while the robot is unknown: what would move it
+                        // is refused at once, the rest applies now.
+                        while let Ok(req) = req_rx.pop() {
+                            let result = match req.command {
+                                BridgeCommand::LoadModel(_)
+                                | BridgeCommand::StartCycle
+                                | BridgeCommand::StartTeach => Err(CommandError::NoMeasurement),
+                                command => core.apply(command),
+                            };
+                            let _ = rep_tx.push(Reply { id: req.id, result });
                         }
                         continue;
                     }
@@ -235,6 +295,17 @@ pub fn spawn(
                 // gone out.
                 if stopping.is_none() {
                     while let Ok(req) = req_rx.pop() {
+                        if done > req.deadline {
+                            expired += 1;
+                            let waited = done - (req.deadline - COMMAND_DEADLINE);
+                            let _ = rep_tx.push(Reply {
+                                id: req.id,
+                                result: Err(CommandError::Expired {
+                                    waited_ms: waited.as_millis() as u64,
+                                }),
+                            });
+                            continue;
+                        }
                         let reset = matches!(req.command, BridgeCommand::ResetFault);
                         let result = core.apply(req.command);
                         if reset && result.is_ok() {
@@ -270,6 +341,10 @@ pub fn spawn(
                         missed_measurements: period.state.missed,
                         fri_quality: status.quality,
                         fri_state: status.state,
+                        force_limited: core.force_limited(),
+                        torque_limited: status.torque_limited,
+                        commands_expired: expired,
+                        rejected_datagrams: status.rejected,
                     });
                     wakeup.reset();
                     compute.reset();

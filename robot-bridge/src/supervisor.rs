@@ -2,7 +2,8 @@
 //!
 //! Limits and defaults follow shared/specs/lwr4.md section 5: the reference speed of hand
 //! guiding (0.25 m/s), the ISO/TS 15066 quasi-static hand limit for the external force and the
-//! clamping-force budget (140 N), the stricter of the two LWR4+ joint-limit sets, and the
+//! transient contact force of the hand as the budget of the whole commanded force F_c
+//! (280 N), the stricter of the two LWR4+ joint-limit sets, and the
 //! FRI link's quality and missed measurements. Any violation is a fault: the bridge performs a
 //! controlled stop and waits for an explicit reset.
 
@@ -29,8 +30,11 @@ pub struct Limits {
     pub max_speed: f64,
     /// Largest external force estimate. Unit: N. Default 140 (ISO/TS 15066 hand, quasi-static).
     pub max_external_force: f64,
-    /// Largest clamping force the controller may exert, `|k_c e| + |u_c|`. Unit: N. Default 140.
-    pub max_clamping_force: f64,
+    /// Largest commanded Cartesian force `|F_c|`, all of eq. (10) (spring, damping, tank
+    /// input, feed-forward) and the hold, move and stop forces: the supervisor faults above
+    /// it and the bridge scales F_c down to it before sending. Unit: N. Default 280, the
+    /// ISO/TS 15066 transient contact limit of the hand (the arm's are 300-320 N).
+    pub max_command_force: f64,
     /// Largest rise of the added stiffness k in one period. Unit: N/m. Default 5 (the law of
     /// (13) rises by at most k_f (sqrt(k_max) + w_min) T = 0.6 N/m per ms with TABLE I).
     pub max_stiffness_rise: f64,
@@ -57,7 +61,7 @@ impl Default for Limits {
             max_reference_speed: 0.25,
             max_speed: 0.5,
             max_external_force: 140.0,
-            max_clamping_force: 140.0,
+            max_command_force: 280.0,
             max_stiffness_rise: 5.0,
             max_reference_step: 0.002,
             joint_position_margin: 0.05,
@@ -69,43 +73,100 @@ impl Default for Limits {
     }
 }
 
+/// The safe ceilings of the limits: a configuration may tighten a limit, never loosen it
+/// past these. Each names its source in shared/specs/lwr4.md.
+pub mod ceiling {
+    /// Reference speed, m/s: ISO 10218-1 reduced speed and the usual hand-guiding figure (5.2).
+    pub const REFERENCE_SPEED: f64 = 0.25;
+    /// Measured end-effector speed, m/s: ISO/TS 15066 transient contact of the hand with the
+    /// LWR4+'s moving mass and a 1 kg tool (5.1, 1.37 m/s).
+    pub const SPEED: f64 = 1.37;
+    /// External force, N: ISO/TS 15066 transient contact of the hand (5.1).
+    pub const EXTERNAL_FORCE: f64 = 280.0;
+    /// Commanded force |F_c|, N: the same transient hand limit (5.1).
+    pub const COMMAND_FORCE: f64 = 280.0;
+    /// Stiffness rise per period, N/m: the Sunrise example's ramp of at most 100 N/m per
+    /// control cycle (3.2).
+    pub const STIFFNESS_RISE: f64 = 100.0;
+    /// Reference step per period, m: 10 mm (10 m/s at 1 kHz, far above any reference speed
+    /// allowed; the step guards against jumps, the speed limit against drift).
+    pub const REFERENCE_STEP: f64 = 0.01;
+    /// Consecutive missed measurements: libfranka stops after 20 (5.3).
+    pub const MISSED_MEASUREMENTS: u32 = 20;
+}
+
 impl Limits {
-    /// Checks that every limit is positive and finite and the workspace box is not empty.
+    /// Checks every limit: positive and finite, inside its ceiling ([`ceiling`]; the joint
+    /// limits at most the stricter LWR4+ set of specs/lwr4.md 1.5), and a non-empty
+    /// workspace box inside the arm's reach. The error names the key and the allowed range.
     pub fn validate(&self) -> Result<(), String> {
-        let positive: [(&str, f64); 6] = [
-            ("max_reference_speed", self.max_reference_speed),
-            ("max_speed", self.max_speed),
-            ("max_external_force", self.max_external_force),
-            ("max_clamping_force", self.max_clamping_force),
-            ("max_stiffness_rise", self.max_stiffness_rise),
-            ("max_reference_step", self.max_reference_step),
+        let bounded: [(&str, f64, f64); 7] = [
+            (
+                "max_reference_speed",
+                self.max_reference_speed,
+                ceiling::REFERENCE_SPEED,
+            ),
+            ("max_speed", self.max_speed, ceiling::SPEED),
+            (
+                "max_external_force",
+                self.max_external_force,
+                ceiling::EXTERNAL_FORCE,
+            ),
+            (
+                "max_command_force",
+                self.max_command_force,
+                ceiling::COMMAND_FORCE,
+            ),
+            (
+                "max_stiffness_rise",
+                self.max_stiffness_rise,
+                ceiling::STIFFNESS_RISE,
+            ),
+            (
+                "max_reference_step",
+                self.max_reference_step,
+                ceiling::REFERENCE_STEP,
+            ),
+            (
+                "max_missed_measurements",
+                f64::from(self.max_missed_measurements),
+                f64::from(ceiling::MISSED_MEASUREMENTS),
+            ),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} = {v} is invalid: positive and finite"));
+        for (name, v, hi) in bounded {
+            if !(v.is_finite() && v > 0.0 && v <= hi) {
+                return Err(format!(
+                    "{name} = {v} is outside the allowed range (0, {hi}]"
+                ));
             }
         }
+        let reach = Limits::default();
         for axis in 0..3 {
-            if !(self.workspace_min[axis].is_finite()
-                && self.workspace_max[axis].is_finite()
-                && self.workspace_min[axis] < self.workspace_max[axis])
-            {
+            let (lo, hi) = (self.workspace_min[axis], self.workspace_max[axis]);
+            if !(lo.is_finite() && hi.is_finite() && lo < hi) {
                 return Err(format!(
-                    "workspace_min[{axis}] = {} is invalid: finite and below workspace_max[{axis}] = {}",
-                    self.workspace_min[axis], self.workspace_max[axis]
+                    "workspace_min[{axis}] = {lo} is invalid: finite and below workspace_max[{axis}] = {hi}"
+                ));
+            }
+            if lo < reach.workspace_min[axis] || hi > reach.workspace_max[axis] {
+                return Err(format!(
+                    "workspace[{axis}] = [{lo}, {hi}] is outside the LWR4+'s reach [{}, {}]",
+                    reach.workspace_min[axis], reach.workspace_max[axis]
                 ));
             }
         }
-        for (name, values) in [
-            ("joint_position", self.joint_position),
-            ("joint_velocity", self.joint_velocity),
-            ("joint_torque", self.joint_torque),
+        for (name, values, ceilings) in [
+            ("joint_position", self.joint_position, reach.joint_position),
+            ("joint_velocity", self.joint_velocity, reach.joint_velocity),
+            ("joint_torque", self.joint_torque, reach.joint_torque),
         ] {
-            if let Some(i) = values.iter().position(|v| !(v.is_finite() && *v > 0.0)) {
-                return Err(format!(
-                    "{name}[{i}] = {} is invalid: positive and finite",
-                    values[i]
-                ));
+            for i in 0..JOINTS {
+                let (v, hi) = (values[i], ceilings[i]);
+                if !(v.is_finite() && v > 0.0 && v <= hi + 1e-9) {
+                    return Err(format!(
+                        "{name}[{i}] = {v} is outside the allowed range (0, {hi}] (the stricter LWR4+ limit set)"
+                    ));
+                }
             }
         }
         if !(self.joint_position_margin.is_finite() && self.joint_position_margin >= 0.0) {
@@ -151,8 +212,8 @@ pub enum Fault {
         /// Force, N.
         force: f64,
     },
-    /// The controller's clamping force exceeded the budget.
-    ClampingForce {
+    /// The commanded force F_c exceeded the budget.
+    CommandForce {
         /// Force, N.
         force: f64,
     },
@@ -226,8 +287,8 @@ impl fmt::Display for Fault {
             Fault::ExternalForce { force } => {
                 write!(f, "external force {force:.1} N above the limit")
             }
-            Fault::ClampingForce { force } => {
-                write!(f, "clamping force {force:.1} N above the budget")
+            Fault::CommandForce { force } => {
+                write!(f, "commanded force {force:.1} N above the budget")
             }
             Fault::StiffnessJump { from, to } => write!(
                 f,
@@ -273,6 +334,8 @@ pub struct Observation {
     pub spring: Vec3,
     /// The variable-stiffness input u_c, N.
     pub u_c: Vec3,
+    /// The whole commanded force F_c, N.
+    pub f_c: Vec3,
     /// Added stiffness k, N/m.
     pub k: f64,
     /// Joint positions, velocities and torques, when the link reports them.
@@ -337,6 +400,7 @@ impl Supervisor {
             ("desired velocity", &o.v_d),
             ("control input", &o.u_c),
             ("spring force", &o.spring),
+            ("commanded force", &o.f_c),
         ] {
             if !finite(v) {
                 return Some(Fault::NonFinite { signal });
@@ -395,9 +459,9 @@ impl Supervisor {
         if force > l.max_external_force {
             return Some(Fault::ExternalForce { force });
         }
-        let clamping = o.spring.norm() + o.u_c.norm();
-        if clamping > l.max_clamping_force {
-            return Some(Fault::ClampingForce { force: clamping });
+        let command = o.f_c.norm();
+        if command > l.max_command_force {
+            return Some(Fault::CommandForce { force: command });
         }
         let speed = o.v.norm();
         if speed > l.max_speed {
@@ -478,11 +542,8 @@ mod tests {
                 "external force 150.0 N above the limit",
             ),
             (
-                |o| {
-                    o.spring.x = 100.0;
-                    o.u_c.x = 50.0
-                },
-                "clamping force 150.0 N above the budget",
+                |o| o.f_c = Vec3::new(200.0, 0.0, 200.0),
+                "commanded force 282.8 N above the budget",
             ),
             (|o| o.missed = 11, "11 measurements missing in a row"),
             (

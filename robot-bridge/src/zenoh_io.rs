@@ -1,7 +1,9 @@
 //! The bridge's Zenoh side, outside the real-time loop: a publisher thread (state at every
-//! period, health once a second, events, finished recordings) and a command thread
-//! (queryables that turn requests into loop commands and answer with the result or an
-//! error). Keys under `phri/<robot>/`; docs/topics.md documents them.
+//! period, health once a second, events), a command thread (the `cmd/*` queryables: requests
+//! into loop commands, answered with the result or an error) and a recordings thread
+//! (serializes finished recordings once and answers `cycles/*` with the ready bytes), so a
+//! stop never waits behind bulk data. Keys under `phri/<robot>/`; docs/topics.md documents
+//! them.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,7 +18,7 @@ use zenoh::qos::CongestionControl;
 use crate::config::ZenohSection;
 use crate::core::{BridgeCommand, Recording, RecordingKind};
 use crate::link::VirtualForce;
-use crate::runtime::{BridgeHandle, LoopControl, Request};
+use crate::runtime::{BridgeHandle, COMMAND_DEADLINE, LoopControl, Request};
 
 /// How many finished recordings the bridge keeps for `cycles/<n>`.
 pub const KEPT_RECORDINGS: usize = 8;
@@ -63,15 +65,36 @@ pub struct ZenohSide {
     stop: Arc<AtomicBool>,
     threads: Vec<std::thread::JoinHandle<()>>,
     session: zenoh::Session,
+    prefix: String,
 }
 
 impl ZenohSide {
-    /// Stops the threads and closes the session.
+    /// Stops the threads and closes the session (the liveliness token goes with it).
     pub fn close(self) {
         self.stop.store(true, Ordering::Release);
         for t in self.threads {
             let _ = t.join();
         }
+        let _ = self.session.close().wait();
+    }
+
+    /// Announces that the loop ended on its own, `{"event": "faulted", "fault": {"kind":
+    /// "loop_stopped", "reason": ...}}` on `events`, after what the loop had queued, then
+    /// closes (the token goes: the server shows the robot as gone).
+    pub fn close_after_loop_stopped(self, reason: &str) {
+        self.stop.store(true, Ordering::Release);
+        for t in self.threads {
+            let _ = t.join();
+        }
+        let event = serde_json::json!({
+            "event": "faulted",
+            "fault": {"kind": "loop_stopped", "reason": reason},
+        });
+        let _ = self
+            .session
+            .put(format!("{}/events", self.prefix), event.to_string())
+            .congestion_control(CongestionControl::Block)
+            .wait();
         let _ = self.session.close().wait();
     }
 }
@@ -109,6 +132,22 @@ fn recording_json(r: &Recording, bridge: &str) -> String {
     .unwrap_or_else(|e| format!("{{\"error\":\"{e}\"}}"))
 }
 
+/// A finished recording, serialized once, ready to send as often as asked.
+struct Ready {
+    cycle: u64,
+    kind: RecordingKind,
+    complete: bool,
+    samples: usize,
+    json: zenoh::bytes::ZBytes,
+}
+
+fn error_reply(msg: &str) -> String {
+    format!(
+        "{{\"error\":{}}}",
+        serde_json::to_string(msg).unwrap_or_default()
+    )
+}
+
 /// Starts the Zenoh side for the loop behind `handle`; returns it and the loop's control.
 pub fn start(
     robot: &str,
@@ -122,7 +161,7 @@ pub fn start(
         .map_err(|e| format!("zenoh session: {e}"))?;
     let stop = Arc::new(AtomicBool::new(false));
     let prefix = format!("phri/{robot}");
-    let recordings: Arc<Mutex<VecDeque<Recording>>> = Arc::new(Mutex::new(VecDeque::new()));
+    let store: Arc<Mutex<VecDeque<Ready>>> = Arc::new(Mutex::new(VecDeque::new()));
     let gains = Arc::new(Mutex::new(params));
 
     let BridgeHandle {
@@ -136,13 +175,13 @@ pub fn start(
         control,
         ..
     } = handle;
+    let (finished_tx, finished_rx) = std::sync::mpsc::channel::<Recording>();
 
     // Publisher thread.
     let publisher = {
         let session = session.clone();
         let stop = stop.clone();
         let prefix = prefix.clone();
-        let store = recordings.clone();
         std::thread::Builder::new()
             .name("phri-publish".into())
             .spawn(move || {
@@ -150,76 +189,149 @@ pub fn start(
                 // lossless record is the cycle recording). Not `express`: an express message
                 // takes a whole batch of the two-batch TX queue, so a subscriber pausing for a
                 // millisecond would already lose samples; batched, the queue holds ~250 ms.
-                let state = session.declare_publisher(format!("{prefix}/state")).congestion_control(CongestionControl::Drop).wait();
+                let state = session
+                    .declare_publisher(format!("{prefix}/state"))
+                    .congestion_control(CongestionControl::Drop)
+                    .wait();
                 let health_pub = session.declare_publisher(format!("{prefix}/health")).wait();
-                let event_pub = session.declare_publisher(format!("{prefix}/events")).congestion_control(CongestionControl::Block).wait();
-                let (Ok(state), Ok(health_pub), Ok(event_pub)) = (state, health_pub, event_pub) else {
+                let event_pub = session
+                    .declare_publisher(format!("{prefix}/events"))
+                    .congestion_control(CongestionControl::Block)
+                    .wait();
+                let (Ok(state), Ok(health_pub), Ok(event_pub)) = (state, health_pub, event_pub)
+                else {
                     return;
                 };
+                let drain =
+                    |samples: &mut rtrb::Consumer<crate::core::Sample>,
+                     events: &mut rtrb::Consumer<crate::core::BridgeEvent>| {
+                        let mut idle = true;
+                        while let Ok(s) = samples.pop() {
+                            idle = false;
+                            if let Ok(json) = serde_json::to_string(&s) {
+                                let _ = state.put(json).wait();
+                            }
+                        }
+                        while let Ok(e) = events.pop() {
+                            idle = false;
+                            if let Ok(json) = serde_json::to_string(&e) {
+                                let _ = event_pub.put(json).wait();
+                            }
+                        }
+                        idle
+                    };
                 while !stop.load(Ordering::Acquire) {
-                    let mut idle = true;
-                    while let Ok(s) = samples.pop() {
-                        idle = false;
-                        if let Ok(json) = serde_json::to_string(&s) {
-                            let _ = state.put(json).wait();
-                        }
-                    }
-                    while let Ok(e) = events.pop() {
-                        idle = false;
-                        if let Ok(json) = serde_json::to_string(&e) {
-                            let _ = event_pub.put(json).wait();
-                        }
-                    }
+                    let mut idle = drain(&mut samples, &mut events);
                     while let Ok(h) = health.pop() {
                         if let Ok(json) = serde_json::to_string(&h) {
                             let _ = health_pub.put(json).wait();
                         }
                     }
                     while let Ok(mut r) = rec_rx.pop() {
+                        idle = false;
                         // Keep an exact-size copy and hand the loop's preallocated buffer
-                        // straight back for its next recording.
+                        // straight back for its next recording; the recordings thread
+                        // serializes the copy.
                         let buffer = std::mem::take(&mut r.samples);
                         r.samples = buffer.clone();
                         let _ = buffers.push(buffer);
-                        let kind = if r.kind == RecordingKind::Cycle { "cycle" } else { "teach" };
-                        let event = format!(
-                            "{{\"event\":\"recording_ready\",\"bridge\":\"{}\",\"cycle\":{},\"kind\":\"{kind}\",\"samples\":{}}}",
-                            session.zid(),
-                            r.cycle,
-                            r.samples.len()
-                        );
-                        let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
-                        store.push_back(r);
-                        while store.len() > KEPT_RECORDINGS {
-                            store.pop_front();
-                        }
-                        drop(store);
-                        let _ = event_pub.put(event).wait();
+                        let _ = finished_tx.send(r);
                     }
                     if idle {
                         // Short: this sleep is most of the end-to-end latency of `state`.
                         std::thread::sleep(Duration::from_micros(100));
                     }
                 }
+                // What the loop queued before it ended still goes out.
+                drain(&mut samples, &mut events);
             })
             .map_err(|e| e.to_string())?
     };
 
-    // Command thread.
+    // Recordings thread: serializes each finished recording once, then announces it; answers
+    // `cycles/*` with the ready bytes.
+    let queryable = session
+        .declare_queryable(format!("{prefix}/cycles/*"))
+        .wait()
+        .map_err(|e| format!("zenoh queryable {prefix}/cycles/*: {e}"))?;
+    let recorder = {
+        let session = session.clone();
+        let stop = stop.clone();
+        let prefix = prefix.clone();
+        let store = store.clone();
+        std::thread::Builder::new()
+            .name("phri-recordings".into())
+            .spawn(move || {
+                let zid = session.zid().to_string();
+                while !stop.load(Ordering::Acquire) {
+                    let mut idle = true;
+                    while let Ok(r) = finished_rx.try_recv() {
+                        idle = false;
+                        let ready = Ready {
+                            cycle: r.cycle,
+                            kind: r.kind,
+                            complete: r.complete,
+                            samples: r.samples.len(),
+                            json: recording_json(&r, &zid).into(),
+                        };
+                        drop(r);
+                        let event = serde_json::json!({
+                            "event": "recording_ready", "bridge": zid, "cycle": ready.cycle,
+                            "kind": ready.kind, "samples": ready.samples,
+                        });
+                        {
+                            let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
+                            store.push_back(ready);
+                            while store.len() > KEPT_RECORDINGS {
+                                store.pop_front();
+                            }
+                        }
+                        let _ = session.put(format!("{prefix}/events"), event.to_string()).congestion_control(CongestionControl::Block).wait();
+                    }
+                    while let Ok(Some(query)) = queryable.try_recv() {
+                        idle = false;
+                        let key = query.key_expr().as_str().to_string();
+                        let which = key.rsplit('/').next().unwrap_or_default();
+                        let store = store.lock().unwrap_or_else(|e| e.into_inner());
+                        let reply: Result<zenoh::bytes::ZBytes, String> = if which == "index" {
+                            let cycles: Vec<_> = store
+                                .iter()
+                                .map(|r| serde_json::json!({"cycle": r.cycle, "kind": r.kind, "complete": r.complete, "samples": r.samples}))
+                                .collect();
+                            Ok(serde_json::json!({"bridge": zid, "cycles": cycles}).to_string().into())
+                        } else {
+                            let found = if which == "latest" {
+                                store.back()
+                            } else {
+                                which.parse::<u64>().ok().and_then(|n| store.iter().find(|r| r.cycle == n))
+                            };
+                            found.map(|r| r.json.clone()).ok_or_else(|| format!("no recording of cycle {which} (the last {KEPT_RECORDINGS} are kept)"))
+                        };
+                        drop(store);
+                        let _ = match reply {
+                            Ok(bytes) => query.reply(key.as_str(), bytes).wait(),
+                            Err(msg) => query.reply_err(error_reply(&msg)).wait(),
+                        };
+                    }
+                    if idle {
+                        std::thread::sleep(Duration::from_millis(1));
+                    }
+                }
+            })
+            .map_err(|e| e.to_string())?
+    };
+
+    // Command thread: nothing here waits on bulk data.
     let commander = {
         let session = session.clone();
         let stop = stop.clone();
         let prefix = prefix.clone();
-        let store = recordings.clone();
         let gains = gains.clone();
         let mut requests = requests;
         std::thread::Builder::new()
             .name("phri-commands".into())
             .spawn(move || {
-                // Cycle numbers start at 1 with every bridge process; the session id tells
-                // the processes apart.
-                let zid = session.zid().to_string();
-                let keys = ["cmd/gains", "cmd/model", "cmd/cycle", "cmd/teach", "cmd/virtual_force", "cycles/*"];
+                let keys = ["cmd/gains", "cmd/model", "cmd/cycle", "cmd/teach", "cmd/virtual_force"];
                 let queryables: Vec<_> = keys.iter().filter_map(|k| session.declare_queryable(format!("{prefix}/{k}")).wait().ok()).collect();
                 // Alive only once it can answer: whoever sees the token may ask at once.
                 let _token = session.liveliness().declare_token(format!("{prefix}/alive")).wait();
@@ -227,8 +339,12 @@ pub fn start(
                 let mut send = |command: BridgeCommand| -> Result<(), String> {
                     let id = next_id;
                     next_id += 1;
-                    requests.push(Request { id, command }).map_err(|_| "the control loop is not taking commands".to_string())?;
-                    let end = Instant::now() + Duration::from_secs(2);
+                    let request = Request::new(id, command);
+                    // The loop answers every request it pops, applied or expired, within a
+                    // period; past the deadline and a margin the loop itself is stuck, and
+                    // the request, if it is ever popped, expires there unapplied.
+                    let end = request.deadline + Duration::from_millis(200);
+                    requests.push(request).map_err(|_| "the control loop is not taking commands".to_string())?;
                     while Instant::now() < end {
                         if let Ok(r) = replies.pop()
                             && r.id == id
@@ -237,7 +353,7 @@ pub fn start(
                         }
                         std::thread::sleep(Duration::from_micros(200));
                     }
-                    Err("the control loop did not answer within 2 s".into())
+                    Err(format!("the control loop did not answer within {} ms: nothing was applied", (COMMAND_DEADLINE + Duration::from_millis(200)).as_millis()))
                 };
                 while !stop.load(Ordering::Acquire) {
                     let mut idle = true;
@@ -295,32 +411,11 @@ pub fn start(
                                         }
                                     }
                                 },
-                                "cycles/index" => {
-                                    let store = store.lock().unwrap_or_else(|e| e.into_inner());
-                                    let cycles: Vec<_> = store
-                                        .iter()
-                                        .map(|r| serde_json::json!({"cycle": r.cycle, "kind": r.kind, "complete": r.complete, "samples": r.samples.len()}))
-                                        .collect();
-                                    Ok(serde_json::json!({"bridge": zid, "cycles": cycles}).to_string())
-                                }
-                                s if s.starts_with("cycles/") => {
-                                    let which = &s["cycles/".len()..];
-                                    let store = store.lock().unwrap_or_else(|e| e.into_inner());
-                                    let found = if which == "latest" {
-                                        store.back()
-                                    } else {
-                                        which.parse::<u64>().ok().and_then(|n| store.iter().find(|r| r.cycle == n))
-                                    };
-                                    match found {
-                                        Some(r) => Ok(recording_json(r, &zid)),
-                                        None => Err(format!("no recording of cycle {which} (the last {KEPT_RECORDINGS} are kept)")),
-                                    }
-                                }
                                 _ => Err(format!("unknown key {key}")),
                             };
                             let _ = match result {
                                 Ok(body) => query.reply(key.as_str(), body).wait(),
-                                Err(msg) => query.reply_err(format!("{{\"error\":{}}}", serde_json::to_string(&msg).unwrap_or_default())).wait(),
+                                Err(msg) => query.reply_err(error_reply(&msg)).wait(),
                             };
                         }
                     }
@@ -334,8 +429,9 @@ pub fn start(
     Ok((
         ZenohSide {
             stop,
-            threads: vec![publisher, commander],
+            threads: vec![publisher, recorder, commander],
             session,
+            prefix,
         },
         control,
     ))

@@ -7,7 +7,8 @@ fn the_example_file_loads_with_the_documented_defaults() {
     let c = BridgeConfig::from_toml(include_str!("../../config/bridge.toml")).unwrap();
     assert_eq!(c.robot, "lwr");
     assert_eq!(c.backend, Backend::Sim);
-    assert_eq!(c.fri.listen.port(), 49938);
+    assert_eq!(c.fri.bind, "192.168.0.100:49938".parse().unwrap());
+    assert_eq!(c.fri.krc_address, Some("192.168.0.10".parse().unwrap()));
     assert_eq!(c.controller, control::ControllerParams::default());
     assert_eq!(c.limits, bridge::Limits::default());
     assert_eq!(c.realtime.priority, Some(80));
@@ -22,9 +23,30 @@ fn errors_name_the_key() {
         ("backend = \"usb\"", "backend"),
         ("robot = \"a/b\"", "robot = a/b is invalid"),
         ("[fri]\nmode = \"joint\"", "fri.mode = joint is invalid"),
+        ("[fri]\nbind = \"nowhere\"", "fri.bind = nowhere is invalid"),
         (
-            "[fri]\nlisten = \"nowhere\"",
-            "fri.listen = nowhere is invalid",
+            "[fri]\nkrc_address = \"krc\"",
+            "fri.krc_address = krc is invalid",
+        ),
+        (
+            "[sim]\ninject_fault = \"sometimes\"",
+            "sim.inject_fault = sometimes is invalid",
+        ),
+        (
+            "[limits]\nmax_command_force = 500.0",
+            "limits.max_command_force = 500 is outside the allowed range (0, 280]",
+        ),
+        (
+            "[limits]\nmax_reference_speed = 1.0",
+            "limits.max_reference_speed = 1 is outside the allowed range (0, 0.25]",
+        ),
+        (
+            "[limits]\njoint_torque = [300.0, 176.0, 100.0, 100.0, 100.0, 30.0, 30.0]",
+            "limits.joint_torque[0] = 300 is outside the allowed range (0, 176]",
+        ),
+        (
+            "[controller.impedance]\nk_c = 100000.0",
+            "controller.impedance.k_c = 100000 is outside the allowed range (0, 3000]",
         ),
         ("[sim]\nfriction = 2.0", "sim.friction = 2 is invalid"),
         (
@@ -37,7 +59,7 @@ fn errors_name_the_key() {
         ),
         (
             "[limits]\nmax_speed = 0.0",
-            "limits.max_speed = 0 is invalid",
+            "limits.max_speed = 0 is outside the allowed range (0, 1.37]",
         ),
         (
             "[limits]\nworkspace_min = [0.0, 0.0, 2.0]",
@@ -63,6 +85,9 @@ fn errors_name_the_key() {
 fn the_compose_configuration_loads() {
     let c = BridgeConfig::from_toml(include_str!("../../config/compose/bridge.toml")).unwrap();
     assert_eq!(c.backend, Backend::Fri);
-    assert_eq!(c.fri.listen.port(), 49938);
+    assert_eq!(c.fri.bind.port(), 49938);
+    // The old key still reads.
+    let old = BridgeConfig::from_toml("[fri]\nlisten = \"127.0.0.1:49938\"\n").unwrap();
+    assert_eq!(old.fri.bind, "127.0.0.1:49938".parse().unwrap());
     assert_eq!(c.zenoh.connect, vec!["tcp/127.0.0.1:7447".to_string()]);
 }

@@ -59,6 +59,7 @@ impl Rig {
             v: sensed.v,
             f_ext: sensed.f_ext_hat,
             model: None,
+            commandable: true,
             ..RobotState::default()
         };
         (self.tamper)(self.t, &mut state);
@@ -303,10 +304,10 @@ fn each_supervisor_limit_stops_the_cycle() {
             }),
             |f| matches!(f, Fault::JointTorque { joint: 5, .. }),
         ),
-        // The robot held 10 cm from the reference: the spring force exceeds the budget
+        // The robot held 20 cm from the reference: the commanded force exceeds the budget
         // before anything else.
         (Box::new(|_, s| s.p.y += 0.2), |f| {
-            matches!(f, Fault::ClampingForce { .. } | Fault::ReferenceJump { .. })
+            matches!(f, Fault::CommandForce { .. } | Fault::ReferenceJump { .. })
         }),
     ];
     for (tamper, expected) in cases {
@@ -411,4 +412,102 @@ fn a_cycle_on_the_seven_joint_arm() {
         rec.complete && (n / 3000.0 - 1.0).abs() < 0.03,
         "{n} samples"
     );
+}
+
+#[test]
+fn gains_change_only_between_cycles() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.run(0.5);
+    assert_eq!(rig.core.mode(), Mode::Running);
+    let mut stiffer = ControllerParams::default();
+    stiffer.impedance.k_c = 500.0;
+    let err = rig
+        .core
+        .apply(BridgeCommand::SetGains(Box::new(stiffer)))
+        .unwrap_err();
+    assert_eq!(err, CommandError::GainsLocked(Mode::Running));
+    assert!(err.to_string().contains("only between cycles"), "{err}");
+    assert_eq!(rig.core.params().impedance.k_c, 10.0, "nothing changed");
+    rig.run_until(30.0, |o| o.mode == Mode::Idle);
+    assert_eq!(rig.core.mode(), Mode::Idle);
+    rig.core
+        .apply(BridgeCommand::SetGains(Box::new(stiffer)))
+        .unwrap();
+    assert_eq!(rig.core.params().impedance.k_c, 500.0);
+}
+
+#[test]
+fn nothing_starts_unless_the_robot_takes_commands() {
+    let mut rig = Rig::point_mass();
+    assert_eq!(
+        rig.core
+            .apply(BridgeCommand::LoadModel(Box::new(model(3.0)))),
+        Err(CommandError::NoMeasurement),
+        "no measurement yet"
+    );
+    // Measured, but in FRI monitor mode.
+    rig.tamper = Box::new(|_, s| s.commandable = false);
+    rig.run(0.05);
+    for command in [
+        BridgeCommand::LoadModel(Box::new(model(3.0))),
+        BridgeCommand::StartTeach,
+    ] {
+        assert_eq!(rig.core.apply(command), Err(CommandError::NotCommandable));
+    }
+    rig.tamper = Box::new(|_, _| {});
+    rig.run(0.01);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .unwrap();
+    rig.tamper = Box::new(|_, s| s.commandable = false);
+    rig.run(0.01);
+    let err = rig.core.apply(BridgeCommand::StartCycle).unwrap_err();
+    assert_eq!(err, CommandError::NotCommandable);
+    assert!(err.to_string().contains("command mode"), "{err}");
+    rig.run(0.5);
+    assert_eq!(rig.core.mode(), Mode::Idle, "nothing started by itself");
+}
+
+#[test]
+fn the_commanded_force_never_leaves_above_the_cap() {
+    // A person drags the arm 20 cm from the pose it holds at 2010 N/m: 402 N asked.
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    let held = rig.plant.state().0;
+    rig.tamper = Box::new(move |_, s| s.p = held + Vec3::new(0.0, 0.2, 0.0));
+    let out = rig.step();
+    assert_eq!(out.mode, Mode::Fault);
+    assert!(matches!(
+        rig.core.fault(),
+        Some(Fault::CommandForce { force }) if (force - 2010.0 * 0.2).abs() < 1.0
+    ));
+    // In the fault the arm is held at the pose from before, still 20 cm away: the hold asks
+    // 402 N again and 280 N leave.
+    let out = rig.step();
+    let cap = bridge::Limits::default().max_command_force;
+    assert_eq!(cap, 280.0);
+    assert!((out.f_c.norm() - cap).abs() < 1e-9, "{}", out.f_c.norm());
+    assert!((Vec3::from(out.sample.f_c) - out.f_c).norm() < 1e-12);
+    // Its direction is kept: towards the held pose.
+    assert!(out.f_c.y < 0.0 && out.f_c.x.abs() < 1e-6 * cap);
+    let limited: Vec<_> = rig
+        .events
+        .iter()
+        .filter_map(|e| match e {
+            BridgeEvent::ForceLimited { force, cap } => Some((*force, *cap)),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(limited.len(), 1, "one event per episode: {limited:?}");
+    assert!((limited[0].0 - 402.0).abs() < 1.0 && limited[0].1 == 280.0);
+    for _ in 0..100 {
+        let out = rig.step();
+        assert!(out.f_c.norm() <= cap + 1e-9, "{}", out.f_c.norm());
+    }
+    assert!(rig.core.force_limited() >= 1);
 }

@@ -56,16 +56,10 @@ fn a_cycle_through_the_queues() {
     let mut h = start(Pacing::Virtual, virtual_config());
     let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
     h.requests
-        .push(Request {
-            id: 1,
-            command: BridgeCommand::LoadModel(Box::new(model)),
-        })
+        .push(Request::new(1, BridgeCommand::LoadModel(Box::new(model))))
         .unwrap();
     h.requests
-        .push(Request {
-            id: 2,
-            command: BridgeCommand::StartCycle,
-        })
+        .push(Request::new(2, BridgeCommand::StartCycle))
         .unwrap();
     let mut seqs = Vec::new();
     assert!(wait_for(
@@ -164,10 +158,7 @@ fn the_real_time_pacing_reports_its_health() {
 fn invalid_commands_are_refused_with_a_reply() {
     let mut h = start(Pacing::Virtual, virtual_config());
     h.requests
-        .push(Request {
-            id: 7,
-            command: BridgeCommand::StartCycle,
-        })
+        .push(Request::new(7, BridgeCommand::StartCycle))
         .unwrap();
     let reply = loop {
         if let Ok(r) = h.replies.pop() {
@@ -181,4 +172,116 @@ fn invalid_commands_are_refused_with_a_reply() {
         "no model loaded: a cycle needs one"
     );
     h.stop().unwrap();
+}
+
+fn reply(h: &mut BridgeHandle) -> bridge::runtime::Reply {
+    let end = Instant::now() + Duration::from_secs(30);
+    loop {
+        if let Ok(r) = h.replies.pop() {
+            return r;
+        }
+        assert!(Instant::now() < end, "no reply");
+        std::thread::yield_now();
+    }
+}
+
+#[test]
+fn a_command_past_its_deadline_is_dropped_unapplied() {
+    let mut h = start(Pacing::Virtual, virtual_config());
+    let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
+    // As if it had waited in the queue while the loop was held off for 1.5 s.
+    let mut late = Request::new(1, BridgeCommand::LoadModel(Box::new(model)));
+    late.deadline = Instant::now() - Duration::from_millis(500);
+    h.requests.push(late).unwrap();
+    let r = reply(&mut h);
+    assert_eq!(r.id, 1);
+    let err = r.result.unwrap_err();
+    assert!(
+        matches!(err, bridge::CommandError::Expired { waited_ms } if waited_ms >= 1500),
+        "{err}"
+    );
+    // Nothing was swapped in: a cycle still has no model.
+    h.requests
+        .push(Request::new(2, BridgeCommand::StartCycle))
+        .unwrap();
+    let r = reply(&mut h);
+    assert_eq!(r.result.unwrap_err(), bridge::CommandError::NoModel);
+    let mut seqs = Vec::new();
+    assert!(!wait_for(
+        &mut h,
+        Duration::from_millis(200),
+        |e| matches!(e, BridgeEvent::ModelSwapped),
+        &mut seqs
+    ));
+    h.stop().unwrap();
+}
+
+/// A robot link whose controller never connects.
+struct Unconnected;
+
+impl bridge::link::RobotLink for Unconnected {
+    fn next(&mut self) -> Result<bridge::link::Period, bridge::link::LinkError> {
+        std::thread::sleep(Duration::from_millis(1));
+        Err(bridge::link::LinkError::NotConnected)
+    }
+    fn send(&mut self, _: &bridge::StepOutput) -> Result<(), bridge::link::LinkError> {
+        unreachable!("nothing is sent before a measurement")
+    }
+    fn status(&self) -> bridge::link::LinkStatus {
+        bridge::link::LinkStatus::default()
+    }
+    fn is_simulated(&self) -> bool {
+        false
+    }
+}
+
+#[test]
+fn without_a_measurement_motion_commands_are_refused_at_once_not_queued() {
+    let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap();
+    let mut h = spawn(core, Box::new(Unconnected), virtual_config());
+    let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
+    let commands = [
+        BridgeCommand::LoadModel(Box::new(model)),
+        BridgeCommand::StartCycle,
+        BridgeCommand::StartTeach,
+    ];
+    for (id, command) in (1..).zip(commands) {
+        h.requests.push(Request::new(id, command)).unwrap();
+        let r = reply(&mut h);
+        assert_eq!(r.id, id);
+        assert_eq!(r.result, Err(bridge::CommandError::NoMeasurement));
+    }
+    // What does not move the robot applies.
+    h.requests
+        .push(Request::new(9, BridgeCommand::Stop))
+        .unwrap();
+    assert_eq!(reply(&mut h).result, Ok(()));
+    h.stop().unwrap();
+}
+
+#[test]
+fn a_loop_that_dies_says_why() {
+    for (fault, expected) in [
+        (
+            bridge::link::InjectedFault::Panic,
+            "panicked: injected fault",
+        ),
+        (bridge::link::InjectedFault::SendError, "injected fault"),
+    ] {
+        let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap();
+        let link = SimLink::new(
+            ArmParams::default(),
+            Duration::from_millis(1),
+            Pacing::Virtual,
+        )
+        .with_injected_fault(fault, 100);
+        let h = spawn(core, Box::new(link), virtual_config());
+        let end = Instant::now() + Duration::from_secs(30);
+        while h.control.is_running() {
+            assert!(Instant::now() < end, "the loop did not end");
+            std::thread::yield_now();
+        }
+        let err = h.stop().unwrap_err().to_string();
+        assert!(err.contains(expected), "{fault:?}: {err}");
+    }
 }

@@ -75,7 +75,9 @@ pub struct ZenohSection {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RobotsSection {
-    /// How long a robot may take to answer a command, ms. Default 3000; then 504.
+    /// How long a robot may take to answer a command, ms. Default 3000; then 504. At least
+    /// 1500: a bridge drops a command it could not apply within 1 s and answers within 1.2 s,
+    /// so a command the server reported as timed out never runs later.
     pub timeout_ms: u64,
     /// After a cycle in which the user intervened, train the next model from it and load it
     /// for the next cycle. Default false.
@@ -190,9 +192,9 @@ impl ServerConfig {
                 self.zenoh.mode
             ));
         }
-        if !(100..=60_000).contains(&self.robots.timeout_ms) {
+        if !(1500..=60_000).contains(&self.robots.timeout_ms) {
             return Err(format!(
-                "robots.timeout_ms = {} is outside [100, 60000]",
+                "robots.timeout_ms = {} is outside [1500, 60000] (a bridge answers every command within 1.2 s: applied, refused or expired)",
                 self.robots.timeout_ms
             ));
         }

@@ -58,6 +58,8 @@ pub struct StateSample {
     pub err: f64,
     /// |u_c|, N.
     pub uc_norm: f64,
+    /// The commanded force F_c as sent, N.
+    pub f_c: [f64; 3],
 }
 
 /// The bridge's modes.
@@ -173,7 +175,7 @@ pub fn state_schema() -> serde_json::Value {
             serde_json::json!({"type": "integer", "minimum": 0}),
         );
     }
-    for k in ["p", "p_d", "v_d", "v", "f_ext", "f"] {
+    for k in ["p", "p_d", "v_d", "v", "f_ext", "f", "f_c"] {
         props.insert(k.into(), vec3.clone());
     }
     props.insert(

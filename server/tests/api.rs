@@ -30,7 +30,7 @@ async fn setup() -> T {
     let mut config = ServerConfig::default();
     config.storage.data_dir = dir.path().to_path_buf();
     config.http.body_limit = 1 << 20;
-    config.robots.timeout_ms = 300;
+    config.robots.timeout_ms = 1500;
     config.zenoh.mode = "peer".into();
     config.zenoh.listen = vec![];
     let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();

@@ -36,6 +36,14 @@ pub struct UpArgs {
     /// Do not seed an empty data directory with the example demonstration and model.
     #[arg(long)]
     pub no_example: bool,
+    /// With `--backend fri`: the address the bridge binds, on the network card facing the
+    /// KRC (`fri.bind`; default 192.168.0.100:49938, docs/real-robot.md).
+    #[arg(long)]
+    pub fri_bind: Option<SocketAddr>,
+    /// With `--backend fri`: the KRC's address, the only sender accepted
+    /// (`fri.krc_address`; default 192.168.0.10; "any" trusts the first sender).
+    #[arg(long)]
+    pub krc_address: Option<String>,
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);
@@ -98,16 +106,26 @@ pub fn run(args: UpArgs) -> Result<(), CliError> {
         quote(&data_dir.to_string_lossy()),
         quote(&zenoh),
     );
+    let mut fri = String::new();
+    if let Some(bind) = args.fri_bind {
+        fri.push_str(&format!("bind = {}\n", quote(&bind.to_string())));
+    }
+    if let Some(krc) = &args.krc_address {
+        fri.push_str(&format!("krc_address = {}\n", quote(krc)));
+    }
     let bridge_text = format!(
-        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"lwr\"\nbackend = {}\n[zenoh]\nmode = \"peer\"\nconnect = [{}]\nlisten = []\n",
+        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"lwr\"\nbackend = {}\n[fri]\n{fri}[zenoh]\nmode = \"peer\"\nconnect = [{}]\nlisten = []\n",
         quote(&backend),
         quote(&zenoh),
     );
     // Checked by the same code the children use, before anything starts.
     server::ServerConfig::from_toml(&server_text)
         .map_err(|e| CliError::Input(format!("--http / --zenoh / --data-dir: {e}")))?;
-    bridge::config::BridgeConfig::from_toml(&bridge_text)
-        .map_err(|e| CliError::Input(format!("--zenoh / --backend: {e}")))?;
+    bridge::config::BridgeConfig::from_toml(&bridge_text).map_err(|e| {
+        CliError::Input(format!(
+            "--zenoh / --backend / --fri-bind / --krc-address: {e}"
+        ))
+    })?;
     super::write_atomically(&server_toml, server_text.as_bytes())?;
     super::write_atomically(&bridge_toml, bridge_text.as_bytes())?;
 
