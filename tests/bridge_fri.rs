@@ -24,20 +24,26 @@ use control::{ControllerParams, TrainOptions, train};
 use sim::scenario::reference_demonstration;
 
 struct Rig {
-    krc: Child,
+    krc: Option<Child>,
+    krc_args: Vec<String>,
+    port: u16,
     log: std::path::PathBuf,
     started: Instant,
     handle: Option<BridgeHandle>,
     events: Vec<BridgeEvent>,
     mode: Mode,
     fri_state: u8,
+    rejected: u64,
+    missed_max: u32,
     next_id: u64,
 }
 
 impl Drop for Rig {
     fn drop(&mut self) {
-        let _ = self.krc.kill();
-        let _ = self.krc.wait();
+        if let Some(krc) = self.krc.as_mut() {
+            let _ = krc.kill();
+            let _ = krc.wait();
+        }
         if std::thread::panicking() || std::env::var_os("PHRI_TEST_VERBOSE").is_some() {
             eprintln!("--- simulated KRC:\n{}", self.krc_log());
         }
@@ -47,6 +53,13 @@ impl Drop for Rig {
 
 impl Rig {
     fn start(extra: &[&str]) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        let (mut rig, serial) = Self::unconnected(extra);
+        rig.connect();
+        (rig, serial)
+    }
+
+    /// The bridge's loop on the FRI link, with no KRC sending yet.
+    fn unconnected(extra: &[&str]) -> (Self, std::sync::MutexGuard<'static, ()>) {
         // One simulated KRC at a time: they are real-time processes on a small machine.
         static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -75,13 +88,7 @@ impl Rig {
             std::process::id(),
             port
         ));
-        let file = std::fs::File::create(&log).unwrap();
-        let krc = Command::new(env!("CARGO_BIN_EXE_phri"))
-            .args(&args)
-            .stdout(Stdio::from(file.try_clone().unwrap()))
-            .stderr(Stdio::from(file))
-            .spawn()
-            .unwrap();
+
         // The bridge's own tolerance of missing measurements, 10 by default, is 20 here for
         // the same reason; a 50 ms outage (25 missing waits of 2 ms) still exceeds it.
         let core = BridgeCore::new(
@@ -112,17 +119,35 @@ impl Rig {
         );
         (
             Rig {
-                krc,
+                krc: None,
+                krc_args: args,
+                port,
                 log,
                 started: Instant::now(),
                 handle: Some(handle),
                 events: Vec::new(),
                 mode: Mode::Idle,
                 fri_state: 0,
+                rejected: 0,
+                missed_max: 0,
                 next_id: 1,
             },
             serial,
         )
+    }
+
+    /// Starts the simulated KRC.
+    fn connect(&mut self) {
+        let file = std::fs::File::create(&self.log).unwrap();
+        self.krc = Some(
+            Command::new(env!("CARGO_BIN_EXE_phri"))
+                .args(&self.krc_args)
+                .stdout(Stdio::from(file.try_clone().unwrap()))
+                .stderr(Stdio::from(file))
+                .spawn()
+                .unwrap(),
+        );
+        self.started = Instant::now();
     }
 
     fn h(&mut self) -> &mut BridgeHandle {
@@ -141,6 +166,8 @@ impl Rig {
         }
         while let Ok(r) = h.health.pop() {
             fri = r.fri_state;
+            self.rejected = r.rejected_datagrams;
+            self.missed_max = self.missed_max.max(r.missed_measurements);
             if std::env::var_os("PHRI_TEST_VERBOSE").is_some() {
                 eprintln!(
                     "bridge health: missed deadlines {} compute p99 {} max {} missed {}",
@@ -382,5 +409,124 @@ fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
     rig.reset_and_recover();
     rig.events.clear();
     assert!(rig.run_cycle(), "a cycle after recovery: {:?}", rig.events);
+    rig.finish();
+}
+
+#[test]
+fn before_the_krc_connects_motion_is_refused_at_once_and_nothing_starts_when_it_does() {
+    let (mut rig, _serial) = Rig::unconnected(&[]);
+    let asked = Instant::now();
+    for command in [
+        BridgeCommand::LoadModel(Box::new(model())),
+        BridgeCommand::StartCycle,
+        BridgeCommand::StartTeach,
+    ] {
+        let err = rig.command(command).unwrap_err();
+        assert!(err.contains("no measurement from the robot yet"), "{err}");
+    }
+    // Refused at once: well inside one command deadline each, not after it.
+    assert!(asked.elapsed() < bridge::runtime::COMMAND_DEADLINE);
+    rig.connect();
+    assert!(rig.commanding(Duration::from_secs(10)), "{:?}", rig.events);
+    // Connected and commanding, idle: nothing queued earlier starts now.
+    let settle = Instant::now() + Duration::from_millis(500);
+    rig.until(Duration::from_secs(1), |_| Instant::now() > settle);
+    assert_eq!(rig.mode, Mode::Idle);
+    assert!(
+        !rig.events.iter().any(|e| matches!(
+            e,
+            BridgeEvent::ModelSwapped
+                | BridgeEvent::MovingToStart { .. }
+                | BridgeEvent::CycleStarted { .. }
+                | BridgeEvent::TeachStarted { .. }
+        )),
+        "{:?}",
+        rig.events
+    );
+    assert_eq!(
+        rig.command(BridgeCommand::StartCycle).unwrap_err(),
+        "no model loaded: a cycle needs one"
+    );
+    rig.finish();
+}
+
+#[test]
+fn in_monitor_mode_a_cycle_start_is_refused() {
+    // The KRC's quality stays BAD: its KRL program never switches to command mode.
+    let (mut rig, _serial) = Rig::start(&["--quality-drop-at-s", "0", "--quality-drop-s", "1000"]);
+    assert!(rig.until(Duration::from_secs(10), |r| r.fri_state == 1));
+    for command in [
+        BridgeCommand::LoadModel(Box::new(model())),
+        BridgeCommand::StartTeach,
+    ] {
+        let err = rig.command(command).unwrap_err();
+        assert!(err.contains("not in command mode"), "{err}");
+    }
+    assert!(
+        rig.command(BridgeCommand::StartCycle)
+            .unwrap_err()
+            .contains("not in command mode")
+    );
+    rig.finish();
+}
+
+/// Sends valid-looking measurements to `to` at 2 kHz from `from` until `stop`.
+fn flood(
+    from: &str,
+    to: u16,
+    stop: std::sync::Arc<std::sync::atomic::AtomicBool>,
+) -> std::thread::JoinHandle<u64> {
+    let socket = std::net::UdpSocket::bind(from).unwrap();
+    std::thread::spawn(move || {
+        let mut krc = fri::KrcSession::open(fri::KrcConfig::default(), [0.0; 7], [0.0; 12]);
+        let robot = fri::RobotData::default();
+        let mut buf = [0u8; fri::MSR_SIZE];
+        let start = Instant::now();
+        let mut sent = 0u64;
+        while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+            krc.measurement(start.elapsed(), &robot).encode(&mut buf);
+            if socket.send_to(&buf, ("127.0.0.1", to)).is_ok() {
+                sent += 1;
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
+        sent
+    })
+}
+
+#[test]
+fn a_foreign_sender_at_2_khz_neither_takes_over_nor_feeds_the_watchdog() {
+    let (mut rig, _serial) = Rig::start(&[]);
+    assert!(rig.commanding(Duration::from_secs(10)));
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // One from another address (127.0.0.2: not fri.krc_address), one from the KRC's own
+    // address but another port (not the session's peer).
+    let floods = [
+        flood("127.0.0.2:0", rig.port, stop.clone()),
+        flood("127.0.0.1:0", rig.port, stop.clone()),
+    ];
+    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+        .unwrap();
+    assert!(rig.run_cycle(), "{:?}", rig.events);
+    assert_eq!(rig.fault(), None);
+    assert!(
+        rig.until(Duration::from_secs(2), |r| r.rejected > 1000),
+        "rejected {}",
+        rig.rejected
+    );
+    // The KRC goes silent while the floods go on: the watchdog must still fire.
+    let pid = rig.krc.as_ref().unwrap().id() as libc::pid_t;
+    // SAFETY: a plain kill(2) of our own child.
+    unsafe { libc::kill(pid, libc::SIGSTOP) };
+    let fired = rig.until(Duration::from_secs(5), |r| {
+        matches!(r.fault(), Some(Fault::MissedMeasurements { .. }))
+    });
+    // SAFETY: as above.
+    unsafe { libc::kill(pid, libc::SIGCONT) };
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let sent: u64 = floods.into_iter().map(|f| f.join().unwrap()).sum();
+    assert!(fired, "no missed-measurement fault: {:?}", rig.events);
+    assert!(sent > 2000, "{sent}");
+    rig.reset_and_recover();
     rig.finish();
 }

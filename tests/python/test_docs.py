@@ -73,7 +73,7 @@ COMMANDS = {
     "cargo install cargo-fuzz --locked": "test_fuzzer",
     "cd fri && RUSTC_BOOTSTRAP=1 cargo fuzz run decode -- -max_total_time=60": "test_fuzzer",
     # docs/real-robot.md
-    "cargo run --release -- up --backend fri": "test_up_with_fri_and_krc_sim",
+    "cargo run --release -- up --backend fri --fri-bind 127.0.0.1:49938 --krc-address 127.0.0.1": "test_up_with_fri_and_krc_sim",
     "cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose": "test_up_with_fri_and_krc_sim",
     # docs/topics.md: the Python snippet, by its first line
     "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
@@ -355,7 +355,7 @@ def test_server_bridge_and_topics_snippet():
 def test_up_with_fri_and_krc_sim():
     d = scratch("up-fri")
     ports_free(8080, 7447)
-    up = Started(cmd("cargo run --release -- up --backend fri"), d, env={"PHRI_TOKEN": "docs-test-token-0123456789"})
+    up = Started(cmd("cargo run --release -- up --backend fri --fri-bind 127.0.0.1:49938 --krc-address 127.0.0.1"), d, env={"PHRI_TOKEN": "docs-test-token-0123456789"})
     krc = None
     try:
         up.wait_for("http://127.0.0.1:8080")

@@ -1,0 +1,286 @@
+"""Safety through real processes (docs/safety.md): the server and a simulated bridge over the
+server's Zenoh router, watched by a stock eclipse-zenoh client.
+
+- A gain change in the middle of a cycle: outside the envelope it is refused by the server
+  with the field; inside it, the bridge refuses it until the cycle ends. No fault, no joint
+  torque limiting, and |F_c| of every published period stays within the 280 N cap.
+- The REST stop and reset routes, cmd/teach, the 200 ms expiry of the virtual force, and a
+  fault then a reset, end to end.
+- A loop killed by an injected fault (a panic, a failing send): a `faulted` event of kind
+  `loop_stopped`, the liveliness token gone (the server shows the robot as gone), exit code
+  non-zero.
+- A stop sent while full recordings are being fetched is answered, and takes effect, before
+  the fetches are done (an ordering of events, no wall-clock bound).
+
+The `phri` binary comes from the PHRI environment variable (scripts/test sets it).
+"""
+import json
+import math
+import tempfile
+import threading
+import time
+
+import zenoh
+
+from helpers import wait
+from test_server_e2e import System, demonstration_csv
+
+CAP = 280.0  # limits.max_command_force: ISO/TS 15066 transient contact of the hand
+
+
+class Watch:
+    """Every `state` sample and event of one robot, through a stock Zenoh client."""
+
+    def __init__(self, system):
+        conf = zenoh.Config.from_json5(
+            '{mode:"client",connect:{endpoints:["tcp/127.0.0.1:%d"]},scouting:{multicast:{enabled:false}}}'
+            % system.zenoh)
+        self.session = zenoh.open(conf)
+        self.robot = system.robot
+        self.states, self.events, self.health = [], [], []
+        self.lock = threading.Lock()
+
+        def on_state(s):
+            st = json.loads(s.payload.to_bytes())
+            with self.lock:
+                self.states.append(st)
+
+        def on_event(s):
+            e = json.loads(s.payload.to_bytes())
+            with self.lock:
+                self.events.append((time.monotonic(), e))
+
+        def on_health(s):
+            with self.lock:
+                self.health.append(json.loads(s.payload.to_bytes()))
+
+        p = f"phri/{system.robot}"
+        self.subs = [self.session.declare_subscriber(f"{p}/state", on_state),
+                     self.session.declare_subscriber(f"{p}/events", on_event),
+                     self.session.declare_subscriber(f"{p}/health", on_health)]
+
+    def names(self):
+        with self.lock:
+            return [e["event"] for _, e in self.events]
+
+    def event(self, name, **fields):
+        with self.lock:
+            for t, e in self.events:
+                if e["event"] == name and all(e.get(k) == v for k, v in fields.items()):
+                    return t, e
+        return None
+
+    def mode(self):
+        with self.lock:
+            return self.states[-1]["mode"] if self.states else None
+
+    def ask(self, key, body=None):
+        """A query to the bridge: (ok, decoded answer)."""
+        replies = self.session.get(f"phri/{self.robot}/{key}",
+                                   payload=None if body is None else json.dumps(body), timeout=10.0)
+        for r in replies:
+            if r.ok is not None:
+                return True, json.loads(r.ok.payload.to_bytes())
+            return False, json.loads(r.err.payload.to_bytes())
+        return False, None
+
+    def close(self):
+        for s in self.subs:
+            s.undeclare()
+        self.session.close()
+
+
+def model_for(system, seconds):
+    start = system.robot_state()["p"]
+    code, demo = system.api.post("/demonstrations", demonstration_csv(start, seconds),
+                                 content_type="text/csv")
+    assert code == 201, demo
+    code, model = system.api.post("/models", {"demonstration_id": demo["id"]})
+    assert code == 201, model
+    return model
+
+
+def test_a_mid_cycle_gain_change_is_refused_and_the_arm_stays_within_its_budget():
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        watch = None
+        try:
+            system.start_server()
+            system.start_bridge()
+            watch = Watch(system)
+            api, robot = system.api, system.robot
+            model = model_for(system, 4.0)
+            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+            assert code == 202, body
+            wait("the cycle", lambda: watch.mode() == "running", 30)
+            # The issue's request: inside the old ranges, far outside what the arm holds.
+            code, body = api.call("PUT", f"/robots/{robot}/gains",
+                                  {"impedance": {"k_c": 100000, "d_d": [10000, 10000, 10000]}})
+            assert code == 422, body
+            assert body["field"] == "impedance.k_c" and "5000 N/m" in body["detail"], body
+            # Inside the envelope, but mid-cycle: the bridge refuses it; nothing is ramped.
+            code, body = api.call("PUT", f"/robots/{robot}/gains", {"impedance": {"k_c": 500}})
+            assert code == 409, body
+            assert "only between cycles" in body["detail"], body
+            wait("the end of the cycle", lambda: watch.event("cycle_finished"), 60)
+            names = watch.names()
+            assert "faulted" not in names and "force_limited" not in names, names
+            with watch.lock:
+                states = list(watch.states)
+            running = [s for s in states if s["mode"] == "running"]
+            assert len(running) > 1000
+            peak = max(math.sqrt(sum(c * c for c in s["f_c"])) for s in states)
+            assert peak <= CAP, peak
+            assert all(s["mode"] != "fault" for s in states)
+            wait("a health report", lambda: watch.health, 5)
+            assert watch.health[-1]["torque_limited"] == 0, watch.health[-1]
+            # Between cycles the same change applies.
+            code, body = api.call("PUT", f"/robots/{robot}/gains", {"impedance": {"k_c": 500}})
+            assert code == 200 and body["impedance"]["k_c"] == 500, body
+        finally:
+            if watch:
+                watch.close()
+            system.close()
+
+
+def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        watch = None
+        try:
+            system.start_server()
+            system.start_bridge()
+            watch = Watch(system)
+            api, robot = system.api, system.robot
+            wait("the state stream", lambda: watch.mode() == "idle", 20)
+
+            # The virtual force lasts 200 ms of the robot's time unless refreshed: 200 periods.
+            with watch.lock:
+                first = len(watch.states)
+            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 20.0]})
+            assert code == 200 and body["expires_ms"] == 200, body
+            time.sleep(1.0)
+            with watch.lock:
+                window = watch.states[first:]
+            seqs = [s["seq"] for s in window]
+            assert all(b - a == 1 for a, b in zip(seqs, seqs[1:])), "every period seen"
+            pushed = [s for s in window if abs(s["f_ext"][2]) > 10.0]
+            assert 185 <= len(pushed) <= 215, len(pushed)
+            assert pushed[-1]["seq"] - pushed[0]["seq"] + 1 <= 215
+
+            # cmd/teach over Zenoh.
+            ok, body = watch.ask("cmd/teach", {"action": "start"})
+            assert ok, body
+            wait("teach", lambda: watch.mode() == "teach", 5)
+            time.sleep(0.3)
+            ok, body = watch.ask("cmd/teach", {"action": "stop"})
+            assert ok, body
+            _, finished = wait("the teach session", lambda: watch.event("teach_finished"), 5)
+            assert finished["samples"] > 100, finished
+            ok, body = watch.ask("cmd/teach", {"action": "stop"})
+            assert not ok and "does not apply while idle" in body["error"], body
+
+            # The REST stop route aborts a cycle.
+            model = model_for(system, 6.0)
+            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+            assert code == 202, body
+            wait("the cycle", lambda: watch.mode() == "running", 30)
+            code, body = api.post(f"/robots/{robot}/stop")
+            assert code == 200, body
+            wait("the abort", lambda: watch.event("cycle_aborted"), 5)
+            wait("idle", lambda: watch.mode() == "idle", 5)
+
+            # A fault (an external force above 140 N), then the REST reset route.
+            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 180.0]})
+            assert code == 200, body
+            _, fault = wait("the fault", lambda: watch.event("faulted"), 5)
+            assert fault["fault"]["kind"] == "external_force", fault
+            wait("fault mode", lambda: watch.mode() == "fault", 5)
+            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+            assert code == 409 and "reset it first" in body["detail"], body
+            time.sleep(0.3)  # the virtual force has expired: a reset is not tripped again
+            code, body = api.post(f"/robots/{robot}/reset")
+            assert code == 200, body
+            wait("the reset", lambda: watch.event("fault_reset"), 5)
+            wait("idle", lambda: watch.mode() == "idle", 5)
+            code, body = api.post(f"/robots/{robot}/reset")
+            assert code == 409, body
+        finally:
+            if watch:
+                watch.close()
+            system.close()
+
+
+def test_a_loop_that_dies_says_so_drops_its_token_and_exits_non_zero():
+    for fault in ["panic", "send_error"]:
+        with tempfile.TemporaryDirectory() as tmp:
+            system = System(tmp)
+            watch = None
+            try:
+                path = f"{tmp}/bridge.toml"
+                text = open(path).read().replace(
+                    "[sim]\nfriction = 0.0\n",
+                    f'[sim]\nfriction = 0.0\ninject_fault = "{fault}"\ninject_after_ms = 4000\n')
+                open(path, "w").write(text)
+                system.start_server()
+                system.start_bridge()
+                watch = Watch(system)
+                code = system.bridge.wait(timeout=60)
+                assert code != 0, code
+                _, e = wait("loop_stopped", lambda: watch.event("faulted"), 10)
+                assert e["fault"]["kind"] == "loop_stopped", e
+                assert "injected fault" in e["fault"]["reason"], e
+                wait("the robot gone", lambda: system.api.get(f"/robots/{system.robot}")[1]
+                     .get("alive") is False, 10)
+                log = open(f"{tmp}/bridge.log").read()
+                assert "the control loop stopped" in log, log
+            finally:
+                if watch:
+                    watch.close()
+                system.close()
+
+
+def test_a_stop_is_not_held_up_by_recording_fetches():
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        watch = None
+        try:
+            system.start_server()
+            system.start_bridge()
+            watch = Watch(system)
+            api, robot = system.api, system.robot
+            model = model_for(system, 8.0)
+            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+            assert code == 202, body
+            _, ready = wait("the recording", lambda: watch.event("recording_ready", kind="cycle"), 90)
+            assert ready["samples"] > 8000, ready
+            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+            assert code == 202, body
+            wait("the second cycle", lambda: watch.mode() == "running", 30)
+
+            done = []
+
+            def fetch():
+                replies = watch.session.get(f"phri/{robot}/cycles/{ready['cycle']}", timeout=30.0)
+                for r in replies:
+                    assert r.ok is not None
+                    assert len(json.loads(r.ok.payload.to_bytes())["samples"]) == ready["samples"]
+                done.append(time.monotonic())
+
+            fetches = [threading.Thread(target=fetch) for _ in range(6)]
+            for f in fetches:
+                f.start()
+            ok, body = watch.ask("cmd/cycle", {"action": "stop"})
+            answered = time.monotonic()
+            assert ok, body
+            for f in fetches:
+                f.join(timeout=60)
+            assert len(done) == 6
+            aborted, _ = wait("the abort", lambda: watch.event("cycle_aborted"), 10)
+            # The stop was answered, and took effect, while recordings were still on the way.
+            assert answered < max(done), (answered, done)
+            assert aborted < max(done), (aborted, done)
+        finally:
+            if watch:
+                watch.close()
+            system.close()
