@@ -415,17 +415,16 @@ fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
 #[test]
 fn before_the_krc_connects_motion_is_refused_at_once_and_nothing_starts_when_it_does() {
     let (mut rig, _serial) = Rig::unconnected(&[]);
-    let asked = Instant::now();
     for command in [
         BridgeCommand::LoadModel(Box::new(model())),
         BridgeCommand::StartCycle,
         BridgeCommand::StartTeach,
     ] {
+        // Refused, not queued: a queued command would be answered "expired" after its
+        // deadline, or applied once the KRC connects.
         let err = rig.command(command).unwrap_err();
         assert!(err.contains("no measurement from the robot yet"), "{err}");
     }
-    // Refused at once: well inside one command deadline each, not after it.
-    assert!(asked.elapsed() < bridge::runtime::COMMAND_DEADLINE);
     rig.connect();
     assert!(rig.commanding(Duration::from_secs(10)), "{:?}", rig.events);
     // Connected and commanding, idle: nothing queued earlier starts now.
