@@ -301,6 +301,13 @@ pub struct CoreConfig {
     pub start_tolerance: f64,
     /// Damping of the hold, the move and the controlled stop, N s/m. Default 25 (D_d).
     pub damping: f64,
+    /// In fault, faster than this the arm is braked with damping only and the hold moves
+    /// with it; slower, it is held where it stopped, m/s. Default 0.01.
+    pub rest_speed: f64,
+    /// Damping of that brake, N s/m. Default 200: a damping ratio of about 0.8 with the hold's
+    /// 2010 N/m on the heaviest direction (7.4 kg), and 200 * T / 2.9 kg = 0.07 per period on
+    /// the lightest, far inside the loop's stability bound of 1.
+    pub brake_damping: f64,
     /// Samples a recording holds (a longer cycle is truncated and flagged). Default 300 000
     /// (5 minutes at 1 kHz).
     pub recording_capacity: usize,
@@ -316,6 +323,8 @@ impl Default for CoreConfig {
             move_speed: 0.1,
             start_tolerance: 0.002,
             damping: 25.0,
+            rest_speed: 0.01,
+            brake_damping: 200.0,
             recording_capacity: 300_000,
             limits: Limits::default(),
         }
@@ -689,10 +698,22 @@ impl BridgeCore {
             }
             Mode::Fault => {
                 release = true;
-                let (at, k) = *self.hold.get_or_insert((s.p, self.config.idle_stiffness));
+                let (mut at, k) = *self.hold.get_or_insert((s.p, self.config.idle_stiffness));
+                // While the arm still moves (pushed, or coasting), brake it with damping only
+                // and move the hold with it: a faulted arm yields and never springs back
+                // towards where the fault happened. At rest, it holds where it stopped.
+                let moving = s.v.norm() > self.config.rest_speed;
+                if moving && s.p.iter().all(|c| c.is_finite()) {
+                    at = s.p;
+                    self.hold = Some((at, k));
+                }
                 sample.p_d = at.into();
                 stiffness_in_force = k;
-                self.hold_force(s, at, k)
+                if moving {
+                    -s.v * self.config.brake_damping
+                } else {
+                    self.hold_force(s, at, k)
+                }
             }
             Mode::Teach => {
                 stiffness_in_force = 0.0;
@@ -792,7 +813,7 @@ impl BridgeCore {
             self.fault = Some(fault);
             let k = stiffness_in_force.min(self.config.idle_stiffness);
             self.hold = Some((trusted, k));
-            f_c = -s.v * self.config.damping;
+            f_c = -s.v * self.config.brake_damping;
             release = true;
             self.emit(BridgeEvent::Faulted { fault });
         }

@@ -91,6 +91,11 @@ pub fn run(args: UpArgs) -> Result<(), CliError> {
             "--backend {backend}: expected sim or fri"
         )));
     }
+    // A taken port is one line, before anything starts or is announced.
+    port_free(&http.to_string()).map_err(|e| CliError::Input(format!("--http {http}: {e}")))?;
+    if let Some(addr) = zenoh.strip_prefix("tcp/") {
+        port_free(addr).map_err(|e| CliError::Input(format!("--zenoh {zenoh}: {e}")))?;
+    }
     std::fs::create_dir_all(&data_dir)
         .with_context(|| format!("--data-dir {}", data_dir.display()))?;
     let data_dir = data_dir
@@ -159,6 +164,33 @@ pub fn run(args: UpArgs) -> Result<(), CliError> {
             return Err(e.into());
         }
     };
+    // Announced only once the server answers and the bridge is alive on it.
+    let ready = Instant::now() + Duration::from_secs(60);
+    loop {
+        if STOP.load(Ordering::Acquire) {
+            stop(&mut [&mut bridge, &mut server]);
+            return Ok(());
+        }
+        let exited = [("server", &mut server), ("bridge", &mut bridge)]
+            .into_iter()
+            .find_map(|(what, c)| c.try_wait().ok().flatten().map(|s| (what, s)));
+        if let Some((what, status)) = exited {
+            stop(&mut [&mut bridge, &mut server]);
+            return Err(CliError::Other(anyhow::anyhow!(
+                "the {what} stopped before phri was up: {status}"
+            )));
+        }
+        if robot_alive(&http) {
+            break;
+        }
+        if Instant::now() > ready {
+            stop(&mut [&mut bridge, &mut server]);
+            return Err(CliError::Other(anyhow::anyhow!(
+                "the server did not answer on http://{http}/api/health with a live robot within 60 s"
+            )));
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
     eprintln!(
         "phri is up ({backend} backend){}:\n  dashboard  http://{http}/?token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  data       {}\nCtrl-C stops everything.",
         if new_token {
@@ -183,6 +215,41 @@ pub fn run(args: UpArgs) -> Result<(), CliError> {
     eprintln!("phri: stopping (the bridge first, with a controlled stop)");
     stop(&mut [&mut bridge, &mut server]);
     result.map_err(CliError::Other)
+}
+
+/// Whether `addr` (host:port) can be bound now.
+fn port_free(addr: &str) -> Result<(), String> {
+    std::net::TcpListener::bind(addr)
+        .map(drop)
+        .map_err(|e| format!("cannot listen there ({e}); is another phri running?"))
+}
+
+/// GET `path` from the server at `http` over plain HTTP/1.0: the body of a 200, else None.
+fn http_get(http: &SocketAddr, path: &str) -> Option<String> {
+    use std::io::{Read, Write};
+    let mut s = std::net::TcpStream::connect_timeout(http, Duration::from_millis(500)).ok()?;
+    s.set_read_timeout(Some(Duration::from_secs(2))).ok()?;
+    write!(s, "GET {path} HTTP/1.0\r\nHost: {http}\r\n\r\n").ok()?;
+    let mut text = String::new();
+    s.read_to_string(&mut text).ok()?;
+    let (head, body) = text.split_once("\r\n\r\n")?;
+    head.starts_with("HTTP/1.1 200")
+        .then(|| body.to_string())
+        .or_else(|| head.starts_with("HTTP/1.0 200").then(|| body.to_string()))
+}
+
+/// The server answers `/api/health` and lists a live robot.
+fn robot_alive(http: &SocketAddr) -> bool {
+    http_get(http, "/api/health").is_some()
+        && http_get(http, "/api/robots")
+            .and_then(|b| serde_json::from_str::<serde_json::Value>(&b).ok())
+            .and_then(|v| {
+                v.as_array().map(|a| {
+                    a.iter()
+                        .any(|r| r["alive"] == serde_json::Value::Bool(true))
+                })
+            })
+            .unwrap_or(false)
 }
 
 /// SIGTERM to each child in turn (a no-op for one already gone), then waits up to 30 s

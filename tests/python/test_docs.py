@@ -319,8 +319,10 @@ def test_up_as_the_readme_says():
     up = Started(cmd("cargo run --release"), d)
     try:
         up.wait_for("http://127.0.0.1:8080")
-        robots = wait("the robot", lambda: [r for r in get("http://127.0.0.1:8080/api/robots") if r["alive"]])
-        assert robots[0]["id"] == "lwr"
+        # Announced only once the server answers and the bridge is alive: no waiting here.
+        assert get("http://127.0.0.1:8080/api/health")
+        robots = [r for r in get("http://127.0.0.1:8080/api/robots") if r["alive"]]
+        assert robots and robots[0]["id"] == "lwr", robots
         assert b"phri dashboard" in get("http://127.0.0.1:8080/")
         token = open(os.path.join(d, "data", "token")).read().strip()
         assert token in up.output(), "the token is printed"

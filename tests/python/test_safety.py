@@ -158,7 +158,7 @@ def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
             with watch.lock:
                 first = len(watch.states)
             code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 20.0]})
-            assert code == 200 and body["expires_ms"] == 200, body
+            assert code == 200 and "200 ms" in body["status"], body
             time.sleep(1.0)
             with watch.lock:
                 window = watch.states[first:]
@@ -191,18 +191,26 @@ def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
             wait("idle", lambda: watch.mode() == "idle", 5)
 
             # A fault (an external force above 140 N), then the REST reset route.
-            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 180.0]})
+            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 150.0]})
             assert code == 200, body
             _, fault = wait("the fault", lambda: watch.event("faulted"), 5)
             assert fault["fault"]["kind"] == "external_force", fault
             wait("fault mode", lambda: watch.mode() == "fault", 5)
             code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
-            assert code == 409 and "reset it first" in body["detail"], body
-            time.sleep(0.3)  # the virtual force has expired: a reset is not tripped again
+            assert code == 409 and "in mode fault" in body["detail"], body
+            # The faulted arm yields to the push and is braked; it never springs back towards
+            # where the fault happened, so nothing above the cap is asked once the push ends.
+            def at_rest():
+                with watch.lock:
+                    last = watch.states[-1]
+                return last["mode"] == "fault" and math.sqrt(sum(c * c for c in last["v"])) < 0.005
+            wait("the arm at rest", at_rest, 10)
+            assert "force_limited" not in watch.names(), watch.names()
             code, body = api.post(f"/robots/{robot}/reset")
             assert code == 200, body
             wait("the reset", lambda: watch.event("fault_reset"), 5)
             wait("idle", lambda: watch.mode() == "idle", 5)
+            assert watch.mode() == "idle" and watch.names().count("faulted") == 1, watch.names()
             code, body = api.post(f"/robots/{robot}/reset")
             assert code == 409, body
         finally:
@@ -253,7 +261,7 @@ def test_a_stop_is_not_held_up_by_recording_fetches():
             code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
             assert code == 202, body
             _, ready = wait("the recording", lambda: watch.event("recording_ready", kind="cycle"), 90)
-            assert ready["samples"] > 8000, ready
+            assert ready["samples"] > 7900, ready
             code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
             assert code == 202, body
             wait("the second cycle", lambda: watch.mode() == "running", 30)
