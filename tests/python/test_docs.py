@@ -318,7 +318,8 @@ def test_up_as_the_readme_says():
     ports_free(8080, 7447)
     up = Started(cmd("cargo run --release"), d)
     try:
-        up.wait_for("http://127.0.0.1:8080")
+        # (The server's own start-up line also shows the address: wait for up's announcement.)
+        up.wait_for("phri is up")
         # Announced only once the server answers and the bridge is alive: no waiting here.
         assert get("http://127.0.0.1:8080/api/health")
         robots = [r for r in get("http://127.0.0.1:8080/api/robots") if r["alive"]]
@@ -362,10 +363,12 @@ def test_up_with_fri_and_krc_sim():
     up = Started(cmd("cargo run --release -- up --backend fri --fri-bind 127.0.0.1:49938 --krc-address 127.0.0.1"), d, env={"PHRI_TOKEN": "docs-test-token-0123456789"})
     krc = None
     try:
-        up.wait_for("http://127.0.0.1:8080")
+        up.wait_for("phri is up")
         krc = Started(cmd("cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose"), d)
         base = "http://127.0.0.1:8080/api"
         wait("the robot over FRI", lambda: [r for r in get(f"{base}/robots") if r["alive"] and r["mode"] == "idle"])
+        # A cycle starts only once the KRC is in command mode (docs/safety.md).
+        wait("command mode", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2)
         model = get(f"{base}/models")[0]
         post(f"{base}/robots/lwr/cycles", "docs-test-token-0123456789", {"model_id": model["id"]})
         wait("the cycle running over FRI", lambda: get(f"{base}/robots/lwr")["mode"] == "running", limit=120)
