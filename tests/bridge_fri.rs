@@ -8,7 +8,8 @@
 //! milliseconds now and then (more under load): the bridge then answers late or not at all,
 //! whatever its priority. These tests are about the bridge's reactions, not the link's
 //! quality, so the simulated KRC tolerates 40 missing answers in a row and an answer rate
-//! down to 60 % (`--ok-rate 0.6`) unless a test sets its own, and the bridge tolerates 20
+//! down to 60 % (`--ok-rate 0.6`), and enters command mode from 90 % (`--perfect-rate 0.9`;
+//! runs here saw 3-10 % of answers missing for seconds), unless a test sets its own, and the bridge tolerates 20
 //! missing measurements. PHRI_TEST_VERBOSE=1 shows
 //! both sides; the KRC's log is printed when a test fails.
 
@@ -77,7 +78,11 @@ impl Rig {
             remote,
             "--verbose".into(),
         ];
-        for (flag, default) in [("--max-missed", "40"), ("--ok-rate", "0.6")] {
+        for (flag, default) in [
+            ("--max-missed", "40"),
+            ("--ok-rate", "0.6"),
+            ("--perfect-rate", "0.9"),
+        ] {
             if !extra.contains(&flag) {
                 args.extend([flag.to_string(), default.to_string()]);
             }

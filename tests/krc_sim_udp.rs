@@ -158,7 +158,19 @@ fn a_drive_error_falls_back_to_monitor_mode() {
 
 #[test]
 fn an_outage_raises_the_remote_fault_and_the_controller_falls_back() {
-    let r = run(3000, &["--outage-every-s", "1.5", "--outage-ms", "50"]);
+    // Command mode from a 90 % answer rate: this shared machine drops a few % of answers
+    // for seconds at a time, and the test is about the fall-back, not the quality.
+    let r = run(
+        3000,
+        &[
+            "--outage-every-s",
+            "1.5",
+            "--outage-ms",
+            "50",
+            "--perfect-rate",
+            "0.9",
+        ],
+    );
     assert!(
         r.events
             .iter()

@@ -80,6 +80,10 @@ pub struct KrcSimArgs {
     /// (command mode then falls back).
     #[arg(long, default_value_t = fri::QualityThresholds::default().ok_rate)]
     ok_rate: f32,
+    /// Answer rate over the last 100 datagrams from which the quality is PERFECT (the KRL
+    /// program enters command mode only then).
+    #[arg(long, default_value_t = fri::QualityThresholds::default().perfect_rate)]
+    perfect_rate: f32,
     /// Seed of the noise and of the fault injection.
     #[arg(long, default_value_t = 1)]
     seed: u64,
@@ -198,6 +202,7 @@ pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
             period,
             max_consecutive_misses: args.max_missed,
             thresholds: fri::QualityThresholds {
+                perfect_rate: args.perfect_rate.max(args.ok_rate),
                 ok_rate: args.ok_rate,
                 bad_rate: args.ok_rate.min(fri::QualityThresholds::default().bad_rate),
                 ..fri::QualityThresholds::default()
