@@ -14,20 +14,35 @@ TOKEN = "up-test-token-0123456789"
 
 
 def up(data, http, zport):
-    return subprocess.Popen(
+    # stderr into a file, not a pipe nobody reads while the test runs: the children inherit it.
+    log = open(os.path.join(os.path.dirname(data), "up.log"), "a+")
+    p = subprocess.Popen(
         [os.environ["PHRI"], "up", "--http", f"127.0.0.1:{http}", "--zenoh", f"tcp/127.0.0.1:{zport}",
          "--data-dir", data],
-        env=dict(os.environ, PHRI_TOKEN=TOKEN), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        env=dict(os.environ, PHRI_TOKEN=TOKEN), stdout=subprocess.DEVNULL, stderr=log, text=True)
+    p.log = log
+    return p
+
+
+def up_log(p):
+    p.log.flush()
+    p.log.seek(0)
+    return p.log.read()
 
 
 def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
     with tempfile.TemporaryDirectory() as tmp:
         data = os.path.join(tmp, "data")
         http, zport = free_port(), free_port()
+        while zport == http:
+            zport = free_port()
         base = f"http://127.0.0.1:{http}"
         p = up(data, http, zport)
         try:
-            robots = wait("the robot", lambda: [r for r in get(f"{base}/api/robots") if r["alive"]])
+            try:
+                robots = wait("the robot", lambda: [r for r in get(f"{base}/api/robots") if r["alive"]])
+            except AssertionError:
+                raise AssertionError(f"no live robot; phri up said:\n{up_log(p)}")
             assert robots[0]["id"] == "lwr"
             assert len(get(f"{base}/api/demonstrations")) == 1
             models = get(f"{base}/api/models")
@@ -57,7 +72,7 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
         finally:
             p.send_signal(signal.SIGINT)
             code = p.wait(timeout=60)
-        assert code == 0, p.stderr.read()
+        assert code == 0, up_log(p)
         # Started again on the same directory: nothing is seeded twice.
         p = up(data, http, zport)
         try:
