@@ -432,11 +432,6 @@ impl BridgeCore {
         self.force_limited
     }
 
-    /// Whether a measurement has arrived (the robot's position is known).
-    pub fn has_measurement(&self) -> bool {
-        self.seq > 0
-    }
-
     fn emit(&mut self, e: BridgeEvent) {
         if let Some(slot) = self.events.iter_mut().find(|s| s.is_none()) {
             *slot = Some(e);

@@ -14,6 +14,7 @@ server's Zenoh router, watched by a stock eclipse-zenoh client.
 
 The `phri` binary comes from the PHRI environment variable (scripts/test sets it).
 """
+import contextlib
 import json
 import math
 import tempfile
@@ -90,6 +91,27 @@ class Watch:
         self.session.close()
 
 
+@contextlib.contextmanager
+def running(bridge_sim=""):
+    """A server, a simulated bridge (extra `[sim]` keys in `bridge_sim`) and a Watch on them."""
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        watch = None
+        try:
+            if bridge_sim:
+                path = f"{tmp}/bridge.toml"
+                text = open(path).read().replace("[sim]\nfriction = 0.0\n", "[sim]\nfriction = 0.0\n" + bridge_sim)
+                open(path, "w").write(text)
+            system.start_server()
+            system.start_bridge()
+            watch = Watch(system)
+            yield system, watch
+        finally:
+            if watch:
+                watch.close()
+            system.close()
+
+
 def model_for(system, seconds):
     start = system.robot_state()["p"]
     code, demo = system.api.post("/demonstrations", demonstration_csv(start, seconds),
@@ -101,194 +123,149 @@ def model_for(system, seconds):
 
 
 def test_a_mid_cycle_gain_change_is_refused_and_the_arm_stays_within_its_budget():
-    with tempfile.TemporaryDirectory() as tmp:
-        system = System(tmp)
-        watch = None
-        try:
-            system.start_server()
-            system.start_bridge()
-            watch = Watch(system)
-            api, robot = system.api, system.robot
-            model = model_for(system, 4.0)
-            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
-            assert code == 202, body
-            wait("the cycle", lambda: watch.mode() == "running", 30)
-            # The issue's request: inside the old ranges, far outside what the arm holds.
-            code, body = api.call("PUT", f"/robots/{robot}/gains",
-                                  {"impedance": {"k_c": 100000, "d_d": [10000, 10000, 10000]}})
-            assert code == 422, body
-            assert body["field"] == "impedance.k_c" and "5000 N/m" in body["detail"], body
-            # Inside the envelope, but mid-cycle: the bridge refuses it; nothing is ramped.
-            code, body = api.call("PUT", f"/robots/{robot}/gains", {"impedance": {"k_c": 500}})
-            assert code == 409, body
-            assert "only between cycles" in body["detail"], body
-            wait("the end of the cycle", lambda: watch.event("cycle_finished"), 60)
-            names = watch.names()
-            assert "faulted" not in names and "force_limited" not in names, names
-            with watch.lock:
-                states = list(watch.states)
-            running = [s for s in states if s["mode"] == "running"]
-            assert len(running) > 1000
-            peak = max(math.sqrt(sum(c * c for c in s["f_c"])) for s in states)
-            assert peak <= CAP, peak
-            assert all(s["mode"] != "fault" for s in states)
-            wait("a health report", lambda: watch.health, 5)
-            assert watch.health[-1]["torque_limited"] == 0, watch.health[-1]
-            # Between cycles the same change applies.
-            code, body = api.call("PUT", f"/robots/{robot}/gains", {"impedance": {"k_c": 500}})
-            assert code == 200 and body["impedance"]["k_c"] == 500, body
-        finally:
-            if watch:
-                watch.close()
-            system.close()
+    with running() as (system, watch):
+        api, robot = system.api, system.robot
+        model = model_for(system, 4.0)
+        code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+        assert code == 202, body
+        wait("the cycle", lambda: watch.mode() == "running", 30)
+        # The issue's request: inside the old ranges, far outside what the arm holds.
+        code, body = api.call("PUT", f"/robots/{robot}/gains",
+                              {"impedance": {"k_c": 100000, "d_d": [10000, 10000, 10000]}})
+        assert code == 422, body
+        assert body["field"] == "impedance.k_c" and "5000 N/m" in body["detail"], body
+        # Inside the envelope, but mid-cycle: the bridge refuses it; nothing is ramped.
+        code, body = api.call("PUT", f"/robots/{robot}/gains", {"impedance": {"k_c": 500}})
+        assert code == 409, body
+        assert "only between cycles" in body["detail"], body
+        wait("the end of the cycle", lambda: watch.event("cycle_finished"), 60)
+        names = watch.names()
+        assert "faulted" not in names and "force_limited" not in names, names
+        with watch.lock:
+            states = list(watch.states)
+        in_cycle = [s for s in states if s["mode"] == "running"]
+        assert len(in_cycle) > 1000
+        peak = max(math.sqrt(sum(c * c for c in s["f_c"])) for s in states)
+        assert peak <= CAP, peak
+        assert all(s["mode"] != "fault" for s in states)
+        wait("a health report", lambda: watch.health, 5)
+        assert watch.health[-1]["torque_limited"] == 0, watch.health[-1]
+        # Between cycles the same change applies.
+        code, body = api.call("PUT", f"/robots/{robot}/gains", {"impedance": {"k_c": 500}})
+        assert code == 200 and body["impedance"]["k_c"] == 500, body
 
 
 def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
-    with tempfile.TemporaryDirectory() as tmp:
-        system = System(tmp)
-        watch = None
-        try:
-            system.start_server()
-            system.start_bridge()
-            watch = Watch(system)
-            api, robot = system.api, system.robot
-            wait("the state stream", lambda: watch.mode() == "idle", 20)
+    with running() as (system, watch):
+        api, robot = system.api, system.robot
+        wait("the state stream", lambda: watch.mode() == "idle", 20)
 
-            # The virtual force lasts 200 ms of the robot's time unless refreshed: 200 periods.
+        # The virtual force lasts 200 ms of the robot's time unless refreshed: 200 periods.
+        with watch.lock:
+            first = len(watch.states)
+        code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 20.0]})
+        assert code == 200 and "200 ms" in body["status"], body
+        time.sleep(1.0)
+        with watch.lock:
+            window = watch.states[first:]
+        seqs = [s["seq"] for s in window]
+        assert all(b - a == 1 for a, b in zip(seqs, seqs[1:])), "every period seen"
+        pushed = [s for s in window if abs(s["f_ext"][2]) > 10.0]
+        assert 185 <= len(pushed) <= 215, len(pushed)
+        assert pushed[-1]["seq"] - pushed[0]["seq"] + 1 <= 215
+
+        # cmd/teach over Zenoh.
+        ok, body = watch.ask("cmd/teach", {"action": "start"})
+        assert ok, body
+        wait("teach", lambda: watch.mode() == "teach", 5)
+        time.sleep(0.3)
+        ok, body = watch.ask("cmd/teach", {"action": "stop"})
+        assert ok, body
+        _, finished = wait("the teach session", lambda: watch.event("teach_finished"), 5)
+        assert finished["samples"] > 100, finished
+        ok, body = watch.ask("cmd/teach", {"action": "stop"})
+        assert not ok and "does not apply while idle" in body["error"], body
+
+        # The REST stop route aborts a cycle.
+        model = model_for(system, 6.0)
+        code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+        assert code == 202, body
+        wait("the cycle", lambda: watch.mode() == "running", 30)
+        code, body = api.post(f"/robots/{robot}/stop")
+        assert code == 200, body
+        wait("the abort", lambda: watch.event("cycle_aborted"), 5)
+        wait("idle", lambda: watch.mode() == "idle", 5)
+
+        # A fault (an external force above 140 N), then the REST reset route.
+        code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 150.0]})
+        assert code == 200, body
+        _, fault = wait("the fault", lambda: watch.event("faulted"), 5)
+        assert fault["fault"]["kind"] == "external_force", fault
+        wait("fault mode", lambda: watch.mode() == "fault", 5)
+        code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+        assert code == 409 and "in mode fault" in body["detail"], body
+        # The faulted arm yields to the push and is braked; it never springs back towards
+        # where the fault happened, so nothing above the cap is asked once the push ends.
+        def at_rest():
             with watch.lock:
-                first = len(watch.states)
-            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 20.0]})
-            assert code == 200 and "200 ms" in body["status"], body
-            time.sleep(1.0)
-            with watch.lock:
-                window = watch.states[first:]
-            seqs = [s["seq"] for s in window]
-            assert all(b - a == 1 for a, b in zip(seqs, seqs[1:])), "every period seen"
-            pushed = [s for s in window if abs(s["f_ext"][2]) > 10.0]
-            assert 185 <= len(pushed) <= 215, len(pushed)
-            assert pushed[-1]["seq"] - pushed[0]["seq"] + 1 <= 215
-
-            # cmd/teach over Zenoh.
-            ok, body = watch.ask("cmd/teach", {"action": "start"})
-            assert ok, body
-            wait("teach", lambda: watch.mode() == "teach", 5)
-            time.sleep(0.3)
-            ok, body = watch.ask("cmd/teach", {"action": "stop"})
-            assert ok, body
-            _, finished = wait("the teach session", lambda: watch.event("teach_finished"), 5)
-            assert finished["samples"] > 100, finished
-            ok, body = watch.ask("cmd/teach", {"action": "stop"})
-            assert not ok and "does not apply while idle" in body["error"], body
-
-            # The REST stop route aborts a cycle.
-            model = model_for(system, 6.0)
-            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
-            assert code == 202, body
-            wait("the cycle", lambda: watch.mode() == "running", 30)
-            code, body = api.post(f"/robots/{robot}/stop")
-            assert code == 200, body
-            wait("the abort", lambda: watch.event("cycle_aborted"), 5)
-            wait("idle", lambda: watch.mode() == "idle", 5)
-
-            # A fault (an external force above 140 N), then the REST reset route.
-            code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 150.0]})
-            assert code == 200, body
-            _, fault = wait("the fault", lambda: watch.event("faulted"), 5)
-            assert fault["fault"]["kind"] == "external_force", fault
-            wait("fault mode", lambda: watch.mode() == "fault", 5)
-            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
-            assert code == 409 and "in mode fault" in body["detail"], body
-            # The faulted arm yields to the push and is braked; it never springs back towards
-            # where the fault happened, so nothing above the cap is asked once the push ends.
-            def at_rest():
-                with watch.lock:
-                    last = watch.states[-1]
-                return last["mode"] == "fault" and math.sqrt(sum(c * c for c in last["v"])) < 0.005
-            wait("the arm at rest", at_rest, 10)
-            assert "force_limited" not in watch.names(), watch.names()
-            code, body = api.post(f"/robots/{robot}/reset")
-            assert code == 200, body
-            wait("the reset", lambda: watch.event("fault_reset"), 5)
-            wait("idle", lambda: watch.mode() == "idle", 5)
-            assert watch.mode() == "idle" and watch.names().count("faulted") == 1, watch.names()
-            code, body = api.post(f"/robots/{robot}/reset")
-            assert code == 409, body
-        finally:
-            if watch:
-                watch.close()
-            system.close()
+                last = watch.states[-1]
+            return last["mode"] == "fault" and math.sqrt(sum(c * c for c in last["v"])) < 0.005
+        wait("the arm at rest", at_rest, 10)
+        assert "force_limited" not in watch.names(), watch.names()
+        code, body = api.post(f"/robots/{robot}/reset")
+        assert code == 200, body
+        wait("the reset", lambda: watch.event("fault_reset"), 5)
+        wait("idle", lambda: watch.mode() == "idle", 5)
+        assert watch.mode() == "idle" and watch.names().count("faulted") == 1, watch.names()
+        code, body = api.post(f"/robots/{robot}/reset")
+        assert code == 409, body
 
 
 def test_a_loop_that_dies_says_so_drops_its_token_and_exits_non_zero():
     for fault in ["panic", "send_error"]:
-        with tempfile.TemporaryDirectory() as tmp:
-            system = System(tmp)
-            watch = None
-            try:
-                path = f"{tmp}/bridge.toml"
-                text = open(path).read().replace(
-                    "[sim]\nfriction = 0.0\n",
-                    f'[sim]\nfriction = 0.0\ninject_fault = "{fault}"\ninject_after_ms = 4000\n')
-                open(path, "w").write(text)
-                system.start_server()
-                system.start_bridge()
-                watch = Watch(system)
-                code = system.bridge.wait(timeout=60)
-                assert code != 0, code
-                _, e = wait("loop_stopped", lambda: watch.event("faulted"), 10)
-                assert e["fault"]["kind"] == "loop_stopped", e
-                assert "injected fault" in e["fault"]["reason"], e
-                wait("the robot gone", lambda: system.api.get(f"/robots/{system.robot}")[1]
-                     .get("alive") is False, 10)
-                log = open(f"{tmp}/bridge.log").read()
-                assert "the control loop stopped" in log, log
-            finally:
-                if watch:
-                    watch.close()
-                system.close()
+        with running(f'inject_fault = "{fault}"\ninject_after_ms = 4000\n') as (system, watch):
+            code = system.bridge.wait(timeout=60)
+            assert code != 0, code
+            _, e = wait("loop_stopped", lambda: watch.event("faulted"), 10)
+            assert e["fault"]["kind"] == "loop_stopped", e
+            assert "injected fault" in e["fault"]["reason"], e
+            wait("the robot gone", lambda: system.api.get(f"/robots/{system.robot}")[1]
+                 .get("alive") is False, 10)
+            log = open(f"{system.tmp}/bridge.log").read()
+            assert "the control loop stopped" in log, log
 
 
 def test_a_stop_is_not_held_up_by_recording_fetches():
-    with tempfile.TemporaryDirectory() as tmp:
-        system = System(tmp)
-        watch = None
-        try:
-            system.start_server()
-            system.start_bridge()
-            watch = Watch(system)
-            api, robot = system.api, system.robot
-            model = model_for(system, 8.0)
-            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
-            assert code == 202, body
-            _, ready = wait("the recording", lambda: watch.event("recording_ready", kind="cycle"), 90)
-            assert ready["samples"] > 7900, ready
-            code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
-            assert code == 202, body
-            wait("the second cycle", lambda: watch.mode() == "running", 30)
+    with running() as (system, watch):
+        api, robot = system.api, system.robot
+        model = model_for(system, 8.0)
+        code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+        assert code == 202, body
+        _, ready = wait("the recording", lambda: watch.event("recording_ready", kind="cycle"), 90)
+        assert ready["samples"] > 7900, ready
+        code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
+        assert code == 202, body
+        wait("the second cycle", lambda: watch.mode() == "running", 30)
 
-            done = []
+        done = []
 
-            def fetch():
-                replies = watch.session.get(f"phri/{robot}/cycles/{ready['cycle']}", timeout=30.0)
-                for r in replies:
-                    assert r.ok is not None
-                    assert len(json.loads(r.ok.payload.to_bytes())["samples"]) == ready["samples"]
-                done.append(time.monotonic())
+        def fetch():
+            replies = watch.session.get(f"phri/{robot}/cycles/{ready['cycle']}", timeout=30.0)
+            for r in replies:
+                assert r.ok is not None
+                assert len(json.loads(r.ok.payload.to_bytes())["samples"]) == ready["samples"]
+            done.append(time.monotonic())
 
-            fetches = [threading.Thread(target=fetch) for _ in range(6)]
-            for f in fetches:
-                f.start()
-            ok, body = watch.ask("cmd/cycle", {"action": "stop"})
-            answered = time.monotonic()
-            assert ok, body
-            for f in fetches:
-                f.join(timeout=60)
-            assert len(done) == 6
-            aborted, _ = wait("the abort", lambda: watch.event("cycle_aborted"), 10)
-            # The stop was answered, and took effect, while recordings were still on the way.
-            assert answered < max(done), (answered, done)
-            assert aborted < max(done), (aborted, done)
-        finally:
-            if watch:
-                watch.close()
-            system.close()
+        fetches = [threading.Thread(target=fetch) for _ in range(6)]
+        for f in fetches:
+            f.start()
+        ok, body = watch.ask("cmd/cycle", {"action": "stop"})
+        answered = time.monotonic()
+        assert ok, body
+        for f in fetches:
+            f.join(timeout=60)
+        assert len(done) == 6
+        aborted, _ = wait("the abort", lambda: watch.event("cycle_aborted"), 10)
+        # The stop was answered, and took effect, while recordings were still on the way.
+        assert answered < max(done), (answered, done)
+        assert aborted < max(done), (aborted, done)
