@@ -1,23 +1,29 @@
 //! `Controller::step` must not allocate: a counting global allocator proves it.
 //!
-//! This file holds a single test so that no other test thread allocates while counting.
+//! Only allocations made on the thread that runs `step` are counted: the test harness's
+//! own threads (its main thread, a loaded CI machine's timeout reporter) may allocate
+//! at any time, and did (CI counted 4 while this thread allocated none).
 
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use control::{ControlInput, Controller, ControllerParams, TrainOptions, Vec3, train};
 
 struct Counting;
 
-static ARMED: AtomicBool = AtomicBool::new(false);
+thread_local! {
+    // Const-initialized and without a destructor: reading it never allocates.
+    static ARMED: Cell<bool> = const { Cell::new(false) };
+}
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
 
 // SAFETY: forwards every call to the system allocator unchanged; only counts.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        if ARMED.load(Ordering::Relaxed) {
+        if ARMED.with(Cell::get) {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as the caller's.
@@ -28,7 +34,7 @@ unsafe impl GlobalAlloc for Counting {
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        if ARMED.load(Ordering::Relaxed) {
+        if ARMED.with(Cell::get) {
             ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
         }
         // SAFETY: same contract as the caller's.
@@ -62,12 +68,12 @@ fn controller_step_allocates_nothing() {
     let mut outputs = Vec::with_capacity(inputs.len());
 
     ALLOCATIONS.store(0, Ordering::SeqCst);
-    ARMED.store(true, Ordering::SeqCst);
+    ARMED.with(|a| a.set(true));
     for i in &inputs {
         outputs.push(c.step(i));
     }
     c.reset();
-    ARMED.store(false, Ordering::SeqCst);
+    ARMED.with(|a| a.set(false));
 
     assert_eq!(ALLOCATIONS.load(Ordering::SeqCst), 0);
     assert_eq!(outputs.len(), 4000);
