@@ -177,12 +177,14 @@ impl ForceFilterParams {
 /// Low-pass filter and dead band for the force estimate (see [`ForceFilterParams`]).
 ///
 /// The filter is the exact discretization of a first-order lag,
-/// `f_lp <- f_lp + (1 - exp(-2 pi f_c dt)) (f - f_lp)`, primed with the first sample.
+/// `f_lp <- f_lp + (1 - exp(-2 pi f_c dt)) (f - f_lp)`, starting from zero force. It is
+/// not primed with the first sample: one raw sample carries the estimate's full noise
+/// (1.5 N per axis on the LWR4+) and passed the dead band often enough to mark an
+/// untouched cycle as pushed.
 #[derive(Debug, Clone)]
 pub struct ForceConditioner {
     params: ForceFilterParams,
     state: Vec3,
-    primed: bool,
 }
 
 impl ForceConditioner {
@@ -192,14 +194,12 @@ impl ForceConditioner {
         Ok(Self {
             params,
             state: Vec3::zeros(),
-            primed: false,
         })
     }
 
     /// Forgets the filter state.
     pub fn reset(&mut self) {
         self.state = Vec3::zeros();
-        self.primed = false;
     }
 
     /// The parameters.
@@ -211,9 +211,8 @@ impl ForceConditioner {
     /// force (N, same frame). Non-finite samples are skipped (the filter holds).
     pub fn step(&mut self, f: &Vec3, dt: f64) -> Vec3 {
         if f.iter().all(|c| c.is_finite()) {
-            if !self.primed || self.params.cutoff_hz == 0.0 {
+            if self.params.cutoff_hz == 0.0 {
                 self.state = *f;
-                self.primed = true;
             } else {
                 let alpha = 1.0 - (-2.0 * std::f64::consts::PI * self.params.cutoff_hz * dt).exp();
                 self.state += (f - self.state) * alpha;
@@ -287,6 +286,23 @@ mod tests {
             let noise = Vec3::new(uniform(), uniform(), uniform()) * (1.5 * 3f64.sqrt());
             assert_eq!(c.step(&(bias + noise), 1e-3), Vec3::zeros());
         }
+    }
+
+    #[test]
+    fn a_fresh_conditioners_first_sample_is_filtered_like_any_other() {
+        // A 12 N outlier (bias plus 4 sigma of noise) as the very first sample: the lag
+        // starts from zero, so after it the state is (1 - exp(-2 pi 5 1e-3)) 12 N = 0.37 N.
+        let mut c = ForceConditioner::new(ForceFilterParams::default()).unwrap();
+        assert_eq!(c.step(&Vec3::new(7.0, -7.0, 6.8), 1e-3), Vec3::zeros());
+        c.reset();
+        assert_eq!(c.step(&Vec3::new(7.0, -7.0, 6.8), 1e-3), Vec3::zeros());
+        // A constant 30 N push is through the dead band within 60 ms (t = -ln(1 - 5/30) / (2 pi 5)
+        // = 5.8 ms to reach 5 N).
+        let mut out = Vec3::zeros();
+        for _ in 0..60 {
+            out = c.step(&Vec3::new(0.0, 30.0, 0.0), 1e-3);
+        }
+        assert!(out.y > 15.0, "{out:?}");
     }
 
     #[test]
