@@ -355,9 +355,13 @@ impl Controller {
         let flow = self.tank.step(damping_power, k * e.dot(&e_dot), dt);
 
         // (6) with y_dot = z / tau, and the step of (5) (control/src/duration.rs).
-        let advance = self
-            .timing
-            .advance(&e, &input.v, &self.dmp.velocity_state(), flow.beta, dt);
+        let advance = self.timing.advance(
+            &e,
+            &input.v,
+            &self.dmp.velocity_state(),
+            (flow.beta, f_cond.norm()),
+            dt,
+        );
         let tau_next = advance.tau;
         let xi = self.timing.xi_at(advance.coupling, tau);
         let tau_dot = (tau_next - tau) / dt;

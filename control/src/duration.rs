@@ -26,7 +26,8 @@ pub const TAU_SUBSTEPS: usize = 8;
 pub enum TimingLaw {
     /// The default. Eqs. (5)-(6) with two changes (docs/control.md): the along-path error
     /// enters only beyond a band that residual friction and tracking lag explain
-    /// (`timing.lag_band`), and xi measures it against the DMP's speed at the demonstrated
+    /// (`timing.lag_band`), a band that is closed while a person's force is felt
+    /// (`timing.touch_hold`), and xi measures it against the DMP's speed at the demonstrated
     /// timing, `z / tau_s`, instead of its current speed `z / tau`. Without a person tau
     /// stays at tau_s on an arm that lags its reference; a person who leads drives
     /// `tau_s / tau = xi`; a person who holds the arm stops the phase (xi <= 0).
@@ -86,6 +87,15 @@ pub struct TimingParams {
     /// simulated LWR4+ shows at full stiffness with 10 % of the identified joint friction
     /// (specs/lwr4.md 2.5), 2.3 mm, with margin (docs/control.md).
     pub lag_band: f64,
+    /// How long the `robust` law's band stays closed after the conditioned human force was
+    /// last non-zero. The force filter's output is zero unless someone pushes beyond its
+    /// dead band, so while it is not the along-path error is the person's doing and counts
+    /// in full, as in the paper's law: a person holding the arm stops the phase before the
+    /// lag grows past the band. The hold bridges the moments a light grip dips back into the
+    /// dead band (the arm stops pulling once the phase stops). Unit: s. Range [0, 10].
+    /// Default 1 (docs/control.md: 0.3 and 0.5 s let the phase creep 3-4 % in the
+    /// simulated repair's light hold).
+    pub touch_hold: f64,
     /// Guard: tau never falls below `tau_min_ratio * tau_s` (the DMP runs at most
     /// `1 / tau_min_ratio` times faster than demonstrated). Unit: 1. Range (0, 1). Default 0.1.
     pub tau_min_ratio: f64,
@@ -107,6 +117,7 @@ impl Default for TimingParams {
             n_y: 1e5,
             eps: 1e-6,
             lag_band: 3e-3,
+            touch_hold: 1.0,
             tau_min_ratio: 0.1,
             tau_max_ratio: 1e4,
             n_x: 100.0,
@@ -121,6 +132,11 @@ impl TimingParams {
         check("timing.n_y", self.n_y, Range::closed(0.0, 1e9))?;
         check("timing.eps", self.eps, Range::open_closed(0.0, 1e-3))?;
         check("timing.lag_band", self.lag_band, Range::closed(0.0, 0.05))?;
+        check(
+            "timing.touch_hold",
+            self.touch_hold,
+            Range::closed(0.0, 10.0),
+        )?;
         check(
             "timing.tau_min_ratio",
             self.tau_min_ratio,
@@ -152,7 +168,9 @@ impl TimingParams {
 ///
 /// Write `c = n_y (p - y)^T z` (s): then `xi = 1 + c / tau` depends on tau itself. The
 /// `robust` law replaces `(p - y)^T z` by its part beyond the band,
-/// `sign(e^T z) max(|e^T z| - lag_band |z|, 0)` (the along-path error less `lag_band`),
+/// `sign(e^T z) max(|e^T z| - lag_band |z|, 0)` (the along-path error less `lag_band`) while
+/// nobody touches the arm, and by the whole `e^T z` while the conditioned human force is not
+/// zero or was not zero within the last `touch_hold` seconds,
 /// and uses `xi = 1 + c / tau_s`, which does not depend on tau: its exponential step
 /// `tau' = T + (tau - T) exp(-a_tau dt)` is exact.
 ///
@@ -175,6 +193,9 @@ pub struct DurationAdapter {
     /// `(dt, exp(-a_tau dt))` of the last step: the exponential is computed once per
     /// period length, not every period.
     decay: (f64, f64),
+    /// Seconds the band stays closed: `touch_hold` from the last period with a non-zero
+    /// conditioned force, counting down.
+    touch: f64,
 }
 
 impl DurationAdapter {
@@ -187,12 +208,20 @@ impl DurationAdapter {
             tau_s,
             tau: tau_s,
             decay: (0.0, 1.0),
+            touch: 0.0,
         })
     }
 
     /// Back to `tau = tau_s`.
     pub fn reset(&mut self) {
         self.tau = self.tau_s;
+        self.touch = 0.0;
+    }
+
+    /// Whether the robust law counts the whole along-path error: a person's force was felt
+    /// within the last `touch_hold` seconds.
+    pub fn touched(&self) -> bool {
+        self.touch > 0.0
     }
 
     /// Sets tau (s), clamped to its bounds. For parameter changes between periods.
@@ -226,12 +255,17 @@ impl DurationAdapter {
     /// `beta` is the tank's `beta(p_t)` of this period: the robust law counts a lag only as
     /// far as the added stiffness can act (`beta` of it), so that a robot the controller
     /// cannot pull (tank empty, only `k_c` left) is not waited for by a stopped DMP.
-    pub fn coupling(&self, e: &Vec3, z: &Vec3, beta: f64) -> f64 {
+    /// `touched` (see [`DurationAdapter::touched`]) closes the band.
+    pub fn coupling(&self, e: &Vec3, z: &Vec3, beta: f64, touched: bool) -> f64 {
         let ez = e.dot(z);
         let effective = match self.params.law {
             TimingLaw::Synchronized => ez,
             TimingLaw::Robust => {
-                let band = self.params.lag_band * z.norm();
+                let band = if touched {
+                    0.0
+                } else {
+                    self.params.lag_band * z.norm()
+                };
                 let beyond = ez.signum() * (ez.abs() - band).max(0.0);
                 if beyond < 0.0 { beyond * beta } else { beyond }
             }
@@ -306,16 +340,30 @@ impl DurationAdapter {
     }
 
     /// One control period of (5)-(6) for the robot's error `e = p - y` (m) and velocity
-    /// `v` (m/s) measured at the period's start, the DMP's velocity state `z` (m) and the
-    /// tank's `beta`.
+    /// `v` (m/s) measured at the period's start, the DMP's velocity state `z` (m), the
+    /// tank's `beta` and the conditioned human force's norm `force` (N; any value above zero
+    /// is a touch, see [`TimingParams::touch_hold`]).
     ///
     /// Over the period the robot moves on at `v` and the reference at `z / tau`:
     /// `e(s) = e + (v - z / tau) s`. The literal law, whose xi reacts to that within a
     /// period, takes [`TAU_SUBSTEPS`] implicit steps with the error at each one's midpoint;
     /// the robust law takes its exact step with the error at the period's midpoint.
-    pub fn advance(&mut self, e: &Vec3, v: &Vec3, z: &Vec3, beta: f64, dt: f64) -> Advance {
+    pub fn advance(
+        &mut self,
+        e: &Vec3,
+        v: &Vec3,
+        z: &Vec3,
+        (beta, force): (f64, f64),
+        dt: f64,
+    ) -> Advance {
         let tau0 = self.tau;
-        let c0 = self.coupling(e, z, beta);
+        if force > 0.0 {
+            self.touch = self.params.touch_hold.max(dt);
+        } else if !force.is_nan() {
+            self.touch = (self.touch - dt).max(0.0);
+        }
+        let touched = self.touched();
+        let c0 = self.coupling(e, z, beta, touched);
         let mut inverse_integral = 0.0;
         match self.params.law {
             TimingLaw::Synchronized => {
@@ -323,14 +371,14 @@ impl DurationAdapter {
                 for j in 0..TAU_SUBSTEPS {
                     let before = self.tau;
                     let e_j = e + (v - z / before) * ((j as f64 + 0.5) * h);
-                    let c = self.coupling(&e_j, z, beta);
+                    let c = self.coupling(&e_j, z, beta, touched);
                     let after = self.step(c, h);
                     inverse_integral += 0.5 * h * (1.0 / before + 1.0 / after);
                 }
             }
             TimingLaw::Robust => {
                 let e_mid = e + (v - z / tau0) * (0.5 * dt);
-                let c = self.coupling(&e_mid, z, beta);
+                let c = self.coupling(&e_mid, z, beta, touched);
                 let after = self.step(c, dt);
                 inverse_integral = 0.5 * dt * (1.0 / tau0 + 1.0 / after);
             }
@@ -502,13 +550,16 @@ mod tests {
         let d = law_of(TimingLaw::Robust);
         let z = Vec3::new(0.5, 0.0, 0.0);
         // A 2.5 mm lag, inside the 3 mm band: no coupling.
-        assert_eq!(d.coupling(&Vec3::new(-2.5e-3, 0.0, 0.0), &z, 1.0), 0.0);
+        assert_eq!(
+            d.coupling(&Vec3::new(-2.5e-3, 0.0, 0.0), &z, 1.0, false),
+            0.0
+        );
         // Normal errors never couple.
-        assert_eq!(d.coupling(&Vec3::new(0.0, 0.01, 0.0), &z, 1.0), 0.0);
+        assert_eq!(d.coupling(&Vec3::new(0.0, 0.01, 0.0), &z, 1.0, false), 0.0);
         // 5 mm of lead or lag: 2 mm beyond the band, as the paper's law would see 2 mm.
-        let c = d.coupling(&Vec3::new(5e-3, 0.0, 0.0), &z, 1.0);
+        let c = d.coupling(&Vec3::new(5e-3, 0.0, 0.0), &z, 1.0, false);
         assert!((c - 1e5 * 2e-3 * 0.5).abs() < 1e-9, "{c}");
-        let c = d.coupling(&Vec3::new(-5e-3, 0.0, 0.0), &z, 1.0);
+        let c = d.coupling(&Vec3::new(-5e-3, 0.0, 0.0), &z, 1.0, false);
         assert!((c + 1e5 * 2e-3 * 0.5).abs() < 1e-9, "{c}");
         // xi against the demonstrated timing: tau_s / tau settles at xi, and a lag of more
         // than tau_s / n_y beyond the band stops the phase (tau at its guard).
@@ -520,8 +571,45 @@ mod tests {
         }
         assert!((13.7 / lead.tau() - 1.5).abs() < 1e-5, "{}", lead.tau());
         assert!(hold.tau() > 0.99 * hold.bounds().1, "{}", hold.tau());
-        let literal = law().coupling(&Vec3::new(-1.5e-3, 0.0, 0.0), &z, 1.0);
+        // A person's touch closes the band: the whole 2.5 mm lag counts, as in the paper's law.
+        let c = d.coupling(&Vec3::new(-2.5e-3, 0.0, 0.0), &z, 1.0, true);
+        assert!((c + 1e5 * 2.5e-3 * 0.5).abs() < 1e-9, "{c}");
+        let literal = law().coupling(&Vec3::new(-1.5e-3, 0.0, 0.0), &z, 1.0, false);
         assert!((literal + 1e5 * 1.5e-3 * 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_touch_closes_the_band_for_touch_hold_after_the_force_is_gone() {
+        let mut d = law_of(TimingLaw::Robust);
+        let (e, v, z) = (
+            Vec3::new(-2.5e-3, 0.0, 0.0),
+            Vec3::zeros(),
+            Vec3::new(0.5, 0.0, 0.0),
+        );
+        // Untouched, a 2.5 mm lag is inside the band: tau stays.
+        for _ in 0..100 {
+            d.advance(&e, &v, &z, (1.0, 0.0), 1e-3);
+        }
+        assert!(!d.touched() && (d.tau() - 13.7).abs() < 1e-4);
+        // One period with 0.2 N past the dead band: the lag counts (c = -125 s, xi < 0) and
+        // keeps counting for touch_hold = 1 s (1000 periods) without force, then the band is
+        // back.
+        let a = d.advance(&e, &v, &z, (1.0, 0.2), 1e-3);
+        assert!((a.coupling + 125.0).abs() < 1e-9, "{}", a.coupling);
+        for i in 0..999 {
+            d.advance(&e, &v, &z, (1.0, 0.0), 1e-3);
+            assert!(d.touched(), "period {i}");
+        }
+        assert!(d.tau() > 0.99 * d.bounds().1, "stopped: {}", d.tau());
+        let a = d.advance(&e, &v, &z, (1.0, 0.0), 1e-3);
+        assert!(!d.touched() && a.coupling == 0.0);
+        d.advance(&e, &v, &z, (1.0, 0.3), 1e-3);
+        d.reset();
+        assert!(!d.touched());
+        // The paper's law has no band, touched or not.
+        let mut literal = law();
+        let a = literal.advance(&e, &v, &z, (1.0, 0.0), 1e-3);
+        assert!((a.coupling + 125.0).abs() < 1e-9);
     }
 
     #[test]
@@ -538,7 +626,12 @@ mod tests {
         assert_eq!(d.tau(), 2.0);
         assert_eq!(d.rate(-5.0), 0.0);
         assert_eq!(
-            d.coupling(&Vec3::new(1.0, 0.0, 0.0), &Vec3::new(1.0, 0.0, 0.0), 1.0),
+            d.coupling(
+                &Vec3::new(1.0, 0.0, 0.0),
+                &Vec3::new(1.0, 0.0, 0.0),
+                1.0,
+                true
+            ),
             0.0
         );
         assert!((d.phase_rate(0.01) - 0.5).abs() < 1e-12);

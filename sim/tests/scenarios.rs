@@ -122,14 +122,16 @@ fn repair_holds_yields_and_recovers() {
     for friction in [0.0, 0.05] {
         let out = run(ScenarioName::Repair, &config(friction));
         assert_eq!(figure(&out, "finished"), 1.0);
-        // The hold: the phase stops (the robust law's xi <= 0 once the lag passes its band).
+        // The hold: the phase stops (the person's grip closes the robust law's band and
+        // xi <= 0). Issue 11's figure: less than 2 % of free motion in the hold's last second
+        // (with the default noise seed; docs/reproduction.md gives the other seeds).
         let (x0, x1) = (
             figure(&out, "phase_at_3_5_s"),
             figure(&out, "phase_at_4_5_s"),
         );
         let nominal = x0 * (1.0 - (-3.0f64 / 13.7).exp());
         assert!(
-            x0 - x1 < 0.1 * nominal,
+            x0 - x1 < 0.02 * nominal,
             "friction {friction}: phase moved {} during the hold, {nominal} in free motion",
             x0 - x1
         );
