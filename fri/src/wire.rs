@@ -115,12 +115,39 @@ impl<'a> Writer<'a> {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
-    fn byte_order_self_test() {
-        // fri.md 5.2: the 32-bit pattern 0x40490FDB is the bytes DB 0F 49 40 and about pi.
-        let bytes = 0x4049_0FDBu32.to_le_bytes();
-        assert_eq!(bytes, [0xDB, 0x0F, 0x49, 0x40]);
-        let f = f32::from_le_bytes(bytes);
-        assert!((f - std::f32::consts::PI).abs() < 1e-6);
+    fn writer_and_reader_follow_the_specs_byte_pattern() {
+        // fri.md 5.2: the 32-bit pattern 0x40490FDB, about pi, travels as DB 0F 49 40. The
+        // expected bytes are written out by hand from the spec, not computed.
+        let mut buf = [0u8; 2 + 4 + 4 + 8 + 8];
+        let mut w = Writer::new(&mut buf);
+        w.u16(MSR_ID);
+        w.u32(0x0102_0304);
+        w.f32(std::f32::consts::PI);
+        w.f32s(&[1.0, -2.0]);
+        w.i32s(&[-1, 0x7fff_fffe]);
+        assert_eq!(w.position(), buf.len());
+        assert_eq!(
+            buf,
+            [
+                0x06, 0x20, // 0x2006
+                0x04, 0x03, 0x02, 0x01, // 0x01020304
+                0xDB, 0x0F, 0x49, 0x40, // pi
+                0x00, 0x00, 0x80, 0x3F, // 1.0
+                0x00, 0x00, 0x00, 0xC0, // -2.0
+                0xFF, 0xFF, 0xFF, 0xFF, // -1
+                0xFE, 0xFF, 0xFF, 0x7F, // 0x7ffffffe
+            ]
+        );
+        let mut r = Reader::new(&buf);
+        assert_eq!(r.u16(), 0x2006);
+        assert_eq!(r.u32(), 0x0102_0304);
+        assert_eq!(r.f32().to_bits(), 0x4049_0FDB);
+        assert_eq!(r.f32s::<2>(), [1.0, -2.0]);
+        assert_eq!(r.position(), 18);
+        assert_eq!(r.i32s::<2>(), [-1, 0x7fff_fffe]);
+        assert_eq!(r.position(), buf.len());
     }
 }

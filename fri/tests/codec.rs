@@ -305,14 +305,41 @@ proptest! {
         let _ = Command::decode(&bytes);
     }
 
-    /// Right-sized garbage with a valid header decodes or fails cleanly, never panics.
+    /// Right-sized garbage with a valid header either fails on an undefined enumeration
+    /// value, naming the field at its fri.md offset, or decodes into a measurement that
+    /// encodes back to the very same 916 bytes but the padding (no field is dropped, moved or
+    /// normalised).
     #[test]
-    fn right_sized_garbage_is_handled(mut bytes in prop::collection::vec(any::<u8>(), 916)) {
+    fn right_sized_garbage_fails_on_an_enum_or_round_trips_bit_for_bit(
+        mut bytes in prop::collection::vec(any::<u8>(), 916),
+        defined in any::<bool>(),
+    ) {
         bytes[4..6].copy_from_slice(&916u16.to_le_bytes());
         bytes[6..8].copy_from_slice(&0x2006u16.to_le_bytes());
+        if defined {
+            // fri.md 3 and 5.3-5.5: intf.state at 144 (0..=2), intf.quality at 146 (0..=3),
+            // robot.control at 182 (0..=3).
+            let v = u16::from(bytes[144]) % 3;
+            bytes[144..146].copy_from_slice(&v.to_le_bytes());
+            let v = u16::from(bytes[146]) % 4;
+            bytes[146..148].copy_from_slice(&v.to_le_bytes());
+            let v = u16::from(bytes[182]) % 4;
+            bytes[182..184].copy_from_slice(&v.to_le_bytes());
+        }
         match Measurement::decode(&bytes) {
-            Ok(m) => prop_assert_eq!(m.header.packet_size, 916),
-            Err(e) => { let is_enum = matches!(e, DecodeError::Enum { .. }); prop_assert!(is_enum) }
+            Ok(m) => {
+                let mut back = [0u8; 916];
+                m.encode(&mut back);
+                // Except krl.fill (138..140), padding, which is written as zero.
+                prop_assert_eq!(&back[138..140], &[0u8, 0][..]);
+                bytes[138..140].fill(0);
+                prop_assert_eq!(&back[..], &bytes[..]);
+            }
+            Err(e) => {
+                prop_assert!(!defined, "{e}");
+                let is_enum = matches!(e, DecodeError::Enum { .. });
+                prop_assert!(is_enum, "{e}");
+            }
         }
     }
 }

@@ -58,6 +58,19 @@ mod tests {
             mean.abs() < 0.02 && (var - 1.0).abs() < 0.02,
             "{mean} {var}"
         );
-        assert_eq!(Rng::new(3).uniform(), Rng::new(3).uniform());
+    }
+
+    #[test]
+    fn uniforms_are_xorshift64_star() {
+        // The first three outputs for seed 3, computed apart from this code (a few lines of
+        // Python on the published xorshift64* recurrence: shifts 12, 25, 27, multiplier
+        // 0x2545F4914F6CDD1D, top 53 bits).
+        let mut r = Rng::new(3);
+        let expected = [7588611760556242u64, 120802386390405, 4456118828885793];
+        for e in expected {
+            assert_eq!(r.uniform(), e as f64 / (1u64 << 53) as f64);
+        }
+        // Another seed is another sequence.
+        assert_ne!(Rng::new(4).uniform(), Rng::new(3).uniform());
     }
 }

@@ -291,10 +291,30 @@ proptest! {
     #[test]
     fn rnea_at_rest_is_gravity_and_forward_dynamics_inverts_it(q in arb_q(), v in arb_q(), a in arb_q()) {
         let arm = isir();
-        prop_assert_eq!(
-            arm.inverse_dynamics(&q, &JointVector::zeros(), &JointVector::zeros()),
-            arm.gravity_torques(&q)
-        );
+        // At rest the torque that holds the arm is the gradient of its potential energy
+        // U(q) = -sum m_i g^T c_i(q) (c_i: each link's centre of mass in the base frame),
+        // here by central differences of U, not through the recursion.
+        let potential = |q: &JointVector| -> f64 {
+            let poses = arm.link_poses(q);
+            (0..7)
+                .map(|i| {
+                    let c = poses[i].rotation * arm.links[i].com + poses[i].translation;
+                    -arm.links[i].mass * arm.gravity.dot(&c)
+                })
+                .sum()
+        };
+        let at_rest = arm.inverse_dynamics(&q, &JointVector::zeros(), &JointVector::zeros());
+        for j in 0..7 {
+            let h = 1e-6;
+            let (mut up, mut down) = (q, q);
+            up[j] += h;
+            down[j] -= h;
+            let gradient = (potential(&up) - potential(&down)) / (2.0 * h);
+            prop_assert!(
+                (at_rest[j] - gradient).abs() < 1e-6 * (1.0 + gradient.abs()),
+                "joint {}: {} vs dU/dq {}", j, at_rest[j], gradient
+            );
+        }
         let tau = arm.inverse_dynamics(&q, &v, &a);
         let back = arm.forward_dynamics(&q, &v, &tau).unwrap();
         prop_assert!((back - a).abs().max() < 1e-7, "{back} vs {a}");
