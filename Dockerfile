@@ -10,12 +10,14 @@ RUN npm run build
 FROM rust:1.88-bookworm AS build
 WORKDIR /src
 COPY . .
+# The Node stage's dashboard, embedded by server/build.rs as it is (this image has no npm).
+COPY --from=dashboard /src/dashboard/dist dashboard/dist
+ENV PHRI_DASHBOARD_BUILD=0
 RUN cargo build --release --locked -p phri
 
 FROM debian:bookworm-slim
 RUN useradd --system --home /data phri && mkdir -p /data && chown phri /data
 COPY --from=build /src/target/release/phri /usr/local/bin/phri
-COPY --from=dashboard /src/dashboard/dist /opt/phri/dashboard
 COPY config /etc/phri
 USER phri
 ENTRYPOINT ["phri"]

@@ -22,6 +22,7 @@ use tokio::sync::mpsc;
 use utoipa::{IntoParams, OpenApi, ToSchema};
 
 use crate::config::ServerConfig;
+use crate::dashboard;
 use crate::db::{Db, DemonstrationInfo, ModelInfo, NewModel, RunInfo, RunSummary};
 use crate::error::{ApiError, ApiResult, Problem};
 use crate::record::{self, Recording};
@@ -1515,7 +1516,9 @@ async fn openapi_json() -> Response {
         .into_response()
 }
 
-/// The dashboard's files: `/` is index.html; no path leaves the directory.
+/// The dashboard's files: `/` is index.html. They are embedded in the binary
+/// ([`crate::dashboard`]) unless `http.dashboard_dir` names a directory to serve instead;
+/// no path leaves it.
 async fn dashboard_file(
     State(state): State<AppState>,
     uri: axum::http::Uri,
@@ -1528,25 +1531,30 @@ async fn dashboard_file(
     if !safe {
         return Err(ApiError::new(StatusCode::NOT_FOUND, "no such file"));
     }
-    let dir = state.config.http.dashboard();
-    let path = dir.join(rel);
-    match tokio::fs::read(&path).await {
-        Ok(bytes) => {
-            let ct = match path.extension().and_then(|e| e.to_str()) {
-                Some("html") => "text/html; charset=utf-8",
-                Some("js") => "text/javascript",
-                Some("css") => "text/css",
-                Some("svg") => "image/svg+xml",
-                Some("png") => "image/png",
-                Some("json") => "application/json",
-                _ => "application/octet-stream",
-            };
-            Ok(([(header::CONTENT_TYPE, ct)], bytes).into_response())
+    let ct = [(header::CONTENT_TYPE, dashboard::content_type(rel))];
+    let Some(dir) = &state.config.http.dashboard_dir else {
+        if let Some(bytes) = dashboard::file(rel) {
+            return Ok((ct, bytes).into_response());
         }
+        return match dashboard::MISSING {
+            Some(why) if rel == "index.html" => Ok((
+                StatusCode::SERVICE_UNAVAILABLE,
+                Html(dashboard::missing_page(why)),
+            )
+                .into_response()),
+            Some(why) => Err(ApiError::new(
+                StatusCode::NOT_FOUND,
+                format!("this phri was built without its dashboard: {why}"),
+            )),
+            None => Err(ApiError::new(StatusCode::NOT_FOUND, "no such file")),
+        };
+    };
+    match tokio::fs::read(dir.join(rel)).await {
+        Ok(bytes) => Ok((ct, bytes).into_response()),
         Err(_) if !dir.join("index.html").exists() => Err(ApiError::new(
             StatusCode::NOT_FOUND,
             format!(
-                "the dashboard is not built in {}: run `npm ci && npm run build` in dashboard/",
+                "http.dashboard_dir = {} holds no built dashboard (no index.html): run `npm ci && npm run build` in dashboard/",
                 dir.display()
             ),
         )),

@@ -40,8 +40,9 @@ pub struct HttpSection {
     pub body_limit: usize,
     /// Rate of the dashboard's state stream, Hz (1-1000). Default 100.
     pub stream_hz: u32,
-    /// The built dashboard (`npm run build` in dashboard/), served at `/`. Default the
-    /// source tree's `dashboard/dist`.
+    /// Serve the dashboard from this directory (a built `dashboard/dist`) instead of the
+    /// copy embedded in the binary at build time: for working on the dashboard without
+    /// rebuilding the server. Default unset (the embedded copy).
     pub dashboard_dir: Option<PathBuf>,
 }
 
@@ -145,15 +146,6 @@ impl Default for WorkspaceSection {
 
 fn bridge_limits_box() -> ([f64; 3], [f64; 3]) {
     ([-0.95, -0.95, 0.05], [0.95, 0.95, 1.25])
-}
-
-impl HttpSection {
-    /// Where the dashboard's files are.
-    pub fn dashboard(&self) -> PathBuf {
-        self.dashboard_dir.clone().unwrap_or_else(|| {
-            PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../dashboard/dist"))
-        })
-    }
 }
 
 impl ServerConfig {

@@ -8,11 +8,13 @@
 //! - [`db`], SQLite storage;
 //! - [`record`], runs as MCAP files, their summaries and traces;
 //! - [`robots`], the Zenoh side;
-//! - [`config`], the file config/server.toml.
+//! - [`config`], the file config/server.toml;
+//! - [`dashboard`], the dashboard's files, embedded at build time.
 
 pub mod api;
 pub mod cli;
 pub mod config;
+pub mod dashboard;
 pub mod db;
 pub mod error;
 pub mod record;

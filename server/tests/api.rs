@@ -26,6 +26,10 @@ struct T {
 }
 
 async fn setup() -> T {
+    setup_with(|_| {}).await
+}
+
+async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
     let dir = tempfile::tempdir().unwrap();
     let mut config = ServerConfig::default();
     config.storage.data_dir = dir.path().to_path_buf();
@@ -33,6 +37,7 @@ async fn setup() -> T {
     config.robots.timeout_ms = 1500;
     config.zenoh.mode = "peer".into();
     config.zenoh.listen = vec![];
+    tweak(&mut config);
     let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
     let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
     let robots = Robots::start(session, Duration::from_millis(300), tx.clone())
@@ -184,6 +189,85 @@ async fn health_openapi_and_docs_are_open() {
     let a = get(&t, "/api/nothing-here").await;
     assert_eq!(a.status, StatusCode::NOT_FOUND);
     a.problem();
+}
+
+/// The `src` and `href` attributes of a page that name its own files (`./assets/...`).
+fn own_files(html: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    for attr in ["src=\"", "href=\""] {
+        for (i, _) in html.match_indices(attr) {
+            let rest = &html[i + attr.len()..];
+            let value = &rest[..rest.find('"').unwrap()];
+            if let Some(path) = value.strip_prefix("./").or(value.strip_prefix('/')) {
+                out.push(path.to_string());
+            }
+        }
+    }
+    out
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn the_dashboard_is_served_from_the_binary_whole() {
+    let t = setup().await;
+    let index = get_from(&t, [127, 0, 0, 1], "/").await;
+    if let Some(why) = server::dashboard::MISSING {
+        // Built without Node: the page says what is missing instead of a bare 404.
+        assert_eq!(index.status, StatusCode::SERVICE_UNAVAILABLE);
+        let page = String::from_utf8(index.body).unwrap();
+        assert!(page.contains("built without its dashboard") && page.contains("Node.js"));
+        assert!(page.contains(&why.replace('<', "&lt;").replace('>', "&gt;")));
+        return;
+    }
+    // The page is the one `npm run build` wrote (scripts/setup builds it before the
+    // tests), and every file it names is served with its type.
+    assert_eq!(index.status, StatusCode::OK);
+    assert_eq!(index.content_type, "text/html; charset=utf-8");
+    let dist = concat!(env!("CARGO_MANIFEST_DIR"), "/../dashboard/dist/index.html");
+    if let Ok(on_disk) = std::fs::read(dist) {
+        assert_eq!(index.body, on_disk);
+    }
+    let html = String::from_utf8(index.body).unwrap();
+    let files = own_files(&html);
+    assert!(
+        files.iter().any(|f| f.ends_with(".js")) && files.iter().any(|f| f.ends_with(".css")),
+        "{files:?} in {html}"
+    );
+    for f in &files {
+        let a = get_from(&t, [127, 0, 0, 1], &format!("/{f}")).await;
+        assert_eq!(a.status, StatusCode::OK, "{f}");
+        assert!(!a.body.is_empty(), "{f}");
+        let expected = if f.ends_with(".js") {
+            "text/javascript"
+        } else {
+            "text/css"
+        };
+        assert_eq!(a.content_type, expected, "{f}");
+    }
+    for bad in ["/nope.js", "/assets/../../Cargo.toml", "/%2e%2e/Cargo.toml"] {
+        let a = get_from(&t, [127, 0, 0, 1], bad).await;
+        assert_eq!(a.status, StatusCode::NOT_FOUND, "{bad}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn http_dashboard_dir_serves_a_directory_instead() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("index.html"), "<p>from disk</p>").unwrap();
+    let path = dir.path().to_path_buf();
+    let t = setup_with(|c| c.http.dashboard_dir = Some(path)).await;
+    let a = get_from(&t, [127, 0, 0, 1], "/").await;
+    assert_eq!(a.status, StatusCode::OK);
+    assert_eq!(a.body, b"<p>from disk</p>");
+    let empty = tempfile::tempdir().unwrap();
+    let path = empty.path().to_path_buf();
+    let t = setup_with(|c| c.http.dashboard_dir = Some(path)).await;
+    let a = get_from(&t, [127, 0, 0, 1], "/").await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+    let detail = a.problem()["detail"].as_str().unwrap().to_string();
+    assert!(
+        detail.contains("http.dashboard_dir") && detail.contains("no index.html"),
+        "{detail}"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread")]

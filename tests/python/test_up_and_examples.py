@@ -2,6 +2,7 @@
 everything), and the scripting examples of examples/python run against it."""
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -13,13 +14,14 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 TOKEN = "up-test-token-0123456789"
 
 
-def up(data, http, zport):
+def up(data, http, zport, phri=None, cwd=None):
     # stderr into a file, not a pipe nobody reads while the test runs: the children inherit it.
     log = open(os.path.join(os.path.dirname(data), "up.log"), "a+")
     p = subprocess.Popen(
-        [os.environ["PHRI"], "up", "--http", f"127.0.0.1:{http}", "--zenoh", f"tcp/127.0.0.1:{zport}",
-         "--data-dir", data],
-        env=dict(os.environ, PHRI_TOKEN=TOKEN), stdout=subprocess.DEVNULL, stderr=log, text=True)
+        [phri or os.environ["PHRI"], "up", "--http", f"127.0.0.1:{http}", "--zenoh",
+         f"tcp/127.0.0.1:{zport}", "--data-dir", data],
+        env=dict(os.environ, PHRI_TOKEN=TOKEN), stdout=subprocess.DEVNULL, stderr=log, text=True,
+        cwd=cwd)
     p.log = log
     return p
 
@@ -37,7 +39,12 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
         while zport == http:
             zport = free_port()
         base = f"http://127.0.0.1:{http}"
-        p = up(data, http, zport)
+        # A copy of the binary, run from a directory without the source tree: it must bring
+        # its dashboard (embedded at build time) and its example with it.
+        os.makedirs(os.path.join(tmp, "bin"))
+        phri = os.path.join(tmp, "bin", "phri")
+        shutil.copy2(os.environ["PHRI"], phri)
+        p = up(data, http, zport, phri=phri, cwd=tmp)
         try:
             try:
                 robots = wait("the robot", lambda: [r for r in get(f"{base}/api/robots") if r["alive"]])
@@ -47,7 +54,12 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
             assert len(get(f"{base}/api/demonstrations")) == 1
             models = get(f"{base}/api/models")
             assert len(models) == 1 and models[0]["tau_s"] == 13.7
-            assert b"phri dashboard" in get(f"{base}/")
+            page = get(f"{base}/").decode()
+            assert "phri dashboard" in page
+            assets = re.findall(r'(?:src|href)="\./(assets/[^"]+)"', page)
+            assert any(a.endswith(".js") for a in assets) and any(a.endswith(".css") for a in assets), page
+            for a in assets:
+                assert len(get(f"{base}/{a}")) > 100, a
 
             sub = subprocess.run(
                 [sys.executable, os.path.join(ROOT, "examples/python/subscribe.py"),
