@@ -5,7 +5,7 @@
 //! `vite.config.ts`). Then, if `npm` is on the PATH, this runs `npm ci` (when `node_modules`
 //! is missing or older than the lock file) and `npm run build`. Without Node, or if the build
 //! fails, the server still builds: it embeds no files and serves a page that says what is
-//! missing. `PHRI_DASHBOARD_BUILD=0` skips the npm step (the files in `dist/` are embedded as
+//! missing, and every later build tries again. `PHRI_DASHBOARD_BUILD=0` skips the npm step (the files in `dist/` are embedded as
 //! they are).
 //!
 //! The output is `$OUT_DIR/dashboard.rs`: the list of `(path, bytes)` and, when there are
@@ -31,10 +31,10 @@ fn main() {
     for s in SOURCES {
         println!("cargo::rerun-if-changed={}", dashboard.join(s).display());
     }
-    println!("cargo::rerun-if-changed={}", dist.display());
     println!("cargo::rerun-if-env-changed=PHRI_DASHBOARD_BUILD");
 
     let mut missing = None;
+    let mut built_here = false;
     let sources_exist = dashboard.join("package.json").exists();
     if sources_exist && stale(&dashboard) {
         if std::env::var("PHRI_DASHBOARD_BUILD").as_deref() == Ok("0") {
@@ -44,7 +44,15 @@ fn main() {
         } else if let Err(why) = build(&dashboard) {
             println!("cargo::warning=the dashboard is not embedded: {why}");
             missing = Some(why);
+        } else {
+            built_here = true;
         }
+    }
+    // A `dist/` built by hand (`npm run build`, scripts/setup) is embedded again. One this
+    // script just wrote is not watched: its files are newer than this run's start, and cargo
+    // would run the script again at every build.
+    if !built_here {
+        println!("cargo::rerun-if-changed={}", dist.display());
     }
     let mut files = Vec::new();
     if dist.join("index.html").exists() {
@@ -58,17 +66,32 @@ fn main() {
                 .to_string()
         });
     }
-    // A build that failed half-way leaves no page to serve.
+    // A build that failed half-way leaves no page to serve. And the next build tries again
+    // (Node may be installed by then): a watched path that never exists makes cargo rerun
+    // this script every time until the dashboard is embedded.
     if missing.is_some() {
         files.clear();
+        let never = PathBuf::from(std::env::var_os("OUT_DIR").expect("set by cargo"))
+            .join("until-the-dashboard-is-built");
+        println!("cargo::rerun-if-changed={}", never.display());
     }
 
     let mut out = String::from(
         "/// The dashboard's files: path below `dist/` and contents.\n\
          pub static FILES: &[(&str, &[u8])] = &[\n",
     );
+    // Copies in OUT_DIR are what gets included: the crate then depends on files only this
+    // script writes, never on a `dist/` that npm or a person may replace or delete.
+    let copies =
+        PathBuf::from(std::env::var_os("OUT_DIR").expect("set by cargo")).join("dashboard");
+    let _ = std::fs::remove_dir_all(&copies);
     for (rel, abs) in &files {
-        out.push_str(&format!("    ({rel:?}, include_bytes!({abs:?})),\n"));
+        let copy = copies.join(rel);
+        std::fs::create_dir_all(copy.parent().expect("below OUT_DIR"))
+            .expect("OUT_DIR is writable");
+        std::fs::copy(abs, &copy).expect("dist/ is readable");
+        let copy = copy.to_string_lossy();
+        out.push_str(&format!("    ({rel:?}, include_bytes!({copy:?})),\n"));
     }
     out.push_str("];\n");
     out.push_str(&format!(
