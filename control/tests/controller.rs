@@ -324,9 +324,10 @@ proptest! {
         static MODEL: std::sync::OnceLock<DmpModel> = std::sync::OnceLock::new();
         let m = MODEL.get_or_init(|| model(2.0)).clone();
         let mut c = Controller::new(m, params).unwrap();
+        let d = params.impedance.damping();
         for (e, e_dot, f) in seq {
             let r = c.reference();
-            let before = c.tank_energy();
+            let (before, k) = (c.tank_energy(), c.k());
             let o = c.step(&input(r.y + e, r.y_dot + e_dot, f));
             prop_assert!(o.tank_energy >= 0.0 && o.tank_energy <= 10.0, "tank {}", o.tank_energy);
             prop_assert!(o.k >= 0.0 && o.k <= 2000.0);
@@ -336,12 +337,20 @@ proptest! {
             for v in [o.p_d, o.v_d, o.a_d, o.f_c, o.u_c, o.f_cond] {
                 prop_assert!(v.iter().all(|c| c.is_finite()), "non-finite output {:?}", o);
             }
-            // The stiffness term never takes more than the tank held plus what damping added,
-            // and the tank's books balance (up to what overflowed p_max).
-            let available = before + o.power_damping * DT;
+            // The books, recomputed from what the test put in (e, e_dot, k before the step)
+            // with eqs. (16)-(17), not from the tank's report of its powers: it stores half
+            // the damping power e_dot^T D e_dot (times mu) and pays beta k e^T e_dot. beta is
+            // read off the command, u_c = -beta k e (16), which the tank does not write.
+            let damping_power = e_dot.dot(&d.component_mul(&e_dot));
+            let stiffness_power = k * e.dot(&e_dot);
+            let beta = if k * e.norm() > 1e-9 { -o.u_c.dot(&e) / (k * e.norm_squared()) } else { o.beta };
+            prop_assert!((beta - o.beta).abs() <= 1e-9, "beta {} from u_c, {} reported", beta, o.beta);
+            let mu = if smooth { o.mu } else { 1.0 };
+            let available = before + 0.5 * mu * damping_power * DT;
+            // The stiffness term never takes more than the tank held plus what damping added.
             // (Relative 1e-12: the test multiplies in another order than the tank does.)
-            prop_assert!(-o.power_stiffness * DT <= available * (1.0 + 1e-12), "took {} of {}", -o.power_stiffness * DT, available);
-            let expected = (available + o.power_stiffness * DT).clamp(0.0, 10.0);
+            prop_assert!(-beta * stiffness_power * DT <= available * (1.0 + 1e-12), "took {} of {}", -beta * stiffness_power * DT, available);
+            let expected = (available + beta * stiffness_power * DT).clamp(0.0, 10.0);
             prop_assert!((o.tank_energy - expected).abs() <= 1e-9, "tank {} expected {}", o.tank_energy, expected);
         }
     }
