@@ -1,6 +1,10 @@
 // The dashboard in headless Chromium (Debian's, driven by playwright-core) against a real
 // `phri server` and a simulated `phri bridge` started here. Screenshots of each view go to
-// dashboard/test-artifacts/. Run: PHRI=../target/debug/phri node tests/e2e.mjs
+// dashboard/test-artifacts/. Run: PHRI=../target/release/phri node tests/e2e.mjs
+//
+// With PHRI_BENCH_FILL_S=N it is the dashboard's benchmark instead (docs/benchmarks.md): it
+// fills the live charts for N seconds, then measures the frame rate and the latency from the
+// bridge's period to the page over 5 s, and checks only that the page keeps drawing.
 import { spawn } from "node:child_process";
 import { mkdirSync, mkdtempSync, writeFileSync } from "node:fs";
 import { createServer } from "node:net";
@@ -36,9 +40,13 @@ async function until(what, f, ms = 30000) {
   }
 }
 
+const BENCH_FILL_S = Number(process.env.PHRI_BENCH_FILL_S ?? 0);
+
 let failures = 0;
 const results = [];
-async function step(name, f) {
+// `when`: "test" (the default run), "bench" (PHRI_BENCH_FILL_S set) or "both".
+async function step(name, f, when = "test") {
+  if (when !== "both" && (when === "bench") !== BENCH_FILL_S > 0) return;
   try {
     await f();
     results.push(`ok   ${name}`);
@@ -94,7 +102,7 @@ try {
     const k = await page.textContent('[data-readout="k"]');
     if (!k || k === "–") throw new Error(`readout ${k}`);
     await page.screenshot({ path: join(ART, "live.png") });
-  });
+  }, "both");
 
   await step("an invalid upload shows the server's error", async () => {
     await page.click('[data-view="models"]');
@@ -167,9 +175,9 @@ try {
     if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
   });
 
-  await step("the page keeps its frame rate with 7 signals x 30 s at 100 Hz (info)", async () => {
+  await step(`frame rate and latency with 7 signals x ${BENCH_FILL_S} s at 100 Hz in the charts`, async () => {
     await page.click('[data-view="live"]');
-    await sleep(31000); // fill the 30 s window
+    await sleep(BENCH_FILL_S * 1000); // fill the window (30 s by default: 31 s fills it)
     const [f0, t0] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
     await sleep(5000);
     const [f1, t1] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
@@ -177,11 +185,13 @@ try {
     const lat = await page.evaluate(() => window.phri.drawLatency.slice(-2000).sort((a, b) => a - b));
     const q = (p) => lat[Math.floor(p * (lat.length - 1))];
     console.log(`fps ${fps.toFixed(1)}; bridge period to page: p50 ${q(0.5).toFixed(1)} ms, p95 ${q(0.95).toFixed(1)} ms (${lat.length} samples)`);
-  });
+    // A figure, not a threshold: only that the page kept drawing and receiving.
+    if (!(f1 > f0) || lat.length === 0) throw new Error(`frames ${f0} -> ${f1}, ${lat.length} latency samples`);
+  }, "bench");
 
   await step("no script error on the page", async () => {
     if (errors.length) throw new Error(errors.join("; "));
-  });
+  }, "both");
 } catch (e) {
   failures++;
   results.push(`FAIL setup: ${e.message}`);
@@ -190,5 +200,5 @@ try {
   for (const p of procs) p.kill("SIGTERM");
 }
 console.log(results.join("\n"));
-console.log(`dashboard e2e: ${results.length - failures} passed, ${failures} failed`);
+console.log(`dashboard ${BENCH_FILL_S > 0 ? "bench" : "e2e"}: ${results.length - failures} passed, ${failures} failed`);
 process.exit(failures ? 1 : 0);

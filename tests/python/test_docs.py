@@ -36,7 +36,6 @@ COMMANDS = {
     "cargo run --release -- dmp train examples/data/paper_movement.csv --out model.json": "test_dmp_train_and_rollout",
     "cargo run --release -- dmp rollout model.json --out rollout.csv": "test_dmp_train_and_rollout",
     "cargo run --release -- sim --scenario repair --out out/repair": "test_sim_scenarios",
-    "./scripts/setup": "scripts/test",
     "cargo run --release": "test_up_as_the_readme_says",
     "cargo run --release -- server --config config/server.toml": "test_server_bridge_and_topics_snippet",
     "cargo run --release -- bridge --config config/bridge.toml": "test_server_bridge_and_topics_snippet",
@@ -53,7 +52,7 @@ COMMANDS = {
     "./target/release/examples/loop_latency --seconds 60 --load": "test_latency_examples",
     "./target/release/examples/loop_latency --seconds 60": "test_latency_examples",
     "cargo build --release && .venv/bin/python scripts/bench_ws_load.py --seconds 30": "test_ws_load_bench",
-    "cd dashboard && PHRI=../target/release/phri node tests/e2e.mjs": "scripts/test",
+    "cd dashboard && PHRI_BENCH_FILL_S=31 PHRI=../target/release/phri node tests/e2e.mjs": "test_dashboard_bench",
     # docs/control.md, docs/reproduction.md
     "cargo build --release --workspace --examples && ./target/release/examples/smoothing_window": "test_examples_of_the_method",
     "cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity": "test_examples_of_the_method",
@@ -409,6 +408,15 @@ def test_ws_load_bench():
               **{"--seconds 30": "--seconds 3", ".venv/bin/python": sys.executable})
     messages = [int(m) for m in re.findall(r'"stream_messages": (\d+)', out)]
     assert len(messages) == 2 and messages[0] == 0 and messages[1] > 0, out[-2000:]
+
+
+def test_dashboard_bench():
+    # The measurement needs a browser: scripts/test installs Debian's chromium before the Python
+    # tests. The fill is shortened from 31 s to 2 s; the figures are printed, not judged.
+    out = run(cmd("cd dashboard && PHRI_BENCH_FILL_S=31 PHRI=../target/release/phri node tests/e2e.mjs"), ROOT,
+              **{"PHRI_BENCH_FILL_S=31": "PHRI_BENCH_FILL_S=2"})
+    assert re.search(r"^fps \d+\.\d; bridge period to page: p50 [\d.]+ ms", out, re.M), out[-2000:]
+    assert "dashboard bench: 3 passed, 0 failed" in out, out[-2000:]
 
 
 def test_examples_of_the_method():
