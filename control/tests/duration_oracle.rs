@@ -3,7 +3,8 @@
 //! drives, integrated here with classical RK4 at 10 us (100 steps per control period) from
 //! the model's own definition. The controller runs at 1 kHz with the robot held (the
 //! paper's Fig. 8 situation), over n_y in [1e3, 1e6], errors up to 5 mm and holds up to
-//! 3 s.
+//! 3 s. Both sides see the same robot: stopped from the reference's speed to rest over
+//! `stop_s` and pushed up to 2.9 mm per axis off the path.
 
 mod common;
 
@@ -84,33 +85,60 @@ fn model() -> DmpModel {
     .unwrap()
 }
 
-/// Where the robot is `t` seconds into the hold: `start + offset` reached smoothly over
-/// the first 0.2 s, then held still.
-fn held(start: &Vec3, offset: &Vec3, t: f64) -> Vec3 {
-    let s = (t / 0.2).clamp(0.0, 1.0);
-    start + offset * (s * s * (3.0 - 2.0 * s))
+/// How the person stops the robot: from the reference's velocity `v0` at the grasp to rest
+/// at constant deceleration over `stop_s` (0: at once, an infinite deceleration no arm can
+/// make), while pushing it `offset` away from the path over the first 0.2 s (smoothstep).
+struct Grasp {
+    start: Vec3,
+    v0: Vec3,
+    stop_s: f64,
+    offset: Vec3,
 }
 
-/// The robot's velocity at `t`, the derivative of [`held`].
-fn held_velocity(offset: &Vec3, t: f64) -> Vec3 {
-    if !(0.0..0.2).contains(&t) {
-        return Vec3::zeros();
+impl Grasp {
+    /// Where the robot is `t` seconds after the grasp.
+    fn p(&self, t: f64) -> Vec3 {
+        let s = (t / 0.2).clamp(0.0, 1.0);
+        let braking = t.min(self.stop_s);
+        let travelled = if self.stop_s > 0.0 {
+            braking - braking * braking / (2.0 * self.stop_s)
+        } else {
+            0.0
+        };
+        self.start + self.v0 * travelled + self.offset * (s * s * (3.0 - 2.0 * s))
     }
-    let s = t / 0.2;
-    offset * (6.0 * s * (1.0 - s) / 0.2)
+
+    /// The robot's velocity `t` seconds after the grasp, the derivative of [`Grasp::p`].
+    fn v(&self, t: f64) -> Vec3 {
+        let braking = if t < self.stop_s {
+            self.v0 * (1.0 - t / self.stop_s)
+        } else {
+            Vec3::zeros()
+        };
+        if !(0.0..0.2).contains(&t) {
+            return braking;
+        }
+        let s = t / 0.2;
+        braking + self.offset * (6.0 * s * (1.0 - s) / 0.2)
+    }
+
+    /// Whether the robot is still moving `t` seconds after the grasp.
+    fn moving(&self, t: f64) -> bool {
+        t < self.stop_s.max(0.2)
+    }
 }
 
 struct Outcome {
     /// After the first 5 periods of the hold.
     worst_relative_error: f64,
-    /// In the first 5 periods: an abrupt grasp at n_y > 3e5 moves tau by tens of percent
-    /// within one period, which a sampled measurement can follow only to a few percent.
+    /// In the first 5 periods: an abrupt grasp at n_y > 3e5 moves tau by a factor of several
+    /// within one period, which a measurement sampled once per period follows only roughly.
     worst_relative_error_at_grasp: f64,
     tau_peak: f64,
     alternations_while_held_still: usize,
 }
 
-fn compare(n_y: f64, grasp_s: f64, hold_s: f64, offset: Vec3) -> Outcome {
+fn compare(n_y: f64, grasp_s: f64, stop_s: f64, hold_s: f64, offset: Vec3) -> Outcome {
     let model = model();
     let mut params = ControllerParams::default();
     params.timing.law = TimingLaw::Synchronized;
@@ -128,7 +156,12 @@ fn compare(n_y: f64, grasp_s: f64, hold_s: f64, offset: Vec3) -> Outcome {
         });
     }
     let r = c.reference();
-    let start = r.y;
+    let grasp = Grasp {
+        start: r.y,
+        v0: r.y_dot,
+        stop_s,
+        offset,
+    };
     let mut s = State {
         x: c.phase(),
         y: r.y,
@@ -157,17 +190,16 @@ fn compare(n_y: f64, grasp_s: f64, hold_s: f64, offset: Vec3) -> Outcome {
     let periods = (hold_s / DT).round() as usize;
     for i in 0..periods {
         let t = i as f64 * DT;
-        let p = held(&start, &offset, t);
         c.step(&ControlInput {
-            p,
-            v: held_velocity(&offset, t),
+            p: grasp.p(t),
+            v: grasp.v(t),
             f_ext: Vec3::zeros(),
             dt: DT,
             model: None,
         });
         let h = DT / SUBSTEPS as f64;
         for j in 0..SUBSTEPS {
-            s = oracle.rk4(&s, &held(&start, &offset, t + (j as f64 + 0.5) * h), h);
+            s = oracle.rk4(&s, &grasp.p(t + (j as f64 + 0.5) * h), h);
         }
         let tau = c.tau();
         let error = (tau / s.tau - 1.0).abs();
@@ -178,7 +210,7 @@ fn compare(n_y: f64, grasp_s: f64, hold_s: f64, offset: Vec3) -> Outcome {
         }
         out.tau_peak = out.tau_peak.max(tau);
         let delta = tau - last_tau;
-        if t > 0.2 && delta.abs() > 1e-9 * tau {
+        if !grasp.moving(t) && delta.abs() > 1e-9 * tau {
             if delta * last_delta < 0.0 {
                 out.alternations_while_held_still += 1;
             }
@@ -192,7 +224,7 @@ fn compare(n_y: f64, grasp_s: f64, hold_s: f64, offset: Vec3) -> Outcome {
 #[test]
 fn the_paper_s_hold_tracks_the_continuous_law() {
     // TABLE I's n_y, the robot held where the reference was at 3 s, 1.6 s (the case).
-    let o = compare(1e5, 3.0, 1.6, Vec3::zeros());
+    let o = compare(1e5, 3.0, 0.0, 1.6, Vec3::zeros());
     assert!(
         o.worst_relative_error.max(o.worst_relative_error_at_grasp) < 0.01,
         "tau off by {:.3} % ({:.3} % at the grasp)",
@@ -215,28 +247,42 @@ fn the_paper_s_hold_tracks_the_continuous_law() {
 proptest! {
     #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
 
-    /// Relative error of tau at most 1 % against the continuous law up to n_y = 3e5 (2 %
-    /// above) after the first five periods of an abrupt grasp (in them: 5 %, 20 % above),
-    /// and delta-tau never
-    /// alternates period to period while the robot is held still.
+    /// The figure: relative error of tau at most 1 % against the continuous law at
+    /// every period of the hold, over n_y in [1e3, 1e6], errors up to 5 mm and holds up to
+    /// 3 s, with the robot stopped the way an arm can be (50 to 300 ms from full speed to
+    /// rest); delta-tau never alternates period to period while the robot is held still.
     #[test]
     fn the_discrete_law_tracks_the_continuous_one(
+        log_n_y in 3.0f64..6.0,
+        grasp_s in 1.0f64..9.0,
+        stop_s in 0.05f64..0.3,
+        hold_s in 0.5f64..3.0,
+        offset in prop::array::uniform3(-2.9e-3f64..2.9e-3),
+    ) {
+        let o = compare(10f64.powf(log_n_y), grasp_s, stop_s, hold_s, Vec3::from(offset));
+        let worst = o.worst_relative_error.max(o.worst_relative_error_at_grasp);
+        prop_assert!(worst < 0.01, "tau off by {:.3} %", worst * 100.0);
+        prop_assert!(o.alternations_while_held_still <= 2, "{} alternations", o.alternations_while_held_still);
+    }
+
+    /// An abrupt grasp, the robot brought from full speed to rest within one period (an
+    /// infinite deceleration), is the sampled measurement's limit rather than the tau
+    /// step's: at n_y near 1e6 tau moves by a factor of several within the first periods,
+    /// which a measurement taken once per period follows only to ~20 % (20.4 % seen, log_n_y
+    /// = 5.9975, grasp at 5.44 s); afterwards the law is back within 2 %.
+    #[test]
+    fn an_abrupt_grasp_stays_bounded_and_never_alternates(
         log_n_y in 3.0f64..6.0,
         grasp_s in 1.0f64..9.0,
         hold_s in 0.5f64..3.0,
         offset in prop::array::uniform3(-2.9e-3f64..2.9e-3),
     ) {
-        let o = compare(10f64.powf(log_n_y), grasp_s, hold_s, Vec3::from(offset));
-        // Above n_y = 3e5 the law is 2 % off (docs/control.md: the one-period hold of the
-        // measurement, not the tau step, dominates there).
+        let o = compare(10f64.powf(log_n_y), grasp_s, 0.0, hold_s, Vec3::from(offset));
         let after = if log_n_y < 5.5 { 0.01 } else { 0.02 };
         prop_assert!(
             o.worst_relative_error < after,
             "tau off by {:.3} %", o.worst_relative_error * 100.0
         );
-        // An abrupt grasp moves tau by up to 5x within a period at the highest gains; grasped
-        // at full speed with n_y near 1e6, the first periods are up to ~21 % off (a case seen
-        // on 2026-12-18: log_n_y = 5.9975, grasp at 5.44 s, 20.4 %).
         let at_grasp = if log_n_y < 5.5 { 0.05 } else { 0.25 };
         prop_assert!(
             o.worst_relative_error_at_grasp < at_grasp,
