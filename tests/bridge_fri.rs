@@ -24,6 +24,9 @@ use bridge::{BridgeCommand, BridgeCore, BridgeEvent, CoreConfig, Fault, Mode};
 use control::{ControllerParams, TrainOptions, train};
 use sim::scenario::reference_demonstration;
 
+/// The bridge's tolerance of missing measurements in these tests (10 by default).
+const BRIDGE_MISSED: u32 = 20;
+
 struct Rig {
     krc: Option<Child>,
     krc_args: Vec<String>,
@@ -54,13 +57,25 @@ impl Drop for Rig {
 
 impl Rig {
     fn start(extra: &[&str]) -> (Self, std::sync::MutexGuard<'static, ()>) {
-        let (mut rig, serial) = Self::unconnected(extra);
+        Self::start_tolerating(extra, BRIDGE_MISSED)
+    }
+
+    /// [`Rig::start`] with the bridge tolerating `missed` missing measurements in a row.
+    fn start_tolerating(extra: &[&str], missed: u32) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        let (mut rig, serial) = Self::unconnected_tolerating(extra, missed);
         rig.connect();
         (rig, serial)
     }
 
     /// The bridge's loop on the FRI link, with no KRC sending yet.
     fn unconnected(extra: &[&str]) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        Self::unconnected_tolerating(extra, BRIDGE_MISSED)
+    }
+
+    fn unconnected_tolerating(
+        extra: &[&str],
+        missed: u32,
+    ) -> (Self, std::sync::MutexGuard<'static, ()>) {
         // One simulated KRC at a time: they are real-time processes on a small machine.
         static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -99,7 +114,7 @@ impl Rig {
         let core = BridgeCore::new(
             CoreConfig {
                 limits: bridge::Limits {
-                    max_missed_measurements: 20,
+                    max_missed_measurements: missed,
                     ..bridge::Limits::default()
                 },
                 ..CoreConfig::default()
@@ -342,28 +357,30 @@ fn one_percent_loss_duplicates_and_reordering_are_bridged() {
 #[test]
 fn ten_percent_loss_mid_cycle_stops_safely_and_recovers_once_it_ends() {
     // 10 % each way leaves ~81 % of the answers: below the KRC's 90 % "OK" level. (From the
-    // start, the KRC would not even enter command mode.)
-    let (mut rig, _serial) = Rig::start(&[
-        "--drop-rate",
-        "0.1",
-        "--drop-from-s",
-        "3",
-        "--drop-until-s",
-        "5",
-        "--ok-rate",
-        "0.9",
-        "--seed",
-        "5",
-    ]);
+    // start, the KRC would not even enter command mode.) The KRC's fall-back is the one
+    // reaction: the bridge tolerates 500 missing measurements here, so a stall of this
+    // machine cannot fault it first.
+    let (mut rig, _serial) = Rig::start_tolerating(
+        &[
+            "--drop-rate",
+            "0.1",
+            "--drop-from-s",
+            "3",
+            "--drop-until-s",
+            "5",
+            "--ok-rate",
+            "0.9",
+            "--seed",
+            "5",
+        ],
+        500,
+    );
     assert!(rig.commanding(Duration::from_secs(10)));
     rig.command(BridgeCommand::LoadModel(Box::new(model())))
         .unwrap();
     assert!(!rig.run_cycle(), "the loss must interrupt the cycle");
     assert!(
-        matches!(
-            rig.fault(),
-            Some(Fault::Link { .. } | Fault::MissedMeasurements { .. })
-        ),
+        matches!(rig.fault(), Some(Fault::Link { .. })),
         "{:?}",
         rig.fault()
     );
@@ -376,17 +393,26 @@ fn ten_percent_loss_mid_cycle_stops_safely_and_recovers_once_it_ends() {
 
 #[test]
 fn an_outage_is_a_fault_and_the_bridge_recovers() {
-    let (mut rig, _serial) = Rig::start(&["--outage-every-s", "3", "--outage-ms", "50"]);
+    // The bridge's watchdog is the one reaction: the KRC here tolerates any number of
+    // missing answers and any answer rate, so it never falls back first, and the outage
+    // (200 ms, 100 waits of 2 ms) exceeds the bridge's 20 even if this machine stalls it.
+    let (mut rig, _serial) = Rig::start(&[
+        "--outage-every-s",
+        "3",
+        "--outage-ms",
+        "200",
+        "--max-missed",
+        "1000000",
+        "--ok-rate",
+        "0",
+    ]);
     assert!(rig.commanding(Duration::from_secs(10)));
     assert!(
         rig.until(Duration::from_secs(6), |r| r.mode == Mode::Fault),
-        "the 50 ms outage is detected"
+        "the 200 ms outage is detected"
     );
     assert!(
-        matches!(
-            rig.fault(),
-            Some(Fault::MissedMeasurements { .. } | Fault::Link { .. })
-        ),
+        matches!(rig.fault(), Some(Fault::MissedMeasurements { .. })),
         "{:?}",
         rig.fault()
     );

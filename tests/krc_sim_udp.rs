@@ -134,21 +134,24 @@ fn injected_loss_duplicates_and_reordering_reach_the_remote() {
 
 #[test]
 fn a_drive_error_falls_back_to_monitor_mode() {
-    let r = run(5000, &["--drive-error-at-s", "4.0"]);
+    // Neither missing answers nor the answer rate can make the KRC fall back here (a stall of
+    // this shared machine would otherwise do it first): the drive error is the one reason.
+    let r = run(
+        5000,
+        &[
+            "--drive-error-at-s",
+            "4.0",
+            "--max-missed",
+            "1000000",
+            "--ok-rate",
+            "0",
+            "--perfect-rate",
+            "0.9",
+        ],
+    );
     assert!(r.saw_command_mode, "{}", r.report);
     assert_eq!(r.report["state"], "monitor", "{}", r.report);
-    // The drive error falls back from command mode, unless a burst of late answers on this
-    // shared machine already had (the remote does not renew its request): either way the
-    // drives are off and the controller is in monitor mode.
-    let reason = r.report["last_fall_back"]
-        .as_str()
-        .unwrap_or_default()
-        .to_string();
-    assert!(
-        ["drive error", "quality", "missed answers"].contains(&reason.as_str()),
-        "{}",
-        r.report
-    );
+    assert_eq!(r.report["last_fall_back"], "drive error", "{}", r.report);
     assert!(
         r.events
             .iter()
@@ -157,9 +160,11 @@ fn a_drive_error_falls_back_to_monitor_mode() {
 }
 
 #[test]
-fn an_outage_raises_the_remote_fault_and_the_controller_falls_back() {
+fn an_outage_is_counted_lost_and_the_controller_falls_back_for_missed_answers() {
     // Command mode from a 90 % answer rate: this shared machine drops a few % of answers
-    // for seconds at a time, and the test is about the fall-back, not the quality.
+    // for seconds at a time, and the test is about the fall-back, not the quality. The
+    // answer rate cannot make the KRC fall back (`--ok-rate 0`): only a run of missing
+    // answers can, and each 50 ms outage is one.
     let r = run(
         3000,
         &[
@@ -169,27 +174,12 @@ fn an_outage_raises_the_remote_fault_and_the_controller_falls_back() {
             "50",
             "--perfect-rate",
             "0.9",
+            "--ok-rate",
+            "0",
         ],
     );
-    assert!(
-        r.events
-            .iter()
-            .any(|e| matches!(e, Event::MeasurementsMissing { .. }))
-            || r.counters.lost >= 40,
-        "{:?} {}",
-        r.counters,
-        r.report
-    );
+    // Every outage is 50 measurements never sent: the remote counts them lost, whatever the
+    // timing of either process.
     assert!(r.counters.lost >= 40, "{:?}", r.counters);
-    // The outage misses every answer: the controller falls back, for the run of missing
-    // answers or, if other misses came first, for the quality they add up to.
-    let reason = r.report["last_fall_back"]
-        .as_str()
-        .unwrap_or_default()
-        .to_string();
-    assert!(
-        reason == "missed answers" || reason == "quality",
-        "{}",
-        r.report
-    );
+    assert_eq!(r.report["last_fall_back"], "missed answers", "{}", r.report);
 }

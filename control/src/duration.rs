@@ -26,7 +26,7 @@ pub const TAU_SUBSTEPS: usize = 8;
 pub enum TimingLaw {
     /// The default. Eqs. (5)-(6) with two changes (docs/control.md): the along-path error
     /// enters only beyond a band that residual friction and tracking lag explain
-    /// (`timing.lag_band`), a band that is closed while a person's force is felt
+    /// (`timing.lag_band`), a band that is closed for a lag while a person's force is felt
     /// (`timing.touch_hold`), and xi measures it against the DMP's speed at the demonstrated
     /// timing, `z / tau_s`, instead of its current speed `z / tau`. Without a person tau
     /// stays at tau_s on an arm that lags its reference; a person who leads drives
@@ -169,8 +169,8 @@ impl TimingParams {
 /// Write `c = n_y (p - y)^T z` (s): then `xi = 1 + c / tau` depends on tau itself. The
 /// `robust` law replaces `(p - y)^T z` by its part beyond the band,
 /// `sign(e^T z) max(|e^T z| - lag_band |z|, 0)` (the along-path error less `lag_band`) while
-/// nobody touches the arm, and by the whole `e^T z` while the conditioned human force is not
-/// zero or was not zero within the last `touch_hold` seconds,
+/// nobody touches the arm, and by the whole `e^T z` of a lag (`e^T z < 0`) while the
+/// conditioned human force is not zero or was not zero within the last `touch_hold` seconds,
 /// and uses `xi = 1 + c / tau_s`, which does not depend on tau: its exponential step
 /// `tau' = T + (tau - T) exp(-a_tau dt)` is exact.
 ///
@@ -255,13 +255,17 @@ impl DurationAdapter {
     /// `beta` is the tank's `beta(p_t)` of this period: the robust law counts a lag only as
     /// far as the added stiffness can act (`beta` of it), so that a robot the controller
     /// cannot pull (tank empty, only `k_c` left) is not waited for by a stopped DMP.
-    /// `touched` (see [`DurationAdapter::touched`]) closes the band.
+    /// `touched` (see [`DurationAdapter::touched`]) closes the band for a lag.
     pub fn coupling(&self, e: &Vec3, z: &Vec3, beta: f64, touched: bool) -> f64 {
         let ez = e.dot(z);
         let effective = match self.params.law {
             TimingLaw::Synchronized => ez,
             TimingLaw::Robust => {
-                let band = if touched {
+                // A touch closes the band for a lag only: a person holding the arm stops the
+                // phase at once, while a lead still has to exceed the band. Otherwise the
+                // arm's own overshoot of a phase just stopped (its momentum) would count as
+                // the person leading and race the DMP.
+                let band = if touched && ez < 0.0 {
                     0.0
                 } else {
                     self.params.lag_band * z.norm()
@@ -610,6 +614,30 @@ mod tests {
         let mut literal = law();
         let a = literal.advance(&e, &v, &z, (1.0, 0.0), 1e-3);
         assert!((a.coupling + 125.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_touch_leaves_the_band_in_place_for_a_lead() {
+        let mut d = law_of(TimingLaw::Robust);
+        let z = Vec3::new(0.5, 0.0, 0.0);
+        // Touched, a 2.5 mm lead (the arm's momentum past a phase the grip just stopped) is
+        // inside the band: no coupling, tau stays.
+        let lead = Vec3::new(2.5e-3, 0.0, 0.0);
+        for _ in 0..100 {
+            let a = d.advance(&lead, &Vec3::zeros(), &z, (1.0, 0.5), 1e-3);
+            assert_eq!(a.coupling, 0.0);
+        }
+        assert!(d.touched() && (d.tau() - 13.7).abs() < 1e-4, "{}", d.tau());
+        // A lead beyond the band counts, touched or not: 4 mm is 1 mm past the 3 mm band.
+        let a = d.advance(
+            &Vec3::new(4e-3, 0.0, 0.0),
+            &Vec3::zeros(),
+            &z,
+            (1.0, 0.5),
+            1e-3,
+        );
+        let expected = 1e5 * (4e-3 - 3e-3) * 0.5;
+        assert!((a.coupling - expected).abs() < 1e-6, "{}", a.coupling);
     }
 
     #[test]

@@ -4,7 +4,7 @@ export interface Meta { unit: string; range: string; help: string }
 export const GAINS: Record<string, Meta> = {
   "timing.law": { unit: "", range: "robust | synchronized | phase_stopping | fixed", help: "which law drives the DMP's time" },
   "timing.lag_band": { unit: "m", range: "[0, 0.05]", help: "along-path lead or lag the robust law ignores (friction, tracking lag)" },
-  "timing.touch_hold": { unit: "s", range: "[0, 10]", help: "the band is closed while a person's force is felt and this long after" },
+  "timing.touch_hold": { unit: "s", range: "[0, 10]", help: "the band is closed for a lag while a person's force is felt and this long after" },
   "timing.a_tau": { unit: "1/s", range: "(0, 1e5]", help: "how fast tau follows its target (5)" },
   "timing.n_y": { unit: "s/m²", range: "[0, 1e9]", help: "gain of xi (6)" },
   "timing.eps": { unit: "1", range: "(0, 1e-3]", help: "epsilon of (5)" },

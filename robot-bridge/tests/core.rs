@@ -307,7 +307,7 @@ fn each_supervisor_limit_stops_the_cycle() {
         // The robot held 20 cm from the reference: the commanded force exceeds the budget
         // before anything else.
         (Box::new(|_, s| s.p.y += 0.2), |f| {
-            matches!(f, Fault::CommandForce { .. } | Fault::ReferenceJump { .. })
+            matches!(f, Fault::CommandForce { .. })
         }),
     ];
     for (tamper, expected) in cases {
@@ -345,14 +345,19 @@ fn each_supervisor_limit_stops_the_cycle() {
 
 #[test]
 fn the_controlled_stop_never_raises_stiffness() {
-    // Fault while the person has lowered k: the hold keeps the low stiffness.
+    // Fault while the person has lowered k: the hold keeps the low stiffness. (The felt
+    // force moves nothing here: the arm overshoots the phase the touch stopped, which must
+    // not count as a lead that races the DMP into the reference-speed limit.)
     let (fault, mut rig) = fault_during_cycle(|t, s| {
         if t > 1.6 {
             s.missed = 20;
         }
         s.f_ext = Vec3::new(0.0, 30.0, 0.0);
     });
-    assert!(matches!(fault, Fault::MissedMeasurements { .. }));
+    assert!(
+        matches!(fault, Fault::MissedMeasurements { .. }),
+        "{fault:?}"
+    );
     // Displace the robot: the restoring force reflects the stiffness at the fault (low).
     rig.tamper = Box::new(|_, _| {});
     let p0 = rig.plant.state().0;

@@ -1,9 +1,10 @@
-//! How much the tracking error along the path stretches tau without interaction, and what
-//! removes it: feedforward of eq. (10), the friction disturbance, sensor noise, n_y.
+//! How much the tracking error along the path stretches tau without interaction under the
+//! paper's law taken literally (`timing.law = "synchronized"`), and what removes it:
+//! feedforward of eq. (10), the friction disturbance, sensor noise, n_y.
 //!
 //! Run: `cargo run --release -p phri-sim --example tau_sensitivity`
 
-use control::Vec3;
+use control::{TimingLaw, Vec3};
 use sim::ArmParams;
 use sim::scenario::{ScenarioConfig, ScenarioName, run};
 
@@ -12,7 +13,8 @@ fn main() {
         "| variant | lag along path, mean (mm) | normal error, RMS (mm) | xi, mean | tau max (s) | duration (s) |"
     );
     println!("|---|---|---|---|---|---|");
-    let base = ScenarioConfig::default();
+    let mut base = ScenarioConfig::default();
+    base.controller.timing.law = TimingLaw::Synchronized;
     let no_friction = ArmParams {
         friction_fraction: 0.0,
         ..base.arm

@@ -42,8 +42,12 @@ pub struct ArmParams {
     pub singular_threshold: f64,
     /// Seed of the sensor noise.
     pub seed: u64,
-    /// Integration sub-steps per period. Default 4 (0.25 ms at 1 kHz): the wrist's
-    /// rotational mode (about 850 rad/s, damped at 1700/s with the defaults) needs it.
+    /// Integration sub-steps per period. Default 8 (0.125 ms at 1 kHz). The wrist's
+    /// rotational mode (about 850 rad/s, damped at 1700/s with the defaults) is stable from
+    /// 2; the smoothed Coulomb friction near rest, a damper of up to `COULOMB /
+    /// friction_smoothing`, needs 8 for the figures to converge: `phri sim report` prints
+    /// the same table with 8 and 16, while with 4 the robust law's hold at 10 % friction
+    /// read 0.7 % instead of 4.3 % and the literal law's tau 4500 % instead of 375 %.
     pub substeps: usize,
 }
 
@@ -59,7 +63,7 @@ impl Default for ArmParams {
             force_bias: [1.0, -1.5, 0.8],
             singular_threshold: 0.05,
             seed: 1,
-            substeps: 4,
+            substeps: 8,
         }
     }
 }
@@ -106,26 +110,39 @@ pub struct SimulatedArm {
     rng: Rng,
     saturated: bool,
     substeps: usize,
-    last_mass: Option<nalgebra::Cholesky<f64, nalgebra::Const<N>>>,
-    /// Link poses and Jacobian at `q` as it is now: a period's measurement, its frozen
-    /// quantities and its first sub-step all need them at the same joint angles.
+    /// Link poses and Jacobian at `q` as it is now: a period's measurement and its frozen
+    /// quantities need them at the same joint angles.
     kinematics: Option<Kinematics>,
 }
 
-/// Forward kinematics and the geometric Jacobian at one joint vector.
+/// Forward kinematics, the geometric Jacobian and the mass matrix at one joint vector.
 #[derive(Debug, Clone)]
 struct Kinematics {
     q: JointVector,
     poses: LinkPoses,
     jacobian: SMatrix<f64, 6, N>,
+    /// `M^-1`; `None` only for a non-physical parameter set (M not positive definite).
+    mass_inverse: Option<MassMatrix>,
+    mass_diagonal: JointVector,
 }
 
-/// The quantities held over a period's sub-steps.
+/// The quantities held over a period's sub-steps, all at the period's start `q0`. Over
+/// 1 ms the joints move by about 1e-4 rad, so the geometry changes by far less than the
+/// integration error: the sub-steps take the poses to first order in `q - q0` through the
+/// Jacobian, which keeps the stiff orientation spring a spring, and hold the rest. The
+/// KUKA layer's torque is then affine in the state: `c + A (q - q0) + B qd`.
 struct Frozen {
-    mass: Option<nalgebra::Cholesky<f64, nalgebra::Const<N>>>,
-    null_projector: MassMatrix,
-    mass_diagonal: JointVector,
-    lambda: Matrix3<f64>,
+    /// `M^-1` (zero for a non-physical parameter set, whose arm does not move).
+    mass_inverse: MassMatrix,
+    /// The command's torque at `q0` and zero velocity, Nm.
+    command: JointVector,
+    /// Its stiffness, `d tau / d q`, Nm/rad.
+    stiffness: MassMatrix,
+    /// Its damping, `d tau / d qd`, Nm s/rad.
+    damping: MassMatrix,
+    /// What acts beside the command: the human force through `J_v^T`, less the Coriolis
+    /// and centrifugal torques at `q0` and the period's starting velocity, Nm.
+    external: JointVector,
 }
 
 /// Nominal inertia for KUKA's rotational Cartesian damping, kg m^2 (the wrist about the
@@ -168,6 +185,63 @@ pub enum ArmCommand {
     },
 }
 
+/// The inverse of a symmetric positive definite 7 x 7 matrix through its Cholesky factor
+/// `M = L L^T`: `M^-1 = L^-T L^-1`, written out for the fixed size (nalgebra's generic
+/// solves cost twice as much here); `None` when `M` is not positive definite.
+fn spd_inverse(m: &MassMatrix) -> Option<MassMatrix> {
+    let mut l = MassMatrix::zeros();
+    for j in 0..N {
+        let mut d = m[(j, j)];
+        for k in 0..j {
+            d -= l[(j, k)] * l[(j, k)];
+        }
+        if d.is_nan() || d <= 0.0 {
+            return None;
+        }
+        let d = d.sqrt();
+        l[(j, j)] = d;
+        for i in j + 1..N {
+            let mut v = m[(i, j)];
+            for k in 0..j {
+                v -= l[(i, k)] * l[(j, k)];
+            }
+            l[(i, j)] = v / d;
+        }
+    }
+    // L^-1, lower triangular, column by column.
+    let mut li = MassMatrix::zeros();
+    for j in 0..N {
+        li[(j, j)] = 1.0 / l[(j, j)];
+        for i in j + 1..N {
+            let mut v = 0.0;
+            for k in j..i {
+                v -= l[(i, k)] * li[(k, j)];
+            }
+            li[(i, j)] = v / l[(i, i)];
+        }
+    }
+    let mut inv = MassMatrix::zeros();
+    for i in 0..N {
+        for j in 0..=i {
+            let mut v = 0.0;
+            for k in i..N {
+                v += li[(k, i)] * li[(k, j)];
+            }
+            inv[(i, j)] = v;
+            inv[(j, i)] = v;
+        }
+    }
+    Some(inv)
+}
+
+/// `tanh(x)` from one `exp`, `sign(x) (1 - e) / (1 + e)` with `e = exp(-2 |x|)`: a third of
+/// libm's `tanh`, which the friction of every joint needs at every sub-step. Within 1e-16
+/// of it (absolute; the friction torque is a multiple of it).
+fn tanh(x: f64) -> f64 {
+    let e = (-2.0 * x.abs()).exp();
+    ((1.0 - e) / (1.0 + e)).copysign(x)
+}
+
 /// Smallest eigenvalue of a symmetric 3 x 3 matrix (closed form, Smith 1961).
 fn smallest_eigenvalue(a: &Matrix3<f64>) -> f64 {
     let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
@@ -197,7 +271,6 @@ impl SimulatedArm {
             orientation,
             saturated: false,
             substeps: params.substeps.max(1),
-            last_mass: None,
             kinematics: None,
         }
     }
@@ -217,23 +290,33 @@ impl SimulatedArm {
         &self.qd
     }
 
+    /// The cached kinematics, if they are at the current joint angles.
+    fn cached(&self) -> Option<&Kinematics> {
+        self.kinematics.as_ref().filter(|k| k.q == self.q)
+    }
+
     /// True flange position, m.
     pub fn position(&self) -> Vector3<f64> {
-        self.chain.flange(&self.q).translation
+        match self.cached() {
+            Some(k) => k.poses[N - 1].translation,
+            None => self.chain.flange(&self.q).translation,
+        }
     }
 
     /// True flange velocity, m/s.
     pub fn velocity(&self) -> Vector3<f64> {
-        let j = self.chain.jacobian(&self.q);
+        let j = match self.cached() {
+            Some(k) => k.jacobian,
+            None => self.chain.jacobian(&self.q),
+        };
         j.fixed_rows::<3>(0) * self.qd
     }
 
     /// The measurement of this period, given the true external force `f_h` (N) acting
     /// at the flange.
     pub fn measure(&mut self, f_h: &Vector3<f64>) -> ArmMeasurement {
-        let Kinematics {
-            poses, jacobian: j, ..
-        } = self.kinematics_at(&self.q.clone());
+        let k = self.take_kinematics();
+        let (poses, j) = (&k.poses, &k.jacobian);
         let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
         let sigma_min = smallest_eigenvalue(&(jv * jv.transpose())).max(0.0).sqrt();
         let reliable = sigma_min >= self.params.singular_threshold;
@@ -244,21 +327,18 @@ impl SimulatedArm {
         } else {
             Vector3::zeros()
         };
-        // Lambda = (J_v M^-1 J_v^T)^-1, with the mass matrix of the last sub-step (at most
-        // half a period old) when there is one.
-        let mass = match self.last_mass.take() {
-            Some(m) => Some(m),
-            None => self.chain.mass_matrix_at(&poses).cholesky(),
-        };
-        let lambda = mass
+        // Lambda = (J_v M^-1 J_v^T)^-1.
+        let lambda = k
+            .mass_inverse
             .as_ref()
-            .and_then(|m| (jv * m.solve(&jv.transpose())).try_inverse())
+            .and_then(|m_inv| (jv * m_inv * jv.transpose()).try_inverse())
             .unwrap_or_else(Matrix3::identity);
-        self.last_mass = mass;
+        let p = poses[N - 1].translation;
+        self.kinematics = Some(k);
         ArmMeasurement {
             q: self.q,
             qd: self.qd,
-            p: poses[N - 1].translation,
+            p,
             v: jv * self.qd,
             f_ext_hat,
             f_ext_reliable: reliable,
@@ -270,78 +350,16 @@ impl SimulatedArm {
     }
 
     /// Joint acceleration at state (q, qd): the KUKA controller's torques (Cartesian force
-    /// through `J_v^T`, orientation spring-damper through `J_w^T`, null-space damping,
-    /// saturated at the torque limits), residual friction and the human force. Gravity is
-    /// compensated exactly, so only the Coriolis/centrifugal bias remains. The mass matrix
-    /// and the null-space projector are those of the period's start (`frozen`): over
-    /// 1 ms the joints move by about 1e-4 rad and both change by far less than the
-    /// integration error, at a fraction of the cost.
+    /// through `J_v^T`, orientation spring-damper through `J_w^T`, null-space damping; see
+    /// [`Frozen`]) saturated at the torque limits, residual friction and the human force.
+    /// Gravity is compensated exactly, so only the Coriolis/centrifugal bias remains.
     fn acceleration(
         &self,
-        q: &JointVector,
+        dq: &JointVector,
         qd: &JointVector,
-        command: &ArmCommand,
-        f_h: &Vector3<f64>,
         frozen: &Frozen,
     ) -> (JointVector, bool) {
-        let (poses, j) = match &self.kinematics {
-            // Bit-identical joint angles: the same poses and Jacobian.
-            Some(k) if k.q == *q => (k.poses, k.jacobian),
-            _ => {
-                let poses = self.chain.link_poses(q);
-                let j = self.chain.jacobian_at(&poses);
-                (poses, j)
-            }
-        };
-        let jv = j.fixed_rows::<3>(0);
-        let jw = j.fixed_rows::<3>(3);
-        let omega = jw * qd;
-        let null = frozen.null_projector * (-qd * self.params.null_damping);
-        let mut tau = match command {
-            ArmCommand::Cartesian(f_c) => {
-                let moment = -rotation_error(&poses[N - 1].rotation, &self.orientation)
-                    * self.params.rot_stiffness
-                    - omega * self.params.rot_damping;
-                jv.transpose() * f_c + jw.transpose() * moment + null
-            }
-            ArmCommand::JointImpedance {
-                q_d,
-                stiffness,
-                damping,
-                torque,
-            } => {
-                let mut tau = JointVector::from(*torque);
-                for i in 0..N {
-                    let d =
-                        2.0 * damping[i] * (stiffness[i] * frozen.mass_diagonal[i]).max(0.0).sqrt();
-                    tau[i] += stiffness[i] * (q_d[i] - q[i]) - d * qd[i];
-                }
-                tau
-            }
-            ArmCommand::CartesianImpedance {
-                rotation,
-                translation,
-                stiffness,
-                damping,
-                force,
-                moment,
-            } => {
-                let p = poses[N - 1].translation;
-                let mut f = Vector3::from(*force);
-                let mut m = Vector3::from(*moment);
-                let v = jv * qd;
-                let err_r = rotation_error(&poses[N - 1].rotation, rotation);
-                for i in 0..3 {
-                    let d_lin =
-                        2.0 * damping[i] * (stiffness[i] * frozen.lambda[(i, i)]).max(0.0).sqrt();
-                    f[i] += stiffness[i] * (translation[i] - p[i]) - d_lin * v[i];
-                    // Rotational damping from the same ratio and a nominal wrist inertia.
-                    let d_rot = 2.0 * damping[3 + i] * (stiffness[3 + i] * WRIST_INERTIA).sqrt();
-                    m[i] += -stiffness[3 + i] * err_r[i] - d_rot * omega[i];
-                }
-                jv.transpose() * f + jw.transpose() * m + null
-            }
-        };
+        let mut tau = frozen.command + frozen.stiffness * dq + frozen.damping * qd;
         let mut saturated = false;
         let c = self.params.friction_fraction;
         for i in 0..N {
@@ -351,61 +369,119 @@ impl SimulatedArm {
                 saturated = true;
             }
             tau[i] -= c
-                * (COULOMB[i] * (qd[i] / self.params.friction_smoothing).tanh()
-                    + VISCOUS[i] * qd[i]);
+                * (COULOMB[i] * tanh(qd[i] / self.params.friction_smoothing) + VISCOUS[i] * qd[i]);
         }
-        let tau = tau + jv.transpose() * f_h - self.chain.coriolis_torques_at(&poses, qd);
-        let qdd = frozen
-            .mass
-            .as_ref()
-            .map(|m| m.solve(&tau))
-            .unwrap_or_else(JointVector::zeros);
-        (qdd, saturated)
+        (frozen.mass_inverse * (tau + frozen.external), saturated)
     }
 
-    /// Poses and Jacobian at `q`, from the cache when `q` is the one cached.
-    fn kinematics_at(&mut self, q: &JointVector) -> Kinematics {
-        match &self.kinematics {
-            Some(k) if k.q == *q => k.clone(),
+    /// The kinematics at the current `q`: the cached ones when they are at `q`.
+    /// The caller puts them back.
+    fn take_kinematics(&mut self) -> Kinematics {
+        match self.kinematics.take() {
+            Some(k) if k.q == self.q => k,
             _ => {
-                let poses = self.chain.link_poses(q);
-                let k = Kinematics {
-                    q: *q,
+                let poses = self.chain.link_poses(&self.q);
+                let m = self.chain.mass_matrix_at(&poses);
+                Kinematics {
+                    q: self.q,
                     jacobian: self.chain.jacobian_at(&poses),
                     poses,
-                };
-                self.kinematics = Some(k.clone());
-                k
+                    mass_diagonal: m.diagonal(),
+                    mass_inverse: spd_inverse(&m),
+                }
             }
         }
     }
 
-    fn freeze(&mut self, need_lambda: bool) -> Frozen {
-        let Kinematics {
-            poses, jacobian: j, ..
-        } = self.kinematics_at(&self.q.clone());
-        // Null-space projector for torques: I - J^T (J J^T + l^2 I)^-1 J.
-        let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
-        let null_projector = match jjt.try_inverse() {
-            Some(inv) => MassMatrix::identity() - j.transpose() * inv * j,
-            None => MassMatrix::zeros(),
-        };
-        let m = self.chain.mass_matrix_at(&poses);
-        let mass = m.cholesky();
+    fn freeze(&mut self, command: &ArmCommand, f_h: &Vector3<f64>) -> Frozen {
+        let k = self.take_kinematics();
+        let j = k.jacobian;
         let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
-        let lambda = if need_lambda {
-            mass.as_ref()
-                .and_then(|c| (jv * c.solve(&jv.transpose())).try_inverse())
-                .unwrap_or_else(Matrix3::identity)
-        } else {
-            Matrix3::identity()
+        let jw: SMatrix<f64, 3, N> = j.fixed_rows::<3>(3).into_owned();
+        let flange = &k.poses[N - 1];
+        // Null-space damping, -d P qd with P = I - J^T (J J^T + l^2 I)^-1 J.
+        let null_damping = || {
+            let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
+            match jjt.cholesky() {
+                Some(c) => {
+                    (MassMatrix::identity() - j.transpose() * c.solve(&j))
+                        * -self.params.null_damping
+                }
+                None => MassMatrix::zeros(),
+            }
         };
-        Frozen {
-            mass,
-            null_projector,
-            mass_diagonal: m.diagonal(),
-            lambda,
-        }
+        let (command, stiffness, damping) = match command {
+            ArmCommand::Cartesian(f_c) => {
+                // Moment -k_r (r0 + J_w dq) - d_r J_w qd through J_w^T.
+                let jwtjw = jw.transpose() * jw;
+                let r0 = rotation_error(&flange.rotation, &self.orientation);
+                (
+                    jv.transpose() * f_c - jw.transpose() * r0 * self.params.rot_stiffness,
+                    jwtjw * -self.params.rot_stiffness,
+                    jwtjw * -self.params.rot_damping + null_damping(),
+                )
+            }
+            ArmCommand::JointImpedance {
+                q_d,
+                stiffness,
+                damping,
+                torque,
+            } => {
+                let mut c = JointVector::from(*torque);
+                let (mut a, mut b) = (MassMatrix::zeros(), MassMatrix::zeros());
+                for i in 0..N {
+                    let m_ii = k.mass_diagonal[i];
+                    c[i] += stiffness[i] * (q_d[i] - self.q[i]);
+                    a[(i, i)] = -stiffness[i];
+                    b[(i, i)] = -2.0 * damping[i] * (stiffness[i] * m_ii).max(0.0).sqrt();
+                }
+                (c, a, b)
+            }
+            ArmCommand::CartesianImpedance {
+                rotation,
+                translation,
+                stiffness,
+                damping,
+                force,
+                moment,
+            } => {
+                let lambda = k
+                    .mass_inverse
+                    .as_ref()
+                    .and_then(|m_inv| (jv * m_inv * jv.transpose()).try_inverse())
+                    .unwrap_or_else(Matrix3::identity);
+                let r0 = rotation_error(&flange.rotation, rotation);
+                let p0 = flange.translation;
+                let (mut f, mut m) = (Vector3::from(*force), Vector3::from(*moment));
+                let (mut k_lin, mut d_lin) = (Matrix3::zeros(), Matrix3::zeros());
+                let (mut k_rot, mut d_rot) = (Matrix3::zeros(), Matrix3::zeros());
+                for i in 0..3 {
+                    f[i] += stiffness[i] * (translation[i] - p0[i]);
+                    m[i] -= stiffness[3 + i] * r0[i];
+                    k_lin[(i, i)] = stiffness[i];
+                    d_lin[(i, i)] =
+                        2.0 * damping[i] * (stiffness[i] * lambda[(i, i)]).max(0.0).sqrt();
+                    k_rot[(i, i)] = stiffness[3 + i];
+                    // Rotational damping from the same ratio and a nominal wrist inertia.
+                    d_rot[(i, i)] =
+                        2.0 * damping[3 + i] * (stiffness[3 + i] * WRIST_INERTIA).sqrt();
+                }
+                (
+                    jv.transpose() * f + jw.transpose() * m,
+                    -(jv.transpose() * k_lin * jv + jw.transpose() * k_rot * jw),
+                    -(jv.transpose() * d_lin * jv + jw.transpose() * d_rot * jw) + null_damping(),
+                )
+            }
+        };
+        let frozen = Frozen {
+            mass_inverse: k.mass_inverse.unwrap_or_else(MassMatrix::zeros),
+            command,
+            stiffness,
+            damping,
+            external: jv.transpose() * f_h - self.chain.coriolis_torques_at(&k.poses, &self.qd),
+        };
+        self.kinematics = Some(k);
+        frozen
     }
 
     /// Advances by `dt` (s) under the commanded force `f_c` and the human force `f_h`
@@ -422,22 +498,56 @@ impl SimulatedArm {
     /// human force `f_h`.
     pub fn step_command(&mut self, command: &ArmCommand, f_h: &Vector3<f64>, dt: f64) {
         let h = dt / self.substeps as f64;
-        let frozen = self.freeze(matches!(command, ArmCommand::CartesianImpedance { .. }));
+        let frozen = self.freeze(command, f_h);
+        let q0 = self.q;
         let mut saturated = false;
         for _ in 0..self.substeps {
-            let (a, sat) = self.acceleration(&self.q, &self.qd, command, f_h, &frozen);
+            let (a, sat) = self.acceleration(&(self.q - q0), &self.qd, &frozen);
             self.qd += a * h;
             self.q += self.qd * h;
             saturated |= sat;
         }
-        self.last_mass = frozen.mass;
         self.saturated = saturated;
+        // The next period's state, measurement and frozen quantities are all at this `q`.
+        let k = self.take_kinematics();
+        self.kinematics = Some(k);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn spd_inverse_inverts_and_refuses_what_is_not_positive_definite() {
+        let chain = crate::lwr4::isir();
+        let m = chain.mass_matrix(&JointVector::from([0.3, 0.6, -0.2, -1.4, 0.5, 0.7, 0.1]));
+        let inv = spd_inverse(&m).unwrap();
+        let reference = m.try_inverse().unwrap();
+        assert!((inv - reference).norm() < 1e-9 * reference.norm());
+        assert!((inv * m - MassMatrix::identity()).norm() < 1e-9);
+        let mut indefinite = m;
+        indefinite[(3, 3)] = -1.0;
+        assert!(spd_inverse(&indefinite).is_none());
+        assert!(spd_inverse(&MassMatrix::from_element(f64::NAN)).is_none());
+    }
+
+    #[test]
+    fn tanh_from_exp_is_libm_s_within_rounding() {
+        for i in -4000..=4000 {
+            let x = f64::from(i) * 5e-3;
+            assert!(
+                (tanh(x) - x.tanh()).abs() < 4e-16,
+                "{x}: {} {}",
+                tanh(x),
+                x.tanh()
+            );
+        }
+        assert_eq!(tanh(0.0), 0.0);
+        assert_eq!(tanh(1e3), 1.0);
+        assert_eq!(tanh(-1e3), -1.0);
+        assert!(tanh(f64::NAN).is_nan());
+    }
 
     #[test]
     fn closed_form_eigenvalue_matches_the_iterative_one() {

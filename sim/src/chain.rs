@@ -3,7 +3,7 @@
 // The recursions index several per-joint arrays in step; an index loop says that best.
 #![allow(clippy::needless_range_loop)]
 
-use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Number of joints of the LWR4+.
 pub const N: usize = 7;
@@ -77,10 +77,6 @@ fn rotate_about(r: &mut Matrix3<f64>, axis: &Vector3<f64>, angle: f64) {
 
 fn rotation(axis: &Vector3<f64>, angle: f64) -> Matrix3<f64> {
     nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_unchecked(*axis), angle).into_inner()
-}
-
-fn skew(v: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -v.z, v.y, v.z, 0.0, -v.x, -v.y, v.x, 0.0)
 }
 
 impl Chain {
@@ -229,45 +225,39 @@ impl Chain {
 
     /// [`Chain::mass_matrix`] from poses already computed by [`Chain::link_poses`].
     pub fn mass_matrix_at(&self, poses: &LinkPoses) -> MassMatrix {
-        let mut s = [Vector6::zeros(); N];
-        let mut composite = [Matrix6::zeros(); N];
-        let mut acc = Matrix6::zeros();
+        // The composite body of links i..N, about the base origin in base axes: mass `m`,
+        // first moment `h = sum m c` and rotational inertia `I_o = sum I_c + m [c]x [c]x^T`.
+        // Its spatial inertia is [[I_o, [h]x], [[h]x^T, m 1]] (angular first), applied to a
+        // joint's motion axis s = (z, o x z) in 3 x 3 blocks.
+        let mut axes = [(Vector3::zeros(), Vector3::zeros()); N];
+        let mut composite = [(0.0, Vector3::zeros(), Matrix3::zeros()); N];
+        let (mut m, mut h, mut i_o) = (0.0, Vector3::zeros(), Matrix3::zeros());
         for i in (0..N).rev() {
             let pose = &poses[i];
             let link = &self.links[i];
             let c = pose.translation + pose.rotation * link.com;
             let inertia = pose.rotation * link.inertia * pose.rotation.transpose();
-            let cx = skew(&c);
-            // Angular-first spatial inertia about the base origin.
-            let mut spatial = Matrix6::zeros();
-            spatial
-                .fixed_view_mut::<3, 3>(0, 0)
-                .copy_from(&(inertia + cx * cx.transpose() * link.mass));
-            spatial
-                .fixed_view_mut::<3, 3>(0, 3)
-                .copy_from(&(cx * link.mass));
-            spatial
-                .fixed_view_mut::<3, 3>(3, 0)
-                .copy_from(&(cx.transpose() * link.mass));
-            spatial
-                .fixed_view_mut::<3, 3>(3, 3)
-                .copy_from(&(Matrix3::identity() * link.mass));
-            acc += spatial;
-            composite[i] = acc;
+            i_o +=
+                inertia + (Matrix3::identity() * c.norm_squared() - c * c.transpose()) * link.mass;
+            h += c * link.mass;
+            m += link.mass;
+            composite[i] = (m, h, i_o);
             let z = pose.rotation * self.joints[i].axis;
-            let v = pose.translation.cross(&z);
-            s[i] = Vector6::new(z.x, z.y, z.z, v.x, v.y, v.z);
+            axes[i] = (z, pose.translation.cross(&z));
         }
-        let mut m = MassMatrix::zeros();
+        let mut out = MassMatrix::zeros();
         for j in 0..N {
-            let f = composite[j] * s[j];
-            for i in 0..=j {
-                let v = s[i].dot(&f);
-                m[(i, j)] = v;
-                m[(j, i)] = v;
+            let (m, h, i_o) = &composite[j];
+            let (z, v) = &axes[j];
+            let f_angular = i_o * z + h.cross(v);
+            let f_linear = v * *m - h.cross(z);
+            for (i, (z_i, v_i)) in axes.iter().enumerate().take(j + 1) {
+                let value = z_i.dot(&f_angular) + v_i.dot(&f_linear);
+                out[(i, j)] = value;
+                out[(j, i)] = value;
             }
         }
-        m
+        out
     }
 
     /// Forward dynamics: `qdd = M^-1 (tau - C qd - g)` (rad/s^2) for applied joint torques

@@ -52,7 +52,9 @@ pub fn home() -> JointVector {
 
 /// Start position of the scenarios' movement: the flange at [`home`].
 pub fn home_position() -> Vec3 {
-    isir().flange(&home()).translation
+    // Computed once: the scenarios' paths and people ask for it at every sample.
+    static HOME: std::sync::OnceLock<Vec3> = std::sync::OnceLock::new();
+    *HOME.get_or_init(|| isir().flange(&home()).translation)
 }
 
 impl Plant for SimulatedArm {

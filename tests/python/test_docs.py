@@ -53,6 +53,7 @@ COMMANDS = {
     "./target/release/examples/loop_latency --seconds 60": "test_latency_examples",
     "cargo build --release && .venv/bin/python scripts/bench_ws_load.py --seconds 30": "test_ws_load_bench",
     "cd dashboard && PHRI_BENCH_FILL_S=31 PHRI=../target/release/phri node tests/e2e.mjs": "test_dashboard_bench",
+    "ls -l target/release/phri target/release/phri-bridge target/release/phri-server": "test_binary_sizes_match_the_page",
     # docs/control.md, docs/reproduction.md
     "cargo build --release --workspace --examples && ./target/release/examples/smoothing_window": "test_examples_of_the_method",
     "cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity": "test_examples_of_the_method",
@@ -419,7 +420,35 @@ def test_dashboard_bench():
     assert "dashboard bench: 3 passed, 0 failed" in out, out[-2000:]
 
 
+def test_binary_sizes_match_the_page():
+    """The release binaries' sizes in docs/benchmarks.md are those scripts/setup built, to 15 %."""
+    listed = {}
+    for line in run(cmd("ls -l target/release/phri target/release/phri-bridge target/release/phri-server"),
+                    ROOT).splitlines():
+        fields = line.split()
+        listed[os.path.basename(fields[-1])] = int(fields[4])
+    page = open(os.path.join(ROOT, "docs", "benchmarks.md")).read()
+    shown = {name: float(mb) for name, mb in re.findall(r"^\| `(phri[a-z-]*)` \| ([0-9.]+) MB \|$", page, re.M)}
+    assert set(shown) == {"phri", "phri-bridge", "phri-server"}, shown
+    for name, mb in shown.items():
+        actual = listed[name] / 1e6
+        assert abs(actual / mb - 1) < 0.15, f"docs/benchmarks.md says {name} is {mb} MB; it is {actual:.1f} MB"
+
+
 def test_examples_of_the_method():
-    for text in ["cargo build --release --workspace --examples && ./target/release/examples/smoothing_window",
-                 "cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity"]:
-        assert run(cmd(text), ROOT).strip()
+    """Each example prints a Markdown table; the page that shows the command shows that table,
+    row for row."""
+    for text, doc in [
+            ("cargo build --release --workspace --examples && ./target/release/examples/smoothing_window",
+             "docs/control.md"),
+            ("cargo build --release --workspace --examples && ./target/release/examples/tau_sensitivity",
+             "docs/reproduction.md")]:
+        printed = [line.strip() for line in run(cmd(text), ROOT).splitlines() if line.startswith("|")]
+        assert len(printed) > 2, f"`{text}` printed no table"
+        page = [line.strip() for line in open(os.path.join(ROOT, doc)).read().splitlines()]
+        start = page.index(printed[0]) if printed[0] in page else -1
+        assert start >= 0, f"{doc} does not show the header `{printed[0]}` that `{text}` prints"
+        shown_rows = page[start:start + len(printed)]
+        assert shown_rows == printed, (
+            f"{doc}:{start + 1}: the table differs from what `{text}` prints:\n"
+            + "\n".join(difflib.unified_diff(shown_rows, printed, "page", "printed", lineterm="")))
