@@ -39,6 +39,13 @@ struct Rig {
     fri_state: u8,
     rejected: u64,
     missed_max: u32,
+    /// The newest period seen in a state sample, and the period of the health report the
+    /// FRI state was last read from.
+    sample_seq: u64,
+    fri_seq: u64,
+    /// `commanding` trusts only FRI states reported after this period (set at a reset: a
+    /// report from before it may still be in the queue).
+    fresh_after: u64,
     next_id: u64,
 }
 
@@ -150,6 +157,9 @@ impl Rig {
                 fri_state: 0,
                 rejected: 0,
                 missed_max: 0,
+                sample_seq: 0,
+                fri_seq: 0,
+                fresh_after: 0,
                 next_id: 1,
             },
             serial,
@@ -180,12 +190,14 @@ impl Rig {
         let h = self.handle.as_mut().unwrap();
         while let Ok(s) = h.samples.pop() {
             mode = s.mode;
+            self.sample_seq = s.seq;
         }
         while let Ok(e) = h.events.pop() {
             self.events.push(e);
         }
         while let Ok(r) = h.health.pop() {
             fri = r.fri_state;
+            self.fri_seq = r.seq;
             self.rejected = r.rejected_datagrams;
             self.missed_max = self.missed_max.max(r.missed_measurements);
             if std::env::var_os("PHRI_TEST_VERBOSE").is_some() {
@@ -263,24 +275,27 @@ impl Rig {
         })
     }
 
-    /// Waits for command mode, with the bridge idle and holding. The set-up of the test, not
-    /// its subject: a fault before it (this 2-core VM stalls both real-time processes at
-    /// start now and then, and the bridge then misses more than 20 measurements) is reset and
-    /// forgotten, so the test's own scenario starts from a clean state.
+    /// Waits for command mode, with the bridge idle and holding, resetting any fault on the
+    /// way. In a set-up, a fault is not the test's subject (this 2-core VM stalls both
+    /// real-time processes at start now and then, and the bridge then misses more than 20
+    /// measurements): it is reset and forgotten, so the test's own scenario starts from a
+    /// clean state. After a test's fault, a reset while its cause lasts faults again, and is
+    /// repeated until the cause is gone, as an operator would.
     fn commanding(&mut self, limit: Duration) -> bool {
         let end = Instant::now() + limit;
         while Instant::now() < end {
             if self.until(Duration::from_millis(50), |r| {
-                r.fri_state == 2 && r.mode == Mode::Idle
+                r.fri_state == 2 && r.mode == Mode::Idle && r.fri_seq > r.fresh_after
             }) {
                 return true;
             }
             if self.mode == Mode::Fault {
                 eprintln!(
-                    "set-up: the bridge faulted before the test ({:?}); reset",
+                    "waiting for command mode: the bridge faulted ({:?}); reset",
                     self.fault()
                 );
                 let _ = self.command(BridgeCommand::ResetFault);
+                self.fresh_after = self.sample_seq;
                 self.events.clear();
                 self.mode = Mode::Idle;
             }
@@ -288,12 +303,14 @@ impl Rig {
         false
     }
 
-    /// A reset after a fault, then back in command mode, idle.
+    /// A reset after a fault, then back in command mode, idle (resetting again while the
+    /// fault's cause lasts).
     fn reset_and_recover(&mut self) {
         assert!(self.until(Duration::from_secs(2), |r| r.mode == Mode::Fault));
         // Nothing starts before a reset.
         assert!(self.command(BridgeCommand::StartCycle).is_err());
         self.command(BridgeCommand::ResetFault).unwrap();
+        self.fresh_after = self.sample_seq;
         assert!(
             self.commanding(Duration::from_secs(10)),
             "back in command mode after the reset: {:?}",
@@ -384,9 +401,9 @@ fn ten_percent_loss_mid_cycle_stops_safely_and_recovers_once_it_ends() {
         "{:?}",
         rig.fault()
     );
-    // The loss ends 5 s after the KRC started. (A full cycle after a recovery is the other
+    // The loss ends 5 s after the KRC started: until then the KRC stays in monitor mode and
+    // the reset is repeated (`commanding`). (A full cycle after a recovery is the other
     // tests' business: this one keeps the strict 90 % level, which a busy machine can miss.)
-    std::thread::sleep(Duration::from_millis(5500).saturating_sub(rig.started.elapsed()));
     rig.reset_and_recover();
     rig.finish();
 }
@@ -416,8 +433,8 @@ fn an_outage_is_a_fault_and_the_bridge_recovers() {
         "{:?}",
         rig.fault()
     );
-    // A reset while the link is still out faults again at once; wait for it to come back.
-    std::thread::sleep(Duration::from_millis(300));
+    // A reset while the link is still out faults again at once, and is repeated until the
+    // link is back.
     rig.reset_and_recover();
     rig.finish();
 }
@@ -437,7 +454,6 @@ fn a_drop_to_monitor_mode_mid_cycle_stops_safely_and_recovers_after_reset() {
         "{:?}",
         rig.fault()
     );
-    std::thread::sleep(Duration::from_millis(800));
     rig.reset_and_recover();
     rig.events.clear();
     assert!(rig.run_cycle(), "a cycle after recovery: {:?}", rig.events);
@@ -456,6 +472,9 @@ fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
         "{:?}",
         rig.fault()
     );
+    // Reset once the drive error (0.5 s) is over: during it the simulated KRC's program
+    // disarms at every period, so a request renewed by an earlier reset would be lost and
+    // the bridge would wait in monitor mode for another reset.
     std::thread::sleep(Duration::from_millis(800));
     rig.reset_and_recover();
     rig.events.clear();
