@@ -472,10 +472,9 @@ fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
         "{:?}",
         rig.fault()
     );
-    // Reset once the drive error (0.5 s) is over: during it the simulated KRC's program
-    // disarms at every period, so a request renewed by an earlier reset would be lost and
-    // the bridge would wait in monitor mode for another reset.
-    std::thread::sleep(Duration::from_millis(800));
+    // Reset at once, during the drive error (0.5 s): the simulated KRC's program disarms at
+    // every period of it, so the reset's renewed request is lost; the link renews it again
+    // once the drives are back on and the KRC stays in monitor mode.
     rig.reset_and_recover();
     rig.events.clear();
     assert!(rig.run_cycle(), "a cycle after recovery: {:?}", rig.events);

@@ -63,6 +63,11 @@ impl Default for FriLinkConfig {
     }
 }
 
+/// Periods in monitor mode with the drives on, after a reset's renewed request, before the
+/// request is renewed again: a renewal made while the KRC still falls back (a drive error
+/// lasting past the reset) is lost, as its program disarms at every period of the error.
+const RENEW_AFTER: u32 = 500;
+
 /// The FRI link: a UDP socket and a [`RemoteSession`], paced by the controller's datagrams.
 pub struct FriLink {
     socket: UdpSocket,
@@ -79,6 +84,9 @@ pub struct FriLink {
     fault: Option<&'static str>,
     last_state: RobotState,
     renew_in: u32,
+    /// After a reset, periods left before the request is renewed again if the KRC is still
+    /// in monitor mode with its drives on (0: not waiting for command mode).
+    awaiting: u32,
     torque_limited: u64,
     rejected: u64,
     buf: [u8; 2048],
@@ -109,6 +117,7 @@ impl FriLink {
             fault: None,
             last_state: RobotState::default(),
             renew_in: 0,
+            awaiting: 0,
             torque_limited: 0,
             rejected: 0,
             buf: [0; 2048],
@@ -131,6 +140,7 @@ impl FriLink {
     pub fn renew_request(&mut self) {
         self.session.set_krl_int(0, 0);
         self.renew_in = 20;
+        self.awaiting = RENEW_AFTER;
         self.fault = None;
     }
 
@@ -254,6 +264,16 @@ impl RobotLink for FriLink {
             });
         };
         self.missed = 0;
+        if self.awaiting > 0 && self.renew_in == 0 {
+            if m.state == FriState::Command && m.power != 0 {
+                self.awaiting = 0;
+            } else if m.state == FriState::Monitor && m.power != 0 {
+                self.awaiting -= 1;
+                if self.awaiting == 0 {
+                    self.renew_request();
+                }
+            }
+        }
         let q = fri::drive::measured_joints(&m);
         let dt = period.as_secs_f64();
         let seq = m.header.send_seq;
