@@ -63,7 +63,9 @@ def test_tls_passwords_and_access_control():
             # publishing: state flows a moment before the bridge takes commands.
             wait("the robot over TLS", lambda: (lambda r: r["alive"] and r.get("state"))(
                 rest("GET", f"{base}/robots/{robot}")))
-            gains = rest("GET", f"{base}/robots/{robot}/gains")
+            # Alive does not yet mean that every query route through the TLS router is in
+            # place: a GET right after it once answered 404 (not connected) in CI; retried.
+            gains = wait("the gains over TLS", lambda: rest("GET", f"{base}/robots/{robot}/gains"), 20)
             gains["stiffness"]["k_max"] = 1800.0
             assert rest("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1800.0
 
