@@ -126,6 +126,17 @@ struct Kinematics {
     mass_diagonal: JointVector,
 }
 
+impl Kinematics {
+    /// Task-space inertia of the flange position, `(J_v M^-1 J_v^T)^-1` (kg); the identity
+    /// for a non-physical parameter set or at a singularity.
+    fn task_space_inertia(&self, jv: &SMatrix<f64, 3, N>) -> Matrix3<f64> {
+        self.mass_inverse
+            .as_ref()
+            .and_then(|m_inv| (jv * m_inv * jv.transpose()).try_inverse())
+            .unwrap_or_else(Matrix3::identity)
+    }
+}
+
 /// The quantities held over a period's sub-steps, all at the period's start `q0`. Over
 /// 1 ms the joints move by about 1e-4 rad, so the geometry changes by far less than the
 /// integration error: the sub-steps take the poses to first order in `q - q0` through the
@@ -328,11 +339,7 @@ impl SimulatedArm {
             Vector3::zeros()
         };
         // Lambda = (J_v M^-1 J_v^T)^-1.
-        let lambda = k
-            .mass_inverse
-            .as_ref()
-            .and_then(|m_inv| (jv * m_inv * jv.transpose()).try_inverse())
-            .unwrap_or_else(Matrix3::identity);
+        let lambda = k.task_space_inertia(&jv);
         let p = poses[N - 1].translation;
         self.kinematics = Some(k);
         ArmMeasurement {
@@ -445,11 +452,7 @@ impl SimulatedArm {
                 force,
                 moment,
             } => {
-                let lambda = k
-                    .mass_inverse
-                    .as_ref()
-                    .and_then(|m_inv| (jv * m_inv * jv.transpose()).try_inverse())
-                    .unwrap_or_else(Matrix3::identity);
+                let lambda = k.task_space_inertia(&jv);
                 let r0 = rotation_error(&flange.rotation, rotation);
                 let p0 = flange.translation;
                 let (mut f, mut m) = (Vector3::from(*force), Vector3::from(*moment));
