@@ -270,7 +270,7 @@ impl Rig {
     /// The first fault the bridge reported.
     fn fault(&self) -> Option<Fault> {
         self.events.iter().find_map(|e| match e {
-            BridgeEvent::Faulted { fault } => Some(*fault),
+            BridgeEvent::Faulted { fault } => Some(fault.clone()),
             _ => None,
         })
     }

@@ -5,6 +5,7 @@ import { api, ApiError, setToken, streamUrl, token } from "./api";
 import { duration, fmt, norm } from "./format";
 import { flatten, GAINS, parseValue, setPath } from "./gains";
 import { Ring } from "./ring";
+import type { HealthReport } from "./contract";
 import { RobotStream, type State, type Status } from "./stream";
 
 // ---------------------------------------------------------------- DOM helpers
@@ -55,7 +56,7 @@ const app = {
   ring: new Ring(100 * 300, SIGNALS.map((s) => s.key)),
   path: { p: [] as number[][], pd: [] as number[][], demo: [] as number[][] },
   latest: null as State | null,
-  health: null as Record<string, any> | null,
+  health: null as HealthReport | null,
   fault: "",
   status: "connecting" as Status,
   limits: { k_max: NaN, tau_s: NaN, tank_max: NaN },
@@ -153,7 +154,7 @@ function onMessage(m: import("./stream").Message) {
   } else {
     const e = m.data;
     if (e.event === "faulted") {
-      const f: any = e.fault;
+      const f = e.fault;
       app.fault = f ? Object.entries(f).map(([k, v]) => `${k}: ${typeof v === "number" ? fmt(v) : v}`).join(", ") : "fault";
     }
     if (e.event === "fault_reset") app.fault = "";

@@ -1,15 +1,12 @@
 /** The robot's live stream (`/api/robots/{id}/stream`): decoding, reconnection, staleness. */
 
-export interface State {
-  seq: number; t: number; mode: string; cycle: number; x: number; tau: number; xi: number;
-  k: number; beta: number; tank: number; p: number[]; p_d: number[]; v_d: number[]; v: number[];
-  f_ext: number[]; f: number[]; err: number; uc_norm: number; f_c: number[]; stamp_ns: number;
-}
+import type { Event, HealthReport, Sample, StreamMessage } from "./contract";
 
-export type Message =
-  | { type: "state"; data: State }
-  | { type: "health"; data: Record<string, any> }
-  | { type: "event"; data: { event: string; [k: string]: unknown } };
+/** One state sample: the contract's `Sample` (generated from the Rust types). */
+export type State = Sample;
+
+/** One message of the stream: the contract's `StreamMessage`. */
+export type Message = StreamMessage;
 
 /** Parses one stream message; `null` (never an exception) for anything malformed. */
 export function decode(text: string): Message | null {
@@ -27,8 +24,8 @@ export function decode(text: string): Message | null {
     for (const k of ["p", "p_d", "f_ext"]) if (!vec(d[k])) return null;
     return { type: "state", data: d as State };
   }
-  if (m.type === "health") return { type: "health", data: m.data };
-  if (m.type === "event" && typeof m.data.event === "string") return { type: "event", data: m.data };
+  if (m.type === "health") return { type: "health", data: m.data as HealthReport };
+  if (m.type === "event" && typeof m.data.event === "string") return { type: "event", data: m.data as Event };
   return null;
 }
 

@@ -16,12 +16,13 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use bridge::config::ZenohSection;
+use bridge::config::{RobotId, ZenohMode, ZenohSection};
 use bridge::health::{Histogram, Percentiles};
 use bridge::link::{Pacing, SimLink, wall_clock_ns};
 use bridge::runtime::{LoopConfig, RealTime, spawn};
 use bridge::{BridgeCore, CoreConfig};
 use clap::Parser;
+use contract::Topic;
 use control::{ControllerParams, TrainOptions, train};
 use serde_json::Value;
 use sim::ArmParams;
@@ -120,28 +121,25 @@ fn main() -> anyhow::Result<()> {
         },
     );
     let warnings = handle.warnings.clone();
-    let robot = "bench";
+    let robot = RobotId::new("bench")?;
     let zenoh = ZenohSection {
-        mode: "peer".into(),
+        mode: ZenohMode::Peer,
         connect: vec![],
         listen: vec![format!("tcp/127.0.0.1:{}", args.port)],
-        ..ZenohSection::default()
+        ..ZenohSection::bridge_default()
     };
     let (side, control) =
-        bridge::zenoh_io::start(robot, &zenoh, handle, ControllerParams::default(), None)
+        bridge::zenoh_io::start(&robot, &zenoh, handle, ControllerParams::default(), None)
             .map_err(|e| anyhow::anyhow!(e))?;
 
-    let mut c = zenoh::Config::default();
-    c.insert_json5("mode", "\"client\"")
+    let client = ZenohSection {
+        mode: ZenohMode::Client,
+        connect: vec![format!("tcp/127.0.0.1:{}", args.port)],
+        ..ZenohSection::bridge_default()
+    };
+    let client = zenoh::open(client.config()?)
+        .wait()
         .map_err(anyhow::Error::msg)?;
-    c.insert_json5(
-        "connect/endpoints",
-        &format!("[\"tcp/127.0.0.1:{}\"]", args.port),
-    )
-    .map_err(anyhow::Error::msg)?;
-    c.insert_json5("scouting/multicast/enabled", "false")
-        .map_err(anyhow::Error::msg)?;
-    let client = zenoh::open(c).wait().map_err(anyhow::Error::msg)?;
 
     // The subscriber: end-to-end latency and seq gaps, from the first sample on.
     let latency = Arc::new(Mutex::new(Histogram::default()));
@@ -158,7 +156,7 @@ fn main() -> anyhow::Result<()> {
             measuring.clone(),
         );
         client
-            .declare_subscriber(format!("phri/{robot}/state"))
+            .declare_subscriber(robot.key(Topic::State).to_string())
             .callback(move |sample| {
                 let now = wall_clock_ns();
                 let Ok(v) = serde_json::from_slice::<Value>(&sample.payload().to_bytes()) else {

@@ -94,7 +94,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     )
     .map_err(|e| anyhow::anyhow!("controller.{e}"))?;
     if args.check {
-        crate::zenoh_io::zenoh_config(&config.zenoh).map_err(|e| anyhow::anyhow!(e))?;
+        config.zenoh.config().map_err(|e| anyhow::anyhow!(e))?;
         let link = match config.backend {
             Backend::Sim => format!(
                 "the simulated LWR4+ (friction {}, force noise {} N, period {:?})",
@@ -115,13 +115,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
                 }
             ),
         };
-        let zenoh = match &config.zenoh.config_file {
-            Some(f) => format!("the Zenoh configuration {f}"),
-            None => format!(
-                "Zenoh {} connecting to {:?}",
-                config.zenoh.mode, config.zenoh.connect
-            ),
-        };
+        let zenoh = config.zenoh.describe();
         println!(
             "configuration valid: robot `{}` (keys under phri/{}/), {link}, {zenoh}",
             config.robot, config.robot

@@ -5,6 +5,7 @@ use std::fmt;
 use std::net::SocketAddr;
 use std::time::Duration;
 
+pub use contract::{RobotId, ZenohMode, ZenohSection};
 use control::ControllerParams;
 use fri::DriveMode;
 use serde::Deserialize;
@@ -40,7 +41,10 @@ struct File {
     controller: ControllerParams,
     #[serde(default)]
     limits: Limits,
-    #[serde(default)]
+    #[serde(
+        default = "ZenohSection::bridge_default",
+        deserialize_with = "contract::zenoh_config::bridge_section"
+    )]
     zenoh: ZenohSection,
 }
 
@@ -121,35 +125,6 @@ impl Default for RealtimeSection {
     }
 }
 
-/// Zenoh settings.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct ZenohSection {
-    /// "peer" or "client". Default "peer".
-    pub mode: String,
-    /// Endpoints to connect to. Default the server's router, tcp/127.0.0.1:7447.
-    pub connect: Vec<String>,
-    /// Endpoints to listen on. Default none.
-    pub listen: Vec<String>,
-    /// Multicast scouting. Default false (unrelated processes would find each other).
-    pub multicast_scouting: bool,
-    /// A full Zenoh configuration file (JSON5) used instead of the keys above, for the
-    /// secured profile (TLS, user/password). Default none.
-    pub config_file: Option<String>,
-}
-
-impl Default for ZenohSection {
-    fn default() -> Self {
-        Self {
-            mode: "peer".into(),
-            connect: vec!["tcp/127.0.0.1:7447".into()],
-            listen: Vec::new(),
-            multicast_scouting: false,
-            config_file: None,
-        }
-    }
-}
-
 /// Simulator settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SimConfig {
@@ -169,7 +144,7 @@ pub struct SimConfig {
 #[derive(Debug, Clone, PartialEq)]
 pub struct BridgeConfig {
     /// Robot id; Zenoh keys live under `phri/<robot>/`.
-    pub robot: String,
+    pub robot: RobotId,
     /// The robot link.
     pub backend: Backend,
     /// FRI link settings.
@@ -207,18 +182,13 @@ impl BridgeConfig {
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let f: File = toml::from_str(text)
             .map_err(|e| ConfigError(e.to_string().trim().replace('\n', " ")))?;
-        if f.robot.is_empty()
-            || !f
-                .robot
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-        {
-            return Err(invalid(
+        let robot = RobotId::new(&f.robot).map_err(|_| {
+            invalid(
                 "robot",
                 &f.robot,
-                "letters, digits, '_' and '-' only (it is a Zenoh key segment)",
-            ));
-        }
+                "1-64 letters, digits, '_' and '-' (it is a Zenoh key segment)",
+            )
+        })?;
         f.controller
             .validate()
             .map_err(|e| ConfigError(format!("controller.{e}")))?;
@@ -293,15 +263,15 @@ impl BridgeConfig {
                 "a CPU index, or -1 for no pinning",
             ));
         }
-        if f.zenoh.mode != "peer" && f.zenoh.mode != "client" {
+        if f.zenoh.mode == ZenohMode::Router {
             return Err(invalid(
                 "zenoh.mode",
-                &f.zenoh.mode,
-                "\"peer\" or \"client\"",
+                f.zenoh.mode,
+                "\"peer\" or \"client\" (the server or zenohd is the router)",
             ));
         }
         Ok(Self {
-            robot: f.robot,
+            robot,
             backend: f.backend,
             fri: FriLinkConfig {
                 bind,

@@ -4,12 +4,12 @@
 
 use std::fmt;
 
+pub use contract::{Event as BridgeEvent, Fault, Mode, Recording, RecordingKind, Sample};
 use control::{
     CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, ParamError, Vec3,
 };
-use serde::Serialize;
 
-use crate::supervisor::{Fault, JointObservation, Limits, Observation, Supervisor};
+use crate::supervisor::{JointObservation, Limits, Observation, Supervisor};
 
 /// What the robot link reports each period.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -38,35 +38,6 @@ pub struct RobotState {
     /// Whether the robot executes commands now: FRI command mode with the drives on; always
     /// for the simulator. A cycle, teach session or model swap starts only when it does.
     pub commandable: bool,
-}
-
-/// The bridge's mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// Holding the current pose, stiff.
-    Idle,
-    /// A smooth, speed-limited move to the DMP's start.
-    MovingToStart,
-    /// A DMP execution cycle with synchronization, variable stiffness and the tank.
-    Running,
-    /// Kinesthetic demonstration: gravity compensation, no added stiffness, recording.
-    Teach,
-    /// Controlled stop after a fault; needs an explicit reset.
-    Fault,
-}
-
-impl Mode {
-    /// The name used on the wire.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Mode::Idle => "idle",
-            Mode::MovingToStart => "moving_to_start",
-            Mode::Running => "running",
-            Mode::Teach => "teach",
-            Mode::Fault => "fault",
-        }
-    }
 }
 
 /// Requests to the bridge, applied between periods.
@@ -143,136 +114,6 @@ impl fmt::Display for CommandError {
 }
 
 impl std::error::Error for CommandError {}
-
-/// Something that happened, for the events topic.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(tag = "event", rename_all = "snake_case")]
-pub enum BridgeEvent {
-    /// A model was swapped in.
-    ModelSwapped,
-    /// Gains were applied.
-    GainsApplied,
-    /// Moving to the DMP's start.
-    MovingToStart {
-        /// Cycle number.
-        cycle: u64,
-    },
-    /// A cycle started.
-    CycleStarted {
-        /// Cycle number.
-        cycle: u64,
-    },
-    /// A cycle finished on its own.
-    CycleFinished {
-        /// Cycle number.
-        cycle: u64,
-        /// Duration, s.
-        duration: f64,
-    },
-    /// A cycle was stopped or faulted.
-    CycleAborted {
-        /// Cycle number.
-        cycle: u64,
-    },
-    /// A teach session started.
-    TeachStarted {
-        /// Recording number (shares the cycle counter).
-        cycle: u64,
-    },
-    /// A teach session ended.
-    TeachFinished {
-        /// Recording number.
-        cycle: u64,
-        /// Samples recorded.
-        samples: usize,
-    },
-    /// The supervisor or the link stopped the robot.
-    Faulted {
-        /// Why.
-        fault: Fault,
-    },
-    /// The fault was reset.
-    FaultReset,
-    /// The commanded force F_c was above the cap and was scaled down to it before it was
-    /// sent (once per episode: the first period above the cap).
-    ForceLimited {
-        /// |F_c| as computed, N.
-        force: f64,
-        /// The cap, N.
-        cap: f64,
-    },
-}
-
-/// One period as published on `state` and recorded for retraining.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Sample {
-    /// Period counter, +1 per period.
-    pub seq: u64,
-    /// The bridge's mode.
-    pub mode: Mode,
-    /// Time since the bridge started, s.
-    pub t: f64,
-    /// Wall-clock time of the period's measurement, ns since the Unix epoch (0 in virtual
-    /// time). Lets a subscriber on another machine line samples up with its own clock.
-    pub stamp_ns: u64,
-    /// Cycle number (0 before the first).
-    pub cycle: u64,
-    /// Phase x.
-    pub x: f64,
-    /// Duration tau, s.
-    pub tau: f64,
-    /// xi of eq. (6).
-    pub xi: f64,
-    /// Added stiffness k, N/m.
-    pub k: f64,
-    /// Tank beta.
-    pub beta: f64,
-    /// Tank energy, J.
-    pub tank: f64,
-    /// Measured position, m.
-    pub p: [f64; 3],
-    /// Desired position, m.
-    pub p_d: [f64; 3],
-    /// Desired velocity, m/s.
-    pub v_d: [f64; 3],
-    /// Measured velocity, m/s.
-    pub v: [f64; 3],
-    /// External force estimate, N.
-    pub f_ext: [f64; 3],
-    /// The conditioned force entering eq. (14), N.
-    pub f: [f64; 3],
-    /// |p - p_d|, m.
-    pub err: f64,
-    /// |u_c|, N.
-    pub uc_norm: f64,
-    /// The commanded Cartesian force F_c of eq. (10) as sent, after the force cap, N.
-    pub f_c: [f64; 3],
-}
-
-/// What a recording holds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum RecordingKind {
-    /// An execution cycle.
-    Cycle,
-    /// A teach session.
-    Teach,
-}
-
-/// The full trajectory of one cycle or teach session at the control rate.
-#[derive(Debug, Clone, PartialEq)]
-pub struct Recording {
-    /// Cycle or teach.
-    pub kind: RecordingKind,
-    /// Its number.
-    pub cycle: u64,
-    /// Every period.
-    pub samples: Vec<Sample>,
-    /// Finished on its own (false: stopped, faulted or the buffer was full).
-    pub complete: bool,
-    /// Samples that did not fit in the buffer.
-    pub dropped: u64,
-}
 
 /// What one period produced.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -391,7 +232,7 @@ impl BridgeCore {
             recording: None,
             spare: Some(Vec::with_capacity(config.recording_capacity)),
             finished: None,
-            events: [None; 8],
+            events: [const { None }; 8],
             fault: None,
             last_p: Vec3::zeros(),
             pending_start: false,
@@ -408,8 +249,8 @@ impl BridgeCore {
     }
 
     /// The latched fault, if any.
-    pub fn fault(&self) -> Option<Fault> {
-        self.fault
+    pub fn fault(&self) -> Option<&Fault> {
+        self.fault.as_ref()
     }
 
     /// The parameters in force.
@@ -463,6 +304,8 @@ impl BridgeCore {
 
     fn begin_recording(&mut self, kind: RecordingKind) {
         self.recording = self.spare.take().map(|samples| Recording {
+            // The recordings thread names the bridge; an empty String does not allocate.
+            bridge: String::new(),
             kind,
             cycle: self.cycle,
             samples,
@@ -805,7 +648,8 @@ impl BridgeCore {
                 self.end_recording(false);
             }
             self.mode = Mode::Fault;
-            self.fault = Some(fault);
+            // Borrowed texts only: the clone does not allocate.
+            self.fault = Some(fault.clone());
             let k = stiffness_in_force.min(self.config.idle_stiffness);
             self.hold = Some((trusted, k));
             f_c = -s.v * self.config.brake_damping;

@@ -1,6 +1,6 @@
 //! Loop health: allocation-free latency histograms and counters, summarized once a second.
 
-use serde::Serialize;
+pub use contract::{HealthReport, Percentiles};
 
 /// Bucket upper bounds in microseconds: 1 us steps to 20 us, then about 12 % steps to 1 s.
 const BUCKETS: usize = 128;
@@ -31,23 +31,6 @@ impl Default for Histogram {
             sum_us: 0.0,
         }
     }
-}
-
-/// Percentiles of a histogram, microseconds.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct Percentiles {
-    /// Samples.
-    pub count: u64,
-    /// Median, us (bucket upper bound).
-    pub p50_us: f64,
-    /// 99th percentile, us.
-    pub p99_us: f64,
-    /// 99.9th percentile, us.
-    pub p999_us: f64,
-    /// Largest value, us (exact).
-    pub max_us: f64,
-    /// Mean, us.
-    pub mean_us: f64,
 }
 
 impl Histogram {
@@ -103,37 +86,6 @@ impl Histogram {
     pub fn reset(&mut self) {
         *self = Self::default();
     }
-}
-
-/// The loop's health over the last reporting interval, published on `health`.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
-pub struct HealthReport {
-    /// Period counter at the end of the interval.
-    pub seq: u64,
-    /// Time since start, s.
-    pub t: f64,
-    /// Wake-up latency (actual minus deadline), sim backend.
-    pub wakeup: Percentiles,
-    /// Compute time of one period (measurement to command).
-    pub compute: Percentiles,
-    /// Periods whose deadline passed before the command was sent.
-    pub missed_deadlines: u64,
-    /// State samples dropped because the publishing side was behind (total).
-    pub queue_drops: u64,
-    /// Consecutive missing measurements right now (FRI).
-    pub missed_measurements: u32,
-    /// FRI quality (0 unacceptable .. 3 perfect), or 3 for the simulator.
-    pub fri_quality: u8,
-    /// FRI state: 0 off, 1 monitor, 2 command; 2 for the simulator.
-    pub fri_state: u8,
-    /// Periods in which F_c was scaled down to `limits.max_command_force` (total).
-    pub force_limited: u64,
-    /// Periods in which the joint torques were scaled down to `limits.joint_torque` (total).
-    pub torque_limited: u64,
-    /// Commands dropped because they waited past their deadline (total).
-    pub commands_expired: u64,
-    /// Datagrams that did not count as a measurement: foreign, stale or malformed (FRI, total).
-    pub rejected_datagrams: u64,
 }
 
 #[cfg(test)]

@@ -7,8 +7,7 @@
 //! FRI link's quality and missed measurements. Any violation is a fault: the bridge performs a
 //! controlled stop and waits for an explicit reset.
 
-use std::fmt;
-
+pub use contract::Fault;
 use control::Vec3;
 use serde::{Deserialize, Serialize};
 
@@ -179,144 +178,6 @@ impl Limits {
     }
 }
 
-/// Why the supervisor stopped the robot. Every variant names what and how much.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-#[serde(tag = "kind", rename_all = "snake_case")]
-pub enum Fault {
-    /// A value was NaN or infinite.
-    NonFinite {
-        /// Which signal.
-        signal: &'static str,
-    },
-    /// A position left the workspace box.
-    Workspace {
-        /// Which position ("measured" or "desired").
-        signal: &'static str,
-        /// Axis 0, 1, 2.
-        axis: usize,
-        /// Its value, m.
-        value: f64,
-    },
-    /// The reference moved too fast.
-    ReferenceSpeed {
-        /// Speed, m/s.
-        speed: f64,
-    },
-    /// The end-effector moved too fast.
-    Speed {
-        /// Speed, m/s.
-        speed: f64,
-    },
-    /// The external force was too large.
-    ExternalForce {
-        /// Force, N.
-        force: f64,
-    },
-    /// The commanded force F_c exceeded the budget.
-    CommandForce {
-        /// Force, N.
-        force: f64,
-    },
-    /// The added stiffness rose too fast.
-    StiffnessJump {
-        /// Before, N/m.
-        from: f64,
-        /// After, N/m.
-        to: f64,
-    },
-    /// The reference jumped.
-    ReferenceJump {
-        /// Distance, m.
-        distance: f64,
-    },
-    /// A joint is near or beyond its position limit.
-    JointPosition {
-        /// Joint index 0..7.
-        joint: usize,
-        /// Value, rad.
-        value: f64,
-    },
-    /// A joint moved too fast.
-    JointVelocity {
-        /// Joint index.
-        joint: usize,
-        /// Value, rad/s.
-        value: f64,
-    },
-    /// A joint torque exceeded its limit.
-    JointTorque {
-        /// Joint index.
-        joint: usize,
-        /// Value, Nm.
-        value: f64,
-    },
-    /// Too many measurements missing in a row.
-    MissedMeasurements {
-        /// How many.
-        count: u32,
-    },
-    /// The robot link reported a fault (FRI fell back to monitor mode while running, a
-    /// drive error, quality unacceptable).
-    Link {
-        /// What the link said.
-        reason: &'static str,
-    },
-    /// The operator stopped the robot with the stop command while faults were latched.
-    Commanded,
-}
-
-impl fmt::Display for Fault {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self {
-            Fault::NonFinite { signal } => write!(f, "{signal} is not finite"),
-            Fault::Workspace {
-                signal,
-                axis,
-                value,
-            } => write!(
-                f,
-                "{signal} position {} = {value:.3} m is outside the workspace",
-                ["x", "y", "z"][*axis]
-            ),
-            Fault::ReferenceSpeed { speed } => {
-                write!(f, "reference speed {speed:.3} m/s above the limit")
-            }
-            Fault::Speed { speed } => {
-                write!(f, "end-effector speed {speed:.3} m/s above the limit")
-            }
-            Fault::ExternalForce { force } => {
-                write!(f, "external force {force:.1} N above the limit")
-            }
-            Fault::CommandForce { force } => {
-                write!(f, "commanded force {force:.1} N above the budget")
-            }
-            Fault::StiffnessJump { from, to } => write!(
-                f,
-                "stiffness rose from {from:.1} to {to:.1} N/m in one period"
-            ),
-            Fault::ReferenceJump { distance } => {
-                write!(f, "reference jumped {:.1} mm in one period", distance * 1e3)
-            }
-            Fault::JointPosition { joint, value } => {
-                write!(f, "joint {} at {value:.3} rad is at its limit", joint + 1)
-            }
-            Fault::JointVelocity { joint, value } => {
-                write!(f, "joint {} at {value:.3} rad/s above its limit", joint + 1)
-            }
-            Fault::JointTorque { joint, value } => write!(
-                f,
-                "joint {} torque {value:.1} Nm above its limit",
-                joint + 1
-            ),
-            Fault::MissedMeasurements { count } => {
-                write!(f, "{count} measurements missing in a row")
-            }
-            Fault::Link { reason } => write!(f, "robot link: {reason}"),
-            Fault::Commanded => write!(f, "stopped by command"),
-        }
-    }
-}
-
 /// What the supervisor looks at in one period.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Observation {
@@ -403,16 +264,20 @@ impl Supervisor {
             ("commanded force", &o.f_c),
         ] {
             if !finite(v) {
-                return Some(Fault::NonFinite { signal });
+                return Some(Fault::NonFinite {
+                    signal: signal.into(),
+                });
             }
         }
         if !o.k.is_finite() {
             return Some(Fault::NonFinite {
-                signal: "stiffness",
+                signal: "stiffness".into(),
             });
         }
         if let Some(reason) = o.link_fault {
-            return Some(Fault::Link { reason });
+            return Some(Fault::Link {
+                reason: reason.into(),
+            });
         }
         if o.missed > l.max_missed_measurements {
             return Some(Fault::MissedMeasurements { count: o.missed });
@@ -421,7 +286,7 @@ impl Supervisor {
             for axis in 0..3 {
                 if p[axis] < l.workspace_min[axis] || p[axis] > l.workspace_max[axis] {
                     return Some(Fault::Workspace {
-                        signal,
+                        signal: signal.into(),
                         axis,
                         value: p[axis],
                     });
@@ -432,7 +297,7 @@ impl Supervisor {
             for i in 0..JOINTS {
                 if !(j.q[i].is_finite() && j.qd[i].is_finite() && j.tau[i].is_finite()) {
                     return Some(Fault::NonFinite {
-                        signal: "joint state",
+                        signal: "joint state".into(),
                     });
                 }
                 if j.q[i].abs() > l.joint_position[i] - l.joint_position_margin {

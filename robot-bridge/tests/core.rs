@@ -260,7 +260,7 @@ fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fa
     let out = rig.run_until(2.0, |o| o.mode == Mode::Fault);
     assert_eq!(out.mode, Mode::Fault, "no fault raised");
     assert!(out.release, "a fault releases the FRI command (mirror)");
-    (rig.core.fault().unwrap(), rig)
+    (rig.core.fault().unwrap().clone(), rig)
 }
 
 #[test]

@@ -24,7 +24,7 @@ fn post_models(c: &mut Criterion) {
     let state = rt.block_on(async {
         let mut config = ServerConfig::default();
         config.storage.data_dir = dir.path().to_path_buf();
-        config.zenoh.mode = "peer".into();
+        config.zenoh.mode = server::config::ZenohMode::Peer;
         config.zenoh.listen = vec![];
         let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
         let (tx, _rx) = tokio::sync::mpsc::unbounded_channel();

@@ -25,8 +25,13 @@ use crate::config::ServerConfig;
 use crate::dashboard;
 use crate::db::{Db, DemonstrationInfo, ModelInfo, NewModel, RunInfo, RunSummary};
 use crate::error::{ApiError, ApiResult, Problem};
+use crate::record::RecordingExt;
 use crate::record::{self, Recording};
-use crate::robots::{CommandError, Ingest, RobotSummary, Robots, valid_id};
+use crate::robots::{CommandError, Ingest, RobotSummary, Robots, mode_of};
+use contract::{
+    Command, CycleAction, CycleRequest, Mode, RecordingKind, RobotId, TeachAction, TeachRequest,
+    Topic, VirtualForceRequest,
+};
 
 /// Everything a handler needs.
 #[derive(Clone)]
@@ -491,7 +496,10 @@ async fn demonstration_from_run(
         let demo = rec.demonstration().map_err(|e| {
             ApiError::invalid(format!("run {} has no usable trajectory: {e}", run.id)).at("run_id")
         })?;
-        let source = if run.kind == "teach" { "teach" } else { "run" };
+        let source = match run.kind {
+            RecordingKind::Teach => "teach",
+            RecordingKind::Cycle => "run",
+        };
         Ok(s.db.insert_demonstration(&name, source, Some(run.id), &demo)?)
     })
     .await?;
@@ -730,7 +738,7 @@ fn load_run(state: &AppState, id: i64) -> ApiResult<(RunInfo, Recording)> {
     let rec = Recording {
         bridge: run.bridge.clone(),
         cycle: run.cycle,
-        kind: run.kind.clone(),
+        kind: run.kind,
         complete: run.summary.complete,
         dropped: run.summary.dropped,
         samples,
@@ -883,19 +891,17 @@ pub fn retrain_run(state: &AppState, id: i64, req: &TrainRequest) -> ApiResult<M
 
 // ---------------------------------------------------------------- robots
 
-fn robot_id(id: &str) -> ApiResult<String> {
-    if valid_id(id) {
-        Ok(id.to_string())
-    } else {
-        Err(ApiError::new(
+fn robot_id(id: &str) -> ApiResult<RobotId> {
+    RobotId::new(id).map_err(|_| {
+        ApiError::new(
             StatusCode::NOT_FOUND,
             format!("`{id}` is not a robot id (1-64 of A-Z a-z 0-9 _ -)"),
         )
-        .at("id"))
-    }
+        .at("id")
+    })
 }
 
-fn live_robot(state: &AppState, id: &str) -> ApiResult<String> {
+fn live_robot(state: &AppState, id: &str) -> ApiResult<RobotId> {
     let id = robot_id(id)?;
     if !state.robots.alive(&id) {
         return Err(ApiError::new(
@@ -924,11 +930,11 @@ pub struct RobotDetail {
     /// What the list shows.
     #[serde(flatten)]
     pub summary: RobotSummary,
-    /// The latest `state` sample (docs/topics.md).
-    #[schema(value_type = Object)]
+    /// The latest `state` sample (docs/topics.md), as the bridge sent it.
+    #[schema(value_type = Option<contract::Sample>)]
     pub state: Option<serde_json::Value>,
-    /// The latest `health` report.
-    #[schema(value_type = Object)]
+    /// The latest `health` report, as the bridge sent it.
+    #[schema(value_type = Option<contract::HealthReport>)]
     pub health: Option<serde_json::Value>,
     /// The model the server last loaded onto it.
     pub model_id: Option<i64>,
@@ -953,7 +959,7 @@ async fn get_robot(
         .robots
         .list()
         .into_iter()
-        .find(|r| r.id == id)
+        .find(|r| r.id == id.as_str())
         .ok_or_else(|| {
             ApiError::new(
                 StatusCode::NOT_FOUND,
@@ -965,7 +971,7 @@ async fn get_robot(
     let parse = |s: Option<Arc<str>>| s.and_then(|s| serde_json::from_str(&s).ok());
     let s = state.clone();
     let rid = id.clone();
-    let model_id = blocking(move || Ok(s.db.robot_model(&rid)?)).await?;
+    let model_id = blocking(move || Ok(s.db.robot_model(rid.as_str())?)).await?;
     Ok(Json(RobotDetail {
         summary,
         state: parse(st),
@@ -984,7 +990,7 @@ async fn get_gains(State(state): State<AppState>, Path(id): Path<String>) -> Api
     let id = live_robot(&state, &id)?;
     let text = state
         .robots
-        .query(&id, "cmd/gains", None)
+        .query(&id, Topic::Command(Command::Gains), None)
         .await
         .map_err(command_error)?;
     Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
@@ -1013,7 +1019,7 @@ async fn put_gains(
     let body = serde_json::to_string(&params).map_err(|e| ApiError::internal(e.to_string()))?;
     let text = state
         .robots
-        .query(&id, "cmd/gains", Some(body))
+        .query(&id, Topic::Command(Command::Gains), Some(body))
         .await
         .map_err(command_error)?;
     Ok(([(header::CONTENT_TYPE, "application/json")], text).into_response())
@@ -1039,13 +1045,12 @@ pub struct Accepted {
     pub model_id: Option<i64>,
 }
 
-fn robot_mode(state: &AppState, id: &str) -> Option<String> {
+fn robot_mode(state: &AppState, id: &RobotId) -> Option<Mode> {
     state
         .robots
         .latest(id)
         .and_then(|(s, _)| s)
-        .and_then(|s| serde_json::from_str::<serde_json::Value>(&s).ok())
-        .and_then(|v| v["mode"].as_str().map(str::to_string))
+        .and_then(|s| mode_of(&s))
 }
 
 /// Loads `model_id` onto the robot and starts a cycle: a move to the DMP's start if needed,
@@ -1074,7 +1079,7 @@ async fn start_cycle(
     let id = live_robot(&state, &id)?;
     // Refuse before touching the robot's model: the bridge swaps models only between cycles.
     if let Some(mode) = robot_mode(&state, &id)
-        && mode != "idle"
+        && mode != Mode::Idle
     {
         return Err(ApiError::conflict(format!(
             "robot `{id}` is in mode {mode}: a cycle starts only from idle"
@@ -1084,7 +1089,7 @@ async fn start_cycle(
     Ok((
         StatusCode::ACCEPTED,
         Json(Accepted {
-            robot: id,
+            robot: id.to_string(),
             status: "cycle started".into(),
             model_id: Some(model_id),
         }),
@@ -1095,41 +1100,42 @@ async fn start_cycle(
 /// Loads a model and starts a cycle.
 pub async fn start_with_model(
     state: &AppState,
-    id: &str,
+    id: &RobotId,
     model_id: i64,
     json: String,
 ) -> ApiResult<()> {
     state
         .robots
-        .query(id, "cmd/model", Some(json))
+        .query(id, Topic::Command(Command::Model), Some(json))
         .await
         .map_err(command_error)?;
     let s = state.clone();
-    let rid = id.to_string();
-    blocking(move || Ok(s.db.set_robot_model(&rid, model_id)?)).await?;
+    let rid = id.clone();
+    blocking(move || Ok(s.db.set_robot_model(rid.as_str(), model_id)?)).await?;
+    cycle_command(state, id, CycleAction::Start).await
+}
+
+async fn cycle_command(state: &AppState, id: &RobotId, action: CycleAction) -> ApiResult<()> {
+    let body = serde_json::to_string(&CycleRequest { action })
+        .map_err(|e| ApiError::internal(e.to_string()))?;
     state
         .robots
-        .query(id, "cmd/cycle", Some("{\"action\":\"start\"}".into()))
+        .query(id, Topic::Command(Command::Cycle), Some(body))
         .await
         .map_err(command_error)?;
     Ok(())
 }
 
-async fn simple_command(
+async fn cycle_action(
     state: &AppState,
     id: &str,
-    key: &str,
-    action: &str,
+    action: CycleAction,
     status: &str,
 ) -> ApiResult<Json<Accepted>> {
     let id = live_robot(state, id)?;
-    state
-        .robots
-        .query(&id, key, Some(format!("{{\"action\":\"{action}\"}}")))
-        .await
-        .map_err(command_error)?;
+    cycle_command(state, &id, action).await?;
     Ok(Json(Accepted {
-        robot: id,
+        robot: id.to_string(),
         status: status.into(),
         model_id: None,
     }))
@@ -1145,7 +1151,7 @@ async fn stop_robot(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<Accepted>> {
-    simple_command(&state, &id, "cmd/cycle", "stop", "stopped").await
+    cycle_action(&state, &id, CycleAction::Stop, "stopped").await
 }
 
 /// Resets a fault; the robot then holds its pose, idle.
@@ -1158,13 +1164,14 @@ async fn reset_robot(
     State(state): State<AppState>,
     Path(id): Path<String>,
 ) -> ApiResult<Json<Accepted>> {
-    simple_command(&state, &id, "cmd/cycle", "reset", "fault reset").await
+    cycle_action(&state, &id, CycleAction::Reset, "fault reset").await
 }
 
 /// `POST /api/robots/{id}/teach`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct TeachAction {
+#[schema(as = TeachAction)]
+pub struct TeachBody {
     /// `start` or `stop`.
     pub action: String,
 }
@@ -1173,7 +1180,7 @@ pub struct TeachAction {
 /// run of kind `teach`.
 #[utoipa::path(post, path = "/api/robots/{id}/teach", tag = "robots",
     params(("id" = String, Path, description = "robot id")),
-    request_body = TeachAction,
+    request_body = TeachBody,
     responses((status = 200, body = Accepted), (status = "4XX", body = Problem, content_type = "application/problem+json"),
         (status = 504, body = Problem, content_type = "application/problem+json")),
     security(("bearer" = [])))]
@@ -1183,17 +1190,29 @@ async fn teach(
     headers: HeaderMap,
     b: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Accepted>> {
-    let req: TeachAction = json_body(&headers, b, state.config.http.body_limit)?;
-    let status = match req.action.as_str() {
-        "start" => "teaching",
-        "stop" => "teach stopped",
+    let req: TeachBody = json_body(&headers, b, state.config.http.body_limit)?;
+    let (action, status) = match req.action.as_str() {
+        "start" => (TeachAction::Start, "teaching"),
+        "stop" => (TeachAction::Stop, "teach stopped"),
         other => {
             return Err(
                 ApiError::invalid(format!("action `{other}`: expected start or stop")).at("action"),
             );
         }
     };
-    simple_command(&state, &id, "cmd/teach", &req.action, status).await
+    let id = live_robot(&state, &id)?;
+    let body = serde_json::to_string(&TeachRequest { action })
+        .map_err(|e| ApiError::internal(e.to_string()))?;
+    state
+        .robots
+        .query(&id, Topic::Command(Command::Teach), Some(body))
+        .await
+        .map_err(command_error)?;
+    Ok(Json(Accepted {
+        robot: id.to_string(),
+        status: status.into(),
+        model_id: None,
+    }))
 }
 
 /// `POST /api/robots/{id}/virtual-force`.
@@ -1219,26 +1238,30 @@ async fn virtual_force(
     b: Result<Bytes, BytesRejection>,
 ) -> ApiResult<Json<Accepted>> {
     let req: VirtualForce = json_body(&headers, b, state.config.http.body_limit)?;
-    if let Some(i) = (0..3).find(|&i| !(req.force[i].is_finite() && req.force[i].abs() <= 200.0)) {
+    let request = VirtualForceRequest { force: req.force };
+    if let Some((i, c)) = request.invalid_component() {
         return Err(ApiError::invalid(format!(
-            "force[{i}] = {}: each component finite and within 200 N",
-            req.force[i]
+            "force[{i}] = {c}: each component finite and within {} N",
+            contract::command::VIRTUAL_FORCE_MAX
         ))
         .at(format!("force[{i}]")));
     }
     let id = live_robot(&state, &id)?;
-    let body = serde_json::json!({"force": req.force}).to_string();
+    let body = serde_json::to_string(&request).map_err(|e| ApiError::internal(e.to_string()))?;
     state
         .robots
-        .query(&id, "cmd/virtual_force", Some(body))
+        .query(&id, Topic::Command(Command::VirtualForce), Some(body))
         .await
         .map_err(|e| match e {
             CommandError::Refused(m) => ApiError::invalid(format!("the robot refused: {m}")),
             other => command_error(other),
         })?;
     Ok(Json(Accepted {
-        robot: id,
-        status: "force applied for 200 ms".into(),
+        robot: id.to_string(),
+        status: format!(
+            "force applied for {} ms",
+            contract::command::VIRTUAL_FORCE_HOLD_MS
+        ),
         model_id: None,
     }))
 }
@@ -1275,7 +1298,7 @@ async fn stream(
     Ok(ws.on_upgrade(move |socket| stream_to(socket, state, id, hz)))
 }
 
-async fn stream_to(mut socket: WebSocket, state: AppState, robot: String, hz: u32) {
+async fn stream_to(mut socket: WebSocket, state: AppState, robot: RobotId, hz: u32) {
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(hz)));
     tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut events = state.robots.subscribe_events();
@@ -1314,169 +1337,6 @@ async fn stream_to(mut socket: WebSocket, state: AppState, robot: String, hz: u3
     }
 }
 
-// ---------------------------------------------------------------- ingest
-
-/// Stores the runs the robots announce, and catches up with what a robot kept while the
-/// server was away. Runs until the channel closes.
-pub async fn run_ingest(state: AppState, mut rx: mpsc::UnboundedReceiver<Ingest>) {
-    while let Some(job) = rx.recv().await {
-        match job {
-            Ingest::Recording { robot, cycle } => {
-                if let Err(e) = ingest_cycle(&state, &robot, None, cycle).await {
-                    eprintln!("phri-server: run {robot}/{cycle}: {e}");
-                }
-            }
-            Ingest::CatchUp { robot } => {
-                // A robot that just appeared may still be opening its queryables: ask a few
-                // times.
-                let mut index = None;
-                for attempt in 0..3 {
-                    if attempt > 0 {
-                        tokio::time::sleep(Duration::from_secs(1)).await;
-                    }
-                    index = state
-                        .robots
-                        .query(&robot, "cycles/index", None)
-                        .await
-                        .ok()
-                        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok());
-                    if index.is_some() {
-                        break;
-                    }
-                }
-                let Some(index) = index else {
-                    eprintln!("phri-server: robot {robot} did not say which cycles it kept");
-                    continue;
-                };
-                let bridge = index["bridge"].as_str().unwrap_or_default().to_string();
-                for c in index["cycles"].as_array().into_iter().flatten() {
-                    if let Some(cycle) = c["cycle"].as_u64()
-                        && let Err(e) = ingest_cycle(&state, &robot, Some(&bridge), cycle).await
-                    {
-                        eprintln!("phri-server: run {robot}/{cycle}: {e}");
-                    }
-                }
-            }
-        }
-    }
-}
-
-async fn ingest_cycle(
-    state: &AppState,
-    robot: &str,
-    bridge: Option<&str>,
-    cycle: u64,
-) -> Result<(), String> {
-    if let Some(b) = bridge {
-        let (s, r, b2) = (state.clone(), robot.to_string(), b.to_string());
-        if tokio::task::spawn_blocking(move || s.db.has_run(&r, &b2, cycle))
-            .await
-            .map_err(|e| e.to_string())?
-            .map_err(|e| e.to_string())?
-        {
-            return Ok(());
-        }
-    }
-    let text = state
-        .robots
-        .query_with(
-            robot,
-            &format!("cycles/{cycle}"),
-            None,
-            Duration::from_secs(10),
-        )
-        .await
-        .map_err(|e| format!("{e:?}"))?;
-    let rec: Recording = serde_json::from_str(&text).map_err(|e| format!("recording: {e}"))?;
-    let (s, r) = (state.clone(), robot.to_string());
-    let stored = tokio::task::spawn_blocking(move || store_run(&s, &r, &rec))
-        .await
-        .map_err(|e| e.to_string())??;
-    let Some((run, intervened)) = stored else {
-        return Ok(());
-    };
-    state.robots.announce(
-        robot,
-        serde_json::json!({"event": "run_stored", "run_id": run.id, "cycle": run.cycle, "kind": run.kind}).to_string(),
-    );
-    if intervened && run.kind == "cycle" && state.auto_retrain.load(Ordering::Relaxed) {
-        let s = state.clone();
-        let id = run.id;
-        match tokio::task::spawn_blocking(move || retrain_run(&s, id, &TrainRequest::default()))
-            .await
-        {
-            Ok(Ok(model)) => {
-                state.robots.announce(
-                    robot,
-                    serde_json::json!({"event": "model_retrained", "run_id": run.id, "model_id": model.id, "version": model.version}).to_string(),
-                );
-                let s = state.clone();
-                let json = tokio::task::spawn_blocking(move || s.db.model(model.id))
-                    .await
-                    .ok()
-                    .and_then(Result::ok)
-                    .flatten()
-                    .map(|(_, j)| j);
-                // Loaded for the next cycle; the bridge swaps it in only between cycles.
-                if let Some(json) = json
-                    && state
-                        .robots
-                        .query(robot, "cmd/model", Some(json))
-                        .await
-                        .is_ok()
-                {
-                    let (s, r) = (state.clone(), robot.to_string());
-                    let _ = tokio::task::spawn_blocking(move || s.db.set_robot_model(&r, model.id))
-                        .await;
-                }
-            }
-            Ok(Err(e)) => eprintln!("phri-server: auto-retrain from run {}: {e}", run.id),
-            Err(e) => eprintln!("phri-server: auto-retrain from run {}: {e}", run.id),
-        }
-    }
-    Ok(())
-}
-
-/// Writes the MCAP file, then the row. `None` if the run was stored before.
-fn store_run(
-    state: &AppState,
-    robot: &str,
-    rec: &Recording,
-) -> Result<Option<(RunInfo, bool)>, String> {
-    if state
-        .db
-        .has_run(robot, &rec.bridge, rec.cycle)
-        .map_err(|e| e.to_string())?
-    {
-        return Ok(None);
-    }
-    let summary: RunSummary = rec.summary();
-    let model_id = if rec.kind == "cycle" {
-        state.db.robot_model(robot).map_err(|e| e.to_string())?
-    } else {
-        None
-    };
-    let model = model_id
-        .and_then(|id| state.db.model(id).ok().flatten())
-        .and_then(|(_, json)| DmpModel::from_json(&json).ok());
-    let file = record::file_name(robot, &rec.bridge, rec.cycle);
-    record::write_mcap(&state.runs_dir.join(&file), rec, model.as_ref())
-        .map_err(|e| format!("mcap: {e}"))?;
-    let run = state
-        .db
-        .insert_run(&crate::db::NewRun {
-            robot,
-            bridge: &rec.bridge,
-            cycle: rec.cycle,
-            kind: &rec.kind,
-            model_id,
-            summary: &summary,
-            mcap: &file,
-        })
-        .map_err(|e| e.to_string())?;
-    Ok(run.map(|r| (r, summary.intervened)))
-}
-
 // ---------------------------------------------------------------- OpenAPI
 
 struct Security;
@@ -1502,7 +1362,8 @@ impl utoipa::Modify for Security {
         reset_robot, teach, virtual_force, stream),
     components(schemas(Problem, Health, Settings, DemonstrationInfo, DemonstrationFull, DemonstrationUpload, FromRun,
         ModelInfo, ModelFull, CreateModel, TrainRequest, RunInfo, RunSummary, RobotSummary, RobotDetail,
-        StartCycle, Accepted, TeachAction, VirtualForce)),
+        StartCycle, Accepted, TeachBody, VirtualForce, contract::Sample, contract::Mode, contract::HealthReport,
+        contract::Percentiles, contract::RecordingKind)),
     modifiers(&Security),
     tags((name = "server"), (name = "demonstrations"), (name = "models"), (name = "runs"), (name = "robots"))
 )]

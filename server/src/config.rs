@@ -4,17 +4,20 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 
+pub use contract::{ZenohMode, ZenohSection};
 use serde::Deserialize;
 
 /// The whole file.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ServerConfig {
     /// HTTP side.
     pub http: HttpSection,
     /// Where the data lives.
     pub storage: StorageSection,
-    /// The Zenoh session.
+    /// The Zenoh session: by default a router on `tcp/127.0.0.1:7447`
+    /// ([`ZenohSection::server_default`]), so one machine needs no zenohd.
+    #[serde(deserialize_with = "contract::zenoh_config::server_section")]
     pub zenoh: ZenohSection,
     /// The robots' side.
     pub robots: RobotsSection,
@@ -54,24 +57,6 @@ pub struct StorageSection {
     pub data_dir: PathBuf,
 }
 
-/// `[zenoh]`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct ZenohSection {
-    /// "router" (default: this machine needs no zenohd), "peer" or "client".
-    pub mode: String,
-    /// Endpoints to listen on. Default `tcp/127.0.0.1:7447`; `tcp/0.0.0.0:7447` lets other
-    /// machines subscribe.
-    pub listen: Vec<String>,
-    /// Endpoints to connect to (an external zenohd). Default none.
-    pub connect: Vec<String>,
-    /// Multicast scouting. Default false.
-    pub multicast_scouting: bool,
-    /// A full Zenoh configuration file (JSON5) used instead of the keys above (TLS,
-    /// user/password, access control). Default none.
-    pub config_file: Option<PathBuf>,
-}
-
 /// `[robots]`.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -95,6 +80,18 @@ pub struct WorkspaceSection {
     pub max: [f64; 3],
 }
 
+impl Default for ServerConfig {
+    fn default() -> Self {
+        Self {
+            http: HttpSection::default(),
+            storage: StorageSection::default(),
+            zenoh: ZenohSection::server_default(),
+            robots: RobotsSection::default(),
+            workspace: WorkspaceSection::default(),
+        }
+    }
+}
+
 impl Default for HttpSection {
     fn default() -> Self {
         Self {
@@ -112,18 +109,6 @@ impl Default for StorageSection {
     fn default() -> Self {
         Self {
             data_dir: PathBuf::from("data"),
-        }
-    }
-}
-
-impl Default for ZenohSection {
-    fn default() -> Self {
-        Self {
-            mode: "router".into(),
-            listen: vec!["tcp/127.0.0.1:7447".into()],
-            connect: Vec::new(),
-            multicast_scouting: false,
-            config_file: None,
         }
     }
 }
@@ -178,12 +163,6 @@ impl ServerConfig {
         {
             return Err("http.token must be at least 16 characters".into());
         }
-        if !["router", "peer", "client"].contains(&self.zenoh.mode.as_str()) {
-            return Err(format!(
-                "zenoh.mode = {:?}: expected router, peer or client",
-                self.zenoh.mode
-            ));
-        }
         if !(1500..=60_000).contains(&self.robots.timeout_ms) {
             return Err(format!(
                 "robots.timeout_ms = {} is outside [1500, 60000] (a bridge answers every command within 1.2 s: applied, refused or expired)",
@@ -202,27 +181,7 @@ impl ServerConfig {
     }
 
     /// The Zenoh configuration this file describes.
-    pub fn zenoh_config(&self) -> Result<zenoh::Config, String> {
-        let z = &self.zenoh;
-        if let Some(path) = &z.config_file {
-            return zenoh::Config::from_file(path)
-                .map_err(|e| format!("zenoh.config_file {}: {e}", path.display()));
-        }
-        let mut c = zenoh::Config::default();
-        let list = |v: &[String]| serde_json::to_string(v).unwrap_or_else(|_| "[]".into());
-        for (key, value) in [
-            ("mode", format!("\"{}\"", z.mode)),
-            ("listen/endpoints", list(&z.listen)),
-            ("connect/endpoints", list(&z.connect)),
-            (
-                "scouting/multicast/enabled",
-                z.multicast_scouting.to_string(),
-            ),
-            ("scouting/gossip/enabled", "false".into()),
-        ] {
-            c.insert_json5(key, &value)
-                .map_err(|e| format!("zenoh {key}: {e}"))?;
-        }
-        Ok(c)
+    pub fn zenoh_config(&self) -> Result<zenoh::Config, contract::ZenohConfigError> {
+        self.zenoh.config()
     }
 }

@@ -2,6 +2,7 @@
 //! file in the data directory, WAL journal, full synchronous commits, foreign keys on,
 //! migrations by `PRAGMA user_version`. Every write is one transaction.
 
+use contract::RecordingKind;
 use std::path::Path;
 use std::sync::Mutex;
 
@@ -140,7 +141,7 @@ pub struct RunInfo {
     /// The bridge's cycle number.
     pub cycle: u64,
     /// `cycle` or `teach`.
-    pub kind: String,
+    pub kind: RecordingKind,
     /// The model it executed, when the server loaded it.
     pub model_id: Option<i64>,
     /// When it was stored (UTC, RFC 3339).
@@ -173,7 +174,7 @@ pub struct NewRun<'a> {
     /// Its cycle number.
     pub cycle: u64,
     /// `cycle` or `teach`.
-    pub kind: &'a str,
+    pub kind: RecordingKind,
     /// The model executed.
     pub model_id: Option<i64>,
     /// Its figures.
@@ -491,7 +492,7 @@ impl Db {
                 run.robot,
                 run.bridge,
                 run.cycle as i64,
-                run.kind,
+                run.kind.as_str(),
                 run.model_id,
                 created_at,
                 serde_json::to_string(run.summary).unwrap_or_default(),
@@ -506,7 +507,7 @@ impl Db {
             robot: run.robot.to_string(),
             bridge: run.bridge.to_string(),
             cycle: run.cycle,
-            kind: run.kind.to_string(),
+            kind: run.kind,
             model_id: run.model_id,
             created_at,
             summary: run.summary.clone(),
@@ -521,7 +522,17 @@ impl Db {
                 robot: r.get(1)?,
                 bridge: r.get(2)?,
                 cycle: r.get::<_, i64>(3)? as u64,
-                kind: r.get(4)?,
+                kind: {
+                    let kind: String = r.get(4)?;
+                    // The table's CHECK admits only the two kinds.
+                    kind.parse().map_err(|e: String| {
+                        rusqlite::Error::FromSqlConversionFailure(
+                            4,
+                            rusqlite::types::Type::Text,
+                            e.into(),
+                        )
+                    })?
+                },
                 model_id: r.get(5)?,
                 created_at: r.get(6)?,
                 summary: serde_json::from_str(&summary).unwrap_or_default(),

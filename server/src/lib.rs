@@ -17,6 +17,7 @@ pub mod config;
 pub mod dashboard;
 pub mod db;
 pub mod error;
+pub mod ingest;
 pub mod record;
 pub mod reference;
 pub mod robots;
@@ -125,7 +126,7 @@ impl Server {
             runs_dir,
             ingest: ingest_tx,
         });
-        tokio::spawn(api::run_ingest(state.clone(), ingest_rx));
+        tokio::spawn(ingest::run_ingest(state.clone(), ingest_rx));
         let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
         let router = app(state.clone());
         let task = tokio::spawn(async move {

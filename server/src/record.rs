@@ -12,104 +12,23 @@ use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use control::{Demonstration, DmpModel};
-use serde::{Deserialize, Serialize};
 
 use crate::db::RunSummary;
 
-/// One period of a bridge's recording (the `state` fields).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
-#[serde(default)]
-pub struct StateSample {
-    /// Period counter.
-    pub seq: u64,
-    /// The bridge's mode.
-    pub mode: Mode,
-    /// Time since the bridge started, s.
-    pub t: f64,
-    /// Wall clock, ns since the Unix epoch (0 if unknown).
-    pub stamp_ns: u64,
-    /// Cycle number.
-    pub cycle: u64,
-    /// Phase.
-    pub x: f64,
-    /// Duration, s.
-    pub tau: f64,
-    /// xi of eq. (6).
-    pub xi: f64,
-    /// Added stiffness, N/m.
-    pub k: f64,
-    /// Tank beta.
-    pub beta: f64,
-    /// Tank energy, J.
-    pub tank: f64,
-    /// Measured position, m.
-    pub p: [f64; 3],
-    /// Desired position, m.
-    pub p_d: [f64; 3],
-    /// Desired velocity, m/s.
-    pub v_d: [f64; 3],
-    /// Measured velocity, m/s.
-    pub v: [f64; 3],
-    /// External force estimate, N.
-    pub f_ext: [f64; 3],
-    /// Conditioned force, N.
-    pub f: [f64; 3],
-    /// |p - p_d|, m.
-    pub err: f64,
-    /// |u_c|, N.
-    pub uc_norm: f64,
-    /// The commanded force F_c as sent, N.
-    pub f_c: [f64; 3],
-}
+/// A bridge's recording and its samples: the contract's types.
+pub use contract::{Recording, RecordingKind, Sample as StateSample};
 
-/// The bridge's modes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
-#[serde(rename_all = "snake_case")]
-pub enum Mode {
-    /// Holding.
-    #[default]
-    Idle,
-    /// Moving to the DMP's start.
-    MovingToStart,
-    /// Executing.
-    Running,
-    /// Kinesthetic teaching.
-    Teach,
-    /// Controlled stop.
-    Fault,
-}
-
-/// A recording as the bridge offers it on `cycles/<n>`.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-pub struct Recording {
-    /// The bridge process.
-    pub bridge: String,
-    /// Cycle number.
-    pub cycle: u64,
-    /// `cycle` or `teach`.
-    pub kind: String,
-    /// Ran to its end.
-    pub complete: bool,
-    /// Samples the bridge could not keep.
-    pub dropped: u64,
-    /// The samples.
-    pub samples: Vec<StateSample>,
-}
-
-impl Recording {
-    /// The samples of the movement itself: `running` for a cycle, `teach` for a teach
-    /// session.
-    pub fn movement(&self) -> impl Iterator<Item = &StateSample> {
-        let mode = if self.kind == "teach" {
-            Mode::Teach
-        } else {
-            Mode::Running
-        };
-        self.samples.iter().filter(move |s| s.mode == mode)
-    }
-
+/// What the server derives from a recording.
+pub trait RecordingExt {
     /// The figures of the run list.
-    pub fn summary(&self) -> RunSummary {
+    fn summary(&self) -> RunSummary;
+    /// The executed path as a demonstration (what retraining learns from): the movement's
+    /// measured positions against time.
+    fn demonstration(&self) -> Result<Demonstration, control::DemoError>;
+}
+
+impl RecordingExt for Recording {
+    fn summary(&self) -> RunSummary {
         let mut s = RunSummary {
             samples: self.samples.len(),
             dropped: self.dropped,
@@ -144,7 +63,7 @@ impl Recording {
         }
         // The conditioned force of eq. (14) is zero inside its dead band: noise and the
         // estimate's bias never pass it, a person pushing does.
-        s.intervened = self.kind == "cycle" && pushed;
+        s.intervened = self.kind == RecordingKind::Cycle && pushed;
         for v in [&mut s.min_k, &mut s.tank_min, &mut s.tank_max] {
             if !v.is_finite() {
                 *v = 0.0;
@@ -153,41 +72,15 @@ impl Recording {
         s
     }
 
-    /// The executed path as a demonstration (what retraining learns from): the movement's
-    /// measured positions against time.
-    pub fn demonstration(&self) -> Result<Demonstration, control::DemoError> {
+    fn demonstration(&self) -> Result<Demonstration, control::DemoError> {
         let (t, p): (Vec<f64>, Vec<[f64; 3]>) = self.movement().map(|s| (s.t, s.p)).unzip();
         Demonstration::new(t, p)
     }
 }
 
-/// The JSON Schema of `/phri/state` messages.
+/// The JSON Schema of `/phri/state` messages, generated from the contract.
 pub fn state_schema() -> serde_json::Value {
-    let number = serde_json::json!({"type": "number"});
-    let vec3 = serde_json::json!({"type": "array", "items": {"type": "number"}, "minItems": 3, "maxItems": 3});
-    let mut props = serde_json::Map::new();
-    for k in ["t", "x", "tau", "xi", "k", "beta", "tank", "err", "uc_norm"] {
-        props.insert(k.into(), number.clone());
-    }
-    for k in ["seq", "stamp_ns", "cycle"] {
-        props.insert(
-            k.into(),
-            serde_json::json!({"type": "integer", "minimum": 0}),
-        );
-    }
-    for k in ["p", "p_d", "v_d", "v", "f_ext", "f", "f_c"] {
-        props.insert(k.into(), vec3.clone());
-    }
-    props.insert(
-        "mode".into(),
-        serde_json::json!({"type": "string", "enum": ["idle", "moving_to_start", "running", "teach", "fault"]}),
-    );
-    serde_json::json!({
-        "title": "phri.State",
-        "description": "One control period of the robot bridge (docs/topics.md): metres, m/s, newtons, base frame.",
-        "type": "object",
-        "properties": props,
-    })
+    contract::schema::inline_schema::<StateSample>("phri.State")
 }
 
 fn time_json(ns: u64) -> serde_json::Value {
@@ -323,7 +216,7 @@ fn write_to(tmp: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Re
     let mut meta = BTreeMap::new();
     meta.insert("bridge".to_string(), rec.bridge.clone());
     meta.insert("cycle".to_string(), rec.cycle.to_string());
-    meta.insert("kind".to_string(), rec.kind.clone());
+    meta.insert("kind".to_string(), rec.kind.to_string());
     w.write_metadata(&mcap::records::Metadata {
         name: "phri.run".into(),
         metadata: meta,
@@ -370,26 +263,20 @@ pub fn file_name(robot: &str, bridge: &str, cycle: u64) -> String {
     format!("{}-{}-{cycle:06}.mcap", safe(robot), safe(bridge))
 }
 
-/// The trace as CSV with the simulator's columns (sim::scenario::TRACE_COLUMNS, `fh` being
-/// the force estimate here) plus `seq` and `mode`; time since the run's first sample.
+/// The trace as CSV: `seq`, `mode` and the simulator's columns
+/// ([`contract::TRACE_COLUMNS`], `fh` being the force estimate here); time since the run's
+/// first sample.
 pub fn trace_csv(samples: &[StateSample]) -> String {
-    let mut out = String::from(
-        "seq,mode,t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x,pd_y,pd_z,vd_x,vd_y,vd_z,v_x,v_y,v_z,f_x,f_y,f_z,fh_x,fh_y,fh_z,uc_norm\n",
-    );
+    let mut out = format!("seq,mode,{}\n", contract::TRACE_COLUMNS.join(","));
     let t0 = samples.first().map_or(0.0, |s| s.t);
     for s in samples {
-        let mode = serde_json::to_value(s.mode)
-            .ok()
-            .and_then(|v| v.as_str().map(str::to_string))
-            .unwrap_or_default();
-        let mut row = vec![s.seq.to_string(), mode, format!("{}", s.t - t0)];
-        for v in [s.x, s.tau, s.xi, s.k, s.beta, s.tank] {
-            row.push(v.to_string());
-        }
-        for a in [s.p, s.p_d, s.v_d, s.v, s.f, s.f_ext] {
-            row.extend(a.iter().map(|v| v.to_string()));
-        }
-        row.push(s.uc_norm.to_string());
+        let mut row = vec![s.seq.to_string(), s.mode.as_str().to_string()];
+        row.extend(
+            contract::TracePoint::from_sample(s, t0)
+                .values()
+                .iter()
+                .map(f64::to_string),
+        );
         out.push_str(&row.join(","));
         out.push('\n');
     }

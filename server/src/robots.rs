@@ -6,7 +6,9 @@ use std::collections::HashMap;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use contract::key::select;
+use contract::{ErrorReply, Event, Key, Mode, RobotId, Topic};
+use serde::{Deserialize, Serialize};
 use tokio::sync::{broadcast, mpsc};
 use utoipa::ToSchema;
 use zenoh::sample::SampleKind;
@@ -17,14 +19,14 @@ pub enum Ingest {
     /// A recording is ready on the bridge.
     Recording {
         /// The robot.
-        robot: String,
+        robot: RobotId,
         /// Its cycle number.
         cycle: u64,
     },
     /// A robot appeared: fetch what it kept that is not stored yet.
     CatchUp {
         /// The robot.
-        robot: String,
+        robot: RobotId,
     },
 }
 
@@ -44,7 +46,8 @@ pub struct RobotSummary {
     pub id: String,
     /// Its liveliness token is present.
     pub alive: bool,
-    /// The bridge's mode in its latest state, if any arrived.
+    /// The bridge's mode in its latest state, if any arrived: idle, moving_to_start,
+    /// running, teach or fault.
     pub mode: Option<String>,
     /// Seconds since the latest state arrived.
     pub state_age_s: Option<f64>,
@@ -57,19 +60,22 @@ pub type Latest = (Option<Arc<str>>, Option<Arc<str>>);
 #[derive(Debug, Clone)]
 pub struct RobotEvent {
     /// The robot.
-    pub robot: String,
+    pub robot: RobotId,
     /// The event's JSON.
     pub json: Arc<str>,
 }
 
 /// Why a command did not go through.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CommandError {
     /// No answer within the timeout.
+    #[error("no answer within {} ms", .0.as_millis())]
     Timeout(Duration),
     /// The bridge answered with an error.
+    #[error("the bridge refused: {0}")]
     Refused(String),
     /// Zenoh itself failed.
+    #[error("zenoh: {0}")]
     Transport(String),
 }
 
@@ -77,23 +83,23 @@ pub enum CommandError {
 pub struct Robots {
     session: zenoh::Session,
     timeout: Duration,
-    entries: Arc<Mutex<HashMap<String, Entry>>>,
+    entries: Arc<Mutex<HashMap<RobotId, Entry>>>,
     events: broadcast::Sender<RobotEvent>,
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
-fn robot_of(key: &str) -> Option<&str> {
-    let rest = key.strip_prefix("phri/")?;
-    rest.split('/').next().filter(|r| !r.is_empty())
+/// The robot a key of `topic` belongs to; `None` for a key outside the contract.
+fn robot_of(key: &str) -> Option<RobotId> {
+    key.parse::<Key>().ok().map(|k| k.robot)
 }
 
-/// Whether `id` is a valid robot id: 1-64 of `[A-Za-z0-9_-]`.
-pub fn valid_id(id: &str) -> bool {
-    !id.is_empty()
-        && id.len() <= 64
-        && id
-            .chars()
-            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+/// The mode of a state sample's JSON, without parsing the rest.
+pub fn mode_of(state: &str) -> Option<Mode> {
+    #[derive(Deserialize)]
+    struct ModeOnly {
+        mode: Mode,
+    }
+    serde_json::from_str::<ModeOnly>(state).ok().map(|m| m.mode)
 }
 
 impl Robots {
@@ -103,11 +109,11 @@ impl Robots {
         timeout: Duration,
         ingest: mpsc::UnboundedSender<Ingest>,
     ) -> Result<Arc<Self>, String> {
-        let entries: Arc<Mutex<HashMap<String, Entry>>> = Arc::default();
+        let entries: Arc<Mutex<HashMap<RobotId, Entry>>> = Arc::default();
         let (events, _) = broadcast::channel(1024);
-        let lock = |e: &Arc<Mutex<HashMap<String, Entry>>>| {
+        let lock = |e: &Arc<Mutex<HashMap<RobotId, Entry>>>| {
             let e = e.clone();
-            move |f: &mut dyn FnMut(&mut HashMap<String, Entry>)| {
+            move |f: &mut dyn FnMut(&mut HashMap<RobotId, Entry>)| {
                 let mut m = e.lock().unwrap_or_else(|p| p.into_inner());
                 f(&mut m);
             }
@@ -119,18 +125,16 @@ impl Robots {
         subscribers.push(
             session
                 .liveliness()
-                .declare_subscriber("phri/*/alive")
+                .declare_subscriber(select::every_robot("alive"))
                 .history(true)
                 .callback(move |sample| {
                     let Some(robot) = robot_of(sample.key_expr().as_str()) else {
                         return;
                     };
                     let alive = sample.kind() == SampleKind::Put;
-                    with(&mut |m| m.entry(robot.to_string()).or_default().alive = alive);
+                    with(&mut |m| m.entry(robot.clone()).or_default().alive = alive);
                     if alive {
-                        let _ = tx.send(Ingest::CatchUp {
-                            robot: robot.to_string(),
-                        });
+                        let _ = tx.send(Ingest::CatchUp { robot });
                     }
                 })
                 .await
@@ -140,7 +144,7 @@ impl Robots {
         let with = lock(&entries);
         subscribers.push(
             session
-                .declare_subscriber("phri/*/state")
+                .declare_subscriber(select::every_robot("state"))
                 .callback(move |sample| {
                     let Some(robot) = robot_of(sample.key_expr().as_str()) else {
                         return;
@@ -150,7 +154,7 @@ impl Robots {
                     };
                     let text: Arc<str> = Arc::from(text.as_ref());
                     with(&mut |m| {
-                        let e = m.entry(robot.to_string()).or_default();
+                        let e = m.entry(robot.clone()).or_default();
                         e.state = Some(text.clone());
                         e.state_at = Some(Instant::now());
                     });
@@ -162,7 +166,7 @@ impl Robots {
         let with = lock(&entries);
         subscribers.push(
             session
-                .declare_subscriber("phri/*/health")
+                .declare_subscriber(select::every_robot("health"))
                 .callback(move |sample| {
                     let Some(robot) = robot_of(sample.key_expr().as_str()) else {
                         return;
@@ -171,9 +175,7 @@ impl Robots {
                         return;
                     };
                     let text: Arc<str> = Arc::from(text.as_ref());
-                    with(&mut |m| {
-                        m.entry(robot.to_string()).or_default().health = Some(text.clone())
-                    });
+                    with(&mut |m| m.entry(robot.clone()).or_default().health = Some(text.clone()));
                 })
                 .await
                 .map_err(|e| format!("health subscriber: {e}"))?,
@@ -182,7 +184,7 @@ impl Robots {
         let events_tx = events.clone();
         subscribers.push(
             session
-                .declare_subscriber("phri/*/events")
+                .declare_subscriber(select::every_robot("events"))
                 .callback(move |sample| {
                     let Some(robot) = robot_of(sample.key_expr().as_str()) else {
                         return;
@@ -190,17 +192,14 @@ impl Robots {
                     let Ok(text) = sample.payload().try_to_string() else {
                         return;
                     };
-                    if let Ok(v) = serde_json::from_str::<serde_json::Value>(&text)
-                        && v["event"] == "recording_ready"
-                        && let Some(cycle) = v["cycle"].as_u64()
-                    {
+                    if let Ok(Event::RecordingReady { cycle, .. }) = serde_json::from_str(&text) {
                         let _ = ingest.send(Ingest::Recording {
-                            robot: robot.to_string(),
+                            robot: robot.clone(),
                             cycle,
                         });
                     }
                     let _ = events_tx.send(RobotEvent {
-                        robot: robot.to_string(),
+                        robot,
                         json: Arc::from(text.as_ref()),
                     });
                 })
@@ -228,13 +227,13 @@ impl Robots {
         let mut out: Vec<RobotSummary> = m
             .iter()
             .map(|(id, e)| RobotSummary {
-                id: id.clone(),
+                id: id.to_string(),
                 alive: e.alive,
-                mode: e.state.as_ref().and_then(|s| {
-                    serde_json::from_str::<serde_json::Value>(s)
-                        .ok()
-                        .and_then(|v| v["mode"].as_str().map(str::to_string))
-                }),
+                mode: e
+                    .state
+                    .as_deref()
+                    .and_then(mode_of)
+                    .map(|m| m.as_str().to_string()),
                 state_age_s: e.state_at.map(|t| t.elapsed().as_secs_f64()),
             })
             .collect();
@@ -243,7 +242,7 @@ impl Robots {
     }
 
     /// Whether the robot's liveliness token is present.
-    pub fn alive(&self, robot: &str) -> bool {
+    pub fn alive(&self, robot: &RobotId) -> bool {
         self.entries
             .lock()
             .unwrap_or_else(|p| p.into_inner())
@@ -252,7 +251,7 @@ impl Robots {
     }
 
     /// The latest state and health JSON texts.
-    pub fn latest(&self, robot: &str) -> Option<Latest> {
+    pub fn latest(&self, robot: &RobotId) -> Option<Latest> {
         self.entries
             .lock()
             .unwrap_or_else(|p| p.into_inner())
@@ -266,34 +265,37 @@ impl Robots {
     }
 
     /// Publishes a server-side event (run stored, model retrained) to the stream.
-    pub fn announce(&self, robot: &str, json: String) {
+    pub fn announce(&self, robot: &RobotId, event: &Event) {
+        let Ok(json) = serde_json::to_string(event) else {
+            return;
+        };
         let _ = self.events.send(RobotEvent {
-            robot: robot.to_string(),
+            robot: robot.clone(),
             json: Arc::from(json.as_str()),
         });
     }
 
-    /// Asks `phri/<robot>/<key>` with `payload`; the first reply's body.
+    /// Asks `topic` of `robot` with `payload`; the first reply's body.
     pub async fn query(
         &self,
-        robot: &str,
-        key: &str,
+        robot: &RobotId,
+        topic: Topic,
         payload: Option<String>,
     ) -> Result<String, CommandError> {
-        self.query_with(robot, key, payload, self.timeout).await
+        self.query_with(robot, topic, payload, self.timeout).await
     }
 
     /// As [`Robots::query`] with its own timeout.
     pub async fn query_with(
         &self,
-        robot: &str,
-        key: &str,
+        robot: &RobotId,
+        topic: Topic,
         payload: Option<String>,
         timeout: Duration,
     ) -> Result<String, CommandError> {
         let mut get = self
             .session
-            .get(format!("phri/{robot}/{key}"))
+            .get(robot.key(topic).to_string())
             // Zenoh's own timeout answers with an error reply; ours below decides first.
             .timeout(timeout + Duration::from_secs(1));
         if let Some(p) = payload {
@@ -316,10 +318,8 @@ impl Robots {
                         .try_to_string()
                         .map(|s| s.to_string())
                         .unwrap_or_default();
-                    // The bridge answers {"error": "..."}.
-                    let message = serde_json::from_str::<serde_json::Value>(&text)
-                        .ok()
-                        .and_then(|v| v["error"].as_str().map(str::to_string))
+                    let message = serde_json::from_str::<ErrorReply>(&text)
+                        .map(|e| e.error)
                         .unwrap_or(text);
                     Err(CommandError::Refused(message))
                 }

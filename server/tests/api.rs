@@ -35,7 +35,7 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
     config.storage.data_dir = dir.path().to_path_buf();
     config.http.body_limit = 1 << 20;
     config.robots.timeout_ms = 1500;
-    config.zenoh.mode = "peer".into();
+    config.zenoh.mode = server::config::ZenohMode::Peer;
     config.zenoh.listen = vec![];
     tweak(&mut config);
     let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
@@ -54,7 +54,7 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
         auto_retrain: AtomicBool::new(false),
         ingest: tx,
     });
-    tokio::spawn(server::api::run_ingest(state.clone(), rx));
+    tokio::spawn(server::ingest::run_ingest(state.clone(), rx));
     T { state, _dir: dir }
 }
 
@@ -661,14 +661,39 @@ fn recording(
         } else {
             2000.0
         };
-        samples.push(json!({
-            "seq": 10_000 + i, "mode": mode, "t": t, "stamp_ns": 1_700_000_000_000_000_000u64 + i * 1_000_000,
-            "cycle": cycle, "x": 1.0 - s, "tau": 2.0 + s, "xi": 0.0, "k": k, "beta": 1.0, "tank": 5.0 - s,
-            "p": [0.5, 0.2 * s, 0.4], "p_d": [0.5, 0.2 * s, 0.41], "v_d": [0.0, 0.1, 0.0], "v": [0.0, 0.1, 0.0],
-            "f_ext": [0.0, if k < 1000.0 { 12.0 } else { 0.5 }, 0.0], "f": [0.0, if k < 1000.0 { 7.0 } else { 0.0 }, 0.0], "err": 0.01, "uc_norm": 1.0
-        }));
+        let push = k < 1000.0;
+        samples.push(contract::Sample {
+            seq: 10_000 + i,
+            mode: mode.parse().unwrap(),
+            t,
+            stamp_ns: 1_700_000_000_000_000_000u64 + i * 1_000_000,
+            cycle,
+            x: 1.0 - s,
+            tau: 2.0 + s,
+            xi: 0.0,
+            k,
+            beta: 1.0,
+            tank: 5.0 - s,
+            p: [0.5, 0.2 * s, 0.4],
+            p_d: [0.5, 0.2 * s, 0.41],
+            v_d: [0.0, 0.1, 0.0],
+            v: [0.0, 0.1, 0.0],
+            f_ext: [0.0, if push { 12.0 } else { 0.5 }, 0.0],
+            f: [0.0, if push { 7.0 } else { 0.0 }, 0.0],
+            err: 0.01,
+            uc_norm: 1.0,
+            f_c: [0.0, 0.0, 0.0],
+        });
     }
-    json!({"bridge": bridge, "cycle": cycle, "kind": kind, "complete": true, "dropped": 0, "samples": samples})
+    serde_json::to_value(contract::Recording {
+        bridge: bridge.into(),
+        cycle,
+        kind: kind.parse().unwrap(),
+        complete: true,
+        dropped: 0,
+        samples,
+    })
+    .unwrap()
 }
 
 /// Plays a bridge on the server's own Zenoh session: a liveliness token, `cycles/*` and
@@ -694,18 +719,22 @@ impl FakeBridge {
                     .unwrap_or("")
                     .to_string();
                 if key == "cycles/index" {
-                    let cycles: Vec<Value> = recordings
-                        .iter()
-                        .map(|r| json!({"cycle": r["cycle"], "kind": r["kind"]}))
-                        .collect();
-                    let bridge = recordings
-                        .first()
-                        .map_or(json!("b"), |r| r["bridge"].clone());
+                    let index = contract::RecordingIndex {
+                        bridge: recordings
+                            .first()
+                            .map_or("b".into(), |r| r["bridge"].as_str().unwrap().into()),
+                        cycles: recordings
+                            .iter()
+                            .map(|r| contract::RecordingEntry {
+                                cycle: r["cycle"].as_u64().unwrap(),
+                                kind: r["kind"].as_str().unwrap().parse().unwrap(),
+                                complete: true,
+                                samples: r["samples"].as_array().unwrap().len(),
+                            })
+                            .collect(),
+                    };
                     let _ = q
-                        .reply(
-                            q.key_expr().clone(),
-                            json!({"bridge": bridge, "cycles": cycles}).to_string(),
-                        )
+                        .reply(q.key_expr().clone(), serde_json::to_string(&index).unwrap())
                         .wait();
                 } else if let Some(n) = key.strip_prefix("cycles/") {
                     if let Some(r) = recordings

@@ -17,12 +17,8 @@ use crate::arm::ArmParams;
 use crate::human::{HandParams, VirtualHuman};
 use crate::plant::{Plant, PlantKind, home_position, make_plant};
 
-/// The trace columns, in order, named as the issue and docs/reproduction.md name them.
-pub const TRACE_COLUMNS: [&str; 26] = [
-    "t", "x", "tau", "xi", "k", "beta", "tank", "p_x", "p_y", "p_z", "pd_x", "pd_y", "pd_z",
-    "vd_x", "vd_y", "vd_z", "v_x", "v_y", "v_z", "f_x", "f_y", "f_z", "fh_x", "fh_y", "fh_z",
-    "uc_norm",
-];
+/// The trace columns, in order (the contract's: the server exports runs with the same).
+pub use contract::TRACE_COLUMNS;
 
 /// One control period of a cycle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,37 +54,30 @@ pub struct TraceRow {
 }
 
 impl TraceRow {
+    /// The row as the contract's trace point.
+    pub fn point(&self) -> contract::TracePoint {
+        let a = |v: Vec3| [v.x, v.y, v.z];
+        contract::TracePoint {
+            t: self.t,
+            x: self.x,
+            tau: self.tau,
+            xi: self.xi,
+            k: self.k,
+            beta: self.beta,
+            tank: self.tank,
+            p: a(self.p),
+            pd: a(self.pd),
+            vd: a(self.vd),
+            v: a(self.v),
+            f: a(self.f),
+            fh: a(self.fh),
+            uc_norm: self.uc_norm,
+        }
+    }
+
     /// The row's values in the order of [`TRACE_COLUMNS`].
     pub fn values(&self) -> [f64; 26] {
-        let (p, pd, vd, v, f, fh) = (self.p, self.pd, self.vd, self.v, self.f, self.fh);
-        [
-            self.t,
-            self.x,
-            self.tau,
-            self.xi,
-            self.k,
-            self.beta,
-            self.tank,
-            p.x,
-            p.y,
-            p.z,
-            pd.x,
-            pd.y,
-            pd.z,
-            vd.x,
-            vd.y,
-            vd.z,
-            v.x,
-            v.y,
-            v.z,
-            f.x,
-            f.y,
-            f.z,
-            fh.x,
-            fh.y,
-            fh.z,
-            self.uc_norm,
-        ]
+        self.point().values()
     }
 }
 

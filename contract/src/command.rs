@@ -1,0 +1,96 @@
+//! The payloads of the `cmd/*` queryables and their answers. `cmd/gains` carries a
+//! `control::ControllerParams` and `cmd/model` a `control::DmpModel`, both defined and
+//! validated by `control`.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// How long a virtual force holds unless renewed, ms.
+pub const VIRTUAL_FORCE_HOLD_MS: u64 = 200;
+
+/// The largest virtual force component, N.
+pub const VIRTUAL_FORCE_MAX: f64 = 200.0;
+
+/// `cmd/cycle`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum CycleAction {
+    /// Start a cycle with the loaded model (a move to its start first if needed).
+    Start,
+    /// Stop whatever runs: a controlled stop, holding the current pose.
+    Stop,
+    /// Leave the fault state.
+    Reset,
+}
+
+/// `cmd/teach`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum TeachAction {
+    /// Start a kinesthetic demonstration.
+    Start,
+    /// End it; the recording becomes a run of kind `teach`.
+    Stop,
+}
+
+/// The payload of `cmd/cycle`: `{"action": "start" | "stop" | "reset"}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct CycleRequest {
+    /// What to do.
+    pub action: CycleAction,
+}
+
+/// The payload of `cmd/teach`: `{"action": "start" | "stop"}`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TeachRequest {
+    /// What to do.
+    pub action: TeachAction,
+}
+
+/// The payload of `cmd/virtual_force`: a force on the simulated end-effector.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct VirtualForceRequest {
+    /// N, base frame; each component finite and within [`VIRTUAL_FORCE_MAX`].
+    pub force: [f64; 3],
+}
+
+impl VirtualForceRequest {
+    /// The first component that is not finite or above [`VIRTUAL_FORCE_MAX`] in magnitude,
+    /// with its index.
+    pub fn invalid_component(&self) -> Option<(usize, f64)> {
+        self.force
+            .iter()
+            .copied()
+            .enumerate()
+            .find(|(_, c)| !(c.is_finite() && c.abs() <= VIRTUAL_FORCE_MAX))
+    }
+}
+
+/// The answer to an accepted command (`cmd/model`, `cmd/cycle`, `cmd/teach`,
+/// `cmd/virtual_force`; `cmd/gains` answers the gains in effect).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct Ack {
+    /// Always true.
+    pub ok: bool,
+    /// For a virtual force: how long it holds unless renewed, ms.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expires_ms: Option<u64>,
+}
+
+impl Ack {
+    /// `{"ok": true}`.
+    pub const OK: Ack = Ack {
+        ok: true,
+        expires_ms: None,
+    };
+}
+
+/// The body of an error reply of any queryable: nothing was applied.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+pub struct ErrorReply {
+    /// What was wrong, and where.
+    pub error: String,
+}

@@ -1,0 +1,112 @@
+//! The state sample the bridge publishes on `state` every period and records for
+//! retraining, and the bridge's mode.
+
+use schemars::JsonSchema;
+use serde::{Deserialize, Serialize};
+
+/// The bridge's mode.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Serialize, Deserialize, JsonSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Holding the current pose, stiff.
+    #[default]
+    Idle,
+    /// A smooth, speed-limited move to the DMP's start.
+    MovingToStart,
+    /// A DMP execution cycle with synchronization, variable stiffness and the tank.
+    Running,
+    /// Kinesthetic demonstration: gravity compensation, no added stiffness, recording.
+    Teach,
+    /// Controlled stop after a fault; needs an explicit reset.
+    Fault,
+}
+
+impl Mode {
+    /// Every mode.
+    pub const ALL: [Mode; 5] = [
+        Mode::Idle,
+        Mode::MovingToStart,
+        Mode::Running,
+        Mode::Teach,
+        Mode::Fault,
+    ];
+
+    /// The name used on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Mode::Idle => "idle",
+            Mode::MovingToStart => "moving_to_start",
+            Mode::Running => "running",
+            Mode::Teach => "teach",
+            Mode::Fault => "fault",
+        }
+    }
+}
+
+impl std::str::FromStr for Mode {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        Mode::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| {
+                format!("mode `{s}`: expected idle, moving_to_start, running, teach or fault")
+            })
+    }
+}
+
+impl std::fmt::Display for Mode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// One control period of the robot bridge, as published on `state` and recorded for
+/// retraining: metres, m/s and newtons in the robot's base frame.
+/// Fields a newer bridge adds are ignored by an older reader; a missing field is an error.
+#[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize, JsonSchema)]
+pub struct Sample {
+    /// Period counter, +1 per period.
+    pub seq: u64,
+    /// The bridge's mode.
+    pub mode: Mode,
+    /// Time since the bridge started, s.
+    pub t: f64,
+    /// Wall-clock time of the period's measurement, ns since the Unix epoch (0 in virtual
+    /// time). Lets a subscriber on another machine line samples up with its own clock.
+    pub stamp_ns: u64,
+    /// Cycle number (0 before the first).
+    pub cycle: u64,
+    /// Phase x.
+    pub x: f64,
+    /// Duration tau, s.
+    pub tau: f64,
+    /// xi of eq. (6).
+    pub xi: f64,
+    /// Added stiffness k, N/m.
+    pub k: f64,
+    /// Tank beta.
+    pub beta: f64,
+    /// Tank energy, J.
+    pub tank: f64,
+    /// Measured position, m.
+    pub p: [f64; 3],
+    /// Desired position, m.
+    pub p_d: [f64; 3],
+    /// Desired velocity, m/s.
+    pub v_d: [f64; 3],
+    /// Measured velocity, m/s.
+    pub v: [f64; 3],
+    /// External force estimate, N.
+    pub f_ext: [f64; 3],
+    /// The conditioned force entering eq. (14), N.
+    pub f: [f64; 3],
+    /// |p - p_d|, m.
+    pub err: f64,
+    /// |u_c|, N.
+    pub uc_norm: f64,
+    /// The commanded Cartesian force F_c of eq. (10) as sent, after the force cap, N.
+    pub f_c: [f64; 3],
+}
