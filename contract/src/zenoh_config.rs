@@ -251,18 +251,14 @@ mod tests {
     #[cfg(feature = "zenoh")]
     #[test]
     fn endpoints_are_escaped_not_pasted() {
-        // A quote in an endpoint must reach Zenoh as part of the endpoint (which refuses it
-        // as an endpoint), not end the JSON string and inject another key.
+        // A quote in an endpoint must reach Zenoh as part of the endpoint, not end the JSON
+        // string and make a second one.
         let mut s = ZenohSection::bridge_default();
         s.connect = vec!["tcp/127.0.0.1:7447\",\"x".into()];
-        match s.config() {
-            Err(ZenohConfigError::Value { key, .. }) => assert_eq!(key, "connect"),
-            Ok(c) => {
-                let text = format!("{c}");
-                assert!(text.contains(r#"tcp/127.0.0.1:7447\",\"x"#), "{text}");
-            }
-            Err(e) => panic!("{e}"),
-        }
+        let c = s.config().unwrap();
+        let endpoints: Vec<String> =
+            serde_json::from_str(&c.get_json("connect/endpoints").unwrap()).unwrap();
+        assert_eq!(endpoints, s.connect, "one endpoint, quotes and all");
         assert!(ZenohSection::server_default().config().is_ok());
     }
 }
