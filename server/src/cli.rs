@@ -68,10 +68,24 @@ pub fn run(args: ServerArgs) -> anyhow::Result<()> {
         print!("{}", openapi_text(format));
         return Ok(());
     }
+    init_logging();
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()?
         .block_on(serve(args))
+}
+
+/// Logs to stderr through `tracing`: `RUST_LOG` if set, else the server's own records at
+/// `info` (requests that change something, refusals, ingest failures) and nothing of zenoh's.
+fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("server=info"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
 }
 
 async fn serve(args: ServerArgs) -> anyhow::Result<()> {

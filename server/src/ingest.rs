@@ -56,19 +56,19 @@ pub async fn run_ingest(state: AppState, mut rx: mpsc::UnboundedReceiver<Ingest>
         match job {
             Ingest::Recording { robot, cycle } => {
                 if let Err(e) = ingest_cycle(&state, &robot, None, cycle).await {
-                    eprintln!("phri-server: run {robot}/{cycle}: {e}");
+                    tracing::error!(%robot, cycle, "run not stored: {e}");
                 }
             }
             Ingest::CatchUp { robot } => {
                 let Some(index) = kept(&state, &robot).await else {
-                    eprintln!("phri-server: robot {robot} did not say which cycles it kept");
+                    tracing::warn!(%robot, "the robot did not say which cycles it kept: nothing caught up");
                     continue;
                 };
                 for entry in &index.cycles {
                     if let Err(e) =
                         ingest_cycle(&state, &robot, Some(&index.bridge), entry.cycle).await
                     {
-                        eprintln!("phri-server: run {robot}/{}: {e}", entry.cycle);
+                        tracing::error!(%robot, cycle = entry.cycle, "run not stored: {e}");
                     }
                 }
             }

@@ -30,9 +30,9 @@ class Api:
     def __init__(self, port):
         self.base = f"http://127.0.0.1:{port}/api"
 
-    def call(self, method, path, body=None, content_type="application/json", raw=False):
+    def call(self, method, path, body=None, content_type="application/json", raw=False, token=TOKEN):
         data = None
-        headers = {"Authorization": f"Bearer {TOKEN}"}
+        headers = {"Authorization": f"Bearer {token}"}
         if body is not None:
             data = body.encode() if isinstance(body, str) else json.dumps(body).encode()
             headers["Content-Type"] = content_type
@@ -77,9 +77,12 @@ class System:
 
     def start_server(self):
         env = dict(os.environ, PHRI_TOKEN=TOKEN)
-        self.server = subprocess.Popen(
-            [os.environ["PHRI"], "server", "--config", os.path.join(self.tmp, "server.toml")],
-            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        env.pop("RUST_LOG", None)
+        self.server_log = os.path.join(self.tmp, "server.log")
+        with open(self.server_log, "a") as log:
+            self.server = subprocess.Popen(
+                [os.environ["PHRI"], "server", "--config", os.path.join(self.tmp, "server.toml")],
+                env=env, stdout=subprocess.DEVNULL, stderr=log)
         wait("the server", lambda: self.api.get("/health")[0] == 200)
 
     def stop_server(self):
@@ -216,6 +219,19 @@ def test_demonstration_train_cycle_mcap_retrain_second_cycle():
             assert run2["cycle"] == run["cycle"] + 1 and run2["model_id"] == model2["id"]
             assert run2["complete"] and run2["gaps"] == 0
             assert not run2["intervened"]
+
+            # The server logged each change it was asked for (not the reads), never a token.
+            code, _ = api.call("PUT", "/settings", {"auto_retrain": False}, token="not-the-token-0123")
+            assert code == 401
+            with open(system.server_log) as f:
+                log = f.read()
+            lines = [l for l in log.splitlines() if "request" in l]
+            assert any("POST" in l and f'"/api/robots/{system.robot}/cycles"' in l and "status=202" in l
+                       for l in lines), log[-3000:]
+            assert any("PUT" in l and '"/api/settings"' in l and "status=401" in l and "WARN" in l
+                       for l in lines), log[-3000:]
+            assert not any("GET" in l and '"/api/runs"' in l for l in lines), "reads are logged at debug"
+            assert TOKEN not in log and "not-the-token" not in log
         finally:
             system.close()
 

@@ -1,0 +1,158 @@
+//! `/api/runs`: the stored runs, their traces and MCAP files, retraining from them.
+
+use super::prelude::*;
+
+pub(super) fn load_run(state: &AppState, id: i64) -> ApiResult<(RunInfo, Recording)> {
+    let (run, file) = state
+        .db
+        .run(id)?
+        .ok_or_else(|| ApiError::not_found("run", id).at("run_id"))?;
+    let samples = record::read_states(&state.runs_dir.join(&file))
+        .map_err(|e| ApiError::internal(format!("run {id}'s recording {file}: {e}")))?;
+    let rec = Recording {
+        bridge: run.bridge.clone(),
+        cycle: run.cycle,
+        kind: run.kind,
+        complete: run.summary.complete,
+        dropped: run.summary.dropped,
+        samples,
+    };
+    Ok((run, rec))
+}
+
+/// Every run, oldest first, with its summary figures.
+#[utoipa::path(get, path = "/api/runs", tag = "runs", responses((status = 200, body = Vec<RunInfo>)))]
+pub(super) async fn list_runs(State(state): State<AppState>) -> ApiResult<Json<Vec<RunInfo>>> {
+    blocking(move || Ok(Json(state.db.runs()?))).await
+}
+
+/// One run.
+#[utoipa::path(get, path = "/api/runs/{id}", tag = "runs",
+    params(("id" = i64, Path, description = "run id")),
+    responses((status = 200, body = RunInfo), (status = 404, body = Problem, content_type = "application/problem+json")))]
+pub(super) async fn get_run(State(state): State<AppState>, Id(id): Id) -> ApiResult<Json<RunInfo>> {
+    blocking(move || {
+        Ok(Json(
+            state
+                .db
+                .run(id)?
+                .ok_or_else(|| ApiError::not_found("run", id))?
+                .0,
+        ))
+    })
+    .await
+}
+
+/// Query of the trace.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub struct TraceQuery {
+    /// `csv` (default: the simulator's trace columns plus seq and mode) or `json`.
+    pub format: Option<String>,
+}
+
+/// A run's full-rate trace.
+#[utoipa::path(get, path = "/api/runs/{id}/trace", tag = "runs",
+    params(("id" = i64, Path, description = "run id"), TraceQuery),
+    responses((status = 200, description = "the trace", content(
+            (String = "text/csv"),
+            (Vec<Object> = "application/json"))),
+        (status = "4XX", body = Problem, content_type = "application/problem+json")))]
+pub(super) async fn run_trace(
+    State(state): State<AppState>,
+    Id(id): Id,
+    q: Result<Query<TraceQuery>, QueryRejection>,
+) -> ApiResult<Response> {
+    let q = query(q)?;
+    let format = q.format.unwrap_or_else(|| "csv".into());
+    if format != "csv" && format != "json" {
+        return Err(
+            ApiError::invalid(format!("format `{format}`: expected csv or json")).at("format"),
+        );
+    }
+    blocking(move || {
+        let (_, rec) = load_run(&state, id)?;
+        Ok(if format == "csv" {
+            (
+                [(header::CONTENT_TYPE, "text/csv")],
+                record::trace_csv(&rec.samples),
+            )
+                .into_response()
+        } else {
+            Json(rec.samples).into_response()
+        })
+    })
+    .await
+}
+
+/// A run's MCAP file (Foxglove, the `mcap` Python package).
+#[utoipa::path(get, path = "/api/runs/{id}/mcap", tag = "runs",
+    params(("id" = i64, Path, description = "run id")),
+    responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>),
+        (status = 404, body = Problem, content_type = "application/problem+json")))]
+pub(super) async fn run_mcap(State(state): State<AppState>, Id(id): Id) -> ApiResult<Response> {
+    blocking(move || {
+        let (run, file) = state
+            .db
+            .run(id)?
+            .ok_or_else(|| ApiError::not_found("run", id))?;
+        let bytes = std::fs::read(state.runs_dir.join(&file))
+            .map_err(|e| ApiError::internal(format!("run {}'s recording {file}: {e}", run.id)))?;
+        Ok((
+            [
+                (header::CONTENT_TYPE, "application/octet-stream".to_string()),
+                (
+                    header::CONTENT_DISPOSITION,
+                    format!("attachment; filename=\"{file}\""),
+                ),
+            ],
+            bytes,
+        )
+            .into_response())
+    })
+    .await
+}
+
+/// Learns a new model from a run's executed trajectory, whose duration becomes tau_s: the
+/// paper's new DMP for the next cycle. Its version follows the run's model's.
+#[utoipa::path(post, path = "/api/runs/{id}/retrain", tag = "runs",
+    params(("id" = i64, Path, description = "run id")),
+    request_body(content = TrainRequest, description = "optional; an empty body takes the defaults"),
+    responses((status = 201, body = ModelInfo), (status = "4XX", body = Problem, content_type = "application/problem+json")),
+    security(("bearer" = [])))]
+pub(super) async fn retrain(
+    State(state): State<AppState>,
+    Id(id): Id,
+    headers: HeaderMap,
+    b: Result<Bytes, BytesRejection>,
+) -> ApiResult<Response> {
+    let b = body(b, state.config.http.body_limit)?;
+    let req: TrainRequest = if b.iter().all(u8::is_ascii_whitespace) {
+        TrainRequest::default()
+    } else {
+        require_json(&headers)?;
+        parse_json(&b)?
+    };
+    let info = blocking(move || retrain_run(&state, id, &req)).await?;
+    Ok(created(info))
+}
+
+/// Retrains from run `id` and stores the model.
+pub fn retrain_run(state: &AppState, id: i64, req: &TrainRequest) -> ApiResult<ModelInfo> {
+    let (run, rec) = load_run(state, id)?;
+    let demo = rec.demonstration().map_err(|e| {
+        ApiError::invalid(format!(
+            "run {id} has no executed trajectory to learn from: {e}"
+        ))
+        .at("id")
+    })?;
+    let model = train_model(&demo, req)?;
+    Ok(state.db.insert_model(&NewModel {
+        parent_id: run.model_id,
+        demonstration_id: None,
+        run_id: Some(run.id),
+        options: serde_json::to_value(req).unwrap_or_default(),
+        model: &model,
+    })?)
+}
