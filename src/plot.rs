@@ -20,7 +20,7 @@ fn register_font() {
 }
 
 /// One line of a panel.
-pub struct Series<'a> {
+pub(crate) struct Series<'a> {
     /// Legend label.
     pub label: &'a str,
     /// Points (x, y).
@@ -30,7 +30,7 @@ pub struct Series<'a> {
 }
 
 /// One chart with its own y axis.
-pub struct Panel<'a> {
+pub(crate) struct Panel<'a> {
     /// Axis caption, with its unit.
     pub y_label: &'a str,
     /// The lines.
@@ -40,7 +40,7 @@ pub struct Panel<'a> {
 }
 
 /// Distinguishable line colours.
-pub const COLORS: [RGBColor; 5] = [
+pub(crate) const COLORS: [RGBColor; 5] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -101,7 +101,7 @@ fn legend(chart: &mut Chart<'_>, position: SeriesLabelPosition) -> anyhow::Resul
 }
 
 /// Draws `panels` stacked vertically over a shared x axis into a PNG at `path`.
-pub fn stacked(
+pub(crate) fn stacked(
     path: &Path,
     title: &str,
     x_label: &str,
@@ -157,7 +157,7 @@ pub fn stacked(
 
 /// Side-by-side projections of 3-D paths, one chart per entry of `views` (axis labels and
 /// the two coordinates shown), with equal scales on both axes.
-pub fn paths(
+pub(crate) fn paths(
     path: &Path,
     title: &str,
     views: &[(&str, &str, usize, usize)],
@@ -236,7 +236,7 @@ fn error_color(percent: f64) -> RGBColor {
 /// The sweep's heat maps: one row per law; left the autonomous cycle's duration error,
 /// right the worst synchronization error over the user ratios; cells are n_y (rows) by
 /// residual friction (columns), each labelled with its value in %.
-pub fn sweep_heat_maps(
+pub(crate) fn sweep_heat_maps(
     path: &Path,
     axes: &crate::cli::SweepAxes<'_>,
     results: &[sim::study::SweepResult],

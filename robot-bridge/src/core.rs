@@ -4,7 +4,8 @@
 
 use std::fmt;
 
-pub use contract::{Event as BridgeEvent, Fault, Mode, Recording, RecordingKind, Sample};
+use contract::Fault;
+pub use contract::{Event as BridgeEvent, Mode, Recording, RecordingKind, Sample};
 use control::{
     CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, ParamError, Vec3,
 };

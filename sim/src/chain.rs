@@ -6,7 +6,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 /// Number of joints of the LWR4+.
-pub const N: usize = 7;
+pub(crate) const N: usize = 7;
 
 /// Seven joint values (positions rad, velocities rad/s, torques Nm, ...), in the physical
 /// order A1, A2, E1, A3, A4, A5, A6.

@@ -9,7 +9,7 @@ use control::{Demonstration, DmpModel, DmpParams, TrainOptions, train_and_evalua
 use super::{CliError, write_atomically};
 
 #[derive(Debug, Subcommand)]
-pub enum DmpCommand {
+pub(super) enum DmpCommand {
     /// Learn a DMP from a demonstration CSV (header `t,x,y,z`, seconds and metres).
     Train {
         /// The demonstration.
@@ -37,7 +37,7 @@ pub enum DmpCommand {
     },
 }
 
-pub fn run(cmd: DmpCommand) -> Result<(), CliError> {
+pub(super) fn run(cmd: DmpCommand) -> Result<(), CliError> {
     match cmd {
         DmpCommand::Train {
             demo,

@@ -20,7 +20,7 @@ use sim::{ArmCommand, ArmParams, Rng, SimulatedArm, home, isir, limits_set_a};
 use super::CliError;
 
 #[derive(Debug, Args)]
-pub struct KrcSimArgs {
+pub(super) struct KrcSimArgs {
     /// The remote (the bridge) to send measurements to.
     #[arg(long, default_value = "127.0.0.1:49938")]
     remote: SocketAddr,
@@ -155,7 +155,7 @@ fn arm_command(applied: &Applied) -> ArmCommand {
     }
 }
 
-pub fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
+pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     if !(1..=100).contains(&args.period_ms) {
         return Err(CliError::Input(format!(
             "--period-ms = {} is outside the allowed range [1, 100]",

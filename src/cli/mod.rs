@@ -18,7 +18,7 @@ use clap::{Parser, Subcommand};
 /// phri: shared control of a robot arm with a person, after the paper in docs/.
 #[derive(Debug, Parser)]
 #[command(name = "phri", version, about)]
-pub struct Args {
+pub(crate) struct Args {
     /// Without a subcommand: `phri up`.
     #[command(subcommand)]
     command: Option<Command>,
@@ -43,7 +43,7 @@ enum Command {
 }
 
 /// Runs the parsed command.
-pub fn run(args: Args) -> Result<(), CliError> {
+pub(crate) fn run(args: Args) -> Result<(), CliError> {
     match args
         .command
         .unwrap_or_else(|| Command::Up(up::UpArgs::default()))
@@ -58,7 +58,7 @@ pub fn run(args: Args) -> Result<(), CliError> {
 }
 
 /// The axes of a sweep, for its heat maps.
-pub struct SweepAxes<'a> {
+pub(crate) struct SweepAxes<'a> {
     /// The timing laws.
     pub laws: &'a [control::TimingLaw],
     /// Residual friction levels.
@@ -70,7 +70,7 @@ pub struct SweepAxes<'a> {
 /// A failure with the exit code it maps to: 2 for bad input (the user can fix it),
 /// 1 for everything else.
 #[derive(Debug)]
-pub enum CliError {
+pub(crate) enum CliError {
     /// The input file or an argument is invalid.
     Input(String),
     /// Something outside the input failed (a file could not be written).
@@ -79,7 +79,7 @@ pub enum CliError {
 
 impl CliError {
     /// The process exit code for this error.
-    pub fn exit_code(&self) -> u8 {
+    pub(crate) fn exit_code(&self) -> u8 {
         match self {
             CliError::Input(_) => 2,
             CliError::Other(_) => 1,

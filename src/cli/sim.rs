@@ -14,7 +14,7 @@ use crate::plot::{COLORS, Panel, Series, paths, stacked};
 
 #[derive(Debug, Args)]
 #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
-pub struct SimArgs {
+pub(super) struct SimArgs {
     #[command(subcommand)]
     study: Option<super::sim_study::Study>,
     /// The scenario: autonomous, repair, faster-user, slower-user, teach or retrain.
@@ -66,7 +66,7 @@ fn parse_plant(s: &str) -> Result<PlantKind, String> {
     }
 }
 
-pub fn run_cli(args: SimArgs) -> Result<(), CliError> {
+pub(super) fn run_cli(args: SimArgs) -> Result<(), CliError> {
     if let Some(study) = args.study {
         return super::sim_study::run_cli(study);
     }
@@ -117,7 +117,7 @@ pub fn run_cli(args: SimArgs) -> Result<(), CliError> {
 }
 
 /// The trace: the columns of [`TRACE_COLUMNS`] and the cycle number, one row per period.
-pub fn trace_csv(cycles: &[Cycle]) -> String {
+pub(super) fn trace_csv(cycles: &[Cycle]) -> String {
     let mut out = String::with_capacity(cycles.iter().map(|c| c.rows.len()).sum::<usize>() * 300);
     out.push_str(&TRACE_COLUMNS.join(","));
     out.push_str(",cycle\n");

@@ -18,7 +18,7 @@ use super::sim::parse_law;
 use super::{CliError, write_atomically};
 
 #[derive(Debug, Subcommand)]
-pub enum Study {
+pub(super) enum Study {
     /// Print the reproduction tables of docs/reproduction.md: every timing law at 0, 5 and
     /// 10 % residual friction, and the repair with a perfect sensor.
     Report(ReportArgs),
@@ -28,14 +28,14 @@ pub enum Study {
 }
 
 #[derive(Debug, Args)]
-pub struct ReportArgs {
+pub(super) struct ReportArgs {
     /// Worker threads (default: every core).
     #[arg(long)]
     threads: Option<usize>,
 }
 
 #[derive(Debug, Args)]
-pub struct SweepArgs {
+pub(super) struct SweepArgs {
     /// Output directory (created if missing).
     #[arg(long)]
     out: PathBuf,
@@ -59,7 +59,7 @@ pub struct SweepArgs {
     threads: Option<usize>,
 }
 
-pub fn run_cli(study: Study) -> Result<(), CliError> {
+pub(super) fn run_cli(study: Study) -> Result<(), CliError> {
     match study {
         Study::Report(args) => {
             print!("{}", report(threads(args.threads)?));
@@ -103,7 +103,7 @@ fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R +
 }
 
 /// The report: two Markdown tables, exactly as docs/reproduction.md shows them.
-pub fn report(threads: usize) -> String {
+pub(super) fn report(threads: usize) -> String {
     let mut cases = Vec::new();
     for law in [
         TimingLaw::Robust,
@@ -249,7 +249,7 @@ fn cell(v: f64) -> String {
 }
 
 /// One row per run: the parameters and the figures of merit.
-pub fn sweep_csv(results: &[SweepResult]) -> String {
+pub(super) fn sweep_csv(results: &[SweepResult]) -> String {
     let mut out = String::from(
         "law,friction,n_y,user_ratio,scenario,duration_s,finished,duration_error_percent,speed_ratio,sync_error_percent\n",
     );

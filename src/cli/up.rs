@@ -20,7 +20,7 @@ use super::CliError;
 
 /// Flags of `phri up`.
 #[derive(Debug, Args, Default)]
-pub struct UpArgs {
+pub(super) struct UpArgs {
     /// HTTP address of the REST API and the dashboard.
     #[arg(long, default_value = "127.0.0.1:8080")]
     pub http: Option<SocketAddr>,
@@ -79,7 +79,7 @@ fn seed(data_dir: &Path) -> anyhow::Result<Option<(i64, i64)>> {
 }
 
 /// Runs `phri up`.
-pub fn run(args: UpArgs) -> Result<(), CliError> {
+pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
     let http = args
         .http
         .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080)));

@@ -4,18 +4,18 @@
 use control::{Demonstration, Vec3};
 
 /// Minimum-jerk profile from 0 to 1 on s in [0, 1].
-pub fn min_jerk(s: f64) -> f64 {
+pub(crate) fn min_jerk(s: f64) -> f64 {
     s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)
 }
 
 /// A bump from 0 up to 1 at s = 0.5 and back, with zero velocity and acceleration at the ends.
-pub fn bump(s: f64) -> f64 {
+pub(crate) fn bump(s: f64) -> f64 {
     64.0 * (s * (1.0 - s)).powi(3)
 }
 
 /// The reference movement: a 3-D point-to-point motion of `duration` seconds whose z axis
 /// lifts by 12 cm and returns to its start (g == y0 on z).
-pub fn path(t: f64, duration: f64) -> Vec3 {
+pub(crate) fn path(t: f64, duration: f64) -> Vec3 {
     let s = (t / duration).clamp(0.0, 1.0);
     Vec3::new(
         0.45 + 0.30 * min_jerk(s),
@@ -26,7 +26,7 @@ pub fn path(t: f64, duration: f64) -> Vec3 {
 
 /// `path` sampled at `rate` Hz from 0 to `duration`, with uniform noise of standard
 /// deviation `noise` metres per axis from a fixed seed.
-pub fn demonstration(duration: f64, rate: f64, noise: f64) -> Demonstration {
+pub(crate) fn demonstration(duration: f64, rate: f64, noise: f64) -> Demonstration {
     let n = (duration * rate).round() as usize + 1;
     let mut seed = 0x9E37_79B9_7F4A_7C15u64;
     let mut uniform = move || {

@@ -5,7 +5,7 @@ use super::prelude::*;
 /// A demonstration as JSON: times and positions.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct DemonstrationUpload {
+pub(super) struct DemonstrationUpload {
     /// A name for people. Default "demonstration".
     #[serde(default)]
     pub name: Option<String>,
@@ -17,7 +17,7 @@ pub struct DemonstrationUpload {
 
 /// A demonstration with its samples.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct DemonstrationFull {
+pub(super) struct DemonstrationFull {
     /// What the list shows.
     #[serde(flatten)]
     pub info: DemonstrationInfo,
@@ -31,7 +31,7 @@ pub struct DemonstrationFull {
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
-pub struct NameQuery {
+pub(super) struct NameQuery {
     /// A name for people (CSV uploads).
     pub name: Option<String>,
 }
@@ -150,7 +150,7 @@ pub(super) async fn create_demonstration(
 /// A demonstration from a recorded run.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct FromRun {
+pub(super) struct FromRun {
     /// The run (a cycle or a teach session).
     pub run_id: i64,
     /// A name for people. Default "run N" (N the run id).

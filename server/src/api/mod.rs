@@ -1,7 +1,7 @@
 //! The REST API under `/api`, one module per resource, and the dashboard's files.
 //!
-//! [`app`] is the router. Requests pass [`auth`] (the bearer token), then a handler that reads
-//! its input through [`extract`] (bodies within the limit, JSON naming the bad field, ids) and
+//! [`app`] is the router. Requests pass `auth` (the bearer token), then a handler that reads
+//! its input through `extract` (bodies within the limit, JSON naming the bad field, ids) and
 //! answers JSON or problem details ([`crate::error`]). Robot routes are queries to the robot's
 //! bridge over Zenoh ([`crate::robots`]); the ingest of runs is [`crate::ingest`].
 

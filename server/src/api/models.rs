@@ -41,7 +41,7 @@ impl TrainRequest {
 /// `POST /api/models`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct CreateModel {
+pub(super) struct CreateModel {
     /// The demonstration to learn.
     pub demonstration_id: i64,
     /// Number of kernels N. Default 110.
@@ -75,7 +75,7 @@ impl CreateModel {
 
 /// A model with its DMP.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct ModelFull {
+pub(super) struct ModelFull {
     /// What the list shows.
     #[serde(flatten)]
     pub info: ModelInfo,

@@ -27,7 +27,7 @@ pub(super) fn command_error(e: CommandError) -> ApiError {
 
 /// A robot: its latest state and health.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct RobotDetail {
+pub(super) struct RobotDetail {
     /// What the list shows.
     #[serde(flatten)]
     pub summary: RobotSummary,
@@ -129,14 +129,14 @@ pub(super) async fn put_gains(
 /// `POST /api/robots/{id}/cycles`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct StartCycle {
+pub(super) struct StartCycle {
     /// The model to execute.
     pub model_id: i64,
 }
 
 /// The answer to a command.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct Accepted {
+pub(super) struct Accepted {
     /// The robot.
     pub robot: String,
     /// What it does now.
@@ -197,7 +197,7 @@ pub(super) async fn start_cycle(
 }
 
 /// Loads a model and starts a cycle.
-pub async fn start_with_model(
+pub(super) async fn start_with_model(
     state: &AppState,
     id: &RobotId,
     model_id: i64,
@@ -274,7 +274,7 @@ pub(super) async fn reset_robot(
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 #[schema(as = TeachAction)]
-pub struct TeachBody {
+pub(super) struct TeachBody {
     /// `start` or `stop`.
     pub action: String,
 }
@@ -319,7 +319,7 @@ pub(super) async fn teach(
 /// `POST /api/robots/{id}/virtual-force`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct VirtualForce {
+pub(super) struct VirtualForce {
     /// Force on the simulated end-effector, N, base frame; each component within 200 N.
     pub force: [f64; 3],
 }

@@ -47,7 +47,7 @@ pub(super) async fn get_run(State(state): State<AppState>, Id(id): Id) -> ApiRes
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
 #[serde(deny_unknown_fields)]
-pub struct TraceQuery {
+pub(super) struct TraceQuery {
     /// `csv` (default: the simulator's trace columns plus seq and mode) or `json`.
     pub format: Option<String>,
 }

@@ -4,7 +4,7 @@ use super::prelude::*;
 
 /// `GET /api/health`.
 #[derive(Debug, Serialize, ToSchema)]
-pub struct Health {
+pub(super) struct Health {
     /// "ok".
     pub status: &'static str,
     /// The server's version.
@@ -26,7 +26,7 @@ pub(super) async fn health(State(state): State<AppState>) -> Json<Health> {
 /// Server-wide settings that can change while it runs.
 #[derive(Debug, Clone, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct Settings {
+pub(super) struct Settings {
     /// After a cycle in which the user intervened, train the next model from its executed
     /// trajectory and load it onto the robot for the next cycle.
     pub auto_retrain: bool,

@@ -5,7 +5,7 @@ use super::prelude::*;
 /// Query of the stream.
 #[derive(Debug, Deserialize, IntoParams)]
 #[into_params(parameter_in = Query)]
-pub struct StreamQuery {
+pub(super) struct StreamQuery {
     /// Rate of state messages, Hz (1-1000). Default `http.stream_hz` (100).
     pub hz: Option<u32>,
     /// The bearer token, for browsers (a WebSocket cannot set a header).
