@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use bridge::link::{FriLink, FriLinkConfig};
 use bridge::runtime::{BridgeHandle, LoopConfig, RealTime, Request, spawn};
 use bridge::{BridgeCommand, BridgeCore, BridgeEvent, CoreConfig, Fault, Mode};
-use control::{ControllerParams, TrainOptions, train};
+use control::{TrainOptions, ValidParams, train};
 use sim::scenario::reference_demonstration;
 
 /// The bridge's tolerance of missing measurements in these tests (10 by default).
@@ -126,7 +126,7 @@ impl Rig {
                 },
                 ..CoreConfig::default()
             },
-            ControllerParams::default(),
+            ValidParams::default(),
         )
         .unwrap();
         let handle = spawn(

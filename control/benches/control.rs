@@ -6,14 +6,14 @@ mod common;
 
 use std::hint::black_box;
 
-use control::{ControlInput, Controller, ControllerParams, TrainOptions, Vec3, train};
+use control::{ControlInput, Controller, TrainOptions, ValidParams, Vec3, train};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 /// One full `Controller::step` with N = 110 kernels, mid-movement, with a user pushing.
 fn control_tick(c: &mut Criterion) {
     let demo = common::demonstration(13.7, 1000.0, 0.0);
     let model = train(&demo, &TrainOptions::default()).unwrap();
-    let mut ctl = Controller::new(model, ControllerParams::default()).unwrap();
+    let mut ctl = Controller::new(model, ValidParams::default()).unwrap();
     let mut i = 0u64;
     c.bench_function("control_tick", |b| {
         b.iter(|| {

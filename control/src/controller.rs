@@ -97,6 +97,54 @@ impl ControllerParams {
     }
 }
 
+/// Controller parameters that passed [`ControllerParams::validate`]. The only ways to make
+/// one are [`ValidParams::new`] and deserializing (which validates), so whoever holds one
+/// need not check again: a gains update is validated once where it enters a process, not at
+/// every layer it passes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(transparent)]
+pub struct ValidParams(ControllerParams);
+
+impl ValidParams {
+    /// Checks `params`; the error names the first offending field.
+    pub fn new(params: ControllerParams) -> Result<Self, ParamError> {
+        params.validate()?;
+        Ok(Self(params))
+    }
+
+    /// The parameters.
+    pub fn get(&self) -> &ControllerParams {
+        &self.0
+    }
+}
+
+impl Default for ValidParams {
+    /// TABLE I's values (tested valid: `control/tests/controller.rs`).
+    fn default() -> Self {
+        Self(ControllerParams::default())
+    }
+}
+
+impl std::ops::Deref for ValidParams {
+    type Target = ControllerParams;
+    fn deref(&self) -> &ControllerParams {
+        &self.0
+    }
+}
+
+impl TryFrom<ControllerParams> for ValidParams {
+    type Error = ParamError;
+    fn try_from(params: ControllerParams) -> Result<Self, ParamError> {
+        Self::new(params)
+    }
+}
+
+impl<'de> Deserialize<'de> for ValidParams {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Self::new(ControllerParams::deserialize(d)?).map_err(serde::de::Error::custom)
+    }
+}
+
 impl ControllerParams {
     /// The LWR4+'s safe envelope across laws: the stiffness the arm's impedance holds and a
     /// damping ratio of at most [`MAX_DAMPING_RATIO`] (see [`max_damping`]).
@@ -223,7 +271,7 @@ pub struct ControlOutput {
 /// The output's reference is the one the command was computed against, `y(t)`.
 #[derive(Debug, Clone)]
 pub struct Controller {
-    params: ControllerParams,
+    params: ValidParams,
     dmp: Dmp,
     timing: DurationAdapter,
     filter: ForceConditioner,
@@ -235,8 +283,7 @@ pub struct Controller {
 
 impl Controller {
     /// A controller at the start of `model`'s movement.
-    pub fn new(model: DmpModel, params: ControllerParams) -> Result<Self, ParamError> {
-        params.validate()?;
+    pub fn new(model: DmpModel, params: ValidParams) -> Result<Self, ParamError> {
         let tau_s = model.tau_s();
         let dmp = Dmp::new(model);
         let last = dmp.reference(tau_s, 0.0);
@@ -265,8 +312,7 @@ impl Controller {
     /// Replaces the parameters, keeping the movement's progress. k and the tank energy
     /// are kept and clamped into their new ranges (never raised); the force filter restarts.
     /// Call between periods.
-    pub fn set_params(&mut self, params: ControllerParams) -> Result<(), ParamError> {
-        params.validate()?;
+    pub fn set_params(&mut self, params: ValidParams) -> Result<(), ParamError> {
         let tau = self.timing.tau();
         let k = self.stiffness.k();
         let energy = self.tank.energy();

@@ -18,7 +18,7 @@
 //! at construction, with a [`ParamError`] naming the field and its allowed range.
 //!
 //! ```
-//! use control::{ControlInput, Controller, ControllerParams, Demonstration, TrainOptions, Vec3};
+//! use control::{ControlInput, Controller, ValidParams, Demonstration, TrainOptions, Vec3};
 //!
 //! // A 2 s demonstration at 100 Hz: 20 cm along x, lifting 5 cm on z and back.
 //! let t: Vec<f64> = (0..=200).map(|i| i as f64 * 0.01).collect();
@@ -34,7 +34,7 @@
 //! let model = control::train(&demo, &TrainOptions::default())?;
 //!
 //! // Execute it: each period, hand the controller what the robot measured.
-//! let mut controller = Controller::new(model, ControllerParams::default())?;
+//! let mut controller = Controller::new(model, ValidParams::default())?;
 //! let mut finished = false;
 //! for _ in 0..3000 {
 //!     let r = controller.reference(); // a perfectly tracking robot
@@ -70,7 +70,7 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 pub use controller::{
     ControlInput, ControlOutput, Controller, ControllerParams, FinishParams,
     HEAVIEST_CARTESIAN_INERTIA, MAX_DAMPING_RATIO, MAX_DT, MAX_TOTAL_STIFFNESS, StepStatus,
-    max_damping,
+    ValidParams, max_damping,
 };
 pub use demonstration::{DemoError, Demonstration, MIN_SAMPLES, Row};
 pub use dmp::{

@@ -4,7 +4,7 @@ mod common;
 
 use control::{
     ControlInput, ControlOutput, Controller, ControllerParams, DmpModel, StepStatus, TankParams,
-    TankSwitching, TimingLaw, TrainOptions, Vec3, train,
+    TankSwitching, TimingLaw, TrainOptions, ValidParams, Vec3, train,
 };
 use proptest::prelude::*;
 
@@ -45,7 +45,7 @@ fn run_with(
 
 #[test]
 fn stiffness_reaches_k_max_after_1_928_s_with_perfect_tracking() {
-    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    let mut c = Controller::new(model(13.7), ValidParams::default()).unwrap();
     let out = run_with(&mut c, 3000, |r| (r.y, r.y_dot));
     let first = out.iter().position(|o| o.k >= 2000.0).unwrap();
     let t = first as f64 * DT;
@@ -63,7 +63,7 @@ fn stiffness_reaches_k_max_after_1_928_s_with_perfect_tracking() {
 #[test]
 fn k_reaches_k_max_in_free_motion_under_realistic_force_sensor_noise() {
     // The LWR4+'s estimate: a bias of a few newtons and about 1.5 N of noise per axis.
-    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    let mut c = Controller::new(model(13.7), ValidParams::default()).unwrap();
     let mut seed = 42u64;
     let mut uniform = move || {
         seed = seed
@@ -90,13 +90,13 @@ fn k_reaches_k_max_in_free_motion_under_realistic_force_sensor_noise() {
     let mut raw = ControllerParams::default();
     raw.force_filter.cutoff_hz = 0.0;
     raw.force_filter.dead_band = 0.0;
-    let mut c = Controller::new(model(13.7), raw).unwrap();
+    let mut c = Controller::new(model(13.7), ValidParams::new(raw).unwrap()).unwrap();
     let out = run_with(&mut c, 4000, |r| (r.y, r.y_dot));
     assert!(
         out.last().unwrap().k >= 2000.0,
         "zero force still reaches k_max"
     );
-    let mut c = Controller::new(model(13.7), raw).unwrap();
+    let mut c = Controller::new(model(13.7), ValidParams::new(raw).unwrap()).unwrap();
     let mut last = 0.0;
     for _ in 0..4000 {
         let r = c.reference();
@@ -111,7 +111,7 @@ fn k_reaches_k_max_in_free_motion_under_realistic_force_sensor_noise() {
 
 #[test]
 fn perfect_tracking_keeps_tau_at_tau_s_and_the_phase_reaches_exp_minus_a_x() {
-    let mut c = Controller::new(model(13.7), ControllerParams::default()).unwrap();
+    let mut c = Controller::new(model(13.7), ValidParams::default()).unwrap();
     let out = run_with(&mut c, 13_700, |r| (r.y, r.y_dot));
     for o in &out {
         assert!((o.tau - 13.7).abs() < 13.7 * 1e-5, "tau = {}", o.tau);
@@ -142,8 +142,10 @@ fn leading_shortens_tau_and_lagging_lengthens_it() {
         (TimingLaw::Robust, 2e-4, false),
         (TimingLaw::Robust, 3.2e-3, true),
     ] {
-        let mut lead = Controller::new(m.clone(), params_with(law)).unwrap();
-        let mut lag = Controller::new(m.clone(), params_with(law)).unwrap();
+        let mut lead =
+            Controller::new(m.clone(), ValidParams::new(params_with(law)).unwrap()).unwrap();
+        let mut lag =
+            Controller::new(m.clone(), ValidParams::new(params_with(law)).unwrap()).unwrap();
         // Let the reference get going, then place the robot ahead / behind along y_dot.
         run_with(&mut lead, 2000, |r| (r.y, r.y_dot));
         run_with(&mut lag, 2000, |r| (r.y, r.y_dot));
@@ -182,7 +184,7 @@ fn leading_shortens_tau_and_lagging_lengthens_it() {
 /// Holds the robot where the reference is after 3 s for 1000 periods, pushing with 30 N;
 /// the phase's progress over the last 500 of them, held and in free motion.
 fn hold(law: TimingLaw) -> (Controller, ControlOutput, f64, f64) {
-    let mut c = Controller::new(model(13.7), params_with(law)).unwrap();
+    let mut c = Controller::new(model(13.7), ValidParams::new(params_with(law)).unwrap()).unwrap();
     run_with(&mut c, 3000, |r| (r.y, r.y_dot));
     let mut free = c.clone();
     let held = c.reference().y;
@@ -234,7 +236,7 @@ fn the_literal_law_settles_at_its_fixed_point_in_a_hold() {
 
 #[test]
 fn invalid_input_yields_damping_only_and_leaves_the_state_alone() {
-    let mut c = Controller::new(model(3.0), ControllerParams::default()).unwrap();
+    let mut c = Controller::new(model(3.0), ValidParams::default()).unwrap();
     run_with(&mut c, 100, |r| (r.y, r.y_dot));
     let (x, tau, k, tank) = (c.phase(), c.tau(), c.k(), c.tank_energy());
     let v = Vec3::new(0.1, 0.0, 0.0);
@@ -275,17 +277,17 @@ fn invalid_input_yields_damping_only_and_leaves_the_state_alone() {
 
 #[test]
 fn set_params_keeps_progress_and_never_raises_stiffness() {
-    let mut c = Controller::new(model(3.0), ControllerParams::default()).unwrap();
+    let mut c = Controller::new(model(3.0), ValidParams::default()).unwrap();
     run_with(&mut c, 500, |r| (r.y, r.y_dot));
     let x = c.phase();
     let mut p = ControllerParams::default();
     p.stiffness.k_max = 800.0;
     p.stiffness.k_init = 500.0;
-    c.set_params(p).unwrap();
+    c.set_params(ValidParams::new(p).unwrap()).unwrap();
     assert_eq!(c.k(), 800.0);
     assert_eq!(c.phase(), x);
     p.stiffness.k_max = -1.0;
-    let err = c.set_params(p).unwrap_err();
+    let err = ValidParams::new(p).unwrap_err();
     assert_eq!(err.field, "stiffness.k_max");
     assert_eq!(
         c.params().stiffness.k_max,
@@ -323,7 +325,7 @@ proptest! {
         };
         static MODEL: std::sync::OnceLock<DmpModel> = std::sync::OnceLock::new();
         let m = MODEL.get_or_init(|| model(2.0)).clone();
-        let mut c = Controller::new(m, params).unwrap();
+        let mut c = Controller::new(m, ValidParams::new(params).unwrap()).unwrap();
         let d = params.impedance.damping();
         for (e, e_dot, f) in seq {
             let r = c.reference();

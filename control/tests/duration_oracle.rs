@@ -9,7 +9,8 @@
 mod common;
 
 use control::{
-    ControlInput, Controller, ControllerParams, DmpModel, TimingLaw, TrainOptions, Vec3, train,
+    ControlInput, Controller, ControllerParams, DmpModel, TimingLaw, TrainOptions, ValidParams,
+    Vec3, train,
 };
 use proptest::prelude::*;
 
@@ -143,7 +144,7 @@ fn compare(n_y: f64, grasp_s: f64, stop_s: f64, hold_s: f64, offset: Vec3) -> Ou
     let mut params = ControllerParams::default();
     params.timing.law = TimingLaw::Synchronized;
     params.timing.n_y = n_y;
-    let mut c = Controller::new(model.clone(), params).unwrap();
+    let mut c = Controller::new(model.clone(), ValidParams::new(params).unwrap()).unwrap();
     // Free motion with perfect tracking up to the grasp.
     for _ in 0..(grasp_s / DT).round() as usize {
         let r = c.reference();

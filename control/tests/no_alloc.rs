@@ -10,7 +10,7 @@ use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use control::{ControlInput, Controller, ControllerParams, TrainOptions, Vec3, train};
+use control::{ControlInput, Controller, TrainOptions, ValidParams, Vec3, train};
 
 struct Counting;
 
@@ -52,7 +52,7 @@ fn controller_step_allocates_nothing() {
         &TrainOptions::default(),
     )
     .unwrap();
-    let mut c = Controller::new(model, ControllerParams::default()).unwrap();
+    let mut c = Controller::new(model, ValidParams::default()).unwrap();
     let inputs: Vec<ControlInput> = (0..4000)
         .map(|i| {
             let s = i as f64 * 1e-3;

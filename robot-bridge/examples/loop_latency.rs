@@ -23,7 +23,7 @@ use bridge::runtime::{LoopConfig, RealTime, spawn};
 use bridge::{BridgeCore, CoreConfig};
 use clap::Parser;
 use contract::Topic;
-use control::{ControllerParams, TrainOptions, train};
+use control::{TrainOptions, ValidParams, train};
 use serde_json::Value;
 use sim::ArmParams;
 use sim::scenario::reference_demonstration;
@@ -96,7 +96,7 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
 
-    let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default())
+    let core = BridgeCore::new(CoreConfig::default(), ValidParams::default())
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let link = SimLink::new(
         ArmParams {
@@ -129,7 +129,7 @@ fn main() -> anyhow::Result<()> {
         ..ZenohSection::bridge_default()
     };
     let (side, control) =
-        bridge::zenoh_io::start(&robot, &zenoh, handle, ControllerParams::default(), None)
+        bridge::zenoh_io::start(&robot, &zenoh, handle, ValidParams::default(), None)
             .map_err(|e| anyhow::anyhow!(e))?;
 
     let client = ZenohSection {

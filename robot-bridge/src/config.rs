@@ -6,7 +6,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 pub use contract::{RobotId, ZenohMode, ZenohSection};
-use control::ControllerParams;
+use control::{ControllerParams, ValidParams};
 use fri::DriveMode;
 use serde::Deserialize;
 
@@ -154,7 +154,7 @@ pub struct BridgeConfig {
     /// Real-time scheduling.
     pub realtime: RealTime,
     /// Controller parameters.
-    pub controller: ControllerParams,
+    pub controller: ValidParams,
     /// Supervisor limits.
     pub limits: Limits,
     /// Zenoh settings.
@@ -189,9 +189,8 @@ impl BridgeConfig {
                 "1-64 letters, digits, '_' and '-' (it is a Zenoh key segment)",
             )
         })?;
-        f.controller
-            .validate()
-            .map_err(|e| ConfigError(format!("controller.{e}")))?;
+        let controller =
+            ValidParams::new(f.controller).map_err(|e| ConfigError(format!("controller.{e}")))?;
         f.limits
             .validate()
             .map_err(|e| ConfigError(format!("limits.{e}")))?;
@@ -295,7 +294,7 @@ impl BridgeConfig {
                 cpu: usize::try_from(f.realtime.cpu).ok(),
                 lock_memory: f.realtime.lock_memory,
             },
-            controller: f.controller,
+            controller,
             limits: f.limits,
             zenoh: f.zenoh,
         })

@@ -7,7 +7,8 @@ use std::fmt;
 use contract::Fault;
 pub use contract::{Event as BridgeEvent, Mode, Recording, RecordingKind, Sample};
 use control::{
-    CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, ParamError, Vec3,
+    CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, ParamError, ValidParams,
+    Vec3,
 };
 
 use crate::supervisor::{JointObservation, Limits, Observation, Supervisor};
@@ -47,7 +48,7 @@ pub enum BridgeCommand {
     /// Load a DMP for the next cycle.
     LoadModel(Box<DmpModel>),
     /// Replace the controller parameters.
-    SetGains(Box<ControllerParams>),
+    SetGains(Box<ValidParams>),
     /// Start a cycle with the loaded model.
     StartCycle,
     /// Stop whatever runs and hold the current pose.
@@ -193,7 +194,7 @@ fn min_jerk(s: f64) -> (f64, f64) {
 #[derive(Debug)]
 pub struct BridgeCore {
     config: CoreConfig,
-    params: ControllerParams,
+    params: ValidParams,
     controller: Option<Controller>,
     supervisor: Supervisor,
     mode: Mode,
@@ -217,8 +218,7 @@ pub struct BridgeCore {
 
 impl BridgeCore {
     /// A bridge in idle with validated controller parameters and no model.
-    pub fn new(config: CoreConfig, params: ControllerParams) -> Result<Self, ParamError> {
-        params.validate()?;
+    pub fn new(config: CoreConfig, params: ValidParams) -> Result<Self, ParamError> {
         Ok(Self {
             config,
             params,
@@ -350,7 +350,6 @@ impl BridgeCore {
                     return Err(CommandError::GainsLocked(self.mode));
                 }
                 let params = *params;
-                params.validate().map_err(CommandError::Param)?;
                 if let Some(c) = self.controller.as_mut() {
                     c.set_params(params).map_err(CommandError::Param)?;
                 }

@@ -16,7 +16,7 @@ use contract::{
     RecordingEntry, RecordingIndex, RobotId, TeachAction, TeachRequest, Topic, VirtualForceRequest,
     ZenohSection, key,
 };
-use control::{ControllerParams, DmpModel};
+use control::{ControllerParams, DmpModel, ValidParams};
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
@@ -88,7 +88,7 @@ fn error_reply(msg: &str) -> String {
 
 /// What the command thread needs besides the loop's queues.
 struct Commands {
-    gains: Arc<Mutex<ControllerParams>>,
+    gains: Arc<Mutex<ValidParams>>,
     virtual_force: Option<Arc<VirtualForce>>,
 }
 
@@ -105,9 +105,10 @@ impl Commands {
         match command {
             Command::Gains if text.trim().is_empty() => Ok(to_json(&*self.gains())),
             Command::Gains => {
+                // Validated here, where the gains enter the process; nothing behind re-checks.
                 let p: ControllerParams =
                     serde_json::from_str(text).map_err(|e| format!("gains: {e}"))?;
-                p.validate().map_err(|e| format!("gains: {e}"))?;
+                let p = ValidParams::new(p).map_err(|e| format!("gains: {e}"))?;
                 send(BridgeCommand::SetGains(Box::new(p)))?;
                 *self.gains() = p;
                 Ok(to_json(&p))
@@ -163,7 +164,7 @@ impl Commands {
         }
     }
 
-    fn gains(&self) -> std::sync::MutexGuard<'_, ControllerParams> {
+    fn gains(&self) -> std::sync::MutexGuard<'_, ValidParams> {
         self.gains.lock().unwrap_or_else(|e| e.into_inner())
     }
 }
@@ -173,7 +174,7 @@ pub fn start(
     robot: &RobotId,
     zenoh: &ZenohSection,
     handle: BridgeHandle,
-    params: ControllerParams,
+    params: ValidParams,
     virtual_force: Option<Arc<VirtualForce>>,
 ) -> Result<(ZenohSide, LoopControl), String> {
     let session = zenoh::open(zenoh.config().map_err(|e| e.to_string())?)

@@ -9,7 +9,7 @@ fn the_example_file_loads_with_the_documented_defaults() {
     assert_eq!(c.backend, Backend::Sim);
     assert_eq!(c.fri.bind, "192.168.0.100:49938".parse().unwrap());
     assert_eq!(c.fri.krc_address, Some("192.168.0.10".parse().unwrap()));
-    assert_eq!(c.controller, control::ControllerParams::default());
+    assert_eq!(*c.controller, control::ControllerParams::default());
     assert_eq!(c.limits, bridge::Limits::default());
     assert_eq!(c.realtime.priority, Some(80));
     assert_eq!(c.zenoh.connect, vec!["tcp/127.0.0.1:7447".to_string()]);

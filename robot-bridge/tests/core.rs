@@ -6,7 +6,7 @@ use bridge::{
     BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Fault, Mode, RecordingKind,
     RobotState,
 };
-use control::{ControllerParams, DmpModel, TrainOptions, Vec3, train};
+use control::{ControllerParams, DmpModel, TrainOptions, ValidParams, Vec3, train};
 use sim::scenario::reference_demonstration;
 use sim::{ArmParams, Plant, SensedPointMass, SimulatedArm, home, isir, limits_set_a};
 
@@ -33,7 +33,7 @@ struct Rig {
 impl Rig {
     fn new(plant: Box<dyn Plant>) -> Self {
         Self {
-            core: BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap(),
+            core: BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap(),
             plant,
             t: 0.0,
             events: Vec::new(),
@@ -374,23 +374,18 @@ fn the_controlled_stop_never_raises_stiffness() {
 fn gains_are_validated_and_applied_between_periods() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
+    // Invalid gains cannot reach the core: they do not make a `ValidParams`.
     let mut bad = ControllerParams::default();
     bad.stiffness.k_max = -1.0;
-    let err = rig
-        .core
-        .apply(BridgeCommand::SetGains(Box::new(bad)))
-        .unwrap_err();
+    let err = ValidParams::new(bad).unwrap_err();
     assert!(err.to_string().contains("stiffness.k_max"), "{err}");
-    assert_eq!(
-        rig.core.params().stiffness.k_max,
-        2000.0,
-        "a refused change changes nothing"
-    );
     let mut good = ControllerParams::default();
     good.stiffness.k_max = 1500.0;
     good.stiffness.k_init = 800.0;
     rig.core
-        .apply(BridgeCommand::SetGains(Box::new(good)))
+        .apply(BridgeCommand::SetGains(Box::new(
+            ValidParams::new(good).unwrap(),
+        )))
         .unwrap();
     assert_eq!(rig.core.params().stiffness.k_max, 1500.0);
 }
@@ -431,6 +426,7 @@ fn gains_change_only_between_cycles() {
     assert_eq!(rig.core.mode(), Mode::Running);
     let mut stiffer = ControllerParams::default();
     stiffer.impedance.k_c = 500.0;
+    let stiffer = ValidParams::new(stiffer).unwrap();
     let err = rig
         .core
         .apply(BridgeCommand::SetGains(Box::new(stiffer)))

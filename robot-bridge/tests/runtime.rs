@@ -6,12 +6,12 @@ use std::time::{Duration, Instant};
 use bridge::link::{Pacing, SimLink};
 use bridge::runtime::{BridgeHandle, LoopConfig, RealTime, Request, spawn};
 use bridge::{BridgeCommand, BridgeCore, BridgeEvent, CoreConfig};
-use control::{ControllerParams, TrainOptions, train};
+use control::{TrainOptions, ValidParams, train};
 use sim::ArmParams;
 use sim::scenario::reference_demonstration;
 
 fn start(pacing: Pacing, config: LoopConfig) -> BridgeHandle {
-    let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap();
+    let core = BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap();
     // No residual friction: the lag it causes stretches tau (docs/reproduction.md) and with
     // it the test.
     let params = ArmParams {
@@ -237,7 +237,7 @@ impl bridge::link::RobotLink for Unconnected {
 
 #[test]
 fn without_a_measurement_motion_commands_are_refused_at_once_not_queued() {
-    let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap();
+    let core = BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap();
     let mut h = spawn(core, Box::new(Unconnected), virtual_config());
     let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
     let commands = [
@@ -268,7 +268,7 @@ fn a_loop_that_dies_says_why() {
         ),
         (bridge::link::InjectedFault::SendError, "injected fault"),
     ] {
-        let core = BridgeCore::new(CoreConfig::default(), ControllerParams::default()).unwrap();
+        let core = BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap();
         let link = SimLink::new(
             ArmParams::default(),
             Duration::from_millis(1),

@@ -4,7 +4,7 @@
 
 use std::hint::black_box;
 
-use control::{ControlInput, Controller, ControllerParams, TrainOptions, Vec3, train};
+use control::{ControlInput, Controller, TrainOptions, ValidParams, Vec3, train};
 use criterion::{Criterion, criterion_group, criterion_main};
 use sim::scenario::reference_demonstration;
 use sim::{ArmParams, Plant, SimulatedArm, home, isir, limits_set_a};
@@ -13,7 +13,7 @@ fn sim_step_lwr4(c: &mut Criterion) {
     let model = train(&reference_demonstration(13.7), &TrainOptions::default()).unwrap();
     let fresh = || {
         (
-            Controller::new(model.clone(), ControllerParams::default()).unwrap(),
+            Controller::new(model.clone(), ValidParams::default()).unwrap(),
             SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home()),
         )
     };

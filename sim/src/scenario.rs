@@ -9,7 +9,8 @@ use std::fmt;
 use std::str::FromStr;
 
 use control::{
-    ControlInput, Controller, ControllerParams, Demonstration, DmpModel, TrainOptions, Vec3, train,
+    ControlInput, Controller, ControllerParams, Demonstration, DmpModel, TrainOptions, ValidParams,
+    Vec3, train,
 };
 use serde::Serialize;
 
@@ -270,7 +271,9 @@ pub fn run_cycle(
     max_time: f64,
 ) -> Cycle {
     // Parameters were validated by the caller (ScenarioConfig comes from validated parts).
-    let mut controller = Controller::new(model, params).expect("valid controller parameters");
+    let mut controller = ValidParams::new(params)
+        .and_then(|p| Controller::new(model, p))
+        .expect("valid controller parameters");
     let mut rows = Vec::with_capacity((max_time / dt) as usize + 1);
     let mut finished = false;
     let steps = (max_time / dt).ceil() as usize;
