@@ -64,13 +64,25 @@ pub fn inline_schema<T: JsonSchema>(title: &str) -> Value {
 
 /// The contract as TypeScript declarations, one per type of [`definitions`].
 pub fn typescript() -> String {
-    let mut out = String::from(
+    typescript_of(
+        &definitions(),
         "// Generated from the phri-contract crate (contract/src/schema.rs): do not edit.\n\
          // `PHRI_BLESS=1 cargo test -p phri-contract --test generated` regenerates it.\n",
-    );
-    for (name, schema) in definitions() {
+    )
+}
+
+/// TypeScript declarations of JSON Schema definitions (`$defs`, or an OpenAPI document's
+/// `components/schemas`: a `$ref` names its type by its last segment), after `header`.
+/// Objects become interfaces, `oneOf`s unions with each alternative's description,
+/// fixed-length arrays tuples.
+pub fn typescript_of(defs: &Map<String, Value>, header: &str) -> String {
+    let mut out = String::from(header);
+    let mut names: Vec<&String> = defs.keys().collect();
+    names.sort();
+    for name in names {
+        let schema = &defs[name];
         out.push('\n');
-        doc(&mut out, &schema, "");
+        doc(&mut out, schema, "");
         if let Some(alts) = schema.get("oneOf").and_then(Value::as_array) {
             out.push_str(&format!("export type {name} =\n"));
             for a in alts {
@@ -80,7 +92,7 @@ pub fn typescript() -> String {
             out.insert(out.len() - 1, ';');
             continue;
         }
-        let body = ts_type(&schema, "");
+        let body = ts_type(schema, "");
         if schema.get("type").and_then(Value::as_str) == Some("object")
             && schema.get("properties").is_some()
         {
@@ -120,6 +132,20 @@ fn ts_type(schema: &Value, indent: &str) -> String {
             .map(Value::to_string)
             .collect::<Vec<_>>()
             .join(" | ");
+    }
+    if let Some(parts) = schema.get("allOf").and_then(Value::as_array) {
+        return parts
+            .iter()
+            .map(|a| {
+                let t = ts_type(a, indent);
+                if t.contains(" | ") && !t.starts_with('{') {
+                    format!("({t})")
+                } else {
+                    t
+                }
+            })
+            .collect::<Vec<_>>()
+            .join(" & ");
     }
     for key in ["oneOf", "anyOf"] {
         if let Some(alts) = schema.get(key).and_then(Value::as_array) {

@@ -1,7 +1,13 @@
 /** The REST API: JSON in and out; a refused request throws an ApiError with the problem. */
 
+import type { Problem } from "./rest";
+
 export class ApiError extends Error {
-  constructor(public status: number, public detail: string, public field?: string) {
+  constructor(
+    public status: number,
+    public detail: string,
+    public field?: string,
+  ) {
     super(field ? `${detail} (${field})` : detail);
   }
 }
@@ -16,7 +22,13 @@ export function setToken(t: string) {
   localStorage.setItem(TOKEN_KEY, t.trim());
 }
 
-export async function api<T = any>(method: string, path: string, body?: unknown, contentType = "application/json"): Promise<T> {
+/** One request; `T` is the answer's type from `rest.ts` (generated from the OpenAPI document). */
+export async function api<T>(
+  method: string,
+  path: string,
+  body?: unknown,
+  contentType = "application/json",
+): Promise<T> {
   const headers: Record<string, string> = {};
   const t = token();
   if (t) headers["Authorization"] = `Bearer ${t}`;
@@ -27,14 +39,15 @@ export async function api<T = any>(method: string, path: string, body?: unknown,
   }
   const r = await fetch(`/api${path}`, { method, headers, body: payload });
   const text = await r.text();
-  let json: any = null;
+  let json: unknown = null;
   try {
     json = text ? JSON.parse(text) : null;
   } catch {
     json = null;
   }
   if (!r.ok) {
-    throw new ApiError(r.status, json?.detail ?? `${r.status} ${r.statusText}`, json?.field);
+    const p = (json ?? {}) as Partial<Problem>;
+    throw new ApiError(r.status, p.detail ?? `${r.status} ${r.statusText}`, p.field ?? undefined);
   }
   return json as T;
 }

@@ -1,10 +1,26 @@
 /** Units and ranges of the controller's parameters (config/controller.toml, docs/control.md). */
-export interface Meta { unit: string; range: string; help: string }
+export interface Meta {
+  unit: string;
+  range: string;
+  help: string;
+}
 
 export const GAINS: Record<string, Meta> = {
-  "timing.law": { unit: "", range: "robust | synchronized | phase_stopping | fixed", help: "which law drives the DMP's time" },
-  "timing.lag_band": { unit: "m", range: "[0, 0.05]", help: "along-path lead or lag the robust law ignores (friction, tracking lag)" },
-  "timing.touch_hold": { unit: "s", range: "[0, 10]", help: "the band is closed for a lag while a person's force is felt and this long after" },
+  "timing.law": {
+    unit: "",
+    range: "robust | synchronized | phase_stopping | fixed",
+    help: "which law drives the DMP's time",
+  },
+  "timing.lag_band": {
+    unit: "m",
+    range: "[0, 0.05]",
+    help: "along-path lead or lag the robust law ignores (friction, tracking lag)",
+  },
+  "timing.touch_hold": {
+    unit: "s",
+    range: "[0, 10]",
+    help: "the band is closed for a lag while a person's force is felt and this long after",
+  },
   "timing.a_tau": { unit: "1/s", range: "(0, 1e5]", help: "how fast tau follows its target (5)" },
   "timing.n_y": { unit: "s/m²", range: "[0, 1e9]", help: "gain of xi (6)" },
   "timing.eps": { unit: "1", range: "(0, 1e-3]", help: "epsilon of (5)" },
@@ -29,23 +45,27 @@ export const GAINS: Record<string, Meta> = {
 };
 
 /** Flattens nested gains to dotted paths (arrays and objects with `kind` stay whole). */
-export function flatten(obj: any, prefix = ""): [string, unknown][] {
+export function flatten(obj: unknown, prefix = ""): [string, unknown][] {
   const out: [string, unknown][] = [];
   for (const [k, v] of Object.entries(obj ?? {})) {
     const path = prefix ? `${prefix}.${k}` : k;
-    if (v && typeof v === "object" && !Array.isArray(v) && !("kind" in (v as object))) out.push(...flatten(v, path));
+    if (v && typeof v === "object" && !Array.isArray(v) && !("kind" in (v as object)))
+      out.push(...flatten(v, path));
     else out.push([path, v]);
   }
   return out;
 }
 
 /** Sets a dotted path in a nested object. */
-export function setPath(obj: any, path: string, value: unknown) {
+export function setPath(obj: Gains, path: string, value: unknown) {
   const keys = path.split(".");
   let o = obj;
-  for (const k of keys.slice(0, -1)) o = o[k] ??= {};
+  for (const k of keys.slice(0, -1)) o = (o[k] ??= {}) as Gains;
   o[keys[keys.length - 1]] = value;
 }
+
+/** The controller's parameters as JSON: nested sections of values (config/controller.toml). */
+export type Gains = { [key: string]: unknown };
 
 /** Parses an input's text as the type of the current value; `undefined` if it does not fit. */
 export function parseValue(text: string, current: unknown): unknown {

@@ -3,9 +3,19 @@ import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import { api, ApiError, setToken, streamUrl, token } from "./api";
 import { duration, fmt, norm } from "./format";
-import { flatten, GAINS, parseValue, setPath } from "./gains";
+import { flatten, GAINS, parseValue, setPath, type Gains } from "./gains";
 import { Ring } from "./ring";
-import type { HealthReport } from "./contract";
+import type { HealthReport, Sample } from "./contract";
+import type {
+  DemonstrationFull,
+  DemonstrationInfo,
+  ModelFull,
+  ModelInfo,
+  RobotDetail,
+  RobotSummary,
+  RunInfo,
+  Settings,
+} from "./rest";
 import { RobotStream, type State, type Status } from "./stream";
 
 // ---------------------------------------------------------------- DOM helpers
@@ -13,12 +23,19 @@ import { RobotStream, type State, type Status } from "./stream";
 type Child = Node | string | null | undefined | false;
 
 /** An element; text children become text nodes (user strings are never parsed as HTML). */
-function el<K extends keyof HTMLElementTagNameMap>(tag: K, attrs: Record<string, any> = {}, ...children: Child[]): HTMLElementTagNameMap[K] {
+/** What `el` takes as attributes: values, or handlers for the `on...` keys. */
+type Attrs = Record<string, string | number | boolean | null | undefined | ((ev: Event) => unknown)>;
+
+function el<K extends keyof HTMLElementTagNameMap>(
+  tag: K,
+  attrs: Attrs = {},
+  ...children: Child[]
+): HTMLElementTagNameMap[K] {
   const e = document.createElement(tag);
   for (const [k, v] of Object.entries(attrs)) {
     if (v === undefined || v === null || v === false) continue;
-    if (k.startsWith("on")) (e as any)[k.toLowerCase()] = v;
-    else if (k === "class") e.className = v;
+    if (typeof v === "function") e.addEventListener(k.slice(2).toLowerCase(), v);
+    else if (k === "class") e.className = String(v);
     else e.setAttribute(k, v === true ? "" : String(v));
   }
   for (const c of children) if (c !== null && c !== undefined && c !== false) e.append(c);
@@ -53,7 +70,10 @@ const SIGNALS = [
 const app = {
   robot: "",
   stream: null as RobotStream | null,
-  ring: new Ring(100 * 300, SIGNALS.map((s) => s.key)),
+  ring: new Ring(
+    100 * 300,
+    SIGNALS.map((s) => s.key),
+  ),
   path: { p: [] as number[][], pd: [] as number[][], demo: [] as number[][] },
   latest: null as State | null,
   health: null as HealthReport | null,
@@ -67,21 +87,23 @@ const app = {
   lastSampleAt: 0,
   drawLatency: [] as number[],
 };
-(window as any).phri = app; // for the browser tests and the curious
+/** The app as the browser tests see it (`window.phri`): the state, and two probes. */
+const hooks = app as typeof app & { screen?: (vi: number) => number[] | null; frames?: () => number };
+(window as unknown as { phri: typeof hooks }).phri = hooks; // for the browser tests and the curious
 
 // ---------------------------------------------------------------- header, robots, token
 
 async function refreshRobots() {
   const sel = $("robot") as HTMLSelectElement;
   try {
-    const robots: { id: string; alive: boolean }[] = await api("GET", "/robots");
+    const robots = await api<RobotSummary[]>("GET", "/robots");
     const ids = robots.filter((r) => r.alive).map((r) => r.id);
     const current = sel.value;
     sel.replaceChildren(...ids.map((id) => el("option", { value: id }, id)));
     if (ids.includes(current)) sel.value = current;
     if (sel.value && sel.value !== app.robot) selectRobot(sel.value);
     if (!ids.length) badge("conn", "no robot", "warn");
-  } catch (e) {
+  } catch {
     badge("conn", "server unreachable", "bad");
   }
 }
@@ -100,8 +122,18 @@ function selectRobot(id: string) {
   app.path.pd = [];
   app.stream = new RobotStream(streamUrl(id, 100), onMessage, (s) => {
     app.status = s;
-    const kinds: Record<Status, string> = { live: "good", stale: "warn", reconnecting: "bad", connecting: "warn" };
-    const text: Record<Status, string> = { live: "live", stale: "no data (stale)", reconnecting: "reconnecting…", connecting: "connecting…" };
+    const kinds: Record<Status, string> = {
+      live: "good",
+      stale: "warn",
+      reconnecting: "bad",
+      connecting: "warn",
+    };
+    const text: Record<Status, string> = {
+      live: "live",
+      stale: "no data (stale)",
+      reconnecting: "reconnecting…",
+      connecting: "connecting…",
+    };
     badge("conn", text[s], kinds[s]);
     if (s === "reconnecting") toast("Lost the live stream; reconnecting", true);
   });
@@ -110,14 +142,14 @@ function selectRobot(id: string) {
 
 async function loadLimits() {
   try {
-    const g = await api("GET", `/robots/${app.robot}/gains`);
+    const g = await api<Record<string, Record<string, number>>>("GET", `/robots/${app.robot}/gains`);
     app.limits.k_max = g.stiffness.k_max;
     app.limits.tank_max = g.tank.max;
   } catch {
     /* shown by the gains view */
   }
   try {
-    const r = await api("GET", `/robots/${app.robot}`);
+    const r = await api<RobotDetail>("GET", `/robots/${app.robot}`);
     if (r.model_id) await loadModel(r.model_id);
   } catch {
     /* not yet */
@@ -126,11 +158,11 @@ async function loadLimits() {
 
 async function loadModel(id: number) {
   app.modelId = id;
-  const m = await api("GET", `/models/${id}`);
+  const m = await api<ModelFull>("GET", `/models/${id}`);
   app.limits.tau_s = m.tau_s;
   if (m.demonstration_id) {
-    const d = await api("GET", `/demonstrations/${m.demonstration_id}`);
-    app.path.demo = d.p.filter((_: unknown, i: number) => i % 10 === 0);
+    const d = await api<DemonstrationFull>("GET", `/demonstrations/${m.demonstration_id}`);
+    app.path.demo = d.p.filter((_, i) => i % 10 === 0);
   } else app.path.demo = [];
 }
 
@@ -155,7 +187,11 @@ function onMessage(m: import("./stream").Message) {
     const e = m.data;
     if (e.event === "faulted") {
       const f = e.fault;
-      app.fault = f ? Object.entries(f).map(([k, v]) => `${k}: ${typeof v === "number" ? fmt(v) : v}`).join(", ") : "fault";
+      app.fault = f
+        ? Object.entries(f)
+            .map(([k, v]) => `${k}: ${typeof v === "number" ? fmt(v) : v}`)
+            .join(", ")
+        : "fault";
     }
     if (e.event === "fault_reset") app.fault = "";
     if (e.event === "cycle_started") {
@@ -166,7 +202,8 @@ function onMessage(m: import("./stream").Message) {
       toast(`Run ${e.run_id} stored (cycle ${e.cycle})`);
       if (current === "runs") show("runs");
     }
-    if (e.event === "model_retrained") toast(`Model ${e.model_id} (version ${e.version}) retrained from run ${e.run_id}`);
+    if (e.event === "model_retrained")
+      toast(`Model ${e.model_id} (version ${e.version}) retrained from run ${e.run_id}`);
     if (e.event === "model_swapped" || e.event === "cycle_started") loadLimits();
     logEvent(e);
   }
@@ -200,7 +237,12 @@ function renderBadges() {
 
 // ---------------------------------------------------------------- views
 
-const views: Record<string, () => HTMLElement> = { live: liveView, gains: gainsView, models: modelsView, runs: runsView };
+const views: Record<string, () => HTMLElement> = {
+  live: liveView,
+  gains: gainsView,
+  models: modelsView,
+  runs: runsView,
+};
 let current = "live";
 let teardown: (() => void) | null = null;
 
@@ -220,17 +262,34 @@ function liveView(): HTMLElement {
   for (const sig of SIGNALS) {
     const holder = el("div", { class: "chart", "data-signal": sig.key });
     charts.append(holder);
-    const series: uPlot.Series[] = [{}, { label: sig.unit ? `${sig.label} (${sig.unit})` : sig.label, stroke: "#1565c0", width: 1.5 }];
+    const series: uPlot.Series[] = [
+      {},
+      { label: sig.unit ? `${sig.label} (${sig.unit})` : sig.label, stroke: "#1565c0", width: 1.5 },
+    ];
     if (sig.limit) series.push({ label: sig.limit, stroke: "#c62828", dash: [6, 4], width: 1 });
     plots.push(
       new uPlot(
-        { width: 420, height: 150, series, scales: { x: { time: false } }, legend: { live: false }, cursor: { drag: { x: true, y: false } } },
-        [[], [], ...(sig.limit ? [[]] : [])] as any,
+        {
+          width: 420,
+          height: 150,
+          series,
+          scales: { x: { time: false } },
+          legend: { live: false },
+          cursor: { drag: { x: true, y: false } },
+        },
+        [[], [], ...(sig.limit ? [[]] : [])] as uPlot.AlignedData,
         holder,
       ),
     );
   }
-  const windowInput = el("input", { type: "number", min: 1, max: 300, value: app.windowS, id: "window", title: "window, s" }) as HTMLInputElement;
+  const windowInput = el("input", {
+    type: "number",
+    min: 1,
+    max: 300,
+    value: app.windowS,
+    id: "window",
+    title: "window, s",
+  }) as HTMLInputElement;
   windowInput.onchange = () => {
     const v = Number(windowInput.value);
     if (v >= 1 && v <= 300) app.windowS = v;
@@ -241,16 +300,43 @@ function liveView(): HTMLElement {
     pause.textContent = app.paused ? "resume" : "pause";
   };
   const readout = el("div", { class: "readout", id: "readout" });
-  const canvas = el("canvas", { id: "path", width: 820, height: 380, title: "drag the end-effector to push the simulated robot" }) as HTMLCanvasElement;
+  const canvas = el("canvas", {
+    id: "path",
+    width: 820,
+    height: 380,
+    title: "drag the end-effector to push the simulated robot",
+  }) as HTMLCanvasElement;
   setupDrag(canvas);
   // Where the end-effector is drawn in view `vi` (canvas pixels), for the browser tests.
-  (app as any).screen = (vi: number) => (app.latest ? projector(canvas).to(vi, app.latest.p) : null);
+  hooks.screen = (vi: number) => (app.latest ? projector(canvas).to(vi, app.latest.p) : null);
   const node = el(
     "section",
     { class: "live" },
-    el("div", { class: "row" }, el("label", {}, "window (s) ", windowInput), pause, el("span", { class: "hint" }, "drag on a chart to zoom (while paused), double-click to reset")),
-    el("div", { class: "row top" }, charts, el("div", { class: "side" }, controls(), readout, el("h3", {}, "events"), el("div", { id: "events", class: "events" }))),
-    el("h3", {}, "path: top (x-y) and side (x-z) views; demonstrated (grey), reference (blue), actual (black)"),
+    el(
+      "div",
+      { class: "row" },
+      el("label", {}, "window (s) ", windowInput),
+      pause,
+      el("span", { class: "hint" }, "drag on a chart to zoom (while paused), double-click to reset"),
+    ),
+    el(
+      "div",
+      { class: "row top" },
+      charts,
+      el(
+        "div",
+        { class: "side" },
+        controls(),
+        readout,
+        el("h3", {}, "events"),
+        el("div", { id: "events", class: "events" }),
+      ),
+    ),
+    el(
+      "h3",
+      {},
+      "path: top (x-y) and side (x-z) views; demonstrated (grey), reference (blue), actual (black)",
+    ),
     canvas,
   );
   let raf = 0;
@@ -264,8 +350,8 @@ function liveView(): HTMLElement {
       const data = app.ring.window(now - app.windowS, now);
       SIGNALS.forEach((sig, i) => {
         const cols: number[][] = [data[0], data[i + 1]];
-        if (sig.limit) cols.push(data[0].map(() => (app.limits as any)[sig.limit!] ?? NaN));
-        plots[i].setData(cols as any);
+        if (sig.limit) cols.push(data[0].map(() => app.limits[sig.limit as keyof typeof app.limits] ?? NaN));
+        plots[i].setData(cols as uPlot.AlignedData);
       });
     }
     const live = app.status === "live" && s;
@@ -282,7 +368,7 @@ function liveView(): HTMLElement {
     raf = requestAnimationFrame(frame);
   };
   raf = requestAnimationFrame(frame);
-  (app as any).frames = () => frames;
+  hooks.frames = () => frames;
   teardown = () => {
     cancelAnimationFrame(raf);
     plots.forEach((p) => p.destroy());
@@ -293,9 +379,14 @@ function liveView(): HTMLElement {
 
 function controls(): HTMLElement {
   const models = el("select", { id: "model" }) as HTMLSelectElement;
-  api("GET", "/models")
-    .then((ms: any[]) => {
-      models.replaceChildren(...ms.slice().reverse().map((m) => el("option", { value: m.id }, `model ${m.id} (v${m.version}, ${fmt(m.tau_s, "s")})`)));
+  api<ModelInfo[]>("GET", "/models")
+    .then((ms) => {
+      models.replaceChildren(
+        ...ms
+          .slice()
+          .reverse()
+          .map((m) => el("option", { value: m.id }, `model ${m.id} (v${m.version}, ${fmt(m.tau_s, "s")})`)),
+      );
     })
     .catch(() => {});
   const act = (label: string, id: string, f: () => Promise<unknown>) => {
@@ -314,31 +405,45 @@ function controls(): HTMLElement {
     return b;
   };
   const auto = el("input", { type: "checkbox", id: "auto-retrain" }) as HTMLInputElement;
-  api("GET", "/settings").then((s) => (auto.checked = s.auto_retrain)).catch(() => {});
-  auto.onchange = () => api("PUT", "/settings", { auto_retrain: auto.checked }).catch((e) => toast(problem(e), true));
+  api<Settings>("GET", "/settings")
+    .then((s) => (auto.checked = s.auto_retrain))
+    .catch(() => {});
+  auto.onchange = () =>
+    api("PUT", "/settings", { auto_retrain: auto.checked }).catch((e) => toast(problem(e), true));
   return el(
     "div",
     { class: "controls" },
-    el("div", {}, models, act("start cycle", "start", async () => {
-      const id = Number(models.value);
-      if (!id) throw new Error("no model: train one under Models");
-      await api("POST", `/robots/${app.robot}/cycles`, { model_id: id });
-      await loadModel(id);
-    })),
-    el("div", {},
+    el(
+      "div",
+      {},
+      models,
+      act("start cycle", "start", async () => {
+        const id = Number(models.value);
+        if (!id) throw new Error("no model: train one under Models");
+        await api("POST", `/robots/${app.robot}/cycles`, { model_id: id });
+        await loadModel(id);
+      }),
+    ),
+    el(
+      "div",
+      {},
       act("stop", "stop", () => api("POST", `/robots/${app.robot}/stop`)),
       act("reset fault", "reset", () => api("POST", `/robots/${app.robot}/reset`)),
     ),
-    el("div", {},
+    el(
+      "div",
+      {},
       act("teach start", "teach-start", () => api("POST", `/robots/${app.robot}/teach`, { action: "start" })),
       act("teach stop", "teach-stop", () => api("POST", `/robots/${app.robot}/teach`, { action: "stop" })),
     ),
-    el("div", {},
+    el(
+      "div",
+      {},
       act("retrain from last run", "retrain", async () => {
-        const runs: any[] = await api("GET", "/runs");
+        const runs = await api<RunInfo[]>("GET", "/runs");
         const last = runs.filter((r) => r.robot === app.robot && r.kind === "cycle").pop();
         if (!last) throw new Error("no run of this robot yet");
-        const m = await api("POST", `/runs/${last.id}/retrain`);
+        const m = await api<ModelInfo>("POST", `/runs/${last.id}/retrain`);
         models.prepend(el("option", { value: m.id }, `model ${m.id} (v${m.version}, ${fmt(m.tau_s, "s")})`));
         models.value = String(m.id);
       }),
@@ -358,10 +463,11 @@ function bounds(): { lo: number[]; hi: number[] } {
   const pts = [...app.path.demo, ...app.path.p.slice(-5000), ...(app.latest ? [app.latest.p] : [])];
   const lo = [Infinity, Infinity, Infinity];
   const hi = [-Infinity, -Infinity, -Infinity];
-  for (const p of pts) for (let i = 0; i < 3; i++) {
-    lo[i] = Math.min(lo[i], p[i]);
-    hi[i] = Math.max(hi[i], p[i]);
-  }
+  for (const p of pts)
+    for (let i = 0; i < 3; i++) {
+      lo[i] = Math.min(lo[i], p[i]);
+      hi[i] = Math.max(hi[i], p[i]);
+    }
   for (let i = 0; i < 3; i++) {
     if (!Number.isFinite(lo[i])) [lo[i], hi[i]] = [-0.5, 0.5];
     const c = (lo[i] + hi[i]) / 2;
@@ -376,7 +482,9 @@ function projector(canvas: HTMLCanvasElement) {
   const { lo, hi } = bounds();
   const w = canvas.width / 2;
   const h = canvas.height;
-  const scale = Math.min(...VIEWS.map((v) => Math.min((w - 40) / (hi[v.a] - lo[v.a]), (h - 40) / (hi[v.b] - lo[v.b]))));
+  const scale = Math.min(
+    ...VIEWS.map((v) => Math.min((w - 40) / (hi[v.a] - lo[v.a]), (h - 40) / (hi[v.b] - lo[v.b]))),
+  );
   const to = (vi: number, p: number[]) => {
     const v = VIEWS[vi];
     return [vi * w + 20 + (p[v.a] - lo[v.a]) * scale, h - 20 - (p[v.b] - lo[v.b]) * scale];
@@ -411,8 +519,16 @@ function drawPath(canvas: HTMLCanvasElement) {
       g.stroke();
     };
     line(app.path.demo, "#bbb", 4);
-    line(app.path.pd.filter((_, i) => i % 5 === 0), "#1565c0", 1.5);
-    line(app.path.p.filter((_, i) => i % 5 === 0), "#111", 1.5);
+    line(
+      app.path.pd.filter((_, i) => i % 5 === 0),
+      "#1565c0",
+      1.5,
+    );
+    line(
+      app.path.p.filter((_, i) => i % 5 === 0),
+      "#111",
+      1.5,
+    );
     if (app.latest) {
       const [x, y] = to(vi, app.latest.p);
       g.fillStyle = app.status === "live" ? "#e65100" : "#999";
@@ -485,10 +601,10 @@ function setupDrag(canvas: HTMLCanvasElement) {
 function gainsView(): HTMLElement {
   const form = el("form", { class: "gains", id: "gains" });
   const status = el("p", { class: "hint" }, "loading the robot's gains…");
-  let currentGains: any = null;
+  let currentGains: Gains | null = null;
   const load = async () => {
     try {
-      currentGains = await api("GET", `/robots/${app.robot}/gains`);
+      currentGains = await api<Gains>("GET", `/robots/${app.robot}/gains`);
       render();
       status.textContent = "current values; change a field to make it pending, then apply";
     } catch (e) {
@@ -498,15 +614,47 @@ function gainsView(): HTMLElement {
   const render = () => {
     const rows = flatten(currentGains).map(([path, value]) => {
       const meta = GAINS[path];
-      const input = el("input", { name: path, value: typeof value === "object" ? JSON.stringify(value) : String(value) }) as HTMLInputElement;
-      input.oninput = () => input.classList.toggle("pending", input.value !== (typeof value === "object" ? JSON.stringify(value) : String(value)));
-      return el("tr", {}, el("td", {}, el("code", {}, path)), el("td", {}, input), el("td", {}, meta?.unit ?? ""), el("td", { class: "hint" }, meta ? `${meta.range}: ${meta.help}` : ""), el("td", { class: "err", "data-error": path }));
+      const input = el("input", {
+        name: path,
+        value: typeof value === "object" ? JSON.stringify(value) : String(value),
+      }) as HTMLInputElement;
+      input.oninput = () =>
+        input.classList.toggle(
+          "pending",
+          input.value !== (typeof value === "object" ? JSON.stringify(value) : String(value)),
+        );
+      return el(
+        "tr",
+        {},
+        el("td", {}, el("code", {}, path)),
+        el("td", {}, input),
+        el("td", {}, meta?.unit ?? ""),
+        el("td", { class: "hint" }, meta ? `${meta.range}: ${meta.help}` : ""),
+        el("td", { class: "err", "data-error": path }),
+      );
     });
-    form.replaceChildren(el("table", {}, el("tr", {}, el("th", {}, "parameter"), el("th", {}, "value"), el("th", {}, "unit"), el("th", {}, "range"), el("th", {})), ...rows), el("button", { type: "submit", id: "apply" }, "apply"));
+    form.replaceChildren(
+      el(
+        "table",
+        {},
+        el(
+          "tr",
+          {},
+          el("th", {}, "parameter"),
+          el("th", {}, "value"),
+          el("th", {}, "unit"),
+          el("th", {}, "range"),
+          el("th", {}),
+        ),
+        ...rows,
+      ),
+      el("button", { type: "submit", id: "apply" }, "apply"),
+    );
   };
   form.onsubmit = async (ev) => {
     ev.preventDefault();
     form.querySelectorAll("[data-error]").forEach((c) => (c.textContent = ""));
+    if (!currentGains) return;
     const next = structuredClone(currentGains);
     for (const input of form.querySelectorAll("input")) {
       const cur = flatten(currentGains).find(([p]) => p === input.name)?.[1];
@@ -518,7 +666,7 @@ function gainsView(): HTMLElement {
       setPath(next, input.name, v);
     }
     try {
-      currentGains = await api("PUT", `/robots/${app.robot}/gains`, next);
+      currentGains = await api<Gains>("PUT", `/robots/${app.robot}/gains`, next);
       render();
       status.textContent = "applied; the bridge answered the values in effect";
       toast("gains applied");
@@ -538,13 +686,22 @@ function gainsView(): HTMLElement {
 
 function modelsView(): HTMLElement {
   const list = el("div", { id: "demos" });
-  const msg = el("p", { id: "upload-msg", class: "hint" }, "drop a CSV (t,x,y,z in s and m) here or choose a file");
+  const msg = el(
+    "p",
+    { id: "upload-msg", class: "hint" },
+    "drop a CSV (t,x,y,z in s and m) here or choose a file",
+  );
   const file = el("input", { type: "file", accept: ".csv,text/csv", id: "upload" }) as HTMLInputElement;
   const upload = async (f: File) => {
     msg.className = "hint";
     msg.textContent = `uploading ${f.name}…`;
     try {
-      const d = await api("POST", `/demonstrations?name=${encodeURIComponent(f.name)}`, await f.text(), "text/csv");
+      const d = await api<DemonstrationInfo>(
+        "POST",
+        `/demonstrations?name=${encodeURIComponent(f.name)}`,
+        await f.text(),
+        "text/csv",
+      );
       msg.textContent = `stored demonstration ${d.id}: ${d.samples} samples, ${fmt(d.duration, "s")}`;
       refresh();
     } catch (e) {
@@ -562,43 +719,106 @@ function modelsView(): HTMLElement {
   };
   const preview = el("canvas", { width: 600, height: 260, id: "rollout" }) as HTMLCanvasElement;
   const refresh = async () => {
-    const [demos, models]: [any[], any[]] = await Promise.all([api("GET", "/demonstrations"), api("GET", "/models")]);
-    const kernels = (id: number) => el("input", { type: "number", value: 110, min: 2, max: 5000, "data-kernels": id, class: "small" }) as HTMLInputElement;
+    const [demos, models] = await Promise.all([
+      api<DemonstrationInfo[]>("GET", "/demonstrations"),
+      api<ModelInfo[]>("GET", "/models"),
+    ]);
+    const kernels = (id: number) =>
+      el("input", {
+        type: "number",
+        value: 110,
+        min: 2,
+        max: 5000,
+        "data-kernels": id,
+        class: "small",
+      }) as HTMLInputElement;
     list.replaceChildren(
       el("h3", {}, "demonstrations"),
-      el("table", {}, el("tr", {}, ...["id", "name", "source", "samples", "duration", "train"].map((h) => el("th", {}, h))),
+      el(
+        "table",
+        {},
+        el("tr", {}, ...["id", "name", "source", "samples", "duration", "train"].map((h) => el("th", {}, h))),
         ...demos.map((d) => {
           const k = kernels(d.id);
           const b = el("button", { "data-train": d.id }, "train");
           b.onclick = async () => {
             try {
-              const m = await api("POST", "/models", { demonstration_id: d.id, kernels: Number(k.value) });
+              const m = await api<ModelInfo>("POST", "/models", {
+                demonstration_id: d.id,
+                kernels: Number(k.value),
+              });
               toast(`model ${m.id} trained (rms ${fmt(m.rms_error, "m")})`);
               refresh();
             } catch (e) {
               toast(problem(e), true);
             }
           };
-          return el("tr", {}, el("td", {}, String(d.id)), el("td", {}, d.name), el("td", {}, d.source), el("td", {}, String(d.samples)), el("td", {}, fmt(d.duration, "s")), el("td", {}, "N ", k, " ", b));
-        })),
+          return el(
+            "tr",
+            {},
+            el("td", {}, String(d.id)),
+            el("td", {}, d.name),
+            el("td", {}, d.source),
+            el("td", {}, String(d.samples)),
+            el("td", {}, fmt(d.duration, "s")),
+            el("td", {}, "N ", k, " ", b),
+          );
+        }),
+      ),
       el("h3", {}, "models"),
-      el("table", { id: "models" }, el("tr", {}, ...["id", "version", "from", "tau_s", "N", "rms", ""].map((h) => el("th", {}, h))),
+      el(
+        "table",
+        { id: "models" },
+        el("tr", {}, ...["id", "version", "from", "tau_s", "N", "rms", ""].map((h) => el("th", {}, h))),
         ...models.map((m) => {
           const b = el("button", {}, "rollout");
           b.onclick = () => drawRollout(preview, m.id);
-          return el("tr", {}, el("td", {}, String(m.id)), el("td", {}, `v${m.version}`), el("td", {}, m.demonstration_id ? `demonstration ${m.demonstration_id}` : `run ${m.run_id}`), el("td", {}, fmt(m.tau_s, "s")), el("td", {}, String(m.kernels)), el("td", {}, fmt(m.rms_error, "m")), el("td", {}, b));
-        })),
+          return el(
+            "tr",
+            {},
+            el("td", {}, String(m.id)),
+            el("td", {}, `v${m.version}`),
+            el("td", {}, m.demonstration_id ? `demonstration ${m.demonstration_id}` : `run ${m.run_id}`),
+            el("td", {}, fmt(m.tau_s, "s")),
+            el("td", {}, String(m.kernels)),
+            el("td", {}, fmt(m.rms_error, "m")),
+            el("td", {}, b),
+          );
+        }),
+      ),
     );
   };
   refresh().catch((e) => toast(problem(e), true));
-  return el("section", {}, el("h2", {}, "demonstrations and models"), drop, list, el("h3", {}, "rollout (blue) against its demonstration (grey), y and z against time"), preview);
+  return el(
+    "section",
+    {},
+    el("h2", {}, "demonstrations and models"),
+    drop,
+    list,
+    el("h3", {}, "rollout (blue) against its demonstration (grey), y and z against time"),
+    preview,
+  );
+}
+
+/** The fields of a DMP model's JSON (control::DmpModel, schema version 1) the rollout reads. */
+interface DmpJson {
+  a_z: number;
+  b_z: number;
+  a_x: number;
+  tau_s: number;
+  y0: number[];
+  goal: number[];
+  scale: number[];
+  centres: number[];
+  widths: number[];
+  weights: number[][];
 }
 
 /** Integrates the DMP (1)-(4) at a constant tau = tau_s, as `phri dmp rollout` does. */
-export function rollout(dmp: any, dt = 0.002): number[][] {
+export function rollout(dmp: DmpJson, dt = 0.002): number[][] {
   const { a_z, b_z, a_x, tau_s, y0, goal, scale, centres, widths, weights } = dmp;
-  let y = y0.slice();
-  let z = [0, 0, 0];
+  const y = y0.slice();
+  const z = [0, 0, 0];
   let x = 1;
   const out: number[][] = [[0, ...y]];
   for (let t = dt; t <= tau_s; t += dt) {
@@ -616,24 +836,30 @@ export function rollout(dmp: any, dt = 0.002): number[][] {
       z[j] += zd * dt;
       y[j] += yd * dt;
     }
-    x += (-a_x * x / tau_s) * dt;
+    x += ((-a_x * x) / tau_s) * dt;
     out.push([t, ...y]);
   }
   return out;
 }
 
 async function drawRollout(canvas: HTMLCanvasElement, id: number) {
-  const m = await api("GET", `/models/${id}`);
-  const demo = m.demonstration_id ? (await api("GET", `/demonstrations/${m.demonstration_id}`)) : null;
-  const r = rollout(m.dmp);
+  const m = await api<ModelFull>("GET", `/models/${id}`);
+  const demo = m.demonstration_id
+    ? await api<DemonstrationFull>("GET", `/demonstrations/${m.demonstration_id}`)
+    : null;
+  const r = rollout(m.dmp as unknown as DmpJson);
   const g = canvas.getContext("2d")!;
   g.clearRect(0, 0, canvas.width, canvas.height);
   const series: { pts: number[][]; color: string }[] = [];
-  if (demo) series.push({ pts: demo.t.map((t: number, i: number) => [t - demo.t[0], ...demo.p[i]]), color: "#bbb" });
+  if (demo)
+    series.push({ pts: demo.t.map((t: number, i: number) => [t - demo.t[0], ...demo.p[i]]), color: "#bbb" });
   series.push({ pts: r, color: "#1565c0" });
   const all = series.flatMap((s) => s.pts);
   const tMax = Math.max(...all.map((p) => p[0]));
-  for (const [row, axis] of [[0, 2], [1, 3]] as const) {
+  for (const [row, axis] of [
+    [0, 2],
+    [1, 3],
+  ] as const) {
     const vals = all.map((p) => p[axis]);
     const lo = Math.min(...vals) - 1e-3;
     const hi = Math.max(...vals) + 1e-3;
@@ -662,30 +888,103 @@ function runsView(): HTMLElement {
   const plot = el("div", { id: "run-plot" });
   let chart: uPlot | null = null;
   const open = async (id: number) => {
-    const samples: any[] = await api("GET", `/runs/${id}/trace?format=json`);
+    const samples = await api<Sample[]>("GET", `/runs/${id}/trace?format=json`);
     const t0 = samples.length ? samples[0].t : 0;
-    const cols = [samples.map((s) => s.t - t0), samples.map((s) => s.k), samples.map((s) => s.tau * 100), samples.map((s) => s.tank * 100), samples.map((s) => norm(s.f_ext) * 10)];
+    const cols = [
+      samples.map((s) => s.t - t0),
+      samples.map((s) => s.k),
+      samples.map((s) => s.tau * 100),
+      samples.map((s) => s.tank * 100),
+      samples.map((s) => norm(s.f_ext) * 10),
+    ];
     chart?.destroy();
     chart = new uPlot(
       {
-        title: `run ${id}`, width: 900, height: 280, scales: { x: { time: false } },
-        series: [{}, { label: "k (N/m)", stroke: "#1565c0" }, { label: "tau (cs)", stroke: "#2e7d32" }, { label: "tank (cJ)", stroke: "#ef6c00" }, { label: "|F_ext| (dN)", stroke: "#c62828" }],
+        title: `run ${id}`,
+        width: 900,
+        height: 280,
+        scales: { x: { time: false } },
+        series: [
+          {},
+          { label: "k (N/m)", stroke: "#1565c0" },
+          { label: "tau (cs)", stroke: "#2e7d32" },
+          { label: "tank (cJ)", stroke: "#ef6c00" },
+          { label: "|F_ext| (dN)", stroke: "#c62828" },
+        ],
       },
-      cols as any,
+      cols as uPlot.AlignedData,
       plot,
     );
   };
-  api("GET", "/runs")
-    .then((runs: any[]) => {
+  api<RunInfo[]>("GET", "/runs")
+    .then((runs) => {
       table.replaceChildren(
-        el("tr", {}, ...["id", "robot", "cycle", "kind", "model", "duration", "final tau", "min k", "peak force", "tank", "intervened", "samples", "gaps", ""].map((h) => el("th", {}, h))),
-        ...runs.slice().reverse().map((r) => {
-          const b = el("button", { "data-run": r.id }, "plot");
-          b.onclick = () => open(r.id).catch((e) => toast(problem(e), true));
-          return el("tr", {},
-            ...[String(r.id), r.robot, String(r.cycle), r.kind, r.model_id ? String(r.model_id) : "–", duration(r.duration), fmt(r.final_tau, "s"), fmt(r.min_k, "N/m"), fmt(r.peak_force, "N"), `${fmt(r.tank_min)}–${fmt(r.tank_max, "J")}`, r.intervened ? "yes" : "no", String(r.samples), String(r.gaps)].map((c) => el("td", {}, c)),
-            el("td", {}, b, " ", el("a", { href: `/api/runs/${r.id}/trace?access_token=${encodeURIComponent(token())}`, download: `run-${r.id}.csv` }, "csv"), " ", el("a", { href: `/api/runs/${r.id}/mcap?access_token=${encodeURIComponent(token())}` }, "mcap")));
-        }),
+        el(
+          "tr",
+          {},
+          ...[
+            "id",
+            "robot",
+            "cycle",
+            "kind",
+            "model",
+            "duration",
+            "final tau",
+            "min k",
+            "peak force",
+            "tank",
+            "intervened",
+            "samples",
+            "gaps",
+            "",
+          ].map((h) => el("th", {}, h)),
+        ),
+        ...runs
+          .slice()
+          .reverse()
+          .map((r) => {
+            const b = el("button", { "data-run": r.id }, "plot");
+            b.onclick = () => open(r.id).catch((e) => toast(problem(e), true));
+            return el(
+              "tr",
+              {},
+              ...[
+                String(r.id),
+                r.robot,
+                String(r.cycle),
+                r.kind,
+                r.model_id ? String(r.model_id) : "–",
+                duration(r.duration),
+                fmt(r.final_tau, "s"),
+                fmt(r.min_k, "N/m"),
+                fmt(r.peak_force, "N"),
+                `${fmt(r.tank_min)}–${fmt(r.tank_max, "J")}`,
+                r.intervened ? "yes" : "no",
+                String(r.samples),
+                String(r.gaps),
+              ].map((c) => el("td", {}, c)),
+              el(
+                "td",
+                {},
+                b,
+                " ",
+                el(
+                  "a",
+                  {
+                    href: `/api/runs/${r.id}/trace?access_token=${encodeURIComponent(token())}`,
+                    download: `run-${r.id}.csv`,
+                  },
+                  "csv",
+                ),
+                " ",
+                el(
+                  "a",
+                  { href: `/api/runs/${r.id}/mcap?access_token=${encodeURIComponent(token())}` },
+                  "mcap",
+                ),
+              ),
+            );
+          }),
       );
     })
     .catch((e) => toast(problem(e), true));
@@ -697,14 +996,22 @@ function runsView(): HTMLElement {
 
 function start() {
   const tabs = $("tabs");
-  for (const [name, label] of [["live", "Live"], ["gains", "Gains"], ["models", "Demonstrations & models"], ["runs", "Runs"]]) {
+  for (const [name, label] of [
+    ["live", "Live"],
+    ["gains", "Gains"],
+    ["models", "Demonstrations & models"],
+    ["runs", "Runs"],
+  ]) {
     const b = el("button", { "data-view": name }, label);
     b.onclick = () => show(name);
     tabs.append(b);
   }
   const tokenButton = el("button", { id: "token" }, token() ? "token ✓" : "set token");
   tokenButton.onclick = () => {
-    const t = prompt("API token (printed by the server at its first start, stored in its data directory)", token());
+    const t = prompt(
+      "API token (printed by the server at its first start, stored in its data directory)",
+      token(),
+    );
     if (t !== null) {
       setToken(t);
       tokenButton.textContent = t ? "token ✓" : "set token";

@@ -10,6 +10,7 @@ export type Message = StreamMessage;
 
 /** Parses one stream message; `null` (never an exception) for anything malformed. */
 export function decode(text: string): Message | null {
+  // eslint-disable-next-line @typescript-eslint/no-explicit-any -- untrusted JSON, checked field by field below
   let m: any;
   try {
     m = JSON.parse(text);

@@ -34,7 +34,9 @@ async function until(what, f, ms = 30000) {
     try {
       const v = await f();
       if (v) return v;
-    } catch {}
+    } catch {
+      // not yet: try again until the deadline
+    }
     if (Date.now() > end) throw new Error(`timed out: ${what}`);
     await sleep(100);
   }
@@ -59,8 +61,14 @@ async function step(name, f, when = "test") {
 const tmp = mkdtempSync(join(tmpdir(), "phri-dash-"));
 const [http, zport] = [await freePort(), await freePort()];
 const robot = `dash${process.pid}`;
-writeFileSync(join(tmp, "server.toml"), `[http]\nlisten = "127.0.0.1:${http}"\n[storage]\ndata_dir = "${tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:${zport}"]\n`);
-writeFileSync(join(tmp, "bridge.toml"), `robot = "${robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:${zport}"]\nlisten = []\n`);
+writeFileSync(
+  join(tmp, "server.toml"),
+  `[http]\nlisten = "127.0.0.1:${http}"\n[storage]\ndata_dir = "${tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:${zport}"]\n`,
+);
+writeFileSync(
+  join(tmp, "bridge.toml"),
+  `robot = "${robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:${zport}"]\nlisten = []\n`,
+);
 const env = { ...process.env, PHRI_TOKEN: TOKEN };
 const procs = [
   spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { env, stdio: "ignore" }),
@@ -68,7 +76,11 @@ const procs = [
 ];
 const base = `http://127.0.0.1:${http}`;
 const rest = async (method, path, body) => {
-  const r = await fetch(`${base}/api${path}`, { method, headers: { Authorization: `Bearer ${TOKEN}`, ...(body ? { "Content-Type": "application/json" } : {}) }, body: body && JSON.stringify(body) });
+  const r = await fetch(`${base}/api${path}`, {
+    method,
+    headers: { Authorization: `Bearer ${TOKEN}`, ...(body ? { "Content-Type": "application/json" } : {}) },
+    body: body && JSON.stringify(body),
+  });
   return r.json();
 };
 
@@ -86,34 +98,53 @@ try {
 
   browser = await chromium.launch({
     executablePath: process.env.CHROMIUM ?? "/usr/bin/chromium",
-    args: ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update", "--disable-sync"],
+    args: [
+      "--headless",
+      "--no-sandbox",
+      "--disable-gpu",
+      "--disable-quic",
+      "--no-first-run",
+      "--disable-background-networking",
+      "--disable-component-update",
+      "--disable-sync",
+    ],
   });
   const page = await browser.newPage({ viewport: { width: 1400, height: 1300 } });
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
   await page.goto(`${base}/?token=${TOKEN}`);
 
-  await step("the Live view receives data and its values change", async () => {
-    await until("live", () => page.evaluate(() => window.phri.status === "live"));
-    const a = await page.evaluate(() => window.phri.latest.seq);
-    await sleep(500);
-    const b = await page.evaluate(() => window.phri.latest.seq);
-    if (!(b > a)) throw new Error(`seq ${a} -> ${b}`);
-    const k = await page.textContent('[data-readout="k"]');
-    if (!k || k === "–") throw new Error(`readout ${k}`);
-    await page.screenshot({ path: join(ART, "live.png") });
-  }, "both");
+  await step(
+    "the Live view receives data and its values change",
+    async () => {
+      await until("live", () => page.evaluate(() => window.phri.status === "live"));
+      const a = await page.evaluate(() => window.phri.latest.seq);
+      await sleep(500);
+      const b = await page.evaluate(() => window.phri.latest.seq);
+      if (!(b > a)) throw new Error(`seq ${a} -> ${b}`);
+      const k = await page.textContent('[data-readout="k"]');
+      if (!k || k === "–") throw new Error(`readout ${k}`);
+      await page.screenshot({ path: join(ART, "live.png") });
+    },
+    "both",
+  );
 
   await step("an invalid upload shows the server's error", async () => {
     await page.click('[data-view="models"]');
-    await page.setInputFiles("#upload", { name: "bad.csv", mimeType: "text/csv", buffer: Buffer.from("t,x,y,z\n0,0.5,0,0.4\n0.1,abc,0,0.4\n") });
+    await page.setInputFiles("#upload", {
+      name: "bad.csv",
+      mimeType: "text/csv",
+      buffer: Buffer.from("t,x,y,z\n0,0.5,0,0.4\n0.1,abc,0,0.4\n"),
+    });
     await until("error", async () => (await page.textContent("#upload-msg")).includes("line 3"));
     await page.screenshot({ path: join(ART, "upload-error.png") });
   });
 
   await step("upload a demonstration and train a model", async () => {
     await page.setInputFiles("#upload", { name: "demo.csv", mimeType: "text/csv", buffer: Buffer.from(csv) });
-    await until("stored", async () => (await page.textContent("#upload-msg")).includes("stored demonstration"));
+    await until("stored", async () =>
+      (await page.textContent("#upload-msg")).includes("stored demonstration"),
+    );
     await page.click("[data-train]");
     await until("model row", async () => (await page.locator("#models tr").count()) > 1);
     await page.locator("#models button").first().click();
@@ -138,13 +169,21 @@ try {
 
   await step("apply a gain change; a bad value is shown next to its field", async () => {
     await page.click('[data-view="gains"]');
-    await until("gains form", async () => (await page.locator('input[name="stiffness.k_max"]').count()) === 1);
+    await until(
+      "gains form",
+      async () => (await page.locator('input[name="stiffness.k_max"]').count()) === 1,
+    );
     await page.fill('input[name="stiffness.k_max"]', "-3");
     await page.click("#apply");
-    await until("field error", async () => (await page.textContent('[data-error="stiffness.k_max"]')).includes("k_max"));
+    await until("field error", async () =>
+      (await page.textContent('[data-error="stiffness.k_max"]')).includes("k_max"),
+    );
     await page.fill('input[name="stiffness.k_max"]', "1500");
     await page.click("#apply");
-    await until("applied", async () => (await rest("GET", `/robots/${robot}/gains`)).stiffness.k_max === 1500);
+    await until(
+      "applied",
+      async () => (await rest("GET", `/robots/${robot}/gains`)).stiffness.k_max === 1500,
+    );
     await page.screenshot({ path: join(ART, "gains.png") });
   });
 
@@ -159,7 +198,10 @@ try {
     await page.locator("#path").scrollIntoViewIfNeeded();
     const box = await page.locator("#path").boundingBox();
     const [sx, sy] = await page.evaluate(() => window.phri.screen(0));
-    const size = await page.evaluate(() => [document.getElementById("path").width, document.getElementById("path").height]);
+    const size = await page.evaluate(() => [
+      document.getElementById("path").width,
+      document.getElementById("path").height,
+    ]);
     const cx = box.x + (sx * box.width) / size[0];
     const cy = box.y + (sy * box.height) / size[1];
     await page.mouse.move(cx, cy);
@@ -175,23 +217,34 @@ try {
     if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
   });
 
-  await step(`frame rate and latency with 7 signals x ${BENCH_FILL_S} s at 100 Hz in the charts`, async () => {
-    await page.click('[data-view="live"]');
-    await sleep(BENCH_FILL_S * 1000); // fill the window (30 s by default: 31 s fills it)
-    const [f0, t0] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
-    await sleep(5000);
-    const [f1, t1] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
-    const fps = ((f1 - f0) * 1000) / (t1 - t0);
-    const lat = await page.evaluate(() => window.phri.drawLatency.slice(-2000).sort((a, b) => a - b));
-    const q = (p) => lat[Math.floor(p * (lat.length - 1))];
-    console.log(`fps ${fps.toFixed(1)}; bridge period to page: p50 ${q(0.5).toFixed(1)} ms, p95 ${q(0.95).toFixed(1)} ms (${lat.length} samples)`);
-    // A figure, not a threshold: only that the page kept drawing and receiving.
-    if (!(f1 > f0) || lat.length === 0) throw new Error(`frames ${f0} -> ${f1}, ${lat.length} latency samples`);
-  }, "bench");
+  await step(
+    `frame rate and latency with 7 signals x ${BENCH_FILL_S} s at 100 Hz in the charts`,
+    async () => {
+      await page.click('[data-view="live"]');
+      await sleep(BENCH_FILL_S * 1000); // fill the window (30 s by default: 31 s fills it)
+      const [f0, t0] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
+      await sleep(5000);
+      const [f1, t1] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
+      const fps = ((f1 - f0) * 1000) / (t1 - t0);
+      const lat = await page.evaluate(() => window.phri.drawLatency.slice(-2000).sort((a, b) => a - b));
+      const q = (p) => lat[Math.floor(p * (lat.length - 1))];
+      console.log(
+        `fps ${fps.toFixed(1)}; bridge period to page: p50 ${q(0.5).toFixed(1)} ms, p95 ${q(0.95).toFixed(1)} ms (${lat.length} samples)`,
+      );
+      // A figure, not a threshold: only that the page kept drawing and receiving.
+      if (!(f1 > f0) || lat.length === 0)
+        throw new Error(`frames ${f0} -> ${f1}, ${lat.length} latency samples`);
+    },
+    "bench",
+  );
 
-  await step("no script error on the page", async () => {
-    if (errors.length) throw new Error(errors.join("; "));
-  }, "both");
+  await step(
+    "no script error on the page",
+    async () => {
+      if (errors.length) throw new Error(errors.join("; "));
+    },
+    "both",
+  );
 } catch (e) {
   failures++;
   results.push(`FAIL setup: ${e.message}`);
@@ -200,5 +253,7 @@ try {
   for (const p of procs) p.kill("SIGTERM");
 }
 console.log(results.join("\n"));
-console.log(`dashboard ${BENCH_FILL_S > 0 ? "bench" : "e2e"}: ${results.length - failures} passed, ${failures} failed`);
+console.log(
+  `dashboard ${BENCH_FILL_S > 0 ? "bench" : "e2e"}: ${results.length - failures} passed, ${failures} failed`,
+);
 process.exit(failures ? 1 : 0);

@@ -47,6 +47,8 @@ pub enum OpenapiFormat {
     Json,
     /// The REST reference in Markdown.
     Markdown,
+    /// The document's schemas as TypeScript declarations (the dashboard's REST types).
+    Typescript,
 }
 
 /// The OpenAPI document in `format`, as `openapi` prints it.
@@ -58,6 +60,18 @@ pub fn openapi_text(format: OpenapiFormat) -> String {
         OpenapiFormat::Markdown => {
             let value = serde_json::to_value(&doc).unwrap_or_default();
             crate::reference::markdown(&value)
+        }
+        OpenapiFormat::Typescript => {
+            let value = serde_json::to_value(&doc).unwrap_or_default();
+            let schemas = value["components"]["schemas"]
+                .as_object()
+                .cloned()
+                .unwrap_or_default();
+            contract::schema::typescript_of(
+                &schemas,
+                "// The REST API's types, generated from the server's OpenAPI document: do not edit.\n\
+                 // `cargo run -- server openapi --format typescript > dashboard/src/rest.ts`\n",
+            )
         }
     }
 }

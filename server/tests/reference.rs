@@ -15,6 +15,31 @@ fn docs_rest_md_is_the_rendered_openapi_document() {
 }
 
 #[test]
+fn the_dashboards_rest_types_are_the_documents_schemas() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../dashboard/src/rest.ts");
+    let committed = std::fs::read_to_string(path).unwrap_or_default();
+    let rendered = openapi_text(OpenapiFormat::Typescript);
+    assert!(
+        committed == rendered,
+        "dashboard/src/rest.ts is stale: regenerate it with\n  \
+         cargo run -- server openapi --format typescript > dashboard/src/rest.ts"
+    );
+    for name in [
+        "ModelInfo",
+        "RunInfo",
+        "DemonstrationInfo",
+        "RobotDetail",
+        "Problem",
+    ] {
+        assert!(
+            rendered.contains(&format!("export interface {name} "))
+                || rendered.contains(&format!("export type {name} ")),
+            "{name} missing"
+        );
+    }
+}
+
+#[test]
 fn the_reference_names_every_path_of_the_document() {
     let json: serde_json::Value =
         serde_json::from_str(&openapi_text(OpenapiFormat::Json)).expect("the document is JSON");

@@ -13,7 +13,7 @@
 
 use control::{
     CartesianModel, ControlInput, Controller, ControllerParams, Demonstration, DmpModel,
-    TankSwitching, TimingLaw, TrainOptions, Vec3, train,
+    TankSwitching, TimingLaw, TrainOptions, ValidParams, Vec3, train,
 };
 use nalgebra::Matrix3;
 use proptest::prelude::*;
@@ -74,7 +74,7 @@ fn run(
         };
     }
     let k_c = params.impedance.k_c;
-    let mut c = Controller::new(m.clone(), params).unwrap();
+    let mut c = Controller::new(m.clone(), ValidParams::new(params).unwrap()).unwrap();
     let mut arm = PointMass::new(lambda, m.start()).unwrap();
     let cart = CartesianModel {
         lambda,

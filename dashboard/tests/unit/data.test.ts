@@ -10,8 +10,16 @@ describe("Ring", () => {
     const r = new Ring(3, ["a", "b"]);
     for (let i = 1; i <= 5; i++) r.push(i, [i * 10, -i]);
     expect(r.length).toBe(3);
-    expect(r.window(-Infinity, Infinity)).toEqual([[3, 4, 5], [30, 40, 50], [-3, -4, -5]]);
-    expect(r.window(4, 5)).toEqual([[4, 5], [40, 50], [-4, -5]]);
+    expect(r.window(-Infinity, Infinity)).toEqual([
+      [3, 4, 5],
+      [30, 40, 50],
+      [-3, -4, -5],
+    ]);
+    expect(r.window(4, 5)).toEqual([
+      [4, 5],
+      [40, 50],
+      [-4, -5],
+    ]);
     expect(r.lastTime()).toBe(5);
   });
   it("starts over when time goes back (a restarted bridge)", () => {
@@ -41,10 +49,23 @@ describe("decode", () => {
   it("reads the three message kinds", () => {
     expect(decode(JSON.stringify({ type: "state", data: state }))?.type).toBe("state");
     expect(decode(JSON.stringify({ type: "health", data: { seq: 1 } }))?.type).toBe("health");
-    expect(decode(JSON.stringify({ type: "event", data: { event: "cycle_started", cycle: 2 } }))).toEqual({ type: "event", data: { event: "cycle_started", cycle: 2 } });
+    expect(decode(JSON.stringify({ type: "event", data: { event: "cycle_started", cycle: 2 } }))).toEqual({
+      type: "event",
+      data: { event: "cycle_started", cycle: 2 },
+    });
   });
   it("returns null for anything malformed, never throws", () => {
-    for (const bad of ["", "{", "null", "[]", '{"type":"state"}', JSON.stringify({ type: "state", data: { ...state, p: [0, 0] } }), JSON.stringify({ type: "state", data: { ...state, seq: "1" } }), JSON.stringify({ type: "event", data: { cycle: 1 } }), JSON.stringify({ type: "other", data: {} })]) {
+    for (const bad of [
+      "",
+      "{",
+      "null",
+      "[]",
+      '{"type":"state"}',
+      JSON.stringify({ type: "state", data: { ...state, p: [0, 0] } }),
+      JSON.stringify({ type: "state", data: { ...state, seq: "1" } }),
+      JSON.stringify({ type: "event", data: { cycle: 1 } }),
+      JSON.stringify({ type: "other", data: {} }),
+    ]) {
       expect(decode(bad)).toBeNull();
     }
   });
@@ -82,8 +103,16 @@ describe("gains", () => {
     for (const k of keys.filter((k) => k !== "tank.switching")) expect(GAINS[k], k).toBeDefined();
   });
   it("flattens, sets and parses", () => {
-    const g = { stiffness: { k_max: 2000 }, tank: { switching: { kind: "hard" } }, impedance: { d_d: [25, 25, 25] } };
-    expect(flatten(g)).toEqual([["stiffness.k_max", 2000], ["tank.switching", { kind: "hard" }], ["impedance.d_d", [25, 25, 25]]]);
+    const g = {
+      stiffness: { k_max: 2000 },
+      tank: { switching: { kind: "hard" } },
+      impedance: { d_d: [25, 25, 25] },
+    };
+    expect(flatten(g)).toEqual([
+      ["stiffness.k_max", 2000],
+      ["tank.switching", { kind: "hard" }],
+      ["impedance.d_d", [25, 25, 25]],
+    ]);
     setPath(g, "stiffness.k_max", 1500);
     expect(g.stiffness.k_max).toBe(1500);
     expect(parseValue("12.5", 1)).toBe(12.5);
