@@ -66,6 +66,8 @@ COMMANDS = {
     "cargo run --release -- bridge --config config/compose/bridge.toml --check": "test_config_checks",
     "cargo run --release -- server --config config/compose/server.toml --check": "test_config_checks",
     "cargo run --release -- server openapi --format markdown > docs/rest.md": "test_rest_reference_command",
+    # docs/dashboard.md
+    "cargo run --release -- server openapi --format typescript > dashboard/src/rest.ts": "test_rest_reference_command",
     # docs/deployment.md
     "export PHRI_TOKEN=$(openssl rand -hex 24)": "no Docker engine here",
     "docker compose up --build": "no Docker engine here",
@@ -311,6 +313,10 @@ def test_rest_reference_command():
     os.makedirs(os.path.join(d, "docs"))
     run(cmd("cargo run --release -- server openapi --format markdown > docs/rest.md"), d)
     assert open(os.path.join(d, "docs/rest.md")).read() == open(os.path.join(ROOT, "docs/rest.md")).read()
+    os.makedirs(os.path.join(d, "dashboard", "src"))
+    run(cmd("cargo run --release -- server openapi --format typescript > dashboard/src/rest.ts"), d)
+    rest = os.path.join("dashboard", "src", "rest.ts")
+    assert open(os.path.join(d, rest)).read() == open(os.path.join(ROOT, rest)).read()
 
 
 def test_up_as_the_readme_says():
