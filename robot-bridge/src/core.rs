@@ -190,26 +190,61 @@ fn min_jerk(s: f64) -> (f64, f64) {
     )
 }
 
+fn hold_force(s: &RobotState, at: Vec3, stiffness: f64, damping: f64) -> Vec3 {
+    (at - s.p) * stiffness - s.v * damping
+}
+
+/// Where the state machine is, with what that state needs. The loaded model's controller
+/// belongs to the core while idle and to the cycle while one is under way, so a cycle cannot
+/// run without one.
+#[derive(Debug)]
+enum State {
+    /// Holding a pose, stiff: `(position, stiffness)`, or none yet (the next measured pose).
+    Idle { hold: Option<(Vec3, f64)> },
+    /// A smooth move to the DMP's start, then the cycle.
+    MovingToStart {
+        motion: Move,
+        controller: Controller,
+    },
+    /// A cycle; it began at `started_at` (the bridge's time, s; set by its first period).
+    Running {
+        controller: Controller,
+        started_at: Option<f64>,
+    },
+    /// Kinesthetic teaching.
+    Teach,
+    /// Controlled stop after `fault`, holding `(position, stiffness)`; needs a reset.
+    Fault { fault: Fault, hold: (Vec3, f64) },
+}
+
+impl State {
+    fn mode(&self) -> Mode {
+        match self {
+            State::Idle { .. } => Mode::Idle,
+            State::MovingToStart { .. } => Mode::MovingToStart,
+            State::Running { .. } => Mode::Running,
+            State::Teach => Mode::Teach,
+            State::Fault { .. } => Mode::Fault,
+        }
+    }
+}
+
 /// The bridge's state machine. See the module documentation.
 #[derive(Debug)]
 pub struct BridgeCore {
     config: CoreConfig,
     params: ValidParams,
+    /// The loaded model's controller, while no cycle holds it.
     controller: Option<Controller>,
     supervisor: Supervisor,
-    mode: Mode,
-    hold: Option<(Vec3, f64)>,
-    motion: Option<Move>,
+    state: State,
     cycle: u64,
-    cycle_start: f64,
     seq: u64,
     recording: Option<Recording>,
     spare: Option<Vec<Sample>>,
     finished: Option<Recording>,
     events: [Option<BridgeEvent>; 8],
-    fault: Option<Fault>,
     last_p: Vec3,
-    pending_start: bool,
     restart_supervisor: bool,
     commandable: bool,
     force_limited: u64,
@@ -224,19 +259,14 @@ impl BridgeCore {
             params,
             controller: None,
             supervisor: Supervisor::new(config.limits),
-            mode: Mode::Idle,
-            hold: None,
-            motion: None,
+            state: State::Idle { hold: None },
             cycle: 0,
-            cycle_start: 0.0,
             seq: 0,
             recording: None,
             spare: Some(Vec::with_capacity(config.recording_capacity)),
             finished: None,
             events: [const { None }; 8],
-            fault: None,
             last_p: Vec3::zeros(),
-            pending_start: false,
             restart_supervisor: false,
             commandable: false,
             force_limited: 0,
@@ -246,12 +276,15 @@ impl BridgeCore {
 
     /// The current mode.
     pub fn mode(&self) -> Mode {
-        self.mode
+        self.state.mode()
     }
 
     /// The latched fault, if any.
     pub fn fault(&self) -> Option<&Fault> {
-        self.fault.as_ref()
+        match &self.state {
+            State::Fault { fault, .. } => Some(fault),
+            _ => None,
+        }
     }
 
     /// The parameters in force.
@@ -261,7 +294,22 @@ impl BridgeCore {
 
     /// The loaded model.
     pub fn model(&self) -> Option<&DmpModel> {
-        self.controller.as_ref().map(|c| c.model())
+        match &self.state {
+            State::MovingToStart { controller, .. } | State::Running { controller, .. } => {
+                Some(controller.model())
+            }
+            _ => self.controller.as_ref().map(|c| c.model()),
+        }
+    }
+
+    /// Enters `next`; a cycle's controller goes back to the core.
+    fn enter(&mut self, next: State) {
+        match std::mem::replace(&mut self.state, next) {
+            State::MovingToStart { controller, .. } | State::Running { controller, .. } => {
+                self.controller = Some(controller);
+            }
+            State::Idle { .. } | State::Teach | State::Fault { .. } => {}
+        }
     }
 
     /// The number of the current or last cycle.
@@ -317,6 +365,11 @@ impl BridgeCore {
 
     fn end_recording(&mut self, complete: bool) -> usize {
         match self.recording.take() {
+            // Stopped before its first period: nothing to keep, the buffer is kept.
+            Some(r) if r.samples.is_empty() => {
+                self.spare = Some(r.samples);
+                0
+            }
             Some(mut r) => {
                 r.complete = complete && r.dropped == 0;
                 let n = r.samples.len();
@@ -331,10 +384,11 @@ impl BridgeCore {
 
     /// Applies a command between periods. Refused commands change nothing.
     pub fn apply(&mut self, command: BridgeCommand) -> Result<(), CommandError> {
+        let mode = self.mode();
         match command {
             BridgeCommand::LoadModel(model) => {
-                if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
-                    return Err(CommandError::Busy(self.mode));
+                if matches!(mode, Mode::Running | Mode::MovingToStart) {
+                    return Err(CommandError::Busy(mode));
                 }
                 self.ready_to_command()?;
                 let controller =
@@ -346,8 +400,8 @@ impl BridgeCore {
             BridgeCommand::SetGains(params) => {
                 // Refused, not ramped: a gain change mid-cycle changes the closed loop the
                 // person is holding (docs/safety.md).
-                if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
-                    return Err(CommandError::GainsLocked(self.mode));
+                if matches!(mode, Mode::Running | Mode::MovingToStart) {
+                    return Err(CommandError::GainsLocked(mode));
                 }
                 let params = *params;
                 if let Some(c) = self.controller.as_mut() {
@@ -358,37 +412,37 @@ impl BridgeCore {
                 Ok(())
             }
             BridgeCommand::StartCycle => {
-                match self.mode {
+                match mode {
                     Mode::Fault => return Err(CommandError::Faulted),
                     Mode::Idle => {}
                     m => return Err(CommandError::Busy(m)),
                 }
                 self.ready_to_command()?;
-                let Some(c) = self.controller.as_ref() else {
+                let Some(controller) = self.controller.take() else {
                     return Err(CommandError::NoModel);
                 };
-                let start = c.model().start();
+                let start = controller.model().start();
                 self.cycle += 1;
                 let distance = (start - self.last_p).norm();
                 self.supervisor.restart();
                 if distance <= self.config.start_tolerance {
-                    self.pending_start = true;
+                    self.begin_cycle(controller);
                 } else {
                     // Min-jerk peak speed is 1.875 d / T: the duration keeps it at move_speed.
                     let duration = (1.875 * distance / self.config.move_speed).max(1.0);
-                    self.motion = Some(Move {
+                    let motion = Move {
                         from: self.last_p,
                         to: start,
                         duration,
                         t: 0.0,
-                    });
-                    self.mode = Mode::MovingToStart;
+                    };
+                    self.enter(State::MovingToStart { motion, controller });
                     self.emit(BridgeEvent::MovingToStart { cycle: self.cycle });
                 }
                 Ok(())
             }
             BridgeCommand::Stop => {
-                match self.mode {
+                match mode {
                     Mode::Running | Mode::MovingToStart => {
                         self.end_recording(false);
                         self.emit(BridgeEvent::CycleAborted { cycle: self.cycle });
@@ -402,33 +456,30 @@ impl BridgeCore {
                     }
                     Mode::Idle | Mode::Fault => {}
                 }
-                if self.mode != Mode::Fault {
-                    self.mode = Mode::Idle;
-                    self.hold = None;
+                if mode != Mode::Fault {
+                    self.enter(State::Idle { hold: None });
                 }
                 Ok(())
             }
             BridgeCommand::StartTeach => {
-                match self.mode {
+                match mode {
                     Mode::Fault => return Err(CommandError::Faulted),
                     Mode::Idle => {}
                     m => return Err(CommandError::Busy(m)),
                 }
                 self.ready_to_command()?;
                 self.cycle += 1;
-                self.mode = Mode::Teach;
-                self.cycle_start = f64::NAN;
+                self.enter(State::Teach);
                 self.begin_recording(RecordingKind::Teach);
                 self.emit(BridgeEvent::TeachStarted { cycle: self.cycle });
                 Ok(())
             }
             BridgeCommand::StopTeach => {
-                if self.mode != Mode::Teach {
-                    return Err(CommandError::NotApplicable(self.mode));
+                if mode != Mode::Teach {
+                    return Err(CommandError::NotApplicable(mode));
                 }
                 let samples = self.end_recording(true);
-                self.mode = Mode::Idle;
-                self.hold = None;
+                self.enter(State::Idle { hold: None });
                 self.emit(BridgeEvent::TeachFinished {
                     cycle: self.cycle,
                     samples,
@@ -436,12 +487,10 @@ impl BridgeCore {
                 Ok(())
             }
             BridgeCommand::ResetFault => {
-                if self.mode != Mode::Fault {
-                    return Err(CommandError::NotApplicable(self.mode));
+                if mode != Mode::Fault {
+                    return Err(CommandError::NotApplicable(mode));
                 }
-                self.mode = Mode::Idle;
-                self.fault = None;
-                self.hold = None;
+                self.enter(State::Idle { hold: None });
                 self.supervisor.restart();
                 self.emit(BridgeEvent::FaultReset);
                 Ok(())
@@ -460,20 +509,16 @@ impl BridgeCore {
         Ok(())
     }
 
-    fn begin_cycle(&mut self, t: f64) {
-        if let Some(c) = self.controller.as_mut() {
-            c.reset();
-        }
-        self.mode = Mode::Running;
-        self.cycle_start = t;
+    fn begin_cycle(&mut self, mut controller: Controller) {
+        controller.reset();
+        self.enter(State::Running {
+            controller,
+            started_at: None,
+        });
         // The DMP's stiffness starts at k(0): not a rise from the move's.
         self.restart_supervisor = true;
         self.begin_recording(RecordingKind::Cycle);
         self.emit(BridgeEvent::CycleStarted { cycle: self.cycle });
-    }
-
-    fn hold_force(&self, s: &RobotState, at: Vec3, stiffness: f64) -> Vec3 {
-        (at - s.p) * stiffness - s.v * self.config.damping
     }
 
     /// One control period. Cannot fail, allocates nothing, reads no clock.
@@ -486,13 +531,9 @@ impl BridgeCore {
         if s.p.iter().all(|c| c.is_finite()) {
             self.last_p = s.p;
         }
-        if self.pending_start {
-            self.pending_start = false;
-            self.begin_cycle(s.t);
-        }
         let mut sample = Sample {
             seq: self.seq,
-            mode: self.mode,
+            mode: self.mode(),
             t: s.t,
             stamp_ns: s.stamp_ns,
             cycle: self.cycle,
@@ -523,53 +564,49 @@ impl BridgeCore {
             ..Observation::default()
         };
         let mut release = false;
-        let mut stiffness_in_force = self.config.idle_stiffness;
+        let stiffness_in_force: f64;
 
-        let f_c = match self.mode {
-            Mode::Idle => {
-                let (at, k) = *self.hold.get_or_insert((s.p, self.config.idle_stiffness));
+        let (idle_k, damping) = (self.config.idle_stiffness, self.config.damping);
+        // What this period ends, decided in the match and done after it.
+        let mut arrived = false;
+        let mut finished = None;
+        let f_c = match &mut self.state {
+            State::Idle { hold } => {
+                let (at, k) = *hold.get_or_insert((s.p, idle_k));
                 sample.p_d = at.into();
                 observation.p_d = at;
                 observation.spring = (at - s.p) * k;
                 stiffness_in_force = k;
-                self.hold_force(s, at, k)
+                hold_force(s, at, k, damping)
             }
-            Mode::Fault => {
+            State::Fault { hold, .. } => {
                 release = true;
-                let (mut at, k) = *self.hold.get_or_insert((s.p, self.config.idle_stiffness));
+                let (at, k) = hold;
                 // While the arm still moves (pushed, or coasting), brake it with damping only
                 // and move the hold with it: a faulted arm yields and never springs back
                 // towards where the fault happened. At rest, it holds where it stopped.
                 let moving = s.v.norm() > self.config.rest_speed;
                 if moving && s.p.iter().all(|c| c.is_finite()) {
-                    at = s.p;
-                    self.hold = Some((at, k));
+                    *at = s.p;
                 }
-                sample.p_d = at.into();
-                stiffness_in_force = k;
+                sample.p_d = (*at).into();
+                stiffness_in_force = *k;
                 if moving {
                     -s.v * self.config.brake_damping
                 } else {
-                    self.hold_force(s, at, k)
+                    hold_force(s, *at, *k, damping)
                 }
             }
-            Mode::Teach => {
+            State::Teach => {
                 stiffness_in_force = 0.0;
                 Vec3::zeros()
             }
-            Mode::MovingToStart => {
+            State::MovingToStart { motion: m, .. } => {
                 // Start-up of a cycle: a min-jerk move, then the cycle itself.
-                let mut m = self.motion.unwrap_or(Move {
-                    from: s.p,
-                    to: s.p,
-                    duration: 1.0,
-                    t: 0.0,
-                });
                 m.t += s.dt;
                 let (u, du) = min_jerk(m.t / m.duration);
                 let p_ref = m.from + (m.to - m.from) * u;
                 let v_ref = (m.to - m.from) * (du / m.duration);
-                self.motion = Some(m);
                 sample.p_d = p_ref.into();
                 sample.v_d = v_ref.into();
                 observation.p_d = p_ref;
@@ -579,56 +616,60 @@ impl BridgeCore {
                 stiffness_in_force = self.config.move_stiffness;
                 // The cycle starts once the move is over and the robot has arrived; until
                 // then the end of the move is held.
-                if m.t >= m.duration && (s.p - m.to).norm() <= self.config.start_tolerance {
-                    self.begin_cycle(s.t);
-                }
-                (p_ref - s.p) * self.config.move_stiffness + (v_ref - s.v) * self.config.damping
+                arrived = m.t >= m.duration && (s.p - m.to).norm() <= self.config.start_tolerance;
+                (p_ref - s.p) * self.config.move_stiffness + (v_ref - s.v) * damping
             }
-            Mode::Running => match self.controller.as_mut() {
-                Some(c) => {
-                    let out = c.step(&ControlInput {
-                        p: s.p,
-                        v: s.v,
-                        f_ext: s.f_ext,
-                        dt: s.dt,
-                        model: s.model,
-                    });
-                    sample.x = out.phase;
-                    sample.tau = out.tau;
-                    sample.xi = out.xi;
-                    sample.k = out.k;
-                    sample.beta = out.beta;
-                    sample.tank = out.tank_energy;
-                    sample.p_d = out.p_d.into();
-                    sample.v_d = out.v_d.into();
-                    sample.f = out.f_cond.into();
-                    sample.uc_norm = out.u_c.norm();
-                    observation.p_d = out.p_d;
-                    observation.v_d = out.v_d;
-                    observation.u_c = out.u_c;
-                    observation.spring = out.e * self.params.impedance.k_c;
-                    observation.k = out.k;
-                    observation.reference_active = true;
-                    stiffness_in_force = self.params.impedance.k_c + out.beta * out.k;
-                    if out.finished {
-                        let duration = s.t - self.cycle_start;
-                        self.end_recording(true);
-                        self.mode = Mode::Idle;
-                        self.hold = Some((s.p, self.config.idle_stiffness));
-                        self.emit(BridgeEvent::CycleFinished {
-                            cycle: self.cycle,
-                            duration,
-                        });
-                    }
-                    out.f_c
+            State::Running {
+                controller: c,
+                started_at,
+            } => {
+                let started_at = *started_at.get_or_insert(s.t);
+                let out = c.step(&ControlInput {
+                    p: s.p,
+                    v: s.v,
+                    f_ext: s.f_ext,
+                    dt: s.dt,
+                    model: s.model,
+                });
+                sample.x = out.phase;
+                sample.tau = out.tau;
+                sample.xi = out.xi;
+                sample.k = out.k;
+                sample.beta = out.beta;
+                sample.tank = out.tank_energy;
+                sample.p_d = out.p_d.into();
+                sample.v_d = out.v_d.into();
+                sample.f = out.f_cond.into();
+                sample.uc_norm = out.u_c.norm();
+                observation.p_d = out.p_d;
+                observation.v_d = out.v_d;
+                observation.u_c = out.u_c;
+                observation.spring = out.e * self.params.impedance.k_c;
+                observation.k = out.k;
+                observation.reference_active = true;
+                stiffness_in_force = self.params.impedance.k_c + out.beta * out.k;
+                if out.finished {
+                    finished = Some(s.t - started_at);
                 }
-                None => {
-                    // Unreachable by construction (a cycle starts only with a model); hold.
-                    self.mode = Mode::Idle;
-                    Vec3::zeros()
-                }
-            },
+                out.f_c
+            }
         };
+        if arrived {
+            match std::mem::replace(&mut self.state, State::Idle { hold: None }) {
+                State::MovingToStart { controller, .. } => self.begin_cycle(controller),
+                other => self.state = other,
+            }
+        }
+        if let Some(duration) = finished {
+            self.end_recording(true);
+            self.enter(State::Idle {
+                hold: Some((s.p, idle_k)),
+            });
+            self.emit(BridgeEvent::CycleFinished {
+                cycle: self.cycle,
+                duration,
+            });
+        }
 
         let mut f_c = f_c;
         observation.f_c = f_c;
@@ -637,21 +678,23 @@ impl BridgeCore {
             self.restart_supervisor = false;
             self.supervisor.restart();
         }
-        if self.mode != Mode::Fault
+        let mode = self.mode();
+        if mode != Mode::Fault
             && let Some(fault) = verdict
         {
             // Controlled stop: hold the measured pose with damping, never raising stiffness.
-            if matches!(self.mode, Mode::Running | Mode::MovingToStart) {
+            if matches!(mode, Mode::Running | Mode::MovingToStart) {
                 self.end_recording(false);
                 self.emit(BridgeEvent::CycleAborted { cycle: self.cycle });
-            } else if self.mode == Mode::Teach {
+            } else if mode == Mode::Teach {
                 self.end_recording(false);
             }
-            self.mode = Mode::Fault;
+            let k = stiffness_in_force.min(idle_k);
             // Borrowed texts only: the clone does not allocate.
-            self.fault = Some(fault.clone());
-            let k = stiffness_in_force.min(self.config.idle_stiffness);
-            self.hold = Some((trusted, k));
+            self.enter(State::Fault {
+                fault: fault.clone(),
+                hold: (trusted, k),
+            });
             f_c = -s.v * self.config.brake_damping;
             release = true;
             self.emit(BridgeEvent::Faulted { fault });
@@ -682,7 +725,7 @@ impl BridgeCore {
         sample.f_c = f_c.into();
         let e = Vec3::from(sample.p) - Vec3::from(sample.p_d);
         sample.err = e.norm();
-        sample.mode = self.mode;
+        sample.mode = self.mode();
         if let Some(r) = self.recording.as_mut() {
             if r.samples.len() < r.samples.capacity() {
                 r.samples.push(sample);
@@ -694,7 +737,7 @@ impl BridgeCore {
             f_c,
             release,
             sample,
-            mode: self.mode,
+            mode: self.mode(),
         }
     }
 }

@@ -512,3 +512,36 @@ fn the_commanded_force_never_leaves_above_the_cap() {
     }
     assert!(rig.core.force_limited() >= 1);
 }
+
+#[test]
+fn a_stop_right_after_a_start_from_the_start_position_runs_nothing() {
+    // Already at the DMP's start, a cycle begins at once, without a move; a stop before its
+    // first period cancels it: no period runs, and no empty recording is left behind.
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    assert_eq!(
+        rig.core
+            .apply(BridgeCommand::LoadModel(Box::new(model(2.0)))),
+        Err(CommandError::Busy(Mode::Running)),
+        "the cycle is under way: no model swap under it"
+    );
+    rig.core.apply(BridgeCommand::Stop).unwrap();
+    for _ in 0..200 {
+        assert_eq!(rig.step().mode, Mode::Idle);
+    }
+    assert!(rig.core.take_finished().is_none());
+    assert!(
+        rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::CycleAborted { cycle: 1 })),
+        "{:?}",
+        rig.events
+    );
+    // The model stays loaded: the next start runs it.
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    assert_eq!(rig.step().mode, Mode::Running);
+}
