@@ -24,8 +24,6 @@ fn main() {
             simulated,
             start.elapsed().as_secs_f64()
         );
-        for (k, v) in &out.summary.figures {
-            println!("  {k}: {v:.4}");
-        }
+        println!("  {:?}", out.summary.figures);
     }
 }

@@ -7,8 +7,7 @@ use control::{DmpModel, TimingLaw, TrainOptions, Vec3, train};
 
 use crate::plant::make_plant;
 use crate::scenario::{
-    Cycle, ScenarioConfig, ScenarioName, path_distance_rms, reference_demonstration, run,
-    run_cycle, run_user,
+    Cycle, ScenarioConfig, path_distance_rms, reference_demonstration, repair, run_cycle, run_user,
 };
 
 /// A scenario configuration with the given law, residual friction and `n_y`.
@@ -111,16 +110,11 @@ pub fn law_figures(law: TimingLaw, friction: f64) -> LawFigures {
         let mut plant = make_plant(config.plant, config.arm);
         run_user(plant.as_mut(), &model, &config, ratio)
             .1
-            .speed_ratio
+            .speed_ratio_mean
     };
-    let repair = run(ScenarioName::Repair, &config);
-    let f = |name: &str| {
-        repair
-            .summary
-            .figures
-            .get(name)
-            .copied()
-            .unwrap_or(f64::NAN)
+    let repair = {
+        let mut plant = make_plant(config.plant, config.arm);
+        repair::run(plant.as_mut(), &model, &config).1
     };
 
     LawFigures {
@@ -135,11 +129,11 @@ pub fn law_figures(law: TimingLaw, friction: f64) -> LawFigures {
         autonomous_finished: first.finished,
         faster_speed_ratio: user(1.5),
         slower_speed_ratio: user(0.6),
-        hold_phase_percent: f("hold_phase_percent"),
-        k_min: f("k_min"),
-        k_final: f("k_final"),
-        tank_j: (f("tank_min_j"), f("tank_max_j")),
-        repair_duration_s: f("duration_s"),
+        hold_phase_percent: repair.hold_phase_percent,
+        k_min: repair.k_min,
+        k_final: repair.k_final,
+        tank_j: (repair.tank_min_j, repair.tank_max_j),
+        repair_duration_s: repair.duration_s,
         retrained_tau_s,
         retrained_rms_mm,
         five_cycle_drift_percent: (durations[durations.len() - 1] / durations[0] - 1.0) * 100.0,
@@ -170,14 +164,15 @@ pub fn sensing_figures(perfect: bool) -> SensingFigures {
         config.arm.force_bias = [0.0; 3];
         config.controller.force_filter.dead_band = 0.0;
     }
-    let out = run(ScenarioName::Repair, &config);
-    let f = |name: &str| out.summary.figures.get(name).copied().unwrap_or(f64::NAN);
+    let (model, _) = learned(&config);
+    let mut plant = make_plant(config.plant, config.arm);
+    let (_, repair) = repair::run(plant.as_mut(), &model, &config);
     SensingFigures {
         perfect,
-        k_below_half_s: f("k_below_half_s"),
-        k_at_5_s: f("k_at_5_s"),
-        k_min: f("k_min"),
-        duration_s: f("duration_s"),
+        k_below_half_s: repair.k_below_half_s,
+        k_at_5_s: repair.k_at_5_s,
+        k_min: repair.k_min,
+        duration_s: repair.duration_s,
     }
 }
 
@@ -238,8 +233,8 @@ pub fn sweep_point(point: SweepPoint) -> SweepResult {
                 duration_s: c.duration(),
                 finished: c.finished,
                 duration_error_percent: f64::NAN,
-                speed_ratio: user.speed_ratio,
-                sync_error_percent: (user.speed_ratio / ratio - 1.0) * 100.0,
+                speed_ratio: user.speed_ratio_mean,
+                sync_error_percent: user.speed_ratio_error_percent,
                 simulated_s: c.duration(),
             }
         }

@@ -3,7 +3,8 @@
 
 use control::{TimingLaw, TrainOptions, Vec3, train};
 use sim::scenario::{
-    ScenarioConfig, ScenarioName, TRACE_COLUMNS, TraceRow, path_distance_rms,
+    AutonomousFigures, Figures, RepairFigures, RetrainFigures, ScenarioConfig, ScenarioName,
+    ScenarioOutput, TRACE_COLUMNS, TeachFigures, TraceRow, UserFigures, path_distance_rms,
     reference_demonstration, run, run_cycle,
 };
 use sim::{ArmParams, PlantKind, make_plant};
@@ -19,11 +20,40 @@ fn config(friction: f64) -> ScenarioConfig {
     }
 }
 
-fn figure(out: &sim::scenario::ScenarioOutput, name: &str) -> f64 {
-    *out.summary
-        .figures
-        .get(name)
-        .unwrap_or_else(|| panic!("no figure {name}: {:?}", out.summary.figures))
+fn autonomous(out: &ScenarioOutput) -> AutonomousFigures {
+    match out.summary.figures {
+        Figures::Autonomous(f) => f,
+        other => panic!("not the autonomous figures: {other:?}"),
+    }
+}
+
+fn repair(out: &ScenarioOutput) -> RepairFigures {
+    match out.summary.figures {
+        Figures::Repair(f) => f,
+        Figures::Retrain(f) => f.repair,
+        other => panic!("not the repair figures: {other:?}"),
+    }
+}
+
+fn retrain(out: &ScenarioOutput) -> RetrainFigures {
+    match out.summary.figures {
+        Figures::Retrain(f) => f,
+        other => panic!("not the retrain figures: {other:?}"),
+    }
+}
+
+fn user(out: &ScenarioOutput) -> UserFigures {
+    match out.summary.figures {
+        Figures::User(f) => f,
+        other => panic!("not a user's figures: {other:?}"),
+    }
+}
+
+fn teach(out: &ScenarioOutput) -> TeachFigures {
+    match out.summary.figures {
+        Figures::Teach(f) => f,
+        other => panic!("not the teach figures: {other:?}"),
+    }
 }
 
 fn with_law(mut c: ScenarioConfig, law: TimingLaw) -> ScenarioConfig {
@@ -35,13 +65,13 @@ fn with_law(mut c: ScenarioConfig, law: TimingLaw) -> ScenarioConfig {
 fn autonomous_reaches_k_max_at_1_93_s_and_keeps_tau_at_tau_s_despite_friction() {
     for friction in [0.0, 0.05, 0.1] {
         let out = run(ScenarioName::Autonomous, &config(friction));
-        let t = figure(&out, "k_max_reached_s");
+        let t = autonomous(&out).k_max_reached_s.expect("k reaches k_max");
         assert!(
             (t - 1.928).abs() < 0.015,
             "friction {friction}: k_max at {t} s"
         );
-        assert_eq!(figure(&out, "finished"), 1.0);
-        assert!(figure(&out, "goal_error_mm") < 1.0);
+        assert_eq!(f64::from(u8::from(autonomous(&out).finished)), 1.0);
+        assert!(autonomous(&out).goal_error_mm < 1.0);
         // The default (robust) law: tau and the cycle within 3 % of tau_s, whatever the
         // residual friction (the paper's Fig. 4b).
         let rows = &out.cycles[0].rows;
@@ -50,7 +80,7 @@ fn autonomous_reaches_k_max_at_1_93_s_and_keeps_tau_at_tau_s_despite_friction() 
             .map(|r| (r.tau / 13.7 - 1.0).abs())
             .fold(0.0, f64::max);
         assert!(worst < 0.03, "friction {friction}: tau off by {worst}");
-        let d = figure(&out, "duration_s");
+        let d = autonomous(&out).duration_s;
         assert!((d / 13.7 - 1.0).abs() < 0.03, "friction {friction}: {d} s");
     }
     // The paper's literal law: without friction its flat tau; with 5 % residual friction the
@@ -60,17 +90,17 @@ fn autonomous_reaches_k_max_at_1_93_s_and_keeps_tau_at_tau_s_despite_friction() 
         &with_law(config(0.0), TimingLaw::Synchronized),
     );
     assert!(
-        figure(&out, "tau_max_s") < 13.7 * 1.1,
+        autonomous(&out).tau_max_s < 13.7 * 1.1,
         "{:?}",
         out.summary.figures
     );
-    assert!((figure(&out, "duration_s") - 13.7).abs() < 0.3);
-    assert!(figure(&out, "tracking_error_rms_mm") < 1.0);
+    assert!((autonomous(&out).duration_s - 13.7).abs() < 0.3);
+    assert!(autonomous(&out).tracking_error_rms_mm < 1.0);
     let out = run(
         ScenarioName::Autonomous,
         &with_law(config(0.05), TimingLaw::Synchronized),
     );
-    assert!(figure(&out, "tau_max_s") > 13.7 * 1.5);
+    assert!(autonomous(&out).tau_max_s > 13.7 * 1.5);
 }
 
 #[test]
@@ -81,15 +111,19 @@ fn faster_and_slower_users_synchronize_tau() {
     ] {
         for friction in [0.0, 0.05, 0.1] {
             let out = run(name, &config(friction));
-            let measured = figure(&out, "tau_s_over_tau_mean");
+            let measured = user(&out).tau_s_over_tau_mean;
             assert!(
                 (measured / ratio - 1.0).abs() < 0.03,
                 "{name}, friction {friction}: tau_s / tau = {measured}, user ratio {ratio}"
             );
-            assert_eq!(figure(&out, "finished"), 1.0, "{name}, friction {friction}");
+            assert_eq!(
+                f64::from(u8::from(user(&out).finished)),
+                1.0,
+                "{name}, friction {friction}"
+            );
         }
         let out = run(name, &with_law(config(0.05), TimingLaw::Synchronized));
-        let measured = figure(&out, "tau_s_over_tau_mean");
+        let measured = user(&out).tau_s_over_tau_mean;
         assert!((measured / ratio - 1.0).abs() < 0.03, "literal law, {name}");
     }
 }
@@ -121,14 +155,11 @@ fn assert_tank_books_balance(rows: &[TraceRow], dt: f64) {
 fn repair_holds_yields_and_recovers() {
     for friction in [0.0, 0.05] {
         let out = run(ScenarioName::Repair, &config(friction));
-        assert_eq!(figure(&out, "finished"), 1.0);
+        assert_eq!(f64::from(u8::from(repair(&out).finished)), 1.0);
         // The hold: the phase stops (the person's grip closes the robust law's band and
         // xi <= 0). Issue 11's figure: less than 2 % of free motion in the hold's last second
         // (with the default noise seed; docs/reproduction.md gives the other seeds).
-        let (x0, x1) = (
-            figure(&out, "phase_at_3_5_s"),
-            figure(&out, "phase_at_4_5_s"),
-        );
+        let (x0, x1) = (repair(&out).phase_at_3_5_s, repair(&out).phase_at_4_5_s);
         let nominal = x0 * (1.0 - (-3.0f64 / 13.7).exp());
         assert!(
             x0 - x1 < 0.02 * nominal,
@@ -136,14 +167,14 @@ fn repair_holds_yields_and_recovers() {
             x0 - x1
         );
         // The stiffness falls while the user guides and is back at k_max by the end.
-        assert!(figure(&out, "k_min") < 0.1 * 2000.0);
-        assert_eq!(figure(&out, "k_final"), 2000.0);
+        assert!(repair(&out).k_min < 0.1 * 2000.0);
+        assert_eq!(repair(&out).k_final, 2000.0);
         // The path was modified by several centimetres, and the duration grew.
-        assert!(figure(&out, "detour_peak_mm") > 40.0);
-        let d = figure(&out, "duration_s");
+        assert!(repair(&out).detour_peak_mm > 40.0);
+        let d = repair(&out).duration_s;
         assert!(d > 13.7 + 0.5 && d < 20.0, "duration {d}");
         assert_tank_books_balance(&out.cycles[0].rows, 1e-3);
-        assert!(figure(&out, "tank_max_j") > 0.04, "the tank stored energy");
+        assert!(repair(&out).tank_max_j > 0.04, "the tank stored energy");
     }
     // The paper's law with the stable discrete step: tau large during the hold, but at the
     // continuous law's value (hundreds of seconds), not the 75 476 s the old step produced.
@@ -151,7 +182,7 @@ fn repair_holds_yields_and_recovers() {
         ScenarioName::Repair,
         &with_law(config(0.0), TimingLaw::Synchronized),
     );
-    let tau_max = figure(&out, "tau_max_s");
+    let tau_max = repair(&out).tau_max_s;
     assert!(tau_max > 5.0 * 13.7 && tau_max < 50.0 * 13.7, "{tau_max}");
     // Every trace row has the documented columns.
     assert_eq!(out.cycles[0].rows[0].values().len(), TRACE_COLUMNS.len());
@@ -162,13 +193,13 @@ fn retrain_cycle_2_reproduces_the_modified_path_and_its_timing() {
     for friction in [0.0, 0.05] {
         let out = run(ScenarioName::Retrain, &config(friction));
         assert_eq!(out.cycles.len(), 2);
-        let rms = figure(&out, "cycle2_rms_to_cycle1_path_mm");
+        let rms = retrain(&out).cycle2_rms_to_cycle1_path_mm;
         assert!(
             rms < 3.0,
             "friction {friction}: cycle 2 is {rms} mm from the modified path"
         );
-        assert!(figure(&out, "cycle2_rms_to_original_path_mm") > 5.0 * rms.max(1.0));
-        assert_eq!(figure(&out, "cycle2_finished"), 1.0);
+        assert!(retrain(&out).cycle2_rms_to_original_path_mm > 5.0 * rms.max(1.0));
+        assert_eq!(f64::from(u8::from(retrain(&out).cycle2_finished)), 1.0);
         // Untouched, cycle 2 lasts what cycle 1 (the modified run it learned) lasted.
         let (d1, d2) = (out.cycles[0].duration(), out.cycles[1].duration());
         assert!((d2 / d1 - 1.0).abs() < 0.03, "{d1} s, then {d2} s");
@@ -212,10 +243,10 @@ fn five_untouched_cycles_each_retrained_from_the_last_keep_their_duration() {
 #[test]
 fn teach_records_a_demonstration_that_replays() {
     let out = run(ScenarioName::Teach, &config(0.05));
-    assert!(figure(&out, "samples") >= 13_000.0);
-    assert!(figure(&out, "recorded_rms_to_intended_mm") < 10.0);
-    assert!(figure(&out, "replay_rms_to_recorded_mm") < 2.0);
-    assert_eq!(figure(&out, "replay_finished"), 1.0);
+    assert!((teach(&out).samples as f64) >= 13_000.0);
+    assert!(teach(&out).recorded_rms_to_intended_mm < 10.0);
+    assert!(teach(&out).replay_rms_to_recorded_mm < 2.0);
+    assert_eq!(f64::from(u8::from(teach(&out).replay_finished)), 1.0);
 }
 
 #[test]
@@ -238,7 +269,7 @@ fn the_point_mass_plant_runs_every_scenario() {
     }
     let out = run(ScenarioName::Autonomous, &config);
     assert!(
-        (figure(&out, "duration_s") - 13.7).abs() < 0.5,
+        (autonomous(&out).duration_s - 13.7).abs() < 0.5,
         "{:?}",
         out.summary.figures
     );

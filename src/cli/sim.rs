@@ -110,8 +110,13 @@ pub(super) fn run_cli(args: SimArgs) -> Result<(), CliError> {
         output.cycles.len(),
         out.display()
     );
-    for (name, value) in &output.summary.figures {
-        println!("  {name}: {value:.4}");
+    let figures = serde_json::to_value(output.summary.figures)
+        .map_err(|e| CliError::Other(anyhow::anyhow!("figures: {e}")))?;
+    for (name, value) in figures.as_object().into_iter().flatten() {
+        match value.as_f64() {
+            Some(v) => println!("  {name}: {v:.4}"),
+            None => println!("  {name}: {value}"),
+        }
     }
     Ok(())
 }
