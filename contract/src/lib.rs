@@ -20,6 +20,18 @@ pub mod stream;
 pub mod trace;
 pub mod zenoh_config;
 
+/// A name that is none of a closed set's (a mode, a recording kind, a Zenoh mode).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} `{value}`: expected {expected}")]
+pub struct UnknownName {
+    /// What was named.
+    pub what: &'static str,
+    /// The name given.
+    pub value: String,
+    /// The names there are.
+    pub expected: &'static str,
+}
+
 pub use command::{
     Ack, CycleAction, CycleRequest, ErrorReply, TeachAction, TeachRequest, VirtualForceRequest,
 };

@@ -42,12 +42,16 @@ impl std::fmt::Display for RecordingKind {
 }
 
 impl std::str::FromStr for RecordingKind {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::UnknownName;
+    fn from_str(s: &str) -> Result<Self, crate::UnknownName> {
         match s {
             "cycle" => Ok(RecordingKind::Cycle),
             "teach" => Ok(RecordingKind::Teach),
-            other => Err(format!("recording kind `{other}`: expected cycle or teach")),
+            other => Err(crate::UnknownName {
+                what: "recording kind",
+                value: other.to_string(),
+                expected: "cycle or teach",
+            }),
         }
     }
 }

@@ -45,13 +45,15 @@ impl Mode {
 }
 
 impl std::str::FromStr for Mode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::UnknownName;
+    fn from_str(s: &str) -> Result<Self, crate::UnknownName> {
         Mode::ALL
             .into_iter()
             .find(|m| m.as_str() == s)
-            .ok_or_else(|| {
-                format!("mode `{s}`: expected idle, moving_to_start, running, teach or fault")
+            .ok_or_else(|| crate::UnknownName {
+                what: "mode",
+                value: s.to_string(),
+                expected: "idle, moving_to_start, running, teach or fault",
             })
     }
 }

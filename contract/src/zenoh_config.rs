@@ -40,15 +40,17 @@ impl fmt::Display for ZenohMode {
 }
 
 impl std::str::FromStr for ZenohMode {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = crate::UnknownName;
+    fn from_str(s: &str) -> Result<Self, crate::UnknownName> {
         match s {
             "router" => Ok(ZenohMode::Router),
             "peer" => Ok(ZenohMode::Peer),
             "client" => Ok(ZenohMode::Client),
-            other => Err(format!(
-                "zenoh.mode = {other:?}: expected router, peer or client"
-            )),
+            other => Err(crate::UnknownName {
+                what: "zenoh.mode",
+                value: other.to_string(),
+                expected: "router, peer or client",
+            }),
         }
     }
 }
@@ -131,7 +133,7 @@ impl ZenohSection {
     }
 
     /// These settings with the keys `table` sets replaced.
-    pub fn with(mut self, table: ZenohTable) -> Result<Self, String> {
+    pub fn with(mut self, table: ZenohTable) -> Result<Self, crate::UnknownName> {
         if let Some(m) = table.mode {
             self.mode = m.parse()?;
         }
@@ -244,7 +246,10 @@ mod tests {
             mode: Some("hub".into()),
             ..ZenohTable::default()
         };
-        let e = ZenohSection::bridge_default().with(bad).unwrap_err();
+        let e = ZenohSection::bridge_default()
+            .with(bad)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("zenoh.mode") && e.contains("hub"), "{e}");
     }
 

@@ -241,9 +241,9 @@ impl DmpModel {
             });
         }
         let basis =
-            KernelBasis::from_parts(f.centres, f.widths).map_err(|reason| ModelError::Invalid {
+            KernelBasis::from_parts(f.centres, f.widths).map_err(|e| ModelError::Invalid {
                 field: "centres/widths",
-                reason,
+                reason: e.to_string(),
             })?;
         if f.weights.len() != basis.len() {
             return Err(ModelError::Invalid {

@@ -10,6 +10,46 @@ use crate::Vec3;
 /// over N = 110 kernels into a sum over about eight.
 pub(crate) const CUTOFF: f64 = 36.8;
 
+/// Why stored centres and widths are no basis.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum BasisError {
+    /// As many centres as widths are needed.
+    #[error("{centres} centres but {widths} widths")]
+    Lengths {
+        /// Centres given.
+        centres: usize,
+        /// Widths given.
+        widths: usize,
+    },
+    /// Fewer than two kernels.
+    #[error("{0} kernels, at least 2 needed")]
+    TooFew(usize),
+    /// A centre outside (0, 1].
+    #[error("centres[{index}] = {value} is not in (0, 1]")]
+    CentreOutside {
+        /// Which.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// Centres must decrease strictly (the phase runs from 1 to 0).
+    #[error("centres[{index}] = {value} is not below centres[{}]", .index - 1)]
+    CentreNotDecreasing {
+        /// Which.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+    /// A width not positive and finite.
+    #[error("widths[{index}] = {value} is not positive and finite")]
+    Width {
+        /// Which.
+        index: usize,
+        /// Its value.
+        value: f64,
+    },
+}
+
 /// Centres `c_i` and inverse widths `h_i` of eq. (3), `psi_i(x) = exp(-h_i (x - c_i)^2)`.
 ///
 /// Placement ([`KernelBasis::new`]): the centres are equally spaced in *time* over the
@@ -50,31 +90,27 @@ impl KernelBasis {
     ///
     /// Returns a message naming what is wrong: lengths differ, fewer than two kernels,
     /// a centre outside (0, 1] or not strictly decreasing, a width not positive and finite.
-    pub fn from_parts(centres: Vec<f64>, widths: Vec<f64>) -> Result<Self, String> {
+    pub fn from_parts(centres: Vec<f64>, widths: Vec<f64>) -> Result<Self, BasisError> {
         if centres.len() != widths.len() {
-            return Err(format!(
-                "{} centres but {} widths",
-                centres.len(),
-                widths.len()
-            ));
+            return Err(BasisError::Lengths {
+                centres: centres.len(),
+                widths: widths.len(),
+            });
         }
         if centres.len() < 2 {
-            return Err(format!("{} kernels, at least 2 needed", centres.len()));
+            return Err(BasisError::TooFew(centres.len()));
         }
         for (i, &c) in centres.iter().enumerate() {
             if !(c.is_finite() && c > 0.0 && c <= 1.0) {
-                return Err(format!("centres[{i}] = {c} is not in (0, 1]"));
+                return Err(BasisError::CentreOutside { index: i, value: c });
             }
             if i > 0 && c >= centres[i - 1] {
-                return Err(format!(
-                    "centres[{i}] = {c} is not below centres[{}]",
-                    i - 1
-                ));
+                return Err(BasisError::CentreNotDecreasing { index: i, value: c });
             }
         }
         for (i, &h) in widths.iter().enumerate() {
             if !(h.is_finite() && h > 0.0) {
-                return Err(format!("widths[{i}] = {h} is not positive and finite"));
+                return Err(BasisError::Width { index: i, value: h });
             }
         }
         Ok(Self { centres, widths })

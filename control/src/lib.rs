@@ -80,7 +80,7 @@ pub use duration::{Advance, DurationAdapter, TAU_SUBSTEPS, TimingLaw, TimingPara
 pub use error::ParamError;
 pub use geometry::rotation_error;
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
-pub use kernels::KernelBasis;
+pub use kernels::{BasisError, KernelBasis};
 pub use stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};
 pub use tank::{EnergyTank, TankFlow, TankParams, TankSwitching};
 pub use train::{TrainOptions, rms_error, train, train_and_evaluate};

@@ -94,11 +94,22 @@ pub mod ceiling {
     pub const MISSED_MEASUREMENTS: u32 = 20;
 }
 
+/// A limit outside what the arm allows; the message names the key and the allowed range.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct InvalidLimit(String);
+
+impl InvalidLimit {
+    fn new(message: String) -> Self {
+        Self(message)
+    }
+}
+
 impl Limits {
     /// Checks every limit: positive and finite, inside its ceiling ([`ceiling`]; the joint
     /// limits at most the stricter LWR4+ set of specs/lwr4.md 1.5), and a non-empty
     /// workspace box inside the arm's reach. The error names the key and the allowed range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), InvalidLimit> {
         let bounded: [(&str, f64, f64); 7] = [
             (
                 "max_reference_speed",
@@ -134,24 +145,24 @@ impl Limits {
         ];
         for (name, v, hi) in bounded {
             if !(v.is_finite() && v > 0.0 && v <= hi) {
-                return Err(format!(
+                return Err(InvalidLimit::new(format!(
                     "{name} = {v} is outside the allowed range (0, {hi}]"
-                ));
+                )));
             }
         }
         let reach = Limits::default();
         for axis in 0..3 {
             let (lo, hi) = (self.workspace_min[axis], self.workspace_max[axis]);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(format!(
+                return Err(InvalidLimit::new(format!(
                     "workspace_min[{axis}] = {lo} is invalid: finite and below workspace_max[{axis}] = {hi}"
-                ));
+                )));
             }
             if lo < reach.workspace_min[axis] || hi > reach.workspace_max[axis] {
-                return Err(format!(
+                return Err(InvalidLimit::new(format!(
                     "workspace[{axis}] = [{lo}, {hi}] is outside the LWR4+'s reach [{}, {}]",
                     reach.workspace_min[axis], reach.workspace_max[axis]
-                ));
+                )));
             }
         }
         for (name, values, ceilings) in [
@@ -162,17 +173,17 @@ impl Limits {
             for i in 0..JOINTS {
                 let (v, hi) = (values[i], ceilings[i]);
                 if !(v.is_finite() && v > 0.0 && v <= hi + 1e-9) {
-                    return Err(format!(
+                    return Err(InvalidLimit::new(format!(
                         "{name}[{i}] = {v} is outside the allowed range (0, {hi}] (the stricter LWR4+ limit set)"
-                    ));
+                    )));
                 }
             }
         }
         if !(self.joint_position_margin.is_finite() && self.joint_position_margin >= 0.0) {
-            return Err(format!(
+            return Err(InvalidLimit::new(format!(
                 "joint_position_margin = {} is invalid: non-negative",
                 self.joint_position_margin
-            ));
+            )));
         }
         Ok(())
     }

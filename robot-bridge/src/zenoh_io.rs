@@ -24,6 +24,33 @@ use crate::core::{BridgeCommand, Recording, Sample};
 use crate::link::VirtualForce;
 use crate::runtime::{BridgeHandle, COMMAND_DEADLINE, LoopControl, Request};
 
+/// Why the Zenoh side did not start.
+#[derive(Debug, thiserror::Error)]
+pub enum ZenohSideError {
+    /// The `[zenoh]` section does not make a Zenoh configuration.
+    #[error(transparent)]
+    Config(#[from] contract::ZenohConfigError),
+    /// The session did not open.
+    #[error("zenoh session: {0}")]
+    Session(String),
+    /// A queryable could not be declared.
+    #[error("zenoh queryable {key}: {message}")]
+    Declare {
+        /// Its key expression.
+        key: String,
+        /// What zenoh said.
+        message: String,
+    },
+    /// A thread could not be started.
+    #[error("thread {name}: {source}")]
+    Thread {
+        /// Which.
+        name: &'static str,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
 /// How many finished recordings the bridge keeps for `cycles/<n>`.
 pub const KEPT_RECORDINGS: usize = 8;
 
@@ -176,10 +203,10 @@ pub fn start(
     handle: BridgeHandle,
     params: ValidParams,
     virtual_force: Option<Arc<VirtualForce>>,
-) -> Result<(ZenohSide, LoopControl), String> {
-    let session = zenoh::open(zenoh.config().map_err(|e| e.to_string())?)
+) -> Result<(ZenohSide, LoopControl), ZenohSideError> {
+    let session = zenoh::open(zenoh.config()?)
         .wait()
-        .map_err(|e| format!("zenoh session: {e}"))?;
+        .map_err(|e| ZenohSideError::Session(e.to_string()))?;
     let stop = Arc::new(AtomicBool::new(false));
     let store: Arc<Mutex<VecDeque<Ready>>> = Arc::new(Mutex::new(VecDeque::new()));
     let gains = Arc::new(Mutex::new(params));
@@ -260,16 +287,23 @@ pub fn start(
                 // What the loop queued before it ended still goes out.
                 drain(&mut samples, &mut events);
             })
-            .map_err(|e| e.to_string())?
+            .map_err(|source| ZenohSideError::Thread {
+                name: "phri-publish",
+                source,
+            })?
     };
 
     // Recordings thread: serializes each finished recording once, then announces it; answers
     // `cycles/*` with the ready bytes.
     let cycles = key::select::cycles(robot);
-    let queryable = session
-        .declare_queryable(&cycles)
-        .wait()
-        .map_err(|e| format!("zenoh queryable {cycles}: {e}"))?;
+    let queryable =
+        session
+            .declare_queryable(&cycles)
+            .wait()
+            .map_err(|e| ZenohSideError::Declare {
+                key: cycles.clone(),
+                message: e.to_string(),
+            })?;
     let recorder = {
         let session = session.clone();
         let stop = stop.clone();
@@ -355,7 +389,10 @@ pub fn start(
                     }
                 }
             })
-            .map_err(|e| e.to_string())?
+            .map_err(|source| ZenohSideError::Thread {
+                name: "phri-recordings",
+                source,
+            })?
     };
 
     // Command thread: nothing here waits on bulk data.
@@ -430,7 +467,10 @@ pub fn start(
                     }
                 }
             })
-            .map_err(|e| e.to_string())?
+            .map_err(|source| ZenohSideError::Thread {
+                name: "phri-commands",
+                source,
+            })?
     };
     Ok((
         ZenohSide {

@@ -7,6 +7,11 @@ use std::path::PathBuf;
 pub use contract::{ZenohMode, ZenohSection};
 use serde::Deserialize;
 
+/// What is wrong with a configuration: one line naming the key and the allowed values.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct ConfigError(String);
+
 /// The whole file.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -135,46 +140,48 @@ fn bridge_limits_box() -> ([f64; 3], [f64; 3]) {
 
 impl ServerConfig {
     /// Parses and checks a TOML text.
-    pub fn from_toml(text: &str) -> Result<Self, String> {
+    pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let c: ServerConfig = toml::from_str(text).map_err(|e| {
             let e = e.to_string();
-            e.lines().collect::<Vec<_>>().join(" ")
+            ConfigError(e.lines().collect::<Vec<_>>().join(" "))
         })?;
         c.validate()?;
         Ok(c)
     }
 
     /// Checks values toml cannot.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if !(1..=1000).contains(&self.http.stream_hz) {
-            return Err(format!(
+            return Err(ConfigError(format!(
                 "http.stream_hz = {} is outside [1, 1000]",
                 self.http.stream_hz
-            ));
+            )));
         }
         if self.http.body_limit < 1024 {
-            return Err(format!(
+            return Err(ConfigError(format!(
                 "http.body_limit = {} is below 1024 bytes",
                 self.http.body_limit
-            ));
+            )));
         }
         if let Some(t) = &self.http.token
             && t.len() < 16
         {
-            return Err("http.token must be at least 16 characters".into());
+            return Err(ConfigError(
+                "http.token must be at least 16 characters".into(),
+            ));
         }
         if !(1500..=60_000).contains(&self.robots.timeout_ms) {
-            return Err(format!(
+            return Err(ConfigError(format!(
                 "robots.timeout_ms = {} is outside [1500, 60000] (a bridge answers every command within 1.2 s: applied, refused or expired)",
                 self.robots.timeout_ms
-            ));
+            )));
         }
         for i in 0..3 {
             let (lo, hi) = (self.workspace.min[i], self.workspace.max[i]);
             if !(lo.is_finite() && hi.is_finite() && lo < hi) {
-                return Err(format!(
+                return Err(ConfigError(format!(
                     "workspace.min[{i}] = {lo} must be finite and below workspace.max[{i}] = {hi}"
-                ));
+                )));
             }
         }
         Ok(())

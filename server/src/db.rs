@@ -525,11 +525,11 @@ impl Db {
                 kind: {
                     let kind: String = r.get(4)?;
                     // The table's CHECK admits only the two kinds.
-                    kind.parse().map_err(|e: String| {
+                    kind.parse().map_err(|e: contract::UnknownName| {
                         rusqlite::Error::FromSqlConversionFailure(
                             4,
                             rusqlite::types::Type::Text,
-                            e.into(),
+                            Box::new(e),
                         )
                     })?
                 },

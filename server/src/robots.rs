@@ -79,6 +79,16 @@ pub enum CommandError {
     Transport(String),
 }
 
+/// A subscriber of the server's Zenoh side could not be declared.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("zenoh {what} subscriber: {message}")]
+pub struct SubscribeError {
+    /// Which: liveliness, state, health or events.
+    pub what: &'static str,
+    /// What zenoh said.
+    pub message: String,
+}
+
 /// The Zenoh side of the server.
 pub struct Robots {
     session: zenoh::Session,
@@ -108,7 +118,7 @@ impl Robots {
         session: zenoh::Session,
         timeout: Duration,
         ingest: mpsc::UnboundedSender<Ingest>,
-    ) -> Result<Arc<Self>, String> {
+    ) -> Result<Arc<Self>, SubscribeError> {
         let entries: Arc<Mutex<HashMap<RobotId, Entry>>> = Arc::default();
         let (events, _) = broadcast::channel(1024);
         let lock = |e: &Arc<Mutex<HashMap<RobotId, Entry>>>| {
@@ -138,7 +148,10 @@ impl Robots {
                     }
                 })
                 .await
-                .map_err(|e| format!("liveliness subscriber: {e}"))?,
+                .map_err(|e| SubscribeError {
+                    what: "liveliness",
+                    message: e.to_string(),
+                })?,
         );
 
         let with = lock(&entries);
@@ -160,7 +173,10 @@ impl Robots {
                     });
                 })
                 .await
-                .map_err(|e| format!("state subscriber: {e}"))?,
+                .map_err(|e| SubscribeError {
+                    what: "state",
+                    message: e.to_string(),
+                })?,
         );
 
         let with = lock(&entries);
@@ -178,7 +194,10 @@ impl Robots {
                     with(&mut |m| m.entry(robot.clone()).or_default().health = Some(text.clone()));
                 })
                 .await
-                .map_err(|e| format!("health subscriber: {e}"))?,
+                .map_err(|e| SubscribeError {
+                    what: "health",
+                    message: e.to_string(),
+                })?,
         );
 
         let events_tx = events.clone();
@@ -204,7 +223,10 @@ impl Robots {
                     });
                 })
                 .await
-                .map_err(|e| format!("events subscriber: {e}"))?,
+                .map_err(|e| SubscribeError {
+                    what: "events",
+                    message: e.to_string(),
+                })?,
         );
 
         Ok(Arc::new(Self {

@@ -27,7 +27,7 @@ fn errors_name_the_key() {
         ("[http]\ncolour = 1\n", "colour"),
     ] {
         let e = ServerConfig::from_toml(text).unwrap_err();
-        assert!(e.contains(key), "{text:?}: {e}");
+        assert!(e.to_string().contains(key), "{text:?}: {e}");
     }
 }
 

@@ -44,7 +44,7 @@ pub(super) struct SimArgs {
     no_figures: bool,
 }
 
-fn parse_scenario(s: &str) -> Result<ScenarioName, String> {
+fn parse_scenario(s: &str) -> Result<ScenarioName, sim::scenario::UnknownScenario> {
     s.parse()
 }
 

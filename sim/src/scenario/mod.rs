@@ -165,16 +165,31 @@ impl fmt::Display for ScenarioName {
     }
 }
 
+/// A scenario name that is none of [`ScenarioName::ALL`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownScenario(pub String);
+
+impl fmt::Display for UnknownScenario {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let names: Vec<&str> = ScenarioName::ALL.iter().map(|n| n.as_str()).collect();
+        write!(
+            f,
+            "unknown scenario `{}` (one of {})",
+            self.0,
+            names.join(", ")
+        )
+    }
+}
+
+impl std::error::Error for UnknownScenario {}
+
 impl FromStr for ScenarioName {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownScenario;
+    fn from_str(s: &str) -> Result<Self, UnknownScenario> {
         ScenarioName::ALL
             .into_iter()
             .find(|n| n.as_str() == s)
-            .ok_or_else(|| {
-                let names: Vec<&str> = ScenarioName::ALL.iter().map(|n| n.as_str()).collect();
-                format!("unknown scenario `{s}` (one of {})", names.join(", "))
-            })
+            .ok_or_else(|| UnknownScenario(s.to_string()))
     }
 }
 
