@@ -119,9 +119,7 @@ impl FromRequestParts<AppState> for Id {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        let Path(text) = Path::<String>::from_request_parts(parts, state)
-            .await
-            .map_err(|e| ApiError::new(StatusCode::NOT_FOUND, e.body_text()).at("id"))?;
+        let text = path_id(parts, state).await?;
         parse_id(&text).map(Id)
     }
 }
@@ -133,11 +131,17 @@ impl FromRequestParts<AppState> for RobotPath {
     type Rejection = ApiError;
 
     async fn from_request_parts(parts: &mut Parts, state: &AppState) -> Result<Self, ApiError> {
-        let Path(text) = Path::<String>::from_request_parts(parts, state)
-            .await
-            .map_err(|e| ApiError::new(StatusCode::NOT_FOUND, e.body_text()).at("id"))?;
+        let text = path_id(parts, state).await?;
         robot_id(&text).map(RobotPath)
     }
+}
+
+/// The `{id}` segment of the path, as text.
+async fn path_id(parts: &mut Parts, state: &AppState) -> ApiResult<String> {
+    let Path(text) = Path::<String>::from_request_parts(parts, state)
+        .await
+        .map_err(|e| ApiError::new(StatusCode::NOT_FOUND, e.body_text()).at("id"))?;
+    Ok(text)
 }
 
 /// A stored object's id: a positive integer.
