@@ -16,9 +16,13 @@ ENV PHRI_DASHBOARD_BUILD=0
 RUN cargo build --release --locked -p phri
 
 FROM debian:bookworm-slim
-RUN useradd --system --home /data phri && mkdir -p /data && chown phri /data
+# /srv/phri/zenoh belongs to the user, so a named volume mounted there (the secured Zenoh
+# profile of docker-compose.yml) is theirs to write once and read.
+RUN useradd --system --home /data phri && mkdir -p /data /srv/phri/zenoh \
+    && chown phri /data /srv/phri/zenoh
 COPY --from=build /src/target/release/phri /usr/local/bin/phri
-COPY config /etc/phri
+COPY config /srv/phri/config
+WORKDIR /srv/phri
 USER phri
 ENTRYPOINT ["phri"]
-CMD ["server", "--config", "/etc/phri/compose/server.toml"]
+CMD ["server", "--config", "config/compose/server.toml"]

@@ -70,6 +70,9 @@ pub struct ZenohSection {
     /// A full Zenoh configuration file (JSON5) used instead of the keys above: TLS,
     /// user/password, access control (docs/deployment.md).
     pub config_file: Option<PathBuf>,
+    /// Open endpoints off loopback without the secured profile (`--insecure-zenoh`). Off by
+    /// default: access to Zenoh is control of the robot.
+    pub insecure: bool,
 }
 
 /// `[zenoh]` as a file writes it: every key optional.
@@ -86,6 +89,8 @@ pub struct ZenohTable {
     pub multicast_scouting: Option<bool>,
     /// `config_file`.
     pub config_file: Option<PathBuf>,
+    /// `insecure`.
+    pub insecure: Option<bool>,
 }
 
 /// Why the `[zenoh]` section does not make a Zenoh configuration.
@@ -107,6 +112,18 @@ pub enum ZenohConfigError {
         /// Why.
         message: String,
     },
+    /// An endpoint off loopback without the secured profile's protection.
+    #[error(
+        "zenoh: {endpoint} is reachable off loopback without {missing}, and access to Zenoh is \
+         control of the robot: use a secured profile (`phri zenoh init DIR`, docs/deployment.md) \
+         or, knowingly, --insecure-zenoh (zenoh.insecure = true)"
+    )]
+    Exposed {
+        /// The endpoint (or "multicast scouting").
+        endpoint: String,
+        /// What it lacks: "TLS", "access control", ...
+        missing: &'static str,
+    },
 }
 
 impl ZenohSection {
@@ -118,6 +135,7 @@ impl ZenohSection {
             connect: Vec::new(),
             multicast_scouting: false,
             config_file: None,
+            insecure: false,
         }
     }
 
@@ -129,6 +147,7 @@ impl ZenohSection {
             connect: vec!["tcp/127.0.0.1:7447".into()],
             multicast_scouting: false,
             config_file: None,
+            insecure: false,
         }
     }
 
@@ -149,6 +168,9 @@ impl ZenohSection {
         if table.config_file.is_some() {
             self.config_file = table.config_file;
         }
+        if let Some(i) = table.insecure {
+            self.insecure = i;
+        }
         Ok(self)
     }
 
@@ -163,9 +185,22 @@ impl ZenohSection {
         }
     }
 
-    /// The Zenoh configuration these settings describe.
+    /// The Zenoh configuration these settings describe, refused when it is reachable off
+    /// loopback without TLS, user/password authentication and access control (see
+    /// [`exposure`]) unless [`Self::insecure`] is set.
     #[cfg(feature = "zenoh")]
     pub fn config(&self) -> Result<zenoh::Config, ZenohConfigError> {
+        let c = self.unchecked_config()?;
+        if !self.insecure
+            && let Some((endpoint, missing)) = exposure(&c)
+        {
+            return Err(ZenohConfigError::Exposed { endpoint, missing });
+        }
+        Ok(c)
+    }
+
+    #[cfg(feature = "zenoh")]
+    fn unchecked_config(&self) -> Result<zenoh::Config, ZenohConfigError> {
         if let Some(path) = &self.config_file {
             return zenoh::Config::from_file(path).map_err(|e| ZenohConfigError::File {
                 path: path.display().to_string(),
@@ -201,6 +236,101 @@ impl ZenohSection {
         }
         Ok(c)
     }
+}
+
+/// The first way `c` lets someone off this host in unprotected: an endpoint and what it
+/// lacks, or `None` when everything it listens on or connects to is loopback, or protected.
+///
+/// - A listening endpoint off loopback needs TLS (or QUIC, which is TLS), a user/password
+///   dictionary and access control that denies by default: whoever connects is someone the
+///   rules name, over an encrypted link.
+/// - A connecting endpoint off loopback needs TLS and a user and password of its own: the
+///   session proves who it is to a router that checks.
+/// - Multicast scouting announces the session to the whole network; it is refused outright.
+///
+/// Loopback means `localhost`, `127.0.0.0/8` and `::1`; a host name is not loopback (it may
+/// resolve anywhere), and neither are the wildcards `0.0.0.0` and `[::]`.
+#[cfg(feature = "zenoh")]
+pub fn exposure(c: &zenoh::Config) -> Option<(String, &'static str)> {
+    let get = |key: &str| -> serde_json::Value {
+        c.get_json(key)
+            .ok()
+            .and_then(|t| serde_json::from_str(&t).ok())
+            .unwrap_or(serde_json::Value::Null)
+    };
+    let set = |key: &str| !get(key).is_null();
+    let mode = get("mode").as_str().unwrap_or("peer").to_string();
+    // Zenoh's endpoints are a list or one list per mode.
+    let endpoints = |key: &str| -> Vec<String> {
+        let v = get(key);
+        let list = match &v {
+            serde_json::Value::Object(m) => m.get(&mode).cloned().unwrap_or_default(),
+            other => other.clone(),
+        };
+        serde_json::from_value(list).unwrap_or_default()
+    };
+    if get("scouting/multicast/enabled").as_bool().unwrap_or(true) {
+        return Some(("multicast scouting".into(), "a network to itself"));
+    }
+    for e in endpoints("listen/endpoints") {
+        if is_loopback(&e) {
+            continue;
+        }
+        if !is_tls(&e) {
+            return Some((e, "TLS"));
+        }
+        if !set("transport/auth/usrpwd/dictionary_file") {
+            return Some((
+                e,
+                "user/password authentication (transport.auth.usrpwd.dictionary_file)",
+            ));
+        }
+        if !(get("access_control/enabled").as_bool() == Some(true)
+            && get("access_control/default_permission").as_str() == Some("deny"))
+        {
+            return Some((e, "access control denying by default (access_control)"));
+        }
+    }
+    for e in endpoints("connect/endpoints") {
+        if is_loopback(&e) {
+            continue;
+        }
+        if !is_tls(&e) {
+            return Some((e, "TLS"));
+        }
+        if !(set("transport/auth/usrpwd/user") && set("transport/auth/usrpwd/password")) {
+            return Some((e, "a user and password (transport.auth.usrpwd)"));
+        }
+    }
+    None
+}
+
+/// `tls/...` or `quic/...`.
+#[cfg(feature = "zenoh")]
+fn is_tls(endpoint: &str) -> bool {
+    matches!(endpoint.split('/').next(), Some("tls" | "quic"))
+}
+
+/// Whether an endpoint (`proto/host:port[?meta][#config]`) only reaches this host.
+pub fn is_loopback(endpoint: &str) -> bool {
+    let Some((proto, rest)) = endpoint.split_once('/') else {
+        return false;
+    };
+    if proto.starts_with("unixsock") {
+        return true;
+    }
+    let address = rest.split(['?', '#']).next().unwrap_or("");
+    let host = match address.rsplit_once(':') {
+        Some((h, port)) if !port.contains(']') => h,
+        _ => address,
+    };
+    let host = host.trim_start_matches('[').trim_end_matches(']');
+    if host.eq_ignore_ascii_case("localhost") {
+        return true;
+    }
+    host.parse::<std::net::IpAddr>()
+        .map(|ip| ip.is_loopback())
+        .unwrap_or(false)
 }
 
 /// A value as JSON text, escaped by serde_json (an endpoint may hold any character).
@@ -265,5 +395,125 @@ mod tests {
             serde_json::from_str(&c.get_json("connect/endpoints").unwrap()).unwrap();
         assert_eq!(endpoints, s.connect, "one endpoint, quotes and all");
         assert!(ZenohSection::server_default().config().is_ok());
+    }
+
+    #[test]
+    fn loopback_is_the_loopback_addresses_only() {
+        for e in [
+            "tcp/127.0.0.1:7447",
+            "tcp/127.3.2.1:7447",
+            "tcp/localhost:7447",
+            "tcp/[::1]:7447",
+            "tls/localhost:7447?iface=lo",
+            "unixsock-stream//tmp/z.sock",
+        ] {
+            assert!(is_loopback(e), "{e}");
+        }
+        for e in [
+            "tcp/0.0.0.0:7447",
+            "tcp/[::]:7447",
+            "tcp/192.168.0.10:7447",
+            "tcp/zenohd:7447",
+            "tcp/127.0.0.1.example.com:7447",
+            "garbage",
+        ] {
+            assert!(!is_loopback(e), "{e}");
+        }
+    }
+
+    #[cfg(feature = "zenoh")]
+    #[test]
+    fn off_loopback_without_the_secured_profile_is_refused() {
+        let mut s = ZenohSection::server_default();
+        s.listen = vec!["tcp/0.0.0.0:7447".into()];
+        let e = s.config().unwrap_err().to_string();
+        assert!(
+            e.contains("tcp/0.0.0.0:7447") && e.contains("TLS") && e.contains("--insecure-zenoh"),
+            "{e}"
+        );
+        assert!(!e.contains('\n'), "one line: {e}");
+        s.insecure = true;
+        assert!(s.config().is_ok(), "the explicit insecure mode opens it");
+
+        let mut b = ZenohSection::bridge_default();
+        b.connect = vec!["tcp/zenohd:7447".into()];
+        assert!(
+            b.config()
+                .unwrap_err()
+                .to_string()
+                .contains("tcp/zenohd:7447")
+        );
+        let mut b = ZenohSection::bridge_default();
+        b.multicast_scouting = true;
+        assert!(b.config().unwrap_err().to_string().contains("multicast"));
+    }
+
+    #[cfg(feature = "zenoh")]
+    #[test]
+    fn a_file_needs_tls_passwords_and_access_control_to_listen_off_loopback() {
+        let dir = std::env::temp_dir().join(format!("phri-zexp-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let write = |name: &str, text: &str| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).unwrap();
+            ZenohSection {
+                config_file: Some(p),
+                ..ZenohSection::server_default()
+            }
+        };
+        let no_scouting = "scouting: { multicast: { enabled: false } }";
+        let cases = [
+            // Zenoh's own defaults: multicast on, a router on every interface.
+            ("{}", Some("multicast")),
+            (
+                &*format!("{{ mode: 'router', {no_scouting} }}"),
+                Some("tcp/[::]:7447"),
+            ),
+            (
+                &*format!(
+                    "{{ mode: 'router', listen: {{ endpoints: ['tls/0.0.0.0:1'] }}, {no_scouting} }}"
+                ),
+                Some("dictionary_file"),
+            ),
+            (
+                &*format!(
+                    "{{ mode: 'router', listen: {{ endpoints: ['tls/0.0.0.0:1'] }}, {no_scouting},
+                       transport: {{ auth: {{ usrpwd: {{ dictionary_file: 'u.txt' }} }} }} }}"
+                ),
+                Some("access control"),
+            ),
+            (
+                &*format!(
+                    "{{ mode: 'router', listen: {{ endpoints: ['tls/0.0.0.0:1'] }}, {no_scouting},
+                       transport: {{ auth: {{ usrpwd: {{ dictionary_file: 'u.txt' }} }} }},
+                       access_control: {{ enabled: true, default_permission: 'deny' }} }}"
+                ),
+                None,
+            ),
+            (
+                &*format!(
+                    "{{ mode: 'peer', listen: {{ endpoints: [] }}, connect: {{ endpoints: ['tls/robot-pc:1'] }}, {no_scouting} }}"
+                ),
+                Some("a user and password"),
+            ),
+            (
+                &*format!(
+                    "{{ mode: 'peer', listen: {{ endpoints: ['tcp/127.0.0.1:0'] }}, connect: {{ endpoints: ['tcp/localhost:1'] }}, {no_scouting} }}"
+                ),
+                None,
+            ),
+        ];
+        for (i, (text, expected)) in cases.iter().enumerate() {
+            let got = write(&format!("{i}.json5"), text)
+                .config()
+                .err()
+                .map(|e| e.to_string());
+            match (expected, &got) {
+                (None, None) => {}
+                (Some(want), Some(e)) if e.contains(want) => {}
+                _ => panic!("case {i} {text}: expected {expected:?}, got {got:?}"),
+            }
+        }
+        std::fs::remove_dir_all(&dir).ok();
     }
 }

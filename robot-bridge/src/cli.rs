@@ -36,6 +36,11 @@ pub struct BridgeArgs {
     /// Override the KRC's address (`fri.krc_address`; "any" trusts the first sender).
     #[arg(long)]
     krc_address: Option<String>,
+    /// Let the Zenoh side connect or listen off loopback without the secured profile (TLS,
+    /// passwords, access control): anyone who reaches it can then command this robot
+    /// (`zenoh.insecure`; `phri zenoh init` makes the secured profile instead).
+    #[arg(long)]
+    insecure_zenoh: bool,
     /// Run without real-time scheduling (no SCHED_FIFO, no mlockall).
     #[arg(long)]
     no_realtime: bool,
@@ -76,6 +81,11 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     if let Some(c) = args.connect {
         config.zenoh.connect = vec![c];
     }
+    if args.insecure_zenoh {
+        config.zenoh.insecure = true;
+    }
+    // Before the loop or a socket: a Zenoh side open to the network unprotected is refused.
+    config.zenoh.config().map_err(|e| anyhow::anyhow!(e))?;
     if let Some(l) = args.fri_bind {
         config.fri.bind = l.parse().with_context(|| format!("--fri-bind {l}"))?;
     }
@@ -94,7 +104,6 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     )
     .map_err(|e| anyhow::anyhow!("controller.{e}"))?;
     if args.check {
-        config.zenoh.config().map_err(|e| anyhow::anyhow!(e))?;
         let link = match config.backend {
             Backend::Sim => format!(
                 "the simulated LWR4+ (friction {}, force noise {} N, period {:?})",

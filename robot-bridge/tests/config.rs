@@ -89,5 +89,9 @@ fn the_compose_configuration_loads() {
     // The old key still reads.
     let old = BridgeConfig::from_toml("[fri]\nlisten = \"127.0.0.1:49938\"\n").unwrap();
     assert_eq!(old.fri.bind, "127.0.0.1:49938".parse().unwrap());
-    assert_eq!(c.zenoh.connect, vec!["tcp/127.0.0.1:7447".to_string()]);
+    assert_eq!(
+        c.zenoh.config_file.as_deref(),
+        Some(std::path::Path::new("zenoh/bridge-lwr.json5")),
+        "the generated profile's identity of robot lwr"
+    );
 }

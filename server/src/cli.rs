@@ -21,6 +21,11 @@ pub struct ServerArgs {
     /// Overrides zenoh.listen (one endpoint, e.g. tcp/0.0.0.0:7447).
     #[arg(long)]
     zenoh_listen: Option<String>,
+    /// Let the Zenoh side listen or connect off loopback without the secured profile (TLS,
+    /// passwords, access control): anyone who reaches it can then command the robots
+    /// (`zenoh.insecure`; `phri zenoh init` makes the secured profile instead).
+    #[arg(long)]
+    insecure_zenoh: bool,
     /// Check the configuration and the overrides, print what would run, and exit without
     /// opening the database or a socket.
     #[arg(long)]
@@ -121,7 +126,11 @@ async fn serve(args: ServerArgs) -> anyhow::Result<()> {
     if let Some(z) = args.zenoh_listen {
         config.zenoh.listen = vec![z];
     }
+    if args.insecure_zenoh {
+        config.zenoh.insecure = true;
+    }
     if args.check {
+        config.zenoh_config().map_err(anyhow::Error::msg)?;
         println!(
             "configuration valid: http on {}, data in {}, Zenoh {} listening on {:?}",
             config.http.listen,

@@ -87,6 +87,9 @@ pub struct Server {
 impl Server {
     /// Opens the data directory, the database, the Zenoh session and the HTTP listener.
     pub async fn start(config: ServerConfig) -> anyhow::Result<Self> {
+        // First, before anything is created: a Zenoh side open to the network unprotected
+        // is refused, whatever else is right.
+        let zenoh_config = config.zenoh_config().map_err(anyhow::Error::msg)?;
         let data_dir = config.storage.data_dir.clone();
         std::fs::create_dir_all(&data_dir)
             .map_err(|e| anyhow::anyhow!("storage.data_dir {}: {e}", data_dir.display()))?;
@@ -102,7 +105,7 @@ impl Server {
         let db = db::Db::open(&data_dir.join("phri.sqlite3")).map_err(|e| {
             anyhow::anyhow!("database {}: {e}", data_dir.join("phri.sqlite3").display())
         })?;
-        let session = zenoh::open(config.zenoh_config().map_err(anyhow::Error::msg)?)
+        let session = zenoh::open(zenoh_config)
             .await
             .map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
         let (ingest_tx, ingest_rx) = tokio::sync::mpsc::unbounded_channel();

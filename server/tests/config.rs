@@ -39,6 +39,10 @@ fn the_compose_configuration_loads() {
     ))
     .unwrap();
     let c = ServerConfig::from_toml(&text).unwrap();
-    assert_eq!(c.zenoh.connect, vec!["tcp/zenohd:7447".to_string()]);
+    assert_eq!(
+        c.zenoh.config_file.as_deref(),
+        Some(std::path::Path::new("zenoh/server.json5")),
+        "the generated profile's server identity"
+    );
     assert!(!c.http.open_reads_on_loopback);
 }

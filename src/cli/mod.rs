@@ -5,6 +5,7 @@ mod krc_sim;
 mod sim;
 mod sim_study;
 mod up;
+mod zenoh;
 
 use std::fmt;
 use std::fs;
@@ -37,6 +38,9 @@ enum Command {
     Bridge(bridge::cli::BridgeArgs),
     /// The server: REST, storage, recording, live stream (as `phri-server`).
     Server(server::cli::ServerArgs),
+    /// The secured Zenoh profile: `phri zenoh init DIR` (TLS, passwords, access control).
+    #[command(subcommand)]
+    Zenoh(zenoh::ZenohCommand),
     /// The whole system on this machine: server, dashboard, Zenoh router and a simulated
     /// (or `--backend fri`) robot, with an example model. The default command.
     Up(up::UpArgs),
@@ -54,6 +58,7 @@ pub(crate) fn run(args: Args) -> Result<(), CliError> {
         Command::KrcSim(args) => krc_sim::run_cli(args),
         Command::Bridge(args) => bridge::cli::run(args).map_err(CliError::Other),
         Command::Server(args) => server::cli::run(args).map_err(CliError::Other),
+        Command::Zenoh(cmd) => zenoh::run(cmd),
     }
 }
 

@@ -93,6 +93,13 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
     }
     // A taken port is one line, before anything starts or is announced.
     port_free(&http.to_string()).map_err(|e| CliError::Input(format!("--http {http}: {e}")))?;
+    if !contract::zenoh_config::is_loopback(&zenoh) {
+        return Err(CliError::Input(format!(
+            "--zenoh {zenoh}: phri up keeps Zenoh on loopback (access to Zenoh is control of the \
+             robot); off this machine, run `phri server` with a secured profile (`phri zenoh init`, \
+             docs/deployment.md)"
+        )));
+    }
     if let Some(addr) = zenoh.strip_prefix("tcp/") {
         port_free(addr).map_err(|e| CliError::Input(format!("--zenoh {zenoh}: {e}")))?;
     }

@@ -63,6 +63,7 @@ COMMANDS = {
     # docs/configuration.md
     "cargo run --release -- bridge --config config/bridge.toml --check": "test_config_checks",
     "cargo run --release -- server --config config/server.toml --check": "test_config_checks",
+    "cargo run --release -- zenoh init zenoh": "test_config_checks",
     "cargo run --release -- bridge --config config/compose/bridge.toml --check": "test_config_checks",
     "cargo run --release -- server --config config/compose/server.toml --check": "test_config_checks",
     "cargo run --release -- server openapi --format markdown > docs/rest.md": "test_rest_reference_command",
@@ -87,7 +88,7 @@ ELSEWHERE = {
     ".ci/run": ".ci/run runs it on a clean clone",
     "no Docker engine here": "this machine has no Docker engine and no registry; the compose file "
                              "is validated against the Compose specification by scripts/test "
-                             "and its configs are loaded by tests/python/test_secure_profile.py",
+                             "and its configurations are checked against a generated profile by test_config_checks",
     "fuzzing by hand": "fuzzing is a documented command, not part of the test command: cargo-fuzz "
                        "compiles from source and the fuzzer runs for minutes (docs/fri.md)",
 }
@@ -295,6 +296,8 @@ def test_sim_sweep():
 
 def test_config_checks():
     d = scratch("config")
+    # The compose configurations name the profile `phri zenoh init` generates.
+    run(cmd("cargo run --release -- zenoh init zenoh"), d)
     for text in ["cargo run --release -- bridge --config config/bridge.toml --check",
                  "cargo run --release -- server --config config/server.toml --check",
                  "cargo run --release -- bridge --config config/compose/bridge.toml --check",

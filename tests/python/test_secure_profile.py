@@ -1,18 +1,27 @@
-"""The secured Zenoh profile of config/zenoh/ as shipped (only the certificates, the port and
-the paths are the test's): TLS, user/password authentication and access control. The
-server's router serves a bridge over TLS; the server commands it; a viewer subscribes and
-reads recordings but its commands are refused; a wrong password does not connect."""
+"""The secured Zenoh profile as `phri zenoh init` generates it (only the port is the test's):
+TLS, one identity per process with a random password, and access control.
+
+- Off loopback without it, the server and the bridge refuse to start, naming the flag for
+  the explicit insecure mode.
+- The server as the router serves a bridge over TLS and commands it; a viewer subscribes and
+  reads recordings but its commands are refused; a bridge's identity may publish only under
+  its own robot and command nothing; a wrong password does not connect.
+- With a separate router (what zenohd runs in docker-compose; here an eclipse-zenoh router
+  session from the same router.json5), the server's identity commands the bridge through it.
+"""
 import json
 import os
+import re
+import stat
 import subprocess
 import tempfile
+import time
 import urllib.request
 
 import zenoh
 
 from helpers import free_port, wait
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 TOKEN = "secure-test-token-0123456789"
 
 
@@ -23,82 +32,189 @@ def rest(method, url, body=None):
         return json.loads(r.read())
 
 
-def localise(name, tmp, port):
-    """The shipped file with the test's certificates, dictionary and port."""
-    with open(os.path.join(ROOT, "config/zenoh", name)) as f:
-        text = f.read()
-    text = text.replace("config/zenoh/certs/", os.path.join(tmp, "certs") + "/")
-    text = text.replace("config/zenoh/users.txt", os.path.join(ROOT, "config/zenoh/users.txt"))
-    text = text.replace(":7447", f":{port}")
+def init_profile(tmp, port, robots):
+    """`phri zenoh init` into tmp/profile for these robots on this port."""
+    profile = os.path.join(tmp, "profile")
+    args = [os.environ["PHRI"], "zenoh", "init", profile, "--port", str(port)]
+    for r in robots:
+        args += ["--robot", r]
+    out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
+    assert "router.json5" in out, out
+    return profile
+
+
+def conf(profile, name):
+    return zenoh.Config.from_file(os.path.join(profile, name))
+
+
+def write_config(tmp, name, text):
     path = os.path.join(tmp, name)
     with open(path, "w") as f:
         f.write(text)
     return path
 
 
-def test_tls_passwords_and_access_control():
+def bridge_toml(tmp, robot, zenoh_file):
+    return write_config(tmp, f"bridge-{robot}.toml",
+                        f'robot = "{robot}"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n'
+                        f'[zenoh]\nconfig_file = "{zenoh_file}"\n')
+
+
+def server_toml(tmp, http, zenoh_file):
+    return write_config(tmp, "server.toml",
+                        f'[http]\nlisten = "127.0.0.1:{http}"\n[storage]\ndata_dir = "{tmp}/data"\n'
+                        f'[zenoh]\nconfig_file = "{zenoh_file}"\n')
+
+
+def start(args, **kw):
+    return subprocess.Popen([os.environ["PHRI"], *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            env=dict(os.environ, PHRI_TOKEN=TOKEN), **kw)
+
+
+def stop(procs):
+    for p in reversed(procs):
+        p.terminate()
+        p.wait(timeout=20)
+
+
+def received(session, key, action, settle=1.5):
+    """What a subscriber to `key` on `session` gets while action() runs, and settle s after."""
+    got = []
+    sub = session.declare_subscriber(key, lambda s: got.append(s.payload.to_string()))
+    time.sleep(0.5)  # the subscription reaches the router before the action (not a timing claim)
+    action()
+    end = time.time() + settle
+    while time.time() < end:
+        time.sleep(0.05)
+    sub.undeclare()
+    return got
+
+
+def test_off_loopback_without_the_profile_both_processes_refuse_to_start():
     with tempfile.TemporaryDirectory() as tmp:
-        subprocess.run([os.path.join(ROOT, "config/zenoh/make-certs.sh"), "localhost"], check=True,
-                       env=dict(os.environ, CERTS_DIR=os.path.join(tmp, "certs")), capture_output=True)
+        cases = [
+            (["server", "--data-dir", f"{tmp}/data", "--http", f"127.0.0.1:{free_port()}",
+              "--zenoh-listen", "tcp/0.0.0.0:7447"], "tcp/0.0.0.0:7447"),
+            (["bridge", "--robot", "x", "--connect", "tcp/192.0.2.1:7447", "--no-realtime"],
+             "tcp/192.0.2.1:7447"),
+        ]
+        for args, endpoint in cases:
+            for check in ([], ["--check"]):
+                r = subprocess.run([os.environ["PHRI"], *args, *check], capture_output=True, text=True,
+                                   timeout=30, env=dict(os.environ, PHRI_TOKEN=TOKEN))
+                assert r.returncode != 0, (args, r.stdout)
+                err = r.stderr.strip()
+                assert len(err.splitlines()) == 1, f"one line: {err}"
+                assert endpoint in err and "--insecure-zenoh" in err and "phri zenoh init" in err, err
+            assert not os.path.exists(f"{tmp}/data"), "nothing was created before the refusal"
+            # The explicit insecure mode is a flag away.
+            r = subprocess.run([os.environ["PHRI"], *args, "--check", "--insecure-zenoh"], capture_output=True,
+                               text=True, timeout=30, env=dict(os.environ, PHRI_TOKEN=TOKEN))
+            assert r.returncode == 0, r.stderr
+
+
+def test_init_writes_private_files_and_refuses_to_overwrite():
+    with tempfile.TemporaryDirectory() as tmp:
+        profile = init_profile(tmp, 7447, ["lwr", "arm2"])
+        assert stat.S_IMODE(os.stat(profile).st_mode) == 0o700
+        names = sorted(os.listdir(profile))
+        assert names == sorted(["ca.pem", "ca-key.pem", "router.pem", "router-key.pem", "users.txt", "router.json5",
+                                "server.json5", "viewer.json5", "bridge-lwr.json5", "bridge-arm2.json5"]), names
+        for n in names:
+            assert stat.S_IMODE(os.stat(os.path.join(profile, n)).st_mode) == 0o600, n
+        users = dict(line.split(":") for line in open(os.path.join(profile, "users.txt")).read().split())
+        assert set(users) == {"server", "viewer", "bridge-lwr", "bridge-arm2"}
+        assert len(set(users.values())) == 4 and all(re.fullmatch("[0-9a-f]{48}", p) for p in users.values())
+        # A second profile has other passwords (nothing is shipped or derived).
+        os.makedirs(os.path.join(tmp, "b"))
+        other = init_profile(os.path.join(tmp, "b"), 7447, ["lwr"])
+        other_users = dict(line.split(":") for line in open(os.path.join(other, "users.txt")).read().split())
+        assert other_users["server"] != users["server"]
+        r = subprocess.run([os.environ["PHRI"], "zenoh", "init", profile], capture_output=True, text=True)
+        assert r.returncode == 2 and "--force" in r.stderr, r.stderr
+        assert dict(line.split(":") for line in open(os.path.join(profile, "users.txt")).read().split()) == users
+
+
+def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
+    with tempfile.TemporaryDirectory() as tmp:
         zport, http = free_port(), free_port()
-        robot = "sec%d" % os.getpid()
-        with open(os.path.join(tmp, "server.toml"), "w") as f:
-            f.write(f'[http]\nlisten = "127.0.0.1:{http}"\n[storage]\ndata_dir = "{tmp}/data"\n'
-                    f'[zenoh]\nconfig_file = "{localise("server-secure.json5", tmp, zport)}"\n')
-        with open(os.path.join(tmp, "bridge.toml"), "w") as f:
-            f.write(f'robot = "{robot}"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n'
-                    f'[zenoh]\nconfig_file = "{localise("bridge-secure.json5", tmp, zport)}"\n')
-        viewer_conf = localise("viewer-secure.json5", tmp, zport)
-        env = dict(os.environ, PHRI_TOKEN=TOKEN)
-        procs = [subprocess.Popen([os.environ["PHRI"], "server", "--config", f"{tmp}/server.toml"], env=env,
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+        robot, other = "sec%d" % os.getpid(), "oth%d" % os.getpid()
+        profile = init_profile(tmp, zport, [robot, other])
+        procs = [start(["server", "--config", server_toml(tmp, http, f"{profile}/router.json5")])]
         base = f"http://127.0.0.1:{http}/api"
-        session = None
+        sessions = []
         try:
             wait("the server", lambda: rest("GET", f"{base}/health"))
-            procs.append(subprocess.Popen([os.environ["PHRI"], "bridge", "--config", f"{tmp}/bridge.toml"],
-                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-            # The bridge reached the router over TLS as "bridge"; the server commands it.
-            # Alive (its liveliness token, declared once its queryables answer), not only
-            # publishing: state flows a moment before the bridge takes commands.
+            procs.append(start(["bridge", "--config", bridge_toml(tmp, robot, f"{profile}/bridge-{robot}.json5")]))
             wait("the robot over TLS", lambda: (lambda r: r["alive"] and r.get("state"))(
                 rest("GET", f"{base}/robots/{robot}")))
-            # Alive does not yet mean that every query route through the TLS router is in
-            # place: a GET right after it once answered 404 (not connected) in CI; retried.
+            # Alive does not yet mean that every query route through the TLS router is in place.
             gains = wait("the gains over TLS", lambda: rest("GET", f"{base}/robots/{robot}/gains"), 20)
             gains["stiffness"]["k_max"] = 1800.0
             assert rest("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1800.0
 
-            session = zenoh.open(zenoh.Config.from_file(viewer_conf))
+            viewer = zenoh.open(conf(profile, "viewer.json5"))
+            sessions.append(viewer)
             states = []
-            sub = session.declare_subscriber(f"phri/{robot}/state", lambda s: states.append(s))
+            sub = viewer.declare_subscriber(f"phri/{robot}/state", lambda s: states.append(s))
             wait("state for the viewer", lambda: len(states) > 10, 20)
             sub.undeclare()
-            index = [r for r in session.get(f"phri/{robot}/cycles/index", timeout=5.0) if r.ok is not None]
+            index = [r for r in viewer.get(f"phri/{robot}/cycles/index", timeout=5.0) if r.ok is not None]
             assert index, "the viewer reads recordings"
             # A valid command from the viewer never reaches the bridge: no answer at all.
             gains["stiffness"]["k_max"] = 1500.0
-            answers = list(session.get(f"phri/{robot}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
+            answers = list(viewer.get(f"phri/{robot}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
             assert not answers, "the router refuses the viewer's command"
+
+            # Another robot's identity: it publishes under its own keys, and neither
+            # impersonates this robot nor commands it (nor itself: only the server commands).
+            impostor = zenoh.open(conf(profile, f"bridge-{other}.json5"))
+            sessions.append(impostor)
+            fake = json.dumps({"kind": "fault", "fault": {"code": "x", "message": "impersonated"}})
+            got = received(viewer, f"phri/{robot}/events", lambda: impostor.put(f"phri/{robot}/events", fake))
+            assert not any("impersonated" in g for g in got), got
+            own = received(viewer, f"phri/{other}/events", lambda: impostor.put(f"phri/{other}/events", "own"))
+            assert own == ["own"], f"a bridge publishes its own keys: {own}"
+            for target in (robot, other):
+                answers = list(impostor.get(f"phri/{target}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
+                assert not answers, f"a bridge identity commands phri/{target}"
             assert rest("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
-            session.close()
-            session = None
 
             # A wrong password does not connect.
-            with open(viewer_conf) as f:
-                bad = f.read().replace("change-me-viewer", "wrong-password")
-            with open(os.path.join(tmp, "bad.json5"), "w") as f:
-                f.write(bad)
+            with open(os.path.join(profile, "viewer.json5")) as f:
+                bad = re.sub(r'"password": "[0-9a-f]+"', '"password": "wrong-password"', f.read())
+            assert "wrong-password" in bad
             try:
-                s = zenoh.open(zenoh.Config.from_file(os.path.join(tmp, "bad.json5")))
+                s = zenoh.open(zenoh.Config.from_json5(bad))
             except Exception:
                 s = None
             if s is not None:
                 s.close()
                 raise AssertionError("a wrong password connected")
         finally:
-            if session is not None:
-                session.close()
-            for p in reversed(procs):
-                p.terminate()
-                p.wait(timeout=20)
+            for s in sessions:
+                s.close()
+            stop(procs)
+
+
+def test_with_a_separate_router_only_the_servers_identity_commands():
+    with tempfile.TemporaryDirectory() as tmp:
+        zport, http = free_port(), free_port()
+        robot = "rtr%d" % os.getpid()
+        profile = init_profile(tmp, zport, [robot])
+        # zenohd's part: a router session from the generated router.json5.
+        router = zenoh.open(conf(profile, "router.json5"))
+        procs = []
+        try:
+            procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")]))
+            base = f"http://127.0.0.1:{http}/api"
+            wait("the server", lambda: rest("GET", f"{base}/health"))
+            procs.append(start(["bridge", "--config", bridge_toml(tmp, robot, f"{profile}/bridge-{robot}.json5")]))
+            wait("the robot through the router", lambda: (lambda r: r["alive"] and r.get("state"))(
+                rest("GET", f"{base}/robots/{robot}")))
+            gains = wait("the gains through the router", lambda: rest("GET", f"{base}/robots/{robot}/gains"), 20)
+            gains["stiffness"]["k_max"] = 1700.0
+            assert rest("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1700.0
+        finally:
+            stop(procs)
+            router.close()

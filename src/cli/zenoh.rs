@@ -1,0 +1,405 @@
+//! `phri zenoh init DIR`: the secured Zenoh profile, generated: a CA, the router's TLS
+//! certificate, one identity (user and random password) per process, and the access control
+//! that binds each identity to what it may do (docs/deployment.md).
+//!
+//! Nothing of it ships: every profile has its own CA and passwords, and every file is written
+//! with mode 0600 in a directory of mode 0700.
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Subcommand};
+use contract::RobotId;
+use rcgen::{
+    BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
+    KeyUsagePurpose,
+};
+use serde_json::{Value, json};
+
+use super::CliError;
+
+#[derive(Debug, Subcommand)]
+pub(super) enum ZenohCommand {
+    /// Generate the secured profile (TLS, per-identity passwords, access control) in DIR.
+    Init(InitArgs),
+}
+
+#[derive(Debug, Args)]
+pub(super) struct InitArgs {
+    /// Directory to write the profile to (created, mode 0700).
+    dir: PathBuf,
+    /// A name the router is reached by (repeatable): in its certificate, and the first one
+    /// is what the generated client files connect to. `localhost`, 127.0.0.1 and ::1 are
+    /// always in the certificate.
+    #[arg(long = "host")]
+    hosts: Vec<String>,
+    /// A robot id to make a bridge identity for (repeatable; default `lwr`). Each bridge may
+    /// publish and answer only under `phri/<robot>/**`.
+    #[arg(long = "robot")]
+    robots: Vec<String>,
+    /// The router's TLS port.
+    #[arg(long, default_value_t = 7447)]
+    port: u16,
+    /// The address the router listens on.
+    #[arg(long, default_value = "0.0.0.0")]
+    listen: String,
+    /// Where the processes will find DIR (a container's mount point, say); the files name
+    /// their certificates and dictionary under it. Default: DIR, made absolute.
+    #[arg(long)]
+    mounted_at: Option<PathBuf>,
+    /// Replace a profile already in DIR (every bridge and viewer then needs the new files).
+    #[arg(long, conflicts_with = "keep")]
+    force: bool,
+    /// Keep a profile already in DIR and succeed (what docker-compose's zenoh-init runs at
+    /// every start).
+    #[arg(long)]
+    keep: bool,
+}
+
+pub(super) fn run(cmd: ZenohCommand) -> Result<(), CliError> {
+    match cmd {
+        ZenohCommand::Init(args) => init(args),
+    }
+}
+
+/// One identity: who connects, with which password.
+struct Identity {
+    user: String,
+    password: String,
+}
+
+fn init(args: InitArgs) -> Result<(), CliError> {
+    let robots = if args.robots.is_empty() {
+        vec!["lwr".to_string()]
+    } else {
+        args.robots.clone()
+    };
+    let robots: Vec<RobotId> = robots
+        .iter()
+        .map(|r| RobotId::new(r).map_err(|e| CliError::Input(format!("--robot {r}: {e}"))))
+        .collect::<Result<_, _>>()?;
+    for h in &args.hosts {
+        if h.is_empty() || h.contains(['/', ' ', ':']) && h.parse::<std::net::IpAddr>().is_err() {
+            return Err(CliError::Input(format!(
+                "--host {h:?}: expected a host name or an IP address"
+            )));
+        }
+    }
+    if args.dir.join("users.txt").exists() && args.keep {
+        println!("secured Zenoh profile in {}: kept", args.dir.display());
+        return Ok(());
+    }
+    if args.dir.join("users.txt").exists() && !args.force {
+        return Err(CliError::Input(format!(
+            "{}: a profile is already there; --force replaces it (every bridge and viewer then \
+             needs the new files)",
+            args.dir.display()
+        )));
+    }
+    let mounted = match &args.mounted_at {
+        Some(m) => m.clone(),
+        None => std::path::absolute(&args.dir)
+            .map_err(|e| CliError::Input(format!("{}: {e}", args.dir.display())))?,
+    };
+    let connect_host = args.hosts.first().map_or("localhost", String::as_str);
+    let files = profile(&robots, &args, &mounted, connect_host).map_err(CliError::Other)?;
+
+    create_private_dir(&args.dir)?;
+    for (name, text) in &files {
+        write_private(&args.dir.join(name), text.as_bytes())?;
+    }
+    println!(
+        "secured Zenoh profile in {} (every file mode 0600):",
+        args.dir.display()
+    );
+    for (name, _) in &files {
+        println!("  {name:<22} {}", describe(name));
+    }
+    println!(
+        "router: tls/{}:{}; the clients connect to tls/{connect_host}:{}",
+        args.listen, args.port, args.port
+    );
+    println!(
+        "use: the server's [zenoh] config_file = \"{}/router.json5\" (it is the router), each \
+         bridge's = \"{}/bridge-<robot>.json5\" (docs/deployment.md)",
+        mounted.display(),
+        mounted.display()
+    );
+    Ok(())
+}
+
+fn describe(name: &str) -> &'static str {
+    match name {
+        "ca.pem" => "the CA certificate every client checks the router against",
+        "ca-key.pem" => "the CA's key (keep it offline once the profile is made)",
+        "router.pem" => "the router's certificate",
+        "router-key.pem" => "the router's key",
+        "users.txt" => "the router's user:password dictionary",
+        "router.json5" => "the router (the server's own session, or zenohd)",
+        "server.json5" => "the server as a client of a separate router (zenohd)",
+        "viewer.json5" => "a user's client: subscribe and read recordings, no commands",
+        _ => "a bridge: publishes and answers only under its robot's keys",
+    }
+}
+
+/// Every file of the profile, in memory: nothing is written unless all of it was made.
+fn profile(
+    robots: &[RobotId],
+    args: &InitArgs,
+    mounted: &Path,
+    connect_host: &str,
+) -> anyhow::Result<Vec<(String, String)>> {
+    let path = |name: &str| mounted.join(name).display().to_string();
+
+    // The CA and the router's certificate.
+    let ca_key = KeyPair::generate()?;
+    let mut ca = CertificateParams::new(Vec::<String>::new())?;
+    ca.distinguished_name
+        .push(DnType::CommonName, "phri Zenoh CA");
+    ca.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
+    ca.key_usages = vec![KeyUsagePurpose::KeyCertSign, KeyUsagePurpose::CrlSign];
+    ca.not_after = rcgen::date_time_ymd(2036, 1, 1);
+    let ca_cert = ca.self_signed(&ca_key)?;
+    let issuer = Issuer::new(ca, &ca_key);
+
+    let mut names: Vec<String> = vec!["localhost".into(), "127.0.0.1".into(), "::1".into()];
+    for h in &args.hosts {
+        if !names.contains(h) {
+            names.push(h.clone());
+        }
+    }
+    let router_key = KeyPair::generate()?;
+    let mut router = CertificateParams::new(names)?;
+    router
+        .distinguished_name
+        .push(DnType::CommonName, connect_host.to_string());
+    router.extended_key_usages = vec![ExtendedKeyUsagePurpose::ServerAuth];
+    router.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+    router.not_after = rcgen::date_time_ymd(2036, 1, 1);
+    let router_cert = router.signed_by(&router_key, &issuer)?;
+
+    // The identities.
+    let server = Identity::new("server")?;
+    let viewer = Identity::new("viewer")?;
+    let bridges: Vec<(RobotId, Identity)> = robots
+        .iter()
+        .map(|r| Ok((r.clone(), Identity::new(&format!("bridge-{r}"))?)))
+        .collect::<anyhow::Result<_>>()?;
+    let mut users = String::new();
+    for id in std::iter::once(&server)
+        .chain(bridges.iter().map(|(_, i)| i))
+        .chain(std::iter::once(&viewer))
+    {
+        users.push_str(&format!("{}:{}\n", id.user, id.password));
+    }
+
+    let no_scouting = json!({ "multicast": { "enabled": false }, "gossip": { "enabled": false } });
+    let router_conf = json!({
+        "mode": "router",
+        "listen": { "endpoints": [format!("tls/{}:{}", host_part(&args.listen), args.port)] },
+        "connect": { "endpoints": [] },
+        "scouting": no_scouting,
+        "transport": {
+            "link": { "tls": {
+                "listen_certificate": path("router.pem"),
+                "listen_private_key": path("router-key.pem"),
+            } },
+            "auth": { "usrpwd": { "dictionary_file": path("users.txt") } },
+        },
+        "access_control": access_control(&bridges),
+    });
+    let client = |mode: &str, id: &Identity| {
+        json!({
+            "mode": mode,
+            "connect": { "endpoints": [format!("tls/{}:{}", host_part(connect_host), args.port)] },
+            "listen": { "endpoints": [] },
+            "scouting": no_scouting,
+            "transport": {
+                "link": { "tls": { "root_ca_certificate": path("ca.pem") } },
+                "auth": { "usrpwd": { "user": id.user, "password": id.password } },
+            },
+        })
+    };
+
+    let mut files = vec![
+        ("ca.pem".to_string(), ca_cert.pem()),
+        ("ca-key.pem".to_string(), ca_key.serialize_pem()),
+        ("router.pem".to_string(), router_cert.pem()),
+        ("router-key.pem".to_string(), router_key.serialize_pem()),
+        ("users.txt".to_string(), users),
+        (
+            "router.json5".to_string(),
+            json5_file(
+                "The router: TLS on the listening endpoint, the dictionary's users only, and access \
+                 control.\nUsed as the server's own session ([zenoh] config_file) or by zenohd \
+                 (`zenohd -c`).",
+                &router_conf,
+            ),
+        ),
+        (
+            "server.json5".to_string(),
+            json5_file(
+                "The server as a client of a separate router (zenohd): the only identity that \
+                 may command the bridges.",
+                &client("client", &server),
+            ),
+        ),
+        (
+            "viewer.json5".to_string(),
+            json5_file(
+                "A user's client (Python: zenoh.Config.from_file): subscribes to phri/** and \
+                 reads recordings; its commands are refused by the router.",
+                &client("client", &viewer),
+            ),
+        ),
+    ];
+    for (robot, id) in &bridges {
+        files.push((
+            format!("bridge-{robot}.json5"),
+            json5_file(
+                &format!(
+                    "The bridge of robot `{robot}`: publishes and answers under phri/{robot}/** \
+                     only, and takes commands only from the server."
+                ),
+                &client("peer", id),
+            ),
+        ));
+    }
+    Ok(files)
+}
+
+/// The access control: deny by default; the server may do anything under `phri/**`; each
+/// bridge may publish, declare and answer only under its own robot's keys and receives only
+/// the queries addressed to them; viewers subscribe and read recordings.
+fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
+    let all = [
+        "put",
+        "delete",
+        "declare_subscriber",
+        "query",
+        "declare_queryable",
+        "reply",
+        "liveliness_token",
+        "declare_liveliness_subscriber",
+        "liveliness_query",
+    ];
+    let mut rules = vec![
+        json!({ "id": "server-commands", "messages": all, "flows": ["ingress", "egress"],
+                "permission": "allow", "key_exprs": ["phri/**"] }),
+        json!({ "id": "viewer-subscribes",
+                "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+                "flows": ["ingress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+        json!({ "id": "viewer-reads-recordings", "messages": ["query"], "flows": ["ingress"],
+                "permission": "allow", "key_exprs": ["phri/*/cycles/**"] }),
+        json!({ "id": "viewer-receives", "messages": ["put", "delete", "reply", "liveliness_token"],
+                "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+        // Knowing where subscribers are is what lets a bridge send its state at all; it
+        // reveals key expressions, not data.
+        json!({ "id": "bridges-learn-subscriptions",
+                "messages": ["declare_subscriber", "declare_liveliness_subscriber"],
+                "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+    ];
+    let mut subjects = vec![
+        json!({ "id": "server", "usernames": ["server"] }),
+        json!({ "id": "viewers", "usernames": ["viewer"] }),
+    ];
+    let mut policies = vec![
+        json!({ "rules": ["server-commands"], "subjects": ["server"] }),
+        json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives"],
+                "subjects": ["viewers"] }),
+    ];
+    for (robot, id) in bridges {
+        let own = format!("phri/{robot}/**");
+        rules.push(json!({
+            "id": format!("bridge-{robot}-publishes"),
+            "messages": ["put", "delete", "declare_queryable", "reply", "liveliness_token",
+                         "declare_liveliness_subscriber", "liveliness_query"],
+            "flows": ["ingress"], "permission": "allow", "key_exprs": [own],
+        }));
+        rules.push(json!({
+            "id": format!("bridge-{robot}-receives-commands"),
+            "messages": ["query"],
+            "flows": ["egress"], "permission": "allow", "key_exprs": [own],
+        }));
+        subjects.push(json!({ "id": format!("bridge-{robot}"), "usernames": [id.user] }));
+        policies.push(json!({
+            "rules": [format!("bridge-{robot}-publishes"), format!("bridge-{robot}-receives-commands"),
+                      "bridges-learn-subscriptions"],
+            "subjects": [format!("bridge-{robot}")],
+        }));
+    }
+    json!({
+        "enabled": true,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": subjects,
+        "policies": policies,
+    })
+}
+
+impl Identity {
+    fn new(user: &str) -> anyhow::Result<Self> {
+        let mut bytes = [0u8; 24];
+        fs::File::open("/dev/urandom")
+            .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut bytes))
+            .map_err(|e| anyhow::anyhow!("/dev/urandom: {e}"))?;
+        Ok(Self {
+            user: user.to_string(),
+            password: bytes.iter().map(|b| format!("{b:02x}")).collect(),
+        })
+    }
+}
+
+/// An IPv6 address in brackets, as endpoints write it.
+fn host_part(host: &str) -> String {
+    match host.parse::<std::net::Ipv6Addr>() {
+        Ok(_) => format!("[{host}]"),
+        Err(_) => host.to_string(),
+    }
+}
+
+/// A JSON5 file: the comment, then the value as JSON (which JSON5 reads).
+fn json5_file(comment: &str, value: &Value) -> String {
+    let mut s =
+        String::from("// Generated by `phri zenoh init`; holds a password: keep it private.\n");
+    for line in comment.lines() {
+        s.push_str("// ");
+        s.push_str(line);
+        s.push('\n');
+    }
+    s.push_str(&serde_json::to_string_pretty(value).unwrap_or_default());
+    s.push('\n');
+    s
+}
+
+fn create_private_dir(dir: &Path) -> Result<(), CliError> {
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(dir)
+        .and_then(|()| fs::set_permissions(dir, fs::Permissions::from_mode(0o700)))
+        .map_err(|e| CliError::Other(anyhow::anyhow!("{}: {e}", dir.display())))
+}
+
+/// Written through a temporary file of mode 0600 and renamed into place.
+fn write_private(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let tmp = path.with_extension("tmp");
+    let result = (|| -> std::io::Result<()> {
+        let mut f = fs::OpenOptions::new()
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .mode(0o600)
+            .open(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    result.map_err(|e| CliError::Other(anyhow::anyhow!("{}: {e}", path.display())))
+}
