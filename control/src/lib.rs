@@ -83,4 +83,4 @@ pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
 pub use stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};
 pub use tank::{EnergyTank, TankFlow, TankParams, TankSwitching};
-pub use train::{TrainOptions, rms_error, train, train_and_evaluate};
+pub use train::{TrainOptions, rms_error, train, train_and_evaluate, train_and_evaluate_until};

@@ -220,6 +220,34 @@ fn differentiate_uniform(
 /// summed over the samples the kernel reaches. A kernel no sample reaches (sparse data)
 /// takes the value of the sample nearest its centre.
 pub fn train(demo: &Demonstration, opts: &TrainOptions) -> Result<DmpModel, ParamError> {
+    Ok(train_until(demo, opts, &|| false)?.expect("never stopped"))
+}
+
+/// [`train_and_evaluate`] that gives up, answering `Ok(None)`, once `stop()` is true: it is
+/// asked between kernels and every few thousand samples of the evaluation, so a worker can
+/// be cancelled within milliseconds whatever the demonstration's size.
+pub fn train_and_evaluate_until(
+    demo: &Demonstration,
+    opts: &TrainOptions,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<DmpModel>, ParamError> {
+    let Some(mut model) = train_until(demo, opts, stop)? else {
+        return Ok(None);
+    };
+    match rms_error_until(&model, demo, stop) {
+        Some(e) => {
+            model.training.rms_error = e;
+            Ok(Some(model))
+        }
+        None => Ok(None),
+    }
+}
+
+fn train_until(
+    demo: &Demonstration,
+    opts: &TrainOptions,
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<DmpModel>, ParamError> {
     opts.validate()?;
     let p = &opts.dmp;
     let t0 = demo.times()[0];
@@ -254,6 +282,9 @@ pub fn train(demo: &Demonstration, opts: &TrainOptions) -> Result<DmpModel, Para
     let basis = KernelBasis::new(p.kernels, p.a_x);
     let mut weights = Vec::with_capacity(basis.len());
     for i in 0..basis.len() {
+        if stop() {
+            return Ok(None);
+        }
         let c = basis.centres()[i];
         let reach = basis.reach(i);
         // x decreases with k: samples within reach form one contiguous run.
@@ -275,7 +306,7 @@ pub fn train(demo: &Demonstration, opts: &TrainOptions) -> Result<DmpModel, Para
         weights.push(w.component_div(&scale));
     }
 
-    Ok(DmpModel {
+    Ok(Some(DmpModel {
         params: *p,
         tau_s,
         y0,
@@ -288,7 +319,7 @@ pub fn train(demo: &Demonstration, opts: &TrainOptions) -> Result<DmpModel, Para
             smoothing_window: opts.smoothing_window,
             rms_error: 0.0,
         },
-    })
+    }))
 }
 
 /// Trains, then measures the rollout against the demonstration and records it in
@@ -316,10 +347,17 @@ fn nearest(x: &[f64], c: f64) -> usize {
 /// RMS distance, m, between the demonstration and the model's autonomous rollout at the
 /// demonstration's sample times (integrated in sub-steps of at most 1 ms).
 pub fn rms_error(model: &DmpModel, demo: &Demonstration) -> f64 {
+    rms_error_until(model, demo, &|| false).unwrap_or(f64::NAN)
+}
+
+fn rms_error_until(model: &DmpModel, demo: &Demonstration, stop: &dyn Fn() -> bool) -> Option<f64> {
     let mut dmp = Dmp::new(model.clone());
     let t = demo.times();
     let mut sum = (demo.positions()[0] - dmp.position()).norm_squared();
     for k in 1..t.len() {
+        if k % 4096 == 0 && stop() {
+            return None;
+        }
         let span = t[k] - t[k - 1];
         let sub = (span / 1e-3).ceil().max(1.0);
         for _ in 0..sub as usize {
@@ -327,7 +365,7 @@ pub fn rms_error(model: &DmpModel, demo: &Demonstration) -> f64 {
         }
         sum += (demo.positions()[k] - dmp.position()).norm_squared();
     }
-    (sum / t.len() as f64).sqrt()
+    Some((sum / t.len() as f64).sqrt())
 }
 
 #[cfg(test)]

@@ -132,3 +132,31 @@ fn slower_tau_stretches_the_same_path() {
     let half = model.rollout(1e-3, 2.0).last().unwrap().1;
     assert!((dmp.position() - half).norm() < 1e-4);
 }
+
+#[test]
+fn a_stopped_training_gives_up_and_an_unstopped_one_is_the_plain_training() {
+    let demo = common::demonstration(13.7, 1000.0, 0.0);
+    let opts = TrainOptions::default();
+    let calls = std::cell::Cell::new(0usize);
+    // Stopped at the 10th question: between kernels, before the evaluation ends.
+    let stop = || {
+        calls.set(calls.get() + 1);
+        calls.get() >= 10
+    };
+    assert!(
+        control::train_and_evaluate_until(&demo, &opts, &stop)
+            .unwrap()
+            .is_none()
+    );
+    assert_eq!(calls.get(), 10, "it stopped at the first true answer");
+    let full = control::train_and_evaluate_until(&demo, &opts, &|| false)
+        .unwrap()
+        .unwrap();
+    let plain = control::train_and_evaluate(&demo, &opts).unwrap();
+    assert_eq!(full.to_json(), plain.to_json(), "the same model");
+    assert!(
+        full.training().rms_error < 1e-3,
+        "{}",
+        full.training().rms_error
+    );
+}

@@ -1,6 +1,6 @@
 /** The REST API: JSON in and out; a refused request throws an ApiError with the problem. */
 
-import type { Problem } from "./rest";
+import type { Problem, Ticket } from "./rest";
 
 export class ApiError extends Error {
   constructor(
@@ -14,12 +14,15 @@ export class ApiError extends Error {
 
 const TOKEN_KEY = "phri.token";
 
+/** The API token: this tab's only (sessionStorage), never in a URL the server sees. */
 export function token(): string {
-  return localStorage.getItem(TOKEN_KEY) ?? "";
+  return sessionStorage.getItem(TOKEN_KEY) ?? "";
 }
 
 export function setToken(t: string) {
-  localStorage.setItem(TOKEN_KEY, t.trim());
+  sessionStorage.setItem(TOKEN_KEY, t.trim());
+  // Earlier versions kept it in localStorage, for every tab and page of the origin.
+  localStorage.removeItem(TOKEN_KEY);
 }
 
 /** One request; `T` is the answer's type from `rest.ts` (generated from the OpenAPI document). */
@@ -52,9 +55,35 @@ export async function api<T>(
   return json as T;
 }
 
-export function streamUrl(robot: string, hz: number): string {
+/**
+ * `/api<path>` with a single-use ticket (`POST /api/tickets`) when a token is set: what a
+ * browser opens by URL (a WebSocket, a download) cannot carry the header, and the token
+ * itself never goes into a URL. Without a token (reads open on loopback) the plain path.
+ */
+export async function ticketed(path: string, query = ""): Promise<string> {
+  const full = `/api${path}`;
+  const params = new URLSearchParams(query);
+  if (token()) {
+    const t = await api<Ticket>("POST", "/tickets", { path: full });
+    params.set("ticket", t.ticket);
+  }
+  const q = params.toString();
+  return q ? `${full}?${q}` : full;
+}
+
+/** The stream's URL, with a fresh ticket: ask again for every connection. */
+export async function streamUrl(robot: string, hz: number): Promise<string> {
   const proto = location.protocol === "https:" ? "wss" : "ws";
-  const t = token();
-  const q = `hz=${hz}` + (t ? `&access_token=${encodeURIComponent(t)}` : "");
-  return `${proto}://${location.host}/api/robots/${encodeURIComponent(robot)}/stream?${q}`;
+  const path = await ticketed(`/robots/${encodeURIComponent(robot)}/stream`, `hz=${hz}`);
+  return `${proto}://${location.host}${path}`;
+}
+
+/** Downloads `/api<path>` (a run's CSV or MCAP) as `name`, through a ticket. */
+export async function download(path: string, name: string): Promise<void> {
+  const a = document.createElement("a");
+  a.href = await ticketed(path);
+  a.download = name;
+  document.body.append(a);
+  a.click();
+  a.remove();
 }

@@ -37,10 +37,13 @@ function start() {
     }
   };
   tabs.append(tokenButton);
-  const params = new URLSearchParams(location.search);
-  if (params.get("token")) {
-    setToken(params.get("token")!);
-    history.replaceState(null, "", location.pathname);
+  // `phri up` prints the dashboard's address with the token in the fragment (`#token=`),
+  // which the browser never sends to a server; it is taken and removed from the address.
+  const fragment = new URLSearchParams(location.hash.slice(1));
+  if (fragment.get("token")) {
+    setToken(fragment.get("token")!);
+    tokenButton.textContent = "token ✓";
+    history.replaceState(null, "", location.pathname + location.search);
   }
   ($("robot") as HTMLSelectElement).onchange = (e) => selectRobot((e.target as HTMLSelectElement).value);
   refreshRobots();

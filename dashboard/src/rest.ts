@@ -169,6 +169,11 @@ export interface Problem {
   detail: string;
   /** Where: a field path (`stiffness.k_max`), a CSV line (`line 7`), a path segment. */
   field?: string | null;
+  /**
+   * The configuration key of the limit that refused the request (`limits.stream_clients`,
+   * `http.body_limit`, ...), when a limit did.
+   */
+  limit?: string | null;
   /** The HTTP status code. */
   status: number;
   /** The HTTP status's reason, e.g. "Unprocessable Content". */
@@ -320,6 +325,22 @@ export interface StartCycle {
 export interface TeachAction {
   /** `start` or `stop`. */
   action: string;
+}
+
+/** A ticket. */
+export interface Ticket {
+  /** Seconds it stays valid. */
+  expires_in_s: number;
+  /** The path it opens. */
+  path: string;
+  /** Put it in the URL as `?ticket=`; it opens `path` once. */
+  ticket: string;
+}
+
+/** `POST /api/tickets`. */
+export interface TicketRequest {
+  /** The path the ticket opens, e.g. `/api/robots/lwr/stream` or `/api/runs/3/trace`. */
+  path: string;
 }
 
 /** Training options; every field but the source is optional (TABLE I defaults). */

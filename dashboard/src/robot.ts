@@ -30,23 +30,27 @@ export function selectRobot(id: string) {
   app.ring.clear();
   app.path.p = [];
   app.path.pd = [];
-  app.stream = new RobotStream(streamUrl(id, 100), onMessage, (s) => {
-    app.status = s;
-    const kinds: Record<Status, string> = {
-      live: "good",
-      stale: "warn",
-      reconnecting: "bad",
-      connecting: "warn",
-    };
-    const text: Record<Status, string> = {
-      live: "live",
-      stale: "no data (stale)",
-      reconnecting: "reconnecting…",
-      connecting: "connecting…",
-    };
-    badge("conn", text[s], kinds[s]);
-    if (s === "reconnecting") toast("Lost the live stream; reconnecting", true);
-  });
+  app.stream = new RobotStream(
+    () => streamUrl(id, 100),
+    onMessage,
+    (s) => {
+      app.status = s;
+      const kinds: Record<Status, string> = {
+        live: "good",
+        stale: "warn",
+        reconnecting: "bad",
+        connecting: "warn",
+      };
+      const text: Record<Status, string> = {
+        live: "live",
+        stale: "no data (stale)",
+        reconnecting: "reconnecting…",
+        connecting: "connecting…",
+      };
+      badge("conn", text[s], kinds[s]);
+      if (s === "reconnecting") toast("Lost the live stream; reconnecting", true);
+    },
+  );
   loadLimits();
 }
 

@@ -42,7 +42,7 @@ export class RobotStream {
   status: Status = "connecting";
 
   constructor(
-    private url: string,
+    private url: () => Promise<string>,
     private onMessage: (m: Message) => void,
     private onStatus: (s: Status) => void,
     private staleAfterMs = 1000,
@@ -60,7 +60,22 @@ export class RobotStream {
 
   private connect() {
     if (this.closed) return;
-    const ws = new WebSocket(this.url);
+    this.url().then(
+      (url) => this.open(url),
+      () => this.reconnect(),
+    );
+  }
+
+  private reconnect() {
+    if (this.closed) return;
+    this.setStatus("reconnecting");
+    window.setTimeout(() => this.connect(), this.retry);
+    this.retry = Math.min(this.retry * 2, 4000);
+  }
+
+  private open(url: string) {
+    if (this.closed) return;
+    const ws = new WebSocket(url);
     this.ws = ws;
     ws.onopen = () => {
       this.retry = 250;
@@ -72,12 +87,7 @@ export class RobotStream {
       if (m.type === "state") this.setStatus("live");
       this.onMessage(m);
     };
-    ws.onclose = () => {
-      if (this.closed) return;
-      this.setStatus("reconnecting");
-      window.setTimeout(() => this.connect(), this.retry);
-      this.retry = Math.min(this.retry * 2, 4000);
-    };
+    ws.onclose = () => this.reconnect();
   }
 
   private checkStale() {

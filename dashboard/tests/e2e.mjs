@@ -63,7 +63,7 @@ const [http, zport] = [await freePort(), await freePort()];
 const robot = `dash${process.pid}`;
 writeFileSync(
   join(tmp, "server.toml"),
-  `[http]\nlisten = "127.0.0.1:${http}"\n[storage]\ndata_dir = "${tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:${zport}"]\n`,
+  `[http]\nlisten = "127.0.0.1:${http}"\nopen_reads_on_loopback = false\n[storage]\ndata_dir = "${tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:${zport}"]\n`,
 );
 writeFileSync(
   join(tmp, "bridge.toml"),
@@ -71,7 +71,7 @@ writeFileSync(
 );
 const env = { ...process.env, PHRI_TOKEN: TOKEN };
 const procs = [
-  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { env, stdio: "ignore" }),
+  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { env, stdio: process.env.E2E_DEBUG ? "inherit" : "ignore" }),
   spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore" }),
 ];
 const base = `http://127.0.0.1:${http}`;
@@ -109,10 +109,23 @@ try {
       "--disable-sync",
     ],
   });
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1300 } });
+  const page = await browser.newPage({ viewport: { width: 1400, height: 1300 }, acceptDownloads: true });
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
-  await page.goto(`${base}/?token=${TOKEN}`);
+  // Every request the Content-Security-Policy refuses is a failure: the page must need nothing
+  // it forbids.
+  await page.addInitScript(() =>
+    document.addEventListener("securitypolicyviolation", (e) =>
+      (window.cspViolations = window.cspViolations ?? []).push(`${e.violatedDirective} ${e.blockedURI}`),
+    ),
+  );
+  // Reads are closed on loopback here: every request, the stream and the downloads need the
+  // token, which the page takes from the fragment (never sent to the server) and keeps for the
+  // tab; what opens by URL carries a single-use ticket instead.
+  const urls = [];
+  page.on("request", (r) => urls.push(r.url()));
+  page.on("websocket", (ws) => urls.push(ws.url()));
+  await page.goto(`${base}/#token=${TOKEN}`);
 
   await step(
     "the Live view receives data and its values change",
@@ -165,6 +178,21 @@ try {
     await page.click("[data-run]");
     await until("run plot", async () => (await page.locator("#run-plot canvas").count()) > 0);
     await page.screenshot({ path: join(ART, "runs.png") });
+  });
+
+  await step("the run's CSV downloads from the dashboard, through a ticket", async () => {
+    const [download] = await Promise.all([
+      page.waitForEvent("download", { timeout: 15000 }),
+      page.click('#runs [data-file="csv"]'),
+    ]);
+    const path = await download.path();
+    const { readFileSync } = await import("node:fs");
+    const text = readFileSync(path, "utf8");
+    const [header, ...rows] = text.trim().split("\n");
+    if (!header.startsWith("seq,mode,t,")) throw new Error(`header ${header.slice(0, 60)}`);
+    const runs = await rest("GET", "/runs");
+    if (rows.length !== runs[0].samples) throw new Error(`${rows.length} rows, the run has ${runs[0].samples} samples`);
+    if (download.suggestedFilename() !== `run-${runs[0].id}.csv`) throw new Error(download.suggestedFilename());
   });
 
   await step("apply a gain change; a bad value is shown next to its field", async () => {
@@ -239,9 +267,15 @@ try {
   );
 
   await step(
-    "no script error on the page",
+    "no script error on the page, nothing the CSP refused, no token in a URL",
     async () => {
       if (errors.length) throw new Error(errors.join("; "));
+      const csp = await page.evaluate(() => window.cspViolations ?? []);
+      if (csp.length) throw new Error(`CSP refused: ${csp.join("; ")}`);
+      const leaked = urls.filter((u) => u.includes(TOKEN));
+      if (leaked.length) throw new Error(`the token in ${leaked.length} URLs: ${leaked[0]}`);
+      if (!urls.some((u) => u.includes("/stream?") && u.includes("ticket=")))
+        throw new Error("the stream was opened without a ticket");
     },
     "both",
   );

@@ -39,6 +39,8 @@ fn post_models(c: &mut Criterion) {
             runs_dir: dir.path().to_path_buf(),
             auto_retrain: AtomicBool::new(false),
             ingest: tx,
+            tickets: Default::default(),
+            stream_clients: Default::default(),
         })
     });
     let router = app(state).layer(MockConnectInfo(SocketAddr::from(([127, 0, 0, 1], 1))));

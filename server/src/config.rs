@@ -28,6 +28,45 @@ pub struct ServerConfig {
     pub robots: RobotsSection,
     /// The workspace demonstrations must stay in.
     pub workspace: WorkspaceSection,
+    /// What one request or client may cost.
+    pub limits: LimitsSection,
+}
+
+/// `[limits]`: what one request or client may cost; each refusal is a problem naming its key
+/// in `limit`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LimitsSection {
+    /// WebSocket stream clients at once. Default 32; the next gets 503.
+    pub stream_clients: usize,
+    /// Highest `hz` a stream client may ask for. Default 250 (the dashboard asks 100).
+    pub stream_hz: u32,
+    /// How long one message to a stream client may take to send, ms; a slower client is
+    /// disconnected. Default 2000.
+    pub stream_send_timeout_ms: u64,
+    /// Longest demonstration, s. Default 600 (10 min).
+    pub demonstration_duration_s: f64,
+    /// Most samples in a demonstration. Default 600000 (10 min at 1 kHz).
+    pub demonstration_samples: usize,
+    /// Most kernels of a model. Default 1000.
+    pub kernels: usize,
+    /// Longest training, s: then the worker is cancelled and the request answered 503.
+    /// Default 60.
+    pub training_s: f64,
+}
+
+impl Default for LimitsSection {
+    fn default() -> Self {
+        Self {
+            stream_clients: 32,
+            stream_hz: 250,
+            stream_send_timeout_ms: 2000,
+            demonstration_duration_s: 600.0,
+            demonstration_samples: 600_000,
+            kernels: 1000,
+            training_s: 60.0,
+        }
+    }
 }
 
 /// `[http]`.
@@ -48,6 +87,13 @@ pub struct HttpSection {
     pub body_limit: usize,
     /// Rate of the dashboard's state stream, Hz (1-1000). Default 100.
     pub stream_hz: u32,
+    /// Host names (with the port, as a browser sends `Host`) the server answers to besides
+    /// IP addresses and `localhost`: a request naming another host is refused, so a DNS name
+    /// rebound to this machine reaches nothing. Default none.
+    pub allowed_hosts: Vec<String>,
+    /// Origins (`http://host:port`) besides the server's own that may open the stream and
+    /// send mutating requests (a dashboard served elsewhere). Default none.
+    pub allowed_origins: Vec<String>,
     /// Serve the dashboard from this directory (a built `dashboard/dist`) instead of the
     /// copy embedded in the binary at build time: for working on the dashboard without
     /// rebuilding the server. Default unset (the embedded copy).
@@ -93,6 +139,7 @@ impl Default for ServerConfig {
             zenoh: ZenohSection::server_default(),
             robots: RobotsSection::default(),
             workspace: WorkspaceSection::default(),
+            limits: LimitsSection::default(),
         }
     }
 }
@@ -105,6 +152,8 @@ impl Default for HttpSection {
             open_reads_on_loopback: true,
             body_limit: 8 << 20,
             stream_hz: 100,
+            allowed_hosts: Vec::new(),
+            allowed_origins: Vec::new(),
             dashboard_dir: None,
         }
     }
@@ -175,6 +224,54 @@ impl ServerConfig {
                 "robots.timeout_ms = {} is outside [1500, 60000] (a bridge answers every command within 1.2 s: applied, refused or expired)",
                 self.robots.timeout_ms
             )));
+        }
+        let l = &self.limits;
+        let checks: [(&str, f64, f64, f64); 7] = [
+            (
+                "limits.stream_clients",
+                l.stream_clients as f64,
+                1.0,
+                10_000.0,
+            ),
+            ("limits.stream_hz", f64::from(l.stream_hz), 1.0, 1000.0),
+            (
+                "limits.stream_send_timeout_ms",
+                l.stream_send_timeout_ms as f64,
+                10.0,
+                60_000.0,
+            ),
+            (
+                "limits.demonstration_duration_s",
+                l.demonstration_duration_s,
+                0.1,
+                86_400.0,
+            ),
+            (
+                "limits.demonstration_samples",
+                l.demonstration_samples as f64,
+                10.0,
+                1e8,
+            ),
+            ("limits.kernels", l.kernels as f64, 2.0, 5000.0),
+            ("limits.training_s", l.training_s, 0.1, 3600.0),
+        ];
+        for (key, v, lo, hi) in checks {
+            if !(v.is_finite() && lo <= v && v <= hi) {
+                return Err(ConfigError(format!("{key} = {v} is outside [{lo}, {hi}]")));
+            }
+        }
+        if self.http.stream_hz > l.stream_hz {
+            return Err(ConfigError(format!(
+                "http.stream_hz = {} is above limits.stream_hz = {}",
+                self.http.stream_hz, l.stream_hz
+            )));
+        }
+        for o in &self.http.allowed_origins {
+            if !(o.starts_with("http://") || o.starts_with("https://")) || o.ends_with('/') {
+                return Err(ConfigError(format!(
+                    "http.allowed_origins: {o:?} is not an origin (scheme://host[:port], no path)"
+                )));
+            }
         }
         for i in 0..3 {
             let (lo, hi) = (self.workspace.min[i], self.workspace.max[i]);

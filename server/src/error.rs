@@ -21,6 +21,10 @@ pub struct Problem {
     /// Where: a field path (`stiffness.k_max`), a CSV line (`line 7`), a path segment.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub field: Option<String>,
+    /// The configuration key of the limit that refused the request (`limits.stream_clients`,
+    /// `http.body_limit`, ...), when a limit did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub limit: Option<String>,
 }
 
 /// An error answer of the API.
@@ -32,6 +36,8 @@ pub struct ApiError {
     pub detail: String,
     /// Where.
     pub field: Option<String>,
+    /// The limit's configuration key, when a limit refused.
+    pub limit: Option<String>,
 }
 
 impl ApiError {
@@ -41,6 +47,15 @@ impl ApiError {
             status,
             detail: detail.into(),
             field: None,
+            limit: None,
+        }
+    }
+
+    /// Refused by the configured limit `key` (its value and what was asked in `detail`).
+    pub fn limited(status: StatusCode, key: &'static str, detail: impl Into<String>) -> Self {
+        Self {
+            limit: Some(key.to_string()),
+            ..Self::new(status, detail)
         }
     }
 
@@ -87,6 +102,7 @@ impl ApiError {
             status: self.status.as_u16(),
             detail: self.detail.clone(),
             field: self.field.clone(),
+            limit: self.limit.clone(),
         }
     }
 }

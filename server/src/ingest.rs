@@ -142,7 +142,12 @@ async fn ingest_cycle(
 async fn retrain_and_load(state: &AppState, robot: &RobotId, run_id: i64) {
     let s = state.clone();
     let model = match tokio::task::spawn_blocking(move || {
-        retrain_run(&s, run_id, &TrainRequest::default())
+        retrain_run(
+            &s,
+            run_id,
+            &TrainRequest::default(),
+            &std::sync::atomic::AtomicBool::new(false),
+        )
     })
     .await
     {

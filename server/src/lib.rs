@@ -128,6 +128,8 @@ impl Server {
             token: token.clone(),
             runs_dir,
             ingest: ingest_tx,
+            tickets: Default::default(),
+            stream_clients: Default::default(),
         });
         tokio::spawn(ingest::run_ingest(state.clone(), ingest_rx));
         let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();

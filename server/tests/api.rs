@@ -53,6 +53,8 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
         runs_dir,
         auto_retrain: AtomicBool::new(false),
         ingest: tx,
+        tickets: Default::default(),
+        stream_clients: Default::default(),
     });
     tokio::spawn(server::ingest::run_ingest(state.clone(), rx));
     T { state, _dir: dir }
@@ -324,9 +326,10 @@ async fn mutations_need_the_token_and_reads_need_it_off_loopback() {
     .await;
     assert_eq!(
         a.status,
-        StatusCode::OK,
-        "the token as a query parameter, for WebSockets"
+        StatusCode::BAD_REQUEST,
+        "the token never goes into a URL"
     );
+    assert_eq!(a.problem()["field"], "access_token");
     assert_eq!(
         get(&t, "/api/demonstrations").await.json(),
         json!([]),
@@ -1153,4 +1156,292 @@ async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
             == models[0]["id"])
         .await
     );
+}
+
+/// A request with extra headers, from `from`, with the token or not.
+async fn call_with(
+    t: &T,
+    from: [u8; 4],
+    method: &str,
+    uri: &str,
+    headers: &[(&str, &str)],
+    body: &str,
+    token: Option<&str>,
+) -> (Answer, axum::http::HeaderMap) {
+    let mut req = Request::builder().method(method).uri(uri);
+    for (k, v) in headers {
+        req = req.header(*k, *v);
+    }
+    if let Some(tok) = token {
+        req = req.header(header::AUTHORIZATION, format!("Bearer {tok}"));
+    }
+    let res = router(t, from)
+        .oneshot(req.body(Body::from(body.to_string())).unwrap())
+        .await
+        .unwrap();
+    let status = res.status();
+    let hdrs = res.headers().clone();
+    let content_type = hdrs
+        .get(header::CONTENT_TYPE)
+        .map(|v| v.to_str().unwrap().to_string())
+        .unwrap_or_default();
+    let body = res.into_body().collect().await.unwrap().to_bytes().to_vec();
+    (
+        Answer {
+            status,
+            content_type,
+            body,
+        },
+        hdrs,
+    )
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_ticket_opens_one_get_of_its_path_once() {
+    let t = setup().await;
+    let ticket = |path: &'static str| {
+        let t = &t;
+        async move {
+            let a = post_json(t, "/api/tickets", json!({ "path": path })).await;
+            assert_eq!(
+                a.status,
+                StatusCode::CREATED,
+                "{}",
+                String::from_utf8_lossy(&a.body)
+            );
+            assert_eq!(a.json()["expires_in_s"], 30);
+            a.json()["ticket"].as_str().unwrap().to_string()
+        }
+    };
+    let off = [10, 1, 2, 3];
+    let k = ticket("/api/demonstrations").await;
+    let a = get_from(&t, off, &format!("/api/demonstrations?ticket={k}")).await;
+    assert_eq!(a.status, StatusCode::OK, "a ticket stands for the token");
+    let a = get_from(&t, off, &format!("/api/demonstrations?ticket={k}")).await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED, "used up");
+    assert_eq!(a.problem()["field"], "ticket");
+    let k = ticket("/api/models").await;
+    let a = get_from(&t, off, &format!("/api/demonstrations?ticket={k}")).await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED, "another path");
+    let k = ticket("/api/settings").await;
+    let (a, _) = call_with(
+        &t,
+        off,
+        "PUT",
+        &format!("/api/settings?ticket={k}"),
+        &[("content-type", "application/json")],
+        r#"{"auto_retrain": true}"#,
+        None,
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::UNAUTHORIZED,
+        "tickets open reads only"
+    );
+    let a = post_json(
+        &t,
+        "/api/tickets",
+        json!({ "path": "https://elsewhere/api/x" }),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "path");
+    let a = call_from(
+        &t,
+        off,
+        "POST",
+        "/api/tickets",
+        Some("application/json"),
+        r#"{"path": "/api/runs"}"#,
+        None,
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::UNAUTHORIZED,
+        "a ticket needs the token"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn other_hosts_and_other_origins_are_refused() {
+    let t = setup_with(|c| c.http.allowed_hosts = vec!["robots.lab:8080".into()]).await;
+    let lo = [127, 0, 0, 1];
+    for (host, ok) in [
+        ("127.0.0.1:8080", true),
+        ("localhost:8080", true),
+        ("[::1]:8080", true),
+        ("robots.lab:8080", true),
+        ("rebound.example:8080", false),
+        ("robots.lab.example:8080", false),
+    ] {
+        let (a, _) = call_with(&t, lo, "GET", "/api/runs", &[("host", host)], "", None).await;
+        if ok {
+            assert_eq!(a.status, StatusCode::OK, "{host}");
+        } else {
+            assert_eq!(a.status, StatusCode::FORBIDDEN, "{host}: DNS rebinding");
+            let p = a.problem();
+            assert_eq!(p["field"], "Host");
+            assert!(p["detail"].as_str().unwrap().contains("http.allowed_hosts"));
+        }
+    }
+    let body = r#"{"auto_retrain": true}"#;
+    for (origin, ok) in [
+        (None, true),
+        (Some("http://127.0.0.1:8080"), true),
+        (Some("http://evil.example"), false),
+        (Some("null"), false),
+        (Some("http://127.0.0.1:9999"), false),
+    ] {
+        let mut h = vec![
+            ("host", "127.0.0.1:8080"),
+            ("content-type", "application/json"),
+        ];
+        if let Some(o) = origin {
+            h.push(("origin", o));
+        }
+        let (a, _) = call_with(&t, lo, "PUT", "/api/settings", &h, body, Some(TOKEN)).await;
+        if ok {
+            assert_eq!(a.status, StatusCode::OK, "{origin:?}");
+        } else {
+            assert_eq!(
+                a.status,
+                StatusCode::FORBIDDEN,
+                "{origin:?}: a cross-site request"
+            );
+            assert_eq!(a.problem()["field"], "Origin");
+        }
+    }
+    assert_eq!(
+        get(&t, "/api/settings").await.json()["auto_retrain"],
+        true,
+        "only the same-origin requests changed it"
+    );
+    // The stream's upgrade is checked the same way, before anything else.
+    let (a, _) = call_with(
+        &t,
+        lo,
+        "GET",
+        "/api/robots/lwr/stream",
+        &[
+            ("host", "127.0.0.1:8080"),
+            ("origin", "http://evil.example"),
+            ("upgrade", "websocket"),
+            ("connection", "upgrade"),
+        ],
+        "",
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::FORBIDDEN);
+    assert_eq!(a.problem()["field"], "Origin");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn every_answer_forbids_frames_and_foreign_scripts() {
+    let t = setup().await;
+    for path in [
+        "/",
+        "/api/health",
+        "/api/docs",
+        "/api/nothing-here",
+        "/api/runs",
+    ] {
+        let (_, h) = call_with(&t, [127, 0, 0, 1], "GET", path, &[], "", None).await;
+        let csp = h.get("content-security-policy").unwrap().to_str().unwrap();
+        assert!(csp.contains("frame-ancestors 'none'"), "{path}: {csp}");
+        assert!(
+            csp.contains("script-src 'self'") && !csp.contains("script-src 'self' 'unsafe"),
+            "{csp}"
+        );
+        assert_eq!(h.get("x-frame-options").unwrap(), "DENY", "{path}");
+        assert_eq!(h.get("x-content-type-options").unwrap(), "nosniff");
+    }
+    // The reference page has no inline script for the CSP to refuse.
+    let html = String::from_utf8(get(&t, "/api/docs").await.body).unwrap();
+    assert!(
+        !html.contains("<script>") && html.contains("src=\"docs.js\""),
+        "{html}"
+    );
+    let js = get(&t, "/api/docs.js").await;
+    assert_eq!(js.status, StatusCode::OK);
+    assert!(js.content_type.starts_with("text/javascript"));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn limits_refuse_with_the_key_named() {
+    let t = setup_with(|c| {
+        c.limits.demonstration_samples = 1000;
+        c.limits.kernels = 50;
+    })
+    .await;
+    // 1.5 s at 1 kHz: over the 1000 samples.
+    let a = call(
+        &t,
+        "POST",
+        "/api/demonstrations",
+        Some("text/csv"),
+        demo_csv(1.5),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["limit"], "limits.demonstration_samples");
+    assert_eq!(
+        get(&t, "/api/demonstrations").await.json(),
+        json!([]),
+        "nothing stored"
+    );
+    let id = upload(&t, 0.9).await;
+    let a = post_json(
+        &t,
+        "/api/models",
+        json!({"demonstration_id": id, "kernels": 51}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    let p = a.problem();
+    assert_eq!(
+        (p["limit"].as_str(), p["field"].as_str()),
+        (Some("limits.kernels"), Some("kernels"))
+    );
+    let a = call(
+        &t,
+        "POST",
+        "/api/demonstrations",
+        Some("text/csv"),
+        "x".repeat(1100 * 1024),
+    )
+    .await;
+    assert_eq!(a.problem()["limit"], "http.body_limit");
+    let a = get(&t, "/api/robots/lwr/stream?hz=251").await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["limit"], "limits.stream_hz");
+    assert_eq!(
+        get(&t, "/api/models").await.json(),
+        json!([]),
+        "no model stored"
+    );
+
+    let long = setup_with(|c| c.limits.demonstration_duration_s = 1.0).await;
+    let a = call(
+        &long,
+        "POST",
+        "/api/demonstrations",
+        Some("text/csv"),
+        demo_csv(1.5),
+    )
+    .await;
+    assert_eq!(a.problem()["limit"], "limits.demonstration_duration_s");
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn training_past_its_time_is_cancelled_and_stores_nothing() {
+    // A deadline already past: the worker stops at its first check, whatever the machine.
+    let t = setup_with(|c| c.limits.training_s = 0.0).await;
+    let id = upload(&t, 2.0).await;
+    let a = post_json(&t, "/api/models", json!({"demonstration_id": id})).await;
+    assert_eq!(a.status, StatusCode::SERVICE_UNAVAILABLE);
+    assert_eq!(a.problem()["limit"], "limits.training_s");
+    assert_eq!(get(&t, "/api/models").await.json(), json!([]));
 }

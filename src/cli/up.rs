@@ -199,7 +199,7 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(50));
     }
     eprintln!(
-        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/?token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  data       {}\nCtrl-C stops everything.",
+        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  data       {}\nCtrl-C stops everything.",
         if new_token {
             ", with a new API token"
         } else {

@@ -1,12 +1,22 @@
 /** The Runs view: the stored runs, a run's signals, its CSV and MCAP. */
 
 import uPlot from "uplot";
-import { api, token } from "../api";
+import { api, download } from "../api";
 import { duration, fmt, norm } from "../format";
 import type { Sample } from "../contract";
 import type { RunInfo } from "../rest";
 import { el, problem, toast } from "../dom";
 import { onLeave } from "../shell";
+
+/** A link that downloads `/api<path>` through a single-use ticket (the token stays out of URLs). */
+function fileButton(label: string, path: string, name: string): HTMLElement {
+  const a = el("a", { href: "#", class: "download", "data-file": label }, label);
+  a.onclick = (e) => {
+    e.preventDefault();
+    download(path, name).catch((err) => toast(problem(err), true));
+  };
+  return a;
+}
 
 export function runsView(): HTMLElement {
   const table = el("table", { id: "runs" });
@@ -93,20 +103,9 @@ export function runsView(): HTMLElement {
                 {},
                 b,
                 " ",
-                el(
-                  "a",
-                  {
-                    href: `/api/runs/${r.id}/trace?access_token=${encodeURIComponent(token())}`,
-                    download: `run-${r.id}.csv`,
-                  },
-                  "csv",
-                ),
+                fileButton("csv", `/runs/${r.id}/trace`, `run-${r.id}.csv`),
                 " ",
-                el(
-                  "a",
-                  { href: `/api/runs/${r.id}/mcap?access_token=${encodeURIComponent(token())}` },
-                  "mcap",
-                ),
+                fileButton("mcap", `/runs/${r.id}/mcap`, `run-${r.id}.mcap`),
               ),
             );
           }),

@@ -1,4 +1,10 @@
-//! Authentication: the bearer token on mutating requests, and on reads off loopback.
+//! Who may ask what: the bearer token on mutating requests and on reads off loopback,
+//! single-use tickets for what a browser opens by URL (the stream, downloads), the `Host`
+//! and `Origin` checks, and the headers that keep the pages out of frames.
+
+use std::collections::HashMap;
+use std::sync::Mutex;
+use std::time::Instant;
 
 use super::prelude::*;
 
@@ -6,9 +12,96 @@ pub(super) fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
+/// How long a ticket stays valid.
+pub(super) const TICKET_LIFETIME: Duration = Duration::from_secs(30);
+/// Tickets outstanding at once; the oldest goes first.
+const MAX_TICKETS: usize = 1024;
+
+/// Single-use tickets, each for one path, valid [`TICKET_LIFETIME`]: what a browser puts in
+/// a URL it cannot add a header to (a WebSocket, a download link) instead of the token.
+#[derive(Default)]
+pub struct Tickets(Mutex<HashMap<String, (String, Instant)>>);
+
+impl Tickets {
+    /// A new ticket for `path`.
+    pub(super) fn issue(&self, path: &str) -> std::io::Result<String> {
+        let mut bytes = [0u8; 16];
+        std::io::Read::read_exact(&mut std::fs::File::open("/dev/urandom")?, &mut bytes)?;
+        let ticket: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        let now = Instant::now();
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        map.retain(|_, (_, at)| now.duration_since(*at) < TICKET_LIFETIME);
+        if map.len() >= MAX_TICKETS
+            && let Some(oldest) = map
+                .iter()
+                .min_by_key(|(_, (_, at))| *at)
+                .map(|(k, _)| k.clone())
+        {
+            map.remove(&oldest);
+        }
+        map.insert(ticket.clone(), (path.to_string(), now));
+        Ok(ticket)
+    }
+
+    /// Whether `ticket` is valid for `path`; it is used up either way.
+    fn redeem(&self, ticket: &str, path: &str) -> bool {
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        match map.remove(ticket) {
+            Some((p, at)) => p == path && at.elapsed() < TICKET_LIFETIME,
+            None => false,
+        }
+    }
+}
+
+/// `POST /api/tickets`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub(super) struct TicketRequest {
+    /// The path the ticket opens, e.g. `/api/robots/lwr/stream` or `/api/runs/3/trace`.
+    pub path: String,
+}
+
+/// A ticket.
+#[derive(Debug, Serialize, ToSchema)]
+pub(super) struct Ticket {
+    /// Put it in the URL as `?ticket=`; it opens `path` once.
+    pub ticket: String,
+    /// The path it opens.
+    pub path: String,
+    /// Seconds it stays valid.
+    pub expires_in_s: u64,
+}
+
+/// A single-use ticket for one GET of `path` within 30 s, for what a browser opens by URL
+/// (the stream's WebSocket, a download): the token never goes into a URL.
+#[utoipa::path(post, path = "/api/tickets", tag = "server", request_body = TicketRequest,
+    responses((status = 201, body = Ticket),
+        (status = "4XX", body = Problem, content_type = "application/problem+json")),
+    security(("bearer" = [])))]
+pub(super) async fn create_ticket(
+    State(state): State<AppState>,
+    JsonBody(req): JsonBody<TicketRequest>,
+) -> ApiResult<Response> {
+    if !req.path.starts_with("/api/") || req.path.contains(['?', '#']) || req.path.len() > 512 {
+        return Err(ApiError::invalid(format!(
+            "path {:?}: expected a path under /api/, without a query",
+            req.path
+        ))
+        .at("path"));
+    }
+    let ticket = state
+        .tickets
+        .issue(&req.path)
+        .map_err(|e| ApiError::internal(format!("/dev/urandom: {e}")))?;
+    Ok(created(Ticket {
+        ticket,
+        path: req.path,
+        expires_in_s: TICKET_LIFETIME.as_secs(),
+    }))
+}
+
 /// Mutating requests need the bearer token; reads need it too unless they come from
-/// loopback and `http.open_reads_on_loopback` is on. A browser's WebSocket cannot set a
-/// header, so `?access_token=` is accepted as well.
+/// loopback and `http.open_reads_on_loopback` is on, or carry a ticket for their path.
 pub(super) async fn auth(
     State(state): State<AppState>,
     peer: Result<ConnectInfo<SocketAddr>, axum::extract::rejection::ExtensionRejection>,
@@ -21,10 +114,43 @@ pub(super) async fn auth(
     // The dashboard's own files hold no data; the page asks for the token itself.
     let public = path == "/api/health"
         || path == "/api/openapi.json"
-        || path == "/api/docs"
+        || path.starts_with("/api/docs")
         || !path.starts_with("/api");
     if public || (read && loopback && state.config.http.open_reads_on_loopback) {
         return next.run(req).await;
+    }
+    // Owned before any await: a borrow of the request (its body is not Sync) may not live
+    // across one.
+    let (access_token, ticket) = {
+        let query = req.uri().query().unwrap_or("");
+        let param = |name: &str| -> Option<String> {
+            query
+                .split('&')
+                .find_map(|kv| kv.strip_prefix(name)?.strip_prefix('=').map(str::to_string))
+        };
+        (param("access_token"), param("ticket"))
+    };
+    let path = path.to_string();
+    if access_token.is_some() {
+        return ApiError::bad_request(
+            "the token does not go into a URL: send `Authorization: Bearer <token>`, or ask \
+             POST /api/tickets for a single-use ticket and pass `?ticket=`",
+        )
+        .at("access_token")
+        .into_response();
+    }
+    if let Some(ticket) = ticket {
+        return if read && state.tickets.redeem(&ticket, &path) {
+            next.run(req).await
+        } else {
+            ApiError::new(
+                StatusCode::UNAUTHORIZED,
+                "the ticket is not valid for this request (used, expired, for another path, or \
+                 not a GET)",
+            )
+            .at("ticket")
+            .into_response()
+        };
     }
     let header_token = req
         .headers()
@@ -32,11 +158,7 @@ pub(super) async fn auth(
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::to_string);
-    let query_token = req.uri().query().and_then(|q| {
-        q.split('&')
-            .find_map(|kv| kv.strip_prefix("access_token=").map(str::to_string))
-    });
-    match header_token.or(query_token) {
+    match header_token {
         Some(t) if constant_time_eq(t.as_bytes(), state.token.as_bytes()) => next.run(req).await,
         Some(_) => ApiError::new(StatusCode::UNAUTHORIZED, "the bearer token is not valid")
             .at("Authorization")
@@ -54,5 +176,154 @@ pub(super) async fn auth(
             );
             r
         }
+    }
+}
+
+/// The host part of a `Host` value (`name:port`, `[v6]:port`, `name`).
+fn host_name(host: &str) -> &str {
+    if let Some(rest) = host.strip_prefix('[') {
+        return rest.split(']').next().unwrap_or("");
+    }
+    match host.rsplit_once(':') {
+        Some((h, port)) if port.bytes().all(|b| b.is_ascii_digit()) => h,
+        _ => host,
+    }
+}
+
+/// Whether a request naming `host` is for this server: an IP address (no DNS name to
+/// rebind), `localhost`, or a name of `http.allowed_hosts`.
+fn host_allowed(host: &str, allowed: &[String]) -> bool {
+    let name = host_name(host);
+    name.parse::<std::net::IpAddr>().is_ok()
+        || name.eq_ignore_ascii_case("localhost")
+        || allowed
+            .iter()
+            .any(|a| a.eq_ignore_ascii_case(host) || a.eq_ignore_ascii_case(name))
+}
+
+/// Refuses a request for another host (DNS rebinding), and a WebSocket or mutating request
+/// a page of another origin sends (cross-site requests): `Origin`, when a browser sends
+/// one, must be this server's own (`scheme://` + `Host`) or one of `http.allowed_origins`.
+pub(super) async fn guard(State(state): State<AppState>, req: Request, next: Next) -> Response {
+    let host = req
+        .headers()
+        .get(header::HOST)
+        .and_then(|v| v.to_str().ok())
+        .map(str::to_string)
+        .or_else(|| req.uri().authority().map(|a| a.to_string()));
+    if let Some(h) = &host
+        && !host_allowed(h, &state.config.http.allowed_hosts)
+    {
+        return ApiError::new(
+            StatusCode::FORBIDDEN,
+            format!(
+                "Host {h:?} is not a name this server answers to: add it to http.allowed_hosts \
+                 (IP addresses and localhost always work)"
+            ),
+        )
+        .at("Host")
+        .into_response();
+    }
+    let mutating = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
+    let upgrade = req
+        .headers()
+        .get(header::UPGRADE)
+        .is_some_and(|v| v.as_bytes().eq_ignore_ascii_case(b"websocket"));
+    if (mutating || upgrade)
+        && let Some(origin) = req.headers().get(header::ORIGIN)
+    {
+        let origin = origin.to_str().unwrap_or("");
+        let own = host.as_deref().is_some_and(|h| {
+            origin.eq_ignore_ascii_case(&format!("http://{h}"))
+                || origin.eq_ignore_ascii_case(&format!("https://{h}"))
+        });
+        let listed = state
+            .config
+            .http
+            .allowed_origins
+            .iter()
+            .any(|o| o.eq_ignore_ascii_case(origin));
+        if !(own || listed) {
+            return ApiError::new(
+                StatusCode::FORBIDDEN,
+                format!(
+                    "Origin {origin:?} may not {}: a page of another site cannot command the \
+                     robot (http.allowed_origins lists other dashboards)",
+                    if upgrade {
+                        "open the stream"
+                    } else {
+                        "send this request"
+                    }
+                ),
+            )
+            .at("Origin")
+            .into_response();
+        }
+    }
+    next.run(req).await
+}
+
+/// The Content-Security-Policy of every answer: scripts, styles, images and connections from
+/// this server only (no inline script), and no page of it in a frame.
+pub(super) const CSP: &str = "default-src 'self'; script-src 'self'; style-src 'self' \
+    'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; \
+    base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
+
+/// Adds the security headers to every answer.
+pub(super) async fn security_headers(req: Request, next: Next) -> Response {
+    let mut r = next.run(req).await;
+    let h = r.headers_mut();
+    for (name, value) in [
+        ("content-security-policy", CSP),
+        ("x-frame-options", "DENY"),
+        ("x-content-type-options", "nosniff"),
+        ("referrer-policy", "no-referrer"),
+        ("cross-origin-opener-policy", "same-origin"),
+    ] {
+        h.insert(name, header::HeaderValue::from_static(value));
+    }
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hosts_are_addresses_localhost_or_listed() {
+        let listed = vec!["robot-server.lab:8080".to_string()];
+        for h in [
+            "127.0.0.1:8080",
+            "[::1]:8080",
+            "192.168.0.5",
+            "localhost:8080",
+            "LOCALHOST",
+            "robot-server.lab:8080",
+        ] {
+            assert!(host_allowed(h, &listed), "{h}");
+        }
+        for h in [
+            "evil.example:8080",
+            "localhost.evil.example",
+            "127.0.0.1.nip.io:8080",
+            "",
+        ] {
+            assert!(!host_allowed(h, &listed), "{h}");
+        }
+    }
+
+    #[test]
+    fn a_ticket_opens_its_path_once() {
+        let t = Tickets::default();
+        let a = t.issue("/api/runs/1/trace").unwrap();
+        assert!(!t.redeem(&a, "/api/runs/2/trace"), "another path");
+        assert!(
+            !t.redeem(&a, "/api/runs/1/trace"),
+            "used up by the failed attempt"
+        );
+        let b = t.issue("/api/runs/1/trace").unwrap();
+        assert!(t.redeem(&b, "/api/runs/1/trace"));
+        assert!(!t.redeem(&b, "/api/runs/1/trace"), "single use");
+        assert_ne!(a, b);
     }
 }

@@ -140,6 +140,7 @@ pub(super) async fn create_demonstration(
             .at("Content-Type"));
         }
     };
+    check_demonstration(&demo, &state.config.limits)?;
     check_workspace(&demo, csv, &state.config.workspace)?;
     let s = state.clone();
     let info =
@@ -177,6 +178,7 @@ pub(super) async fn demonstration_from_run(
         let demo = rec.demonstration().map_err(|e| {
             ApiError::invalid(format!("run {} has no usable trajectory: {e}", run.id)).at("run_id")
         })?;
+        check_demonstration(&demo, &s.config.limits)?;
         let source = match run.kind {
             RecordingKind::Teach => "teach",
             RecordingKind::Cycle => "run",

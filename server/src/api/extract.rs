@@ -6,8 +6,9 @@ use super::prelude::*;
 pub(super) fn body(b: Result<Bytes, BytesRejection>, limit: usize) -> ApiResult<Bytes> {
     match b {
         Ok(b) => Ok(b),
-        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => Err(ApiError::new(
+        Err(e) if e.status() == StatusCode::PAYLOAD_TOO_LARGE => Err(ApiError::limited(
             StatusCode::PAYLOAD_TOO_LARGE,
+            "http.body_limit",
             format!("the request body is larger than {limit} bytes (http.body_limit)"),
         )
         .at("body")),
@@ -92,6 +93,24 @@ pub(super) async fn blocking<T: Send + 'static>(
     tokio::task::spawn_blocking(f)
         .await
         .map_err(|e| ApiError::internal(format!("worker: {e}")))?
+}
+
+/// Set when dropped: a handler holds it while a worker runs, so the worker learns that the
+/// request went away (the client disconnected) and stops.
+#[derive(Default)]
+pub(super) struct CancelOnDrop(Arc<AtomicBool>);
+
+impl CancelOnDrop {
+    /// The flag the worker reads.
+    pub(super) fn flag(&self) -> Arc<AtomicBool> {
+        self.0.clone()
+    }
+}
+
+impl Drop for CancelOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
 }
 
 pub(super) fn created<T: Serialize>(value: T) -> Response {

@@ -17,6 +17,7 @@ mod runs;
 mod settings;
 mod stream;
 
+pub use auth::Tickets;
 pub use models::TrainRequest;
 pub use openapi::ApiDoc;
 pub use runs::retrain_run;
@@ -86,6 +87,10 @@ pub struct Inner {
     pub auto_retrain: AtomicBool,
     /// To the ingest task.
     pub ingest: mpsc::UnboundedSender<Ingest>,
+    /// Single-use tickets for URLs a browser opens (the stream, downloads).
+    pub tickets: Tickets,
+    /// Stream clients connected now (at most `limits.stream_clients`).
+    pub stream_clients: std::sync::atomic::AtomicUsize,
 }
 
 impl AppState {
@@ -108,6 +113,9 @@ pub fn app(state: AppState) -> Router {
         .route("/health", get(health))
         .route("/openapi.json", get(openapi_json))
         .route("/docs", get(docs_page))
+        .route("/docs.js", get(docs_script))
+        .route("/docs.css", get(docs_style))
+        .route("/tickets", post(create_ticket))
         .route("/settings", get(get_settings).put(put_settings))
         .route(
             "/demonstrations",
@@ -139,6 +147,8 @@ pub fn app(state: AppState) -> Router {
         .nest("/api", api)
         .fallback(get(dashboard_file))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), guard))
+        .layer(axum::middleware::from_fn(security_headers))
         .layer(axum::middleware::from_fn(log::request))
         .layer(axum::extract::DefaultBodyLimit::max(
             state.config.http.body_limit,

@@ -84,13 +84,79 @@ pub(super) struct ModelFull {
     pub dmp: serde_json::Value,
 }
 
-pub(super) fn train_model(demo: &Demonstration, req: &TrainRequest) -> ApiResult<DmpModel> {
+/// Trains within `limits.training_s`, giving up when `cancel` is set (the request was
+/// dropped); the kernels within `limits.kernels`.
+pub(super) fn train_model(
+    state: &AppState,
+    demo: &Demonstration,
+    req: &TrainRequest,
+    cancel: &AtomicBool,
+) -> ApiResult<DmpModel> {
+    let limits = &state.config.limits;
     let opts = req.options();
-    control::train_and_evaluate(demo, &opts).map_err(|e| {
-        // TrainOptions' fields are `dmp.kernels`, `smoothing_window`, ...: ours are flat.
-        let field = e.field.strip_prefix("dmp.").unwrap_or(e.field).to_string();
-        ApiError::invalid(e.to_string()).at(field)
-    })
+    if opts.dmp.kernels > limits.kernels {
+        return Err(ApiError::limited(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "limits.kernels",
+            format!(
+                "kernels = {} is above limits.kernels = {}",
+                opts.dmp.kernels, limits.kernels
+            ),
+        )
+        .at("kernels"));
+    }
+    check_demonstration(demo, limits)?;
+    let deadline = std::time::Instant::now() + Duration::from_secs_f64(limits.training_s);
+    let stop = || cancel.load(Ordering::Relaxed) || std::time::Instant::now() >= deadline;
+    match control::train_and_evaluate_until(demo, &opts, &stop) {
+        Ok(Some(model)) => Ok(model),
+        Ok(None) => Err(ApiError::limited(
+            StatusCode::SERVICE_UNAVAILABLE,
+            "limits.training_s",
+            format!(
+                "training stopped after limits.training_s = {} s (or the request went away); \
+                 fewer kernels or a shorter demonstration train faster",
+                limits.training_s
+            ),
+        )),
+        Err(e) => {
+            // TrainOptions' fields are `dmp.kernels`, `smoothing_window`, ...: ours are flat.
+            let field = e.field.strip_prefix("dmp.").unwrap_or(e.field).to_string();
+            Err(ApiError::invalid(e.to_string()).at(field))
+        }
+    }
+}
+
+/// A demonstration within `limits.demonstration_samples` and `limits.demonstration_duration_s`.
+pub(super) fn check_demonstration(
+    demo: &Demonstration,
+    limits: &crate::config::LimitsSection,
+) -> ApiResult<()> {
+    let n = demo.times().len();
+    if n > limits.demonstration_samples {
+        return Err(ApiError::limited(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "limits.demonstration_samples",
+            format!(
+                "the demonstration has {n} samples, more than limits.demonstration_samples = {}",
+                limits.demonstration_samples
+            ),
+        )
+        .at("body"));
+    }
+    let d = demo.duration();
+    if d > limits.demonstration_duration_s {
+        return Err(ApiError::limited(
+            StatusCode::UNPROCESSABLE_ENTITY,
+            "limits.demonstration_duration_s",
+            format!(
+                "the demonstration lasts {d:.1} s, longer than limits.demonstration_duration_s = {} s",
+                limits.demonstration_duration_s
+            ),
+        )
+        .at("body"));
+    }
+    Ok(())
 }
 
 /// Trains a DMP from a demonstration.
@@ -102,6 +168,8 @@ pub(super) async fn create_model(
     State(state): State<AppState>,
     JsonBody(req): JsonBody<CreateModel>,
 ) -> ApiResult<Response> {
+    let cancel = CancelOnDrop::default();
+    let flag = cancel.flag();
     let info = blocking(move || {
         let (_, demo) = state
             .db
@@ -110,7 +178,7 @@ pub(super) async fn create_model(
                 ApiError::not_found("demonstration", req.demonstration_id).at("demonstration_id")
             })?;
         let options = req.options();
-        let model = train_model(&demo, &options)?;
+        let model = train_model(&state, &demo, &options, &flag)?;
         Ok(state.db.insert_model(&NewModel {
             parent_id: None,
             demonstration_id: Some(req.demonstration_id),
@@ -120,6 +188,7 @@ pub(super) async fn create_model(
         })?)
     })
     .await?;
+    drop(cancel);
     Ok(created(info))
 }
 

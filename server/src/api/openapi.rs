@@ -22,10 +22,10 @@ impl utoipa::Modify for Security {
     paths(health, get_settings, put_settings, create_demonstration, demonstration_from_run, list_demonstrations,
         get_demonstration, delete_demonstration, create_model, list_models, get_model, list_runs, get_run,
         run_trace, run_mcap, retrain, list_robots, get_robot, get_gains, put_gains, start_cycle, stop_robot,
-        reset_robot, teach, virtual_force, stream),
+        reset_robot, teach, virtual_force, stream, create_ticket),
     components(schemas(Problem, Health, Settings, DemonstrationInfo, DemonstrationFull, DemonstrationUpload, FromRun,
         ModelInfo, ModelFull, CreateModel, TrainRequest, RunInfo, RunSummary, RobotSummary, RobotDetail,
-        StartCycle, Accepted, TeachBody, VirtualForce, contract::Sample, contract::Mode, contract::HealthReport,
+        StartCycle, Accepted, TeachBody, VirtualForce, TicketRequest, Ticket, contract::Sample, contract::Mode, contract::HealthReport,
         contract::Percentiles, contract::RecordingKind)),
     modifiers(&Security),
     tags((name = "server"), (name = "demonstrations"), (name = "models"), (name = "runs"), (name = "robots"))
@@ -43,4 +43,22 @@ pub(super) async fn openapi_json() -> Response {
 /// The REST reference page (`/api/docs`), which renders the OpenAPI document.
 pub(super) async fn docs_page() -> Html<&'static str> {
     Html(include_str!("docs.html"))
+}
+
+/// The reference page's script (a file of its own: the CSP allows no inline script).
+pub(super) async fn docs_script() -> Response {
+    (
+        [(header::CONTENT_TYPE, "text/javascript; charset=utf-8")],
+        include_str!("docs.js"),
+    )
+        .into_response()
+}
+
+/// The reference page's style.
+pub(super) async fn docs_style() -> Response {
+    (
+        [(header::CONTENT_TYPE, "text/css; charset=utf-8")],
+        include_str!("docs.css"),
+    )
+        .into_response()
 }

@@ -50,6 +50,10 @@ pub(super) async fn get_run(State(state): State<AppState>, Id(id): Id) -> ApiRes
 pub(super) struct TraceQuery {
     /// `csv` (default: the simulator's trace columns plus seq and mode) or `json`.
     pub format: Option<String>,
+    /// A ticket of `POST /api/tickets` for this path, for a browser's download link.
+    // Declared for the OpenAPI document; the authentication layer reads it.
+    #[expect(dead_code, reason = "read by the authentication layer, not here")]
+    pub ticket: Option<String>,
 }
 
 /// A run's full-rate trace.
@@ -88,7 +92,8 @@ pub(super) async fn run_trace(
 
 /// A run's MCAP file (Foxglove, the `mcap` Python package).
 #[utoipa::path(get, path = "/api/runs/{id}/mcap", tag = "runs",
-    params(("id" = i64, Path, description = "run id")),
+    params(("id" = i64, Path, description = "run id"),
+        ("ticket" = Option<String>, Query, description = "a ticket of `POST /api/tickets` for this path, for a browser's download link")),
     responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>),
         (status = 404, body = Problem, content_type = "application/problem+json")))]
 pub(super) async fn run_mcap(State(state): State<AppState>, Id(id): Id) -> ApiResult<Response> {
@@ -134,12 +139,21 @@ pub(super) async fn retrain(
         require_json(&headers)?;
         parse_json(&b)?
     };
-    let info = blocking(move || retrain_run(&state, id, &req)).await?;
+    let cancel = CancelOnDrop::default();
+    let flag = cancel.flag();
+    let info = blocking(move || retrain_run(&state, id, &req, &flag)).await?;
+    drop(cancel);
     Ok(created(info))
 }
 
 /// Retrains from run `id` and stores the model.
-pub fn retrain_run(state: &AppState, id: i64, req: &TrainRequest) -> ApiResult<ModelInfo> {
+/// Training stops when `cancel` is set or after `limits.training_s`.
+pub fn retrain_run(
+    state: &AppState,
+    id: i64,
+    req: &TrainRequest,
+    cancel: &AtomicBool,
+) -> ApiResult<ModelInfo> {
     let (run, rec) = load_run(state, id)?;
     let demo = rec.demonstration().map_err(|e| {
         ApiError::invalid(format!(
@@ -147,7 +161,7 @@ pub fn retrain_run(state: &AppState, id: i64, req: &TrainRequest) -> ApiResult<M
         ))
         .at("id")
     })?;
-    let model = train_model(&demo, req)?;
+    let model = train_model(state, &demo, req, cancel)?;
     Ok(state.db.insert_model(&NewModel {
         parent_id: run.model_id,
         demonstration_id: None,
