@@ -48,6 +48,7 @@ services:
       rtprio: 99
       memlock: -1
     volumes:
+      - bridge-data:/data
       - zenoh-profile:/srv/phri/zenoh:ro
     depends_on:
       - zenohd
@@ -55,4 +56,5 @@ services:
 
 volumes:
   phri-data: {}
+  bridge-data: {}
   zenoh-profile: {}

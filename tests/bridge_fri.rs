@@ -345,7 +345,7 @@ fn a_cycle_over_fri() {
         rig.commanding(Duration::from_secs(10)),
         "the KRC entered command mode"
     );
-    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     assert!(rig.run_cycle(), "{:?}", rig.events);
     assert_eq!(rig.fault(), None);
@@ -365,7 +365,7 @@ fn one_percent_loss_duplicates_and_reordering_are_bridged() {
         "3",
     ]);
     assert!(rig.commanding(Duration::from_secs(10)));
-    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     assert!(rig.run_cycle(), "{:?}", rig.events);
     rig.finish();
@@ -393,7 +393,7 @@ fn ten_percent_loss_mid_cycle_stops_safely_and_recovers_once_it_ends() {
         500,
     );
     assert!(rig.commanding(Duration::from_secs(10)));
-    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     assert!(!rig.run_cycle(), "the loss must interrupt the cycle");
     assert!(
@@ -443,7 +443,7 @@ fn an_outage_is_a_fault_and_the_bridge_recovers() {
 fn a_drop_to_monitor_mode_mid_cycle_stops_safely_and_recovers_after_reset() {
     let (mut rig, _serial) = Rig::start(&["--quality-drop-at-s", "3.0", "--quality-drop-s", "0.5"]);
     assert!(rig.commanding(Duration::from_secs(10)));
-    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     assert!(
         !rig.run_cycle(),
@@ -464,7 +464,7 @@ fn a_drop_to_monitor_mode_mid_cycle_stops_safely_and_recovers_after_reset() {
 fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
     let (mut rig, _serial) = Rig::start(&["--drive-error-at-s", "3.0", "--drive-error-s", "0.5"]);
     assert!(rig.commanding(Duration::from_secs(10)));
-    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     assert!(!rig.run_cycle(), "the drive error must interrupt the cycle");
     assert!(
@@ -485,7 +485,7 @@ fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
 fn before_the_krc_connects_motion_is_refused_at_once_and_nothing_starts_when_it_does() {
     let (mut rig, _serial) = Rig::unconnected(&[]);
     for command in [
-        BridgeCommand::LoadModel(Box::new(model())),
+        BridgeCommand::LoadModel(Box::new(model()), None),
         BridgeCommand::StartCycle,
         BridgeCommand::StartTeach,
     ] {
@@ -524,7 +524,7 @@ fn in_monitor_mode_a_cycle_start_is_refused() {
     let (mut rig, _serial) = Rig::start(&["--quality-drop-at-s", "0", "--quality-drop-s", "1000"]);
     assert!(rig.until(Duration::from_secs(10), |r| r.fri_state == 1));
     for command in [
-        BridgeCommand::LoadModel(Box::new(model())),
+        BridgeCommand::LoadModel(Box::new(model()), None),
         BridgeCommand::StartTeach,
     ] {
         let err = rig.command(command).unwrap_err();
@@ -573,7 +573,7 @@ fn a_foreign_sender_at_2_khz_neither_takes_over_nor_feeds_the_watchdog() {
         flood("127.0.0.2:0", rig.port, stop.clone()),
         flood("127.0.0.1:0", rig.port, stop.clone()),
     ];
-    rig.command(BridgeCommand::LoadModel(Box::new(model())))
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     assert!(rig.run_cycle(), "{:?}", rig.events);
     assert_eq!(rig.fault(), None);

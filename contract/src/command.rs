@@ -69,6 +69,17 @@ impl VirtualForceRequest {
     }
 }
 
+/// The payload of `cmd/acknowledge`: which recording the server has stored, as
+/// [`crate::RecordingEntry`] names it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct AcknowledgeRequest {
+    /// The bridge process that recorded it.
+    pub bridge: String,
+    /// Its number.
+    pub cycle: u64,
+}
+
 /// The answer to an accepted command (`cmd/model`, `cmd/cycle`, `cmd/teach`,
 /// `cmd/virtual_force`; `cmd/gains` answers the gains in effect).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]

@@ -104,16 +104,20 @@ pub enum Command {
     Teach,
     /// `cmd/virtual_force`: a [`crate::command::VirtualForceRequest`] (simulator only).
     VirtualForce,
+    /// `cmd/acknowledge`: a [`crate::command::AcknowledgeRequest`]: the server stored a
+    /// recording, so the bridge may delete its copy on disk.
+    Acknowledge,
 }
 
 impl Command {
     /// Every command, in the order the bridge declares them.
-    pub const ALL: [Command; 5] = [
+    pub const ALL: [Command; 6] = [
         Command::Gains,
         Command::Model,
         Command::Cycle,
         Command::Teach,
         Command::VirtualForce,
+        Command::Acknowledge,
     ];
 
     /// The last key segment.
@@ -124,6 +128,7 @@ impl Command {
             Command::Cycle => "cycle",
             Command::Teach => "teach",
             Command::VirtualForce => "virtual_force",
+            Command::Acknowledge => "acknowledge",
         }
     }
 }

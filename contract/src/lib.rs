@@ -33,12 +33,13 @@ pub struct UnknownName {
 }
 
 pub use command::{
-    Ack, CycleAction, CycleRequest, ErrorReply, TeachAction, TeachRequest, VirtualForceRequest,
+    Ack, AcknowledgeRequest, CycleAction, CycleRequest, ErrorReply, TeachAction, TeachRequest,
+    VirtualForceRequest,
 };
 pub use event::{Event, Fault, Text};
 pub use health::{HealthReport, Percentiles};
 pub use key::{Command, CycleRef, Key, KeyError, RobotId, Topic};
-pub use recording::{Recording, RecordingEntry, RecordingIndex, RecordingKind};
+pub use recording::{ModelFingerprint, Recording, RecordingEntry, RecordingIndex, RecordingKind};
 pub use state::{Mode, Sample};
 pub use stream::StreamMessage;
 pub use trace::{TRACE_COLUMNS, TracePoint};

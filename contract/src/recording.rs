@@ -69,8 +69,69 @@ pub struct Recording {
     pub complete: bool,
     /// Samples that did not fit in the bridge's buffer.
     pub dropped: u64,
+    /// The model the cycle ran, as the bridge had it at the cycle's start (none for a teach
+    /// session).
+    #[serde(default)]
+    pub model: Option<ModelFingerprint>,
     /// Every period.
     pub samples: Vec<Sample>,
+}
+
+/// A model's identity: FNV-1a (64 bit) of its JSON in the model file format, as
+/// `control::DmpModel::to_json` writes it, in 16 hex digits. The bridge reports the model
+/// it ran; the server finds it among the models it stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct ModelFingerprint(pub u64);
+
+impl ModelFingerprint {
+    /// The fingerprint of a model's JSON text.
+    pub fn of_json(text: &str) -> Self {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for b in text.bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+        Self(h)
+    }
+}
+
+impl std::fmt::Display for ModelFingerprint {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{:016x}", self.0)
+    }
+}
+
+impl Serialize for ModelFingerprint {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.collect_str(self)
+    }
+}
+
+impl<'de> Deserialize<'de> for ModelFingerprint {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(d)?;
+        if text.len() != 16 {
+            return Err(serde::de::Error::custom(format!(
+                "model fingerprint {text:?}: expected 16 hex digits"
+            )));
+        }
+        u64::from_str_radix(&text, 16)
+            .map(Self)
+            .map_err(|_| serde::de::Error::custom(format!("model fingerprint {text:?}: not hex")))
+    }
+}
+
+impl JsonSchema for ModelFingerprint {
+    fn schema_name() -> std::borrow::Cow<'static, str> {
+        "ModelFingerprint".into()
+    }
+    fn json_schema(_: &mut schemars::SchemaGenerator) -> schemars::Schema {
+        schemars::json_schema!({
+            "type": "string",
+            "pattern": "^[0-9a-f]{16}$",
+            "description": "FNV-1a (64 bit) of the model's JSON, 16 hex digits"
+        })
+    }
 }
 
 impl Recording {
@@ -84,7 +145,10 @@ impl Recording {
 /// One recording in [`RecordingIndex`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordingEntry {
-    /// Its number.
+    /// The bridge process that recorded it (an earlier process of this bridge, for a
+    /// recording kept on disk across a restart).
+    pub bridge: String,
+    /// Its number (unique for the robot across the bridge's restarts).
     pub cycle: u64,
     /// Cycle or teach.
     pub kind: RecordingKind,
@@ -92,9 +156,13 @@ pub struct RecordingEntry {
     pub complete: bool,
     /// Samples it holds.
     pub samples: usize,
+    /// The server acknowledged it: the bridge's copy on disk is gone (it stays readable
+    /// while it is among the last ones kept in memory).
+    pub acknowledged: bool,
 }
 
-/// What `cycles/index` answers: the recordings the bridge keeps, oldest first.
+/// What `cycles/index` answers: the recordings the bridge keeps (in memory, or on disk until
+/// the server acknowledges them), oldest first.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, JsonSchema)]
 pub struct RecordingIndex {
     /// The bridge process (its Zenoh id).

@@ -8,8 +8,8 @@ use schemars::{JsonSchema, SchemaGenerator};
 use serde_json::{Map, Value, json};
 
 use crate::{
-    Ack, CycleRequest, ErrorReply, Event, Fault, HealthReport, Recording, RecordingIndex, Sample,
-    StreamMessage, TeachRequest, VirtualForceRequest,
+    Ack, AcknowledgeRequest, CycleRequest, ErrorReply, Event, Fault, HealthReport, Recording,
+    RecordingIndex, Sample, StreamMessage, TeachRequest, VirtualForceRequest,
 };
 
 fn generator() -> SchemaGenerator {
@@ -28,6 +28,7 @@ pub fn definitions() -> Map<String, Value> {
     g.subschema_for::<CycleRequest>();
     g.subschema_for::<TeachRequest>();
     g.subschema_for::<VirtualForceRequest>();
+    g.subschema_for::<AcknowledgeRequest>();
     g.subschema_for::<Ack>();
     g.subschema_for::<ErrorReply>();
     g.subschema_for::<StreamMessage>();

@@ -12,6 +12,17 @@ export interface Ack {
   ok: boolean;
 }
 
+/**
+ * The payload of `cmd/acknowledge`: which recording the server has stored, as
+ * [`crate::RecordingEntry`] names it.
+ */
+export interface AcknowledgeRequest {
+  /** The bridge process that recorded it. */
+  bridge: string;
+  /** Its number. */
+  cycle: number;
+}
+
 /** `cmd/cycle`. */
 export type CycleAction =
   /** Start a cycle with the loaded model (a move to its start first if needed). */
@@ -295,6 +306,9 @@ export type Mode =
   /** Controlled stop after a fault; needs an explicit reset. */
   | "fault";
 
+/** FNV-1a (64 bit) of the model's JSON, 16 hex digits */
+export type ModelFingerprint = string;
+
 /** Percentiles of a latency histogram, microseconds. */
 export interface Percentiles {
   /** Samples. */
@@ -323,15 +337,30 @@ export interface Recording {
   dropped: number;
   /** Cycle or teach. */
   kind: RecordingKind;
+  /**
+   * The model the cycle ran, as the bridge had it at the cycle's start (none for a teach
+   * session).
+   */
+  model?: ModelFingerprint | null;
   /** Every period. */
   samples: Sample[];
 }
 
 /** One recording in [`RecordingIndex`]. */
 export interface RecordingEntry {
+  /**
+   * The server acknowledged it: the bridge's copy on disk is gone (it stays readable
+   * while it is among the last ones kept in memory).
+   */
+  acknowledged: boolean;
+  /**
+   * The bridge process that recorded it (an earlier process of this bridge, for a
+   * recording kept on disk across a restart).
+   */
+  bridge: string;
   /** Finished on its own. */
   complete: boolean;
-  /** Its number. */
+  /** Its number (unique for the robot across the bridge's restarts). */
   cycle: number;
   /** Cycle or teach. */
   kind: RecordingKind;
@@ -339,7 +368,10 @@ export interface RecordingEntry {
   samples: number;
 }
 
-/** What `cycles/index` answers: the recordings the bridge keeps, oldest first. */
+/**
+ * What `cycles/index` answers: the recordings the bridge keeps (in memory, or on disk until
+ * the server acknowledges them), oldest first.
+ */
 export interface RecordingIndex {
   /** The bridge process (its Zenoh id). */
   bridge: string;

@@ -72,7 +72,7 @@ writeFileSync(
 const env = { ...process.env, PHRI_TOKEN: TOKEN };
 const procs = [
   spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { env, stdio: process.env.E2E_DEBUG ? "inherit" : "ignore" }),
-  spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore" }),
+  spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore", cwd: tmp }),
 ];
 const base = `http://127.0.0.1:${http}`;
 const rest = async (method, path, body) => {

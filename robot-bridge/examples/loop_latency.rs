@@ -128,9 +128,20 @@ fn main() -> anyhow::Result<()> {
         listen: vec![format!("tcp/127.0.0.1:{}", args.port)],
         ..ZenohSection::bridge_default()
     };
-    let (side, control) =
-        bridge::zenoh_io::start(&robot, &zenoh, handle, ValidParams::default(), None)
-            .map_err(|e| anyhow::anyhow!(e))?;
+    let (side, control) = bridge::zenoh_io::start(
+        &robot,
+        &zenoh,
+        handle,
+        ValidParams::default(),
+        None,
+        bridge::recordings::RecordingStore::open(bridge::recordings::StoreConfig {
+            dir: None,
+            keep: 1,
+            max_bytes: 1,
+        })?
+        .0,
+    )
+    .map_err(|e| anyhow::anyhow!(e))?;
 
     let client = ZenohSection {
         mode: ZenohMode::Client,

@@ -95,7 +95,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             _ => Some(a.parse().with_context(|| format!("--krc-address {a}"))?),
         };
     }
-    let core = BridgeCore::new(
+    let mut core = BridgeCore::new(
         CoreConfig {
             limits: config.limits,
             ..CoreConfig::default()
@@ -125,12 +125,27 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             ),
         };
         let zenoh = config.zenoh.describe();
+        let recordings = match &config.recordings.dir {
+            Some(d) => format!(
+                "recordings in {} until acknowledged (at most {}, {} MB)",
+                d.display(),
+                config.recordings.keep,
+                config.recordings.max_bytes >> 20
+            ),
+            None => "recordings in memory only".into(),
+        };
         println!(
-            "configuration valid: robot `{}` (keys under phri/{}/), {link}, {zenoh}",
+            "configuration valid: robot `{}` (keys under phri/{}/), {link}, {zenoh}, {recordings}",
             config.robot, config.robot
         );
         return Ok(());
     }
+    // The recordings a previous process left unacknowledged, and the numbering after them.
+    let (store, warnings) = crate::recordings::RecordingStore::open(config.recordings.clone())?;
+    for w in warnings {
+        eprintln!("phri-bridge: warning: {w}");
+    }
+    core.continue_numbering_after(store.last_cycle());
     let (link, virtual_force): (Box<dyn RobotLink>, _) = match config.backend {
         Backend::Sim => {
             let link = SimLink::new(
@@ -174,6 +189,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         handle,
         config.controller,
         virtual_force,
+        store,
     )
     .map_err(|e| anyhow::anyhow!(e))?;
     eprintln!(

@@ -38,6 +38,8 @@ struct File {
     #[serde(default)]
     realtime: RealtimeSection,
     #[serde(default)]
+    recordings: RecordingsSection,
+    #[serde(default)]
     controller: ControllerParams,
     #[serde(default)]
     limits: Limits,
@@ -109,6 +111,24 @@ impl Default for SimSection {
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
+struct RecordingsSection {
+    dir: String,
+    keep: usize,
+    max_mb: u64,
+}
+
+impl Default for RecordingsSection {
+    fn default() -> Self {
+        Self {
+            dir: "recordings".into(),
+            keep: 64,
+            max_mb: 2048,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
 struct RealtimeSection {
     priority: i32,
     cpu: i64,
@@ -153,6 +173,8 @@ pub struct BridgeConfig {
     pub sim: SimConfig,
     /// Real-time scheduling.
     pub realtime: RealTime,
+    /// Where finished recordings wait for the server (`<recordings.dir>/<robot>`).
+    pub recordings: crate::recordings::StoreConfig,
     /// Controller parameters.
     pub controller: ValidParams,
     /// Supervisor limits.
@@ -262,6 +284,28 @@ impl BridgeConfig {
                 "a CPU index, or -1 for no pinning",
             ));
         }
+        if !(1..=10_000).contains(&f.recordings.keep) {
+            return Err(invalid(
+                "recordings.keep",
+                f.recordings.keep,
+                "in [1, 10000]",
+            ));
+        }
+        if !(1..=1_000_000).contains(&f.recordings.max_mb) {
+            return Err(invalid(
+                "recordings.max_mb",
+                f.recordings.max_mb,
+                "in [1, 1000000]",
+            ));
+        }
+        let recordings = crate::recordings::StoreConfig {
+            dir: match f.recordings.dir.as_str() {
+                "" => None,
+                d => Some(std::path::Path::new(d).join(robot.as_str())),
+            },
+            keep: f.recordings.keep,
+            max_bytes: f.recordings.max_mb << 20,
+        };
         if f.zenoh.mode == ZenohMode::Router {
             return Err(invalid(
                 "zenoh.mode",
@@ -294,6 +338,7 @@ impl BridgeConfig {
                 cpu: usize::try_from(f.realtime.cpu).ok(),
                 lock_memory: f.realtime.lock_memory,
             },
+            recordings,
             controller,
             limits: f.limits,
             zenoh: f.zenoh,

@@ -46,7 +46,7 @@ pub struct RobotState {
 #[derive(Debug)]
 pub enum BridgeCommand {
     /// Load a DMP for the next cycle.
-    LoadModel(Box<DmpModel>),
+    LoadModel(Box<DmpModel>, Option<contract::ModelFingerprint>),
     /// Replace the controller parameters.
     SetGains(Box<ValidParams>),
     /// Start a cycle with the loaded model.
@@ -249,6 +249,8 @@ pub struct BridgeCore {
     commandable: bool,
     force_limited: u64,
     limiting: bool,
+    /// The loaded model's identity, as the command that loaded it gave it.
+    model_fingerprint: Option<contract::ModelFingerprint>,
 }
 
 impl BridgeCore {
@@ -271,7 +273,14 @@ impl BridgeCore {
             commandable: false,
             force_limited: 0,
             limiting: false,
+            model_fingerprint: None,
         })
+    }
+
+    /// Numbers the next cycle or teach session after `last` (the highest number a previous
+    /// process of this bridge left on disk), so that a robot's recordings never share one.
+    pub fn continue_numbering_after(&mut self, last: u64) {
+        self.cycle = self.cycle.max(last);
     }
 
     /// The current mode.
@@ -360,6 +369,10 @@ impl BridgeCore {
             samples,
             complete: false,
             dropped: 0,
+            model: match kind {
+                RecordingKind::Cycle => self.model_fingerprint,
+                RecordingKind::Teach => None,
+            },
         });
     }
 
@@ -386,7 +399,7 @@ impl BridgeCore {
     pub fn apply(&mut self, command: BridgeCommand) -> Result<(), CommandError> {
         let mode = self.mode();
         match command {
-            BridgeCommand::LoadModel(model) => {
+            BridgeCommand::LoadModel(model, fingerprint) => {
                 if matches!(mode, Mode::Running | Mode::MovingToStart) {
                     return Err(CommandError::Busy(mode));
                 }
@@ -394,6 +407,7 @@ impl BridgeCore {
                 let controller =
                     Controller::new(*model, self.params).map_err(CommandError::Param)?;
                 self.controller = Some(controller);
+                self.model_fingerprint = fingerprint;
                 self.emit(BridgeEvent::ModelSwapped);
                 Ok(())
             }

@@ -11,6 +11,7 @@ pub mod config;
 mod core;
 pub mod health;
 pub mod link;
+pub mod recordings;
 pub mod runtime;
 pub mod supervisor;
 pub mod zenoh_io;

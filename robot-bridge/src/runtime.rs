@@ -266,7 +266,7 @@ pub fn spawn(
                         // is refused at once, the rest applies now.
                         while let Ok(req) = req_rx.pop() {
                             let result = match req.command {
-                                BridgeCommand::LoadModel(_)
+                                BridgeCommand::LoadModel(..)
                                 | BridgeCommand::StartCycle
                                 | BridgeCommand::StartTeach => Err(CommandError::NoMeasurement),
                                 command => core.apply(command),

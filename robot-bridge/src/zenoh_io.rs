@@ -1,20 +1,19 @@
 //! The bridge's Zenoh side, outside the real-time loop: a publisher thread (state at every
 //! period, health once a second, events), a command thread (the `cmd/*` queryables: requests
 //! into loop commands, answered with the result or an error) and a recordings thread
-//! (serializes finished recordings once and answers `cycles/*` with the ready bytes), so a
-//! stop never waits behind bulk data. Keys under `phri/<robot>/`; docs/topics.md documents
+//! (serializes finished recordings once, keeps them in the [`RecordingStore`], memory and
+//! disk, and answers `cycles/*`), so a stop never waits behind bulk data. Keys under `phri/<robot>/`; docs/topics.md documents
 //! them.
 
-use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use contract::command::{VIRTUAL_FORCE_HOLD_MS, VIRTUAL_FORCE_MAX};
 use contract::{
-    Ack, Command, CycleAction, CycleRef, CycleRequest, ErrorReply, Event, Fault, Key,
-    RecordingEntry, RecordingIndex, RobotId, TeachAction, TeachRequest, Topic, VirtualForceRequest,
-    ZenohSection, key,
+    Ack, AcknowledgeRequest, Command, CycleAction, CycleRef, CycleRequest, ErrorReply, Event,
+    Fault, Key, ModelFingerprint, RecordingIndex, RobotId, TeachAction, TeachRequest, Topic,
+    VirtualForceRequest, ZenohSection, key,
 };
 use control::{ControllerParams, DmpModel, ValidParams};
 use zenoh::Wait;
@@ -22,6 +21,7 @@ use zenoh::qos::CongestionControl;
 
 use crate::core::{BridgeCommand, Recording, Sample};
 use crate::link::VirtualForce;
+use crate::recordings::RecordingStore;
 use crate::runtime::{BridgeHandle, COMMAND_DEADLINE, LoopControl, Request};
 
 /// Why the Zenoh side did not start.
@@ -51,8 +51,9 @@ pub enum ZenohSideError {
     },
 }
 
-/// How many finished recordings the bridge keeps for `cycles/<n>`.
-pub const KEPT_RECORDINGS: usize = 8;
+/// How many finished recordings the bridge keeps in memory for `cycles/<n>` (more wait on
+/// disk for the server's acknowledgement).
+pub const KEPT_RECORDINGS: usize = crate::recordings::IN_MEMORY;
 
 /// The threads of the Zenoh side.
 pub struct ZenohSide {
@@ -100,12 +101,6 @@ fn to_json<T: serde::Serialize>(value: &T) -> String {
     serde_json::to_string(value).unwrap_or_else(|e| error_reply(&e.to_string()))
 }
 
-/// A finished recording, serialized once, ready to send as often as asked.
-struct Ready {
-    entry: RecordingEntry,
-    json: zenoh::bytes::ZBytes,
-}
-
 fn error_reply(msg: &str) -> String {
     serde_json::to_string(&ErrorReply {
         error: msg.to_string(),
@@ -117,6 +112,7 @@ fn error_reply(msg: &str) -> String {
 struct Commands {
     gains: Arc<Mutex<ValidParams>>,
     virtual_force: Option<Arc<VirtualForce>>,
+    store: Arc<Mutex<RecordingStore>>,
 }
 
 impl Commands {
@@ -142,7 +138,18 @@ impl Commands {
             }
             Command::Model => {
                 let m = DmpModel::from_json(text).map_err(|e| e.to_string())?;
-                send(BridgeCommand::LoadModel(Box::new(m))).map(|()| ok())
+                // Of the model as the file format writes it, whatever spacing the sender used:
+                // what the server computes of the JSON it stored.
+                let fingerprint = ModelFingerprint::of_json(&m.to_json());
+                send(BridgeCommand::LoadModel(Box::new(m), Some(fingerprint))).map(|()| ok())
+            }
+            Command::Acknowledge => {
+                let r: AcknowledgeRequest = serde_json::from_str(text).map_err(|e| {
+                    format!("cmd/acknowledge: {e}; expected {{\"bridge\": \"...\", \"cycle\": n}}")
+                })?;
+                let mut store = self.store.lock().unwrap_or_else(|e| e.into_inner());
+                store.acknowledge(&r.bridge, r.cycle)?;
+                Ok(ok())
             }
             Command::Cycle => {
                 let r: CycleRequest = serde_json::from_str(text).map_err(|e| {
@@ -203,12 +210,13 @@ pub fn start(
     handle: BridgeHandle,
     params: ValidParams,
     virtual_force: Option<Arc<VirtualForce>>,
+    store: RecordingStore,
 ) -> Result<(ZenohSide, LoopControl), ZenohSideError> {
     let session = zenoh::open(zenoh.config()?)
         .wait()
         .map_err(|e| ZenohSideError::Session(e.to_string()))?;
     let stop = Arc::new(AtomicBool::new(false));
-    let store: Arc<Mutex<VecDeque<Ready>>> = Arc::new(Mutex::new(VecDeque::new()));
+    let store = Arc::new(Mutex::new(store));
     let gains = Arc::new(Mutex::new(params));
 
     let BridgeHandle {
@@ -318,29 +326,22 @@ pub fn start(
                     while let Ok(mut r) = finished_rx.try_recv() {
                         idle = false;
                         r.bridge.clone_from(&zid);
-                        let entry = RecordingEntry {
-                            cycle: r.cycle,
-                            kind: r.kind,
-                            complete: r.complete,
-                            samples: r.samples.len(),
-                        };
                         let event = Event::RecordingReady {
                             bridge: zid.clone(),
-                            cycle: entry.cycle,
-                            kind: entry.kind,
-                            samples: entry.samples,
+                            cycle: r.cycle,
+                            kind: r.kind,
+                            samples: r.samples.len(),
                         };
-                        let ready = Ready {
-                            entry,
-                            json: to_json(&r).into(),
-                        };
+                        let json = to_json(&r).into_bytes();
+                        let stored = store
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .add(&r, json);
                         drop(r);
-                        {
-                            let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
-                            store.push_back(ready);
-                            while store.len() > KEPT_RECORDINGS {
-                                store.pop_front();
-                            }
+                        if let Err(e) = stored {
+                            // Kept in memory all the same; the server still gets it if it
+                            // asks before it falls out of the last ones.
+                            eprintln!("phri-bridge: warning: recording not kept on disk: {e}");
                         }
                         let _ = session
                             .put(&events_key, to_json(&event))
@@ -358,27 +359,17 @@ pub fn start(
                             Ok(_) => Err(format!("{key} is not a recordings key")),
                             Err(e) => Err(e.to_string()),
                         };
-                        let store = store.lock().unwrap_or_else(|e| e.into_inner());
-                        let reply = which.and_then(|which| match which {
-                            CycleRef::Index => Ok(to_json(&RecordingIndex {
-                                bridge: zid.clone(),
-                                cycles: store.iter().map(|r| r.entry.clone()).collect(),
-                            })
-                            .into()),
-                            CycleRef::Latest => store.back().map(|r| r.json.clone()).ok_or_else(
-                                || format!("no recording yet (the last {KEPT_RECORDINGS} are kept)"),
-                            ),
-                            CycleRef::Number(n) => store
-                                .iter()
-                                .find(|r| r.entry.cycle == n)
-                                .map(|r| r.json.clone())
-                                .ok_or_else(|| {
-                                    format!(
-                                        "no recording of cycle {n} (the last {KEPT_RECORDINGS} are kept)"
-                                    )
-                                }),
+                        let reply: Result<zenoh::bytes::ZBytes, String> = which.and_then(|which| {
+                            let store = store.lock().unwrap_or_else(|e| e.into_inner());
+                            match which {
+                                CycleRef::Index => Ok(to_json(&RecordingIndex {
+                                    bridge: zid.clone(),
+                                    cycles: store.index(),
+                                })
+                                .into()),
+                                which => store.get(which).map(|bytes| bytes.to_vec().into()),
+                            }
                         });
-                        drop(store);
                         let _ = match reply {
                             Ok(bytes) => query.reply(key.as_str(), bytes).wait(),
                             Err(msg) => query.reply_err(error_reply(&msg)).wait(),
@@ -403,6 +394,7 @@ pub fn start(
         let commands = Commands {
             gains,
             virtual_force,
+            store: store.clone(),
         };
         let mut requests = requests;
         std::thread::Builder::new()

@@ -114,7 +114,7 @@ fn a_cycle_moves_to_the_start_runs_finishes_and_leaves_its_recording() {
     let m = train(&shifted, &TrainOptions::default()).unwrap();
     let start = m.start();
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(m)))
+        .apply(BridgeCommand::LoadModel(Box::new(m), None))
         .unwrap();
     let out = rig.step();
     assert_eq!(out.mode, Mode::Idle);
@@ -126,7 +126,7 @@ fn a_cycle_moves_to_the_start_runs_finishes_and_leaves_its_recording() {
     // Model swaps and new cycles are refused while running.
     assert_eq!(
         rig.core
-            .apply(BridgeCommand::LoadModel(Box::new(model(3.0)))),
+            .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None)),
         Err(CommandError::Busy(Mode::Running))
     );
     assert_eq!(
@@ -164,7 +164,7 @@ fn a_cycle_moves_to_the_start_runs_finishes_and_leaves_its_recording() {
     assert!(rig.core.has_buffer());
     // Between cycles a model swap is accepted.
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
         .unwrap();
     rig.step();
     assert!(
@@ -181,7 +181,7 @@ fn at_the_start_already_the_cycle_begins_at_once() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     let out = rig.step();
@@ -193,7 +193,7 @@ fn stop_aborts_a_cycle_and_keeps_its_trajectory() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(4.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     rig.run(1.0);
@@ -251,7 +251,7 @@ fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fa
     let mut rig = Rig::point_mass();
     rig.run(0.05);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(4.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     rig.run(1.0);
@@ -400,7 +400,7 @@ fn a_cycle_on_the_seven_joint_arm() {
     let mut rig = Rig::new(Box::new(arm));
     rig.run(0.05);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
@@ -419,7 +419,7 @@ fn gains_change_only_between_cycles() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     rig.run(0.5);
@@ -447,7 +447,7 @@ fn nothing_starts_unless_the_robot_takes_commands() {
     let mut rig = Rig::point_mass();
     assert_eq!(
         rig.core
-            .apply(BridgeCommand::LoadModel(Box::new(model(3.0)))),
+            .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None)),
         Err(CommandError::NoMeasurement),
         "no measurement yet"
     );
@@ -455,7 +455,7 @@ fn nothing_starts_unless_the_robot_takes_commands() {
     rig.tamper = Box::new(|_, s| s.commandable = false);
     rig.run(0.05);
     for command in [
-        BridgeCommand::LoadModel(Box::new(model(3.0))),
+        BridgeCommand::LoadModel(Box::new(model(3.0)), None),
         BridgeCommand::StartTeach,
     ] {
         assert_eq!(rig.core.apply(command), Err(CommandError::NotCommandable));
@@ -463,7 +463,7 @@ fn nothing_starts_unless_the_robot_takes_commands() {
     rig.tamper = Box::new(|_, _| {});
     rig.run(0.01);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
         .unwrap();
     rig.tamper = Box::new(|_, s| s.commandable = false);
     rig.run(0.01);
@@ -520,12 +520,12 @@ fn a_stop_right_after_a_start_from_the_start_position_runs_nothing() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
     rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0))))
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     assert_eq!(
         rig.core
-            .apply(BridgeCommand::LoadModel(Box::new(model(2.0)))),
+            .apply(BridgeCommand::LoadModel(Box::new(model(2.0)), None)),
         Err(CommandError::Busy(Mode::Running)),
         "the cycle is under way: no model swap under it"
     );

@@ -56,7 +56,10 @@ fn a_cycle_through_the_queues() {
     let mut h = start(Pacing::Virtual, virtual_config());
     let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
     h.requests
-        .push(Request::new(1, BridgeCommand::LoadModel(Box::new(model))))
+        .push(Request::new(
+            1,
+            BridgeCommand::LoadModel(Box::new(model), None),
+        ))
         .unwrap();
     h.requests
         .push(Request::new(2, BridgeCommand::StartCycle))
@@ -190,7 +193,7 @@ fn a_command_past_its_deadline_is_dropped_unapplied() {
     let mut h = start(Pacing::Virtual, virtual_config());
     let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
     // As if it had waited in the queue while the loop was held off for 1.5 s.
-    let mut late = Request::new(1, BridgeCommand::LoadModel(Box::new(model)));
+    let mut late = Request::new(1, BridgeCommand::LoadModel(Box::new(model), None));
     late.deadline = Instant::now() - Duration::from_millis(500);
     h.requests.push(late).unwrap();
     let r = reply(&mut h);
@@ -241,7 +244,7 @@ fn without_a_measurement_motion_commands_are_refused_at_once_not_queued() {
     let mut h = spawn(core, Box::new(Unconnected), virtual_config());
     let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
     let commands = [
-        BridgeCommand::LoadModel(Box::new(model)),
+        BridgeCommand::LoadModel(Box::new(model), None),
         BridgeCommand::StartCycle,
         BridgeCommand::StartTeach,
     ];

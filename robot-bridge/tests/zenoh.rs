@@ -53,6 +53,8 @@ fn start_bridge_with(robot: &str, port: u16, endpoints: &str) -> Bridge {
     std::fs::write(&path, config).unwrap();
     let child = Command::new(env!("CARGO_BIN_EXE_phri-bridge"))
         .args(["--config", path.to_str().unwrap()])
+        // Its recordings directory (recordings/<robot>) in the test's own.
+        .current_dir(dir.path())
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
         .spawn()
@@ -89,11 +91,9 @@ fn query(s: &zenoh::Session, key: &str, payload: &str) -> Result<Value, String> 
         get = get.payload(payload.to_string());
     }
     let replies = get.wait().unwrap();
-    let reply = replies
-        .recv_timeout(Duration::from_secs(6))
-        .ok()
-        .flatten()
-        .expect("a reply");
+    let Some(reply) = replies.recv_timeout(Duration::from_secs(6)).ok().flatten() else {
+        return Err(format!("no reply to {key}"));
+    };
     match reply.result() {
         Ok(sample) => Ok(serde_json::from_slice(&sample.payload().to_bytes()).unwrap()),
         Err(err) => Err(String::from_utf8_lossy(&err.payload().to_bytes()).to_string()),
@@ -276,7 +276,130 @@ fn the_bridge_over_zenoh() {
         std::thread::sleep(Duration::from_millis(50));
     };
     assert!(status.success(), "{status:?}");
+    let first_bridge = rec["bridge"].as_str().unwrap().to_string();
+    let recorded = rec["samples"].as_array().unwrap().len();
+    drop(state);
+    drop(events);
     let _ = s.close().wait();
+
+    // Nobody acknowledged the two cycles: a new process offers them, from disk, and numbers
+    // on after them.
+    let bridge = restart(bridge);
+    let s = client(bridge.port);
+    let index = wait_for_value(|| query(&s, &format!("{prefix}/cycles/index"), "").ok());
+    let kept: Vec<(String, u64, bool)> = index["cycles"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            (
+                e["bridge"].as_str().unwrap().to_string(),
+                e["cycle"].as_u64().unwrap(),
+                e["acknowledged"].as_bool().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        kept.iter().map(|k| k.1).collect::<Vec<_>>(),
+        [1, 2],
+        "both cycles survived the restart: {index}"
+    );
+    assert!(kept.iter().all(|k| k.0 == first_bridge && !k.2), "{kept:?}");
+    assert_ne!(
+        index["bridge"].as_str().unwrap(),
+        first_bridge,
+        "a new process"
+    );
+    let again = query(&s, &format!("{prefix}/cycles/1"), "").unwrap();
+    assert_eq!(
+        again["samples"].as_array().unwrap().len(),
+        recorded,
+        "read back whole"
+    );
+    let dir = bridge._dir.path().join("recordings").join(&bridge.robot);
+    assert!(dir.join("1.json").exists());
+    let ack = format!("{{\"bridge\": \"{first_bridge}\", \"cycle\": 1}}");
+    query(&s, &format!("{prefix}/cmd/acknowledge"), &ack).unwrap();
+    assert!(!dir.join("1.json").exists(), "acknowledged: deleted");
+    assert!(dir.join("2.json").exists(), "not acknowledged: kept");
+    let err = query(
+        &s,
+        &format!("{prefix}/cmd/acknowledge"),
+        "{\"bridge\": \"nobody\", \"cycle\": 1}",
+    )
+    .unwrap_err();
+    assert!(
+        err.contains("no recording of cycle 1 by bridge nobody"),
+        "{err}"
+    );
+    let err = query(
+        &s,
+        &format!("{prefix}/cmd/acknowledge"),
+        "{\"cycle\": \"one\"}",
+    )
+    .unwrap_err();
+    assert!(err.contains("cmd/acknowledge"), "{err}");
+    assert!(
+        dir.join("2.json").exists(),
+        "a bad acknowledgement deletes nothing"
+    );
+    // The next recording is number 3, not 1 again.
+    let events = s
+        .declare_subscriber(format!("{prefix}/events"))
+        .wait()
+        .unwrap();
+    wait_for_value(|| query(&s, &format!("{prefix}/cmd/teach"), "{\"action\":\"start\"}").ok());
+    std::thread::sleep(Duration::from_millis(200));
+    query(&s, &format!("{prefix}/cmd/teach"), "{\"action\":\"stop\"}").unwrap();
+    let end = Instant::now() + Duration::from_secs(10);
+    let mut numbered = None;
+    while Instant::now() < end && numbered.is_none() {
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            if v["event"] == "recording_ready" {
+                numbered = v["cycle"].as_u64();
+            }
+        }
+    }
+    assert_eq!(
+        numbered,
+        Some(3),
+        "numbering continues after what the disk held"
+    );
+    drop(events);
+    let _ = s.close().wait();
+}
+
+/// The bridge started again on the same configuration and directory.
+fn restart(mut old: Bridge) -> Bridge {
+    let _ = old.child.kill();
+    let _ = old.child.wait();
+    let dir = std::mem::replace(&mut old._dir, tempfile::tempdir().unwrap());
+    let child = Command::new(env!("CARGO_BIN_EXE_phri-bridge"))
+        .args(["--config", dir.path().join("bridge.toml").to_str().unwrap()])
+        .current_dir(dir.path())
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    Bridge {
+        child,
+        robot: old.robot.clone(),
+        port: old.port,
+        _dir: dir,
+    }
+}
+
+/// `f()`'s first `Some` within 20 s (a process that just started is still declaring).
+fn wait_for_value<T>(mut f: impl FnMut() -> Option<T>) -> T {
+    let end = Instant::now() + Duration::from_secs(20);
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(Instant::now() < end, "timed out");
+        std::thread::sleep(Duration::from_millis(100));
+    }
 }
 
 /// A Zenoh router in this process, as the server or zenohd would run it.

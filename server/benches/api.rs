@@ -27,7 +27,7 @@ fn post_models(c: &mut Criterion) {
         config.zenoh.mode = server::config::ZenohMode::Peer;
         config.zenoh.listen = vec![];
         let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
-        let (tx, _rx) = tokio::sync::mpsc::unbounded_channel();
+        let (tx, _rx) = tokio::sync::mpsc::channel(server::ingest::QUEUE);
         let robots = Robots::start(session, Duration::from_secs(1), tx.clone())
             .await
             .unwrap();

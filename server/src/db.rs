@@ -467,6 +467,32 @@ impl Db {
             .optional()
     }
 
+    /// The stored model whose JSON has fingerprint `fp` (the newest, should two be equal),
+    /// with its JSON.
+    pub fn model_by_fingerprint(
+        &self,
+        fp: contract::ModelFingerprint,
+    ) -> rusqlite::Result<Option<(i64, String)>> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT id, model FROM models ORDER BY id DESC")?;
+        let rows = stmt.query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?)))?;
+        for row in rows {
+            let (id, json) = row?;
+            if contract::ModelFingerprint::of_json(&json) == fp {
+                return Ok(Some((id, json)));
+            }
+        }
+        Ok(None)
+    }
+
+    /// The MCAP file names every run points at.
+    pub fn run_files(&self) -> rusqlite::Result<std::collections::HashSet<String>> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT mcap FROM runs")?;
+        let rows = stmt.query_map([], |r| r.get::<_, String>(0))?;
+        rows.collect()
+    }
+
     /// Whether a run of this bridge's cycle is stored.
     pub fn has_run(&self, robot: &str, bridge: &str, cycle: u64) -> rusqlite::Result<bool> {
         Ok(self

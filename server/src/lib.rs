@@ -71,6 +71,36 @@ pub fn resolve_token(config: &ServerConfig, data_dir: &Path) -> anyhow::Result<(
     Ok((token, true))
 }
 
+/// Takes the data directory for this process: an exclusive lock on `server.lock` (released
+/// by the kernel when the process ends, however it ends), so two servers never write one
+/// database and one runs directory.
+fn lock_data_dir(data_dir: &Path) -> anyhow::Result<std::fs::File> {
+    use std::io::{Read, Seek, Write};
+    use std::os::fd::AsRawFd;
+    let path = data_dir.join("server.lock");
+    let mut f = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&path)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    // SAFETY: flock on a descriptor this function owns; no memory is involved.
+    if unsafe { libc::flock(f.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+        let mut holder = String::new();
+        let _ = f.read_to_string(&mut holder);
+        anyhow::bail!(
+            "storage.data_dir {} is in use by another server (pid {}): one data directory, one server",
+            data_dir.display(),
+            holder.trim()
+        );
+    }
+    f.set_len(0)?;
+    f.rewind()?;
+    write!(f, "{}", std::process::id())?;
+    Ok(f)
+}
+
 /// A running server.
 pub struct Server {
     /// The HTTP address it listens on.
@@ -80,6 +110,8 @@ pub struct Server {
     /// Whether the token was generated at this start.
     pub new_token: bool,
     state: AppState,
+    /// Held while the server runs: a second server on the same data directory is refused.
+    _lock: std::fs::File,
     shutdown: tokio::sync::oneshot::Sender<()>,
     task: tokio::task::JoinHandle<std::io::Result<()>>,
 }
@@ -93,6 +125,7 @@ impl Server {
         let data_dir = config.storage.data_dir.clone();
         std::fs::create_dir_all(&data_dir)
             .map_err(|e| anyhow::anyhow!("storage.data_dir {}: {e}", data_dir.display()))?;
+        let lock = lock_data_dir(&data_dir)?;
         let runs_dir = record::runs_dir(&data_dir);
         std::fs::create_dir_all(&runs_dir)?;
         // Leftovers of a crash while a recording was written: never pointed at by a row.
@@ -108,7 +141,7 @@ impl Server {
         let session = zenoh::open(zenoh_config)
             .await
             .map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
-        let (ingest_tx, ingest_rx) = tokio::sync::mpsc::unbounded_channel();
+        let (ingest_tx, ingest_rx) = tokio::sync::mpsc::channel(ingest::QUEUE);
         let robots = robots::Robots::start(
             session,
             std::time::Duration::from_millis(config.robots.timeout_ms),
@@ -131,6 +164,11 @@ impl Server {
             tickets: Default::default(),
             stream_clients: Default::default(),
         });
+        // Files a crash left without their rows become runs before anything else is served.
+        let s = state.clone();
+        for r in tokio::task::spawn_blocking(move || ingest::reconcile(&s)).await?? {
+            tracing::warn!("runs directory reconciled: {r:?}");
+        }
         tokio::spawn(ingest::run_ingest(state.clone(), ingest_rx));
         let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
         let router = app(state.clone());
@@ -149,6 +187,7 @@ impl Server {
             token,
             new_token,
             state,
+            _lock: lock,
             shutdown,
             task,
         })

@@ -128,23 +128,63 @@ fn log_time(s: &StateSample) -> u64 {
     }
 }
 
-/// Writes `rec` to `path` as MCAP, atomically. `model` (the run's DMP) adds the
-/// demonstrated path.
-pub fn write_mcap(path: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Result<()> {
-    let tmp = path.with_extension("mcap.tmp");
-    let result = write_to(&tmp, rec, model);
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-        return result;
-    }
-    std::fs::rename(&tmp, path)?;
-    if let Some(dir) = path.parent() {
-        std::fs::File::open(dir)?.sync_all()?;
-    }
-    Ok(())
+/// The longest model drawn as the demonstrated path, s: a rollout is one point per ms.
+pub const MAX_DRAWN_ROLLOUT_S: f64 = 600.0;
+
+/// Writes `rec` of `robot` as MCAP into `dir`, atomically, under `name`, or `name` with
+/// `-2`, `-3`, ... before the extension when that is taken: an existing file is never
+/// replaced. Returns the file's name. `model` (the run's DMP) adds the demonstrated path.
+pub fn write_mcap_unique(
+    dir: &Path,
+    name: &str,
+    robot: &str,
+    rec: &Recording,
+    model: Option<&DmpModel>,
+) -> anyhow::Result<String> {
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let result = write_to(&tmp, robot, rec, model).and_then(|()| {
+        let stem = name.strip_suffix(".mcap").unwrap_or(name);
+        for n in 1..10_000u32 {
+            let candidate = if n == 1 {
+                name.to_string()
+            } else {
+                format!("{stem}-{n}.mcap")
+            };
+            // A hard link fails on an existing name, where a rename would replace it.
+            match std::fs::hard_link(&tmp, dir.join(&candidate)) {
+                Ok(()) => return Ok(candidate),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+                Err(e) => return Err(e.into()),
+            }
+        }
+        anyhow::bail!("no free name for {name}")
+    });
+    let _ = std::fs::remove_file(&tmp);
+    let name = result?;
+    std::fs::File::open(dir)?.sync_all()?;
+    Ok(name)
 }
 
-fn write_to(tmp: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Result<()> {
+/// The `phri.run` metadata of an MCAP file: robot, bridge, cycle, kind, complete, dropped
+/// and model (the last four in files written since they were added).
+pub fn read_metadata(path: &Path) -> anyhow::Result<BTreeMap<String, String>> {
+    let bytes = std::fs::read(path)?;
+    for record in mcap::read::LinearReader::new(&bytes)? {
+        if let mcap::records::Record::Metadata(m) = record?
+            && m.name == "phri.run"
+        {
+            return Ok(m.metadata);
+        }
+    }
+    anyhow::bail!("no phri.run metadata")
+}
+
+fn write_to(
+    tmp: &Path,
+    robot: &str,
+    rec: &Recording,
+    model: Option<&DmpModel>,
+) -> anyhow::Result<()> {
     let file = std::fs::File::create(tmp)?;
     let mut w = mcap::WriteOptions::new()
         .compression(Some(mcap::Compression::Zstd))
@@ -207,7 +247,7 @@ fn write_to(tmp: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Re
         put(&mut w, path_actual, time, a.as_bytes())?;
         let d = path(&mut moving.iter().map(|s| s.p_d));
         put(&mut w, path_desired, time, d.as_bytes())?;
-        if let Some(m) = model {
+        if let Some(m) = model.filter(|m| m.tau_s() <= MAX_DRAWN_ROLLOUT_S) {
             let rollout = m.rollout(0.001, m.tau_s());
             let demo = path(&mut rollout.iter().map(|(_, p)| [p.x, p.y, p.z]));
             put(&mut w, path_demo, time, demo.as_bytes())?;
@@ -217,6 +257,12 @@ fn write_to(tmp: &Path, rec: &Recording, model: Option<&DmpModel>) -> anyhow::Re
     meta.insert("bridge".to_string(), rec.bridge.clone());
     meta.insert("cycle".to_string(), rec.cycle.to_string());
     meta.insert("kind".to_string(), rec.kind.to_string());
+    meta.insert("robot".to_string(), robot.to_string());
+    meta.insert("complete".to_string(), rec.complete.to_string());
+    meta.insert("dropped".to_string(), rec.dropped.to_string());
+    if let Some(fp) = rec.model {
+        meta.insert("model".to_string(), fp.to_string());
+    }
     w.write_metadata(&mcap::records::Metadata {
         name: "phri.run".into(),
         metadata: meta,

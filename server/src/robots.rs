@@ -20,6 +20,8 @@ pub enum Ingest {
     Recording {
         /// The robot.
         robot: RobotId,
+        /// The bridge process that recorded it.
+        bridge: String,
         /// Its cycle number.
         cycle: u64,
     },
@@ -98,9 +100,22 @@ pub struct Robots {
     _subscribers: Vec<zenoh::pubsub::Subscriber<()>>,
 }
 
-/// The robot a key of `topic` belongs to; `None` for a key outside the contract.
+/// The robot a key of `topic` belongs to; `None` for a key outside the contract (an id
+/// that is not a valid robot id among them).
 fn robot_of(key: &str) -> Option<RobotId> {
     key.parse::<Key>().ok().map(|k| k.robot)
+}
+
+/// Most robots one server keeps track of: ids beyond are ignored, so a publisher inventing
+/// ids cannot grow the table without bound.
+pub const MAX_ROBOTS: usize = 256;
+
+/// The entry of `robot`, unless the table is full and it is new.
+fn entry<'m>(m: &'m mut HashMap<RobotId, Entry>, robot: &RobotId) -> Option<&'m mut Entry> {
+    if !m.contains_key(robot) && m.len() >= MAX_ROBOTS {
+        return None;
+    }
+    Some(m.entry(robot.clone()).or_default())
 }
 
 /// The mode of a state sample's JSON, without parsing the rest.
@@ -117,7 +132,7 @@ impl Robots {
     pub async fn start(
         session: zenoh::Session,
         timeout: Duration,
-        ingest: mpsc::UnboundedSender<Ingest>,
+        ingest: mpsc::Sender<Ingest>,
     ) -> Result<Arc<Self>, SubscribeError> {
         let entries: Arc<Mutex<HashMap<RobotId, Entry>>> = Arc::default();
         let (events, _) = broadcast::channel(1024);
@@ -142,9 +157,20 @@ impl Robots {
                         return;
                     };
                     let alive = sample.kind() == SampleKind::Put;
-                    with(&mut |m| m.entry(robot.clone()).or_default().alive = alive);
+                    let mut known = false;
+                    with(&mut |m| {
+                        if let Some(e) = entry(m, &robot) {
+                            e.alive = alive;
+                            known = true;
+                        }
+                    });
+                    if !known {
+                        return;
+                    }
                     if alive {
-                        let _ = tx.send(Ingest::CatchUp { robot });
+                        // A full queue drops the job: the periodic catch-up finds it later
+                        // (the bridge keeps its recordings until acknowledged).
+                        let _ = tx.try_send(Ingest::CatchUp { robot });
                     }
                 })
                 .await
@@ -167,9 +193,10 @@ impl Robots {
                     };
                     let text: Arc<str> = Arc::from(text.as_ref());
                     with(&mut |m| {
-                        let e = m.entry(robot.clone()).or_default();
-                        e.state = Some(text.clone());
-                        e.state_at = Some(Instant::now());
+                        if let Some(e) = entry(m, &robot) {
+                            e.state = Some(text.clone());
+                            e.state_at = Some(Instant::now());
+                        }
                     });
                 })
                 .await
@@ -191,7 +218,11 @@ impl Robots {
                         return;
                     };
                     let text: Arc<str> = Arc::from(text.as_ref());
-                    with(&mut |m| m.entry(robot.clone()).or_default().health = Some(text.clone()));
+                    with(&mut |m| {
+                        if let Some(e) = entry(m, &robot) {
+                            e.health = Some(text.clone());
+                        }
+                    });
                 })
                 .await
                 .map_err(|e| SubscribeError {
@@ -211,9 +242,12 @@ impl Robots {
                     let Ok(text) = sample.payload().try_to_string() else {
                         return;
                     };
-                    if let Ok(Event::RecordingReady { cycle, .. }) = serde_json::from_str(&text) {
-                        let _ = ingest.send(Ingest::Recording {
+                    if let Ok(Event::RecordingReady { bridge, cycle, .. }) =
+                        serde_json::from_str(&text)
+                    {
+                        let _ = ingest.try_send(Ingest::Recording {
                             robot: robot.clone(),
+                            bridge,
                             cycle,
                         });
                     }
@@ -261,6 +295,15 @@ impl Robots {
             .collect();
         out.sort_by(|a, b| a.id.cmp(&b.id));
         out
+    }
+
+    /// The robots whose liveliness token is present.
+    pub fn alive_ids(&self) -> Vec<RobotId> {
+        let m = self.entries.lock().unwrap_or_else(|p| p.into_inner());
+        m.iter()
+            .filter(|(_, e)| e.alive)
+            .map(|(id, _)| id.clone())
+            .collect()
     }
 
     /// Whether the robot's liveliness token is present.

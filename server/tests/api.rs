@@ -39,7 +39,7 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
     config.zenoh.listen = vec![];
     tweak(&mut config);
     let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
-    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let (tx, rx) = tokio::sync::mpsc::channel(server::ingest::QUEUE);
     let robots = Robots::start(session, Duration::from_millis(300), tx.clone())
         .await
         .unwrap();
@@ -694,6 +694,7 @@ fn recording(
         kind: kind.parse().unwrap(),
         complete: true,
         dropped: 0,
+        model: None,
         samples,
     })
     .unwrap()
@@ -706,12 +707,16 @@ struct FakeBridge {
     _queryable: zenoh::query::Queryable<()>,
     session: zenoh::Session,
     robot: String,
+    /// The `cmd/acknowledge` payloads received.
+    acks: std::sync::Arc<std::sync::Mutex<Vec<Value>>>,
 }
 
 impl FakeBridge {
     fn start(t: &T, robot: &str, recordings: Vec<Value>, answer_commands: bool) -> Self {
         let session = t.state.robots.session().clone();
         let prefix = format!("phri/{robot}/");
+        let acks = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let acked = acks.clone();
         let queryable = session
             .declare_queryable(format!("phri/{robot}/**"))
             .callback(move |q| {
@@ -729,6 +734,8 @@ impl FakeBridge {
                         cycles: recordings
                             .iter()
                             .map(|r| contract::RecordingEntry {
+                                bridge: r["bridge"].as_str().unwrap().into(),
+                                acknowledged: false,
                                 cycle: r["cycle"].as_u64().unwrap(),
                                 kind: r["kind"].as_str().unwrap().parse().unwrap(),
                                 complete: true,
@@ -746,6 +753,13 @@ impl FakeBridge {
                     {
                         let _ = q.reply(q.key_expr().clone(), r.to_string()).wait();
                     }
+                } else if key == "cmd/acknowledge" {
+                    let body: Value = q
+                        .payload()
+                        .and_then(|p| serde_json::from_slice(&p.to_bytes()).ok())
+                        .unwrap_or(Value::Null);
+                    acked.lock().unwrap().push(body);
+                    let _ = q.reply(q.key_expr().clone(), "{\"ok\":true}").wait();
                 } else if answer_commands {
                     let _ = q.reply(q.key_expr().clone(), "{\"ok\":true}").wait();
                 } else {
@@ -766,6 +780,7 @@ impl FakeBridge {
             _queryable: queryable,
             session,
             robot: robot.to_string(),
+            acks,
         }
     }
 
@@ -1444,4 +1459,199 @@ async fn training_past_its_time_is_cancelled_and_stores_nothing() {
     assert_eq!(a.status, StatusCode::SERVICE_UNAVAILABLE);
     assert_eq!(a.problem()["limit"], "limits.training_s");
     assert_eq!(get(&t, "/api/models").await.json(), json!([]));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_run_names_the_model_the_bridge_ran_and_every_stored_run_is_acknowledged() {
+    let t = setup().await;
+    let demo = upload(&t, 2.0).await;
+    let train = |kernels: u64| {
+        let t = &t;
+        async move {
+            let a = post_json(
+                t,
+                "/api/models",
+                json!({"demonstration_id": demo, "kernels": kernels}),
+            )
+            .await;
+            assert_eq!(a.status, StatusCode::CREATED);
+            a.json()["id"].as_i64().unwrap()
+        }
+    };
+    let (a, b) = (train(30).await, train(40).await);
+    // The bridge's fingerprint: of the model as it parses and re-writes what it was sent.
+    let dmp = get(&t, &format!("/api/models/{a}")).await.json()["dmp"].clone();
+    let sent = serde_json::to_string(&dmp).unwrap();
+    let ran = control::DmpModel::from_json(&sent).unwrap().to_json();
+    let mut with_a = recording("b9", 1, "cycle", true, None);
+    with_a["model"] = json!(contract::ModelFingerprint::of_json(&ran).to_string());
+    let mut unknown = recording("b9", 2, "cycle", true, None);
+    unknown["model"] = json!("0123456789abcdef");
+    let plain = recording("b9", 3, "cycle", true, None);
+    let bridge = FakeBridge::start(&t, "fp1", vec![with_a, unknown, plain], true);
+    assert!(
+        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len()
+            == 3)
+        .await
+    );
+    let runs = get(&t, "/api/runs").await.json();
+    let model_of = |c: u64| {
+        runs.as_array()
+            .unwrap()
+            .iter()
+            .find(|r| r["cycle"] == c)
+            .unwrap()["model_id"]
+            .clone()
+    };
+    assert_eq!(
+        model_of(1),
+        json!(a),
+        "the model it ran, not the newest ({b})"
+    );
+    assert_eq!(model_of(2), Value::Null, "a model this server never stored");
+    assert_eq!(model_of(3), Value::Null);
+    assert!(
+        wait_for(Duration::from_secs(5), async || bridge
+            .acks
+            .lock()
+            .unwrap()
+            .len()
+            >= 3)
+        .await,
+        "each stored run acknowledged"
+    );
+    let acks = bridge.acks.lock().unwrap().clone();
+    for c in 1..=3u64 {
+        assert!(
+            acks.contains(&json!({"bridge": "b9", "cycle": c})),
+            "{acks:?}"
+        );
+    }
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn colliding_file_names_never_overwrite_a_run() {
+    let t = setup().await;
+    // "x-y" recorded by "z" and "x" recorded by "y-z": both clean to x-y-z-000001.mcap.
+    let _one = FakeBridge::start(
+        &t,
+        "x-y",
+        vec![recording("z", 1, "cycle", true, None)],
+        true,
+    );
+    let _two = FakeBridge::start(
+        &t,
+        "x",
+        vec![recording("y-z", 1, "cycle", true, Some(7))],
+        true,
+    );
+    assert!(
+        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
+            .await
+            .json()
+            .as_array()
+            .unwrap()
+            .len()
+            == 2)
+        .await
+    );
+    let runs = get(&t, "/api/runs").await.json();
+    let mut samples: Vec<i64> = Vec::new();
+    for r in runs.as_array().unwrap() {
+        let js = get(&t, &format!("/api/runs/{}/trace?format=json", r["id"]))
+            .await
+            .json();
+        assert_eq!(
+            js.as_array().unwrap().len() as i64,
+            r["samples"].as_i64().unwrap(),
+            "{r}"
+        );
+        samples.push(r["samples"].as_i64().unwrap());
+    }
+    samples.sort();
+    assert_eq!(samples, [2499, 2500], "each run reads back its own samples");
+    let files = std::fs::read_dir(&t.state.runs_dir).unwrap().count();
+    assert_eq!(files, 2);
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn files_without_rows_are_reconciled_at_start() {
+    let t = setup().await;
+    let rec: contract::Recording =
+        serde_json::from_value(recording("b5", 4, "cycle", true, None)).unwrap();
+    let dir = &t.state.runs_dir;
+    // A crash between the file and its row; a corrupt file; later, a duplicate.
+    let name = server::record::write_mcap_unique(dir, "orphan.mcap", "lwr", &rec, None).unwrap();
+    std::fs::write(dir.join("broken.mcap"), b"not an mcap").unwrap();
+    let found = server::ingest::reconcile(&t.state).unwrap();
+    assert_eq!(found.len(), 2, "{found:?}");
+    assert!(
+        matches!(&found[0], server::ingest::Reconciled::SetAside { file, .. } if file == "broken.mcap")
+    );
+    let server::ingest::Reconciled::Stored { run_id, .. } = &found[1] else {
+        panic!("{found:?}")
+    };
+    let run = get(&t, &format!("/api/runs/{run_id}")).await.json();
+    assert_eq!(
+        (
+            run["robot"].as_str(),
+            run["bridge"].as_str(),
+            run["cycle"].as_u64()
+        ),
+        (Some("lwr"), Some("b5"), Some(4))
+    );
+    assert_eq!(run["samples"], 2500, "every sample back from the file");
+    assert!(dir.join("broken.orphan").exists(), "set aside, not deleted");
+    assert!(
+        server::ingest::reconcile(&t.state).unwrap().is_empty(),
+        "once"
+    );
+    std::fs::copy(dir.join(&name), dir.join("copy.mcap")).unwrap();
+    let again = server::ingest::reconcile(&t.state).unwrap();
+    assert_eq!(
+        again,
+        [server::ingest::Reconciled::Duplicate {
+            file: "copy.mcap".into()
+        }]
+    );
+    assert!(!dir.join("copy.mcap").exists());
+    assert_eq!(
+        get(&t, "/api/runs").await.json().as_array().unwrap().len(),
+        1,
+        "stored once"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_second_server_on_the_same_data_directory_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let config = || {
+        let mut c = ServerConfig::default();
+        c.storage.data_dir = dir.path().to_path_buf();
+        c.http.listen = "127.0.0.1:0".parse().unwrap();
+        c.http.token = Some(TOKEN.into());
+        c.zenoh.mode = server::config::ZenohMode::Peer;
+        c.zenoh.listen = vec![];
+        c
+    };
+    let first = server::Server::start(config()).await.unwrap();
+    let e = server::Server::start(config())
+        .await
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("in use by another server") && e.contains(&std::process::id().to_string()),
+        "{e}"
+    );
+    first.stop().await.unwrap();
+    let again = server::Server::start(config())
+        .await
+        .expect("free once the first stopped");
+    again.stop().await.unwrap();
 }

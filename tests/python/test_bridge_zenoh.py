@@ -30,7 +30,8 @@ def start_bridge(tmp, robot, port):
             f'robot = "{robot}"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n'
             f'[zenoh]\nmode = "peer"\nconnect = []\nlisten = ["tcp/127.0.0.1:{port}"]\n'
         )
-    return subprocess.Popen([os.environ["PHRI_BRIDGE"], "--config", path],
+    # Its recordings directory (recordings/<robot>) next to its configuration.
+    return subprocess.Popen([os.environ["PHRI_BRIDGE"], "--config", path], cwd=os.path.dirname(path),
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
 

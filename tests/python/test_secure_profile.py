@@ -66,9 +66,10 @@ def server_toml(tmp, http, zenoh_file):
                         f'[zenoh]\nconfig_file = "{zenoh_file}"\n')
 
 
-def start(args, **kw):
+def start(args, cwd):
+    """A process with its working directory (a bridge's recordings/) in the test's."""
     return subprocess.Popen([os.environ["PHRI"], *args], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            env=dict(os.environ, PHRI_TOKEN=TOKEN), **kw)
+                            env=dict(os.environ, PHRI_TOKEN=TOKEN), cwd=cwd)
 
 
 def stop(procs):
@@ -140,12 +141,12 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
         zport, http = free_port(), free_port()
         robot, other = "sec%d" % os.getpid(), "oth%d" % os.getpid()
         profile = init_profile(tmp, zport, [robot, other])
-        procs = [start(["server", "--config", server_toml(tmp, http, f"{profile}/router.json5")])]
+        procs = [start(["server", "--config", server_toml(tmp, http, f"{profile}/router.json5")], tmp)]
         base = f"http://127.0.0.1:{http}/api"
         sessions = []
         try:
             wait("the server", lambda: rest("GET", f"{base}/health"))
-            procs.append(start(["bridge", "--config", bridge_toml(tmp, robot, f"{profile}/bridge-{robot}.json5")]))
+            procs.append(start(["bridge", "--config", bridge_toml(tmp, robot, f"{profile}/bridge-{robot}.json5")], tmp))
             wait("the robot over TLS", lambda: (lambda r: r["alive"] and r.get("state"))(
                 rest("GET", f"{base}/robots/{robot}")))
             # Alive does not yet mean that every query route through the TLS router is in place.
@@ -206,10 +207,10 @@ def test_with_a_separate_router_only_the_servers_identity_commands():
         router = zenoh.open(conf(profile, "router.json5"))
         procs = []
         try:
-            procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")]))
+            procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")], tmp))
             base = f"http://127.0.0.1:{http}/api"
             wait("the server", lambda: rest("GET", f"{base}/health"))
-            procs.append(start(["bridge", "--config", bridge_toml(tmp, robot, f"{profile}/bridge-{robot}.json5")]))
+            procs.append(start(["bridge", "--config", bridge_toml(tmp, robot, f"{profile}/bridge-{robot}.json5")], tmp))
             wait("the robot through the router", lambda: (lambda r: r["alive"] and r.get("state"))(
                 rest("GET", f"{base}/robots/{robot}")))
             gains = wait("the gains through the router", lambda: rest("GET", f"{base}/robots/{robot}/gains"), 20)

@@ -93,7 +93,7 @@ class System:
         self.bridge_log = open(os.path.join(self.tmp, "bridge.log"), "w")
         self.bridge = subprocess.Popen(
             [os.environ["PHRI"], "bridge", "--config", os.path.join(self.tmp, "bridge.toml")],
-            stdout=self.bridge_log, stderr=self.bridge_log)
+            cwd=self.tmp, stdout=self.bridge_log, stderr=self.bridge_log)
         wait("the robot", lambda: self.robot_state() is not None)
 
     def robot_state(self):

@@ -139,14 +139,14 @@ pub(super) async fn auth(
         .at("access_token")
         .into_response();
     }
-    if let Some(ticket) = ticket {
-        return if read && state.tickets.redeem(&ticket, &path) {
+    // A ticket stands for the token on reads only; anything else needs the header.
+    if read && let Some(ticket) = ticket {
+        return if state.tickets.redeem(&ticket, &path) {
             next.run(req).await
         } else {
             ApiError::new(
                 StatusCode::UNAUTHORIZED,
-                "the ticket is not valid for this request (used, expired, for another path, or \
-                 not a GET)",
+                "the ticket is not valid for this request (used, expired, or for another path)",
             )
             .at("ticket")
             .into_response()

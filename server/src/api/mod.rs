@@ -86,7 +86,7 @@ pub struct Inner {
     /// Retrain automatically after a cycle in which the user intervened.
     pub auto_retrain: AtomicBool,
     /// To the ingest task.
-    pub ingest: mpsc::UnboundedSender<Ingest>,
+    pub ingest: mpsc::Sender<Ingest>,
     /// Single-use tickets for URLs a browser opens (the stream, downloads).
     pub tickets: Tickets,
     /// Stream clients connected now (at most `limits.stream_clients`).

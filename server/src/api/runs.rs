@@ -15,6 +15,7 @@ pub(super) fn load_run(state: &AppState, id: i64) -> ApiResult<(RunInfo, Recordi
         kind: run.kind,
         complete: run.summary.complete,
         dropped: run.summary.dropped,
+        model: None,
         samples,
     };
     Ok((run, rec))
