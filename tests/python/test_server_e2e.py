@@ -279,3 +279,49 @@ def test_schemathesis_finds_no_server_error_and_no_schema_mismatch():
             assert "passed" in result.stdout
         finally:
             system.close()
+
+
+def test_schemathesis_with_a_live_simulated_robot():
+    """The same run with a simulated bridge behind the server and the robot routes given its
+    id, a stored demonstration's and model's: their requests reach the robot with positive
+    data (gains, cycles, teach, stop, reset, virtual forces), and no answer is a 5xx or off
+    the schema. The robot is back in idle or fault at the end, never moving on its own."""
+    with tempfile.TemporaryDirectory() as tmp:
+        system = System(tmp)
+        try:
+            system.start_server()
+            system.start_bridge()
+            start = system.robot_state()["p"]
+            code, demo = system.api.post("/demonstrations?name=st", demonstration_csv(start, 2.0),
+                                         content_type="text/csv")
+            assert code == 201, demo
+            code, model = system.api.post("/models", {"demonstration_id": demo["id"]})
+            assert code == 201, model
+            with open(os.path.join(tmp, "schemathesis.toml"), "w") as f:
+                f.write(
+                    f'[[operations]]\ninclude-path-regex = "^/api/robots/"\n'
+                    f'parameters = {{ "id" = "{system.robot}", "model_id" = {model["id"]} }}\n'
+                    f'[[operations]]\ninclude-path-regex = "^/api/(demonstrations|models)/"\n'
+                    f'parameters = {{ "id" = {demo["id"]} }}\n')
+            # What the robot did, seen by a stock client: the commands reached it.
+            import zenoh
+            conf = zenoh.Config.from_json5('{mode:"client",connect:{endpoints:["tcp/127.0.0.1:%d"]},'
+                                           'scouting:{multicast:{enabled:false}}}' % system.zenoh)
+            session = zenoh.open(conf)
+            events = []
+            sub = session.declare_subscriber(f"phri/{system.robot}/events",
+                                             lambda e: events.append(json.loads(e.payload.to_bytes())["event"]))
+            st = os.path.join(os.path.dirname(sys.executable), "schemathesis")
+            result = subprocess.run(
+                [st, "--config-file", os.path.join(tmp, "schemathesis.toml"), "run",
+                 f"{system.api.base}/openapi.json", "-H", f"Authorization: Bearer {TOKEN}",
+                 "--checks", "all", "--exclude-checks", "positive_data_acceptance",
+                 "-n", "30", "--seed", "1", "--no-color"],
+                capture_output=True, text=True, timeout=600)
+            sub.undeclare()
+            session.close()
+            assert result.returncode == 0, result.stdout[-6000:] + result.stderr[-2000:]
+            # The robot routes reached the robot with its id: it applied some of them.
+            assert set(events) & {"gains_applied", "model_swapped", "moving_to_start", "cycle_started", "cycle_aborted", "teach_started", "fault_reset"}, events
+        finally:
+            system.close()

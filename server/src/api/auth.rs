@@ -110,15 +110,6 @@ pub(super) async fn auth(
 ) -> Response {
     let read = matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
     let loopback = peer.is_ok_and(|c| c.0.ip().is_loopback());
-    let path = req.uri().path();
-    // The dashboard's own files hold no data; the page asks for the token itself.
-    let public = path == "/api/health"
-        || path == "/api/openapi.json"
-        || path.starts_with("/api/docs")
-        || !path.starts_with("/api");
-    if public || (read && loopback && state.config.http.open_reads_on_loopback) {
-        return next.run(req).await;
-    }
     // Owned before any await: a borrow of the request (its body is not Sync) may not live
     // across one.
     let (access_token, ticket) = {
@@ -130,7 +121,6 @@ pub(super) async fn auth(
         };
         (param("access_token"), param("ticket"))
     };
-    let path = path.to_string();
     if access_token.is_some() {
         return ApiError::bad_request(
             "the token does not go into a URL: send `Authorization: Bearer <token>`, or ask \
@@ -138,6 +128,15 @@ pub(super) async fn auth(
         )
         .at("access_token")
         .into_response();
+    }
+    let path = req.uri().path().to_string();
+    // The dashboard's own files hold no data; the page asks for the token itself.
+    let public = path == "/api/health"
+        || path == "/api/openapi.json"
+        || path.starts_with("/api/docs")
+        || !path.starts_with("/api");
+    if public || (read && loopback && state.config.http.open_reads_on_loopback) {
+        return next.run(req).await;
     }
     // A ticket stands for the token on reads only; anything else needs the header.
     if read && let Some(ticket) = ticket {
