@@ -263,20 +263,33 @@ fn store_run(
         model.as_ref(),
     )
     .map_err(IngestError::Mcap)?;
-    let run = state.db.insert_run(&crate::db::NewRun {
-        robot,
-        bridge: &rec.bridge,
-        cycle: rec.cycle,
-        kind: rec.kind,
-        model_id,
-        summary: &summary,
-        mcap: &file,
-    });
+    let run = state
+        .db
+        .insert_run(&new_run(robot, rec, model_id, &summary, &file));
     if !matches!(run, Ok(Some(_))) {
         // Stored meanwhile by another job, or not stored at all: no file without its row.
         let _ = std::fs::remove_file(state.runs_dir.join(&file));
     }
     Ok(run?.map(|r| (r, summary.intervened)))
+}
+
+/// The row of `rec`'s run, its file being `file`.
+fn new_run<'a>(
+    robot: &'a str,
+    rec: &'a Recording,
+    model_id: Option<i64>,
+    summary: &'a RunSummary,
+    file: &'a str,
+) -> crate::db::NewRun<'a> {
+    crate::db::NewRun {
+        robot,
+        bridge: &rec.bridge,
+        cycle: rec.cycle,
+        kind: rec.kind,
+        model_id,
+        summary,
+        mcap: file,
+    }
 }
 
 /// What [`reconcile`] did with one file.
@@ -332,15 +345,10 @@ pub fn reconcile(state: &AppState) -> Result<Vec<Reconciled>, IngestError> {
                     Some(fp) => state.db.model_by_fingerprint(fp)?.map(|(id, _)| id),
                     None => None,
                 };
-                if let Some(run) = state.db.insert_run(&crate::db::NewRun {
-                    robot: &robot,
-                    bridge: &rec.bridge,
-                    cycle: rec.cycle,
-                    kind: rec.kind,
-                    model_id,
-                    summary: &summary,
-                    mcap: &file,
-                })? {
+                if let Some(run) = state
+                    .db
+                    .insert_run(&new_run(&robot, &rec, model_id, &summary, &file))?
+                {
                     out.push(Reconciled::Stored {
                         file,
                         run_id: run.id,

@@ -802,6 +802,14 @@ impl FakeBridge {
     }
 }
 
+/// Whether the server holds `n` runs within 10 s.
+async fn runs_reach(t: &T, n: usize) -> bool {
+    wait_for(Duration::from_secs(10), async || {
+        get(t, "/api/runs").await.json().as_array().unwrap().len() == n
+    })
+    .await
+}
+
 async fn wait_for(limit: Duration, mut f: impl AsyncFnMut() -> bool) -> bool {
     let end = Instant::now() + limit;
     while Instant::now() < end {
@@ -828,14 +836,7 @@ async fn runs_are_stored_summarised_traced_recorded_and_retrained_from() {
         true,
     );
     assert!(
-        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
-            .await
-            .json()
-            .as_array()
-            .unwrap()
-            .len()
-            == 3)
-        .await,
+        runs_reach(&t, 3).await,
         "catch-up stores what the bridge kept"
     );
     bridge.recording_ready(2);
@@ -1121,16 +1122,7 @@ async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
         vec![recording("b7", 1, "cycle", true, None), calm],
         true,
     );
-    assert!(
-        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
-            .await
-            .json()
-            .as_array()
-            .unwrap()
-            .len()
-            == 2)
-        .await
-    );
+    assert!(runs_reach(&t, 2).await);
     assert!(
         wait_for(Duration::from_secs(10), async || !get(&t, "/api/models")
             .await
@@ -1489,16 +1481,7 @@ async fn a_run_names_the_model_the_bridge_ran_and_every_stored_run_is_acknowledg
     unknown["model"] = json!("0123456789abcdef");
     let plain = recording("b9", 3, "cycle", true, None);
     let bridge = FakeBridge::start(&t, "fp1", vec![with_a, unknown, plain], true);
-    assert!(
-        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
-            .await
-            .json()
-            .as_array()
-            .unwrap()
-            .len()
-            == 3)
-        .await
-    );
+    assert!(runs_reach(&t, 3).await);
     let runs = get(&t, "/api/runs").await.json();
     let model_of = |c: u64| {
         runs.as_array()
@@ -1550,16 +1533,7 @@ async fn colliding_file_names_never_overwrite_a_run() {
         vec![recording("y-z", 1, "cycle", true, Some(7))],
         true,
     );
-    assert!(
-        wait_for(Duration::from_secs(10), async || get(&t, "/api/runs")
-            .await
-            .json()
-            .as_array()
-            .unwrap()
-            .len()
-            == 2)
-        .await
-    );
+    assert!(runs_reach(&t, 2).await);
     let runs = get(&t, "/api/runs").await.json();
     let mut samples: Vec<i64> = Vec::new();
     for r in runs.as_array().unwrap() {

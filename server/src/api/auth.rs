@@ -17,7 +17,7 @@ pub(super) const TICKET_LIFETIME: Duration = Duration::from_secs(30);
 /// Tickets outstanding at once; the oldest goes first.
 const MAX_TICKETS: usize = 1024;
 
-/// Single-use tickets, each for one path, valid [`TICKET_LIFETIME`]: what a browser puts in
+/// Single-use tickets, each for one path, valid 30 s: what a browser puts in
 /// a URL it cannot add a header to (a WebSocket, a download link) instead of the token.
 #[derive(Default)]
 pub struct Tickets(Mutex<HashMap<String, (String, Instant)>>);
