@@ -71,7 +71,10 @@ writeFileSync(
 );
 const env = { ...process.env, PHRI_TOKEN: TOKEN };
 const procs = [
-  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { env, stdio: process.env.E2E_DEBUG ? "inherit" : "ignore" }),
+  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], {
+    env,
+    stdio: process.env.E2E_DEBUG ? "inherit" : "ignore",
+  }),
   spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore", cwd: tmp }),
 ];
 const base = `http://127.0.0.1:${http}`;
@@ -191,8 +194,10 @@ try {
     const [header, ...rows] = text.trim().split("\n");
     if (!header.startsWith("seq,mode,t,")) throw new Error(`header ${header.slice(0, 60)}`);
     const runs = await rest("GET", "/runs");
-    if (rows.length !== runs[0].samples) throw new Error(`${rows.length} rows, the run has ${runs[0].samples} samples`);
-    if (download.suggestedFilename() !== `run-${runs[0].id}.csv`) throw new Error(download.suggestedFilename());
+    if (rows.length !== runs[0].samples)
+      throw new Error(`${rows.length} rows, the run has ${runs[0].samples} samples`);
+    if (download.suggestedFilename() !== `run-${runs[0].id}.csv`)
+      throw new Error(download.suggestedFilename());
   });
 
   await step("apply a gain change; a bad value is shown next to its field", async () => {
