@@ -16,6 +16,7 @@ import stat
 import subprocess
 import tempfile
 import time
+import urllib.error
 import urllib.request
 
 import zenoh
@@ -30,6 +31,20 @@ def rest(method, url, body=None):
                                  headers={"Authorization": f"Bearer {TOKEN}", "Content-Type": "application/json"})
     with urllib.request.urlopen(req, timeout=10) as r:
         return json.loads(r.read())
+
+
+def rest_idempotent(method, url, body=None):
+    """`rest` for a request that may be repeated (a read, a PUT of the same gains): over TLS the
+    bridge's link to the router is sometimes dropped and re-opened within milliseconds
+    (zenoh 1.10.2; see tests/python/test_hostile.py, Campaign.read), and a request caught in
+    that moment answers 504 or 404. It is asked again, a few times."""
+    for attempt in range(10):
+        try:
+            return rest(method, url, body)
+        except urllib.error.HTTPError as e:
+            if e.code not in (404, 504) or attempt == 9:
+                raise
+            time.sleep(0.3)
 
 
 def init_profile(tmp, port, robots):
@@ -152,7 +167,7 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             # Alive does not yet mean that every query route through the TLS router is in place.
             gains = wait("the gains over TLS", lambda: rest("GET", f"{base}/robots/{robot}/gains"), 20)
             gains["stiffness"]["k_max"] = 1800.0
-            assert rest("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1800.0
+            assert rest_idempotent("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1800.0
 
             viewer = zenoh.open(conf(profile, "viewer.json5"))
             sessions.append(viewer)
@@ -179,7 +194,7 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             for target in (robot, other):
                 answers = list(impostor.get(f"phri/{target}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
                 assert not answers, f"a bridge identity commands phri/{target}"
-            assert rest("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
+            assert rest_idempotent("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
 
             # A wrong password does not connect.
             with open(os.path.join(profile, "viewer.json5")) as f:
@@ -215,7 +230,7 @@ def test_with_a_separate_router_only_the_servers_identity_commands():
                 rest("GET", f"{base}/robots/{robot}")))
             gains = wait("the gains through the router", lambda: rest("GET", f"{base}/robots/{robot}/gains"), 20)
             gains["stiffness"]["k_max"] = 1700.0
-            assert rest("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1700.0
+            assert rest_idempotent("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1700.0
         finally:
             stop(procs)
             router.close()
