@@ -97,29 +97,48 @@ async fn call_from(
     body: impl Into<Body>,
     token: Option<&str>,
 ) -> Answer {
+    let headers: Vec<(&str, &str)> = ct.map(|ct| ("content-type", ct)).into_iter().collect();
+    send(t, from, method, uri, &headers, body.into(), token)
+        .await
+        .0
+}
+
+/// One request through the router, from `from`: the answer and its headers.
+async fn send(
+    t: &T,
+    from: [u8; 4],
+    method: &str,
+    uri: &str,
+    headers: &[(&str, &str)],
+    body: Body,
+    token: Option<&str>,
+) -> (Answer, axum::http::HeaderMap) {
     let mut req = Request::builder().method(method).uri(uri);
-    if let Some(ct) = ct {
-        req = req.header(header::CONTENT_TYPE, ct);
+    for (k, v) in headers {
+        req = req.header(*k, *v);
     }
     if let Some(tok) = token {
         req = req.header(header::AUTHORIZATION, format!("Bearer {tok}"));
     }
     let res = router(t, from)
-        .oneshot(req.body(body.into()).unwrap())
+        .oneshot(req.body(body).unwrap())
         .await
         .unwrap();
     let status = res.status();
-    let content_type = res
-        .headers()
+    let hdrs = res.headers().clone();
+    let content_type = hdrs
         .get(header::CONTENT_TYPE)
         .map(|v| v.to_str().unwrap().to_string())
         .unwrap_or_default();
     let body = res.into_body().collect().await.unwrap().to_bytes().to_vec();
-    Answer {
-        status,
-        content_type,
-        body,
-    }
+    (
+        Answer {
+            status,
+            content_type,
+            body,
+        },
+        hdrs,
+    )
 }
 
 async fn call(t: &T, method: &str, uri: &str, ct: Option<&str>, body: impl Into<Body>) -> Answer {
@@ -1175,32 +1194,16 @@ async fn call_with(
     body: &str,
     token: Option<&str>,
 ) -> (Answer, axum::http::HeaderMap) {
-    let mut req = Request::builder().method(method).uri(uri);
-    for (k, v) in headers {
-        req = req.header(*k, *v);
-    }
-    if let Some(tok) = token {
-        req = req.header(header::AUTHORIZATION, format!("Bearer {tok}"));
-    }
-    let res = router(t, from)
-        .oneshot(req.body(Body::from(body.to_string())).unwrap())
-        .await
-        .unwrap();
-    let status = res.status();
-    let hdrs = res.headers().clone();
-    let content_type = hdrs
-        .get(header::CONTENT_TYPE)
-        .map(|v| v.to_str().unwrap().to_string())
-        .unwrap_or_default();
-    let body = res.into_body().collect().await.unwrap().to_bytes().to_vec();
-    (
-        Answer {
-            status,
-            content_type,
-            body,
-        },
-        hdrs,
+    send(
+        t,
+        from,
+        method,
+        uri,
+        headers,
+        Body::from(body.to_string()),
+        token,
     )
+    .await
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -512,19 +512,23 @@ def fri_cases(c):
              f"{latest['h']['rejected_datagrams'] - r0} rejected, robot {c.mode(c.fri_robot)}",
              latest["h"]["rejected_datagrams"] - r0 >= 2 and c.mode(c.fri_robot) == "idle")
 
-    # Fault: a foreign sender streams at the control rate while the KRC is live.
-    stop = threading.Event()
+    def foreign_stream():
+        """Random 900-byte datagrams from the foreign address at about 1 kHz until stopped."""
+        stop = threading.Event()
 
-    def stream():
-        while not stop.is_set():
-            foreign.sendto(os.urandom(900), ("127.0.0.1", c.fri_port))
-            time.sleep(0.001)
-    t = threading.Thread(target=stream)
+        def send():
+            while not stop.is_set():
+                foreign.sendto(os.urandom(900), ("127.0.0.1", c.fri_port))
+                time.sleep(0.001)
+        t = threading.Thread(target=send)
+        t.start()
+        return lambda: (stop.set(), t.join())
+
+    # Fault: a foreign sender streams at the control rate while the KRC is live.
     r0 = latest["h"]["rejected_datagrams"]
-    t.start()
+    end_stream = foreign_stream()
     time.sleep(2.0)
-    stop.set()
-    t.join()
+    end_stream()
     time.sleep(1.2)
     grew = latest["h"]["rejected_datagrams"] - r0 > 100
     mode = c.mode(c.fri_robot)
@@ -534,21 +538,13 @@ def fri_cases(c):
 
     # Fault: the KRC falls silent while a foreign sender keeps sending.
     c.procs["krc"].send_signal(signal.SIGSTOP)
-    stop = threading.Event()
-
-    def spam():
-        while not stop.is_set():
-            foreign.sendto(os.urandom(900), ("127.0.0.1", c.fri_port))
-            time.sleep(0.001)
-    t = threading.Thread(target=spam)
-    t.start()
+    end_stream = foreign_stream()
     try:
         wait("the FRI robot in fault", lambda: c.mode(c.fri_robot) == "fault", 30)
         faulted = "fault"
     except AssertionError:
         faulted = c.mode(c.fri_robot)
-    stop.set()
-    t.join()
+    end_stream()
     c.record("fault", "the KRC falls silent while a foreign sender keeps sending",
              "a fault (the foreign datagrams do not feed the watchdog)", f"robot {faulted}", faulted == "fault")
     c.procs["krc"].send_signal(signal.SIGCONT)
