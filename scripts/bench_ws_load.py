@@ -94,7 +94,7 @@ def main():
                 f'[storage]\ndata_dir = "{tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:{zport}"]\n')
     with open(os.path.join(tmp, "bridge.toml"), "w") as f:
         f.write(f'robot = "{robot}"\nbackend = "sim"\n'
-                f'[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:{zport}"]\nlisten = []\n')
+                f'[zenoh]\nmode = "client"\nconnect = ["tcp/127.0.0.1:{zport}"]\nlisten = []\n')
     env = dict(os.environ, PHRI_TOKEN="bench-token-0123456789")
     procs = [subprocess.Popen([args.phri, "server", "--config", f"{tmp}/server.toml"], env=env,
                               stderr=subprocess.DEVNULL),

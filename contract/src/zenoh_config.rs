@@ -2,7 +2,7 @@
 //! `zenoh::Config` it describes (docs/configuration.md).
 //!
 //! The two processes differ only in their defaults: the server is the router other machines
-//! and the bridge connect to ([`ZenohSection::server_default`]), the bridge a peer of it
+//! and the bridge connect to ([`ZenohSection::server_default`]), the bridge a client of it
 //! ([`ZenohSection::bridge_default`]). A file's table overrides the defaults key by key.
 
 use std::fmt;
@@ -139,10 +139,16 @@ impl ZenohSection {
         }
     }
 
-    /// The bridge's: a peer connecting to the server's router on `tcp/127.0.0.1:7447`.
+    /// The bridge's: a client of the server's router on `tcp/127.0.0.1:7447`.
+    ///
+    /// A client, not a peer: a router forwards a client's publications and queryables to
+    /// every session connected to it, peers included, while between two peers it brokers only
+    /// when gossip tells it they cannot reach each other (docs/topics.md). As a client the
+    /// bridge is seen by a stock session in any mode, talks through its router only, and
+    /// never opens a link to another session that announces itself.
     pub fn bridge_default() -> Self {
         Self {
-            mode: ZenohMode::Peer,
+            mode: ZenohMode::Client,
             listen: Vec::new(),
             connect: vec!["tcp/127.0.0.1:7447".into()],
             multicast_scouting: false,
@@ -188,13 +194,25 @@ impl ZenohSection {
     /// The Zenoh configuration these settings describe, refused when it is reachable off
     /// loopback without TLS, user/password authentication and access control (see
     /// [`exposure`]) unless [`Self::insecure`] is set.
+    ///
+    /// A client waits for its router for as long as it takes: Zenoh's own default for a
+    /// client (`connect.timeout_ms` 0) gives up at once when the router is not there yet, which
+    /// a robot PC that boots first, or a container started with its router, would hit. The
+    /// value is replaced by -1 (retry forever), whatever the file says.
     #[cfg(feature = "zenoh")]
     pub fn config(&self) -> Result<zenoh::Config, ZenohConfigError> {
-        let c = self.unchecked_config()?;
+        let mut c = self.unchecked_config()?;
         if !self.insecure
             && let Some((endpoint, missing)) = exposure(&c)
         {
             return Err(ZenohConfigError::Exposed { endpoint, missing });
+        }
+        if c.get_json("mode").ok().as_deref() == Some("\"client\"") {
+            c.insert_json5("connect/timeout_ms", "-1")
+                .map_err(|e| ZenohConfigError::Value {
+                    key: "mode",
+                    message: format!("connect.timeout_ms: {e}"),
+                })?;
         }
         Ok(c)
     }

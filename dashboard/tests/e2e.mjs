@@ -67,7 +67,14 @@ writeFileSync(
 );
 writeFileSync(
   join(tmp, "bridge.toml"),
-  `robot = "${robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:${zport}"]\nlisten = []\n`,
+  `robot = "${robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = "client"\nconnect = ["tcp/127.0.0.1:${zport}"]\nlisten = []\n`,
+);
+// A second robot on the same router, for the robot selector.
+const other = `${robot}-b`;
+mkdirSync(join(tmp, other));
+writeFileSync(
+  join(tmp, other, "bridge.toml"),
+  `robot = "${other}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nconnect = ["tcp/127.0.0.1:${zport}"]\n`,
 );
 const env = { ...process.env, PHRI_TOKEN: TOKEN };
 const procs = [
@@ -76,6 +83,7 @@ const procs = [
     stdio: process.env.E2E_DEBUG ? "inherit" : "ignore",
   }),
   spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore", cwd: tmp }),
+  spawn(PHRI, ["bridge", "--config", "bridge.toml"], { stdio: "ignore", cwd: join(tmp, other) }),
 ];
 const base = `http://127.0.0.1:${http}`;
 const rest = async (method, path, body) => {
@@ -133,7 +141,12 @@ try {
   await step(
     "the Live view receives data and its values change",
     async () => {
-      await until("live", () => page.evaluate(() => window.phri.status === "live"));
+      // Two robots: the first of the list is selected; the test drives `robot` first.
+      await until("both robots listed", async () => (await page.locator("#robot option").count()) === 2);
+      await page.selectOption("#robot", robot);
+      await until("live", () =>
+        page.evaluate((id) => window.phri.robot === id && window.phri.status === "live", robot),
+      );
       const a = await page.evaluate(() => window.phri.latest.seq);
       await sleep(500);
       const b = await page.evaluate(() => window.phri.latest.seq);
@@ -181,6 +194,23 @@ try {
     await page.click("[data-run]");
     await until("run plot", async () => (await page.locator("#run-plot canvas").count()) > 0);
     await page.screenshot({ path: join(ART, "runs.png") });
+  });
+
+  await step("the robot selector switches to the other robot and back", async () => {
+    await until("both robots listed", async () => (await page.locator("#robot option").count()) === 2);
+    await page.selectOption("#robot", other);
+    // Its stream, not the first robot's: it has run no cycle, the first one has.
+    await until("the other robot's stream", () =>
+      page.evaluate((id) => window.phri.robot === id && window.phri.status === "live", other),
+    );
+    await until("the other robot's samples", () => page.evaluate(() => window.phri.latest?.cycle === 0));
+    if (!urls.some((u) => u.includes(`/robots/${other}/stream?`)))
+      throw new Error(`no stream of ${other} was opened`);
+    await page.screenshot({ path: join(ART, "other-robot.png") });
+    await page.selectOption("#robot", robot);
+    await until("the first robot's samples again", () =>
+      page.evaluate((id) => window.phri.robot === id && window.phri.latest?.cycle >= 1, robot),
+    );
   });
 
   await step("the run's CSV downloads from the dashboard, through a ticket", async () => {

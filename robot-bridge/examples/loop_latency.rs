@@ -128,9 +128,12 @@ fn main() -> anyhow::Result<()> {
         listen: vec![format!("tcp/127.0.0.1:{}", args.port)],
         ..ZenohSection::bridge_default()
     };
+    let session = bridge::zenoh_io::open_session(&zenoh, || true, || {})
+        .map_err(|e| anyhow::anyhow!(e))?
+        .expect("a peer opens without waiting");
     let (side, control) = bridge::zenoh_io::start(
         &robot,
-        &zenoh,
+        session,
         handle,
         ValidParams::default(),
         None,

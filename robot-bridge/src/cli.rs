@@ -183,19 +183,6 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     for w in &handle.warnings {
         eprintln!("phri-bridge: warning: {w}");
     }
-    let (zenoh, control) = crate::zenoh_io::start(
-        &config.robot,
-        &config.zenoh,
-        handle,
-        config.controller,
-        virtual_force,
-        store,
-    )
-    .map_err(|e| anyhow::anyhow!(e))?;
-    eprintln!(
-        "phri-bridge: robot `{}` on {:?}, keys under phri/{}/",
-        config.robot, config.backend, config.robot
-    );
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -207,6 +194,33 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
         }
     }
+    let described = config.zenoh.describe();
+    let keep_waiting = || !stop.load(Ordering::Acquire) && handle.control.is_running();
+    let session = crate::zenoh_io::open_session(&config.zenoh, keep_waiting, || {
+        eprintln!(
+            "phri-bridge: waiting for the Zenoh router ({described}); the loop holds the arm meanwhile"
+        );
+    })
+    .map_err(|e| anyhow::anyhow!(e))?;
+    let Some(session) = session else {
+        if stop.load(Ordering::Acquire) {
+            eprintln!("phri-bridge: stopping before the router answered (controlled stop)");
+        }
+        return handle.control.stop().context("the control loop");
+    };
+    let (zenoh, control) = crate::zenoh_io::start(
+        &config.robot,
+        session,
+        handle,
+        config.controller,
+        virtual_force,
+        store,
+    )
+    .map_err(|e| anyhow::anyhow!(e))?;
+    eprintln!(
+        "phri-bridge: robot `{}` on {:?}, keys under phri/{}/",
+        config.robot, config.backend, config.robot
+    );
     // The loop ends only when asked to; if it ends on its own (a socket error, a panic), the
     // process says so on `events`, drops its liveliness token and exits non-zero, so that a
     // supervisor (systemd, compose) restarts it.

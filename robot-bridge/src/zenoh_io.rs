@@ -203,18 +203,65 @@ impl Commands {
     }
 }
 
-/// Starts the Zenoh side for the loop behind `handle`; returns it and the loop's control.
+/// Opens the bridge's session.
+///
+/// A client (the bridge's default mode) waits for its router for as long as it takes
+/// ([`ZenohSection::config`]): the robot PC may well boot before the router's machine, and
+/// the loop already holds the arm meanwhile. `waiting` is called once, after a second
+/// without a router. Returns `None` as soon as `keep_waiting` says no (a signal, or the loop
+/// ended on its own).
+pub fn open_session(
+    zenoh: &ZenohSection,
+    keep_waiting: impl Fn() -> bool,
+    waiting: impl FnOnce(),
+) -> Result<Option<zenoh::Session>, ZenohSideError> {
+    let config = zenoh.config()?;
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::Builder::new()
+        .name("phri-zenoh-open".into())
+        .spawn(move || {
+            let _ = tx.send(zenoh::open(config).wait());
+        })
+        .map_err(|source| ZenohSideError::Thread {
+            name: "phri-zenoh-open",
+            source,
+        })?;
+    let started = Instant::now();
+    let mut waiting = Some(waiting);
+    loop {
+        match rx.recv_timeout(Duration::from_millis(20)) {
+            Ok(r) => {
+                return r
+                    .map(Some)
+                    .map_err(|e| ZenohSideError::Session(e.to_string()));
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Disconnected) => {
+                return Err(ZenohSideError::Session("the opening thread ended".into()));
+            }
+            Err(std::sync::mpsc::RecvTimeoutError::Timeout) => {}
+        }
+        if !keep_waiting() {
+            // The opening thread goes on in the background until the process exits.
+            return Ok(None);
+        }
+        if started.elapsed() > Duration::from_secs(1)
+            && let Some(w) = waiting.take()
+        {
+            w();
+        }
+    }
+}
+
+/// Starts the Zenoh side for the loop behind `handle` on `session` ([`open_session`]);
+/// returns it and the loop's control.
 pub fn start(
     robot: &RobotId,
-    zenoh: &ZenohSection,
+    session: zenoh::Session,
     handle: BridgeHandle,
     params: ValidParams,
     virtual_force: Option<Arc<VirtualForce>>,
     store: RecordingStore,
 ) -> Result<(ZenohSide, LoopControl), ZenohSideError> {
-    let session = zenoh::open(zenoh.config()?)
-        .wait()
-        .map_err(|e| ZenohSideError::Session(e.to_string()))?;
     let stop = Arc::new(AtomicBool::new(false));
     let store = Arc::new(Mutex::new(store));
     let gains = Arc::new(Mutex::new(params));

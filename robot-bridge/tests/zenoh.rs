@@ -46,8 +46,15 @@ fn start_bridge() -> Bridge {
 fn start_bridge_with(robot: &str, port: u16, endpoints: &str) -> Bridge {
     let dir = tempfile::tempdir().unwrap();
     let robot = robot.to_string();
+    // Listening for the test's sessions, a peer; connecting to a router, the default mode
+    // (a client).
+    let mode = if endpoints.contains("connect = []") {
+        "mode = \"peer\"\n"
+    } else {
+        ""
+    };
     let config = format!(
-        "robot = \"{robot}\"\nbackend = \"sim\"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nmode = \"peer\"\n{endpoints}\n"
+        "robot = \"{robot}\"\nbackend = \"sim\"\n[sim]\nfriction = 0.0\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\n{mode}{endpoints}\n"
     );
     let path = dir.path().join("bridge.toml");
     std::fs::write(&path, config).unwrap();
@@ -556,4 +563,101 @@ fn the_router_gone_for_5_s_costs_no_period_and_publishing_resumes() {
         missed - missed_before
     );
     second.close().wait().unwrap();
+}
+
+/// The bridge's stderr lines, read on a thread, until one contains `what` (within 30 s).
+fn stderr_until(bridge: &mut Bridge, what: &str) -> Vec<String> {
+    use std::io::BufRead;
+    let stderr = bridge.child.stderr.take().expect("stderr piped");
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stderr)
+            .lines()
+            .map_while(Result::ok)
+        {
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    let end = Instant::now() + Duration::from_secs(30);
+    let mut lines = Vec::new();
+    while Instant::now() < end {
+        if let Ok(line) = rx.recv_timeout(Duration::from_millis(100)) {
+            let found = line.contains(what);
+            lines.push(line);
+            if found {
+                return lines;
+            }
+        }
+    }
+    panic!("the bridge never said {what:?}: {lines:?}");
+}
+
+#[test]
+fn a_bridge_started_before_its_router_waits_for_it_then_publishes() {
+    // The robot PC often boots before the router's machine: the bridge, a client by
+    // default, must not exit (Zenoh's client gives up at once), it waits and says so.
+    let port = free_port();
+    let robot = format!("w{}", std::process::id());
+    let mut bridge = start_bridge_with(
+        &robot,
+        port,
+        &format!("connect = [\"tcp/127.0.0.1:{port}\"]\nlisten = []"),
+    );
+    stderr_until(&mut bridge, "waiting for the Zenoh router");
+    assert!(
+        bridge.child.try_wait().unwrap().is_none(),
+        "the bridge is still running"
+    );
+    let r = router(port);
+    let (state, health, _subs) = watch(&r, &robot);
+    assert!(
+        wait_until(Duration::from_secs(30), || health.lock().unwrap().is_some()
+            && state.lock().unwrap().is_some()),
+        "the bridge publishes once its router is there"
+    );
+    // And it is a client: its router forwards it to a peer that only connects to the
+    // router (Zenoh's default mode, gossip off), which a peer bridge would not reach.
+    let mut c = zenoh::Config::default();
+    c.insert_json5("connect/endpoints", &format!("[\"tcp/127.0.0.1:{port}\"]"))
+        .unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    c.insert_json5("scouting/gossip/enabled", "false").unwrap();
+    let peer = zenoh::open(c).wait().unwrap();
+    let (peer_state, _, _peer_subs) = watch(&peer, &robot);
+    assert!(
+        wait_until(Duration::from_secs(30), || peer_state
+            .lock()
+            .unwrap()
+            .is_some()),
+        "a peer of the router receives the bridge's state"
+    );
+    let gains = wait_for_value(|| query(&peer, &format!("phri/{robot}/cmd/gains"), "").ok());
+    assert!(gains["stiffness"].is_object(), "{gains}");
+    let _ = peer.close().wait();
+    let _ = r.close().wait();
+}
+
+#[test]
+fn a_bridge_waiting_for_its_router_stops_on_sigterm() {
+    let port = free_port();
+    let mut bridge = start_bridge_with(
+        &format!("s{}", std::process::id()),
+        port,
+        &format!("connect = [\"tcp/127.0.0.1:{port}\"]\nlisten = []"),
+    );
+    stderr_until(&mut bridge, "waiting for the Zenoh router");
+    // SAFETY: signalling our own child.
+    unsafe { libc::kill(bridge.child.id() as i32, libc::SIGTERM) };
+    let end = Instant::now() + Duration::from_secs(20);
+    let status = loop {
+        if let Some(s) = bridge.child.try_wait().unwrap() {
+            break s;
+        }
+        assert!(Instant::now() < end, "the bridge did not stop on SIGTERM");
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(status.success(), "a controlled stop exits 0: {status}");
 }

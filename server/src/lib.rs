@@ -138,9 +138,17 @@ impl Server {
         let db = db::Db::open(&data_dir.join("phri.sqlite3")).map_err(|e| {
             anyhow::anyhow!("database {}: {e}", data_dir.join("phri.sqlite3").display())
         })?;
-        let session = zenoh::open(zenoh_config)
-            .await
-            .map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
+        // A client waits for its router (the server behind zenohd may start first).
+        let opening = zenoh::open(zenoh_config).into_future();
+        tokio::pin!(opening);
+        let session = tokio::select! {
+            s = &mut opening => s,
+            () = tokio::time::sleep(std::time::Duration::from_secs(1)) => {
+                tracing::warn!("waiting for the Zenoh router ({})", config.zenoh.describe());
+                opening.await
+            }
+        }
+        .map_err(|e| anyhow::anyhow!("zenoh session: {e}"))?;
         let (ingest_tx, ingest_rx) = tokio::sync::mpsc::channel(ingest::QUEUE);
         let robots = robots::Robots::start(
             session,

@@ -126,7 +126,7 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         fri.push_str(&format!("krc_address = {}\n", quote(krc)));
     }
     let bridge_text = format!(
-        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"lwr\"\nbackend = {}\n[fri]\n{fri}[recordings]\ndir = {}\n[zenoh]\nmode = \"peer\"\nconnect = [{}]\nlisten = []\n",
+        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"lwr\"\nbackend = {}\n[fri]\n{fri}[recordings]\ndir = {}\n[zenoh]\nmode = \"client\"\nconnect = [{}]\nlisten = []\n",
         quote(&backend),
         quote(&data_dir.join("recordings").to_string_lossy()),
         quote(&zenoh),

@@ -262,7 +262,7 @@ fn profile(
                     "The bridge of robot `{robot}`: publishes and answers under phri/{robot}/** \
                      only, and takes commands only from the server."
                 ),
-                &client("peer", id),
+                &client("client", id),
             ),
         ));
     }

@@ -1,6 +1,9 @@
 """What the Python tests share: free ports, waiting for a condition, plain REST calls."""
 import json
+import os
+import shutil
 import socket
+import subprocess
 import time
 import urllib.request
 
@@ -42,3 +45,25 @@ def post(url, token, body):
         "Authorization": f"Bearer {token}", "Content-Type": "application/json"})
     with urllib.request.urlopen(req, timeout=10) as r:
         return json.loads(r.read() or b"null")
+
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def zenohd_binary():
+    """The standalone router: $PHRI_ZENOHD, `zenohd` on the PATH, or the one scripts/test
+    installs into target/zenohd (crates.io's zenohd, the version the project builds with)."""
+    for candidate in (os.environ.get("PHRI_ZENOHD"), shutil.which("zenohd"),
+                      os.path.join(ROOT, "target", "zenohd", "bin", "zenohd")):
+        if candidate and os.access(candidate, os.X_OK):
+            return candidate
+    raise AssertionError("zenohd not found: scripts/test installs it (cargo install zenohd@1.10.2 "
+                         "--root target/zenohd ...), or set PHRI_ZENOHD")
+
+
+def start_zenohd(config, log_path):
+    """`zenohd -c config`, as docker-compose runs it, logging to log_path."""
+    log = open(log_path, "w")
+    p = subprocess.Popen([zenohd_binary(), "-c", config], stdout=log, stderr=subprocess.STDOUT)
+    p.log_path = log_path
+    return p

@@ -78,12 +78,20 @@ COMMANDS = {
     # docs/real-robot.md
     "cargo run --release -- up --backend fri --fri-bind 127.0.0.1:49938 --krc-address 127.0.0.1": "test_up_with_fri_and_krc_sim",
     "cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose": "test_up_with_fri_and_krc_sim",
-    # docs/topics.md: the Python snippet, by its first line
+    # docs/topics.md: the Python snippets, by their first line
     "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
+    "python: conf = zenoh.Config.from_json5('{mode: \"client\", connect: {endpoints: [\"tcp/127.0.0.1:7447\"]}}')": "test_interop",
+    "python: conf = zenoh.Config.from_json5('{mode: \"peer\", connect: {endpoints: [\"tcp/127.0.0.1:7447\"]}, '": "test_interop",
+    "python: conf = zenoh.Config.from_file(\"zenoh/viewer.json5\")": "test_interop",
+    "cargo run --release --example zenoh_peer -- tcp/127.0.0.1:7447 lwr 3": "test_interop",
+    "cargo run --release --example zenoh_peer -- --config zenoh/server.json5 --peer lwr 3": "test_interop",
 }
 
 # What the table's non-test entries mean; each is checked where it can be.
 ELSEWHERE = {
+    "test_interop": "tests/python/test_interop.py takes each configuration snippet from docs/topics.md and "
+                    "runs it against phri up and zenohd, and runs examples/zenoh_peer.rs (built by the "
+                    "release build) with both kinds of arguments",
     "scripts/test": "scripts/test runs it verbatim before the Python tests",
     ".ci/run": ".ci/run runs it on a clean clone",
     "no Docker engine here": "this machine has no Docker engine and no registry; the compose file "

@@ -6,8 +6,8 @@ TLS, one identity per process with a random password, and access control.
 - The server as the router serves a bridge over TLS and commands it; a viewer subscribes and
   reads recordings but its commands are refused; a bridge's identity may publish only under
   its own robot and command nothing; a wrong password does not connect.
-- With a separate router (what zenohd runs in docker-compose; here an eclipse-zenoh router
-  session from the same router.json5), the server's identity commands the bridge through it.
+- With a separate router (zenohd from the same router.json5, as docker-compose runs it), the
+  server's identity commands the bridge through it.
 """
 import json
 import os
@@ -21,7 +21,7 @@ import urllib.request
 
 import zenoh
 
-from helpers import free_port, wait
+from helpers import free_port, start_zenohd, wait
 
 TOKEN = "secure-test-token-0123456789"
 
@@ -218,8 +218,7 @@ def test_with_a_separate_router_only_the_servers_identity_commands():
         zport, http = free_port(), free_port()
         robot = "rtr%d" % os.getpid()
         profile = init_profile(tmp, zport, [robot])
-        # zenohd's part: a router session from the generated router.json5.
-        router = zenoh.open(conf(profile, "router.json5"))
+        router = start_zenohd(os.path.join(profile, "router.json5"), os.path.join(tmp, "zenohd.log"))
         procs = []
         try:
             procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")], tmp))
@@ -233,4 +232,5 @@ def test_with_a_separate_router_only_the_servers_identity_commands():
             assert rest_idempotent("PUT", f"{base}/robots/{robot}/gains", gains)["stiffness"]["k_max"] == 1700.0
         finally:
             stop(procs)
-            router.close()
+            router.terminate()
+            router.wait(timeout=20)

@@ -70,7 +70,7 @@ class System:
             f.write(
                 f'robot = "{self.robot}"\nbackend = "sim"\n[sim]\nfriction = 0.0\n'
                 f'[realtime]\npriority = 0\nlock_memory = false\n'
-                f'[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:{self.zenoh}"]\nlisten = []\n'
+                f'[zenoh]\nmode = "client"\nconnect = ["tcp/127.0.0.1:{self.zenoh}"]\nlisten = []\n'
             )
         self.server = None
         self.bridge = None

@@ -1,0 +1,117 @@
+//! A stock Rust zenoh session in peer mode, Zenoh's default, subscribing to a robot's state
+//! and reading its gains: what docs/topics.md shows a user, and what
+//! tests/python/test_interop.py runs against the server's router and against zenohd.
+//!
+//! ```text
+//! cargo run --release --example zenoh_peer -- tcp/127.0.0.1:7447 lwr 3
+//! cargo run --release --example zenoh_peer -- --config zenoh/viewer.json5 --peer lwr 3
+//! ```
+//!
+//! It prints one JSON line: how many `state` samples arrived in that many seconds, the first
+//! and last `seq`, how many periods are missing between them, and the gains answer (or the
+//! error).
+
+use std::time::{Duration, Instant};
+
+use zenoh::Wait;
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (config, rest) = match args.first().map(String::as_str) {
+        // A profile file (the secured one of `phri zenoh init`), with `--peer` to run it as a
+        // peer whatever mode it names.
+        Some("--config") => {
+            let file = args.get(1).ok_or(anyhow::anyhow!("--config FILE"))?;
+            let mut c =
+                zenoh::Config::from_file(file).map_err(|e| anyhow::anyhow!("{file}: {e}"))?;
+            let mut rest = &args[2..];
+            if rest.first().map(String::as_str) == Some("--peer") {
+                c.insert_json5("mode", "\"peer\"")
+                    .map_err(|e| anyhow::anyhow!(e))?;
+                rest = &rest[1..];
+            }
+            (c, rest)
+        }
+        // Zenoh's default configuration (a peer) plus the router's endpoint, nothing else.
+        Some(endpoint) => {
+            let mut c = zenoh::Config::default();
+            c.insert_json5(
+                "connect/endpoints",
+                &serde_json::json!([endpoint]).to_string(),
+            )
+            .map_err(|e| anyhow::anyhow!(e))?;
+            (c, &args[1..])
+        }
+        None => anyhow::bail!("usage: zenoh_peer ENDPOINT|--config FILE [--peer] ROBOT SECONDS"),
+    };
+    let robot = rest.first().map_or("lwr", String::as_str);
+    let seconds: f64 = rest.get(1).map_or(Ok(3.0), |s| s.parse())?;
+    // Only for the printout: which mode the session runs in (unset is Zenoh's default, a
+    // peer).
+    let mode = match config
+        .get_json("mode")
+        .unwrap_or_default()
+        .trim_matches('"')
+    {
+        "" | "null" => "peer".to_string(),
+        m => m.to_string(),
+    };
+
+    let session = zenoh::open(config).wait().map_err(|e| anyhow::anyhow!(e))?;
+    let subscriber = session
+        .declare_subscriber(format!("phri/{robot}/state"))
+        .wait()
+        .map_err(|e| anyhow::anyhow!(e))?;
+    let mut seqs = Vec::new();
+    // The first sample may take the time discovery takes; the window starts with it.
+    let first_by = Instant::now() + Duration::from_secs(20);
+    let mut end = None;
+    loop {
+        let now = Instant::now();
+        let limit = end.unwrap_or(first_by);
+        if now >= limit {
+            break;
+        }
+        match subscriber.recv_timeout(limit - now) {
+            Ok(Some(sample)) => {
+                let v: serde_json::Value = serde_json::from_slice(&sample.payload().to_bytes())?;
+                seqs.push(v["seq"].as_u64().unwrap_or(0));
+                end.get_or_insert(Instant::now() + Duration::from_secs_f64(seconds));
+            }
+            Ok(None) => {}
+            Err(_) => break,
+        }
+    }
+    let gains = match session
+        .get(format!("phri/{robot}/cmd/gains"))
+        .timeout(Duration::from_secs(10))
+        .wait()
+        .map_err(|e| anyhow::anyhow!(e))?
+        .recv()
+    {
+        Ok(reply) => match reply.result() {
+            Ok(s) => serde_json::from_slice(&s.payload().to_bytes())?,
+            Err(e) => serde_json::json!({ "error": e.payload().try_to_string()?.to_string() }),
+        },
+        Err(_) => serde_json::json!({ "error": "no reply" }),
+    };
+    let (first, last) = (seqs.first().copied(), seqs.last().copied());
+    let span = match (first, last) {
+        (Some(f), Some(l)) if l >= f => l - f + 1,
+        _ => 0,
+    };
+    println!(
+        "{}",
+        serde_json::json!({
+            "mode": mode,
+            "received": seqs.len(),
+            "first_seq": first,
+            "last_seq": last,
+            "missing": span.saturating_sub(seqs.len() as u64),
+            "in_order": seqs.windows(2).all(|w| w[1] > w[0]),
+            "gains": gains,
+        })
+    );
+    let _ = session.close().wait();
+    Ok(())
+}

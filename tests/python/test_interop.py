@@ -1,0 +1,202 @@
+"""Every stock Zenoh session sees the robot, in every mode a user may start it in (issue 15).
+
+Two deployments, each with a simulated bridge in its default configuration:
+
+- `phri up`: the server is the router, on loopback, plain TCP;
+- docker-compose's: a standalone `zenohd -c router.json5` from `phri zenoh init`, the server
+  and the bridge its clients, over TLS with passwords and access control.
+
+Against each, the official Python client as a client, as a peer in Zenoh's default
+configuration (plus the connect endpoint), as a peer with gossip off, and the Rust zenoh crate
+as a peer (examples/zenoh_peer.rs) subscribe to `state` for 3 s and must see every period in
+that window, in order, and read `cmd/gains`. docs/topics.md shows each snippet.
+"""
+import json
+import os
+import re
+import subprocess
+import tempfile
+import time
+
+import pytest
+import zenoh
+
+from helpers import ROOT, free_port, get, start_zenohd, wait
+from test_secure_profile import TOKEN, bridge_toml, init_profile, rest, server_toml, start, stop
+
+SECONDS = 3.0
+EXAMPLE = os.path.join(ROOT, "target", "release", "examples", "zenoh_peer")
+
+
+def python_client(conf, robot, gains_conf=None):
+    """What a Python session opened from `conf` receives of `state` in SECONDS (from its first
+    sample) and its answer to a `cmd/gains` GET (through `gains_conf` when the reading identity
+    is another one), in the shape examples/zenoh_peer.rs prints."""
+    session = zenoh.open(conf)
+    try:
+        seqs = []
+        sub = session.declare_subscriber(
+            f"phri/{robot}/state", lambda s: seqs.append(json.loads(s.payload.to_bytes())["seq"]))
+        wait("the first state sample", lambda: seqs, 20)
+        end = time.time() + SECONDS
+        while time.time() < end:
+            time.sleep(0.05)
+        sub.undeclare()
+        window = list(seqs)
+        reader = zenoh.open(gains_conf) if gains_conf is not None else session
+        try:
+            gains = read_gains(reader, robot)
+        finally:
+            if reader is not session:
+                reader.close()
+    finally:
+        session.close()
+    return summary(window, gains)
+
+
+def read_gains(session, robot):
+    for reply in session.get(f"phri/{robot}/cmd/gains", timeout=10.0):
+        if reply.ok is not None:
+            return json.loads(reply.ok.payload.to_bytes())
+        return {"error": reply.err.payload.to_string()}
+    return {"error": "no reply"}
+
+
+def summary(seqs, gains):
+    span = seqs[-1] - seqs[0] + 1 if seqs else 0
+    return {"received": len(seqs), "first_seq": seqs[0] if seqs else None, "missing": span - len(seqs),
+            "in_order": all(b > a for a, b in zip(seqs, seqs[1:])), "gains": gains}
+
+
+def rust_peer(args, robot):
+    """examples/zenoh_peer.rs, the Rust zenoh crate in peer mode."""
+    r = subprocess.run([EXAMPLE, *args, robot, str(SECONDS)], capture_output=True, text=True, timeout=90)
+    assert r.returncode == 0, r.stderr
+    return json.loads(r.stdout)
+
+
+def check(name, got):
+    # Every period of the window, in order: the bridge publishes one sample per period and a
+    # subscriber that keeps up loses none. At least a second's worth arrived.
+    assert got["received"] >= 1000, f"{name}: {got}"
+    assert got["missing"] == 0 and got["in_order"], f"{name}: {got['missing']} periods missing: {got}"
+    assert "stiffness" in got["gains"], f"{name}: cmd/gains answered {got['gains']}"
+
+
+def doc_conf(first, replace):
+    """The `conf` of the docs/topics.md Python block that starts with `first`, run with the
+    test's endpoint or profile path in place of the page's."""
+    text = open(os.path.join(ROOT, "docs", "topics.md")).read()
+    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if b.startswith(first)]
+    assert len(blocks) == 1, f"docs/topics.md shows one block starting {first!r}: {blocks}"
+    code = blocks[0]
+    for old, new in replace.items():
+        assert old in code, (old, code)
+        code = code.replace(old, new)
+    scope = {"zenoh": zenoh}
+    exec(code, scope)
+    return scope["conf"]
+
+
+def peer_default(endpoint):
+    """Zenoh's default configuration (a peer, multicast and gossip scouting on) plus the
+    router's endpoint: what a newcomer writes, as the first block of docs/topics.md opens it."""
+    text = open(os.path.join(ROOT, "docs", "topics.md")).read()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if b.startswith("import json, zenoh"))
+    opening = block[:block.index("with zenoh.open(conf)")]
+    assert "zenoh.Config()" in opening and "insert_json5(\"mode\"" not in opening, opening
+    scope = {}
+    exec(opening.replace("tcp/127.0.0.1:7447", endpoint), scope)
+    return scope["conf"]
+
+
+@pytest.fixture(scope="module")
+def up_stack():
+    """`phri up`: the server's router on loopback and a simulated bridge."""
+    from test_up_and_examples import up, up_log
+    with tempfile.TemporaryDirectory() as tmp:
+        http, zport = free_port(), free_port()
+        p = up(os.path.join(tmp, "data"), http, zport, cwd=tmp)
+        try:
+            try:
+                wait("the robot", lambda: [r for r in get(f"http://127.0.0.1:{http}/api/robots") if r["alive"]])
+            except AssertionError:
+                raise AssertionError(f"no live robot; phri up said:\n{up_log(p)}")
+            yield f"tcp/127.0.0.1:{zport}"
+        finally:
+            p.send_signal(2)
+            p.wait(timeout=30)
+
+
+@pytest.fixture(scope="module")
+def zenohd_stack():
+    """docker-compose's layout: zenohd with the secured profile, the server and a bridge."""
+    with tempfile.TemporaryDirectory() as tmp:
+        zport, http = free_port(), free_port()
+        profile = init_profile(tmp, zport, ["lwr"])
+        router = start_zenohd(os.path.join(profile, "router.json5"), os.path.join(tmp, "zenohd.log"))
+        procs = []
+        try:
+            procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")], tmp))
+            base = f"http://127.0.0.1:{http}/api"
+            wait("the server", lambda: rest("GET", f"{base}/health"))
+            procs.append(start(["bridge", "--config", bridge_toml(tmp, "lwr", f"{profile}/bridge-lwr.json5")], tmp))
+            try:
+                wait("the robot through zenohd", lambda: (lambda r: r["alive"] and r.get("state"))(
+                    rest("GET", f"{base}/robots/lwr")))
+            except AssertionError:
+                raise AssertionError("no live robot through zenohd; zenohd said:\n" + open(router.log_path).read())
+            yield profile
+        finally:
+            stop(procs)
+            router.terminate()
+            router.wait(timeout=20)
+
+
+def test_up_python_client(up_stack):
+    conf = doc_conf('conf = zenoh.Config.from_json5(\'{mode: "client"', {"tcp/127.0.0.1:7447": up_stack})
+    check("python client", python_client(conf, "lwr"))
+
+
+def test_up_python_peer_in_the_default_configuration(up_stack):
+    check("python peer (default configuration)", python_client(peer_default(up_stack), "lwr"))
+
+
+def test_up_python_peer_without_gossip(up_stack):
+    conf = doc_conf('conf = zenoh.Config.from_json5(\'{mode: "peer"', {"tcp/127.0.0.1:7447": up_stack})
+    check("python peer (gossip off)", python_client(conf, "lwr"))
+
+
+def test_up_rust_peer(up_stack):
+    got = rust_peer([up_stack], "lwr")
+    assert got["mode"] == "peer", got
+    check("rust peer", got)
+
+
+def profile_conf(profile, name, mode):
+    """docs/topics.md's profile block for identity `name` in `mode`."""
+    replace = {"zenoh/viewer.json5": os.path.join(profile, name)}
+    if mode == "client":
+        replace['conf.insert_json5("mode", \'"peer"\')'] = "pass"
+    return doc_conf("conf = zenoh.Config.from_file(", replace)
+
+
+@pytest.mark.parametrize("mode", ["client", "peer"])
+def test_zenohd_python_viewer(zenohd_stack, mode):
+    # The viewer subscribes; reading the gains is a query on the command key, which only the
+    # server's identity may send (the same key with a payload changes them).
+    got = python_client(profile_conf(zenohd_stack, "viewer.json5", mode), "lwr",
+                        gains_conf=profile_conf(zenohd_stack, "server.json5", mode))
+    check(f"python {mode} through zenohd", got)
+    # And the viewer's own query gets nothing: the router's access control.
+    viewer = zenoh.open(profile_conf(zenohd_stack, "viewer.json5", mode))
+    try:
+        assert read_gains(viewer, "lwr") == {"error": "no reply"}
+    finally:
+        viewer.close()
+
+
+def test_zenohd_rust_peer(zenohd_stack):
+    got = rust_peer(["--config", os.path.join(zenohd_stack, "server.json5"), "--peer"], "lwr")
+    assert got["mode"] == "peer", got
+    check("rust peer through zenohd", got)
