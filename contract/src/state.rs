@@ -111,4 +111,9 @@ pub struct Sample {
     pub uc_norm: f64,
     /// The commanded Cartesian force F_c of eq. (10) as sent, after the force cap, N.
     pub f_c: [f64; 3],
+    /// Measured joint angles q1..q7 (A1, A2, E1, A3, A4, A5, A6), rad, when the link reports
+    /// them (the simulator and FRI do): what the arm in 3-D is drawn from. Absent in
+    /// recordings made before it existed.
+    #[serde(default)]
+    pub q: Option<[f64; 7]>,
 }

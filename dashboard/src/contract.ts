@@ -412,6 +412,12 @@ export interface Sample {
   p: [number, number, number];
   /** Desired position, m. */
   p_d: [number, number, number];
+  /**
+   * Measured joint angles q1..q7 (A1, A2, E1, A3, A4, A5, A6), rad, when the link reports
+   * them (the simulator and FRI do): what the arm in 3-D is drawn from. Absent in
+   * recordings made before it existed.
+   */
+  q?: [number, number, number, number, number, number, number] | null;
   /** Period counter, +1 per period. */
   seq: number;
   /**

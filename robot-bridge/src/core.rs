@@ -566,6 +566,7 @@ impl BridgeCore {
             err: 0.0,
             uc_norm: 0.0,
             f_c: [0.0; 3],
+            q: s.joints.map(|j| j.q),
         };
         let mut observation = Observation {
             p: s.p,

@@ -26,6 +26,9 @@ pub struct ServerArgs {
     /// (`zenoh.insecure`; `phri zenoh init` makes the secured profile instead).
     #[arg(long)]
     insecure_zenoh: bool,
+    /// Overrides foxglove.listen (an address, or "" for off).
+    #[arg(long)]
+    foxglove: Option<String>,
     /// Check the configuration and the overrides, print what would run, and exit without
     /// opening the database or a socket.
     #[arg(long)]
@@ -129,6 +132,12 @@ async fn serve(args: ServerArgs) -> anyhow::Result<()> {
     if args.insecure_zenoh {
         config.zenoh.insecure = true;
     }
+    if let Some(f) = args.foxglove {
+        config.foxglove.listen = f;
+        config
+            .validate()
+            .map_err(|e| anyhow::anyhow!("--foxglove: {e}"))?;
+    }
     if args.check {
         config.zenoh_config().map_err(anyhow::Error::msg)?;
         println!(
@@ -151,6 +160,9 @@ async fn serve(args: ServerArgs) -> anyhow::Result<()> {
         "phri-server: http://{}/api (docs at /api/docs)",
         server.http
     );
+    if let Some(f) = server.foxglove {
+        eprintln!("phri-server: Foxglove ws://{f} (layout docs/foxglove-layout.json)");
+    }
     let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
     tokio::select! {
         _ = tokio::signal::ctrl_c() => {}

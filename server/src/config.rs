@@ -30,6 +30,55 @@ pub struct ServerConfig {
     pub workspace: WorkspaceSection,
     /// What one request or client may cost.
     pub limits: LimitsSection,
+    /// The live Foxglove server.
+    pub foxglove: FoxgloveSection,
+}
+
+/// `[foxglove]`: the Foxglove WebSocket server (docs/server.md), for the Foxglove app's live
+/// view of every robot: the state in plots, the arm in 3-D.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FoxgloveSection {
+    /// Address to listen on; `""` turns it off. Default `127.0.0.1:8765`, Foxglove's own.
+    pub listen: String,
+    /// Rate of every topic, Hz (1-1000). Default 250.
+    pub rate_hz: u32,
+    /// Listen off loopback. The protocol has no authentication: whoever reaches the port
+    /// sees every robot's state (it takes no commands). Default false: an address off
+    /// loopback is refused.
+    pub public: bool,
+}
+
+impl Default for FoxgloveSection {
+    fn default() -> Self {
+        Self {
+            listen: "127.0.0.1:8765".into(),
+            rate_hz: 250,
+            public: false,
+        }
+    }
+}
+
+impl FoxgloveSection {
+    /// The address to listen on, `None` when off; refused off loopback unless `public`.
+    pub fn address(&self) -> Result<Option<SocketAddr>, ConfigError> {
+        if self.listen.is_empty() {
+            return Ok(None);
+        }
+        let a: SocketAddr = self.listen.parse().map_err(|e| {
+            ConfigError(format!(
+                "foxglove.listen = {:?}: {e} (an address and port, or \"\" for off)",
+                self.listen
+            ))
+        })?;
+        if !a.ip().is_loopback() && !self.public {
+            return Err(ConfigError(format!(
+                "foxglove.listen = {a} is off loopback, and the Foxglove protocol has no authentication: \
+                 anyone reaching it sees every robot's state; set foxglove.public = true to mean it"
+            )));
+        }
+        Ok(Some(a))
+    }
 }
 
 /// `[limits]`: what one request or client may cost; each refusal is a problem naming its key
@@ -140,6 +189,7 @@ impl Default for ServerConfig {
             robots: RobotsSection::default(),
             workspace: WorkspaceSection::default(),
             limits: LimitsSection::default(),
+            foxglove: FoxgloveSection::default(),
         }
     }
 }
@@ -200,6 +250,13 @@ impl ServerConfig {
 
     /// Checks values toml cannot.
     pub fn validate(&self) -> Result<(), ConfigError> {
+        self.foxglove.address()?;
+        if !(1..=1000).contains(&self.foxglove.rate_hz) {
+            return Err(ConfigError(format!(
+                "foxglove.rate_hz = {} is outside [1, 1000]",
+                self.foxglove.rate_hz
+            )));
+        }
         if !(1..=1000).contains(&self.http.stream_hz) {
             return Err(ConfigError(format!(
                 "http.stream_hz = {} is outside [1, 1000]",

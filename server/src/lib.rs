@@ -17,10 +17,12 @@ pub mod config;
 pub mod dashboard;
 pub mod db;
 pub mod error;
+pub mod foxglove;
 pub mod ingest;
 pub mod record;
 pub mod reference;
 pub mod robots;
+pub mod scene;
 
 use std::net::SocketAddr;
 use std::path::Path;
@@ -109,6 +111,9 @@ pub struct Server {
     pub token: String,
     /// Whether the token was generated at this start.
     pub new_token: bool,
+    /// The Foxglove server's address, when it runs.
+    pub foxglove: Option<SocketAddr>,
+    foxglove_server: Option<foxglove::FoxgloveServer>,
     state: AppState,
     /// Held while the server runs: a second server on the same data directory is refused.
     _lock: std::fs::File,
@@ -157,6 +162,22 @@ impl Server {
         )
         .await
         .map_err(anyhow::Error::msg)?;
+        // The Foxglove server is a viewer beside the product: when its port is taken, the
+        // server runs without it and says so.
+        let foxglove_server = match config.foxglove.address().map_err(anyhow::Error::msg)? {
+            None => None,
+            Some(a) => {
+                match foxglove::FoxgloveServer::start(a, config.foxglove.rate_hz, robots.clone())
+                    .await
+                {
+                    Ok(f) => Some(f),
+                    Err(e) => {
+                        tracing::warn!("{e}; the Foxglove server is off (set foxglove.listen)");
+                        None
+                    }
+                }
+            }
+        };
         let listener = tokio::net::TcpListener::bind(config.http.listen)
             .await
             .map_err(|e| anyhow::anyhow!("http.listen {}: {e}", config.http.listen))?;
@@ -194,6 +215,8 @@ impl Server {
             http,
             token,
             new_token,
+            foxglove: foxglove_server.as_ref().map(|f| f.address),
+            foxglove_server,
             state,
             _lock: lock,
             shutdown,
@@ -210,6 +233,9 @@ impl Server {
     pub async fn stop(self) -> anyhow::Result<()> {
         let _ = self.shutdown.send(());
         self.task.await??;
+        if let Some(f) = self.foxglove_server {
+            f.stop().await;
+        }
         self.state
             .robots
             .session()

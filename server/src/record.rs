@@ -1,11 +1,15 @@
 //! Runs: a bridge's recording, its summary figures, and its MCAP file.
 //!
-//! The MCAP file holds every sample on `/phri/state` (JSON, with a JSON Schema), the actual and
-//! desired poses on `/phri/pose/actual` and `/phri/pose/desired` as `foxglove.PoseInFrame`,
-//! and once, at the end, the whole paths on `/phri/path/actual`, `/phri/path/desired` and
-//! (when the run's model is known) `/phri/path/demonstrated` as `foxglove.PosesInFrame`, so
-//! Foxglove's 3D panel draws the three paths. zstd chunks, with summary and indexes. A file
-//! is written under a temporary name, synced and renamed: it exists whole or not at all.
+//! The MCAP file of a run of `<robot>` holds, under `/phri/<robot>/` (the live Foxglove
+//! server's topics, [`crate::scene`]): every sample on `state` (JSON, with a JSON Schema);
+//! per sample, the actual and desired poses on `pose/actual` and `pose/desired`
+//! (`foxglove.PoseInFrame`), the arm's link frames on `tf` (`foxglove.FrameTransforms`, from
+//! the measured joint angles) and the human force arrow on `scene` (`foxglove.SceneUpdate`,
+//! which also carries the arm's links, once at the start); and once, at the end, the whole
+//! paths on `path/actual`, `path/desired` and (when the run's model is known)
+//! `path/demonstrated` (`foxglove.PosesInFrame`). The URDF is attached (`lwr4plus.urdf`).
+//! zstd chunks, with summary and indexes. A file is written under a temporary name, synced
+//! and renamed: it exists whole or not at all.
 
 use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
@@ -14,6 +18,7 @@ use std::path::{Path, PathBuf};
 use control::{Demonstration, DmpModel};
 
 use crate::db::RunSummary;
+use crate::scene;
 
 /// A bridge's recording and its samples: the contract's types.
 pub use contract::{Recording, RecordingKind, Sample as StateSample};
@@ -83,44 +88,8 @@ pub fn state_schema() -> serde_json::Value {
     contract::schema::inline_schema::<StateSample>("phri.State")
 }
 
-fn time_json(ns: u64) -> serde_json::Value {
-    serde_json::json!({"sec": ns / 1_000_000_000, "nsec": ns % 1_000_000_000})
-}
-
-fn pose_json(p: [f64; 3]) -> serde_json::Value {
-    serde_json::json!({
-        "position": {"x": p[0], "y": p[1], "z": p[2]},
-        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-    })
-}
-
-const TIME_SCHEMA: &str = r#"{"type":"object","properties":{"sec":{"type":"integer","minimum":0},"nsec":{"type":"integer","minimum":0,"maximum":999999999}}}"#;
-
-fn pose_schema() -> String {
-    r#"{"type":"object","properties":{"position":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"}}},"orientation":{"type":"object","properties":{"x":{"type":"number"},"y":{"type":"number"},"z":{"type":"number"},"w":{"type":"number"}}}}}"#.to_string()
-}
-
-/// Foxglove's `foxglove.PoseInFrame` as JSON Schema.
-fn pose_in_frame_schema() -> String {
-    format!(
-        r#"{{"title":"foxglove.PoseInFrame","type":"object","properties":{{"timestamp":{TIME_SCHEMA},"frame_id":{{"type":"string"}},"pose":{}}}}}"#,
-        pose_schema()
-    )
-}
-
-/// Foxglove's `foxglove.PosesInFrame` as JSON Schema.
-fn poses_in_frame_schema() -> String {
-    format!(
-        r#"{{"title":"foxglove.PosesInFrame","type":"object","properties":{{"timestamp":{TIME_SCHEMA},"frame_id":{{"type":"string"}},"poses":{{"type":"array","items":{}}}}}}}"#,
-        pose_schema()
-    )
-}
-
-/// The frame every pose is in.
-pub const FRAME: &str = "base";
-
 /// A sample's log time: its wall clock, or its bridge time when that is unknown.
-fn log_time(s: &StateSample) -> u64 {
+pub(crate) fn log_time(s: &StateSample) -> u64 {
     if s.stamp_ns != 0 {
         s.stamp_ns
     } else {
@@ -197,22 +166,29 @@ fn write_to(
         "jsonschema",
         state_schema().to_string().as_bytes(),
     )?;
-    let pose = w.add_schema(
-        "foxglove.PoseInFrame",
-        "jsonschema",
-        pose_in_frame_schema().as_bytes(),
-    )?;
-    let poses = w.add_schema(
-        "foxglove.PosesInFrame",
-        "jsonschema",
-        poses_in_frame_schema().as_bytes(),
-    )?;
-    let state = w.add_channel(state_schema, "/phri/state", "json", &no_meta)?;
-    let actual = w.add_channel(pose, "/phri/pose/actual", "json", &no_meta)?;
-    let desired = w.add_channel(pose, "/phri/pose/desired", "json", &no_meta)?;
-    let path_actual = w.add_channel(poses, "/phri/path/actual", "json", &no_meta)?;
-    let path_desired = w.add_channel(poses, "/phri/path/desired", "json", &no_meta)?;
-    let path_demo = w.add_channel(poses, "/phri/path/demonstrated", "json", &no_meta)?;
+    let mut schema =
+        |s: scene::FoxgloveSchema| w.add_schema(s.name, "jsonschema", s.json.as_bytes());
+    let pose = schema(scene::pose_in_frame_schema())?;
+    let poses = schema(scene::poses_in_frame_schema())?;
+    let transforms = schema(scene::frame_transforms_schema())?;
+    let scene_update = schema(scene::scene_update_schema())?;
+    let topic = |what: &str| scene::topic(robot, what);
+    let state = w.add_channel(state_schema, &topic("state"), "json", &no_meta)?;
+    let actual = w.add_channel(pose, &topic("pose/actual"), "json", &no_meta)?;
+    let desired = w.add_channel(pose, &topic("pose/desired"), "json", &no_meta)?;
+    let path_actual = w.add_channel(poses, &topic("path/actual"), "json", &no_meta)?;
+    let path_desired = w.add_channel(poses, &topic("path/desired"), "json", &no_meta)?;
+    let path_demo = w.add_channel(poses, &topic("path/demonstrated"), "json", &no_meta)?;
+    let tf = w.add_channel(transforms, &topic("tf"), "json", &no_meta)?;
+    let arm = w.add_channel(scene_update, &topic("scene"), "json", &no_meta)?;
+    // The URDF the frames are named after, for Foxglove's URDF layer (prefix `<robot>/`).
+    w.attach(&mcap::Attachment {
+        log_time: rec.samples.first().map_or(0, log_time),
+        create_time: rec.samples.first().map_or(0, log_time),
+        name: "lwr4plus.urdf".into(),
+        media_type: "application/xml".into(),
+        data: std::borrow::Cow::Borrowed(sim::URDF.as_bytes()),
+    })?;
     let mut sequence = 0u32;
     let mut put = |w: &mut mcap::Writer<_>, channel: u16, time: u64, data: &[u8]| {
         sequence += 1;
@@ -226,21 +202,38 @@ fn write_to(
             data,
         )
     };
+    if let Some(first) = rec.samples.first() {
+        let time = log_time(first);
+        put(
+            &mut w,
+            arm,
+            time,
+            scene::arm(robot, time).to_string().as_bytes(),
+        )?;
+    }
     for s in &rec.samples {
         let time = log_time(s);
         put(&mut w, state, time, &serde_json::to_vec(s)?)?;
         for (channel, p) in [(actual, s.p), (desired, s.p_d)] {
-            let msg = serde_json::json!({"timestamp": time_json(time), "frame_id": FRAME, "pose": pose_json(p)});
+            let msg = scene::pose_in_frame(robot, time, p);
             put(&mut w, channel, time, msg.to_string().as_bytes())?;
         }
+        if let Some(q) = &s.q {
+            let msg = scene::frame_transforms(robot, time, q);
+            put(&mut w, tf, time, msg.to_string().as_bytes())?;
+        }
+        put(
+            &mut w,
+            arm,
+            time,
+            scene::force(robot, time, s).to_string().as_bytes(),
+        )?;
     }
     if let Some(last) = rec.samples.last() {
         let time = log_time(last);
         // Paths at 100 Hz: enough for a smooth line, small enough for a 3D panel.
         let path = |points: &mut dyn Iterator<Item = [f64; 3]>| {
-            let poses: Vec<_> = points.step_by(10).map(pose_json).collect();
-            serde_json::json!({"timestamp": time_json(time), "frame_id": FRAME, "poses": poses})
-                .to_string()
+            scene::poses_in_frame(robot, time, points.step_by(10)).to_string()
         };
         let moving: Vec<&StateSample> = rec.movement().collect();
         let a = path(&mut moving.iter().map(|s| s.p));
@@ -281,7 +274,10 @@ pub fn read_states(path: &Path) -> anyhow::Result<Vec<StateSample>> {
     let mut out = Vec::new();
     for message in mcap::MessageStream::new(&bytes)? {
         let message = message?;
-        if message.channel.topic == "/phri/state" {
+        // `/phri/<robot>/state`; `/phri/state` in files written before the robot was in the
+        // topic.
+        let topic = &message.channel.topic;
+        if topic == "/phri/state" || (topic.starts_with("/phri/") && topic.ends_with("/state")) {
             out.push(serde_json::from_slice(&message.data)?);
         }
     }

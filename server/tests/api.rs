@@ -705,6 +705,7 @@ fn recording(
             err: 0.01,
             uc_norm: 1.0,
             f_c: [0.0, 0.0, 0.0],
+            q: Some([0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0]),
         });
     }
     serde_json::to_value(contract::Recording {

@@ -16,6 +16,10 @@ use crate::chain::{Chain, Inertial, Joint, N};
 /// KUKA's names of the seven axes, in the physical (FRI) order.
 pub const JOINT_NAMES: [&str; N] = ["A1", "A2", "E1", "A3", "A4", "A5", "A6"];
 
+/// The LWR4+ as a URDF (links `lwr_link_0` .. `lwr_link_7` with their inertias, joints with
+/// their limits), the model [`isir`] is typed from; `sim/tests/urdf.rs` checks the two agree.
+pub const URDF: &str = include_str!("../urdf/lwr4plus.urdf");
+
 const Z: Vector3<f64> = Vector3::new(0.0, 0.0, 1.0);
 const NEG_Y: Vector3<f64> = Vector3::new(0.0, -1.0, 0.0);
 const POS_Y: Vector3<f64> = Vector3::new(0.0, 1.0, 0.0);

@@ -64,3 +64,30 @@ fn constants_match_the_urdf() {
         }
     }
 }
+
+#[test]
+fn each_link_is_drawn_from_its_joint_to_the_next() {
+    // The visuals Foxglove's URDF layer draws (and server/src/scene.rs draws the same): a
+    // cylinder along each link's z axis, from its origin to the next joint's origin.
+    let robot = urdf_rs::read_from_string(sim::URDF).unwrap();
+    let chain = isir();
+    for (i, link) in robot.links.iter().enumerate() {
+        assert_eq!(link.name, format!("lwr_link_{i}"));
+        let [visual] = link.visual.as_slice() else {
+            panic!("link {i}: one visual");
+        };
+        let urdf_rs::Geometry::Cylinder { length, .. } = visual.geometry else {
+            panic!("link {i}: a cylinder");
+        };
+        if i < 7 {
+            assert!(
+                (length - chain.joints[i].origin.z).abs() < 1e-12,
+                "link {i} length"
+            );
+        }
+        assert!(
+            (visual.origin.xyz[2] - length / 2.0).abs() < 1e-12,
+            "link {i} centred"
+        );
+    }
+}

@@ -4,7 +4,8 @@
      SolidWorks export, kuka-isir/rtt_lwr lwr_description/urdf/lwr.urdf.xacro at commit
      da09857 (licence CeCILL-C), rounded to five digits as in shared/specs/lwr4.md table 2.2.
      Axes and limit set A: CentroEPiaggio/kuka-lwr lwr_description/model/kuka_lwr.urdf.xacro
-     (specs/lwr4.md sections 1.2 and 1.5). Link-side rigid model, no friction, no rotors.
+     (specs/lwr4.md sections 1.2 and 1.5). Link-side rigid model, no friction, no rotors. Visuals: a cylinder per link from its joint
+     to the next (link 7: the flange plate), as server/src/scene.rs draws the arm.
      sim/src/lwr4.rs holds the same numbers as typed constants; sim/tests/urdf.rs checks them. -->
 <robot name="kuka_lwr4plus">
   <link name="lwr_link_0">
@@ -13,6 +14,11 @@
       <mass value="1.2103"/>
       <inertia ixx="0.002626" ixy="-5.3e-07" ixz="3.78e-05" iyy="0.002807" iyz="-2.6e-07" izz="0.00307"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.051" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.07" length="0.102"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <link name="lwr_link_1">
     <inertial>
@@ -20,6 +26,11 @@
       <mass value="2.3034"/>
       <inertia ixx="0.015608" ixy="6e-08" ixz="-1.6e-07" iyy="0.015347" iyz="0.003192" izz="0.004407"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.10425" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.2085"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_a1_joint" type="revolute">
     <parent link="lwr_link_0"/>
@@ -34,6 +45,11 @@
       <mass value="2.3034"/>
       <inertia ixx="0.014235" ixy="-3.7e-08" ixz="1.7e-07" iyy="0.014132" iyz="0.002281" izz="0.004248"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.09575" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.1915"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_a2_joint" type="revolute">
     <parent link="lwr_link_1"/>
@@ -48,6 +64,11 @@
       <mass value="2.3034"/>
       <inertia ixx="0.01561" ixy="4.8e-08" ixz="1.2e-07" iyy="0.015348" iyz="-0.003192" izz="0.004407"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.10425" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.2085"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_e1_joint" type="revolute">
     <parent link="lwr_link_2"/>
@@ -62,6 +83,11 @@
       <mass value="2.3034"/>
       <inertia ixx="0.014234" ixy="-5.9e-08" ixz="-1.6e-07" iyy="0.014132" iyz="-0.002281" izz="0.004248"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.09575" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.1915"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_a3_joint" type="revolute">
     <parent link="lwr_link_3"/>
@@ -76,6 +102,11 @@
       <mass value="1.6006"/>
       <inertia ixx="0.008808" ixy="1.2e-07" ixz="-5.7e-08" iyy="0.008135" iyz="0.002614" izz="0.003597"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.09925" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.1985"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_a4_joint" type="revolute">
     <parent link="lwr_link_4"/>
@@ -90,6 +121,11 @@
       <mass value="1.493"/>
       <inertia ixx="0.002985" ixy="-4e-09" ixz="-1.7e-09" iyy="0.002998" iyz="-2.54e-05" izz="0.003236"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.039" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.078"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_a5_joint" type="revolute">
     <parent link="lwr_link_5"/>
@@ -104,6 +140,11 @@
       <mass value="0.10869"/>
       <inertia ixx="4.18e-05" ixy="0" ixz="0" iyy="4.18e-05" iyz="0" izz="7.01e-05"/>
     </inertial>
+    <visual>
+      <origin xyz="0 0 0.015" rpy="0 0 0"/>
+      <geometry><cylinder radius="0.06" length="0.03"/></geometry>
+      <material name="phri_orange"><color rgba="0.85 0.55 0.15 1"/></material>
+    </visual>
   </link>
   <joint name="lwr_a6_joint" type="revolute">
     <parent link="lwr_link_6"/>

@@ -30,6 +30,9 @@ pub(super) struct UpArgs {
     /// Data directory (created if missing): database, runs, token, generated configuration.
     #[arg(long, default_value = "data")]
     pub data_dir: Option<PathBuf>,
+    /// The Foxglove WebSocket server's address (loopback), or "" for none.
+    #[arg(long, default_value = "127.0.0.1:8765")]
+    pub foxglove: Option<String>,
     /// `sim` (the simulated LWR4+) or `fri` (the real robot through FRI on UDP 49938).
     #[arg(long, default_value = "sim")]
     pub backend: Option<String>,
@@ -85,6 +88,20 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         .unwrap_or_else(|| SocketAddr::from(([127, 0, 0, 1], 8080)));
     let zenoh = args.zenoh.unwrap_or_else(|| "tcp/127.0.0.1:7447".into());
     let data_dir = args.data_dir.unwrap_or_else(|| PathBuf::from("data"));
+    // The Foxglove server is a viewer beside the product: a taken port turns it off, said in
+    // the announcement, and stops nothing else.
+    let asked = args.foxglove.unwrap_or_else(|| "127.0.0.1:8765".into());
+    let (foxglove, foxglove_line) = if asked.is_empty() {
+        (String::new(), "off".to_string())
+    } else {
+        match port_free(&asked) {
+            Ok(()) => (
+                asked.clone(),
+                format!("ws://{asked}  (layout docs/foxglove-layout.json)"),
+            ),
+            Err(e) => (String::new(), format!("off: {asked} {e}")),
+        }
+    };
     let backend = args.backend.unwrap_or_else(|| "sim".into());
     if backend != "sim" && backend != "fri" {
         return Err(CliError::Input(format!(
@@ -113,10 +130,11 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
     let server_toml = conf.join("server.toml");
     let bridge_toml = conf.join("bridge.toml");
     let server_text = format!(
-        "# Written by `phri up`; config/server.toml documents every key.\n[http]\nlisten = {}\n[storage]\ndata_dir = {}\n[zenoh]\nmode = \"router\"\nlisten = [{}]\n",
+        "# Written by `phri up`; config/server.toml documents every key.\n[http]\nlisten = {}\n[storage]\ndata_dir = {}\n[zenoh]\nmode = \"router\"\nlisten = [{}]\n[foxglove]\nlisten = {}\n",
         quote(&http.to_string()),
         quote(&data_dir.to_string_lossy()),
         quote(&zenoh),
+        quote(&foxglove),
     );
     let mut fri = String::new();
     if let Some(bind) = args.fri_bind {
@@ -200,7 +218,7 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(50));
     }
     eprintln!(
-        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  data       {}\nCtrl-C stops everything.",
+        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  Foxglove   {foxglove_line}\n  data       {}\nCtrl-C stops everything.",
         if new_token {
             ", with a new API token"
         } else {

@@ -32,7 +32,8 @@ NS = {"robot": f"phri-{TAG}-robot", "router": f"phri-{TAG}-router", "server": f"
 ROUTER_ON_ROBOT_LINK = "10.231.1.1"
 OUTAGE_S = 5.0
 
-pytestmark = pytest.mark.skipif(os.geteuid() != 0, reason="network namespaces need root")
+pytestmark = [pytest.mark.zenohd,
+              pytest.mark.skipif(os.geteuid() != 0, reason="network namespaces need root")]
 
 
 def ip(*args):

@@ -181,6 +181,7 @@ def profile_conf(profile, name, mode):
     return doc_conf("conf = zenoh.Config.from_file(", replace)
 
 
+@pytest.mark.zenohd
 @pytest.mark.parametrize("mode", ["client", "peer"])
 def test_zenohd_python_viewer(zenohd_stack, mode):
     # The viewer subscribes; reading the gains is a query on the command key, which only the
@@ -196,6 +197,7 @@ def test_zenohd_python_viewer(zenohd_stack, mode):
         viewer.close()
 
 
+@pytest.mark.zenohd
 def test_zenohd_rust_peer(zenohd_stack):
     got = rust_peer(["--config", os.path.join(zenohd_stack, "server.json5"), "--peer"], "lwr")
     assert got["mode"] == "peer", got

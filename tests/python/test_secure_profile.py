@@ -19,6 +19,7 @@ import time
 import urllib.error
 import urllib.request
 
+import pytest
 import zenoh
 
 from helpers import free_port, start_zenohd, wait
@@ -213,6 +214,7 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             stop(procs)
 
 
+@pytest.mark.zenohd
 def test_with_a_separate_router_only_the_servers_identity_commands():
     with tempfile.TemporaryDirectory() as tmp:
         zport, http = free_port(), free_port()

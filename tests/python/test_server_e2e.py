@@ -138,6 +138,8 @@ def run_cycle(system, model_id, push=False):
 
 
 def read_mcap(data, path):
+    """A run's MCAP file: message counts and schema names per topic, and the `seq` of every
+    state sample (of any robot's `/phri/<robot>/state`)."""
     with open(path, "wb") as f:
         f.write(data)
     topics, seqs, schemas = {}, [], {}
@@ -145,9 +147,62 @@ def read_mcap(data, path):
         for schema, channel, message in make_reader(f).iter_messages():
             topics[channel.topic] = topics.get(channel.topic, 0) + 1
             schemas[channel.topic] = schema.name
-            if channel.topic == "/phri/state":
+            if channel.topic.endswith("/state"):
                 seqs.append(json.loads(message.data)["seq"])
     return topics, seqs, schemas
+
+
+def rotate(q, v):
+    """v rotated by the unit quaternion q = (x, y, z, w)."""
+    x, y, z, w = q
+    t = (2 * (y * v[2] - z * v[1]), 2 * (z * v[0] - x * v[2]), 2 * (x * v[1] - y * v[0]))
+    return (v[0] + w * t[0] + (y * t[2] - z * t[1]),
+            v[1] + w * t[1] + (z * t[0] - x * t[2]),
+            v[2] + w * t[2] + (x * t[1] - y * t[0]))
+
+
+def multiply(a, b):
+    return (a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1],
+            a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0],
+            a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3],
+            a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2])
+
+
+def check_arm_in_mcap(path, robot):
+    """Every state sample of the file has its link frames at the same log time, chaining from
+    the base to the flange, and the chain, composed here, puts the flange at the sample's `p`
+    (which the simulator computes by its own forward kinematics); the arm's links and the
+    URDF are in the file. Returns the number of samples checked."""
+    states, transforms, entities = {}, {}, set()
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        for _, channel, message in reader.iter_messages():
+            if channel.topic == f"/phri/{robot}/state":
+                states[message.log_time] = json.loads(message.data)
+            elif channel.topic == f"/phri/{robot}/tf":
+                transforms[message.log_time] = json.loads(message.data)["transforms"]
+            elif channel.topic == f"/phri/{robot}/scene":
+                entities.update(e["id"] for e in json.loads(message.data)["entities"])
+        f.seek(0)
+        attachments = {a.name: a.data for a in make_reader(f).iter_attachments()}
+    assert states and set(states) == set(transforms), (len(states), len(transforms))
+    worst = 0.0
+    for time, s in states.items():
+        frame, p, q, hops = f"{robot}/lwr_link_0", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), 0
+        by_parent = {t["parent_frame_id"]: t for t in transforms[time]}
+        while frame in by_parent:
+            t = by_parent[frame]
+            d = rotate(q, (t["translation"]["x"], t["translation"]["y"], t["translation"]["z"]))
+            p = tuple(a + b for a, b in zip(p, d))
+            r = t["rotation"]
+            q = multiply(q, (r["x"], r["y"], r["z"], r["w"]))
+            frame, hops = t["child_frame_id"], hops + 1
+        assert frame == f"{robot}/flange" and hops == 8, (frame, hops)
+        worst = max(worst, max(abs(a - b) for a, b in zip(p, s["p"])))
+    assert worst < 1e-6, f"the link frames put the flange {worst} m from p"
+    assert {f"{robot}/link_{i}" for i in range(8)} <= entities and f"{robot}/force" in entities, entities
+    assert b'name="lwr_link_7"' in attachments["lwr4plus.urdf"]
+    return len(states)
 
 
 def test_demonstration_train_cycle_mcap_retrain_second_cycle():
@@ -201,9 +256,13 @@ def test_demonstration_train_cycle_mcap_retrain_second_cycle():
             topics, seqs, schemas = read_mcap(data, os.path.join(tmp, "run.mcap"))
             assert len(seqs) == run["samples"], (len(seqs), run["samples"])
             assert all(b - a == 1 for a, b in zip(seqs, seqs[1:])), "every sample, no seq gap"
-            assert topics["/phri/pose/actual"] == len(seqs)
-            assert schemas["/phri/pose/actual"] == "foxglove.PoseInFrame"
-            assert schemas["/phri/path/demonstrated"] == "foxglove.PosesInFrame"
+            prefix = f"/phri/{system.robot}"
+            assert topics[f"{prefix}/pose/actual"] == len(seqs)
+            assert schemas[f"{prefix}/pose/actual"] == "foxglove.PoseInFrame"
+            assert schemas[f"{prefix}/path/demonstrated"] == "foxglove.PosesInFrame"
+            assert schemas[f"{prefix}/tf"] == "foxglove.FrameTransforms"
+            assert schemas[f"{prefix}/scene"] == "foxglove.SceneUpdate"
+            assert check_arm_in_mcap(os.path.join(tmp, "run.mcap"), system.robot) == run["samples"]
 
             code, trace = api.get(f"/runs/{run['id']}/trace", raw=True)
             assert code == 200 and trace.decode().count("\n") == run["samples"] + 1

@@ -1,0 +1,214 @@
+// The live Foxglove server (issue 15) against a real Foxglove client: the npm package
+// @foxglove/ws-protocol (`FoxgloveClient`, over `ws`), as the Foxglove app speaks it.
+//
+// A real server (its Foxglove server on a free port) and a simulated bridge `lwr`. The client
+// subscribes to the robot's topics and checks:
+// - `state` decodes (the contract's JSON) at 100 Hz or more in the bridge's own time;
+// - every `tf` message chains from the base `lwr/lwr_link_0` to `lwr/flange`, and the chain,
+//   composed here, puts the flange at the `p` of the state logged at the same time (the
+//   bridge's simulator computes `p` by its own forward kinematics);
+// - `scene` has the arm's 8 links and the force entity;
+// - the URDF is served as an asset;
+// - every topic docs/foxglove-layout.json names is one the server advertises.
+//
+// Run: cd dashboard && PHRI=../target/release/phri node tests/foxglove.mjs
+
+import { spawn } from "node:child_process";
+import { mkdtempSync, readFileSync, writeFileSync } from "node:fs";
+import { createServer } from "node:net";
+import { tmpdir } from "node:os";
+import { join, resolve } from "node:path";
+import wsProtocol from "@foxglove/ws-protocol";
+import { WebSocket } from "ws";
+
+const { FoxgloveClient } = wsProtocol;
+
+const PHRI = resolve(process.env.PHRI ?? "../target/release/phri");
+const freePort = () =>
+  new Promise((ok) => {
+    const s = createServer();
+    s.listen(0, "127.0.0.1", () => {
+      const { port } = s.address();
+      s.close(() => ok(port));
+    });
+  });
+const sleep = (ms) => new Promise((r) => setTimeout(r, ms));
+
+const tmp = mkdtempSync(join(tmpdir(), "phri-foxglove-"));
+const [http, zport, fport] = [await freePort(), await freePort(), await freePort()];
+writeFileSync(
+  join(tmp, "server.toml"),
+  `[http]\nlisten = "127.0.0.1:${http}"\n[storage]\ndata_dir = "${tmp}/data"\n[zenoh]\nlisten = ["tcp/127.0.0.1:${zport}"]\n[foxglove]\nlisten = "127.0.0.1:${fport}"\n`,
+);
+writeFileSync(
+  join(tmp, "bridge.toml"),
+  `robot = "lwr"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nconnect = ["tcp/127.0.0.1:${zport}"]\n`,
+);
+const procs = [
+  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { stdio: "ignore" }),
+  spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore", cwd: tmp }),
+];
+
+const results = [];
+let failures = 0;
+const check = (name, ok, detail) => {
+  results.push(`${ok ? "ok  " : "FAIL"} ${name}${ok ? "" : `: ${detail}`}`);
+  if (!ok) failures++;
+};
+
+// Quaternion helpers: rotate v by q = [x, y, z, w].
+const rotate = (q, v) => {
+  const [x, y, z, w] = q;
+  const t = [2 * (y * v[2] - z * v[1]), 2 * (z * v[0] - x * v[2]), 2 * (x * v[1] - y * v[0])];
+  return [
+    v[0] + w * t[0] + (y * t[2] - z * t[1]),
+    v[1] + w * t[1] + (z * t[0] - x * t[2]),
+    v[2] + w * t[2] + (x * t[1] - y * t[0]),
+  ];
+};
+const multiply = (a, b) => [
+  a[3] * b[0] + a[0] * b[3] + a[1] * b[2] - a[2] * b[1],
+  a[3] * b[1] - a[0] * b[2] + a[1] * b[3] + a[2] * b[0],
+  a[3] * b[2] + a[0] * b[1] - a[1] * b[0] + a[2] * b[3],
+  a[3] * b[3] - a[0] * b[0] - a[1] * b[1] - a[2] * b[2],
+];
+/** The flange position of a FrameTransforms message, chaining from lwr/lwr_link_0. */
+function chain(msg) {
+  let frame = "lwr/lwr_link_0";
+  let p = [0, 0, 0];
+  let q = [0, 0, 0, 1];
+  const seen = [];
+  for (;;) {
+    const t = msg.transforms.find((x) => x.parent_frame_id === frame);
+    if (!t) break;
+    const d = rotate(q, [t.translation.x, t.translation.y, t.translation.z]);
+    p = [p[0] + d[0], p[1] + d[1], p[2] + d[2]];
+    q = multiply(q, [t.rotation.x, t.rotation.y, t.rotation.z, t.rotation.w]);
+    frame = t.child_frame_id;
+    seen.push(frame);
+  }
+  return { end: frame, p, seen };
+}
+
+let client;
+try {
+  // The server's Foxglove port answers once the server is up; the robot's channels appear
+  // with its first state.
+  let channels = [];
+  const deadline = Date.now() + 60000;
+  for (;;) {
+    try {
+      client = await new Promise((ok, fail) => {
+        const c = new FoxgloveClient({
+          // The SDK's server names the v1 protocol `foxglove.sdk.v1` (the app offers it);
+          // this client speaks v1 whatever the name, given a compatible subprotocol.
+          ws: new WebSocket(`ws://127.0.0.1:${fport}`, ["foxglove.sdk.v1"]),
+        });
+        // Before anything arrives: the advertisement follows the handshake at once.
+        c.on("advertise", (cs) => (channels = channels.concat(cs)));
+        c.on("open", () => ok(c));
+        c.on("error", fail);
+      });
+      break;
+    } catch (e) {
+      if (Date.now() > deadline) throw new Error(`no Foxglove server on ${fport}: ${e}`);
+      await sleep(200);
+    }
+  }
+  while (!channels.some((c) => c.topic === "/phri/lwr/tf")) {
+    if (Date.now() > deadline) throw new Error(`channels ${channels.map((c) => c.topic)}`);
+    await sleep(100);
+  }
+  const byTopic = Object.fromEntries(channels.map((c) => [c.topic, c]));
+  const wanted = ["state", "tf", "scene", "pose/actual", "pose/desired"].map((w) => `/phri/lwr/${w}`);
+  check(
+    "the robot's topics are advertised, JSON with Foxglove's schemas",
+    wanted.every((t) => byTopic[t]?.encoding === "json") &&
+      byTopic["/phri/lwr/tf"].schemaName === "foxglove.FrameTransforms" &&
+      byTopic["/phri/lwr/scene"].schemaName === "foxglove.SceneUpdate" &&
+      byTopic["/phri/lwr/pose/actual"].schemaName === "foxglove.PoseInFrame",
+    JSON.stringify(channels.map((c) => [c.topic, c.encoding, c.schemaName])),
+  );
+
+  const messages = {};
+  const topicOf = new Map();
+  for (const t of wanted) {
+    topicOf.set(client.subscribe(byTopic[t].id), t);
+    messages[t] = [];
+  }
+  const decoder = new TextDecoder();
+  client.on("message", ({ subscriptionId, timestamp, data }) => {
+    const t = topicOf.get(subscriptionId);
+    messages[t].push({ timestamp, msg: JSON.parse(decoder.decode(data)) });
+  });
+  await sleep(2000); // the window measured (the bridge's time says how long it was)
+
+  const states = messages["/phri/lwr/state"];
+  const span = states.length > 1 ? states.at(-1).msg.t - states[0].msg.t : 0;
+  const rate = span > 0 ? (states.length - 1) / span : 0;
+  check(
+    `state decodes at 100 Hz or more (${rate.toFixed(0)} Hz of the bridge's time, ${states.length} samples)`,
+    rate >= 100 && states.every((s) => typeof s.msg.seq === "number" && s.msg.q?.length === 7),
+    JSON.stringify(states[0]?.msg).slice(0, 300),
+  );
+
+  const tfs = messages["/phri/lwr/tf"];
+  const stateAt = new Map(states.map((s) => [s.timestamp, s.msg]));
+  let chained = 0;
+  let worst = 0;
+  let bad = null;
+  for (const { timestamp, msg } of tfs) {
+    const c = chain(msg);
+    if (c.end !== "lwr/flange" || c.seen.length !== 8) {
+      bad = c;
+      break;
+    }
+    const s = stateAt.get(timestamp);
+    if (s) {
+      chained++;
+      worst = Math.max(worst, ...c.p.map((v, i) => Math.abs(v - s.p[i])));
+    }
+  }
+  check(
+    `every tf chains from lwr/lwr_link_0 to lwr/flange and puts the flange at p (${chained} matched, worst ${(worst * 1e6).toFixed(3)} um)`,
+    !bad && tfs.length > 100 && chained > 100 && worst < 1e-6,
+    JSON.stringify(bad ?? { tfs: tfs.length, chained, worst }),
+  );
+
+  const entities = new Set(messages["/phri/lwr/scene"].flatMap(({ msg }) => msg.entities.map((e) => e.id)));
+  const links = [...Array(8).keys()].map((i) => `lwr/link_${i}`);
+  check(
+    "the scene has the arm's 8 links and the force arrow",
+    links.every((l) => entities.has(l)) && entities.has("lwr/force"),
+    [...entities].join(", "),
+  );
+
+  const urdf = await new Promise((ok, fail) => {
+    client.on("fetchAssetResponse", (r) => ok(r));
+    client.fetchAsset("package://phri/urdf/lwr4plus.urdf", 1);
+    setTimeout(() => fail(new Error("no fetchAsset answer")), 10000);
+  });
+  const text = urdf.status === 0 ? decoder.decode(urdf.data) : urdf.error;
+  check("the URDF is served as an asset", urdf.status === 0 && text.includes('name="lwr_link_7"'), text);
+
+  const layout = readFileSync(resolve("../docs/foxglove-layout.json"), "utf8");
+  const named = [...new Set(layout.match(/\/phri\/lwr\/[a-z_/]+/g) ?? [])].map((t) => t.replace(/\.$/, ""));
+  const advertised = new Set(channels.map((c) => c.topic));
+  // Paths are drawn from the MCAP files (recorded runs); live, the server advertises the
+  // rest.
+  const live = named.filter((t) => !t.startsWith("/phri/lwr/path/"));
+  check(
+    `docs/foxglove-layout.json names only topics the server advertises (${live.length} live)`,
+    live.length >= 4 && live.every((t) => advertised.has(t)),
+    live.filter((t) => !advertised.has(t)).join(", "),
+  );
+} catch (e) {
+  failures++;
+  results.push(`FAIL setup: ${e.message}`);
+} finally {
+  client?.close();
+  for (const p of procs) p.kill("SIGTERM");
+}
+console.log(results.join("\n"));
+console.log(`foxglove: ${results.length - failures} passed, ${failures} failed`);
+process.exit(failures ? 1 : 0);

@@ -1,0 +1,187 @@
+//! The live Foxglove server: the Foxglove WebSocket protocol, served by the official SDK
+//! (crate `foxglove`), on `foxglove.listen` (default `127.0.0.1:8765`). Every live robot gets
+//! the topics of [`crate::scene`] under `/phri/<robot>/`, at `foxglove.rate_hz`, from the
+//! latest state the server holds:
+//!
+//! - `state`: the contract's sample as the bridge sent it (JSON, `phri.State`);
+//! - `pose/actual`, `pose/desired`: `foxglove.PoseInFrame`;
+//! - `tf`: the arm's link frames, `foxglove.FrameTransforms`;
+//! - `scene`: the arm's links (every second) and the human force arrow,
+//!   `foxglove.SceneUpdate`.
+//!
+//! The URDF is an asset, `package://phri/urdf/lwr4plus.urdf`, for Foxglove's URDF layer. A
+//! run's MCAP file carries the same topics (`record.rs`), so a recorded run replays as it
+//! looked live. The server only publishes: no client message reaches a robot.
+
+use std::collections::HashMap;
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use contract::{RobotId, Sample};
+use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
+
+use crate::robots::Robots;
+use crate::scene::{self, FoxgloveSchema};
+
+/// The URDF's asset URI.
+pub const URDF_URI: &str = "package://phri/urdf/lwr4plus.urdf";
+
+/// How often the arm's links are sent again, for a client that connected since.
+const ARM_EVERY: Duration = Duration::from_secs(1);
+
+/// A running Foxglove server.
+pub struct FoxgloveServer {
+    /// The address it listens on.
+    pub address: SocketAddr,
+    handle: foxglove::WebSocketServerHandle,
+    task: tokio::task::JoinHandle<()>,
+}
+
+/// Why the Foxglove server did not start.
+#[derive(Debug, thiserror::Error)]
+#[error("foxglove.listen {address}: {message}")]
+pub struct FoxgloveError {
+    address: SocketAddr,
+    message: String,
+}
+
+/// One robot's channels.
+struct Channels {
+    state: Arc<RawChannel>,
+    actual: Arc<RawChannel>,
+    desired: Arc<RawChannel>,
+    tf: Arc<RawChannel>,
+    scene: Arc<RawChannel>,
+    last_seq: Option<u64>,
+    arm_sent: Option<Instant>,
+}
+
+fn channel(
+    ctx: &Arc<Context>,
+    robot: &RobotId,
+    what: &str,
+    schema: FoxgloveSchema,
+) -> Result<Arc<RawChannel>, foxglove::FoxgloveError> {
+    ChannelBuilder::new(scene::topic(robot.as_str(), what))
+        .context(ctx)
+        .message_encoding("json")
+        .schema(Schema::new(
+            schema.name,
+            "jsonschema",
+            schema.json.into_bytes(),
+        ))
+        .build_raw()
+}
+
+impl Channels {
+    fn new(ctx: &Arc<Context>, robot: &RobotId) -> Result<Self, foxglove::FoxgloveError> {
+        let state_schema = FoxgloveSchema {
+            name: "phri.State",
+            json: crate::record::state_schema().to_string(),
+        };
+        Ok(Self {
+            state: channel(ctx, robot, "state", state_schema)?,
+            actual: channel(ctx, robot, "pose/actual", scene::pose_in_frame_schema())?,
+            desired: channel(ctx, robot, "pose/desired", scene::pose_in_frame_schema())?,
+            tf: channel(ctx, robot, "tf", scene::frame_transforms_schema())?,
+            scene: channel(ctx, robot, "scene", scene::scene_update_schema())?,
+            last_seq: None,
+            arm_sent: None,
+        })
+    }
+
+    /// Logs `state` (its JSON as the bridge sent it) and what is drawn from it.
+    fn log(&mut self, robot: &str, text: &str, s: &Sample) {
+        let time = crate::record::log_time(s);
+        let at = PartialMetadata::with_log_time(time);
+        let put =
+            |c: &RawChannel, v: serde_json::Value| c.log_with_meta(v.to_string().as_bytes(), at);
+        self.state.log_with_meta(text.as_bytes(), at);
+        put(&self.actual, scene::pose_in_frame(robot, time, s.p));
+        put(&self.desired, scene::pose_in_frame(robot, time, s.p_d));
+        if let Some(q) = &s.q {
+            put(&self.tf, scene::frame_transforms(robot, time, q));
+        }
+        if self.arm_sent.is_none_or(|t| t.elapsed() >= ARM_EVERY) {
+            put(&self.scene, scene::arm(robot, time));
+            self.arm_sent = Some(Instant::now());
+        }
+        put(&self.scene, scene::force(robot, time, s));
+    }
+}
+
+impl FoxgloveServer {
+    /// Listens on `address` and publishes every live robot of `robots` at `rate_hz`.
+    pub async fn start(
+        address: SocketAddr,
+        rate_hz: u32,
+        robots: Arc<Robots>,
+    ) -> Result<Self, FoxgloveError> {
+        let ctx = Context::new();
+        let handle = WebSocketServer::new()
+            .name("phri")
+            .bind(address.ip().to_string(), address.port())
+            .context(&ctx)
+            .fetch_asset_handler_blocking_fn(|_client, uri: String| {
+                if uri == URDF_URI {
+                    Ok(sim::URDF.as_bytes())
+                } else {
+                    Err(format!("no asset {uri}; the URDF is {URDF_URI}"))
+                }
+            })
+            .start()
+            .await
+            .map_err(|e| FoxgloveError {
+                address,
+                message: e.to_string(),
+            })?;
+        let address = SocketAddr::new(address.ip(), handle.port());
+        let task = tokio::spawn(async move {
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(rate_hz)));
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+            let mut channels: HashMap<RobotId, Channels> = HashMap::new();
+            loop {
+                tick.tick().await;
+                for robot in robots.alive_ids() {
+                    let Some((Some(text), _)) = robots.latest(&robot) else {
+                        continue;
+                    };
+                    // Only the server's own view of the contract: a sample it cannot read is
+                    // not drawn (the dashboard's stream shows the same).
+                    let Ok(s) = serde_json::from_str::<Sample>(&text) else {
+                        continue;
+                    };
+                    let c = match channels.entry(robot.clone()) {
+                        std::collections::hash_map::Entry::Occupied(e) => e.into_mut(),
+                        std::collections::hash_map::Entry::Vacant(e) => {
+                            match Channels::new(&ctx, &robot) {
+                                Ok(c) => e.insert(c),
+                                Err(err) => {
+                                    tracing::warn!("foxglove channels of {robot}: {err}");
+                                    continue;
+                                }
+                            }
+                        }
+                    };
+                    if c.last_seq == Some(s.seq) {
+                        continue;
+                    }
+                    c.last_seq = Some(s.seq);
+                    c.log(robot.as_str(), &text, &s);
+                }
+            }
+        });
+        Ok(Self {
+            address,
+            handle,
+            task,
+        })
+    }
+
+    /// Stops publishing and closes every client's connection.
+    pub async fn stop(self) {
+        self.task.abort();
+        self.handle.stop().wait().await;
+    }
+}
