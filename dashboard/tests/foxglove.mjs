@@ -8,6 +8,8 @@
 //   composed here, puts the flange at the `p` of the state logged at the same time (the
 //   bridge's simulator computes `p` by its own forward kinematics);
 // - `scene` has the arm's 8 links and the force entity;
+// - during a cycle, the movement it was given (`path/demonstrated`, from the demonstration's
+//   start to its end) and the executed and desired paths so far;
 // - the URDF is served as an asset;
 // - every topic docs/foxglove-layout.json names is one the server advertises.
 //
@@ -44,8 +46,12 @@ writeFileSync(
   join(tmp, "bridge.toml"),
   `robot = "lwr"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n[zenoh]\nconnect = ["tcp/127.0.0.1:${zport}"]\n`,
 );
+const TOKEN = "foxglove-test-token-0123456789";
 const procs = [
-  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], { stdio: "ignore" }),
+  spawn(PHRI, ["server", "--config", join(tmp, "server.toml")], {
+    stdio: "ignore",
+    env: { ...process.env, PHRI_TOKEN: TOKEN },
+  }),
   spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore", cwd: tmp }),
 ];
 
@@ -191,16 +197,58 @@ try {
   const text = urdf.status === 0 ? decoder.decode(urdf.data) : urdf.error;
   check("the URDF is served as an asset", urdf.status === 0 && text.includes('name="lwr_link_7"'), text);
 
+  // A cycle: the movement it was given and its paths so far appear live.
+  const rest = async (method, path, body, type = "application/json") => {
+    const r = await fetch(`http://127.0.0.1:${http}/api${path}`, {
+      method,
+      headers: { Authorization: `Bearer ${TOKEN}`, ...(body ? { "Content-Type": type } : {}) },
+      body,
+    });
+    if (!r.ok) throw new Error(`${method} ${path}: ${r.status} ${await r.text()}`);
+    return r.json();
+  };
+  const [x0, y0, z0] = (await rest("GET", "/robots/lwr")).state.p;
+  let csv = "t,x,y,z\n";
+  for (let i = 0; i <= 3000; i++) {
+    const u = i / 3000;
+    const h = 10 * u ** 3 - 15 * u ** 4 + 6 * u ** 5;
+    csv += `${i / 1000},${x0},${y0 + 0.12 * h},${z0 - 0.05 * h}\n`;
+  }
+  const demo = await rest("POST", "/demonstrations", csv, "text/csv");
+  const model = await rest("POST", "/models", JSON.stringify({ demonstration_id: demo.id }));
+  const paths = ["path/actual", "path/desired", "path/demonstrated"].map((w) => `/phri/lwr/${w}`);
+  for (const t of paths) {
+    topicOf.set(client.subscribe(byTopic[t].id), t);
+    messages[t] = [];
+  }
+  await rest("POST", "/robots/lwr/cycles", JSON.stringify({ model_id: model.id }));
+  const until = async (what, f, ms = 30000) => {
+    const end = Date.now() + ms;
+    while (!f()) {
+      if (Date.now() > end) throw new Error(`timed out waiting for ${what}`);
+      await sleep(100);
+    }
+  };
+  const last = (t) => messages[t].at(-1)?.msg.poses ?? [];
+  await until("the cycle's paths", () => last("/phri/lwr/path/actual").length > 20, 30000);
+  const shown = last("/phri/lwr/path/demonstrated").map((p) => [p.position.x, p.position.y, p.position.z]);
+  const off = (a, b) => Math.max(...a.map((v, i) => Math.abs(v - b[i])));
+  check(
+    `the movement given and the cycle's paths are drawn live (${shown.length} points demonstrated, ${last("/phri/lwr/path/actual").length} executed)`,
+    shown.length >= 290 &&
+      off(shown[0], [x0, y0, z0]) < 1e-3 &&
+      off(shown.at(-1), [x0, y0 + 0.12, z0 - 0.05]) < 0.01 &&
+      last("/phri/lwr/path/desired").length === last("/phri/lwr/path/actual").length,
+    JSON.stringify({ first: shown[0], end: shown.at(-1), n: shown.length }),
+  );
+
   const layout = readFileSync(resolve("../docs/foxglove-layout.json"), "utf8");
   const named = [...new Set(layout.match(/\/phri\/lwr\/[a-z_/]+/g) ?? [])].map((t) => t.replace(/\.$/, ""));
   const advertised = new Set(channels.map((c) => c.topic));
-  // Paths are drawn from the MCAP files (recorded runs); live, the server advertises the
-  // rest.
-  const live = named.filter((t) => !t.startsWith("/phri/lwr/path/"));
   check(
-    `docs/foxglove-layout.json names only topics the server advertises (${live.length} live)`,
-    live.length >= 4 && live.every((t) => advertised.has(t)),
-    live.filter((t) => !advertised.has(t)).join(", "),
+    `docs/foxglove-layout.json names only topics the server advertises (${named.length})`,
+    named.length >= 8 && named.every((t) => advertised.has(t)),
+    named.filter((t) => !advertised.has(t)).join(", "),
   );
 } catch (e) {
   failures++;

@@ -41,6 +41,7 @@ fn post_models(c: &mut Criterion) {
             ingest: tx,
             tickets: Default::default(),
             stream_clients: Default::default(),
+            demonstrated: Default::default(),
         })
     });
     let router = app(state).layer(MockConnectInfo(SocketAddr::from(([127, 0, 0, 1], 1))));

@@ -7,7 +7,10 @@
 //! - `pose/actual`, `pose/desired`: `foxglove.PoseInFrame`;
 //! - `tf`: the arm's link frames, `foxglove.FrameTransforms`;
 //! - `scene`: the arm's links (every second) and the human force arrow,
-//!   `foxglove.SceneUpdate`.
+//!   `foxglove.SceneUpdate`;
+//! - `path/actual`, `path/desired`: the current cycle's executed and desired paths so far,
+//!   and `path/demonstrated`: the movement of the model the server last gave the robot
+//!   (its rollout at 100 Hz), `foxglove.PosesInFrame`, twice a second.
 //!
 //! The URDF is an asset, `package://phri/urdf/lwr4plus.urdf`, for Foxglove's URDF layer. A
 //! run's MCAP file carries the same topics (`record.rs`), so a recorded run replays as it
@@ -18,7 +21,10 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use contract::{RobotId, Sample};
+use std::sync::Mutex;
+
+use contract::{Mode, RobotId, Sample};
+use control::DmpModel;
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 
 use crate::robots::Robots;
@@ -29,6 +35,44 @@ pub const URDF_URI: &str = "package://phri/urdf/lwr4plus.urdf";
 
 /// How often the arm's links are sent again, for a client that connected since.
 const ARM_EVERY: Duration = Duration::from_secs(1);
+
+/// How often the paths are sent.
+const PATHS_EVERY: Duration = Duration::from_millis(500);
+
+/// One point of the live paths per this many samples logged (50 Hz at the default 250).
+const PATH_DECIMATION: u64 = 5;
+
+/// Most points of a live path (10 min at 50 Hz); beyond, the path stops growing.
+const PATH_POINTS: usize = 30_000;
+
+/// The movement of the model each robot was last given (`start_with_model`), as points at
+/// 100 Hz, for `path/demonstrated`.
+#[derive(Debug, Default)]
+pub struct DemonstratedPaths(Mutex<HashMap<RobotId, Arc<Vec<[f64; 3]>>>>);
+
+impl DemonstratedPaths {
+    /// Records `model`'s movement as `robot`'s (nothing for one longer than the MCAP files
+    /// draw, [`crate::record::MAX_DRAWN_ROLLOUT_S`]).
+    pub fn set(&self, robot: &RobotId, model: &DmpModel) {
+        if model.tau_s() > crate::record::MAX_DRAWN_ROLLOUT_S {
+            return;
+        }
+        // As a run's MCAP file draws it: the rollout at the control period, every 10th point.
+        let points: Vec<[f64; 3]> = model
+            .rollout(0.001, model.tau_s())
+            .iter()
+            .step_by(10)
+            .map(|(_, p)| [p.x, p.y, p.z])
+            .collect();
+        let mut m = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        m.insert(robot.clone(), Arc::new(points));
+    }
+
+    fn get(&self, robot: &RobotId) -> Option<Arc<Vec<[f64; 3]>>> {
+        let m = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        m.get(robot).cloned()
+    }
+}
 
 /// A running Foxglove server.
 pub struct FoxgloveServer {
@@ -53,8 +97,17 @@ struct Channels {
     desired: Arc<RawChannel>,
     tf: Arc<RawChannel>,
     scene: Arc<RawChannel>,
+    path_actual: Arc<RawChannel>,
+    path_desired: Arc<RawChannel>,
+    path_demonstrated: Arc<RawChannel>,
     last_seq: Option<u64>,
     arm_sent: Option<Instant>,
+    /// The cycle the paths are of, their points, and when they were last sent.
+    cycle: u64,
+    points_actual: Vec<[f64; 3]>,
+    points_desired: Vec<[f64; 3]>,
+    logged: u64,
+    paths_sent: Option<Instant>,
 }
 
 fn channel(
@@ -86,13 +139,26 @@ impl Channels {
             desired: channel(ctx, robot, "pose/desired", scene::pose_in_frame_schema())?,
             tf: channel(ctx, robot, "tf", scene::frame_transforms_schema())?,
             scene: channel(ctx, robot, "scene", scene::scene_update_schema())?,
+            path_actual: channel(ctx, robot, "path/actual", scene::poses_in_frame_schema())?,
+            path_desired: channel(ctx, robot, "path/desired", scene::poses_in_frame_schema())?,
+            path_demonstrated: channel(
+                ctx,
+                robot,
+                "path/demonstrated",
+                scene::poses_in_frame_schema(),
+            )?,
             last_seq: None,
             arm_sent: None,
+            cycle: 0,
+            points_actual: Vec::new(),
+            points_desired: Vec::new(),
+            logged: 0,
+            paths_sent: None,
         })
     }
 
     /// Logs `state` (its JSON as the bridge sent it) and what is drawn from it.
-    fn log(&mut self, robot: &str, text: &str, s: &Sample) {
+    fn log(&mut self, robot: &str, text: &str, s: &Sample, demonstrated: Option<&[[f64; 3]]>) {
         let time = crate::record::log_time(s);
         let at = PartialMetadata::with_log_time(time);
         let put =
@@ -108,6 +174,30 @@ impl Channels {
             self.arm_sent = Some(Instant::now());
         }
         put(&self.scene, scene::force(robot, time, s));
+        // The current cycle's paths: a new cycle starts them again.
+        if s.cycle != self.cycle {
+            self.cycle = s.cycle;
+            self.points_actual.clear();
+            self.points_desired.clear();
+        }
+        self.logged += 1;
+        if s.mode == Mode::Running
+            && self.logged.is_multiple_of(PATH_DECIMATION)
+            && self.points_actual.len() < PATH_POINTS
+        {
+            self.points_actual.push(s.p);
+            self.points_desired.push(s.p_d);
+        }
+        if self.paths_sent.is_none_or(|t| t.elapsed() >= PATHS_EVERY) {
+            self.paths_sent = Some(Instant::now());
+            let path =
+                |points: &[[f64; 3]]| scene::poses_in_frame(robot, time, points.iter().copied());
+            put(&self.path_actual, path(&self.points_actual));
+            put(&self.path_desired, path(&self.points_desired));
+            if let Some(d) = demonstrated {
+                put(&self.path_demonstrated, path(d));
+            }
+        }
     }
 }
 
@@ -117,6 +207,7 @@ impl FoxgloveServer {
         address: SocketAddr,
         rate_hz: u32,
         robots: Arc<Robots>,
+        demonstrated: Arc<DemonstratedPaths>,
     ) -> Result<Self, FoxgloveError> {
         let ctx = Context::new();
         let handle = WebSocketServer::new()
@@ -168,7 +259,8 @@ impl FoxgloveServer {
                         continue;
                     }
                     c.last_seq = Some(s.seq);
-                    c.log(robot.as_str(), &text, &s);
+                    let d = demonstrated.get(&robot);
+                    c.log(robot.as_str(), &text, &s, d.as_deref().map(Vec::as_slice));
                 }
             }
         });

@@ -26,6 +26,7 @@ pub mod scene;
 
 use std::net::SocketAddr;
 use std::path::Path;
+use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 pub use api::{AppState, Inner, app};
@@ -164,11 +165,17 @@ impl Server {
         .map_err(anyhow::Error::msg)?;
         // The Foxglove server is a viewer beside the product: when its port is taken, the
         // server runs without it and says so.
+        let demonstrated = Arc::new(foxglove::DemonstratedPaths::default());
         let foxglove_server = match config.foxglove.address().map_err(anyhow::Error::msg)? {
             None => None,
             Some(a) => {
-                match foxglove::FoxgloveServer::start(a, config.foxglove.rate_hz, robots.clone())
-                    .await
+                match foxglove::FoxgloveServer::start(
+                    a,
+                    config.foxglove.rate_hz,
+                    robots.clone(),
+                    demonstrated.clone(),
+                )
+                .await
                 {
                     Ok(f) => Some(f),
                     Err(e) => {
@@ -192,6 +199,7 @@ impl Server {
             ingest: ingest_tx,
             tickets: Default::default(),
             stream_clients: Default::default(),
+            demonstrated,
         });
         // Files a crash left without their rows become runs before anything else is served.
         let s = state.clone();

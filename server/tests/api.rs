@@ -55,6 +55,7 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
         ingest: tx,
         tickets: Default::default(),
         stream_clients: Default::default(),
+        demonstrated: Default::default(),
     });
     tokio::spawn(server::ingest::run_ingest(state.clone(), rx));
     T { state, _dir: dir }

@@ -205,12 +205,20 @@ pub(super) async fn start_with_model(
 ) -> ApiResult<()> {
     state
         .robots
-        .query(id, Topic::Command(Command::Model), Some(json))
+        .query(id, Topic::Command(Command::Model), Some(json.clone()))
         .await
         .map_err(command_error)?;
     let s = state.clone();
     let rid = id.clone();
-    blocking(move || Ok(s.db.set_robot_model(rid.as_str(), model_id)?)).await?;
+    blocking(move || {
+        s.db.set_robot_model(rid.as_str(), model_id)?;
+        // The live Foxglove view draws the movement the robot was given.
+        if let Ok(m) = control::DmpModel::from_json(&json) {
+            s.demonstrated.set(&rid, &m);
+        }
+        Ok(())
+    })
+    .await?;
     cycle_command(state, id, CycleAction::Start).await
 }
 
