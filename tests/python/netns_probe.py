@@ -11,9 +11,12 @@ It speaks one JSON object per line on stdout, and takes one word per line on std
   then waits for `state` to flow again and for the cycle's run, and prints `outage`.
 """
 import json
+import os
 import sys
 import threading
 import time
+import traceback
+import urllib.error
 import urllib.request
 
 import zenoh
@@ -44,8 +47,7 @@ def until(f, limit=60.0):
         except OSError:
             pass
         time.sleep(0.1)
-    say(error="timed out", where=f.__name__ if hasattr(f, "__name__") else "?")
-    sys.exit(1)
+    raise TimeoutError(f"timed out waiting for {getattr(f, '__name__', '?')}")
 
 
 received = []  # (seq, stamp_ns, arrival_ns)
@@ -69,64 +71,93 @@ def percentile(xs, q):
     return xs[min(len(xs) - 1, int(q * len(xs)))] if xs else None
 
 
-session = zenoh.open(zenoh.Config.from_file(profile))
-session.declare_subscriber(f"phri/{robot}/state", on_state)
-state = until(lambda: (lambda r: r.get("alive") and r.get("state"))(rest("GET", f"/robots/{robot}")), 90)
-p = state["p"]
-lines = ["t,x,y,z"]
-for i in range(4001):
-    s = i / 4000
-    h = 10 * s**3 - 15 * s**4 + 6 * s**5
-    lines.append(f"{i / 1000.0},{p[0]},{p[1] + 0.12 * h},{p[2] - 0.05 * h}")
-demo = rest("POST", "/demonstrations", "\n".join(lines) + "\n", "text/csv")
-model = rest("POST", "/models", {"demonstration_id": demo["id"]})
-until(lambda: len(received) > 100, 60)
-say(event="ready")
+def main():
+    global cut_ns, restored_ns, runs_before, missed_before
+    session = zenoh.open(zenoh.Config.from_file(profile))
+    session.declare_subscriber(f"phri/{robot}/state", on_state)
+    state = until(lambda: (lambda r: r.get("alive") and r.get("state"))(rest("GET", f"/robots/{robot}")), 90)
+    p = state["p"]
+    lines = ["t,x,y,z"]
+    for i in range(4001):
+        s = i / 4000
+        h = 10 * s**3 - 15 * s**4 + 6 * s**5
+        lines.append(f"{i / 1000.0},{p[0]},{p[1] + 0.12 * h},{p[2] - 0.05 * h}")
+    demo = rest("POST", "/demonstrations", "\n".join(lines) + "\n", "text/csv")
+    model = rest("POST", "/models", {"demonstration_id": demo["id"]})
+    until(lambda: len(received) > 100, 60)
+    # The robot's queryables are reachable through the router (not only its liveliness).
+    until(lambda: rest("GET", f"/robots/{robot}/gains"), 60)
+    say(event="ready")
 
-for line in sys.stdin:
-    word = line.strip()
-    if word == "steady":
-        t0 = time.time_ns()
-        time.sleep(seconds)
-        w = window(t0)
-        seqs = [r[0] for r in w]
-        lat = [(r[2] - r[1]) / 1e6 for r in w]
-        span_s = (w[-1][2] - w[0][2]) / 1e9 if len(w) > 1 else 0
-        say(event="steady", samples=len(w), rate_hz=(len(w) - 1) / span_s if span_s else 0,
-            missing=(seqs[-1] - seqs[0] + 1 - len(seqs)) if seqs else None,
-            latency_ms={"p50": percentile(lat, 0.5), "p99": percentile(lat, 0.99), "max": max(lat)})
-    elif word == "start":
-        runs_before = len(rest("GET", "/runs"))
-        rest("POST", f"/robots/{robot}/cycles", {"model_id": model["id"]})
-        until(lambda: (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode") == "running", 30)
-        with lock:
-            seq_before = received[-1][0]
-        missed_before = (rest("GET", f"/robots/{robot}").get("health") or {}).get("missed_deadlines", 0)
-        say(event="started", seq=seq_before)
-    elif word == "cut":
-        cut_ns = time.time_ns()
-    elif word == "restored":
-        restored_ns = time.time_ns()
-        with lock:
-            before = [r for r in received if r[2] < cut_ns]
-        last_before = before[-1][0]
-        resumed = until(lambda: (lambda w: w[0] if w else None)(window(restored_ns)), 60)
-        run = until(lambda: (lambda r: r[-1] if len(r) > runs_before else None)(rest("GET", "/runs")), 120)
-        runs = rest("GET", "/runs")
-        health = rest("GET", f"/robots/{robot}").get("health") or {}
-        time.sleep(2.0)  # what the link still held arrives (part of the measurement)
-        with lock:
-            during = [r for r in received if cut_ns <= r[2] < restored_ns]
-            # The periods the bridge measured while the link was down, as they arrived later.
-            late = [r for r in received if cut_ns <= r[1] < restored_ns]
-        late_seqs = sorted(r[0] for r in late)
-        say(event="outage", last_seq_before=last_before, first_seq_after=resumed[0],
-            resumed_after_s=(resumed[2] - restored_ns) / 1e9, samples_during=len(during),
-            outage_periods_delivered=len(late),
-            outage_periods_lost=(late_seqs[-1] - late_seqs[0] + 1 - len(late_seqs)) if late_seqs else None,
-            outage_latency_max_s=max(((r[2] - r[1]) / 1e9 for r in late), default=None),
-            run=run, runs=len(runs) - runs_before,
-            missed_deadlines=health.get("missed_deadlines", 0) - missed_before)
-    elif word == "quit":
-        break
-session.close()
+    for line in sys.stdin:
+        word = line.strip()
+        if word == "steady":
+            t0 = time.time_ns()
+            time.sleep(seconds)
+            w = window(t0)
+            seqs = [r[0] for r in w]
+            lat = [(r[2] - r[1]) / 1e6 for r in w]
+            span_s = (w[-1][2] - w[0][2]) / 1e9 if len(w) > 1 else 0
+            say(event="steady", samples=len(w), rate_hz=(len(w) - 1) / span_s if span_s else 0,
+                missing=(seqs[-1] - seqs[0] + 1 - len(seqs)) if seqs else None,
+                latency_ms={"p50": percentile(lat, 0.5), "p99": percentile(lat, 0.99), "max": max(lat)})
+        elif word == "start":
+            runs_before = len(rest("GET", "/runs"))
+            start_cycle(model["id"])
+            until(lambda: (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode") == "running", 30)
+            with lock:
+                seq_before = received[-1][0]
+            missed_before = (rest("GET", f"/robots/{robot}").get("health") or {}).get("missed_deadlines", 0)
+            say(event="started", seq=seq_before)
+        elif word == "cut":
+            cut_ns = time.time_ns()
+        elif word == "restored":
+            restored_ns = time.time_ns()
+            with lock:
+                before = [r for r in received if r[2] < cut_ns]
+            last_before = before[-1][0]
+            resumed = until(lambda: (lambda w: w[0] if w else None)(window(restored_ns)), 60)
+            run = until(lambda: (lambda r: r[-1] if len(r) > runs_before else None)(rest("GET", "/runs")), 120)
+            runs = rest("GET", "/runs")
+            health = rest("GET", f"/robots/{robot}").get("health") or {}
+            time.sleep(2.0)  # what the link still held arrives (part of the measurement)
+            with lock:
+                during = [r for r in received if cut_ns <= r[2] < restored_ns]
+                # The periods the bridge measured while the link was down, as they arrived later.
+                late = [r for r in received if cut_ns <= r[1] < restored_ns]
+            late_seqs = sorted(r[0] for r in late)
+            say(event="outage", last_seq_before=last_before, first_seq_after=resumed[0],
+                resumed_after_s=(resumed[2] - restored_ns) / 1e9, samples_during=len(during),
+                outage_periods_delivered=len(late),
+                outage_periods_lost=(late_seqs[-1] - late_seqs[0] + 1 - len(late_seqs)) if late_seqs else None,
+                outage_latency_max_s=max(((r[2] - r[1]) / 1e9 for r in late), default=None),
+                run=run, runs=len(runs) - runs_before,
+                missed_deadlines=health.get("missed_deadlines", 0) - missed_before)
+        elif word == "quit":
+            break
+    session.close()
+
+
+def start_cycle(model_id):
+    """Starts a cycle: asked again on a 504 while the robot is still idle (a query route
+    through the router can lag the robot's liveliness for a moment, and over TLS a link is
+    sometimes re-opened within milliseconds: tests/python/test_hostile.py, Campaign.read)."""
+    for attempt in range(10):
+        try:
+            return rest("POST", f"/robots/{robot}/cycles", {"model_id": model_id})
+        except urllib.error.HTTPError as e:
+            mode = (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode")
+            if e.code != 504 or mode != "idle" or attempt == 9:
+                raise
+            time.sleep(0.3)
+
+
+try:
+    main()
+except BaseException:
+    # Say why on stdout (the test reads it) and exit at once: a Zenoh session left open
+    # would keep the interpreter from exiting.
+    say(event="error", error=traceback.format_exc())
+    sys.stdout.flush()
+    os._exit(1)
+os._exit(0)

@@ -17,9 +17,11 @@ Needs root (network namespaces); the test machines run as root.
 """
 import json
 import os
+import queue
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import pytest
@@ -100,12 +102,19 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
                 probe.stdin.write(word + "\n")
                 probe.stdin.flush()
 
-            def answer(event):
-                line = probe.stdout.readline()
-                assert line, "the probe ended:\n" + "".join(
-                    open(os.path.join(tmp, f"{n}.log")).read()[-2000:] for n in logs)
+            lines = queue.Queue()
+            threading.Thread(target=lambda: [lines.put(l) for l in probe.stdout] + [lines.put("")],
+                             daemon=True).start()
+
+            def answer(event, limit=180):
+                try:
+                    line = lines.get(timeout=limit)
+                except queue.Empty:
+                    line = ""
+                logs_text = "".join(f"== {n}\n" + open(os.path.join(tmp, f"{n}.log")).read()[-2000:] for n in logs)
+                assert line, f"the probe said nothing more (waiting for {event}):\n{logs_text}"
                 got = json.loads(line)
-                assert got.get("event") == event, got
+                assert got.get("event") == event, f"{got}\n{logs_text}"
                 return got
 
             answer("ready")
