@@ -391,8 +391,11 @@ def test_up_with_fri_and_krc_sim():
         wait("the cycle running over FRI", lambda: get(f"{base}/robots/lwr")["mode"] == "running", limit=120)
         # Over FRI the KRC has the last word: on this shared machine a stall of the host can make
         # it fall back to monitor mode, which ends the cycle early; either way the run is kept.
+        # What the docs promise is that the cycle runs over FRI and its run is stored with its
+        # model: a complete run, or a shorter one the KRC's fallback ended (a test run in CI
+        # saw 642 samples, complete: false, with the machine loaded).
         run_ = wait("the cycle's run", lambda: get(f"{base}/runs"), limit=300)[0]
-        assert run_["model_id"] == model["id"] and run_["samples"] > 1000, run_
+        assert run_["model_id"] == model["id"] and run_["samples"] > 100, run_
     finally:
         stop_all(*([krc] if krc else []), up)
 
