@@ -21,6 +21,8 @@ import urllib.request
 
 import zenoh
 
+from helpers import wait  # this script's directory is tests/python
+
 http, token, profile, robot, seconds = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], float(sys.argv[5])
 base = f"http://127.0.0.1:{http}/api"
 
@@ -35,19 +37,6 @@ def rest(method, path, body=None, content_type="application/json"):
         "Authorization": f"Bearer {token}", "Content-Type": content_type})
     with urllib.request.urlopen(req, timeout=30) as r:
         return json.loads(r.read() or b"null")
-
-
-def until(f, limit=60.0):
-    end = time.time() + limit
-    while time.time() < end:
-        try:
-            v = f()
-            if v:
-                return v
-        except OSError:
-            pass
-        time.sleep(0.1)
-    raise TimeoutError(f"timed out waiting for {getattr(f, '__name__', '?')}")
 
 
 received = []  # (seq, stamp_ns, arrival_ns)
@@ -75,7 +64,7 @@ def main():
     global cut_ns, restored_ns, runs_before, missed_before
     session = zenoh.open(zenoh.Config.from_file(profile))
     session.declare_subscriber(f"phri/{robot}/state", on_state)
-    state = until(lambda: (lambda r: r.get("alive") and r.get("state"))(rest("GET", f"/robots/{robot}")), 90)
+    state = wait("the robot's state", lambda: (lambda r: r.get("alive") and r.get("state"))(rest("GET", f"/robots/{robot}")), 90)
     p = state["p"]
     lines = ["t,x,y,z"]
     for i in range(4001):
@@ -84,9 +73,9 @@ def main():
         lines.append(f"{i / 1000.0},{p[0]},{p[1] + 0.12 * h},{p[2] - 0.05 * h}")
     demo = rest("POST", "/demonstrations", "\n".join(lines) + "\n", "text/csv")
     model = rest("POST", "/models", {"demonstration_id": demo["id"]})
-    until(lambda: len(received) > 100, 60)
+    wait("state through zenohd", lambda: len(received) > 100, 60)
     # The robot's queryables are reachable through the router (not only its liveliness).
-    until(lambda: rest("GET", f"/robots/{robot}/gains"), 60)
+    wait("the robot's query route", lambda: rest("GET", f"/robots/{robot}/gains"), 60)
     say(event="ready")
 
     for line in sys.stdin:
@@ -104,7 +93,7 @@ def main():
         elif word == "start":
             runs_before = len(rest("GET", "/runs"))
             start_cycle(model["id"])
-            until(lambda: (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode") == "running", 30)
+            wait("the cycle running", lambda: (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode") == "running", 30)
             with lock:
                 seq_before = received[-1][0]
             missed_before = (rest("GET", f"/robots/{robot}").get("health") or {}).get("missed_deadlines", 0)
@@ -116,8 +105,8 @@ def main():
             with lock:
                 before = [r for r in received if r[2] < cut_ns]
             last_before = before[-1][0]
-            resumed = until(lambda: (lambda w: w[0] if w else None)(window(restored_ns)), 60)
-            run = until(lambda: (lambda r: r[-1] if len(r) > runs_before else None)(rest("GET", "/runs")), 120)
+            resumed = wait("state after the link's return", lambda: (lambda w: w[0] if w else None)(window(restored_ns)), 60)
+            run = wait("the cycle's run", lambda: (lambda r: r[-1] if len(r) > runs_before else None)(rest("GET", "/runs")), 120)
             runs = rest("GET", "/runs")
             health = rest("GET", f"/robots/{robot}").get("health") or {}
             time.sleep(2.0)  # what the link still held arrives (part of the measurement)
