@@ -1,7 +1,7 @@
 //! Embeds the dashboard (`dashboard/dist`) in the server, building it first when it is stale.
 //!
 //! The dashboard is stale when `dist/index.html` is missing or older than any of its sources
-//! (`src/`, `index.html`, `package.json`, `package-lock.json`, `tsconfig.json`,
+//! (`src/`, `public/`, the URDF it bundles, `index.html`, `package.json`, `package-lock.json`, `tsconfig.json`,
 //! `vite.config.ts`). Then, if `npm` is on the PATH, this runs `npm ci` (when `node_modules`
 //! is missing or older than the lock file) and `npm run build`. Without Node, or if the build
 //! fails, the server still builds: it embeds no files and serves a page that says what is
@@ -15,8 +15,11 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::SystemTime;
 
-const SOURCES: [&str; 6] = [
+const SOURCES: [&str; 8] = [
     "src",
+    "public",
+    // The 3-D view bundles the arm's URDF.
+    "../sim/urdf/lwr4plus.urdf",
     "index.html",
     "package.json",
     "package-lock.json",

@@ -4,7 +4,7 @@ import "uplot/dist/uPlot.min.css";
 import "./style.css";
 import { setToken, token } from "./api";
 import { $, el } from "./dom";
-import { refreshRobots, selectRobot } from "./robot";
+import { refreshRobots, switchRobot } from "./robot";
 import { register, show } from "./shell";
 import { gainsView } from "./views/gains";
 import { liveView } from "./views/live";
@@ -45,7 +45,7 @@ function start() {
     tokenButton.textContent = "token ✓";
     history.replaceState(null, "", location.pathname + location.search);
   }
-  ($("robot") as HTMLSelectElement).onchange = (e) => selectRobot((e.target as HTMLSelectElement).value);
+  ($("robot") as HTMLSelectElement).onchange = (e) => switchRobot((e.target as HTMLSelectElement).value);
   refreshRobots();
   window.setInterval(refreshRobots, 2000);
   show("live");

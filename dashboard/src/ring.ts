@@ -71,3 +71,28 @@ export function decimate(t: number[], period: number): number[] {
   }
   return keep;
 }
+
+/** Points of normalised time a run is resampled to for the run comparison. */
+export const GRID = 200;
+
+/** `values` (at times `t`, increasing) at GRID points of normalised time s = (t - t0) / (t1 -
+ * t0) in [0, 1], linearly interpolated. A run of one sample is constant. */
+export function resample(t: ArrayLike<number>, values: ArrayLike<number>, points = GRID): number[] {
+  const n = t.length;
+  const out = new Array<number>(points);
+  if (n === 0) return out.fill(NaN);
+  const t0 = t[0];
+  const span = t[n - 1] - t0;
+  let j = 0;
+  for (let i = 0; i < points; i++) {
+    const at = t0 + (span * i) / (points - 1);
+    while (j < n - 2 && t[j + 1] < at) j++;
+    if (n === 1 || span <= 0) {
+      out[i] = values[0];
+      continue;
+    }
+    const w = (at - t[j]) / (t[j + 1] - t[j] || 1);
+    out[i] = values[j] + Math.min(Math.max(w, 0), 1) * (values[j + 1] - values[j]);
+  }
+  return out;
+}

@@ -5,7 +5,8 @@ import { fmt, norm } from "./format";
 import type { DemonstrationFull, ModelFull, RobotDetail, RobotSummary } from "./rest";
 import { RobotStream, type Status } from "./stream";
 import { $, el, toast } from "./dom";
-import { app } from "./app";
+import { app, LATENCIES } from "./app";
+import { pathError } from "./timing";
 import { badge, logEvent } from "./status";
 import { current, show } from "./shell";
 
@@ -13,19 +14,36 @@ export async function refreshRobots() {
   const sel = $("robot") as HTMLSelectElement;
   try {
     const robots = await api<RobotSummary[]>("GET", "/robots");
-    const ids = robots.filter((r) => r.alive).map((r) => r.id);
-    const current = sel.value;
-    sel.replaceChildren(...ids.map((id) => el("option", { value: id }, id)));
-    if (ids.includes(current)) sel.value = current;
-    if (sel.value && sel.value !== app.robot) selectRobot(sel.value);
+    const live = robots.filter((r) => r.alive);
+    const ids = live.map((r) => r.id);
+    const chosen = sel.value;
+    // Every live robot with its mode; the list is rebuilt only when that text changes (a
+    // rebuilt <select> closes under the user's pointer).
+    const labels = live.map((r) => `${r.id} (${r.mode ?? "no state yet"})`);
+    const now = [...sel.options].map((o) => o.textContent);
+    if (labels.join("\n") !== now.join("\n")) {
+      sel.replaceChildren(...live.map((r, i) => el("option", { value: r.id }, labels[i])));
+      if (ids.includes(chosen)) sel.value = chosen;
+    }
+    if (sel.value && sel.value !== app.robot) switchRobot(sel.value);
     if (!ids.length) badge("conn", "no robot", "warn");
   } catch {
     badge("conn", "server unreachable", "bad");
   }
 }
 
+/** Selects robot `id` and redraws the view on screen for it (the Live view reads the app's
+ * state every frame and needs no redraw). */
+export function switchRobot(id: string) {
+  selectRobot(id);
+  if (current !== "live") show(current);
+}
+
 export function selectRobot(id: string) {
   app.robot = id;
+  app.gains = null;
+  app.latest = null;
+  app.path.demo = [];
   app.stream?.close();
   app.ring.clear();
   app.path.p = [];
@@ -56,9 +74,10 @@ export function selectRobot(id: string) {
 
 export async function loadLimits() {
   try {
-    const g = await api<Record<string, Record<string, number>>>("GET", `/robots/${app.robot}/gains`);
-    app.limits.k_max = g.stiffness.k_max;
-    app.limits.tank_max = g.tank.max;
+    const g = await api<Record<string, Record<string, unknown>>>("GET", `/robots/${app.robot}/gains`);
+    app.gains = g;
+    app.limits.k_max = g.stiffness.k_max as number;
+    app.limits.tank_max = g.tank.max as number;
   } catch {
     /* shown by the gains view */
   }
@@ -85,7 +104,20 @@ export function onMessage(m: import("./stream").Message) {
     const s = m.data;
     app.latest = s;
     app.lastSampleAt = performance.now();
-    app.ring.push(s.t, [s.k, s.tau, s.tank, s.x, s.err, norm(s.f_ext), s.beta]);
+    const { along, normal } = pathError(s.p, s.p_d, s.v_d);
+    // In the order of COLUMNS (app.ts); lengths in mm.
+    app.ring.push(s.t, [
+      s.k,
+      s.tau,
+      s.xi,
+      along * 1000,
+      normal * 1000,
+      s.tank,
+      s.x,
+      s.err * 1000,
+      norm(s.f_ext),
+      s.beta,
+    ]);
     if (s.mode === "running" || s.mode === "teach") {
       app.path.p.push(s.p);
       app.path.pd.push(s.p_d);
@@ -94,7 +126,10 @@ export function onMessage(m: import("./stream").Message) {
         app.path.pd.splice(0, 5000);
       }
     }
-    if (s.stamp_ns) app.drawLatency.push(Date.now() - s.stamp_ns / 1e6);
+    if (s.stamp_ns) {
+      app.drawLatency.push(Date.now() - s.stamp_ns / 1e6);
+      if (app.drawLatency.length > LATENCIES) app.drawLatency.splice(0, app.drawLatency.length - LATENCIES);
+    }
   } else if (m.type === "health") {
     app.health = m.data;
   } else {

@@ -6,7 +6,7 @@
 // fills the live charts for N seconds, then measures the frame rate and the latency from the
 // bridge's period to the page over 5 s, and checks only that the page keeps drawing.
 import { spawn } from "node:child_process";
-import { mkdirSync, mkdtempSync, writeFileSync } from "node:fs";
+import { mkdirSync, mkdtempSync, readFileSync, writeFileSync } from "node:fs";
 import { createServer } from "node:net";
 import { tmpdir } from "node:os";
 import { join, resolve } from "node:path";
@@ -95,6 +95,51 @@ const rest = async (method, path, body) => {
   return r.json();
 };
 
+// The URDF's joints (origin and axis), parsed here from the file the page bundles: the oracle
+// for the 3-D scene's link transforms.
+const URDF_TEXT = readFileSync(resolve("../sim/urdf/lwr4plus.urdf"), "utf8");
+const URDF_JOINTS = [...URDF_TEXT.matchAll(/<joint name="([^"]+)" type="revolute">([\s\S]*?)<\/joint>/g)].map(
+  ([, name, body]) => ({
+    name,
+    parent: body.match(/<parent link="([^"]+)"/)[1],
+    child: body.match(/<child link="([^"]+)"/)[1],
+    xyz: body
+      .match(/<origin xyz="([^"]+)" rpy="0 0 0"/)[1]
+      .split(" ")
+      .map(Number),
+    axis: body
+      .match(/<axis xyz="([^"]+)"/)[1]
+      .split(" ")
+      .map(Number),
+  }),
+);
+// Column-major 4x4 (three.js's Matrix4.toArray): element (row r, column c) is m[4c + r].
+const at = (m, r, c) => m[4 * c + r];
+function relative(parent, child) {
+  // parent^-1 child for rigid transforms: R = Rp^T Rc, t = Rp^T (tc - tp).
+  const R = [0, 1, 2].map((r) =>
+    [0, 1, 2].map((c) => [0, 1, 2].reduce((s, k) => s + at(parent, k, r) * at(child, k, c), 0)),
+  );
+  const d = [0, 1, 2].map((k) => at(child, k, 3) - at(parent, k, 3));
+  const t = [0, 1, 2].map((r) => [0, 1, 2].reduce((s, k) => s + at(parent, k, r) * d[k], 0));
+  return { R, t };
+}
+/** Each joint's angle in the scene: the rotation about its axis from the parent link's frame
+ * (moved by the joint's origin) to the child's; and the largest misplacement of a child frame. */
+function sceneAngles(links) {
+  let offset = 0;
+  const angles = URDF_JOINTS.map((j) => {
+    const { R, t } = relative(links[j.parent], links[j.child]);
+    offset = Math.max(offset, Math.hypot(t[0] - j.xyz[0], t[1] - j.xyz[1], t[2] - j.xyz[2]));
+    const a = j.axis;
+    const sin = (a[0] * (R[2][1] - R[1][2]) + a[1] * (R[0][2] - R[2][0]) + a[2] * (R[1][0] - R[0][1])) / 2;
+    const cos = (R[0][0] + R[1][1] + R[2][2] - 1) / 2;
+    return Math.atan2(sin, cos);
+  });
+  return { angles, offset };
+}
+const norm3 = (v) => Math.hypot(v[0], v[1], v[2]);
+
 let browser;
 try {
   const state = await until("the robot's state", async () => (await rest("GET", `/robots/${robot}`)).state);
@@ -113,6 +158,9 @@ try {
       "--headless",
       "--no-sandbox",
       "--disable-gpu",
+      // WebGL in software (SwiftShader) for the 3-D view, as a machine without a GPU has it.
+      "--use-angle=swiftshader",
+      "--enable-unsafe-swiftshader",
       "--disable-quic",
       "--no-first-run",
       "--disable-background-networking",
@@ -123,6 +171,14 @@ try {
   const page = await browser.newPage({ viewport: { width: 1400, height: 1300 }, acceptDownloads: true });
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
+  // The console's errors too (a missing file such as a favicon is one on every load).
+  page.on("console", (m) => m.type() === "error" && errors.push(`console: ${m.text()}`));
+  // The bodies of the virtual forces the page sends.
+  const pushes = [];
+  page.on(
+    "request",
+    (r) => r.url().endsWith("/virtual-force") && pushes.push(JSON.parse(r.postData()).force),
+  );
   // Every request the Content-Security-Policy refuses is a failure: the page must need nothing
   // it forbids.
   await page.addInitScript(() =>
@@ -219,7 +275,6 @@ try {
       page.click('#runs [data-file="csv"]'),
     ]);
     const path = await download.path();
-    const { readFileSync } = await import("node:fs");
     const text = readFileSync(path, "utf8");
     const [header, ...rows] = text.trim().split("\n");
     if (!header.startsWith("seq,mode,t,")) throw new Error(`header ${header.slice(0, 60)}`);
@@ -236,11 +291,30 @@ try {
       "gains form",
       async () => (await page.locator('input[name="stiffness.k_max"]').count()) === 1,
     );
+    // Out of its own range: the page says so next to the field and sends nothing.
+    const puts = urls.length;
     await page.fill('input[name="stiffness.k_max"]', "-3");
     await page.click("#apply");
     await until("field error", async () =>
-      (await page.textContent('[data-error="stiffness.k_max"]')).includes("k_max"),
+      (await page.textContent('[data-error="stiffness.k_max"]')).includes("below 0"),
     );
+    if (urls.slice(puts).some((u) => u.endsWith(`/robots/${robot}/gains`)))
+      throw new Error("a gains request was sent for an invalid field");
+    // Within its own range but not with k_c (k_c + k_max at most 5000): the server's refusal.
+    await page.fill('input[name="stiffness.k_max"]', "4995");
+    await page.click("#apply");
+    await until("the server's refusal", () =>
+      page.evaluate(() =>
+        [document.getElementById("gains-status"), ...document.querySelectorAll("#gains [data-error]")].some(
+          (e) => e.textContent.includes("5000"),
+        ),
+      ),
+    );
+    // The law is a choice, a flag a checkbox.
+    if ((await page.locator('select[name="timing.law"] option').count()) !== 4)
+      throw new Error("timing.law is no choice");
+    if ((await page.getAttribute('input[name="impedance.feedforward"]', "type")) !== "checkbox")
+      throw new Error("feedforward is no checkbox");
     await page.fill('input[name="stiffness.k_max"]', "1500");
     await page.click("#apply");
     await until(
@@ -280,8 +354,201 @@ try {
     if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
   });
 
+  await step("the 3-D view draws the arm at the state's joint angles", async () => {
+    await page.click('[data-view="live"]');
+    await until("the 3-D scene posed", () => page.evaluate(() => window.phri.arm3d?.()?.q != null));
+    await page.locator("#arm3d").scrollIntoViewIfNeeded();
+    // One frame's scene and the state it was drawn from, read together.
+    const { q, links, p } = await page.evaluate(() => {
+      const scene = window.phri.arm3d();
+      return { q: scene.q, links: scene.linkMatrices(), p: scene.drawnAt };
+    });
+    if (URDF_JOINTS.length !== 7) throw new Error(`${URDF_JOINTS.length} joints in the URDF`);
+    const { angles, offset } = sceneAngles(links);
+    const worst = Math.max(
+      ...angles.map((a, i) => Math.abs(Math.atan2(Math.sin(a - q[i]), Math.cos(a - q[i])))),
+    );
+    if (!(worst < 1e-6)) throw new Error(`joint angles off by ${worst} rad: scene ${angles}, state ${q}`);
+    if (!(offset < 1e-9)) throw new Error(`a link frame is ${offset} m from its joint's origin`);
+    // The flange (link 7's origin) in the scene is where the bridge's kinematics put the arm.
+    const f = links.lwr_link_7;
+    const miss = Math.hypot(f[12] - p[0], f[13] - p[1], f[14] - p[2]);
+    if (!(miss < 1e-6)) throw new Error(`flange ${f.slice(12, 15)} vs the state's p ${p}: ${miss} m`);
+    // And it is drawn: the arm's orange covers part of the canvas.
+    const orange = await page.evaluate(() => {
+      const c = document.getElementById("arm3d");
+      const g = Object.assign(document.createElement("canvas"), {
+        width: c.width,
+        height: c.height,
+      }).getContext("2d");
+      g.drawImage(c, 0, 0);
+      const d = g.getImageData(0, 0, c.width, c.height).data;
+      let n = 0;
+      for (let i = 0; i < d.length; i += 4)
+        if (d[i] > 150 && d[i + 1] > 70 && d[i + 1] < 170 && d[i + 2] < 90) n++;
+      return n;
+    });
+    if (!(orange > 2000)) throw new Error(`${orange} orange pixels in the 3-D view`);
+    await page.locator("#arm3d").screenshot({ path: join(ART, "arm3d.png") });
+  });
+
   await step(
-    `frame rate and latency with 7 signals x ${BENCH_FILL_S} s at 100 Hz in the charts`,
+    "a 3-D drag moves the arm in the drag's direction, lowers k, and its release ends the force",
+    async () => {
+      await until("idle", () => page.evaluate(() => window.phri.latest?.mode === "idle"), 60000);
+      await page.click("#start");
+      await until("running", () => page.evaluate(() => window.phri.latest?.mode === "running"), 15000);
+      // The force estimate's bias (the simulator's, and its noise) before anybody pushes.
+      const rest = [];
+      for (let i = 0; i < 20; i++) {
+        rest.push(await page.evaluate(() => window.phri.latest.f_ext));
+        await sleep(30);
+      }
+      const bias = [0, 1, 2].map((k) => rest.reduce((s, f) => s + f[k], 0) / rest.length);
+      const applied = (f) => norm3([0, 1, 2].map((k) => f[k] - bias[k]));
+      await page.locator("#arm3d").scrollIntoViewIfNeeded();
+      const before = await page.evaluate(() => window.phri.latest.k);
+      const [cx, cy] = await page.evaluate(() => window.phri.arm3d().toClient(window.phri.latest.p));
+      // The drag's direction in the world: where the pointer's moves land in the view plane.
+      const dir = await page.evaluate(
+        ([x, y]) => {
+          const s = window.phri.arm3d();
+          const p = window.phri.latest.p;
+          const a = s.onViewPlane(x, y, p);
+          const b = s.onViewPlane(x + 40, y, p);
+          const d = [0, 1, 2].map((k) => b[k] - a[k]);
+          const n = Math.hypot(...d);
+          return d.map((c) => c / n);
+        },
+        [cx, cy],
+      );
+      const pushesBefore = pushes.length;
+      await page.mouse.move(cx, cy);
+      await page.mouse.down();
+      let minK = before;
+      let moved = -Infinity;
+      let arrow = false;
+      for (let i = 1; i <= 10; i++) {
+        await page.mouse.move(cx + 5 * i, cy, { steps: 2 });
+        await sleep(100);
+        const s = await page.evaluate(() => ({
+          ...window.phri.latest,
+          arrow: window.phri.arm3d().forceShown(),
+        }));
+        minK = Math.min(minK, s.k);
+        moved = Math.max(
+          moved,
+          [0, 1, 2].reduce((a, k) => a + (s.p[k] - s.p_d[k]) * dir[k], 0),
+        );
+        arrow ||= s.arrow;
+      }
+      await page.screenshot({ path: join(ART, "drag3d.png") });
+      // A last pull, well ahead of the arm, so that the force released is a large one.
+      await page.mouse.move(cx + 110, cy, { steps: 2 });
+      await sleep(300);
+      const held = applied(await page.evaluate(() => window.phri.latest.f_ext));
+      await page.mouse.up();
+      // The states from the release on, in the bridge's time, as the page receives them.
+      const after = await page.evaluate(
+        () =>
+          new Promise((done) => {
+            const t0 = window.phri.releasedAt;
+            const seen = [];
+            const tick = () => {
+              const s = window.phri.latest;
+              if (s.t > t0 && (!seen.length || s.t > seen[seen.length - 1][0])) seen.push([s.t, ...s.f_ext]);
+              if (s.t > t0 + 0.6) done({ t0, seen });
+              else requestAnimationFrame(tick);
+            };
+            tick();
+          }),
+      );
+      if (pushes.length <= pushesBefore) throw new Error("the drag sent no force");
+      if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
+      if (!(moved > 0.005))
+        throw new Error(`the arm moved ${moved} m off its reference in the drag's direction`);
+      if (!arrow) throw new Error("no force arrow while dragging");
+      if (!(held > 20)) throw new Error(`only ${held} N held at the release: nothing to end`);
+      const last = pushes[pushes.length - 1];
+      if (last.some((c) => c !== 0)) throw new Error(`the last force sent is ${last}, not zero`);
+      // Ended: the first state whose force is within the estimate's noise (1.5 N per axis) of
+      // its bias, within 300 ms of the bridge's time at the release; and it stays ended.
+      const gone = after.seen.find(([, ...f]) => applied(f) < 8);
+      if (!gone)
+        throw new Error(
+          `the force did not end within 0.6 s: ${after.seen.map(([, ...f]) => applied(f).toFixed(1))}`,
+        );
+      if (!(gone[0] - after.t0 <= 0.3))
+        throw new Error(`the force ended ${gone[0] - after.t0} s after the release`);
+      const late = after.seen.filter(([t]) => t > after.t0 + 0.3).map(([, ...f]) => applied(f));
+      const mean = late.reduce((a, b) => a + b, 0) / late.length;
+      if (!(mean < 4)) throw new Error(`${mean} N on average 0.3-0.6 s after the release`);
+      console.log(
+        `3-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, ${(moved * 1000).toFixed(1)} mm off the reference in the drag's direction, ${held.toFixed(0)} N held, ended ${((gone[0] - after.t0) * 1000).toFixed(0)} ms after the release`,
+      );
+    },
+  );
+
+  await step("two runs overlay, with the lineage, and one click retrains from a run", async () => {
+    await until("idle", () => page.evaluate(() => window.phri.latest?.mode === "idle"), 60000);
+    await until(
+      "three runs stored",
+      async () => (await rest("GET", "/runs")).filter((r) => r.robot === robot).length >= 3,
+      60000,
+    );
+    const runs = (await rest("GET", "/runs")).filter((r) => r.robot === robot);
+    const [a, b] = runs.slice(-2);
+    await page.click('[data-view="runs"]');
+    await until("run rows", async () => (await page.locator("[data-pick]").count()) >= 3);
+    await page.check(`[data-pick="${a.id}"]`);
+    await page.check(`[data-pick="${b.id}"]`);
+    await page.click("#compare");
+    await until("compared", () => page.evaluate(() => window.phri.compare?.().runs.length === 2));
+    const c = await page.evaluate(() => window.phri.compare());
+    if (`${c.runs}` !== `${a.id},${b.id}`) throw new Error(`compared ${c.runs}`);
+    for (const id of [a.id, b.id])
+      if (!(c.paths3d[`run ${id}`] > 50))
+        throw new Error(`run ${id}'s 3-D path: ${JSON.stringify(c.paths3d)}`);
+    if (`${c.series}` !== "2,2,2,2") throw new Error(`series per chart: ${c.series}`);
+    await page.locator("#comparison").screenshot({ path: join(ART, "compare.png") });
+    // The lineage lists each run under the model it ran.
+    for (const r of [a, b])
+      if (
+        (await page.locator(`#lineage [data-model="${r.model_id}"] [data-lineage-run="${r.id}"]`).count()) !==
+        1
+      )
+        throw new Error(`run ${r.id} is not under model ${r.model_id} in the lineage`);
+    const models = (await rest("GET", "/models")).length;
+    await page.click(`[data-retrain="${b.id}"]`);
+    await until("retrained", async () => (await rest("GET", "/models")).length === models + 1, 30000);
+    const m = (await rest("GET", "/models")).pop();
+    if (m.run_id !== b.id) throw new Error(`the new model came from run ${m.run_id}`);
+    await until(
+      "the new model in the lineage",
+      async () =>
+        (await page.locator(`#lineage [data-lineage-run="${b.id}"] [data-model="${m.id}"]`).count()) === 1,
+    );
+    await page.screenshot({ path: join(ART, "lineage.png"), fullPage: true });
+  });
+
+  await step("the timing signals are charted and the law in force is explained", async () => {
+    await page.click('[data-view="live"]');
+    for (const key of ["xi", "path_error", "tau"])
+      if ((await page.locator(`[data-signal="${key}"] canvas`).count()) === 0)
+        throw new Error(`no ${key} chart`);
+    const gains = await rest("GET", `/robots/${robot}/gains`);
+    await until("the explanation", async () =>
+      ((await page.getAttribute('[data-signal="xi"]', "title")) ?? "").includes(`"${gains.timing.law}"`),
+    );
+    const why = await page.textContent("#timing-why");
+    if (!why.includes(`±${gains.timing.lag_band * 1000} mm`)) throw new Error(why);
+    const options = await page.locator("#robot option").allTextContents();
+    if (!options.every((o) => /\((idle|running|moving_to_start|teach|fault|no state yet)\)$/.test(o)))
+      throw new Error(`robot options without their mode: ${options}`);
+  });
+
+  await step(
+    `frame rate and latency with the 3-D view and 9 charts x ${BENCH_FILL_S} s at 100 Hz`,
     async () => {
       await page.click('[data-view="live"]');
       await sleep(BENCH_FILL_S * 1000); // fill the window (30 s by default: 31 s fills it)

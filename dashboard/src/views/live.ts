@@ -1,11 +1,17 @@
-/** The Live view: strip charts, the read-out, the path in two projections, drag to push. */
+/** The Live view: strip charts, the read-out, the arm in 3-D, the path in two projections;
+ * dragging the end-effector in either pushes the simulated arm. */
 
 import uPlot from "uplot";
 import { api } from "../api";
 import { fmt, norm } from "../format";
 import type { ModelInfo, RunInfo, Settings } from "../rest";
 import { el, problem, toast } from "../dom";
-import { app, hooks, SIGNALS } from "../app";
+import { app, CHARTS, hooks } from "../app";
+import type { State } from "../stream";
+import { endPush, pushTarget, pushTowards } from "../push";
+import { Scene3D } from "../scene3d";
+import { boundsOf, drawViews, projector, VIEWS, type Bounds, type Layer } from "../paths2d";
+import { explainTiming, pathError } from "../timing";
 import { logEvent, renderBadges } from "../status";
 import { onLeave } from "../shell";
 import { loadModel } from "../robot";
@@ -13,14 +19,17 @@ import { loadModel } from "../robot";
 export function liveView(): HTMLElement {
   const charts = el("div", { class: "charts" });
   const plots: uPlot[] = [];
-  for (const sig of SIGNALS) {
-    const holder = el("div", { class: "chart", "data-signal": sig.key });
+  const why = el("p", { class: "hint why", id: "timing-why" });
+  for (const chart of CHARTS) {
+    const holder = el("div", { class: "chart", "data-signal": chart.key });
+    if (chart.timing) holder.classList.add("timing");
     charts.append(holder);
+    const unit = chart.unit ? ` (${chart.unit})` : "";
     const series: uPlot.Series[] = [
       {},
-      { label: sig.unit ? `${sig.label} (${sig.unit})` : sig.label, stroke: "#1565c0", width: 1.5 },
+      ...chart.series.map((s) => ({ label: `${s.label}${unit}`, stroke: s.color, width: 1.5 })),
     ];
-    if (sig.limit) series.push({ label: sig.limit, stroke: "#c62828", dash: [6, 4], width: 1 });
+    if (chart.limit) series.push({ label: chart.limit, stroke: "#c62828", dash: [6, 4], width: 1 });
     plots.push(
       new uPlot(
         {
@@ -28,10 +37,12 @@ export function liveView(): HTMLElement {
           height: 150,
           series,
           scales: { x: { time: false } },
+          // The axis in the chart's own unit, never rounded away (mm, not "0.001 m").
+          axes: [{}, { values: (_u, ticks) => ticks.map((v) => fmt(v)), size: 56 }],
           legend: { live: false },
           cursor: { drag: { x: true, y: false } },
         },
-        [[], [], ...(sig.limit ? [[]] : [])] as uPlot.AlignedData,
+        series.map(() => []) as unknown as uPlot.AlignedData,
         holder,
       ),
     );
@@ -54,6 +65,8 @@ export function liveView(): HTMLElement {
     pause.textContent = app.paused ? "resume" : "pause";
   };
   const readout = el("div", { class: "readout", id: "readout" });
+  const cells = READOUT.map(([k]) => el("b", { "data-readout": k }, "–"));
+  readout.append(...READOUT.map(([k], i) => el("div", {}, el("span", {}, k), cells[i])));
   const canvas = el("canvas", {
     id: "path",
     width: 820,
@@ -62,7 +75,8 @@ export function liveView(): HTMLElement {
   }) as HTMLCanvasElement;
   setupDrag(canvas);
   // Where the end-effector is drawn in view `vi` (canvas pixels), for the browser tests.
-  hooks.screen = (vi: number) => (app.latest ? projector(canvas).to(vi, app.latest.p) : null);
+  hooks.screen = (vi: number) => (app.latest ? projector(canvas, liveBounds()).to(vi, app.latest.p) : null);
+  const view3d = armView();
   const node = el(
     "section",
     { class: "live" },
@@ -76,7 +90,7 @@ export function liveView(): HTMLElement {
     el(
       "div",
       { class: "row top" },
-      charts,
+      el("div", {}, charts, why),
       el(
         "div",
         { class: "side" },
@@ -89,12 +103,19 @@ export function liveView(): HTMLElement {
     el(
       "h3",
       {},
+      "the arm in 3-D: demonstrated (grey), reference (blue), actual (black); drag to orbit, wheel to zoom, drag the orange ball to push",
+    ),
+    view3d.node,
+    el(
+      "h3",
+      {},
       "path: top (x-y) and side (x-z) views; demonstrated (grey), reference (blue), actual (black)",
     ),
     canvas,
   );
   let raf = 0;
   let frames = 0;
+  let explained = "";
   const frame = () => {
     frames++;
     renderBadges();
@@ -102,22 +123,29 @@ export function liveView(): HTMLElement {
     if (!app.paused) {
       const now = app.ring.lastTime();
       const data = app.ring.window(now - app.windowS, now);
-      SIGNALS.forEach((sig, i) => {
-        const cols: number[][] = [data[0], data[i + 1]];
-        if (sig.limit) cols.push(data[0].map(() => app.limits[sig.limit as keyof typeof app.limits] ?? NaN));
+      let col = 1;
+      CHARTS.forEach((chart, i) => {
+        const cols: ArrayLike<number>[] = [data[0]];
+        for (let j = 0; j < chart.series.length; j++) cols.push(data[col++]);
+        if (chart.limit) {
+          const lim = app.limits[chart.limit];
+          cols.push(data[0].map(() => lim ?? NaN));
+        }
         plots[i].setData(cols as uPlot.AlignedData);
       });
     }
-    const live = app.status === "live" && s;
-    readout.replaceChildren(
-      ...[
-        ["k", live ? fmt(s!.k, "N/m") : "–"],
-        ["tau", live ? fmt(s!.tau, "s") : "–"],
-        ["tank", live ? fmt(s!.tank, "J") : "–"],
-        ["|F_ext|", live ? fmt(norm(s!.f_ext), "N") : "–"],
-        ["|e|", live ? fmt(s!.err, "m") : "–"],
-      ].map(([k, v]) => el("div", {}, el("span", {}, k), el("b", { "data-readout": k }, v))),
-    );
+    const text = explainTiming(app.gains?.timing as Record<string, unknown> | undefined);
+    if (text !== explained) {
+      explained = text;
+      why.textContent = `What drives tau: ${text}`;
+      charts.querySelectorAll(".timing").forEach((c) => c.setAttribute("title", text));
+    }
+    const live = app.status === "live" && s ? s : null;
+    READOUT.forEach(([, f], i) => {
+      const v = live ? f(live) : "–";
+      if (cells[i].textContent !== v) cells[i].textContent = v;
+    });
+    view3d.draw();
     drawPath(canvas);
     raf = requestAnimationFrame(frame);
   };
@@ -125,10 +153,99 @@ export function liveView(): HTMLElement {
   hooks.frames = () => frames;
   onLeave(() => {
     cancelAnimationFrame(raf);
+    endPush();
     plots.forEach((p) => p.destroy());
+    view3d.dispose();
   });
   logEvent({ event: "dashboard_opened" });
   return node;
+}
+
+/** The read-out: a name and its text from a live state. */
+const READOUT: [string, (s: State) => string][] = [
+  ["k", (s) => fmt(s.k, "N/m")],
+  ["tau", (s) => fmt(s.tau, "s")],
+  ["xi", (s) => fmt(s.xi)],
+  ["tank", (s) => fmt(s.tank, "J")],
+  ["|F_ext|", (s) => fmt(norm(s.f_ext), "N")],
+  ["|e|", (s) => fmt(s.err * 1000, "mm")],
+  ["along path", (s) => fmt(pathError(s.p, s.p_d, s.v_d).along * 1000, "mm")],
+];
+
+/** The Live view's 3-D scene: the arm at the latest joint angles, this cycle's paths and the
+ * demonstration, the reference point, the force; dragging the end-effector pushes the arm. */
+function armView(): { node: HTMLElement; draw: () => void; dispose: () => void } {
+  const canvas = el("canvas", { id: "arm3d", width: 820, height: 460 }) as HTMLCanvasElement;
+  let scene: Scene3D;
+  try {
+    scene = new Scene3D(canvas, { arm: true });
+  } catch (e) {
+    hooks.arm3d = () => null;
+    const reason = `the 3-D view needs WebGL, which this browser refused: ${e instanceof Error ? e.message : e}`;
+    return {
+      node: el("p", { class: "err", id: "arm3d-missing" }, reason),
+      draw: () => {},
+      dispose: () => {},
+    };
+  }
+  hooks.arm3d = () => scene;
+  let drawn = { p: -1, pd: -1, demo: null as number[][] | null };
+  let dragging = false;
+  // In the capture phase: before OrbitControls' own listener, which must not start an orbit.
+  canvas.addEventListener(
+    "pointerdown",
+    (ev) => {
+      const s = app.latest;
+      if (!s || !scene.hits("handle", ev.clientX, ev.clientY)) return;
+      dragging = true;
+      scene.controls.enabled = false;
+      canvas.setPointerCapture(ev.pointerId);
+      const to = scene.onViewPlane(ev.clientX, ev.clientY, s.p);
+      if (to) pushTowards(to);
+    },
+    { capture: true },
+  );
+  canvas.addEventListener("pointermove", (ev) => {
+    if (!dragging) return;
+    // The plane through the point held, facing the camera: the pointer moves the point in it.
+    const held = pushTarget() ?? app.latest?.p;
+    const to = held && scene.onViewPlane(ev.clientX, ev.clientY, held);
+    if (to) pushTowards(to);
+  });
+  const release = () => {
+    if (!dragging) return;
+    dragging = false;
+    scene.controls.enabled = true;
+    endPush();
+  };
+  canvas.addEventListener("pointerup", release);
+  canvas.addEventListener("pointercancel", release);
+  canvas.addEventListener("lostpointercapture", release);
+  const draw = () => {
+    const s = app.latest;
+    if (s?.q) scene.setArm(s.q, s.p);
+    // Paths are redrawn only when they changed: the executed and desired paths grow, the
+    // demonstration changes with the model.
+    if (app.path.p.length !== drawn.p) scene.setPath("executed", app.path.p, 0x111111, 5);
+    if (app.path.pd.length !== drawn.pd) scene.setPath("desired", app.path.pd, 0x1565c0, 5);
+    if (app.path.demo !== drawn.demo) scene.setPath("demonstrated", app.path.demo, 0x9e9e9e, 1, 0.8);
+    drawn = { p: app.path.p.length, pd: app.path.pd.length, demo: app.path.demo };
+    scene.setMarker("reference", s ? s.p_d : null, 0x1565c0, 0.012);
+    scene.setMarker("handle", s ? s.p : null, app.status === "live" ? 0xe65100 : 0x999999, 0.04, 0.55);
+    scene.setMarker("target", pushTarget(), 0xd81b60, 0.01);
+    // The force the person (here: the drag) applies as it is measured, and the drag's spring.
+    scene.setForce(s ? s.p : null, app.force ?? (s ? s.f_ext : null));
+    scene.render();
+  };
+  return {
+    node: el("div", { class: "arm3d" }, canvas),
+    draw,
+    dispose: () => {
+      release();
+      scene.dispose();
+      hooks.arm3d = () => null;
+    },
+  };
 }
 
 export function controls(): HTMLElement {
@@ -208,146 +325,65 @@ export function controls(): HTMLElement {
 
 // ---- path view and the virtual force
 
-export const VIEWS = [
-  { name: "top (x-y)", a: 0, b: 1 },
-  { name: "side (x-z)", a: 0, b: 2 },
-];
-
-export function bounds(): { lo: number[]; hi: number[] } {
-  const pts = [...app.path.demo, ...app.path.p.slice(-5000), ...(app.latest ? [app.latest.p] : [])];
-  const lo = [Infinity, Infinity, Infinity];
-  const hi = [-Infinity, -Infinity, -Infinity];
-  for (const p of pts)
-    for (let i = 0; i < 3; i++) {
-      lo[i] = Math.min(lo[i], p[i]);
-      hi[i] = Math.max(hi[i], p[i]);
-    }
-  for (let i = 0; i < 3; i++) {
-    if (!Number.isFinite(lo[i])) [lo[i], hi[i]] = [-0.5, 0.5];
-    const c = (lo[i] + hi[i]) / 2;
-    const half = Math.max((hi[i] - lo[i]) / 2, 0.1) * 1.2;
-    [lo[i], hi[i]] = [c - half, c + half];
-  }
-  return { lo, hi };
-}
-
-/** Screen position of point p in view v of the canvas; and back. */
-export function projector(canvas: HTMLCanvasElement) {
-  const { lo, hi } = bounds();
-  const w = canvas.width / 2;
-  const h = canvas.height;
-  const scale = Math.min(
-    ...VIEWS.map((v) => Math.min((w - 40) / (hi[v.a] - lo[v.a]), (h - 40) / (hi[v.b] - lo[v.b]))),
-  );
-  const to = (vi: number, p: number[]) => {
-    const v = VIEWS[vi];
-    return [vi * w + 20 + (p[v.a] - lo[v.a]) * scale, h - 20 - (p[v.b] - lo[v.b]) * scale];
-  };
-  const from = (vi: number, x: number, y: number) => {
-    const v = VIEWS[vi];
-    return [(x - vi * w - 20) / scale + lo[v.a], (h - 20 - y) / scale + lo[v.b]];
-  };
-  return { to, from, w };
+/** The box the Live view's projections show: the demonstration, this cycle, the arm. */
+function liveBounds(): Bounds {
+  return boundsOf([...app.path.demo, ...app.path.p.slice(-5000), ...(app.latest ? [app.latest.p] : [])]);
 }
 
 export function drawPath(canvas: HTMLCanvasElement) {
-  const g = canvas.getContext("2d")!;
-  g.clearRect(0, 0, canvas.width, canvas.height);
-  const { to, w } = projector(canvas);
-  for (let vi = 0; vi < VIEWS.length; vi++) {
-    g.strokeStyle = "#ddd";
-    g.strokeRect(vi * w + 4, 4, w - 8, canvas.height - 8);
-    g.fillStyle = "#666";
-    g.font = "12px sans-serif";
-    g.fillText(VIEWS[vi].name, vi * w + 10, 18);
-    const line = (pts: number[][], color: string, width: number) => {
-      if (pts.length < 2) return;
-      g.strokeStyle = color;
-      g.lineWidth = width;
+  const layers: Layer[] = [
+    { points: app.path.demo, color: "#bbb", width: 4 },
+    { points: app.path.pd, color: "#1565c0", width: 1.5, stride: 5 },
+    { points: app.path.p, color: "#111", width: 1.5, stride: 5 },
+  ];
+  drawViews(canvas, liveBounds(), layers, (g, vi, to) => {
+    if (!app.latest) return;
+    const [x, y] = to(vi, app.latest.p);
+    g.fillStyle = app.status === "live" ? "#e65100" : "#999";
+    g.beginPath();
+    g.arc(x, y, 7, 0, 2 * Math.PI);
+    g.fill();
+    if (app.force) {
+      const v = VIEWS[vi];
+      g.strokeStyle = "#d81b60";
+      g.lineWidth = 3;
       g.beginPath();
-      pts.forEach((p, i) => {
-        const [x, y] = to(vi, p);
-        if (i === 0) g.moveTo(x, y);
-        else g.lineTo(x, y);
-      });
+      g.moveTo(x, y);
+      g.lineTo(x + app.force[v.a] * 2, y - app.force[v.b] * 2);
       g.stroke();
-    };
-    line(app.path.demo, "#bbb", 4);
-    line(
-      app.path.pd.filter((_, i) => i % 5 === 0),
-      "#1565c0",
-      1.5,
-    );
-    line(
-      app.path.p.filter((_, i) => i % 5 === 0),
-      "#111",
-      1.5,
-    );
-    if (app.latest) {
-      const [x, y] = to(vi, app.latest.p);
-      g.fillStyle = app.status === "live" ? "#e65100" : "#999";
-      g.beginPath();
-      g.arc(x, y, 7, 0, 2 * Math.PI);
-      g.fill();
-      if (app.force) {
-        const v = VIEWS[vi];
-        const fx = app.force[v.a];
-        const fy = app.force[v.b];
-        g.strokeStyle = "#d81b60";
-        g.lineWidth = 3;
-        g.beginPath();
-        g.moveTo(x, y);
-        g.lineTo(x + fx * 2, y - fy * 2);
-        g.stroke();
-      }
     }
-  }
+  });
 }
 
-/** Dragging from the end-effector pulls it with a spring: 400 N/m, at most 60 N, sent every
- * 100 ms (the bridge drops a force after 200 ms without renewal). */
+/** Dragging from the end-effector pulls it with push.ts's spring towards the pointer, in the
+ * plane of the view the drag started in. */
 export function setupDrag(canvas: HTMLCanvasElement) {
   let dragging = -1;
-  let timer = 0;
-  let target: number[] | null = null;
-  const send = () => {
-    if (!app.force) return;
-    api("POST", `/robots/${app.robot}/virtual-force`, { force: app.force }).catch((e) => {
-      toast(problem(e), true);
-      stop();
-    });
-  };
   const update = (ev: MouseEvent) => {
     if (dragging < 0 || !app.latest) return;
     const r = canvas.getBoundingClientRect();
-    const { from } = projector(canvas);
+    const { from } = projector(canvas, liveBounds());
     const x = (ev.clientX - r.left) * (canvas.width / r.width);
     const y = (ev.clientY - r.top) * (canvas.height / r.height);
     const [a, b] = from(dragging, x, y);
     const v = VIEWS[dragging];
-    target = app.latest.p.slice();
+    const target = app.latest.p.slice();
     target[v.a] = a;
     target[v.b] = b;
-    const f = [0, 1, 2].map((i) => 400 * (target![i] - app.latest!.p[i]));
-    const n = norm(f);
-    app.force = n > 60 ? f.map((c) => (c * 60) / n) : f;
+    pushTowards(target);
   };
   const stop = () => {
+    if (dragging < 0) return;
     dragging = -1;
-    app.force = null;
-    window.clearInterval(timer);
+    endPush();
   };
   canvas.onmousedown = (ev) => {
     const r = canvas.getBoundingClientRect();
     const x = (ev.clientX - r.left) * (canvas.width / r.width);
     dragging = x < canvas.width / 2 ? 0 : 1;
     update(ev);
-    send();
-    timer = window.setInterval(send, 100);
   };
   canvas.onmousemove = update;
   canvas.onmouseup = stop;
   canvas.onmouseleave = stop;
 }
-
-// ---- gains

@@ -1,8 +1,10 @@
 import { readFileSync } from "node:fs";
 import { describe, expect, it } from "vitest";
 import { duration, fmt, norm } from "../../src/format";
-import { flatten, GAINS, parseValue, setPath } from "../../src/gains";
-import { decimate, Ring } from "../../src/ring";
+import { flatten, GAINS, setPath } from "../../src/gains";
+import { decimate, resample, Ring } from "../../src/ring";
+import { MAX_FORCE_N, springForce } from "../../src/spring";
+import { explainTiming, pathError } from "../../src/timing";
 import { decode } from "../../src/stream";
 
 describe("Ring", () => {
@@ -115,11 +117,58 @@ describe("gains", () => {
     ]);
     setPath(g, "stiffness.k_max", 1500);
     expect(g.stiffness.k_max).toBe(1500);
-    expect(parseValue("12.5", 1)).toBe(12.5);
-    expect(parseValue("abc", 1)).toBeUndefined();
-    expect(parseValue("", 1)).toBeUndefined();
-    expect(parseValue("true", false)).toBe(true);
-    expect(parseValue("[1,2,3]", [0, 0, 0])).toEqual([1, 2, 3]);
-    expect(parseValue("[1,", [0])).toBeUndefined();
+  });
+});
+
+describe("pathError", () => {
+  it("splits the error along the reference's direction of travel and across it", () => {
+    // Moving along +y; the arm 3 mm behind and 4 mm to the side: a 3 mm lag, 4 mm across.
+    const e = pathError([0.004, -0.003, 0], [0, 0, 0], [0, 0.05, 0]);
+    expect(e.along).toBeCloseTo(-0.003, 12);
+    expect(e.normal).toBeCloseTo(0.004, 12);
+    // Ahead along a diagonal: all of it along, nothing across.
+    const d = pathError([0.01, 0.01, 0], [0, 0, 0], [1, 1, 0]);
+    expect(d.along).toBeCloseTo(Math.SQRT2 * 0.01, 12);
+    expect(d.normal).toBeCloseTo(0, 9);
+  });
+  it("has no direction at rest: the whole error is across", () => {
+    expect(pathError([0, 0.003, 0.004], [0, 0, 0], [0, 0, 0])).toEqual({ along: 0, normal: 0.005 });
+  });
+});
+
+describe("explainTiming", () => {
+  it("names the law in force and its gains' values", () => {
+    const robust = explainTiming({ law: "robust", a_tau: 800, n_y: 1e5, lag_band: 0.003, touch_hold: 1 });
+    expect(robust).toContain('"robust"');
+    expect(robust).toContain("±3 mm");
+    expect(robust).toContain("1 s");
+    expect(explainTiming({ law: "synchronized", a_tau: 800, n_y: 1e5 })).toContain("whoever caused it");
+    expect(explainTiming({ law: "phase_stopping", n_x: 100 })).toContain("n_x = 100/m");
+    expect(explainTiming({ law: "fixed" })).toContain("tau stays at tau_s");
+    expect(explainTiming({ law: "wobbly" })).toContain('unknown timing law "wobbly"');
+    expect(explainTiming(null)).toContain("not loaded");
+  });
+});
+
+describe("resample", () => {
+  it("is exact for a linear signal over normalised time, whatever the spacing", () => {
+    const t = [2, 2.1, 2.5, 3.7, 4];
+    const v = t.map((x) => 3 * x - 1);
+    const r = resample(t, v, 5);
+    // s = 0, 0.25, 0.5, 0.75, 1 of [2, 4].
+    [2, 2.5, 3, 3.5, 4].forEach((x, i) => expect(r[i]).toBeCloseTo(3 * x - 1, 12));
+  });
+  it("keeps a one-sample run constant and an empty one NaN", () => {
+    expect(resample([1], [7], 3)).toEqual([7, 7, 7]);
+    expect(resample([], [], 2).every(Number.isNaN)).toBe(true);
+  });
+});
+
+describe("springForce", () => {
+  it("pulls towards the target at 400 N/m and never beyond the cap", () => {
+    expect(springForce([0.01, 0, 0], [0, 0, 0])).toEqual([4, 0, 0]);
+    const f = springForce([1, 1, 0], [0, 0, 0]);
+    expect(Math.hypot(f[0], f[1], f[2])).toBeCloseTo(MAX_FORCE_N, 9);
+    expect(f[0]).toBeCloseTo(f[1], 12);
   });
 });

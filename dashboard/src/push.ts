@@ -1,0 +1,50 @@
+/** Pushing the simulated arm from the browser: a spring from the end-effector to the point a
+ * drag holds, sent as `cmd/virtual_force` while the drag lasts and ended at once on release. */
+
+import { api } from "./api";
+import { RENEW_MS, springForce } from "./spring";
+import { app } from "./app";
+import { problem, toast } from "./dom";
+
+let timer = 0;
+let target: number[] | null = null;
+
+function send(force: number[]) {
+  return api("POST", `/robots/${app.robot}/virtual-force`, { force }).catch((e) => {
+    toast(problem(e), true);
+    endPush(false);
+  });
+}
+
+function renew() {
+  if (!target || !app.latest) return;
+  app.force = springForce(target, app.latest.p);
+  send(app.force);
+}
+
+/** Starts (or moves) the push: the spring now pulls towards `to`. */
+export function pushTowards(to: number[]) {
+  target = to;
+  if (!timer) {
+    renew();
+    timer = window.setInterval(renew, RENEW_MS);
+  } else if (app.latest) app.force = springForce(target, app.latest.p);
+}
+
+/** The point the push pulls towards, if one is under way. */
+export function pushTarget(): number[] | null {
+  return target;
+}
+
+/** Ends the push; with `tell`, sends a zero force so that it ends now, not at its expiry. */
+export function endPush(tell = true) {
+  const was = timer !== 0;
+  window.clearInterval(timer);
+  timer = 0;
+  target = null;
+  app.force = null;
+  if (was && tell) {
+    app.releasedAt = app.latest?.t ?? null;
+    send([0, 0, 0]);
+  }
+}
