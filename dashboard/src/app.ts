@@ -76,8 +76,10 @@ export const app = {
 };
 /** The app as the browser tests see it (`window.phri`): the state, and two probes. */
 export const hooks = app as typeof app & {
-  screen?: (vi: number) => number[] | null;
+  screen?: (vi: number, p?: ArrayLike<number>) => number[] | null;
   frames?: () => number;
+  /** ms spent drawing the charts, the 3-D view and the path views, summed over the frames. */
+  frameCost?: () => { charts: number; arm3d: number; paths: number };
   arm3d?: () => import("./scene3d").Scene3D | null;
   compare?: () => unknown;
 };

@@ -96,3 +96,35 @@ export function resample(t: ArrayLike<number>, values: ArrayLike<number>, points
   }
   return out;
 }
+
+/** uPlot columns (time first) reduced to at most `2 * buckets` points, for a chart about
+ * `buckets` pixels wide: the samples are cut into `buckets` runs of consecutive samples, and
+ * each run gives two points, at its first and last time, carrying each column's smallest and
+ * largest value in the order they occurred. Every peak survives, moved in time by less than
+ * one run (under a pixel); short columns come back as they are. */
+export function envelope(cols: number[][], buckets: number): number[][] {
+  const n = cols[0].length;
+  const runs = Math.max(1, Math.floor(buckets));
+  if (n <= 2 * runs) return cols;
+  const out: number[][] = cols.map(() => new Array<number>(2 * runs));
+  for (let r = 0; r < runs; r++) {
+    const a = Math.floor((r * n) / runs);
+    const b = Math.floor(((r + 1) * n) / runs); // exclusive; b - a >= 2 since n > 2 runs
+    out[0][2 * r] = cols[0][a];
+    out[0][2 * r + 1] = cols[0][b - 1];
+    for (let c = 1; c < cols.length; c++) {
+      const v = cols[c];
+      let lo = a;
+      let hi = a;
+      for (let i = a + 1; i < b; i++) {
+        // NaN (a gap, or a limit not set) is neither smaller nor larger: kept only if all are.
+        if (v[i] < v[lo] || Number.isNaN(v[lo])) lo = i;
+        if (v[i] > v[hi] || Number.isNaN(v[hi])) hi = i;
+      }
+      const [first, second] = lo <= hi ? [lo, hi] : [hi, lo];
+      out[c][2 * r] = v[first];
+      out[c][2 * r + 1] = v[second];
+    }
+  }
+  return out;
+}

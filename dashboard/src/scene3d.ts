@@ -28,7 +28,8 @@ type Vec = ArrayLike<number>;
 
 const v3 = (p: Vec) => new THREE.Vector3(p[0], p[1], p[2]);
 
-/** A polyline whose points are replaced as a whole; its buffer grows in powers of two. */
+/** A polyline whose points are replaced as a whole; its buffer grows in powers of two points
+ * (three numbers each: a length that is no multiple of 3 reads past the end). */
 class Polyline {
   readonly line: THREE.Line;
   private buffer = new Float32Array(0);
@@ -43,7 +44,7 @@ class Polyline {
   set(points: Vec[], stride = 1) {
     const n = Math.ceil(points.length / stride);
     if (n * 3 > this.buffer.length) {
-      this.buffer = new Float32Array(Math.max(1024, 2 ** Math.ceil(Math.log2(n * 3))));
+      this.buffer = new Float32Array(3 * Math.max(1024, 2 ** Math.ceil(Math.log2(n))));
       this.line.geometry.setAttribute("position", new THREE.BufferAttribute(this.buffer, 3));
     }
     let j = 0;
@@ -85,7 +86,9 @@ export class Scene3D {
     readonly canvas: HTMLCanvasElement,
     opts: { arm: boolean },
   ) {
-    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: true, preserveDrawingBuffer: true });
+    // No multisampling and no preserved buffer: without a GPU (headless browsers, remote
+    // desktops) WebGL runs on the CPU, where both cost more than the whole rest of the page.
+    this.renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: false });
     this.renderer.setPixelRatio(1);
     this.renderer.setSize(canvas.width, canvas.height, false);
     this.scene.background = new THREE.Color(0xfafafa);
@@ -96,8 +99,8 @@ export class Scene3D {
     this.controls.target.set(0.3, 0, 0.55);
     this.controls.enableDamping = false;
     this.controls.update();
-    this.scene.add(new THREE.HemisphereLight(0xffffff, 0x888888, 2.2));
-    const sun = new THREE.DirectionalLight(0xffffff, 1.6);
+    this.scene.add(new THREE.HemisphereLight(0xffffff, 0x666666, 1.4));
+    const sun = new THREE.DirectionalLight(0xffffff, 1.2);
     sun.position.set(2, 1.5, 3);
     this.scene.add(sun);
     const grid = new THREE.GridHelper(2, 20, 0xbbbbbb, 0xe0e0e0);
@@ -154,18 +157,21 @@ export class Scene3D {
       }
   }
 
-  /** A sphere of radius `r` at `p`, or hidden for `null`. */
-  setMarker(name: string, p: Vec | null, color: number, r = 0.015, opacity = 1) {
+  /** A sphere of radius `r` at `p`, or hidden for `null`; `onTop` draws it over everything (a
+   * handle the arm's own links must not hide). */
+  setMarker(name: string, p: Vec | null, color: number, r = 0.015, opacity = 1, onTop = false) {
     let m = this.markers.get(name);
     if (!m) {
       m = new THREE.Mesh(
         new THREE.SphereGeometry(1, 20, 14),
-        new THREE.MeshStandardMaterial({ color, transparent: opacity < 1, opacity }),
+        new THREE.MeshLambertMaterial({ transparent: opacity < 1, opacity, depthTest: !onTop }),
       );
       m.name = name;
+      if (onTop) m.renderOrder = 10;
       this.markers.set(name, m);
       this.scene.add(m);
     }
+    (m.material as THREE.MeshLambertMaterial).color.setHex(color);
     m.scale.setScalar(r);
     m.visible = p !== null;
     if (p) m.position.copy(v3(p));

@@ -42,6 +42,20 @@ async function until(what, f, ms = 30000) {
   }
 }
 
+/** Waits until the robot the page shows is in `mode`; a timeout says what the page had. */
+async function untilMode(page, mode, ms) {
+  try {
+    await until(mode, () => page.evaluate((m) => window.phri.latest?.mode === m, mode), ms);
+  } catch (e) {
+    const had = await page.evaluate(() => {
+      const s = window.phri.latest;
+      const fault = window.phri.fault;
+      return { status: window.phri.status, mode: s?.mode, cycle: s?.cycle, t: s?.t, x: s?.x, fault };
+    });
+    throw new Error(`${e.message}: the page had ${JSON.stringify(had)}`);
+  }
+}
+
 const BENCH_FILL_S = Number(process.env.PHRI_BENCH_FILL_S ?? 0);
 
 let failures = 0;
@@ -82,7 +96,10 @@ const procs = [
     env,
     stdio: process.env.E2E_DEBUG ? "inherit" : "ignore",
   }),
-  spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], { stdio: "ignore", cwd: tmp }),
+  spawn(PHRI, ["bridge", "--config", join(tmp, "bridge.toml")], {
+    stdio: process.env.E2E_DEBUG ? "inherit" : "ignore",
+    cwd: tmp,
+  }),
   spawn(PHRI, ["bridge", "--config", "bridge.toml"], { stdio: "ignore", cwd: join(tmp, other) }),
 ];
 const base = `http://127.0.0.1:${http}`;
@@ -143,11 +160,12 @@ const norm3 = (v) => Math.hypot(v[0], v[1], v[2]);
 let browser;
 try {
   const state = await until("the robot's state", async () => (await rest("GET", `/robots/${robot}`)).state);
-  // A 3 s minimum-jerk move from where the simulated arm is.
+  // A 5 s minimum-jerk move from where the simulated arm is (long enough for the 3-D drag and
+  // what follows its release to happen while the cycle runs).
   const [x0, y0, z0] = state.p;
   let csv = "t,x,y,z\n";
-  for (let i = 0; i <= 3000; i++) {
-    const s = i / 3000;
+  for (let i = 0; i <= 5000; i++) {
+    const s = i / 5000;
     const h = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5;
     csv += `${i / 1000},${x0},${y0 + 0.12 * h},${z0 - 0.05 * h}\n`;
   }
@@ -172,7 +190,15 @@ try {
   const errors = [];
   page.on("pageerror", (e) => errors.push(String(e)));
   // The console's errors too (a missing file such as a favicon is one on every load).
-  page.on("console", (m) => m.type() === "error" && errors.push(`console: ${m.text()}`));
+  // The two expected: the browser reports the server's 422 to the bad upload and to the gains
+  // step's refused value.
+  page.on("console", (m) => {
+    if (m.type() !== "error") return;
+    const refused =
+      m.text().includes("status of 422") &&
+      [`/robots/${robot}/gains`, "/demonstrations?name=bad.csv"].some((u) => m.location().url.endsWith(u));
+    if (!refused) errors.push(`console: ${m.text()} (${m.location().url})`);
+  });
   // The bodies of the virtual forces the page sends.
   const pushes = [];
   page.on(
@@ -201,7 +227,10 @@ try {
       await until("both robots listed", async () => (await page.locator("#robot option").count()) === 2);
       await page.selectOption("#robot", robot);
       await until("live", () =>
-        page.evaluate((id) => window.phri.robot === id && window.phri.status === "live", robot),
+        page.evaluate(
+          (id) => window.phri.robot === id && window.phri.status === "live" && window.phri.latest != null,
+          robot,
+        ),
       );
       const a = await page.evaluate(() => window.phri.latest.seq);
       await sleep(500);
@@ -241,7 +270,7 @@ try {
     await page.click('[data-view="live"]');
     await until("model option", async () => (await page.locator("#model option").count()) > 0);
     await page.click("#start");
-    await until("running", () => page.evaluate(() => window.phri.latest?.mode === "running"), 15000);
+    await untilMode(page, "running", 15000);
     await sleep(1000);
     await page.screenshot({ path: join(ART, "live-cycle.png") });
     await until("run stored", async () => (await rest("GET", "/runs")).length === 1, 60000);
@@ -326,29 +355,38 @@ try {
 
   await step("a drag in the sim applies a force and k drops", async () => {
     await page.click('[data-view="live"]');
-    await until("idle", () => page.evaluate(() => window.phri.latest?.mode === "idle"), 30000);
+    await untilMode(page, "idle", 30000);
     await page.click("#start");
-    await until("running", () => page.evaluate(() => window.phri.latest?.mode === "running"), 15000);
+    await untilMode(page, "running", 15000);
     await sleep(800);
     const before = await page.evaluate(() => window.phri.latest.k);
-    // Grab the end-effector in the top view and pull it 4 cm sideways (in x).
+    // Grab the end-effector in the top view and pull it 3 cm sideways (in x, across the path:
+    // the drag's 8 N cap then holds it about there).
     await page.locator("#path").scrollIntoViewIfNeeded();
     const box = await page.locator("#path").boundingBox();
-    const [sx, sy] = await page.evaluate(() => window.phri.screen(0));
+    const [[sx, sy], [tx, ty]] = await page.evaluate(() => {
+      const p = window.phri.latest.p;
+      return [window.phri.screen(0), window.phri.screen(0, [p[0] + 0.03, p[1], p[2]])];
+    });
     const size = await page.evaluate(() => [
       document.getElementById("path").width,
       document.getElementById("path").height,
     ]);
-    const cx = box.x + (sx * box.width) / size[0];
-    const cy = box.y + (sy * box.height) / size[1];
+    const client = (x, y) => [box.x + (x * box.width) / size[0], box.y + (y * box.height) / size[1]];
+    const [cx, cy] = client(sx, sy);
+    const [gx, gy] = client(tx, ty);
     await page.mouse.move(cx, cy);
     await page.mouse.down();
     let minK = before;
+    let vmax = 0;
     for (let i = 0; i < 12; i++) {
-      await page.mouse.move(cx + 60, cy, { steps: 2 });
+      await page.mouse.move(gx, gy, { steps: 2 });
       await sleep(100);
-      minK = Math.min(minK, await page.evaluate(() => window.phri.latest.k));
+      const s = await page.evaluate(() => window.phri.latest);
+      minK = Math.min(minK, s.k);
+      vmax = Math.max(vmax, norm3(s.v));
     }
+    console.log(`2-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, at most ${vmax.toFixed(2)} m/s`);
     await page.screenshot({ path: join(ART, "drag.png") });
     await page.mouse.up();
     if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
@@ -358,6 +396,7 @@ try {
     await page.click('[data-view="live"]');
     await until("the 3-D scene posed", () => page.evaluate(() => window.phri.arm3d?.()?.q != null));
     await page.locator("#arm3d").scrollIntoViewIfNeeded();
+    await page.locator("#arm3d").screenshot({ path: join(ART, "arm3d.png") });
     // One frame's scene and the state it was drawn from, read together.
     const { q, links, p } = await page.evaluate(() => {
       const scene = window.phri.arm3d();
@@ -374,30 +413,36 @@ try {
     const f = links.lwr_link_7;
     const miss = Math.hypot(f[12] - p[0], f[13] - p[1], f[14] - p[2]);
     if (!(miss < 1e-6)) throw new Error(`flange ${f.slice(12, 15)} vs the state's p ${p}: ${miss} m`);
-    // And it is drawn: the arm's orange covers part of the canvas.
+    // And it is drawn: the arm's orange (the URDF's rgba 0.85 0.55 0.15: hue 34 degrees, which
+    // light and shade leave alone) covers part of the canvas. The grab handle is redder (hue 14).
     const orange = await page.evaluate(() => {
       const c = document.getElementById("arm3d");
       const g = Object.assign(document.createElement("canvas"), {
         width: c.width,
         height: c.height,
       }).getContext("2d");
+      // Drawn and read in one task: the view keeps no drawing buffer between frames.
+      window.phri.arm3d().render();
       g.drawImage(c, 0, 0);
       const d = g.getImageData(0, 0, c.width, c.height).data;
       let n = 0;
-      for (let i = 0; i < d.length; i += 4)
-        if (d[i] > 150 && d[i + 1] > 70 && d[i + 1] < 170 && d[i + 2] < 90) n++;
+      for (let i = 0; i < d.length; i += 4) {
+        const [r, gr, b] = [d[i], d[i + 1], d[i + 2]];
+        if (!(r > gr && gr > b) || r < 100 || (r - b) / r < 0.35) continue;
+        const hue = (60 * (gr - b)) / (r - b);
+        if (hue > 26 && hue < 42) n++;
+      }
       return n;
     });
     if (!(orange > 2000)) throw new Error(`${orange} orange pixels in the 3-D view`);
-    await page.locator("#arm3d").screenshot({ path: join(ART, "arm3d.png") });
   });
 
   await step(
     "a 3-D drag moves the arm in the drag's direction, lowers k, and its release ends the force",
     async () => {
-      await until("idle", () => page.evaluate(() => window.phri.latest?.mode === "idle"), 60000);
+      await untilMode(page, "idle", 60000);
       await page.click("#start");
-      await until("running", () => page.evaluate(() => window.phri.latest?.mode === "running"), 15000);
+      await untilMode(page, "running", 15000);
       // The force estimate's bias (the simulator's, and its noise) before anybody pushes.
       const rest = [];
       for (let i = 0; i < 20; i++) {
@@ -408,34 +453,40 @@ try {
       const applied = (f) => norm3([0, 1, 2].map((k) => f[k] - bias[k]));
       await page.locator("#arm3d").scrollIntoViewIfNeeded();
       const before = await page.evaluate(() => window.phri.latest.k);
-      const [cx, cy] = await page.evaluate(() => window.phri.arm3d().toClient(window.phri.latest.p));
-      // The drag's direction in the world: where the pointer's moves land in the view plane.
-      const dir = await page.evaluate(
-        ([x, y]) => {
-          const s = window.phri.arm3d();
-          const p = window.phri.latest.p;
-          const a = s.onViewPlane(x, y, p);
-          const b = s.onViewPlane(x + 40, y, p);
-          const d = [0, 1, 2].map((k) => b[k] - a[k]);
-          const n = Math.hypot(...d);
-          return d.map((c) => c / n);
-        },
-        [cx, cy],
-      );
+      // Drag against the reference's motion, on the screen: the person is slower than the
+      // robot, tau grows, and the cycle is still running when the drag ends and after it.
+      const { c, u, dir } = await page.evaluate(() => {
+        const s = window.phri.arm3d();
+        const { p, v_d } = window.phri.latest;
+        const n = Math.hypot(...v_d);
+        const c = s.toClient(p);
+        const ahead = s.toClient(p.map((x, k) => x - (0.05 * v_d[k]) / n));
+        const d = [ahead[0] - c[0], ahead[1] - c[1]];
+        const u = d.map((x) => x / Math.hypot(...d));
+        // Where the pointer's moves land in the view plane: the drag's direction in the world.
+        const a = s.onViewPlane(c[0], c[1], p);
+        const b = s.onViewPlane(c[0] + 40 * u[0], c[1] + 40 * u[1], p);
+        const w = [0, 1, 2].map((k) => b[k] - a[k]);
+        return { c, u, dir: w.map((x) => x / Math.hypot(...w)) };
+      });
+      const [cx, cy] = c;
+      const at = (px) => [cx + px * u[0], cy + px * u[1]];
       const pushesBefore = pushes.length;
       await page.mouse.move(cx, cy);
       await page.mouse.down();
       let minK = before;
       let moved = -Infinity;
       let arrow = false;
+      let vmax = 0;
       for (let i = 1; i <= 10; i++) {
-        await page.mouse.move(cx + 5 * i, cy, { steps: 2 });
+        await page.mouse.move(...at(5 * i), { steps: 2 });
         await sleep(100);
         const s = await page.evaluate(() => ({
           ...window.phri.latest,
           arrow: window.phri.arm3d().forceShown(),
         }));
         minK = Math.min(minK, s.k);
+        vmax = Math.max(vmax, norm3(s.v));
         moved = Math.max(
           moved,
           [0, 1, 2].reduce((a, k) => a + (s.p[k] - s.p_d[k]) * dir[k], 0),
@@ -443,10 +494,15 @@ try {
         arrow ||= s.arrow;
       }
       await page.screenshot({ path: join(ART, "drag3d.png") });
-      // A last pull, well ahead of the arm, so that the force released is a large one.
-      await page.mouse.move(cx + 110, cy, { steps: 2 });
+      // A last pull, well ahead of the arm, so that the drag's whole force (its 8 N cap) is
+      // released.
+      await page.mouse.move(...at(110), { steps: 2 });
       await sleep(300);
-      const held = applied(await page.evaluate(() => window.phri.latest.f_ext));
+      // What the controller takes in: the force conditioned for eq. (14) (a 5 Hz low-pass and a
+      // 5 N dead band, docs/control.md), exactly zero without a push; and the raw estimate.
+      const last = await page.evaluate(() => window.phri.latest);
+      const held = norm3(last.f);
+      const heldRaw = applied(last.f_ext);
       await page.mouse.up();
       // The states from the release on, in the bridge's time, as the page receives them.
       const after = await page.evaluate(
@@ -456,7 +512,8 @@ try {
             const seen = [];
             const tick = () => {
               const s = window.phri.latest;
-              if (s.t > t0 && (!seen.length || s.t > seen[seen.length - 1][0])) seen.push([s.t, ...s.f_ext]);
+              if (s.t > t0 && (!seen.length || s.t > seen[seen.length - 1][0]))
+                seen.push([s.t, Math.hypot(...s.f)]);
               if (s.t > t0 + 0.6) done({ t0, seen });
               else requestAnimationFrame(tick);
             };
@@ -468,29 +525,32 @@ try {
       if (!(moved > 0.005))
         throw new Error(`the arm moved ${moved} m off its reference in the drag's direction`);
       if (!arrow) throw new Error("no force arrow while dragging");
-      if (!(held > 20)) throw new Error(`only ${held} N held at the release: nothing to end`);
-      const last = pushes[pushes.length - 1];
-      if (last.some((c) => c !== 0)) throw new Error(`the last force sent is ${last}, not zero`);
-      // Ended: the first state whose force is within the estimate's noise (1.5 N per axis) of
-      // its bias, within 300 ms of the bridge's time at the release; and it stays ended.
-      const gone = after.seen.find(([, ...f]) => applied(f) < 8);
-      if (!gone)
+      if (!(held > 1))
         throw new Error(
-          `the force did not end within 0.6 s: ${after.seen.map(([, ...f]) => applied(f).toFixed(1))}`,
+          `only ${held} N (${heldRaw} N raw) held at the release, in mode ${last.mode} at t ${last.t}: nothing to end`,
         );
+      const zero = pushes[pushes.length - 1];
+      if (zero.some((c) => c !== 0)) throw new Error(`the last force sent is ${zero}, not zero`);
+      // Ended: the first state whose conditioned force is back inside the dead band (zero),
+      // within 300 ms of the bridge's time at the release; and it stays ended.
+      const gone = after.seen.find(([, f]) => f === 0);
+      if (!gone)
+        throw new Error(`the force did not end within 0.6 s: ${after.seen.map(([, f]) => f.toFixed(1))}`);
       if (!(gone[0] - after.t0 <= 0.3))
         throw new Error(`the force ended ${gone[0] - after.t0} s after the release`);
-      const late = after.seen.filter(([t]) => t > after.t0 + 0.3).map(([, ...f]) => applied(f));
-      const mean = late.reduce((a, b) => a + b, 0) / late.length;
-      if (!(mean < 4)) throw new Error(`${mean} N on average 0.3-0.6 s after the release`);
+      const late = after.seen.filter(([t]) => t > after.t0 + 0.3 && t > gone[0]);
+      if (late.some(([, f]) => f !== 0))
+        throw new Error(
+          `a force came back 0.3-0.6 s after the release: ${late.map(([, f]) => f.toFixed(1))}`,
+        );
       console.log(
-        `3-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, ${(moved * 1000).toFixed(1)} mm off the reference in the drag's direction, ${held.toFixed(0)} N held, ended ${((gone[0] - after.t0) * 1000).toFixed(0)} ms after the release`,
+        `3-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, ${(moved * 1000).toFixed(1)} mm off the reference in the drag's direction, ${held.toFixed(1)} N conditioned (${heldRaw.toFixed(1)} N raw) held, ended ${((gone[0] - after.t0) * 1000).toFixed(0)} ms after the release, at most ${vmax.toFixed(2)} m/s`,
       );
     },
   );
 
   await step("two runs overlay, with the lineage, and one click retrains from a run", async () => {
-    await until("idle", () => page.evaluate(() => window.phri.latest?.mode === "idle"), 60000);
+    await untilMode(page, "idle", 60000);
     await until(
       "three runs stored",
       async () => (await rest("GET", "/runs")).filter((r) => r.robot === robot).length >= 3,
@@ -552,14 +612,17 @@ try {
     async () => {
       await page.click('[data-view="live"]');
       await sleep(BENCH_FILL_S * 1000); // fill the window (30 s by default: 31 s fills it)
-      const [f0, t0] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
+      const probe = () =>
+        page.evaluate(() => [window.phri.frames(), performance.now(), window.phri.frameCost()]);
+      const [f0, t0, c0] = await probe();
       await sleep(5000);
-      const [f1, t1] = await page.evaluate(() => [window.phri.frames(), performance.now()]);
+      const [f1, t1, c1] = await probe();
       const fps = ((f1 - f0) * 1000) / (t1 - t0);
+      const per = (k) => ((c1[k] - c0[k]) / (f1 - f0)).toFixed(1);
       const lat = await page.evaluate(() => window.phri.drawLatency.slice(-2000).sort((a, b) => a - b));
       const q = (p) => lat[Math.floor(p * (lat.length - 1))];
       console.log(
-        `fps ${fps.toFixed(1)}; bridge period to page: p50 ${q(0.5).toFixed(1)} ms, p95 ${q(0.95).toFixed(1)} ms (${lat.length} samples)`,
+        `fps ${fps.toFixed(1)}; bridge period to page: p50 ${q(0.5).toFixed(1)} ms, p95 ${q(0.95).toFixed(1)} ms (${lat.length} samples); per frame: charts ${per("charts")} ms, 3-D ${per("arm3d")} ms, paths ${per("paths")} ms`,
       );
       // A figure, not a threshold: only that the page kept drawing and receiving.
       if (!(f1 > f0) || lat.length === 0)

@@ -15,6 +15,13 @@ import { explainTiming, pathError } from "../timing";
 import { logEvent, renderBadges } from "../status";
 import { onLeave } from "../shell";
 import { loadModel } from "../robot";
+import { envelope } from "../ring";
+
+/** A chart's width, px, and the buckets its window is reduced to (about its plot area). */
+const CHART_WIDTH = 420;
+const CHART_BUCKETS = 360;
+/** The 3-D view's frame rate, at most. */
+const ARM3D_HZ = 30;
 
 export function liveView(): HTMLElement {
   const charts = el("div", { class: "charts" });
@@ -33,7 +40,7 @@ export function liveView(): HTMLElement {
     plots.push(
       new uPlot(
         {
-          width: 420,
+          width: CHART_WIDTH,
           height: 150,
           series,
           scales: { x: { time: false } },
@@ -75,7 +82,8 @@ export function liveView(): HTMLElement {
   }) as HTMLCanvasElement;
   setupDrag(canvas);
   // Where the end-effector is drawn in view `vi` (canvas pixels), for the browser tests.
-  hooks.screen = (vi: number) => (app.latest ? projector(canvas, liveBounds()).to(vi, app.latest.p) : null);
+  hooks.screen = (vi: number, p?: ArrayLike<number>) =>
+    app.latest ? projector(canvas, liveBounds()).to(vi, p ?? app.latest.p) : null;
   const view3d = armView();
   const node = el(
     "section",
@@ -116,13 +124,18 @@ export function liveView(): HTMLElement {
   let raf = 0;
   let frames = 0;
   let explained = "";
+  // Where a frame's time goes, ms summed over the frames (the benchmark reports it).
+  const cost = { charts: 0, arm3d: 0, paths: 0 };
   const frame = () => {
     frames++;
     renderBadges();
     const s = app.latest;
+    let t = performance.now();
     if (!app.paused) {
       const now = app.ring.lastTime();
-      const data = app.ring.window(now - app.windowS, now);
+      // About two points per pixel of a chart's width: a 30 s window at 100 Hz is 3000
+      // samples, and drawing them all costs more than the rest of the frame.
+      const data = envelope(app.ring.window(now - app.windowS, now), CHART_BUCKETS);
       let col = 1;
       CHARTS.forEach((chart, i) => {
         const cols: ArrayLike<number>[] = [data[0]];
@@ -134,6 +147,7 @@ export function liveView(): HTMLElement {
         plots[i].setData(cols as uPlot.AlignedData);
       });
     }
+    cost.charts -= t - (t = performance.now());
     const text = explainTiming(app.gains?.timing as Record<string, unknown> | undefined);
     if (text !== explained) {
       explained = text;
@@ -145,12 +159,16 @@ export function liveView(): HTMLElement {
       const v = live ? f(live) : "–";
       if (cells[i].textContent !== v) cells[i].textContent = v;
     });
+    t = performance.now();
     view3d.draw();
+    cost.arm3d -= t - (t = performance.now());
     drawPath(canvas);
+    cost.paths -= t - performance.now();
     raf = requestAnimationFrame(frame);
   };
   raf = requestAnimationFrame(frame);
   hooks.frames = () => frames;
+  hooks.frameCost = () => ({ ...cost });
   onLeave(() => {
     cancelAnimationFrame(raf);
     endPush();
@@ -221,7 +239,13 @@ function armView(): { node: HTMLElement; draw: () => void; dispose: () => void }
   canvas.addEventListener("pointerup", release);
   canvas.addEventListener("pointercancel", release);
   canvas.addEventListener("lostpointercapture", release);
+  // At most ARM3D_HZ: RViz's default frame rate, enough for an arm that moves at hand speed,
+  // and without a GPU the scene costs more than the rest of the page.
+  let lastDraw = -Infinity;
   const draw = () => {
+    const now = performance.now();
+    if (now - lastDraw < 1000 / ARM3D_HZ - 2) return;
+    lastDraw = now;
     const s = app.latest;
     if (s?.q) scene.setArm(s.q, s.p);
     // Paths are redrawn only when they changed: the executed and desired paths grow, the
@@ -231,7 +255,8 @@ function armView(): { node: HTMLElement; draw: () => void; dispose: () => void }
     if (app.path.demo !== drawn.demo) scene.setPath("demonstrated", app.path.demo, 0x9e9e9e, 1, 0.8);
     drawn = { p: app.path.p.length, pd: app.path.pd.length, demo: app.path.demo };
     scene.setMarker("reference", s ? s.p_d : null, 0x1565c0, 0.012);
-    scene.setMarker("handle", s ? s.p : null, app.status === "live" ? 0xe65100 : 0x999999, 0.04, 0.55);
+    // The grab handle: over the flange, larger than the last link, never hidden by it.
+    scene.setMarker("handle", s ? s.p : null, app.status === "live" ? 0xd84315 : 0x999999, 0.075, 0.45, true);
     scene.setMarker("target", pushTarget(), 0xd81b60, 0.01);
     // The force the person (here: the drag) applies as it is measured, and the drag's spring.
     scene.setForce(s ? s.p : null, app.force ?? (s ? s.f_ext : null));
@@ -359,10 +384,13 @@ export function drawPath(canvas: HTMLCanvasElement) {
  * plane of the view the drag started in. */
 export function setupDrag(canvas: HTMLCanvasElement) {
   let dragging = -1;
+  // The projection the drag started in, held while it lasts: the view's bounds follow the arm,
+  // and a pointer held still must not map to a point that runs ahead of it.
+  let held: ReturnType<typeof projector> | null = null;
   const update = (ev: MouseEvent) => {
-    if (dragging < 0 || !app.latest) return;
+    if (dragging < 0 || !app.latest || !held) return;
     const r = canvas.getBoundingClientRect();
-    const { from } = projector(canvas, liveBounds());
+    const { from } = held;
     const x = (ev.clientX - r.left) * (canvas.width / r.width);
     const y = (ev.clientY - r.top) * (canvas.height / r.height);
     const [a, b] = from(dragging, x, y);
@@ -375,12 +403,14 @@ export function setupDrag(canvas: HTMLCanvasElement) {
   const stop = () => {
     if (dragging < 0) return;
     dragging = -1;
+    held = null;
     endPush();
   };
   canvas.onmousedown = (ev) => {
     const r = canvas.getBoundingClientRect();
     const x = (ev.clientX - r.left) * (canvas.width / r.width);
     dragging = x < canvas.width / 2 ? 0 : 1;
+    held = projector(canvas, liveBounds());
     update(ev);
   };
   canvas.onmousemove = update;

@@ -2,7 +2,7 @@ import { readFileSync } from "node:fs";
 import { describe, expect, it } from "vitest";
 import { duration, fmt, norm } from "../../src/format";
 import { flatten, GAINS, setPath } from "../../src/gains";
-import { decimate, resample, Ring } from "../../src/ring";
+import { decimate, envelope, resample, Ring } from "../../src/ring";
 import { MAX_FORCE_N, springForce } from "../../src/spring";
 import { explainTiming, pathError } from "../../src/timing";
 import { decode } from "../../src/stream";
@@ -35,6 +35,35 @@ describe("Ring", () => {
     const r = new Ring(2, ["a", "b"]);
     expect(() => r.push(1, [1])).toThrow(/expected 2 values/);
     expect(() => new Ring(0, ["a"])).toThrow(/capacity/);
+  });
+});
+
+describe("envelope", () => {
+  // A noisy 3000-sample window (30 s at 100 Hz) with one spike, and a constant limit column.
+  let seed = 7;
+  const rand = () => (seed = (seed * 16807) % 2147483647) / 2147483647 - 0.5;
+  const t = Array.from({ length: 3000 }, (_, i) => i / 100);
+  const y = t.map((x, i) => Math.sin(x) + 0.1 * rand() + (i === 1234 ? 5 : 0));
+  const lim = t.map(() => NaN);
+  const out = envelope([t, y, lim], 360);
+  it("keeps at most two points per bucket, in time order", () => {
+    expect(out[0].length).toBeLessThanOrEqual(720);
+    for (let i = 1; i < out[0].length; i++) expect(out[0][i]).toBeGreaterThanOrEqual(out[0][i - 1]);
+  });
+  it("keeps each run's extremes, found here by brute force over its time span", () => {
+    for (let r = 0; r < out[0].length / 2; r++) {
+      const [t0, t1] = [out[0][2 * r], out[0][2 * r + 1]];
+      const span = y.filter((_, i) => t[i] >= t0 && t[i] <= t1);
+      const got = [out[1][2 * r], out[1][2 * r + 1]];
+      expect(Math.min(...got)).toBe(Math.min(...span));
+      expect(Math.max(...got)).toBe(Math.max(...span));
+    }
+    expect(Math.max(...out[1])).toBe(Math.max(...y)); // the spike
+    expect(out[2].every(Number.isNaN)).toBe(true);
+  });
+  it("returns a short window as it is", () => {
+    const short = [t.slice(0, 500), y.slice(0, 500)];
+    expect(envelope(short, 360)).toBe(short);
   });
 });
 
@@ -167,6 +196,7 @@ describe("resample", () => {
 describe("springForce", () => {
   it("pulls towards the target at 400 N/m and never beyond the cap", () => {
     expect(springForce([0.01, 0, 0], [0, 0, 0])).toEqual([4, 0, 0]);
+    expect(MAX_FORCE_N / 25).toBeLessThanOrEqual(0.5 * 0.7); // m/s against D_d = 25 N s/m: under 0.5 m/s
     const f = springForce([1, 1, 0], [0, 0, 0]);
     expect(Math.hypot(f[0], f[1], f[2])).toBeCloseTo(MAX_FORCE_N, 9);
     expect(f[0]).toBeCloseTo(f[1], 12);
