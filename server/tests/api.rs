@@ -258,10 +258,12 @@ async fn the_dashboard_is_served_from_the_binary_whole() {
         let a = get_from(&t, [127, 0, 0, 1], &format!("/{f}")).await;
         assert_eq!(a.status, StatusCode::OK, "{f}");
         assert!(!a.body.is_empty(), "{f}");
-        let expected = if f.ends_with(".js") {
-            "text/javascript"
-        } else {
-            "text/css"
+        // The registered media types (RFC 9239, RFC 2318, SVG 1.1 appendix P).
+        let expected = match f.rsplit_once('.').map(|(_, ext)| ext) {
+            Some("js") => "text/javascript",
+            Some("css") => "text/css",
+            Some("svg") => "image/svg+xml",
+            _ => panic!("{f}: a file of a kind this test does not know; add its type"),
         };
         assert_eq!(a.content_type, expected, "{f}");
     }

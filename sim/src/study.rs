@@ -7,7 +7,8 @@ use control::{DmpModel, TimingLaw, TrainOptions, Vec3, train};
 
 use crate::plant::make_plant;
 use crate::scenario::{
-    Cycle, ScenarioConfig, path_distance_rms, reference_demonstration, repair, run_cycle, run_user,
+    AutonomousFigures, Cycle, Figures, RetrainFigures, ScenarioConfig, ScenarioName, TeachFigures,
+    UserFigures, path_distance_rms, reference_demonstration, repair, run_cycle, run_user,
 };
 
 /// A scenario configuration with the given law, residual friction and `n_y`.
@@ -173,6 +174,55 @@ pub fn sensing_figures(perfect: bool) -> SensingFigures {
         k_at_5_s: repair.k_at_5_s,
         k_min: repair.k_min,
         duration_s: repair.duration_s,
+    }
+}
+
+/// The paper's figures, with its law taken literally (`synchronized`), at one residual
+/// friction level: the scenarios' own summaries, as `summary.json` has them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PaperFigures {
+    /// Residual joint friction, fraction of the identified values.
+    pub friction: f64,
+    /// `autonomous` (Figs. 3-4).
+    pub autonomous: AutonomousFigures,
+    /// `retrain`: the repair (Figs. 5-9), then cycle 2 from the DMP learned from it.
+    pub retrain: RetrainFigures,
+    /// `faster-user` (1.5x) and `slower-user` (0.6x).
+    pub users: (UserFigures, UserFigures),
+    /// `teach`: a kinesthetic demonstration recorded and replayed.
+    pub teach: TeachFigures,
+}
+
+/// The scenarios of the paper's figures with `--law synchronized --friction friction`.
+pub fn paper_figures(friction: f64) -> PaperFigures {
+    let config = configured(
+        TimingLaw::Synchronized,
+        friction,
+        ScenarioConfig::default().controller.timing.n_y,
+    );
+    let run = |name| crate::scenario::run(name, &config).summary.figures;
+    let user = |name| match run(name) {
+        Figures::User(f) => f,
+        _ => unreachable!("a user scenario gives user figures"),
+    };
+    PaperFigures {
+        friction,
+        autonomous: match run(ScenarioName::Autonomous) {
+            Figures::Autonomous(f) => f,
+            _ => unreachable!("autonomous gives autonomous figures"),
+        },
+        retrain: match run(ScenarioName::Retrain) {
+            Figures::Retrain(f) => f,
+            _ => unreachable!("retrain gives retrain figures"),
+        },
+        users: (
+            user(ScenarioName::FasterUser),
+            user(ScenarioName::SlowerUser),
+        ),
+        teach: match run(ScenarioName::Teach) {
+            Figures::Teach(f) => f,
+            _ => unreachable!("teach gives teach figures"),
+        },
     }
 }
 

@@ -10,8 +10,10 @@ use std::time::Instant;
 
 use clap::{Args, Subcommand};
 use control::TimingLaw;
+use control::{ControllerParams, StiffnessParams};
 use sim::study::{
-    LawFigures, SensingFigures, SweepResult, law_figures, sensing_figures, sweep_grid, sweep_point,
+    LawFigures, PaperFigures, SensingFigures, SweepResult, law_figures, paper_figures,
+    sensing_figures, sweep_grid, sweep_point,
 };
 
 use super::sim::parse_law;
@@ -20,7 +22,8 @@ use super::{CliError, write_atomically};
 #[derive(Debug, Subcommand)]
 pub(super) enum Study {
     /// Print the reproduction tables of docs/reproduction.md: every timing law at 0, 5 and
-    /// 10 % residual friction, and the repair with a perfect sensor.
+    /// 10 % residual friction, the repair with a perfect sensor, and the paper's figures beside
+    /// the literal law's.
     Report(ReportArgs),
     /// Run a grid of (residual friction, user speed ratio, n_y, law) and write sweep.csv and
     /// sweep.png (heat maps of the cycle-duration and synchronization errors).
@@ -102,7 +105,7 @@ fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R +
         .collect()
 }
 
-/// The report: two Markdown tables, exactly as docs/reproduction.md shows them.
+/// The report: three Markdown tables, exactly as docs/reproduction.md shows them.
 pub(super) fn report(threads: usize) -> String {
     let mut cases = Vec::new();
     for law in [
@@ -116,6 +119,7 @@ pub(super) fn report(threads: usize) -> String {
     }
     let laws: Vec<LawFigures> = parallel(&cases, threads, |&(law, f)| law_figures(law, f));
     let sensing: Vec<SensingFigures> = parallel(&[false, true], threads, |&p| sensing_figures(p));
+    let paper: Vec<PaperFigures> = parallel(&[0.0, 0.05], threads, |&f| paper_figures(f));
 
     let mut out = String::new();
     out.push_str(
@@ -174,6 +178,145 @@ pub(super) fn report(threads: usize) -> String {
             "| {name} | {:.2} | {:.0} | {:.0} | {:.2} |",
             s.k_below_half_s, s.k_at_5_s, s.k_min, s.duration_s
         );
+    }
+    out.push('\n');
+    out.push_str(&paper_table(&paper));
+    out
+}
+
+/// When k first reaches k_max from k(0) with no force and no error, in closed form: (14)-(15)
+/// give dk/dt = k_f (sqrt k + w_min), so t = (2 / k_f) [u - w_min ln(u + w_min)] between
+/// u = sqrt k(0) and sqrt k_max.
+fn k_max_closed_form_s(p: &StiffnessParams) -> f64 {
+    let (u0, u1) = (p.k_init.sqrt(), p.k_max.sqrt());
+    2.0 * ((u1 - u0) - p.w_min * ((u1 + p.w_min) / (u0 + p.w_min)).ln()) / p.k_f
+}
+
+/// The paper's figures beside the literal law's, with no and with the default residual
+/// friction: one row per figure.
+fn paper_table(paper: &[PaperFigures]) -> String {
+    let closed_form = k_max_closed_form_s(&ControllerParams::default().stiffness);
+    type Row = (&'static str, String, Box<dyn Fn(&PaperFigures) -> String>);
+    let rows: Vec<Row> = vec![
+        (
+            "tracking error without interaction (Fig. 3)",
+            "\"in the region of one mm\"".into(),
+            Box::new(|f| {
+                format!(
+                    "RMS {:.3} mm, max {:.3} mm",
+                    f.autonomous.tracking_error_rms_mm, f.autonomous.tracking_error_max_mm
+                )
+            }),
+        ),
+        (
+            "k reaches k_max (Fig. 4)",
+            format!("\"after 2 sec\" (closed form of (14)-(15): {closed_form:.3} s)"),
+            Box::new(|f| match f.autonomous.k_max_reached_s {
+                Some(t) => format!("{t:.3} s"),
+                None => "never".into(),
+            }),
+        ),
+        (
+            "tau without interaction (Fig. 4b)",
+            "constant at 13.7 s".into(),
+            Box::new(|f| {
+                let a = &f.autonomous;
+                format!(
+                    "{:.1} to {:.1} s; the cycle lasts {:.2} s{}",
+                    a.tau_min_s,
+                    a.tau_max_s,
+                    a.duration_s,
+                    if a.finished { "" } else { " (not finished)" }
+                )
+            }),
+        ),
+        (
+            "tau during the hold (Fig. 8b)",
+            "\"very large, beyond the figure range\"".into(),
+            Box::new(|f| format!("up to {:.0} s", f.retrain.repair.tau_max_s)),
+        ),
+        (
+            "phase during the hold (Fig. 8a)",
+            "stopped".into(),
+            Box::new(|f| {
+                format!(
+                    "moves {:.1} % of its free-motion rate in 1 s",
+                    f.retrain.repair.hold_phase_percent
+                )
+            }),
+        ),
+        (
+            "stiffness while guiding (Fig. 6)",
+            "drops, rises after release".into(),
+            Box::new(|f| {
+                let r = &f.retrain.repair;
+                format!(
+                    "min {:.0} N/m, {:.0} N/m at release, {:.0} N/m at the end",
+                    r.k_min, r.k_at_release, r.k_final
+                )
+            }),
+        ),
+        (
+            "duration of the modified run",
+            "15.8 s (against 13.7 s)".into(),
+            Box::new(|f| format!("{:.2} s", f.retrain.repair.duration_s)),
+        ),
+        (
+            "tank (Fig. 9)",
+            "stores while the error grows, releases as it shrinks".into(),
+            Box::new(|f| {
+                let r = &f.retrain.repair;
+                format!("{:.3} to {:.3} J", r.tank_min_j, r.tank_max_j)
+            }),
+        ),
+        (
+            "faster user, 1.5x (Fig. 1)",
+            "tau synchronizes".into(),
+            Box::new(|f| format!("tau_s / tau = {:.3}", f.users.0.tau_s_over_tau_mean)),
+        ),
+        (
+            "slower user, 0.6x",
+            "tau synchronizes".into(),
+            Box::new(|f| format!("tau_s / tau = {:.3}", f.users.1.tau_s_over_tau_mean)),
+        ),
+        (
+            "cycle 2 of `retrain` reproduces the modified path",
+            "(the method's claim)".into(),
+            Box::new(|f| {
+                let r = &f.retrain;
+                format!(
+                    "RMS {:.2} mm from cycle 1's path ({:.1} mm from the original); cycle 2 lasts {:.2} s",
+                    r.cycle2_rms_to_cycle1_path_mm,
+                    r.cycle2_rms_to_original_path_mm,
+                    r.cycle2_duration_s
+                )
+            }),
+        ),
+        (
+            "`teach`: replay of a kinesthetic demonstration",
+            "(not in the paper)".into(),
+            Box::new(|f| {
+                format!(
+                    "RMS {:.2} mm from the recording",
+                    f.teach.replay_rms_to_recorded_mm
+                )
+            }),
+        ),
+    ];
+    let mut out = String::from("| paper's figure (the literal law) | paper |");
+    for f in paper {
+        let _ = write!(out, " {:.0} % residual friction |", f.friction * 100.0);
+    }
+    out.push('\n');
+    out.push_str("|---|---|");
+    out.push_str(&"---|".repeat(paper.len()));
+    out.push('\n');
+    for (name, claim, figure) in &rows {
+        let _ = write!(out, "| {name} | {claim} |");
+        for f in paper {
+            let _ = write!(out, " {} |", figure(f));
+        }
+        out.push('\n');
     }
     out
 }
