@@ -54,11 +54,18 @@ def python_client(conf, robot, gains_conf=None):
     return summary(window, gains)
 
 
-def read_gains(session, robot):
-    for reply in session.get(f"phri/{robot}/cmd/gains", timeout=10.0):
-        if reply.ok is not None:
-            return json.loads(reply.ok.payload.to_bytes())
-        return {"error": reply.err.payload.to_string()}
+def read_gains(session, robot, attempts=3, timeout=5.0):
+    """The robot's gains through `session`. A query sent the moment a session opens can reach
+    a router before the route to the bridge's queryable does (seen once in a few CI runs with a
+    fresh client session through zenohd), so a read that finds nobody is asked again, as any
+    client of an idempotent query would; a reply, or an error reply, ends it."""
+    for attempt in range(attempts):
+        for reply in session.get(f"phri/{robot}/cmd/gains", timeout=timeout):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_bytes())
+            return {"error": reply.err.payload.to_string()}
+        if attempt + 1 < attempts:
+            time.sleep(0.5)
     return {"error": "no reply"}
 
 
@@ -192,7 +199,7 @@ def test_zenohd_python_viewer(zenohd_stack, mode):
     # And the viewer's own query gets nothing: the router's access control.
     viewer = zenoh.open(profile_conf(zenohd_stack, "viewer.json5", mode))
     try:
-        assert read_gains(viewer, "lwr") == {"error": "no reply"}
+        assert read_gains(viewer, "lwr", attempts=1, timeout=10.0) == {"error": "no reply"}
     finally:
         viewer.close()
 
