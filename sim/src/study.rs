@@ -7,8 +7,8 @@ use control::{DmpModel, TimingLaw, TrainOptions, Vec3, train};
 
 use crate::plant::make_plant;
 use crate::scenario::{
-    AutonomousFigures, Cycle, Figures, RetrainFigures, ScenarioConfig, ScenarioName, TeachFigures,
-    UserFigures, path_distance_rms, reference_demonstration, repair, run_cycle, run_user,
+    AutonomousFigures, Cycle, RetrainFigures, ScenarioConfig, TeachFigures, UserFigures,
+    autonomous, path_distance_rms, reference_demonstration, repair, run_cycle, run_user, teach,
 };
 
 /// A scenario configuration with the given law, residual friction and `n_y`.
@@ -193,36 +193,24 @@ pub struct PaperFigures {
     pub teach: TeachFigures,
 }
 
-/// The scenarios of the paper's figures with `--law synchronized --friction friction`.
+/// The scenarios of the paper's figures with `--law synchronized --friction friction`, each on
+/// a fresh plant, as `phri sim --scenario` runs them.
 pub fn paper_figures(friction: f64) -> PaperFigures {
     let config = configured(
         TimingLaw::Synchronized,
         friction,
         ScenarioConfig::default().controller.timing.n_y,
     );
-    let run = |name| crate::scenario::run(name, &config).summary.figures;
-    let user = |name| match run(name) {
-        Figures::User(f) => f,
-        _ => unreachable!("a user scenario gives user figures"),
-    };
+    let demo = reference_demonstration(config.tau_s);
+    let (model, _) = learned(&config);
+    let plant = || make_plant(config.plant, config.arm);
+    let user = |ratio| run_user(plant().as_mut(), &model, &config, ratio).1;
     PaperFigures {
         friction,
-        autonomous: match run(ScenarioName::Autonomous) {
-            Figures::Autonomous(f) => f,
-            _ => unreachable!("autonomous gives autonomous figures"),
-        },
-        retrain: match run(ScenarioName::Retrain) {
-            Figures::Retrain(f) => f,
-            _ => unreachable!("retrain gives retrain figures"),
-        },
-        users: (
-            user(ScenarioName::FasterUser),
-            user(ScenarioName::SlowerUser),
-        ),
-        teach: match run(ScenarioName::Teach) {
-            Figures::Teach(f) => f,
-            _ => unreachable!("teach gives teach figures"),
-        },
+        autonomous: autonomous::run(plant().as_mut(), &model, &config).1,
+        retrain: repair::retrain(plant().as_mut(), &model, &demo, &config).1,
+        users: (user(1.5), user(0.6)),
+        teach: teach::run(plant().as_mut(), &config).1,
     }
 }
 

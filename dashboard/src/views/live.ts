@@ -126,11 +126,17 @@ export function liveView(): HTMLElement {
   let explained = "";
   // Where a frame's time goes, ms summed over the frames (the benchmark reports it).
   const cost = { charts: 0, arm3d: 0, paths: 0 };
+  let t = 0;
+  const lap = (part: keyof typeof cost) => {
+    const now = performance.now();
+    cost[part] += now - t;
+    t = now;
+  };
   const frame = () => {
     frames++;
     renderBadges();
     const s = app.latest;
-    let t = performance.now();
+    t = performance.now();
     if (!app.paused) {
       const now = app.ring.lastTime();
       // About two points per pixel of a chart's width: a 30 s window at 100 Hz is 3000
@@ -147,7 +153,7 @@ export function liveView(): HTMLElement {
         plots[i].setData(cols as uPlot.AlignedData);
       });
     }
-    cost.charts -= t - (t = performance.now());
+    lap("charts");
     const text = explainTiming(app.gains?.timing as Record<string, unknown> | undefined);
     if (text !== explained) {
       explained = text;
@@ -161,9 +167,9 @@ export function liveView(): HTMLElement {
     });
     t = performance.now();
     view3d.draw();
-    cost.arm3d -= t - (t = performance.now());
+    lap("arm3d");
     drawPath(canvas);
-    cost.paths -= t - performance.now();
+    lap("paths");
     raf = requestAnimationFrame(frame);
   };
   raf = requestAnimationFrame(frame);
@@ -244,6 +250,7 @@ function armView(): { node: HTMLElement; draw: () => void; dispose: () => void }
   let lastDraw = -Infinity;
   const draw = () => {
     const now = performance.now();
+    // 2 ms of slack: on a 60 Hz display every other frame draws, not every third.
     if (now - lastDraw < 1000 / ARM3D_HZ - 2) return;
     lastDraw = now;
     const s = app.latest;
