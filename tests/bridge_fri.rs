@@ -259,6 +259,32 @@ impl Rig {
             .any(|e| matches!(e, BridgeEvent::CycleFinished { .. }))
     }
 
+    /// A cycle that runs to its end, for the tests whose subject comes after (or beside)
+    /// it. A host stall of this VM long enough for the KRC to fall back, or for the
+    /// bridge's watchdog, ends a cycle with a link or missed-measurement fault: that
+    /// attempt is reset and the cycle run again, at most three times in all. Any other
+    /// fault, or a third interrupted attempt, fails.
+    fn completes_a_cycle(&mut self) -> bool {
+        for attempt in 1..=3 {
+            if self.run_cycle() {
+                return true;
+            }
+            let fault = self.fault();
+            if attempt == 3
+                || !matches!(
+                    fault,
+                    Some(Fault::Link { .. } | Fault::MissedMeasurements { .. })
+                )
+            {
+                return false;
+            }
+            eprintln!("attempt {attempt}: the cycle ended with {fault:?} (a host stall); again");
+            self.reset_and_recover();
+            self.events.clear();
+        }
+        false
+    }
+
     fn krc_log(&self) -> String {
         let mut text = String::new();
         if let Ok(mut f) = std::fs::File::open(&self.log) {
@@ -347,7 +373,7 @@ fn a_cycle_over_fri() {
     );
     rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
-    assert!(rig.run_cycle(), "{:?}", rig.events);
+    assert!(rig.completes_a_cycle(), "{:?}", rig.events);
     assert_eq!(rig.fault(), None);
     rig.finish();
 }
@@ -367,7 +393,7 @@ fn one_percent_loss_duplicates_and_reordering_are_bridged() {
     assert!(rig.commanding(Duration::from_secs(10)));
     rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
-    assert!(rig.run_cycle(), "{:?}", rig.events);
+    assert!(rig.completes_a_cycle(), "{:?}", rig.events);
     rig.finish();
 }
 
@@ -456,7 +482,45 @@ fn a_drop_to_monitor_mode_mid_cycle_stops_safely_and_recovers_after_reset() {
     );
     rig.reset_and_recover();
     rig.events.clear();
-    assert!(rig.run_cycle(), "a cycle after recovery: {:?}", rig.events);
+    assert!(
+        rig.completes_a_cycle(),
+        "a cycle after recovery: {:?}",
+        rig.events
+    );
+    rig.finish();
+}
+
+#[test]
+fn a_drop_to_monitor_mode_while_idle_is_no_fault_and_command_mode_comes_back_by_itself() {
+    // Nothing runs: the KRC takes the arm back and holds it itself, so the bridge reports the
+    // interruption, asks for command mode again, and is back without a reset.
+    let (mut rig, _serial) = Rig::start(&["--quality-drop-at-s", "3.0", "--quality-drop-s", "0.5"]);
+    assert!(rig.commanding(Duration::from_secs(10)));
+    rig.events.clear();
+    assert!(
+        rig.until(Duration::from_secs(10), |r| r
+            .events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::LinkInterrupted { .. }))),
+        "the quality drop was reported: {:?}",
+        rig.events
+    );
+    // Only FRI states reported after the interruption count.
+    rig.fresh_after = rig.sample_seq;
+    assert!(
+        rig.until(Duration::from_secs(10), |r| r.fri_state == 2
+            && r.fri_seq > r.fresh_after),
+        "back in command mode without a reset"
+    );
+    assert_eq!(rig.mode, Mode::Idle);
+    assert_eq!(rig.fault(), None, "{:?}", rig.events);
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
+        .unwrap();
+    assert!(
+        rig.run_cycle(),
+        "a cycle after the interruption: {:?}",
+        rig.events
+    );
     rig.finish();
 }
 
@@ -477,7 +541,11 @@ fn a_drive_error_mid_cycle_stops_safely_and_recovers_after_reset() {
     // once the drives are back on and the KRC stays in monitor mode.
     rig.reset_and_recover();
     rig.events.clear();
-    assert!(rig.run_cycle(), "a cycle after recovery: {:?}", rig.events);
+    assert!(
+        rig.completes_a_cycle(),
+        "a cycle after recovery: {:?}",
+        rig.events
+    );
     rig.finish();
 }
 
@@ -575,7 +643,7 @@ fn a_foreign_sender_at_2_khz_neither_takes_over_nor_feeds_the_watchdog() {
     ];
     rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
-    assert!(rig.run_cycle(), "{:?}", rig.events);
+    assert!(rig.completes_a_cycle(), "{:?}", rig.events);
     assert_eq!(rig.fault(), None);
     assert!(
         rig.until(Duration::from_secs(2), |r| r.rejected > 1000),

@@ -89,8 +89,8 @@ pub enum Fault {
         /// How many.
         count: u32,
     },
-    /// The robot link reported a fault (FRI fell back to monitor mode while running, a
-    /// drive error, quality unacceptable).
+    /// The robot link reported a fault (FRI fell back to monitor mode while something ran,
+    /// the drives powered off while commanding, a simulated joint torque saturated).
     Link {
         /// What the link said.
         reason: Text,
@@ -208,6 +208,15 @@ pub enum Event {
     },
     /// The fault was reset.
     FaultReset,
+    /// The robot's controller took the arm back while the bridge only held it (FRI fell back
+    /// to monitor mode while idle; the KRC holds the arm itself). Nothing was running, so
+    /// this is not a fault: the hold is re-anchored where the arm is and the link asks for
+    /// command mode again. The same while a cycle, a teach session or a move runs is a
+    /// [`Fault::Link`].
+    LinkInterrupted {
+        /// What the link said.
+        reason: Text,
+    },
     /// The commanded force F_c was above the cap and was scaled down to it before it was
     /// sent (once per episode: the first period above the cap).
     ForceLimited {

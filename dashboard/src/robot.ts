@@ -143,6 +143,8 @@ export function onMessage(m: import("./stream").Message) {
         : "fault";
     }
     if (e.event === "fault_reset") app.fault = "";
+    if (e.event === "link_interrupted")
+      toast(`The robot's controller took the idle arm back (${e.reason}); command mode asked for again`);
     if (e.event === "cycle_started") {
       app.path.p = [];
       app.path.pd = [];

@@ -35,8 +35,13 @@ pub struct RobotState {
     pub joints: Option<JointObservation>,
     /// Consecutive missing measurements.
     pub missed: u32,
-    /// A fault the link reports (FRI fell back, drive error, ...).
+    /// A fault the link reports (drives off while commanding, a simulated torque saturated).
     pub link_fault: Option<&'static str>,
+    /// The robot's controller took the arm back this period (FRI fell back to monitor mode,
+    /// and holds the arm itself). A fault while a cycle, a teach session or the move to a
+    /// start runs; while the bridge only holds the arm (idle), an
+    /// [`BridgeEvent::LinkInterrupted`] event, and the link asks for command mode again.
+    pub link_interrupted: Option<&'static str>,
     /// Whether the robot executes commands now: FRI command mode with the drives on; always
     /// for the simulator. A cycle, teach session or model swap starts only when it does.
     pub commandable: bool,
@@ -129,6 +134,9 @@ pub struct StepOutput {
     pub sample: Sample,
     /// The mode after this period.
     pub mode: Mode,
+    /// The link should ask the robot for command mode again (after an interruption while
+    /// idle), as after a fault reset.
+    pub renew_link: bool,
 }
 
 /// Settings of the state machine besides the controller's.
@@ -579,6 +587,23 @@ impl BridgeCore {
             ..Observation::default()
         };
         let mut release = false;
+        let mut renew_link = false;
+        // The robot's controller took the arm back: what runs must stop (a fault); an idle
+        // hold loses nothing, so it is re-anchored where the arm is and command mode is asked
+        // for again.
+        if let Some(reason) = s.link_interrupted {
+            match &mut self.state {
+                State::Idle { hold } => {
+                    *hold = None;
+                    renew_link = true;
+                    self.emit(BridgeEvent::LinkInterrupted {
+                        reason: reason.into(),
+                    });
+                }
+                State::Fault { .. } => {}
+                _ => observation.link_fault = Some(reason),
+            }
+        }
         let stiffness_in_force: f64;
 
         let (idle_k, damping) = (self.config.idle_stiffness, self.config.damping);
@@ -753,6 +778,7 @@ impl BridgeCore {
             release,
             sample,
             mode: self.mode(),
+            renew_link,
         }
     }
 }

@@ -290,6 +290,9 @@ pub fn spawn(
                 }
                 let out = core.step(&period.state);
                 link.send(&out)?;
+                if out.renew_link {
+                    link.reset();
+                }
                 let done = Instant::now();
                 // Commands take effect between this period and the next, after the answer has
                 // gone out.

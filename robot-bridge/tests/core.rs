@@ -59,6 +59,7 @@ impl Rig {
             v: sensed.v,
             f_ext: sensed.f_ext_hat,
             model: None,
+            link_interrupted: None,
             commandable: true,
             ..RobotState::default()
         };
@@ -283,8 +284,12 @@ fn each_supervisor_limit_stops_the_cycle() {
             matches!(f, Fault::MissedMeasurements { count: 11 })
         }),
         (
-            Box::new(|_, s| s.link_fault = Some("fell back to monitor mode")),
+            Box::new(|_, s| s.link_fault = Some("drives powered off")),
             |f| matches!(f, Fault::Link { .. }),
+        ),
+        (
+            Box::new(|_, s| s.link_interrupted = Some("FRI fell back to monitor mode")),
+            |f| matches!(f, Fault::Link { reason } if reason == "FRI fell back to monitor mode"),
         ),
         (
             Box::new(|_, s| {
@@ -341,6 +346,41 @@ fn each_supervisor_limit_stops_the_cycle() {
         );
         assert!(rig.core.fault().is_none());
     }
+}
+
+#[test]
+fn an_interruption_while_idle_is_no_fault_and_renews_the_link() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    // The arm drifts 5 mm while the robot's controller holds it (as after a fall-back).
+    let mut once = true;
+    rig.tamper = Box::new(move |_, s| {
+        s.p.y += 0.005;
+        if std::mem::take(&mut once) {
+            s.link_interrupted = Some("FRI fell back to monitor mode");
+        }
+    });
+    let out = rig.step();
+    assert!(out.renew_link, "the link is asked to renew command mode");
+    assert_eq!(out.mode, Mode::Idle);
+    assert!(
+        rig.events.iter().any(|e| matches!(
+            e,
+            BridgeEvent::LinkInterrupted { reason } if reason == "FRI fell back to monitor mode"
+        )),
+        "{:?}",
+        rig.events
+    );
+    // The hold is where the arm is now, not where it was: no spring back.
+    assert!(out.f_c.norm() < 1.0, "{}", out.f_c);
+    let out = rig.step();
+    assert!(!out.renew_link, "renewed once per interruption");
+    assert_eq!(rig.core.fault(), None);
+    // A cycle starts afterwards as usual.
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
 }
 
 #[test]

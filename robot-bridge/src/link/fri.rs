@@ -215,6 +215,7 @@ impl RobotLink for FriLink {
             self.session.handle_timeout(self.start.elapsed());
             let mut state = self.last_state;
             state.missed = self.missed;
+            state.link_interrupted = None;
             state.t = self.start.elapsed().as_secs_f64();
             state.stamp_ns = wall_clock_ns();
             return Ok(Period {
@@ -245,9 +246,10 @@ impl RobotLink for FriLink {
             }
         }
         let was_commanding = self.session.commanding();
+        let mut interrupted = None;
         while let Some(e) = self.session.poll_event() {
             match e {
-                Event::FellBackToMonitor => self.fault = Some("FRI fell back to monitor mode"),
+                Event::FellBackToMonitor => interrupted = Some("FRI fell back to monitor mode"),
                 Event::PowerChanged { on: false } if was_commanding => {
                     self.fault = Some("drives powered off")
                 }
@@ -257,6 +259,7 @@ impl RobotLink for FriLink {
         let Some(m) = self.session.measurement().copied() else {
             let mut state = self.last_state;
             state.missed = self.missed;
+            state.link_interrupted = interrupted;
             return Ok(Period {
                 state,
                 deadline: arrived + period,
@@ -318,6 +321,7 @@ impl RobotLink for FriLink {
             }),
             missed: 0,
             link_fault: self.fault,
+            link_interrupted: interrupted,
             commandable: self.session.commanding(),
         };
         self.last_state = state;

@@ -183,6 +183,7 @@ impl RobotLink for SimLink {
             }),
             missed: 0,
             link_fault: m.torque_saturated.then_some("a joint torque saturated"),
+            link_interrupted: None,
             commandable: true,
         };
         let deadline = if self.pacing == Pacing::RealTime {
