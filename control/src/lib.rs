@@ -62,6 +62,7 @@ mod impedance;
 mod kernels;
 mod stiffness;
 mod tank;
+mod teleop;
 mod train;
 
 /// A 3-vector in the robot's base frame.
@@ -83,4 +84,5 @@ pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
 pub use stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};
 pub use tank::{EnergyTank, TankFlow, TankParams, TankSwitching};
+pub use teleop::{OperatorInput, Teleop, TeleopFlow, TeleopParams, refill_share};
 pub use train::{TrainOptions, rms_error, train, train_and_evaluate, train_and_evaluate_until};

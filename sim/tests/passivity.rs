@@ -3,6 +3,10 @@
 //! [0, p_t_max] and the state stays bounded (28), for random human force profiles (up to
 //! 150 N, random onsets and durations), random stiffness and tank states, both switchings.
 //!
+//! The remote operator's force (control::Teleop) enters as a second human's, metered by its
+//! own tank p_o: with it in the storage, W = V + p_o obeys the same bound with the person's
+//! supply alone, for random operator forces arriving with random delays of 0-200 ms.
+//!
 //! Stated error of the discrete-time check: 1 mJ plus 1 % of the energy exchanged (5 % with
 //! the adaptive laws, whose reference supply is booked at the periods' midpoints). The
 //! continuous proof does not see the zero-order hold; it stays inside the damping margin
@@ -13,7 +17,8 @@
 
 use control::{
     CartesianModel, ControlInput, Controller, ControllerParams, Demonstration, DmpModel,
-    TankSwitching, TimingLaw, TrainOptions, ValidParams, Vec3, train,
+    OperatorInput, TankSwitching, Teleop, TeleopParams, TimingLaw, TrainOptions, ValidParams, Vec3,
+    train,
 };
 use nalgebra::Matrix3;
 use proptest::prelude::*;
@@ -55,6 +60,7 @@ fn run(
     k_init: f64,
     damping: f64,
     force: impl Fn(f64) -> Vec3,
+    (operator, budget): (impl Fn(f64) -> Vec3, f64),
 ) -> Result<(f64, f64, f64), TestCaseError> {
     let m = model();
     let lambda = Matrix3::from_diagonal(&Vec3::new(7.4, 2.9, 2.9));
@@ -75,6 +81,16 @@ fn run(
     }
     let k_c = params.impedance.k_c;
     let mut c = Controller::new(m.clone(), ValidParams::new(params).unwrap()).unwrap();
+    let mut teleop = Teleop::new(TeleopParams {
+        budget,
+        ..TeleopParams::default()
+    })
+    .unwrap();
+    // The operator's applied force of the previous period, and the reference velocity the
+    // port meters against (the previous period's, as the bridge has it).
+    let mut f_o_prev = Vec3::zeros();
+    let mut v_d_prev = None;
+    let mut operator_moved = 0.0;
     let mut arm = PointMass::new(lambda, m.start()).unwrap();
     let cart = CartesianModel {
         lambda,
@@ -98,21 +114,40 @@ fn run(
     for i in 0..5000 {
         let f_p = force(i as f64 * DT);
         let tank_before = c.tank_energy();
+        let operator_tank_before = teleop.tank();
+        let requested = teleop.requested(&OperatorInput {
+            force: operator(i as f64 * DT),
+            age: 0.0,
+        });
+        let e_dot_now = arm.v - v_d_prev.unwrap_or(arm.v);
+        let flow = teleop.meter(
+            &requested,
+            &arm.v,
+            &e_dot_now,
+            &[damping; 3],
+            k_c + params.stiffness.k_max,
+            DT,
+        );
+        prop_assert!(flow.tank >= 0.0 && flow.tank <= budget);
         let out = c.step(&ControlInput {
             p: arm.p,
             v: arm.v,
-            f_ext: f_p,
+            f_ext: f_p + flow.applied,
             dt: DT,
             model: Some(cart),
         });
+        v_d_prev = Some(out.v_d);
+        teleop.book(&out.e);
         let v = 0.5 * out.e_dot.dot(&(lambda * out.e_dot))
             + 0.5 * k_c * out.e.norm_squared()
-            + tank_before;
+            + tank_before
+            + operator_tank_before;
         v0.get_or_insert(v);
         if let Some((e, e_dot, v_d, a_ff, f_prev)) = previous {
             // Forces are held over the period, so their work is exact on the increment of e.
             let de = out.e - e;
             supplied += f_prev.dot(&de);
+            operator_moved += f_o_prev.dot(&de).abs();
             // The reference's velocity jumps between samples (tau can change fast), so the
             // error velocity is taken at the midpoint, which books a jump's kinetic energy
             // exactly: (e1 + e0)/2 . L (e1 - e0) = e1.L.e1/2 - e0.L.e0/2.
@@ -131,9 +166,14 @@ fn run(
             excess = excess.max(v - v0.unwrap() - bound);
         }
         bound += 0.5 * f_p.norm_squared() / damping * DT;
-        arm.step(&(out.f_c + f_p), DT);
+        arm.step(&(out.f_c + flow.applied + f_p), DT);
+        f_o_prev = flow.applied;
     }
-    Ok((passivity_excess, supplied + reference_moved, excess))
+    Ok((
+        passivity_excess,
+        supplied + reference_moved + operator_moved,
+        excess,
+    ))
 }
 
 fn pulse(
@@ -178,7 +218,7 @@ proptest! {
         // test's 5 %. Whether that is the booking or the law is open (docs/control.md).
         law in prop_oneof![Just(TimingLaw::Fixed), Just(TimingLaw::Robust)],
     ) {
-        let (dv, supplied, excess) = run(law, smooth, tank_max, k_init, damping, pulse(onset, duration, magnitude, dir, wobble))?;
+        let (dv, supplied, excess) = run(law, smooth, tank_max, k_init, damping, pulse(onset, duration, magnitude, dir, wobble), (|_| Vec3::zeros(), 10.0))?;
         // Integrator error: the force is held over each period (zero-order hold), which the
         // continuous proof does not see. 1 mJ plus 1 % of the energy supplied covers it.
         // With synchronization the reference's velocity jumps within a period (tau moves
@@ -188,5 +228,41 @@ proptest! {
         prop_assert!(dv <= tol, "V rose {dv} J above the energy supplied so far ({supplied} J in all)");
         // Boundedness, statement 2 of Theorem 1.
         prop_assert!(excess <= tol, "V exceeded the bound (28) by {excess} J");
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+    /// The person at the robot and a remote operator at once, the operator's samples late by
+    /// 0-200 ms with jitter: W = V + p_o stays below the person's supply alone.
+    #[test]
+    fn a_late_operator_adds_no_energy_beyond_its_tank(
+        onset in 0.1..2.0f64,
+        duration in 0.05..1.5f64,
+        magnitude in 0.0..100.0f64,
+        dir in prop::array::uniform3(-1.0..1.0f64),
+        op_onset in 0.0..3.0f64,
+        op_duration in 0.05..2.0f64,
+        op_magnitude in 0.0..60.0f64,
+        op_dir in prop::array::uniform3(-1.0..1.0f64),
+        op_wobble in 0.0..40.0f64,
+        delay in 0.0..0.2f64,
+        jitter in 0.0..0.05f64,
+        budget in prop_oneof![0.01..1.0f64, 1.0..100.0f64],
+        k_init in 0.0..2000.0f64,
+        damping in prop_oneof![2.1..5.0f64, 5.0..50.0f64],
+        law in prop_oneof![Just(TimingLaw::Fixed), Just(TimingLaw::Robust)],
+    ) {
+        let sent = pulse(op_onset, op_duration, op_magnitude, op_dir, op_wobble);
+        // What arrives at t left the operator at t - delay - jitter(t).
+        let operator = move |t: f64| {
+            let late = delay + jitter * (0.5 + 0.5 * (37.0 * t).sin());
+            if t >= late { sent(t - late) } else { Vec3::zeros() }
+        };
+        let (dv, supplied, _) = run(law, false, 10.0, k_init, damping, pulse(onset, duration, magnitude, dir, 0.0), (operator, budget))?;
+        let share = if law == TimingLaw::Fixed { 0.01 } else { 0.05 };
+        let tol = 1e-3 + share * supplied.abs();
+        prop_assert!(dv <= tol, "W rose {dv} J above the person's supply ({supplied} J exchanged in all)");
     }
 }
