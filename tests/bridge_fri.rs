@@ -39,6 +39,8 @@ struct Rig {
     fri_state: u8,
     rejected: u64,
     missed_max: u32,
+    /// The newest sample.
+    last: bridge::Sample,
     /// The newest period seen in a state sample, and the period of the health report the
     /// FRI state was last read from.
     sample_seq: u64,
@@ -157,6 +159,7 @@ impl Rig {
                 fri_state: 0,
                 rejected: 0,
                 missed_max: 0,
+                last: bridge::Sample::default(),
                 sample_seq: 0,
                 fri_seq: 0,
                 fresh_after: 0,
@@ -190,6 +193,7 @@ impl Rig {
         let h = self.handle.as_mut().unwrap();
         while let Ok(s) = h.samples.pop() {
             mode = s.mode;
+            self.last = s;
             self.sample_seq = s.seq;
         }
         while let Ok(e) = h.events.pop() {
@@ -664,5 +668,73 @@ fn a_foreign_sender_at_2_khz_neither_takes_over_nor_feeds_the_watchdog() {
     assert!(fired, "no missed-measurement fault: {:?}", rig.events);
     assert!(sent > 2000, "{sent}");
     rig.reset_and_recover();
+    rig.finish();
+}
+
+/// Sends `force` as a remote operator would, at about 1 kHz for `seconds`, into the loop's
+/// teleop slot (the path the Zenoh subscriber takes).
+fn operate(slot: std::sync::Arc<bridge::teleop::TeleopSlot>, force: [f64; 3], seconds: f64) {
+    let mut receiver = bridge::teleop::TeleopReceiver::new(0.25);
+    let start = Instant::now();
+    let mut seq = 0;
+    while start.elapsed().as_secs_f64() < seconds {
+        seq += 1;
+        let now = bridge::link::wall_clock_ns();
+        let body = format!(
+            "{{\"seq\":{seq},\"stamp_ns\":{now},\"force\":[{},{},{}]}}",
+            force[0], force[1], force[2]
+        );
+        receiver.take(&slot, body.as_bytes(), now).unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+}
+
+#[test]
+fn an_operator_jogs_the_arm_over_fri_and_its_force_is_capped() {
+    let (mut rig, _serial) = Rig::start(&[]);
+    assert!(rig.commanding(Duration::from_secs(10)));
+    rig.until(Duration::from_millis(100), |_| false);
+    let before = rig.last.p;
+    let slot = rig.handle.as_ref().unwrap().teleop.clone();
+    // 100 N asked, along +x: capped to 40 N, which jogs at the jog's limit, 0.15 m/s.
+    let sender = {
+        let slot = slot.clone();
+        std::thread::spawn(move || operate(slot, [100.0, 0.0, 0.0], 0.5))
+    };
+    let mut f_op_max: f64 = 0.0;
+    let end = Instant::now() + Duration::from_millis(400);
+    while Instant::now() < end {
+        rig.pump();
+        f_op_max = f_op_max.max(rig.last.f_op[0]);
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    sender.join().unwrap();
+    assert!(
+        (f_op_max - 40.0).abs() < 1e-9,
+        "the operator's force {f_op_max} N, capped at 40"
+    );
+    // The deadman stops the jog; the arm settles where the set-point stopped.
+    let speed = |r: &Rig| r.last.v.iter().map(|c| c * c).sum::<f64>().sqrt();
+    assert!(
+        rig.until(Duration::from_secs(3), |r| r.last.f_op == [0.0; 3]
+            && speed(r) < 0.005)
+    );
+    let moved = rig.last.p[0] - before[0];
+    assert!(moved > 0.03, "the arm moved {moved} m along +x over FRI");
+    assert_eq!(rig.mode, Mode::Idle);
+    assert_eq!(rig.fault(), None, "{:?}", rig.events);
+    // A gentler jog back along -x.
+    let before = rig.last.p;
+    operate(slot, [-20.0, 0.0, 0.0], 0.5);
+    assert!(
+        rig.until(Duration::from_secs(3), |r| r.last.f_op == [0.0; 3]
+            && speed(r) < 0.005)
+    );
+    assert!(
+        rig.last.p[0] < before[0] - 0.02,
+        "{:?} then {:?}",
+        before,
+        rig.last.p
+    );
     rig.finish();
 }

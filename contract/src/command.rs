@@ -69,6 +69,38 @@ impl VirtualForceRequest {
     }
 }
 
+/// The largest operator force component a `teleop` sample may carry, N: above it the sample
+/// is malformed and dropped (the bridge's cap, `teleop.max_force`, scales what it applies).
+pub const TELEOP_FORCE_MAX: f64 = 1000.0;
+
+/// One sample of a remote operator on `teleop`: `{"seq": n, "stamp_ns": t, "force": [x, y, z]}`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, JsonSchema)]
+#[serde(deny_unknown_fields)]
+pub struct TeleopSample {
+    /// Counts up by one per sample from each operator session; an older or repeated one is
+    /// dropped (reordered by the network).
+    pub seq: u64,
+    /// When the operator sent it, ns since the Unix epoch on the operator's clock (keep it
+    /// synchronised, NTP or PTP): a sample older than `teleop.max_age` when it arrives is
+    /// stale and dropped.
+    pub stamp_ns: u64,
+    /// The force the operator asks for, N, base frame; each component finite and within
+    /// [`TELEOP_FORCE_MAX`].
+    pub force: [f64; 3],
+}
+
+impl TeleopSample {
+    /// The first force component that is not finite or above [`TELEOP_FORCE_MAX`], with
+    /// its index.
+    pub fn invalid_component(&self) -> Option<(usize, f64)> {
+        self.force
+            .iter()
+            .copied()
+            .enumerate()
+            .find(|(_, c)| !(c.is_finite() && c.abs() <= TELEOP_FORCE_MAX))
+    }
+}
+
 /// The payload of `cmd/acknowledge`: which recording the server has stored, as
 /// [`crate::RecordingEntry`] names it.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]

@@ -51,4 +51,15 @@ pub struct HealthReport {
     pub commands_expired: u64,
     /// Datagrams that did not count as a measurement: foreign, stale or malformed (FRI, total).
     pub rejected_datagrams: u64,
+    /// `teleop` samples taken (total).
+    #[serde(default)]
+    pub teleop_received: u64,
+    /// `teleop` samples dropped as stale: older than `teleop.max_age` when they arrived, or
+    /// stamped that far in the future (total).
+    #[serde(default)]
+    pub teleop_stale: u64,
+    /// `teleop` samples dropped as malformed (not the payload, a force component not finite
+    /// or above 1000 N) or out of order (a `seq` not above the last one) (total).
+    #[serde(default)]
+    pub teleop_rejected: u64,
 }

@@ -179,6 +179,8 @@ pub enum Topic {
     Events,
     /// `alive`: the bridge's liveliness token.
     Alive,
+    /// `teleop`: a remote operator's [`crate::TeleopSample`]s, up to 1 kHz, to the bridge.
+    Teleop,
     /// `cmd/<name>`: a command queryable.
     Command(Command),
     /// `cycles/<which>`: the recordings queryable.
@@ -193,6 +195,7 @@ impl Topic {
             Topic::Health => "health".into(),
             Topic::Events => "events".into(),
             Topic::Alive => "alive".into(),
+            Topic::Teleop => "teleop".into(),
             Topic::Command(c) => format!("cmd/{}", c.name()),
             Topic::Cycles(r) => format!("cycles/{r}"),
         }
@@ -204,6 +207,7 @@ impl Topic {
             "health" => Topic::Health,
             "events" => Topic::Events,
             "alive" => Topic::Alive,
+            "teleop" => Topic::Teleop,
             s => {
                 if let Some(name) = s.strip_prefix("cmd/") {
                     Topic::Command(*Command::ALL.iter().find(|c| c.name() == name)?)
@@ -281,6 +285,7 @@ mod tests {
             (Topic::Health, "phri/lwr/health"),
             (Topic::Events, "phri/lwr/events"),
             (Topic::Alive, "phri/lwr/alive"),
+            (Topic::Teleop, "phri/lwr/teleop"),
             (Topic::Command(Command::Gains), "phri/lwr/cmd/gains"),
             (Topic::Command(Command::Model), "phri/lwr/cmd/model"),
             (Topic::Command(Command::Cycle), "phri/lwr/cmd/cycle"),

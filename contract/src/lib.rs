@@ -33,8 +33,8 @@ pub struct UnknownName {
 }
 
 pub use command::{
-    Ack, AcknowledgeRequest, CycleAction, CycleRequest, ErrorReply, TeachAction, TeachRequest,
-    VirtualForceRequest,
+    Ack, AcknowledgeRequest, CycleAction, CycleRequest, ErrorReply, TELEOP_FORCE_MAX, TeachAction,
+    TeachRequest, TeleopSample, VirtualForceRequest,
 };
 pub use event::{Event, Fault, Text};
 pub use health::{HealthReport, Percentiles};

@@ -9,7 +9,7 @@ use serde_json::{Map, Value, json};
 
 use crate::{
     Ack, AcknowledgeRequest, CycleRequest, ErrorReply, Event, Fault, HealthReport, Recording,
-    RecordingIndex, Sample, StreamMessage, TeachRequest, VirtualForceRequest,
+    RecordingIndex, Sample, StreamMessage, TeachRequest, TeleopSample, VirtualForceRequest,
 };
 
 fn generator() -> SchemaGenerator {
@@ -28,6 +28,7 @@ pub fn definitions() -> Map<String, Value> {
     g.subschema_for::<CycleRequest>();
     g.subschema_for::<TeachRequest>();
     g.subschema_for::<VirtualForceRequest>();
+    g.subschema_for::<TeleopSample>();
     g.subschema_for::<AcknowledgeRequest>();
     g.subschema_for::<Ack>();
     g.subschema_for::<ErrorReply>();

@@ -116,4 +116,16 @@ pub struct Sample {
     /// recordings made before it existed.
     #[serde(default)]
     pub q: Option<[f64; 7]>,
+    /// The remote operator's force as applied (`teleop`): during a cycle added to F_c and to
+    /// the force the laws see, idle the force that drives the jog; after the deadman, the cap,
+    /// the speed fade and the operator tank. N. Zero without an operator.
+    #[serde(default)]
+    pub f_op: [f64; 3],
+    /// The operator tank p_o, J (docs/control.md, "The remote operator").
+    #[serde(default)]
+    pub op_tank: f64,
+    /// The delay of the operator's sample in use: its arrival on the bridge's wall clock minus
+    /// its `stamp_ns`, ms. Absent while no operator sample is in force.
+    #[serde(default)]
+    pub op_delay_ms: Option<f64>,
 }

@@ -51,6 +51,9 @@ pub struct TeleopParams {
     /// ... to nothing at this speed (below the supervisor's 0.5 m/s). Unit: m/s. Range
     /// (fade_from, 0.5]. Default 0.25.
     pub fade_to: f64,
+    /// A sample older than this when it arrives (its stamp against the bridge's wall clock)
+    /// is stale and dropped where it arrives. Unit: s. Range (0, 10]. Default 0.25.
+    pub max_age: f64,
 }
 
 impl Default for TeleopParams {
@@ -64,6 +67,7 @@ impl Default for TeleopParams {
             budget: 10.0,
             fade_from: 0.15,
             fade_to: 0.25,
+            max_age: 0.25,
         }
     }
 }
@@ -89,6 +93,11 @@ impl TeleopParams {
             Range::open_closed(0.0, 0.25),
         )?;
         check("teleop.budget", self.budget, Range::open_closed(0.0, 100.0))?;
+        check(
+            "teleop.max_age",
+            self.max_age,
+            Range::open_closed(0.0, 10.0),
+        )?;
         check("teleop.fade_to", self.fade_to, Range::open_closed(0.0, 0.5))?;
         check(
             "teleop.fade_from",

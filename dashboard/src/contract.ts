@@ -299,6 +299,18 @@ export interface HealthReport {
   seq: number;
   /** Time since start, s. */
   t: number;
+  /** `teleop` samples taken (total). */
+  teleop_received?: number;
+  /**
+   * `teleop` samples dropped as malformed (not the payload, a force component not finite
+   * or above 1000 N) or out of order (a `seq` not above the last one) (total).
+   */
+  teleop_rejected?: number;
+  /**
+   * `teleop` samples dropped as stale: older than `teleop.max_age` when they arrived, or
+   * stamped that far in the future (total).
+   */
+  teleop_stale?: number;
   /** Periods in which the joint torques were scaled down to `limits.joint_torque` (total). */
   torque_limited: number;
   /** Wake-up latency (actual minus deadline), sim backend. */
@@ -416,10 +428,23 @@ export interface Sample {
   f_c: [number, number, number];
   /** External force estimate, N. */
   f_ext: [number, number, number];
+  /**
+   * The remote operator's force as applied (`teleop`): during a cycle added to F_c and to
+   * the force the laws see, idle the force that drives the jog; after the deadman, the cap,
+   * the speed fade and the operator tank. N. Zero without an operator.
+   */
+  f_op?: [number, number, number];
   /** Added stiffness k, N/m. */
   k: number;
   /** The bridge's mode. */
   mode: Mode;
+  /**
+   * The delay of the operator's sample in use: its arrival on the bridge's wall clock minus
+   * its `stamp_ns`, ms. Absent while no operator sample is in force.
+   */
+  op_delay_ms?: number | null;
+  /** The operator tank p_o, J (docs/control.md, "The remote operator"). */
+  op_tank?: number;
   /** Measured position, m. */
   p: [number, number, number];
   /** Desired position, m. */
@@ -484,6 +509,26 @@ export type TeachAction =
 export interface TeachRequest {
   /** What to do. */
   action: TeachAction;
+}
+
+/** One sample of a remote operator on `teleop`: `{"seq": n, "stamp_ns": t, "force": [x, y, z]}`. */
+export interface TeleopSample {
+  /**
+   * The force the operator asks for, N, base frame; each component finite and within
+   * [`TELEOP_FORCE_MAX`].
+   */
+  force: [number, number, number];
+  /**
+   * Counts up by one per sample from each operator session; an older or repeated one is
+   * dropped (reordered by the network).
+   */
+  seq: number;
+  /**
+   * When the operator sent it, ns since the Unix epoch on the operator's clock (keep it
+   * synchronised, NTP or PTP): a sample older than `teleop.max_age` when it arrives is
+   * stale and dropped.
+   */
+  stamp_ns: number;
 }
 
 /** The payload of `cmd/virtual_force`: a force on the simulated end-effector. */

@@ -105,6 +105,18 @@ export interface HealthReport {
   seq: number;
   /** Time since start, s. */
   t: number;
+  /** `teleop` samples taken (total). */
+  teleop_received?: number;
+  /**
+   * `teleop` samples dropped as malformed (not the payload, a force component not finite
+   * or above 1000 N) or out of order (a `seq` not above the last one) (total).
+   */
+  teleop_rejected?: number;
+  /**
+   * `teleop` samples dropped as stale: older than `teleop.max_age` when they arrived, or
+   * stamped that far in the future (total).
+   */
+  teleop_stale?: number;
   /** Periods in which the joint torques were scaled down to `limits.joint_torque` (total). */
   torque_limited: number;
   /** Wake-up latency (actual minus deadline), sim backend. */
@@ -273,10 +285,23 @@ export interface Sample {
   f_c: number[];
   /** External force estimate, N. */
   f_ext: number[];
+  /**
+   * The remote operator's force as applied (`teleop`): during a cycle added to F_c and to
+   * the force the laws see, idle the force that drives the jog; after the deadman, the cap,
+   * the speed fade and the operator tank. N. Zero without an operator.
+   */
+  f_op?: number[];
   /** Added stiffness k, N/m. */
   k: number;
   /** The bridge's mode. */
   mode: Mode;
+  /**
+   * The delay of the operator's sample in use: its arrival on the bridge's wall clock minus
+   * its `stamp_ns`, ms. Absent while no operator sample is in force.
+   */
+  op_delay_ms?: number | null;
+  /** The operator tank p_o, J (docs/control.md, "The remote operator"). */
+  op_tank?: number;
   /** Measured position, m. */
   p: number[];
   /** Desired position, m. */

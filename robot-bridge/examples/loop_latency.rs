@@ -143,6 +143,7 @@ fn main() -> anyhow::Result<()> {
             max_bytes: 1,
         })?
         .0,
+        control::TeleopParams::default().max_age,
     )
     .map_err(|e| anyhow::anyhow!(e))?;
 

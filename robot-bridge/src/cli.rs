@@ -98,6 +98,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     let mut core = BridgeCore::new(
         CoreConfig {
             limits: config.limits,
+            teleop: config.teleop,
             ..CoreConfig::default()
         },
         config.controller,
@@ -215,6 +216,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         config.controller,
         virtual_force,
         store,
+        config.teleop.max_age,
     )
     .map_err(|e| anyhow::anyhow!(e))?;
     eprintln!(

@@ -6,7 +6,7 @@ use std::net::SocketAddr;
 use std::time::Duration;
 
 pub use contract::{RobotId, ZenohMode, ZenohSection};
-use control::{ControllerParams, ValidParams};
+use control::{ControllerParams, TeleopParams, ValidParams};
 use fri::DriveMode;
 use serde::Deserialize;
 
@@ -43,6 +43,8 @@ struct File {
     controller: ControllerParams,
     #[serde(default)]
     limits: Limits,
+    #[serde(default)]
+    teleop: TeleopParams,
     #[serde(
         default = "ZenohSection::bridge_default",
         deserialize_with = "contract::zenoh_config::bridge_section"
@@ -179,6 +181,8 @@ pub struct BridgeConfig {
     pub controller: ValidParams,
     /// Supervisor limits.
     pub limits: Limits,
+    /// The remote operator's port (`teleop`).
+    pub teleop: TeleopParams,
     /// Zenoh settings.
     pub zenoh: ZenohSection,
 }
@@ -216,6 +220,19 @@ impl BridgeConfig {
         f.limits
             .validate()
             .map_err(|e| ConfigError(format!("limits.{e}")))?;
+        f.teleop
+            .validate()
+            .map_err(|e| ConfigError(e.to_string()))?;
+        if f.teleop.max_force > f.limits.max_external_force {
+            return Err(invalid(
+                "teleop.max_force",
+                f.teleop.max_force,
+                &format!(
+                    "at most limits.max_external_force = {} N",
+                    f.limits.max_external_force
+                ),
+            ));
+        }
         let bind: SocketAddr = f.fri.bind.parse().map_err(|_| {
             invalid(
                 "fri.bind",
@@ -341,6 +358,7 @@ impl BridgeConfig {
             recordings,
             controller,
             limits: f.limits,
+            teleop: f.teleop,
             zenoh: f.zenoh,
         })
     }

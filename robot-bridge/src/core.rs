@@ -7,8 +7,8 @@ use std::fmt;
 use contract::Fault;
 pub use contract::{Event as BridgeEvent, Mode, Recording, RecordingKind, Sample};
 use control::{
-    CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, ParamError, ValidParams,
-    Vec3,
+    CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, OperatorInput,
+    ParamError, Teleop, TeleopParams, ValidParams, Vec3,
 };
 
 use crate::supervisor::{JointObservation, Limits, Observation, Supervisor};
@@ -45,6 +45,11 @@ pub struct RobotState {
     /// Whether the robot executes commands now: FRI command mode with the drives on; always
     /// for the simulator. A cycle, teach session or model swap starts only when it does.
     pub commandable: bool,
+    /// The remote operator's newest sample (`teleop`), with its age on the bridge's clock;
+    /// none without one. Filled by the loop, not the link.
+    pub operator: Option<OperatorInput>,
+    /// That sample's delay, arrival minus its stamp, ms.
+    pub operator_delay_ms: Option<f64>,
 }
 
 /// Requests to the bridge, applied between periods.
@@ -164,6 +169,8 @@ pub struct CoreConfig {
     pub recording_capacity: usize,
     /// Supervisor limits.
     pub limits: Limits,
+    /// The remote operator's port.
+    pub teleop: TeleopParams,
 }
 
 impl Default for CoreConfig {
@@ -178,6 +185,7 @@ impl Default for CoreConfig {
             brake_damping: 200.0,
             recording_capacity: 300_000,
             limits: Limits::default(),
+            teleop: TeleopParams::default(),
         }
     }
 }
@@ -259,11 +267,16 @@ pub struct BridgeCore {
     limiting: bool,
     /// The loaded model's identity, as the command that loaded it gave it.
     model_fingerprint: Option<contract::ModelFingerprint>,
+    /// The remote operator's port.
+    teleop: Teleop,
+    /// The reference velocity of the last period (the operator's port meters against it).
+    last_v_d: Vec3,
 }
 
 impl BridgeCore {
     /// A bridge in idle with validated controller parameters and no model.
     pub fn new(config: CoreConfig, params: ValidParams) -> Result<Self, ParamError> {
+        let teleop = Teleop::new(config.teleop)?;
         Ok(Self {
             config,
             params,
@@ -282,6 +295,8 @@ impl BridgeCore {
             force_limited: 0,
             limiting: false,
             model_fingerprint: None,
+            teleop,
+            last_v_d: Vec3::zeros(),
         })
     }
 
@@ -533,6 +548,8 @@ impl BridgeCore {
 
     fn begin_cycle(&mut self, mut controller: Controller) {
         controller.reset();
+        self.teleop.refill();
+        self.last_v_d = Vec3::zeros();
         self.enter(State::Running {
             controller,
             started_at: None,
@@ -575,7 +592,18 @@ impl BridgeCore {
             uc_norm: 0.0,
             f_c: [0.0; 3],
             q: s.joints.map(|j| j.q),
+            f_op: [0.0; 3],
+            op_tank: self.teleop.tank(),
+            op_delay_ms: s
+                .operator
+                .filter(|o| o.age <= self.config.teleop.deadman + self.config.teleop.ramp)
+                .and(s.operator_delay_ms),
         };
+        // The operator's force after the deadman and the cap; what of it acts depends on the
+        // mode (idle: the jog; a cycle: metered by the operator tank; otherwise nothing).
+        let operator = s
+            .operator
+            .map_or_else(Vec3::zeros, |o| self.teleop.requested(&o));
         let mut observation = Observation {
             p: s.p,
             v: s.v,
@@ -612,12 +640,34 @@ impl BridgeCore {
         let mut finished = None;
         let f_c = match &mut self.state {
             State::Idle { hold } => {
-                let (at, k) = *hold.get_or_insert((s.p, idle_k));
+                let (at, k) = hold.get_or_insert((s.p, idle_k));
+                // The operator jogs: the held set-point moves with the admittance, inside the
+                // workspace, and the hold is an impedance about the moving set-point.
+                let mut jog = self.teleop.jog_velocity(&operator);
+                let margin = 0.02;
+                let lo = self.config.limits.workspace_min;
+                let hi = self.config.limits.workspace_max;
+                for i in 0..3 {
+                    let next = at[i] + jog[i] * s.dt;
+                    if !(next.is_finite() && next >= lo[i] + margin && next <= hi[i] - margin) {
+                        jog[i] = 0.0;
+                    }
+                }
+                if s.dt.is_finite() && s.dt > 0.0 {
+                    *at += jog * s.dt;
+                }
+                let (at, k) = (*at, *k);
+                if jog != Vec3::zeros() {
+                    sample.f_op = operator.into();
+                    sample.v_d = jog.into();
+                    observation.v_d = jog;
+                    observation.reference_active = true;
+                }
                 sample.p_d = at.into();
                 observation.p_d = at;
                 observation.spring = (at - s.p) * k;
                 stiffness_in_force = k;
-                hold_force(s, at, k, damping)
+                (at - s.p) * k + (jog - s.v) * damping
             }
             State::Fault { hold, .. } => {
                 release = true;
@@ -664,13 +714,28 @@ impl BridgeCore {
                 started_at,
             } => {
                 let started_at = *started_at.get_or_insert(s.t);
+                // The operator acts as a second human: its force, metered by the operator
+                // tank, is added to F_c and to the force the stiffness and duration laws see.
+                let impedance = self.params.impedance;
+                let flow = self.teleop.meter(
+                    &operator,
+                    &s.v,
+                    &(s.v - self.last_v_d),
+                    &impedance.d_d,
+                    impedance.k_c + self.params.stiffness.k_max,
+                    s.dt,
+                );
                 let out = c.step(&ControlInput {
                     p: s.p,
                     v: s.v,
-                    f_ext: s.f_ext,
+                    f_ext: s.f_ext + flow.applied,
                     dt: s.dt,
                     model: s.model,
                 });
+                self.teleop.book(&out.e);
+                self.last_v_d = out.v_d;
+                sample.f_op = flow.applied.into();
+                sample.op_tank = flow.tank;
                 sample.x = out.phase;
                 sample.tau = out.tau;
                 sample.xi = out.xi;
@@ -691,7 +756,7 @@ impl BridgeCore {
                 if out.finished {
                     finished = Some(s.t - started_at);
                 }
-                out.f_c
+                out.f_c + flow.applied
             }
         };
         if arrived {

@@ -14,6 +14,7 @@ pub mod link;
 pub mod recordings;
 pub mod runtime;
 pub mod supervisor;
+pub mod teleop;
 pub mod zenoh_io;
 
 pub use crate::core::{

@@ -18,6 +18,7 @@ use rtrb::{Consumer, Producer, RingBuffer};
 use crate::core::{BridgeCommand, BridgeCore, BridgeEvent, CommandError, Recording, Sample};
 use crate::health::{HealthReport, Histogram};
 use crate::link::{LinkError, RobotLink};
+use crate::teleop::{TeleopSlot, monotonic_ns};
 
 /// Real-time scheduling of the loop thread.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -138,6 +139,8 @@ pub struct BridgeHandle {
     pub buffers: Producer<Vec<Sample>>,
     /// Warnings from the real-time set-up (SCHED_FIFO or mlockall refused).
     pub warnings: Vec<String>,
+    /// Where a remote operator's samples go: the loop reads the newest each period.
+    pub teleop: Arc<TeleopSlot>,
     /// Stops the loop.
     pub control: LoopControl,
 }
@@ -238,6 +241,8 @@ pub fn spawn(
     let (buf_tx, mut buf_rx) = RingBuffer::<Vec<Sample>>::new(16);
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flag = stop.clone();
+    let teleop = Arc::new(TeleopSlot::default());
+    let operator = teleop.clone();
     let (warn_tx, warn_rx) = std::sync::mpsc::channel();
     let thread = std::thread::Builder::new()
         .name("phri-loop".into())
@@ -288,7 +293,12 @@ pub fn spawn(
                         Err(_) => break,
                     }
                 }
-                let out = core.step(&period.state);
+                let mut state = period.state;
+                if let Some((input, delay_ms)) = operator.get(monotonic_ns()) {
+                    state.operator = Some(input);
+                    state.operator_delay_ms = Some(delay_ms);
+                }
+                let out = core.step(&state);
                 link.send(&out)?;
                 if out.renew_link {
                     link.reset();
@@ -348,6 +358,9 @@ pub fn spawn(
                         torque_limited: status.torque_limited,
                         commands_expired: expired,
                         rejected_datagrams: status.rejected,
+                        teleop_received: operator.received.load(Ordering::Relaxed),
+                        teleop_stale: operator.stale.load(Ordering::Relaxed),
+                        teleop_rejected: operator.rejected.load(Ordering::Relaxed),
                     });
                     wakeup.reset();
                     compute.reset();
@@ -373,6 +386,7 @@ pub fn spawn(
         recordings: rec_rx,
         buffers: buf_tx,
         warnings,
+        teleop,
         control: LoopControl {
             stop,
             thread: Some(thread),

@@ -20,9 +20,10 @@ use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
 use crate::core::{BridgeCommand, Recording, Sample};
-use crate::link::VirtualForce;
+use crate::link::{VirtualForce, wall_clock_ns};
 use crate::recordings::RecordingStore;
 use crate::runtime::{BridgeHandle, COMMAND_DEADLINE, LoopControl, Request};
+use crate::teleop::TeleopReceiver;
 
 /// Why the Zenoh side did not start.
 #[derive(Debug, thiserror::Error)]
@@ -61,6 +62,9 @@ pub struct ZenohSide {
     threads: Vec<std::thread::JoinHandle<()>>,
     session: zenoh::Session,
     robot: RobotId,
+    /// The remote operator's samples (`teleop`), checked in the callback and handed to the
+    /// loop.
+    _teleop: zenoh::pubsub::Subscriber<()>,
 }
 
 impl ZenohSide {
@@ -261,6 +265,7 @@ pub fn start(
     params: ValidParams,
     virtual_force: Option<Arc<VirtualForce>>,
     store: RecordingStore,
+    teleop_max_age: f64,
 ) -> Result<(ZenohSide, LoopControl), ZenohSideError> {
     let stop = Arc::new(AtomicBool::new(false));
     let store = Arc::new(Mutex::new(store));
@@ -275,6 +280,7 @@ pub fn start(
         recordings: mut rec_rx,
         mut buffers,
         control,
+        teleop,
         ..
     } = handle;
     let (finished_tx, finished_rx) = std::sync::mpsc::channel::<Recording>();
@@ -511,12 +517,25 @@ pub fn start(
                 source,
             })?
     };
+    // The remote operator: each sample is checked where it arrives and the newest handed to
+    // the loop; what is refused is counted (health) and never reaches the arm.
+    let receiver = Mutex::new(TeleopReceiver::new(teleop_max_age));
+    let teleop = session
+        .declare_subscriber(robot.key(Topic::Teleop).to_string())
+        .callback(move |sample| {
+            let payload = sample.payload().to_bytes();
+            let mut receiver = receiver.lock().unwrap_or_else(|e| e.into_inner());
+            let _ = receiver.take(&teleop, &payload, wall_clock_ns());
+        })
+        .wait()
+        .map_err(|e| ZenohSideError::Session(format!("teleop subscriber: {e}")))?;
     Ok((
         ZenohSide {
             stop,
             threads: vec![publisher, recorder, commander],
             session,
             robot: robot.clone(),
+            _teleop: teleop,
         },
         control,
     ))

@@ -11,6 +11,7 @@ fn the_example_file_loads_with_the_documented_defaults() {
     assert_eq!(c.fri.krc_address, Some("192.168.0.10".parse().unwrap()));
     assert_eq!(*c.controller, control::ControllerParams::default());
     assert_eq!(c.limits, bridge::Limits::default());
+    assert_eq!(c.teleop, control::TeleopParams::default());
     assert_eq!(c.realtime.priority, Some(80));
     assert_eq!(c.zenoh.connect, vec!["tcp/127.0.0.1:7447".to_string()]);
     // An empty file is the same configuration.
@@ -32,6 +33,15 @@ fn errors_name_the_key() {
             "[sim]\ninject_fault = \"sometimes\"",
             "sim.inject_fault = sometimes is invalid",
         ),
+        (
+            "[teleop]\nmax_force = 500.0",
+            "teleop.max_force = 500 is outside the allowed range (0, 140]",
+        ),
+        (
+            "[limits]\nmax_external_force = 30.0",
+            "teleop.max_force = 40 is invalid: at most limits.max_external_force = 30 N",
+        ),
+        ("[teleop]\ndeadman_ms = 100", "unknown field `deadman_ms`"),
         (
             "[limits]\nmax_command_force = 500.0",
             "limits.max_command_force = 500 is outside the allowed range (0, 280]",

@@ -6,7 +6,7 @@ use bridge::{
     BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Fault, Mode, RecordingKind,
     RobotState,
 };
-use control::{ControllerParams, DmpModel, TrainOptions, ValidParams, Vec3, train};
+use control::{ControllerParams, DmpModel, OperatorInput, TrainOptions, ValidParams, Vec3, train};
 use sim::scenario::reference_demonstration;
 use sim::{ArmParams, Plant, SensedPointMass, SimulatedArm, home, isir, limits_set_a};
 
@@ -381,6 +381,100 @@ fn an_interruption_while_idle_is_no_fault_and_renews_the_link() {
         .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
+}
+
+/// An operator sending `force` every period until `last` (s), then nothing: the sample in
+/// force ages from then on.
+fn operator_until(force: Vec3, last: f64) -> Tamper {
+    Box::new(move |t, s| {
+        s.operator = Some(OperatorInput {
+            force,
+            age: (t - last).max(0.0),
+        });
+        s.operator_delay_ms = Some(3.0);
+    })
+}
+
+#[test]
+fn an_operator_jogs_the_idle_arm_and_the_deadman_stops_it() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    let start = rig.plant.state().0;
+    let last = rig.t + 1.0;
+    rig.tamper = operator_until(Vec3::new(20.0, 0.0, 0.0), last);
+    let out = rig.run(1.0);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    assert_eq!(out.sample.f_op, [20.0, 0.0, 0.0]);
+    assert_eq!(out.sample.op_delay_ms, Some(3.0));
+    // 20 N / 200 N s/m = 0.1 m/s for 1 s: the set-point moved 10 cm along +x, the arm with it.
+    let p_d = Vec3::from(out.sample.p_d) - start;
+    assert!((p_d.x - 0.1).abs() < 0.002 && p_d.y.abs() < 1e-9, "{p_d}");
+    let moved = rig.plant.state().0 - start;
+    assert!(moved.x > 0.09 && moved.y.abs() < 1e-3, "{moved}");
+    // The deadman: 100 ms without a sample, then a 50 ms ramp; from then on nothing moves
+    // the set-point and the arm comes to rest on it.
+    rig.run(0.152);
+    let held = rig.step().sample;
+    assert_eq!(held.f_op, [0.0; 3]);
+    assert_eq!(held.op_delay_ms, None, "no operator sample in force");
+    let out = rig.run(0.5);
+    assert_eq!(out.sample.p_d, held.p_d);
+    assert!(rig.plant.state().1.norm() < 5e-3, "{}", rig.plant.state().1);
+    assert!((rig.plant.state().0 - Vec3::from(held.p_d)).norm() < 2e-3);
+}
+
+#[test]
+fn an_operator_force_above_the_cap_is_scaled_to_it() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    rig.tamper = operator_until(Vec3::new(0.0, 60.0, 80.0), f64::INFINITY);
+    let out = rig.run(0.2);
+    let f = Vec3::from(out.sample.f_op);
+    assert!((f.norm() - 40.0).abs() < 1e-9, "{f}");
+    // ... and the jog at its speed limit, 0.15 m/s.
+    assert!((Vec3::from(out.sample.v_d).norm() - 0.15).abs() < 1e-9);
+}
+
+#[test]
+fn during_a_cycle_the_operator_pushes_as_a_second_human() {
+    let run = |push: bool| {
+        let mut rig = Rig::point_mass();
+        rig.run(0.05);
+        rig.core
+            .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
+            .unwrap();
+        rig.core.apply(BridgeCommand::StartCycle).unwrap();
+        rig.run(1.0);
+        assert_eq!(rig.core.mode(), Mode::Running);
+        if push {
+            rig.tamper = operator_until(Vec3::new(0.0, 0.0, 15.0), rig.t + 1.0);
+        }
+        let mut k_min = f64::INFINITY;
+        let mut err_max: f64 = 0.0;
+        let mut f_op_max: f64 = 0.0;
+        for _ in 0..1000 {
+            let out = rig.step();
+            assert_eq!(out.mode, Mode::Running, "{:?}", rig.core.fault());
+            k_min = k_min.min(out.sample.k);
+            err_max = err_max.max(out.sample.err);
+            f_op_max = f_op_max.max(Vec3::from(out.sample.f_op).norm());
+            assert!(out.sample.op_tank >= 0.0 && out.sample.op_tank <= 10.0);
+        }
+        (k_min, err_max, f_op_max)
+    };
+    let (k_alone, err_alone, f_alone) = run(false);
+    let (k_pushed, err_pushed, f_pushed) = run(true);
+    assert_eq!(f_alone, 0.0);
+    assert!(f_pushed > 14.0, "{f_pushed}");
+    // The stiffness law yields to it, and the arm leaves the path, as for the person.
+    assert!(
+        k_pushed < 0.5 * k_alone,
+        "k {k_pushed} against {k_alone} without the push"
+    );
+    assert!(
+        err_pushed > 0.01 && err_pushed > 5.0 * err_alone,
+        "{err_pushed} against {err_alone}"
+    );
 }
 
 #[test]

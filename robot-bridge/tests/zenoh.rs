@@ -661,3 +661,163 @@ fn a_bridge_waiting_for_its_router_stops_on_sigterm() {
     };
     assert!(status.success(), "a controlled stop exits 0: {status}");
 }
+
+fn now_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as u64
+}
+
+fn vec3(v: &Value) -> [f64; 3] {
+    let a = v.as_array().unwrap();
+    [0, 1, 2].map(|i| a[i].as_f64().unwrap())
+}
+
+/// A remote operator on `teleop`, the stock way: a plain publisher. 20 N along +x at up to
+/// 1 kHz for 1 s while idle jogs the arm along +x; after the last sample the deadman
+/// (100 ms, then a 50 ms ramp) stops it. Over-cap, stale and malformed samples after.
+#[test]
+fn an_operator_over_zenoh_jogs_the_idle_arm_and_the_deadman_stops_it() {
+    let bridge = start_bridge();
+    let s = client(bridge.port);
+    let prefix = format!("phri/{}", bridge.robot);
+    let state = s
+        .declare_subscriber(format!("{prefix}/state"))
+        .with(zenoh::handlers::RingChannel::new(16384))
+        .wait()
+        .unwrap();
+    let health = s
+        .declare_subscriber(format!("{prefix}/health"))
+        .with(zenoh::handlers::RingChannel::new(64))
+        .wait()
+        .unwrap();
+    let next = |timeout: Duration| -> Option<Value> {
+        let sample = state.recv_timeout(timeout).ok().flatten()?;
+        Some(serde_json::from_slice(&sample.payload().to_bytes()).unwrap())
+    };
+    let first = wait_for_value(|| next(Duration::from_millis(200)));
+    assert_eq!(first["mode"], "idle");
+    let teleop = s
+        .declare_publisher(format!("{prefix}/teleop"))
+        .wait()
+        .unwrap();
+    // Wait until the bridge's subscriber sees ours: a first sample arrives (counted).
+    let mut seq = 0u64;
+    let mut send = |force: [f64; 3], stamp_ns: u64| {
+        seq += 1;
+        let body = format!(
+            "{{\"seq\":{seq},\"stamp_ns\":{stamp_ns},\"force\":[{},{},{}]}}",
+            force[0], force[1], force[2]
+        );
+        teleop.put(body).wait().unwrap();
+    };
+    let received = |h: &Value| h["teleop_received"].as_u64().unwrap_or(0);
+    wait_for_value(|| {
+        send([0.0; 3], now_ns());
+        let sample = health
+            .recv_timeout(Duration::from_millis(1100))
+            .ok()
+            .flatten()?;
+        let h: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+        (received(&h) > 0).then_some(())
+    });
+    while state.try_recv().ok().flatten().is_some() {}
+
+    let start = Instant::now();
+    let mut last_sent = 0;
+    while start.elapsed() < Duration::from_secs(1) {
+        last_sent = now_ns();
+        send([20.0, 0.0, 0.0], last_sent);
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    // Collect the next second of state.
+    let mut samples = Vec::new();
+    let end = Instant::now() + Duration::from_secs(1);
+    while Instant::now() < end {
+        while let Ok(Some(sample)) = state.try_recv() {
+            samples.push(serde_json::from_slice::<Value>(&sample.payload().to_bytes()).unwrap());
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let pushing: Vec<&Value> = samples
+        .iter()
+        .filter(|v| vec3(&v["f_op"])[0] > 0.0)
+        .collect();
+    assert!(!pushing.is_empty(), "no state with the operator's force");
+    let before = samples.iter().map(|v| vec3(&v["p"])[0]).next().unwrap();
+    let after = vec3(&samples.last().unwrap()["p"]);
+    let moved = after[0] - vec3(&first["p"])[0];
+    assert!(
+        moved > 0.05,
+        "the arm moved {moved} m along +x (from {before})"
+    );
+    assert!(after[1].abs() < 1.0 && samples.iter().all(|v| v["mode"] == "idle"));
+    // The deadman: the last period with the operator's force in force is at most 150 ms
+    // (plus a period) after the last sample arrived (sent + its measured delay).
+    let last = pushing.last().unwrap();
+    let delay_ms = last["op_delay_ms"]
+        .as_f64()
+        .expect("the delay is published");
+    assert!((0.0..250.0).contains(&delay_ms), "{delay_ms}");
+    let arrived = last_sent as f64 + delay_ms * 1e6;
+    let ended = last["stamp_ns"].as_u64().unwrap() as f64;
+    assert!(
+        ended - arrived <= 151e6,
+        "the operator's force lasted {} ms after the last sample",
+        (ended - arrived) / 1e6
+    );
+    // From then on the set-point stands still.
+    let stopped: Vec<&Value> = samples
+        .iter()
+        .filter(|v| v["seq"].as_u64() > last["seq"].as_u64())
+        .collect();
+    assert!(stopped.len() > 100, "{}", stopped.len());
+    assert!(
+        stopped
+            .iter()
+            .all(|v| v["p_d"] == stopped[0]["p_d"] && v["op_delay_ms"].is_null())
+    );
+
+    // Above the cap, 100 N: scaled to 40 N. Stale (a second old) and malformed samples:
+    // dropped and counted, the arm not moved by them.
+    for _ in 0..50 {
+        send([0.0, 0.0, 100.0], now_ns());
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let capped = wait_for_value(|| {
+        let v = next(Duration::from_millis(200))?;
+        (vec3(&v["f_op"])[2] > 0.0).then_some(v)
+    });
+    assert!(
+        (vec3(&capped["f_op"])[2] - 40.0).abs() < 1e-9,
+        "{}",
+        capped["f_op"]
+    );
+    std::thread::sleep(Duration::from_millis(200));
+    for _ in 0..20 {
+        send([30.0, 0.0, 0.0], now_ns() - 1_000_000_000);
+        teleop
+            .put("{\"seq\": 1, \"force\": [30, 0, 0]}")
+            .wait()
+            .unwrap();
+        send([f64::MAX, 0.0, 0.0], now_ns());
+    }
+    let h = wait_for_value(|| {
+        let sample = health
+            .recv_timeout(Duration::from_millis(1100))
+            .ok()
+            .flatten()?;
+        let h: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
+        (h["teleop_stale"].as_u64() >= Some(20) && h["teleop_rejected"].as_u64() >= Some(40))
+            .then_some(h)
+    });
+    assert_eq!(h["teleop_stale"], 20, "{h}");
+    while state.try_recv().ok().flatten().is_some() {}
+    let v = wait_for_value(|| next(Duration::from_millis(200)));
+    assert_eq!(
+        vec3(&v["f_op"]),
+        [0.0; 3],
+        "nothing refused reached the arm"
+    );
+}

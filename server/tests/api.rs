@@ -709,6 +709,7 @@ fn recording(
             uc_norm: 1.0,
             f_c: [0.0, 0.0, 0.0],
             q: Some([0.0, 0.5, 0.0, -1.0, 0.0, 0.5, 0.0]),
+            ..contract::Sample::default()
         });
     }
     serde_json::to_value(contract::Recording {

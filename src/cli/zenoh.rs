@@ -139,6 +139,7 @@ fn describe(name: &str) -> &'static str {
         "router.json5" => "the router (the server's own session, or zenohd)",
         "server.json5" => "the server as a client of a separate router (zenohd)",
         "viewer.json5" => "a user's client: subscribe and read recordings, no commands",
+        "operator.json5" => "a remote operator's client: a viewer's rights and teleop",
         _ => "a bridge: publishes and answers only under its robot's keys",
     }
 }
@@ -182,6 +183,7 @@ fn profile(
     // The identities.
     let server = Identity::new("server")?;
     let viewer = Identity::new("viewer")?;
+    let operator = Identity::new("operator")?;
     let bridges: Vec<(RobotId, Identity)> = robots
         .iter()
         .map(|r| Ok((r.clone(), Identity::new(&format!("bridge-{r}"))?)))
@@ -189,7 +191,7 @@ fn profile(
     let mut users = String::new();
     for id in std::iter::once(&server)
         .chain(bridges.iter().map(|(_, i)| i))
-        .chain(std::iter::once(&viewer))
+        .chain([&viewer, &operator])
     {
         users.push_str(&format!("{}:{}\n", id.user, id.password));
     }
@@ -253,6 +255,13 @@ fn profile(
                 &client("client", &viewer),
             ),
         ),
+        (
+            "operator.json5".to_string(),
+            json5_file(
+                "A remote operator's client (examples/python/teleop.py --config): what a viewer                  may, and publish force samples on phri/<robot>/teleop (docs/teleop.md).",
+                &client("client", &operator),
+            ),
+        ),
     ];
     for (robot, id) in &bridges {
         files.push((
@@ -299,15 +308,22 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         json!({ "id": "bridges-learn-subscriptions",
                 "messages": ["declare_subscriber", "declare_liveliness_subscriber"],
                 "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+        // A remote operator: its force samples on any robot's `teleop`, nothing else.
+        json!({ "id": "operator-publishes-teleop", "messages": ["put"], "flows": ["ingress"],
+                "permission": "allow", "key_exprs": ["phri/*/teleop"] }),
     ];
     let mut subjects = vec![
         json!({ "id": "server", "usernames": ["server"] }),
         json!({ "id": "viewers", "usernames": ["viewer"] }),
+        json!({ "id": "operators", "usernames": ["operator"] }),
     ];
     let mut policies = vec![
         json!({ "rules": ["server-commands"], "subjects": ["server"] }),
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives"],
                 "subjects": ["viewers"] }),
+        json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
+                          "operator-publishes-teleop"],
+                "subjects": ["operators"] }),
     ];
     for (robot, id) in bridges {
         let own = format!("phri/{robot}/**");
@@ -322,9 +338,21 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
             "messages": ["query"],
             "flows": ["egress"], "permission": "allow", "key_exprs": [own],
         }));
+        let teleop = format!("phri/{robot}/teleop");
+        rules.push(json!({
+            "id": format!("bridge-{robot}-subscribes-teleop"),
+            "messages": ["declare_subscriber"],
+            "flows": ["ingress"], "permission": "allow", "key_exprs": [teleop],
+        }));
+        rules.push(json!({
+            "id": format!("bridge-{robot}-receives-teleop"),
+            "messages": ["put"],
+            "flows": ["egress"], "permission": "allow", "key_exprs": [teleop],
+        }));
         subjects.push(json!({ "id": format!("bridge-{robot}"), "usernames": [id.user] }));
         policies.push(json!({
             "rules": [format!("bridge-{robot}-publishes"), format!("bridge-{robot}-receives-commands"),
+                      format!("bridge-{robot}-subscribes-teleop"), format!("bridge-{robot}-receives-teleop"),
                       "bridges-learn-subscriptions"],
             "subjects": [format!("bridge-{robot}")],
         }));

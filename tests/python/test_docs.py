@@ -80,6 +80,7 @@ COMMANDS = {
     "cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose": "test_up_with_fri_and_krc_sim",
     # docs/topics.md: the Python snippets, by their first line
     "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
+    "python: import json, time, zenoh": "test_server_bridge_and_topics_snippet",
     "python: conf = zenoh.Config.from_json5('{mode: \"client\", connect: {endpoints: [\"tcp/127.0.0.1:7447\"]}}')": "test_interop",
     "python: conf = zenoh.Config.from_json5('{mode: \"peer\", connect: {endpoints: [\"tcp/127.0.0.1:7447\"]}, '": "test_interop",
     "python: conf = zenoh.Config.from_file(\"zenoh/viewer.json5\")": "test_interop",
@@ -369,6 +370,15 @@ def test_server_bridge_and_topics_snippet():
         k, tau, tank = (float(v) for v in lines[0].split())
         assert k >= 0 and tau >= 0 and tank >= 0  # idle, no model yet: tau is 0
         assert json.loads(lines[-1])["stiffness"]["k_max"] == 2000.0
+        # docs/teleop.md's operator snippet, as shown: 20 N along +x for 1 s jogs the idle arm.
+        text = open(os.path.join(ROOT, "docs/teleop.md")).read()
+        snippet = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+        assert snippet.startswith(cmd("python: import json, time, zenoh")[len("python: "):])
+        position = lambda: get("http://127.0.0.1:8080/api/robots/lwr")["state"]["p"]
+        before = position()
+        p = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=120)
+        assert p.returncode == 0, p.stderr
+        wait("the jog", lambda: position()[0] - before[0] > 0.05, 10)
     finally:
         stop_all(*([bridge] if bridge else []), server)
     assert "controlled stop" in bridge.output()

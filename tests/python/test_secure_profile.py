@@ -136,12 +136,13 @@ def test_init_writes_private_files_and_refuses_to_overwrite():
         assert stat.S_IMODE(os.stat(profile).st_mode) == 0o700
         names = sorted(os.listdir(profile))
         assert names == sorted(["ca.pem", "ca-key.pem", "router.pem", "router-key.pem", "users.txt", "router.json5",
-                                "server.json5", "viewer.json5", "bridge-lwr.json5", "bridge-arm2.json5"]), names
+                                "server.json5", "viewer.json5", "operator.json5", "bridge-lwr.json5",
+                                "bridge-arm2.json5"]), names
         for n in names:
             assert stat.S_IMODE(os.stat(os.path.join(profile, n)).st_mode) == 0o600, n
         users = dict(line.split(":") for line in open(os.path.join(profile, "users.txt")).read().split())
-        assert set(users) == {"server", "viewer", "bridge-lwr", "bridge-arm2"}
-        assert len(set(users.values())) == 4 and all(re.fullmatch("[0-9a-f]{48}", p) for p in users.values())
+        assert set(users) == {"server", "viewer", "operator", "bridge-lwr", "bridge-arm2"}
+        assert len(set(users.values())) == 5 and all(re.fullmatch("[0-9a-f]{48}", p) for p in users.values())
         # A second profile has other passwords (nothing is shipped or derived).
         os.makedirs(os.path.join(tmp, "b"))
         other = init_profile(os.path.join(tmp, "b"), 7447, ["lwr"])
@@ -196,6 +197,25 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
                 answers = list(impostor.get(f"phri/{target}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
                 assert not answers, f"a bridge identity commands phri/{target}"
             assert rest_idempotent("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
+
+            # Teleop: only the operator identity's samples reach the bridge; the viewer's and
+            # another bridge's, sent first, are never counted (docs/teleop.md).
+            def teleop_received():
+                return (rest("GET", f"{base}/robots/{robot}").get("health") or {}).get("teleop_received", 0)
+            seq = [0]
+            def put_teleop(session):
+                for _ in range(50):
+                    seq[0] += 1
+                    session.put(f"phri/{robot}/teleop",
+                                json.dumps({"seq": seq[0], "stamp_ns": time.time_ns(), "force": [0.0, 0.0, 0.0]}))
+            operator = zenoh.open(conf(profile, "operator.json5"))
+            sessions.append(operator)
+            before = teleop_received()
+            put_teleop(viewer)
+            put_teleop(impostor)
+            put_teleop(operator)
+            after = wait("the operator's samples", lambda: (lambda n: n if n >= before + 50 else None)(teleop_received()), 20)
+            assert after == before + 50, f"{after - before} taken: only the operator's 50 may be"
 
             # A wrong password does not connect.
             with open(os.path.join(profile, "viewer.json5")) as f:

@@ -81,6 +81,20 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
             duration = float(re.search(r"\): ([0-9.]+) s, final tau", flow.stdout).group(1))
             tau_s = float(re.search(r"tau_s ([0-9.]+) s", flow.stdout).group(1))
             assert abs(duration / 3.0 - 1) < 0.03 and abs(tau_s / 3.0 - 1) < 0.03, flow.stdout
+
+            # The remote operator's example jogs the idle arm: 20 N along +x for 1 s is 0.1 m/s.
+            def position():
+                st = get(f"{base}/api/robots/lwr")["state"]
+                return st["mode"], st["p"]
+            wait("the robot idle after the workflow", lambda: position()[0] == "idle")
+            before = position()[1]
+            jog = subprocess.run(
+                [sys.executable, os.path.join(ROOT, "examples/python/teleop.py"),
+                 "--connect", f"tcp/127.0.0.1:{zport}", "--pattern", "line", "--force", "20", "--seconds", "1"],
+                capture_output=True, text=True, timeout=60)
+            assert jog.returncode == 0 and "sent" in jog.stdout, jog.stdout + jog.stderr
+            after = wait("the jog's end", lambda: (lambda m, p: p if p[0] - before[0] > 0.05 else None)(*position()), 10)
+            assert abs(after[1] - before[1]) < 0.005 and abs(after[2] - before[2]) < 0.005, (before, after)
         finally:
             p.send_signal(signal.SIGINT)
             code = p.wait(timeout=60)

@@ -323,6 +323,8 @@ impl RobotLink for FriLink {
             link_fault: self.fault,
             link_interrupted: interrupted,
             commandable: self.session.commanding(),
+            operator: None,
+            operator_delay_ms: None,
         };
         self.last_state = state;
         Ok(Period {

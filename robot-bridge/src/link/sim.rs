@@ -185,6 +185,8 @@ impl RobotLink for SimLink {
             link_fault: m.torque_saturated.then_some("a joint torque saturated"),
             link_interrupted: None,
             commandable: true,
+            operator: None,
+            operator_delay_ms: None,
         };
         let deadline = if self.pacing == Pacing::RealTime {
             self.deadline + self.period

@@ -1,0 +1,242 @@
+//! The remote operator's samples on their way from Zenoh to the loop: checked where they
+//! arrive (malformed, out of order, stale), then handed over without locks.
+
+use std::sync::OnceLock;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use contract::TeleopSample;
+use control::{OperatorInput, Vec3};
+
+/// Nanoseconds on the monotonic clock since the first call in this process: the one time
+/// base of the writer (the subscriber) and the reader (the loop).
+pub fn monotonic_ns() -> u64 {
+    static EPOCH: OnceLock<Instant> = OnceLock::new();
+    EPOCH.get_or_init(Instant::now).elapsed().as_nanos() as u64
+}
+
+/// Why a sample was not taken.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Refused {
+    /// Not the payload, or a force component out of range.
+    Malformed(String),
+    /// Its `seq` is not above the last one taken.
+    OutOfOrder {
+        /// Its seq.
+        seq: u64,
+        /// The last one taken.
+        last: u64,
+    },
+    /// Older than `max_age` when it arrived (or stamped that far ahead).
+    Stale {
+        /// Arrival minus stamp, ms (negative: stamped in the future).
+        age_ms: f64,
+    },
+}
+
+impl std::fmt::Display for Refused {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Refused::Malformed(why) => write!(f, "teleop: {why}"),
+            Refused::OutOfOrder { seq, last } => {
+                write!(
+                    f,
+                    "teleop: seq {seq} is not above the last one taken, {last}"
+                )
+            }
+            Refused::Stale { age_ms } => write!(f, "teleop: stale, {age_ms:.1} ms old"),
+        }
+    }
+}
+
+/// The newest operator sample, written by one thread and read by the loop each period
+/// without locks (a sequence lock), and the counters the health report carries.
+#[derive(Debug, Default)]
+pub struct TeleopSlot {
+    version: AtomicU64,
+    x: AtomicU64,
+    y: AtomicU64,
+    z: AtomicU64,
+    /// [`monotonic_ns`] at arrival, 0 before the first sample.
+    arrived_ns: AtomicU64,
+    /// Arrival minus stamp, ns, as f64 bits.
+    delay_ns: AtomicU64,
+    /// Samples taken.
+    pub received: AtomicU64,
+    /// Samples dropped as stale.
+    pub stale: AtomicU64,
+    /// Samples dropped as malformed or out of order.
+    pub rejected: AtomicU64,
+}
+
+/// The subscriber's side: the last `seq` taken and the age limit.
+#[derive(Debug)]
+pub struct TeleopReceiver {
+    last_seq: Option<u64>,
+    max_age_ns: f64,
+}
+
+impl TeleopReceiver {
+    /// A receiver dropping samples older than `max_age` seconds.
+    pub fn new(max_age: f64) -> Self {
+        Self {
+            last_seq: None,
+            max_age_ns: max_age * 1e9,
+        }
+    }
+
+    /// Checks one payload that arrived at `now_wall_ns` (Unix ns) and hands it to `slot`, or
+    /// says why not (and counts it).
+    pub fn take(
+        &mut self,
+        slot: &TeleopSlot,
+        payload: &[u8],
+        now_wall_ns: u64,
+    ) -> Result<(), Refused> {
+        let result = self.check(payload, now_wall_ns);
+        match &result {
+            Ok((sample, delay_ns)) => {
+                slot.set(sample.force, *delay_ns);
+                slot.received.fetch_add(1, Ordering::Relaxed);
+                self.last_seq = Some(sample.seq);
+            }
+            Err(Refused::Stale { .. }) => {
+                slot.stale.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(_) => {
+                slot.rejected.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+        result.map(|_| ())
+    }
+
+    fn check(&self, payload: &[u8], now_wall_ns: u64) -> Result<(TeleopSample, f64), Refused> {
+        let sample: TeleopSample = serde_json::from_slice(payload).map_err(|e| {
+            Refused::Malformed(format!(
+                "{e}; expected {{\"seq\": n, \"stamp_ns\": t, \"force\": [x, y, z]}}"
+            ))
+        })?;
+        if let Some((i, c)) = sample.invalid_component() {
+            return Err(Refused::Malformed(format!(
+                "force[{i}] = {c}: each component finite and within {} N",
+                contract::TELEOP_FORCE_MAX
+            )));
+        }
+        if let Some(last) = self.last_seq
+            && sample.seq <= last
+        {
+            return Err(Refused::OutOfOrder {
+                seq: sample.seq,
+                last,
+            });
+        }
+        let delay_ns = (i128::from(now_wall_ns) - i128::from(sample.stamp_ns)) as f64;
+        if delay_ns.abs() > self.max_age_ns {
+            return Err(Refused::Stale {
+                age_ms: delay_ns / 1e6,
+            });
+        }
+        Ok((sample, delay_ns))
+    }
+}
+
+impl TeleopSlot {
+    fn set(&self, f: [f64; 3], delay_ns: f64) {
+        self.version.fetch_add(1, Ordering::AcqRel);
+        self.x.store(f[0].to_bits(), Ordering::Relaxed);
+        self.y.store(f[1].to_bits(), Ordering::Relaxed);
+        self.z.store(f[2].to_bits(), Ordering::Relaxed);
+        self.arrived_ns
+            .store(monotonic_ns().max(1), Ordering::Relaxed);
+        self.delay_ns.store(delay_ns.to_bits(), Ordering::Relaxed);
+        self.version.fetch_add(1, Ordering::AcqRel);
+    }
+
+    /// The newest sample as the loop sees it at `now_ns` ([`monotonic_ns`]), with its delay
+    /// in ms; none before the first (or while the writer is mid-update, which the next
+    /// period reads).
+    pub fn get(&self, now_ns: u64) -> Option<(OperatorInput, f64)> {
+        for _ in 0..8 {
+            let v0 = self.version.load(Ordering::Acquire);
+            if v0 % 2 == 1 {
+                std::hint::spin_loop();
+                continue;
+            }
+            let force = Vec3::new(
+                f64::from_bits(self.x.load(Ordering::Relaxed)),
+                f64::from_bits(self.y.load(Ordering::Relaxed)),
+                f64::from_bits(self.z.load(Ordering::Relaxed)),
+            );
+            let arrived = self.arrived_ns.load(Ordering::Relaxed);
+            let delay = f64::from_bits(self.delay_ns.load(Ordering::Relaxed));
+            if self.version.load(Ordering::Acquire) == v0 {
+                if arrived == 0 {
+                    return None;
+                }
+                let age = now_ns.saturating_sub(arrived) as f64 * 1e-9;
+                return Some((OperatorInput { force, age }, delay / 1e6));
+            }
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const NOW: u64 = 1_700_000_000_000_000_000;
+
+    fn payload(seq: u64, stamp_ns: u64, force: &str) -> Vec<u8> {
+        format!("{{\"seq\": {seq}, \"stamp_ns\": {stamp_ns}, \"force\": {force}}}").into_bytes()
+    }
+
+    #[test]
+    fn a_sample_is_taken_and_read_with_its_delay() {
+        let slot = TeleopSlot::default();
+        assert_eq!(slot.get(monotonic_ns()), None);
+        let mut r = TeleopReceiver::new(0.25);
+        r.take(&slot, &payload(1, NOW - 5_000_000, "[20, 0, 0]"), NOW)
+            .unwrap();
+        let (input, delay_ms) = slot.get(monotonic_ns()).unwrap();
+        assert_eq!(input.force, Vec3::new(20.0, 0.0, 0.0));
+        assert!((delay_ms - 5.0).abs() < 1e-9);
+        assert!(input.age >= 0.0 && input.age < 1.0);
+        assert_eq!(slot.received.load(Ordering::Relaxed), 1);
+    }
+
+    #[test]
+    fn malformed_late_and_reordered_samples_are_dropped_and_counted() {
+        let slot = TeleopSlot::default();
+        let mut r = TeleopReceiver::new(0.25);
+        r.take(&slot, &payload(5, NOW, "[1, 2, 3]"), NOW).unwrap();
+        let e = r.take(&slot, b"{\"force\": [1, 2, 3]}", NOW).unwrap_err();
+        assert!(e.to_string().contains("missing field `seq`"), "{e}");
+        let e = r
+            .take(&slot, &payload(6, NOW, "[1e9, 0, 0]"), NOW)
+            .unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "teleop: force[0] = 1000000000: each component finite and within 1000 N"
+        );
+        let e = r
+            .take(&slot, &payload(5, NOW, "[0, 0, 0]"), NOW)
+            .unwrap_err();
+        assert_eq!(e, Refused::OutOfOrder { seq: 5, last: 5 });
+        let e = r
+            .take(&slot, &payload(7, NOW - 300_000_000, "[0, 0, 0]"), NOW)
+            .unwrap_err();
+        assert_eq!(e.to_string(), "teleop: stale, 300.0 ms old");
+        let e = r
+            .take(&slot, &payload(8, NOW + 300_000_000, "[0, 0, 0]"), NOW)
+            .unwrap_err();
+        assert!(matches!(e, Refused::Stale { .. }), "{e}");
+        assert_eq!(slot.rejected.load(Ordering::Relaxed), 3);
+        assert_eq!(slot.stale.load(Ordering::Relaxed), 2);
+        // The taken sample is still the one in force.
+        assert_eq!(
+            slot.get(monotonic_ns()).unwrap().0.force,
+            Vec3::new(1.0, 2.0, 3.0)
+        );
+    }
+}
