@@ -13,6 +13,7 @@ pub mod health;
 pub mod link;
 pub mod recordings;
 pub mod runtime;
+pub mod seqlock;
 pub mod supervisor;
 pub mod teleop;
 pub mod zenoh_io;

@@ -8,6 +8,8 @@ use std::time::Instant;
 use contract::TeleopSample;
 use control::{OperatorInput, Vec3};
 
+use crate::seqlock::SeqCell;
+
 /// Nanoseconds on the monotonic clock since the first call in this process: the one time
 /// base of the writer (the subscriber) and the reader (the loop).
 pub fn monotonic_ns() -> u64 {
@@ -53,14 +55,9 @@ impl std::fmt::Display for Refused {
 /// without locks (a sequence lock), and the counters the health report carries.
 #[derive(Debug, Default)]
 pub struct TeleopSlot {
-    version: AtomicU64,
-    x: AtomicU64,
-    y: AtomicU64,
-    z: AtomicU64,
-    /// [`monotonic_ns`] at arrival, 0 before the first sample.
-    arrived_ns: AtomicU64,
-    /// Arrival minus stamp, ns, as f64 bits.
-    delay_ns: AtomicU64,
+    /// x, y, z (f64 bits), [`monotonic_ns`] at arrival (0 before the first sample), and the
+    /// arrival minus the stamp, ns (f64 bits).
+    cell: SeqCell<5>,
     /// Samples taken.
     pub received: AtomicU64,
     /// Samples dropped as stale.
@@ -142,42 +139,26 @@ impl TeleopReceiver {
 
 impl TeleopSlot {
     fn set(&self, f: [f64; 3], delay_ns: f64) {
-        self.version.fetch_add(1, Ordering::AcqRel);
-        self.x.store(f[0].to_bits(), Ordering::Relaxed);
-        self.y.store(f[1].to_bits(), Ordering::Relaxed);
-        self.z.store(f[2].to_bits(), Ordering::Relaxed);
-        self.arrived_ns
-            .store(monotonic_ns().max(1), Ordering::Relaxed);
-        self.delay_ns.store(delay_ns.to_bits(), Ordering::Relaxed);
-        self.version.fetch_add(1, Ordering::AcqRel);
+        self.cell.write([
+            f[0].to_bits(),
+            f[1].to_bits(),
+            f[2].to_bits(),
+            monotonic_ns().max(1),
+            delay_ns.to_bits(),
+        ]);
     }
 
     /// The newest sample as the loop sees it at `now_ns` ([`monotonic_ns`]), with its delay
     /// in ms; none before the first (or while the writer is mid-update, which the next
     /// period reads).
     pub fn get(&self, now_ns: u64) -> Option<(OperatorInput, f64)> {
-        for _ in 0..8 {
-            let v0 = self.version.load(Ordering::Acquire);
-            if v0 % 2 == 1 {
-                std::hint::spin_loop();
-                continue;
-            }
-            let force = Vec3::new(
-                f64::from_bits(self.x.load(Ordering::Relaxed)),
-                f64::from_bits(self.y.load(Ordering::Relaxed)),
-                f64::from_bits(self.z.load(Ordering::Relaxed)),
-            );
-            let arrived = self.arrived_ns.load(Ordering::Relaxed);
-            let delay = f64::from_bits(self.delay_ns.load(Ordering::Relaxed));
-            if self.version.load(Ordering::Acquire) == v0 {
-                if arrived == 0 {
-                    return None;
-                }
-                let age = now_ns.saturating_sub(arrived) as f64 * 1e-9;
-                return Some((OperatorInput { force, age }, delay / 1e6));
-            }
+        let [x, y, z, arrived, delay] = self.cell.read()?;
+        if arrived == 0 {
+            return None;
         }
-        None
+        let force = Vec3::new(f64::from_bits(x), f64::from_bits(y), f64::from_bits(z));
+        let age = now_ns.saturating_sub(arrived) as f64 * 1e-9;
+        Some((OperatorInput { force, age }, f64::from_bits(delay) / 1e6))
     }
 }
 

@@ -247,8 +247,8 @@ fn teach_records_a_demonstration_with_no_added_stiffness() {
     );
 }
 
-/// Runs a cycle and injects `tamper` from `at` seconds on; returns the fault.
-fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fault, Rig) {
+/// A point mass 1 s into a cycle of the 4 s reference movement.
+fn one_second_into_a_cycle() -> Rig {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
     rig.core
@@ -257,6 +257,12 @@ fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fa
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     rig.run(1.0);
     assert_eq!(rig.core.mode(), Mode::Running);
+    rig
+}
+
+/// Runs a cycle and injects `tamper` from 1 s on; returns the fault.
+fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fault, Rig) {
+    let mut rig = one_second_into_a_cycle();
     rig.tamper = Box::new(tamper);
     let out = rig.run_until(2.0, |o| o.mode == Mode::Fault);
     assert_eq!(out.mode, Mode::Fault, "no fault raised");
@@ -438,14 +444,7 @@ fn an_operator_force_above_the_cap_is_scaled_to_it() {
 #[test]
 fn during_a_cycle_the_operator_pushes_as_a_second_human() {
     let run = |push: bool| {
-        let mut rig = Rig::point_mass();
-        rig.run(0.05);
-        rig.core
-            .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
-            .unwrap();
-        rig.core.apply(BridgeCommand::StartCycle).unwrap();
-        rig.run(1.0);
-        assert_eq!(rig.core.mode(), Mode::Running);
+        let mut rig = one_second_into_a_cycle();
         if push {
             rig.tamper = operator_until(Vec3::new(0.0, 0.0, 15.0), rig.t + 1.0);
         }

@@ -12,29 +12,23 @@ use sim::{ArmParams, SimulatedArm, home, isir, limits_set_a};
 use super::clock::{sleep_until, wall_clock_ns};
 use super::{InjectedFault, LinkError, LinkStatus, Period, RobotLink, limit_torques};
 use crate::core::{RobotState, StepOutput};
+use crate::seqlock::SeqCell;
 use crate::supervisor::JointObservation;
 
 /// A force a browser applies to the simulated end-effector; it expires unless refreshed.
-/// Written by one thread, read by the loop, without locks (a sequence lock).
+/// Written by one thread, read by the loop, without locks.
 #[derive(Debug, Default)]
 pub struct VirtualForce {
-    version: AtomicU64,
-    x: AtomicU64,
-    y: AtomicU64,
-    z: AtomicU64,
-    expires_ns: AtomicU64,
+    /// x, y, z (f64 bits) and the expiry (ns since the link started).
+    cell: SeqCell<4>,
     now_ns: AtomicU64,
 }
 
 impl VirtualForce {
     /// Sets the force (N) until `expires` (ns since the link started).
     pub fn set(&self, f: [f64; 3], expires_ns: u64) {
-        self.version.fetch_add(1, Ordering::AcqRel);
-        self.x.store(f[0].to_bits(), Ordering::Relaxed);
-        self.y.store(f[1].to_bits(), Ordering::Relaxed);
-        self.z.store(f[2].to_bits(), Ordering::Relaxed);
-        self.expires_ns.store(expires_ns, Ordering::Relaxed);
-        self.version.fetch_add(1, Ordering::AcqRel);
+        self.cell
+            .write([f[0].to_bits(), f[1].to_bits(), f[2].to_bits(), expires_ns]);
     }
 
     /// Sets the force (N) for `ttl` from the link's current time.
@@ -50,27 +44,15 @@ impl VirtualForce {
 
     /// The force in effect at `now_ns`, zero when expired.
     pub fn get(&self, now_ns: u64) -> Vec3 {
-        for _ in 0..8 {
-            let v0 = self.version.load(Ordering::Acquire);
-            if v0 % 2 == 1 {
-                std::hint::spin_loop();
-                continue;
-            }
-            let f = Vec3::new(
-                f64::from_bits(self.x.load(Ordering::Relaxed)),
-                f64::from_bits(self.y.load(Ordering::Relaxed)),
-                f64::from_bits(self.z.load(Ordering::Relaxed)),
-            );
-            let expires = self.expires_ns.load(Ordering::Relaxed);
-            if self.version.load(Ordering::Acquire) == v0 {
-                return if now_ns < expires && f.iter().all(|c| c.is_finite()) {
-                    f
-                } else {
-                    Vec3::zeros()
-                };
-            }
+        let Some([x, y, z, expires]) = self.cell.read() else {
+            return Vec3::zeros();
+        };
+        let f = Vec3::new(f64::from_bits(x), f64::from_bits(y), f64::from_bits(z));
+        if now_ns < expires && f.iter().all(|c| c.is_finite()) {
+            f
+        } else {
+            Vec3::zeros()
         }
-        Vec3::zeros()
     }
 }
 
