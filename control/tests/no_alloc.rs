@@ -1,4 +1,5 @@
-//! `Controller::step` must not allocate: a counting global allocator proves it.
+//! `Controller::step` and the operator's port must not allocate: a counting global allocator
+//! proves it.
 //!
 //! Only allocations made on the thread that runs `step` are counted: the test harness's
 //! own threads (its main thread, a loaded CI machine's timeout reporter) may allocate
@@ -66,13 +67,25 @@ fn controller_step_allocates_nothing() {
         })
         .collect();
     let mut outputs = Vec::with_capacity(inputs.len());
+    // The remote operator's port runs beside it in the same period (robot-bridge's core).
+    let mut teleop = control::Teleop::new(control::TeleopParams::default()).unwrap();
+    let mut applied = Vec::with_capacity(inputs.len());
 
     ALLOCATIONS.store(0, Ordering::SeqCst);
     ARMED.with(|a| a.set(true));
-    for i in &inputs {
-        outputs.push(c.step(i));
+    for (n, i) in inputs.iter().enumerate() {
+        let requested = teleop.requested(&control::OperatorInput {
+            force: Vec3::new(30.0, 0.0, if n > 1500 { 50.0 } else { 0.0 }),
+            age: (n % 300) as f64 * 1e-3,
+        });
+        let flow = teleop.meter(&requested, &i.v, &i.v, &[25.0; 3], 2010.0, 1e-3);
+        let out = c.step(i);
+        teleop.book(&out.e);
+        applied.push(flow.alpha);
+        outputs.push(out);
     }
     c.reset();
+    teleop.refill();
     ARMED.with(|a| a.set(false));
 
     assert_eq!(ALLOCATIONS.load(Ordering::SeqCst), 0);
