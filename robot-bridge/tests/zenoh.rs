@@ -821,3 +821,116 @@ fn an_operator_over_zenoh_jogs_the_idle_arm_and_the_deadman_stops_it() {
         "nothing refused reached the arm"
     );
 }
+
+/// During a cycle an operator 100 ms late (with up to 20 ms of jitter) pushes as a second
+/// human: k falls, the operator tank stays in [0, budget], and its books balance. The books
+/// are recomputed from the cycle's lossless recording alone: between two samples the tank
+/// gains `eta e_dot^T D_d e_dot dt` and pays `f_op^T (e(k+1) - e(k))` (docs/control.md).
+#[test]
+fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
+    let bridge = start_bridge();
+    let s = client(bridge.port);
+    let prefix = format!("phri/{}", bridge.robot);
+    let events = s
+        .declare_subscriber(format!("{prefix}/events"))
+        .wait()
+        .unwrap();
+    let model = train(&reference_demonstration(5.0), &TrainOptions::default()).unwrap();
+    wait_for_value(|| query(&s, &format!("{prefix}/cmd/model"), &model.to_json()).ok());
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
+    let mut started = false;
+    let end = Instant::now() + Duration::from_secs(20);
+    while !started && Instant::now() < end {
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(100)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            started = v["event"] == "cycle_started";
+        }
+    }
+    assert!(started, "the cycle started");
+    // 2 s of a push along +z, as sent 100-120 ms earlier.
+    let teleop = s
+        .declare_publisher(format!("{prefix}/teleop"))
+        .wait()
+        .unwrap();
+    let start = Instant::now();
+    let mut seq = 0u64;
+    while start.elapsed() < Duration::from_secs(2) {
+        seq += 1;
+        let late = 0.1 + 0.02 * (0.5 + 0.5 * (37.0 * start.elapsed().as_secs_f64()).sin());
+        let t = start.elapsed().as_secs_f64() - late;
+        let f = if t > 0.0 {
+            15.0 * (std::f64::consts::PI * t / 2.0).sin().powi(2)
+        } else {
+            0.0
+        };
+        let stamp = now_ns() - (late * 1e9) as u64;
+        teleop
+            .put(format!(
+                "{{\"seq\":{seq},\"stamp_ns\":{stamp},\"force\":[0,0,{f}]}}"
+            ))
+            .wait()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    let mut ready = false;
+    let end = Instant::now() + Duration::from_secs(30);
+    while !ready && Instant::now() < end {
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            ready = v["event"] == "recording_ready" && v["kind"] == "cycle";
+        }
+    }
+    assert!(ready, "the cycle's recording");
+    let rec = query(&s, &format!("{prefix}/cycles/latest"), "").unwrap();
+    let samples: Vec<&Value> = rec["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["mode"] == "running")
+        .collect();
+    let get = |v: &Value, k: &str| control::Vec3::from(vec3(&v[k]));
+    let pushed: Vec<&&Value> = samples.iter().filter(|v| get(v, "f_op").z > 1.0).collect();
+    assert!(pushed.len() > 500, "{} periods pushed", pushed.len());
+    for v in &pushed {
+        let d = v["op_delay_ms"].as_f64().unwrap();
+        assert!((95.0..140.0).contains(&d), "a delay of {d} ms measured");
+    }
+    let k_before = samples.first().unwrap()["k"].as_f64().unwrap();
+    let k_min = samples
+        .iter()
+        .map(|v| v["k"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        k_min < 0.5 * k_before,
+        "k {k_min} from {k_before}: the robot yields to the operator"
+    );
+    // The books: gap-free (a recording is lossless), away from the tank's bounds.
+    let params = control::ControllerParams::default();
+    let d_d = params.impedance.d_d;
+    let eta = control::refill_share(&d_d, params.impedance.k_c + params.stiffness.k_max, 1e-3);
+    let budget = control::TeleopParams::default().budget;
+    let (mut booked, mut moved, mut spent) = (0.0, 0.0, 0.0);
+    for w in samples.windows(3) {
+        let (a, b, c) = (w[0], w[1], w[2]);
+        assert_eq!(b["seq"].as_u64().unwrap(), a["seq"].as_u64().unwrap() + 1);
+        let tank = b["op_tank"].as_f64().unwrap();
+        assert!((0.0..=budget).contains(&tank), "{tank}");
+        if tank >= budget - 1e-9 || c["op_tank"].as_f64().unwrap() >= budget - 1e-9 || tank <= 0.0 {
+            continue;
+        }
+        // From b to c: the refill of c's period, the work of the force held over b's.
+        let e = |v: &Value| get(v, "p") - get(v, "p_d");
+        let e_dot = get(c, "v") - get(b, "v_d");
+        let dt = c["t"].as_f64().unwrap() - b["t"].as_f64().unwrap();
+        let refill: f64 = (0..3).map(|i| d_d[i] * e_dot[i] * e_dot[i]).sum::<f64>() * eta * dt;
+        let work = get(b, "f_op").dot(&(e(c) - e(b)));
+        booked += c["op_tank"].as_f64().unwrap() - tank;
+        moved += refill - work;
+        spent += work.abs();
+    }
+    assert!(spent > 0.05, "the operator did {spent} J of work");
+    assert!(
+        (booked - moved).abs() < 1e-3 + 0.02 * spent,
+        "the tank moved {booked} J, its books say {moved} J ({spent} J of work)"
+    );
+}
