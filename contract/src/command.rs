@@ -78,7 +78,8 @@ pub const TELEOP_FORCE_MAX: f64 = 1000.0;
 #[serde(deny_unknown_fields)]
 pub struct TeleopSample {
     /// Counts up by one per sample from each operator session; an older or repeated one is
-    /// dropped (reordered by the network).
+    /// dropped (reordered by the network) unless the last one taken is older than
+    /// `teleop.max_age` (a new session may count from 1 again).
     pub seq: u64,
     /// When the operator sent it, ns since the Unix epoch on the operator's clock (keep it
     /// synchronised, NTP or PTP): a sample older than `teleop.max_age` when it arrives is

@@ -358,6 +358,15 @@ export interface TeachAction {
   action: string;
 }
 
+/** `POST /api/robots/{id}/teleop`. */
+export interface TeleopBody {
+  /**
+   * The remote operator's force, N, base frame; each component finite and within 1000 N
+   * (the bridge caps its norm at `teleop.max_force`, 40 N by default).
+   */
+  force: number[];
+}
+
 /** A ticket. */
 export interface Ticket {
   /** Seconds it stays valid. */

@@ -22,7 +22,7 @@ pub fn monotonic_ns() -> u64 {
 pub enum Refused {
     /// Not the payload, or a force component out of range.
     Malformed(String),
-    /// Its `seq` is not above the last one taken.
+    /// Its `seq` is not above the last one taken, which arrived less than `max_age` ago.
     OutOfOrder {
         /// Its seq.
         seq: u64,
@@ -69,7 +69,8 @@ pub struct TeleopSlot {
 /// The subscriber's side: the last `seq` taken and the age limit.
 #[derive(Debug)]
 pub struct TeleopReceiver {
-    last_seq: Option<u64>,
+    /// The last `seq` taken and when ([`monotonic_ns`]).
+    last: Option<(u64, u64)>,
     max_age_ns: f64,
 }
 
@@ -77,7 +78,7 @@ impl TeleopReceiver {
     /// A receiver dropping samples older than `max_age` seconds.
     pub fn new(max_age: f64) -> Self {
         Self {
-            last_seq: None,
+            last: None,
             max_age_ns: max_age * 1e9,
         }
     }
@@ -95,7 +96,7 @@ impl TeleopReceiver {
             Ok((sample, delay_ns)) => {
                 slot.set(sample.force, *delay_ns);
                 slot.received.fetch_add(1, Ordering::Relaxed);
-                self.last_seq = Some(sample.seq);
+                self.last = Some((sample.seq, monotonic_ns()));
             }
             Err(Refused::Stale { .. }) => {
                 slot.stale.fetch_add(1, Ordering::Relaxed);
@@ -119,8 +120,11 @@ impl TeleopReceiver {
                 contract::TELEOP_FORCE_MAX
             )));
         }
-        if let Some(last) = self.last_seq
+        // Order counts within the time a sample stays fresh: after a pause that long, a new
+        // operator session (a restarted sender counting from 1 again) is taken as it comes.
+        if let Some((last, at)) = self.last
             && sample.seq <= last
+            && ((monotonic_ns().saturating_sub(at)) as f64) < self.max_age_ns
         {
             return Err(Refused::OutOfOrder {
                 seq: sample.seq,
@@ -218,6 +222,16 @@ mod tests {
         assert_eq!(
             slot.get(monotonic_ns()).unwrap().0.force,
             Vec3::new(1.0, 2.0, 3.0)
+        );
+        // A sender that starts again from 1 after a pause of max_age is a new session.
+        let mut r = TeleopReceiver::new(0.02);
+        r.take(&slot, &payload(9, NOW, "[0, 0, 0]"), NOW).unwrap();
+        assert!(r.take(&slot, &payload(1, NOW, "[0, 0, 0]"), NOW).is_err());
+        std::thread::sleep(std::time::Duration::from_millis(25));
+        r.take(&slot, &payload(1, NOW, "[4, 5, 6]"), NOW).unwrap();
+        assert_eq!(
+            slot.get(monotonic_ns()).unwrap().0.force,
+            Vec3::new(4.0, 5.0, 6.0)
         );
     }
 }

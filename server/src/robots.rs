@@ -3,6 +3,8 @@
 //! bridges' queryables. Nothing here blocks on a robot: every query has a timeout.
 
 use std::collections::HashMap;
+use std::sync::atomic::AtomicU64;
+use std::sync::atomic::Ordering::{AcqRel, Acquire};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
@@ -94,6 +96,8 @@ pub struct SubscribeError {
 /// The Zenoh side of the server.
 pub struct Robots {
     session: zenoh::Session,
+    /// The last `seq` of the operator samples this server published.
+    teleop_seq: AtomicU64,
     timeout: Duration,
     entries: Arc<Mutex<HashMap<RobotId, Entry>>>,
     events: broadcast::Sender<RobotEvent>,
@@ -265,6 +269,7 @@ impl Robots {
 
         Ok(Arc::new(Self {
             session,
+            teleop_seq: AtomicU64::new(0),
             timeout,
             entries,
             events,
@@ -275,6 +280,31 @@ impl Robots {
     /// The Zenoh session.
     pub fn session(&self) -> &zenoh::Session {
         &self.session
+    }
+
+    /// Publishes a remote operator's force on `robot`'s `teleop` (docs/teleop.md), stamped
+    /// now and numbered from the wall clock's microseconds, so that a restarted server still
+    /// counts up.
+    pub async fn teleop(&self, robot: &RobotId, force: [f64; 3]) -> Result<(), CommandError> {
+        let stamp_ns = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as u64);
+        let next = |last: u64| last.max(stamp_ns / 1000) + 1;
+        let seq = next(
+            self.teleop_seq
+                .fetch_update(AcqRel, Acquire, |last| Some(next(last)))
+                .unwrap_or_default(),
+        );
+        let body = serde_json::to_string(&contract::TeleopSample {
+            seq,
+            stamp_ns,
+            force,
+        })
+        .map_err(|e| CommandError::Transport(e.to_string()))?;
+        self.session
+            .put(robot.key(Topic::Teleop).to_string(), body)
+            .await
+            .map_err(|e| CommandError::Transport(e.to_string()))
     }
 
     /// Every robot seen, by id.

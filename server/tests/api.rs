@@ -1036,6 +1036,61 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
             == 1)
         .await
     );
+    // A remote operator's force: one sample on the robot's `teleop`, numbered upwards and
+    // stamped now (docs/teleop.md); a bad one never leaves.
+    let sent = std::sync::Arc::new(std::sync::Mutex::new(Vec::<Value>::new()));
+    let seen = sent.clone();
+    let _sub = t
+        .state
+        .robots
+        .session()
+        .declare_subscriber("phri/mute/teleop")
+        .callback(move |s| {
+            let v = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+            seen.lock().unwrap().push(v);
+        })
+        .await
+        .unwrap();
+    for f in [1.5, -2.5] {
+        let a = post_json(
+            &t,
+            "/api/robots/mute/teleop",
+            json!({"force": [f, 0.0, 0.0]}),
+        )
+        .await;
+        assert_eq!(a.status, StatusCode::OK, "{:?}", a.json());
+    }
+    let a = post_json(
+        &t,
+        "/api/robots/mute/teleop",
+        json!({"force": [0.0, 0.0, 1e4]}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
+    assert_eq!(a.problem()["field"], "force[2]");
+    assert!(
+        wait_for(Duration::from_secs(5), async || sent.lock().unwrap().len()
+            >= 2)
+        .await
+    );
+    let got = sent.lock().unwrap().clone();
+    assert_eq!(got.len(), 2, "{got:?}");
+    assert_eq!(got[0]["force"], json!([1.5, 0.0, 0.0]));
+    assert_eq!(got[1]["force"], json!([-2.5, 0.0, 0.0]));
+    assert!(got[1]["seq"].as_u64() > got[0]["seq"].as_u64());
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap()
+        .as_nanos() as f64;
+    assert!((now - got[1]["stamp_ns"].as_f64().unwrap()).abs() < 5e9);
+    let a = post_json(
+        &t,
+        "/api/robots/nobody/teleop",
+        json!({"force": [1.0, 0.0, 0.0]}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::NOT_FOUND);
+
     let a = get(&t, "/api/robots/mute/gains").await;
     assert_eq!(a.status, StatusCode::GATEWAY_TIMEOUT);
     assert!(

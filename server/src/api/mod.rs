@@ -143,6 +143,7 @@ pub fn app(state: AppState) -> Router {
         .route("/robots/{id}/reset", post(reset_robot))
         .route("/robots/{id}/teach", post(teach))
         .route("/robots/{id}/virtual-force", post(virtual_force))
+        .route("/robots/{id}/teleop", post(teleop))
         .route("/robots/{id}/stream", get(stream))
         .fallback(|| async { ApiError::new(StatusCode::NOT_FOUND, "no such endpoint") });
     Router::new()

@@ -324,6 +324,55 @@ pub(super) async fn teach(
     }))
 }
 
+/// `POST /api/robots/{id}/teleop`.
+#[derive(Debug, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub(super) struct TeleopBody {
+    /// The remote operator's force, N, base frame; each component finite and within 1000 N
+    /// (the bridge caps its norm at `teleop.max_force`, 40 N by default).
+    pub force: [f64; 3],
+}
+
+/// A remote operator's force, on every backend (docs/teleop.md): published as one sample on
+/// the robot's `teleop`. Idle it jogs the arm, during a cycle it pushes as a second human. The
+/// bridge obeys it for 100 ms, then ramps it out over 50 ms: send it at 20 Hz or more while
+/// the force is wanted, and zero to end it.
+#[utoipa::path(post, path = "/api/robots/{id}/teleop", tag = "robots",
+    params(("id" = String, Path, description = "robot id")),
+    request_body = TeleopBody,
+    responses((status = 200, body = Accepted), (status = "4XX", body = Problem, content_type = "application/problem+json"),
+        (status = 502, body = Problem, content_type = "application/problem+json")),
+    security(("bearer" = [])))]
+pub(super) async fn teleop(
+    State(state): State<AppState>,
+    RobotPath(id): RobotPath,
+    JsonBody(req): JsonBody<TeleopBody>,
+) -> ApiResult<Json<Accepted>> {
+    let sample = contract::TeleopSample {
+        seq: 0,
+        stamp_ns: 0,
+        force: req.force,
+    };
+    if let Some((i, c)) = sample.invalid_component() {
+        return Err(ApiError::invalid(format!(
+            "force[{i}] = {c}: each component finite and within {} N",
+            contract::TELEOP_FORCE_MAX
+        ))
+        .at(format!("force[{i}]")));
+    }
+    let id = live_robot(&state, id)?;
+    state
+        .robots
+        .teleop(&id, req.force)
+        .await
+        .map_err(command_error)?;
+    Ok(Json(Accepted {
+        robot: id.to_string(),
+        status: "operator force sent".into(),
+        model_id: None,
+    }))
+}
+
 /// `POST /api/robots/{id}/virtual-force`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
