@@ -1,5 +1,7 @@
-/** Pushing the simulated arm from the browser: a spring from the end-effector to the point a
- * drag holds, sent as `cmd/virtual_force` while the drag lasts and ended at once on release. */
+/** Pushing the arm from the browser, on every backend: a spring from the end-effector to the
+ * point a drag holds, sent through the server as the remote operator's force (`teleop`,
+ * docs/teleop.md) at the display rate while the drag lasts, and ended at once on release. Idle
+ * the arm jogs towards the point; during a cycle it yields as to a second person. */
 
 import { api } from "./api";
 import { RENEW_MS, springForce } from "./spring";
@@ -10,7 +12,7 @@ let timer = 0;
 let target: number[] | null = null;
 
 function send(force: number[]) {
-  return api("POST", `/robots/${app.robot}/virtual-force`, { force }).catch((e) => {
+  return api("POST", `/robots/${app.robot}/teleop`, { force }).catch((e) => {
     toast(problem(e), true);
     endPush(false);
   });

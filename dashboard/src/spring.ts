@@ -1,4 +1,4 @@
-/** The spring a drag pushes the simulated arm with: pure, for the unit tests. */
+/** The spring a drag pushes the arm with: pure, for the unit tests. */
 
 import { norm } from "./format";
 
@@ -6,14 +6,16 @@ import { norm } from "./format";
 export const SPRING_N_PER_M = 400;
 /** The largest force a drag applies, N.
  *
- * Why 8: a push the robot yields to lowers k towards zero, and what is left is the damping,
- * D_d = 25 N s/m by default, so a steady force F moves the arm at about F / D_d. 8 N is 0.32
- * m/s, a third under the supervisor's 0.5 m/s end-effector limit; a 15 N push held for a second
- * faulted the arm at 0.5 m/s. 8 N is still past the force conditioner's 5 N dead band, so k
- * falls. */
-export const MAX_FORCE_N = 8;
-/** How often the force is renewed, ms (the bridge drops a force 200 ms after its last renewal). */
-export const RENEW_MS = 100;
+ * Why 20: idle, the operator's force jogs the held position at F / 200 N s/m (the bridge's
+ * `teleop.jog_damping`), 0.1 m/s at 20 N; during a cycle it acts as a second person's push,
+ * and the bridge fades it out between 0.15 and 0.25 m/s of the arm's speed, so that a yielded
+ * arm (only D_d = 25 N s/m left resisting) settles near 0.22 m/s, under the supervisor's
+ * 0.5 m/s. (Sent as a simulated person's push, as the drag once was, 15 N held for a second
+ * faulted the arm at 0.5 m/s.) 20 N is half the bridge's operator cap, 40 N. */
+export const MAX_FORCE_N = 20;
+/** How often the force is renewed while a drag lasts, ms: about the display rate, well inside
+ * the bridge's deadman (it obeys a sample for 100 ms). */
+export const RENEW_MS = 33;
 
 /** The spring's force on the end-effector at `p` towards `target`, capped at MAX_FORCE_N. */
 export function springForce(target: ArrayLike<number>, p: ArrayLike<number>): number[] {

@@ -199,12 +199,9 @@ try {
       [`/robots/${robot}/gains`, "/demonstrations?name=bad.csv"].some((u) => m.location().url.endsWith(u));
     if (!refused) errors.push(`console: ${m.text()} (${m.location().url})`);
   });
-  // The bodies of the virtual forces the page sends.
+  // The bodies of the operator forces the page sends (`teleop`, through the server).
   const pushes = [];
-  page.on(
-    "request",
-    (r) => r.url().endsWith("/virtual-force") && pushes.push(JSON.parse(r.postData()).force),
-  );
+  page.on("request", (r) => r.url().endsWith("/teleop") && pushes.push(JSON.parse(r.postData()).force));
   // Every request the Content-Security-Policy refuses is a failure: the page must need nothing
   // it forbids.
   await page.addInitScript(() =>
@@ -361,7 +358,7 @@ try {
     await sleep(800);
     const before = await page.evaluate(() => window.phri.latest.k);
     // Grab the end-effector in the top view and pull it 3 cm sideways (in x, across the path:
-    // the drag's 8 N cap then holds it about there).
+    // 12 N from the drag's spring, under its 20 N cap).
     await page.locator("#path").scrollIntoViewIfNeeded();
     const box = await page.locator("#path").boundingBox();
     const [[sx, sy], [tx, ty]] = await page.evaluate(() => {
@@ -494,7 +491,7 @@ try {
         arrow ||= s.arrow;
       }
       await page.screenshot({ path: join(ART, "drag3d.png") });
-      // A last pull, well ahead of the arm, so that the drag's whole force (its 8 N cap) is
+      // A last pull, well ahead of the arm, so that the drag's whole force (its 20 N cap) is
       // released.
       await page.mouse.move(...at(110), { steps: 2 });
       await sleep(300);

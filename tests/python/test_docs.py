@@ -397,15 +397,33 @@ def test_up_with_fri_and_krc_sim():
         # A cycle starts only once the KRC is in command mode (docs/safety.md).
         wait("command mode", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2)
         model = get(f"{base}/models")[0]
-        post(f"{base}/robots/lwr/cycles", "docs-test-token-0123456789", {"model_id": model["id"]})
-        wait("the cycle running over FRI", lambda: get(f"{base}/robots/lwr")["mode"] == "running", limit=120)
+        token = "docs-test-token-0123456789"
+        # A host stall during the move to the start makes the KRC fall back before the cycle
+        # begins (a link fault, no run yet): reset and start again, at most three times.
+        for attempt in range(3):
+            post(f"{base}/robots/lwr/cycles", token, {"model_id": model["id"]})
+            mode = wait("the cycle running over FRI (or the KRC falling back)",
+                        lambda: (lambda m: m if m in ("running", "fault") else None)(
+                            get(f"{base}/robots/lwr")["mode"]), limit=120)
+            if mode == "running":
+                break
+            assert "fell back to monitor mode" in krc.output(), krc.output()[-3000:]
+            post(f"{base}/robots/lwr/reset", token, {})
+            wait("command mode again", lambda: get(f"{base}/robots/lwr")["mode"] == "idle"
+                 and (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2)
+        assert mode == "running", "three starts over FRI, each ended by the KRC falling back"
         # Over FRI the KRC has the last word: on this shared machine a stall of the host can make
         # it fall back to monitor mode, which ends the cycle early; either way the run is kept.
         # What the docs promise is that the cycle runs over FRI and its run is stored with its
-        # model: a complete run, or a shorter one the KRC's fallback ended (a test run in CI
-        # saw 642 samples, complete: false, with the machine loaded).
+        # model: a complete run, or a shorter one the KRC's fallback ended (CI runs saw 642 and
+        # 35 samples, complete: false, with the machine loaded), and then the robot is in a
+        # link fault, never anything else.
         run_ = wait("the cycle's run", lambda: get(f"{base}/runs"), limit=300)[0]
-        assert run_["model_id"] == model["id"] and run_["samples"] > 100, run_
+        assert run_["model_id"] == model["id"] and run_["samples"] > 0, run_
+        if not run_["complete"]:
+            robot = get(f"{base}/robots/lwr")
+            assert robot["mode"] == "fault", robot
+            assert "fell back to monitor mode" in krc.output(), krc.output()[-3000:]
     finally:
         stop_all(*([krc] if krc else []), up)
 

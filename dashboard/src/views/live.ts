@@ -1,5 +1,5 @@
 /** The Live view: strip charts, the read-out, the arm in 3-D, the path in two projections;
- * dragging the end-effector in either pushes the simulated arm. */
+ * dragging the end-effector in either pushes the arm as a remote operator (docs/teleop.md). */
 
 import uPlot from "uplot";
 import { api } from "../api";
@@ -78,7 +78,8 @@ export function liveView(): HTMLElement {
     id: "path",
     width: 820,
     height: 380,
-    title: "drag the end-effector to push the simulated robot",
+    title:
+      "drag the end-effector: idle the arm jogs towards the pointer, during a cycle it yields as to a person",
   }) as HTMLCanvasElement;
   setupDrag(canvas);
   // Where the end-effector is drawn in view `vi` (canvas pixels), for the browser tests.
@@ -355,7 +356,7 @@ export function controls(): HTMLElement {
   );
 }
 
-// ---- path view and the virtual force
+// ---- path view and the operator's drag
 
 /** The box the Live view's projections show: the demonstration, this cycle, the arm. */
 function liveBounds(): Bounds {

@@ -196,7 +196,13 @@ describe("resample", () => {
 describe("springForce", () => {
   it("pulls towards the target at 400 N/m and never beyond the cap", () => {
     expect(springForce([0.01, 0, 0], [0, 0, 0])).toEqual([4, 0, 0]);
-    expect(MAX_FORCE_N / 25).toBeLessThanOrEqual(0.5 * 0.7); // m/s against D_d = 25 N s/m: under 0.5 m/s
+    // Idle, the jog: F / 200 N s/m at most the bridge's 0.15 m/s; within its 40 N cap.
+    expect(MAX_FORCE_N / 200).toBeLessThanOrEqual(0.15);
+    expect(MAX_FORCE_N).toBeLessThanOrEqual(40);
+    // During a cycle, against D_d = 25 N s/m with the fade from 0.15 to 0.25 m/s: the speed
+    // where the faded force meets the damping, under the 0.5 m/s limit.
+    const v = (MAX_FORCE_N * 0.25) / 0.1 / (MAX_FORCE_N / 0.1 + 25);
+    expect(v).toBeLessThan(0.5 * 0.7);
     const f = springForce([1, 1, 0], [0, 0, 0]);
     expect(Math.hypot(f[0], f[1], f[2])).toBeCloseTo(MAX_FORCE_N, 9);
     expect(f[0]).toBeCloseTo(f[1], 12);
