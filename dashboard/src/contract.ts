@@ -520,7 +520,8 @@ export interface TeleopSample {
   force: [number, number, number];
   /**
    * Counts up by one per sample from each operator session; an older or repeated one is
-   * dropped (reordered by the network).
+   * dropped (reordered by the network) unless the last one taken is older than
+   * `teleop.max_age` (a new session may count from 1 again).
    */
   seq: number;
   /**
