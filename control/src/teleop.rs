@@ -137,6 +137,9 @@ pub struct TeleopFlow {
 pub struct Teleop {
     params: TeleopParams,
     tank: f64,
+    /// What a period's exact cost exceeded the tank by, J: repaid from the refill before the
+    /// operator's force acts again, so that nothing is injected unpaid.
+    debt: f64,
     /// The force applied over the period that ends at the next [`Teleop::book`], and what
     /// [`Teleop::meter`] charged for it, J.
     pending: Option<(Vec3, f64)>,
@@ -153,6 +156,7 @@ impl Teleop {
         Ok(Self {
             params,
             tank: params.budget,
+            debt: 0.0,
             pending: None,
             next: None,
             last_e: None,
@@ -169,10 +173,16 @@ impl Teleop {
         self.tank
     }
 
+    /// The energy the port holds for the storage function: the tank less its debt. Unit: J.
+    pub fn stored(&self) -> f64 {
+        self.tank - self.debt
+    }
+
     /// Fills the tank to its budget (at the start of a cycle, as the paper's tank restarts
     /// from `p_t(0)`).
     pub fn refill(&mut self) {
         self.tank = self.params.budget;
+        self.debt = 0.0;
         self.pending = None;
         self.next = None;
         self.last_e = None;
@@ -237,7 +247,11 @@ impl Teleop {
         } else {
             0.0
         };
-        let available = self.tank + refill;
+        // A debt is repaid first, from the tank and this period's refill.
+        let funds = self.tank + refill;
+        let repaid = self.debt.min(funds);
+        self.debt -= repaid;
+        let available = funds - repaid;
         let full = requested.dot(e_dot) * dt;
         if !full.is_finite() {
             alpha = 0.0;
@@ -288,7 +302,11 @@ impl Teleop {
         if let (Some((f, charged)), Some(e0)) = (self.pending.take(), self.last_e) {
             let exact = f.dot(&(e - e0));
             if exact.is_finite() {
-                self.tank = (self.tank + charged - exact).clamp(0.0, self.params.budget);
+                let after = self.tank + charged - exact;
+                if after < 0.0 {
+                    self.debt += -after;
+                }
+                self.tank = after.clamp(0.0, self.params.budget);
             }
         }
         self.pending = self.next.take();

@@ -114,7 +114,7 @@ fn run(
     for i in 0..5000 {
         let f_p = force(i as f64 * DT);
         let tank_before = c.tank_energy();
-        let operator_tank_before = teleop.tank();
+        let operator_tank_before = teleop.stored();
         let requested = teleop.requested(&OperatorInput {
             force: operator(i as f64 * DT),
             age: 0.0,
