@@ -714,11 +714,11 @@ fn an_operator_jogs_the_arm_over_fri_and_its_force_is_capped() {
         "the operator's force {f_op_max} N, capped at 40"
     );
     // The deadman stops the jog; the arm settles where the set-point stopped.
-    let speed = |r: &Rig| r.last.v.iter().map(|c| c * c).sum::<f64>().sqrt();
-    assert!(
-        rig.until(Duration::from_secs(3), |r| r.last.f_op == [0.0; 3]
-            && speed(r) < 0.005)
-    );
+    // No operator force in force, and the arm at rest.
+    let settled = |r: &Rig| {
+        r.last.f_op == [0.0; 3] && r.last.v.iter().map(|c| c * c).sum::<f64>() < 0.005 * 0.005
+    };
+    assert!(rig.until(Duration::from_secs(3), settled));
     let moved = rig.last.p[0] - before[0];
     assert!(moved > 0.03, "the arm moved {moved} m along +x over FRI");
     assert_eq!(rig.mode, Mode::Idle);
@@ -726,10 +726,7 @@ fn an_operator_jogs_the_arm_over_fri_and_its_force_is_capped() {
     // A gentler jog back along -x.
     let before = rig.last.p;
     operate(slot, [-20.0, 0.0, 0.0], 0.5);
-    assert!(
-        rig.until(Duration::from_secs(3), |r| r.last.f_op == [0.0; 3]
-            && speed(r) < 0.005)
-    );
+    assert!(rig.until(Duration::from_secs(3), settled));
     assert!(
         rig.last.p[0] < before[0] - 0.02,
         "{:?} then {:?}",

@@ -11,6 +11,16 @@ pub const VIRTUAL_FORCE_HOLD_MS: u64 = 200;
 /// The largest virtual force component, N.
 pub const VIRTUAL_FORCE_MAX: f64 = 200.0;
 
+/// The first component of `force` that is not finite or above `max` in magnitude, with its
+/// index: what every force a command carries is checked with.
+pub fn invalid_force_component(force: &[f64; 3], max: f64) -> Option<(usize, f64)> {
+    force
+        .iter()
+        .copied()
+        .enumerate()
+        .find(|(_, c)| !(c.is_finite() && c.abs() <= max))
+}
+
 /// `cmd/cycle`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, JsonSchema)]
 #[serde(rename_all = "snake_case")]
@@ -61,11 +71,7 @@ impl VirtualForceRequest {
     /// The first component that is not finite or above [`VIRTUAL_FORCE_MAX`] in magnitude,
     /// with its index.
     pub fn invalid_component(&self) -> Option<(usize, f64)> {
-        self.force
-            .iter()
-            .copied()
-            .enumerate()
-            .find(|(_, c)| !(c.is_finite() && c.abs() <= VIRTUAL_FORCE_MAX))
+        invalid_force_component(&self.force, VIRTUAL_FORCE_MAX)
     }
 }
 
@@ -94,11 +100,7 @@ impl TeleopSample {
     /// The first force component that is not finite or above [`TELEOP_FORCE_MAX`], with
     /// its index.
     pub fn invalid_component(&self) -> Option<(usize, f64)> {
-        self.force
-            .iter()
-            .copied()
-            .enumerate()
-            .find(|(_, c)| !(c.is_finite() && c.abs() <= TELEOP_FORCE_MAX))
+        invalid_force_component(&self.force, TELEOP_FORCE_MAX)
     }
 }
 

@@ -324,6 +324,17 @@ pub(super) async fn teach(
     }))
 }
 
+/// A 422 naming the first component of `force` that is not finite or above `max` N.
+fn check_force(force: &[f64; 3], max: f64) -> ApiResult<()> {
+    match contract::command::invalid_force_component(force, max) {
+        Some((i, c)) => Err(ApiError::invalid(format!(
+            "force[{i}] = {c}: each component finite and within {max} N"
+        ))
+        .at(format!("force[{i}]"))),
+        None => Ok(()),
+    }
+}
+
 /// `POST /api/robots/{id}/teleop`.
 #[derive(Debug, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
@@ -348,18 +359,7 @@ pub(super) async fn teleop(
     RobotPath(id): RobotPath,
     JsonBody(req): JsonBody<TeleopBody>,
 ) -> ApiResult<Json<Accepted>> {
-    let sample = contract::TeleopSample {
-        seq: 0,
-        stamp_ns: 0,
-        force: req.force,
-    };
-    if let Some((i, c)) = sample.invalid_component() {
-        return Err(ApiError::invalid(format!(
-            "force[{i}] = {c}: each component finite and within {} N",
-            contract::TELEOP_FORCE_MAX
-        ))
-        .at(format!("force[{i}]")));
-    }
+    check_force(&req.force, contract::TELEOP_FORCE_MAX)?;
     let id = live_robot(&state, id)?;
     state
         .robots
@@ -394,14 +394,8 @@ pub(super) async fn virtual_force(
     RobotPath(id): RobotPath,
     JsonBody(req): JsonBody<VirtualForce>,
 ) -> ApiResult<Json<Accepted>> {
+    check_force(&req.force, contract::command::VIRTUAL_FORCE_MAX)?;
     let request = VirtualForceRequest { force: req.force };
-    if let Some((i, c)) = request.invalid_component() {
-        return Err(ApiError::invalid(format!(
-            "force[{i}] = {c}: each component finite and within {} N",
-            contract::command::VIRTUAL_FORCE_MAX
-        ))
-        .at(format!("force[{i}]")));
-    }
     let id = live_robot(&state, id)?;
     let body = serde_json::to_string(&request).map_err(|e| ApiError::internal(e.to_string()))?;
     state
