@@ -605,6 +605,11 @@ def faults(c, model_id):
     # 3. The bridge killed after a cycle, before the server stored it: the server is away
     #    (stopped), the bridge dies, both come back: the run is stored once.
     wait_idle(c)
+    # The router came back in case 2, and each client session reconnects on its own back-off:
+    # the server's may be back while this one is not yet. A read-only query that answers
+    # says this session has its route to the bridge again, before it sends the command.
+    wait("the admin session's route to the bridge",
+         lambda: c.zquery(c.admin, f"phri/{c.robot}/cycles/index")[0] is not None, 60)
     c.procs["server"].send_signal(signal.SIGSTOP)
     ok, text = c.zquery(c.admin, f"phri/{c.robot}/cmd/cycle", json.dumps({"action": "start"}))
     assert ok, text
