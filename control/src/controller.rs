@@ -7,7 +7,9 @@ use crate::dmp::{Dmp, DmpModel, Reference};
 use crate::duration::{DurationAdapter, TimingParams};
 use crate::error::{Range, check};
 use crate::impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
-use crate::stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};
+use crate::stiffness::{
+    ForceConditioner, ForceFilterParams, StiffnessParams, TouchDetector, VariableStiffness,
+};
 use crate::tank::{EnergyTank, TankParams};
 use crate::{ParamError, Vec3};
 
@@ -275,6 +277,7 @@ pub struct Controller {
     dmp: Dmp,
     timing: DurationAdapter,
     filter: ForceConditioner,
+    touch: TouchDetector,
     stiffness: VariableStiffness,
     tank: EnergyTank,
     impedance: CartesianImpedance,
@@ -290,6 +293,7 @@ impl Controller {
         Ok(Self {
             timing: DurationAdapter::new(params.timing, tau_s)?,
             filter: ForceConditioner::new(params.force_filter)?,
+            touch: TouchDetector::new(params.timing.touch_force),
             stiffness: VariableStiffness::new(params.stiffness, params.impedance.k_c)?,
             tank: EnergyTank::new(params.tank)?,
             impedance: CartesianImpedance::new(params.impedance)?,
@@ -304,6 +308,7 @@ impl Controller {
         self.dmp.reset();
         self.timing.reset();
         self.filter.reset();
+        self.touch.reset();
         self.stiffness.reset();
         self.tank.reset();
         self.last = self.dmp.reference(self.timing.tau(), 0.0);
@@ -324,6 +329,7 @@ impl Controller {
         let mut tank = EnergyTank::new(params.tank)?;
         tank.set_energy(energy.min(params.tank.max));
         self.filter = ForceConditioner::new(params.force_filter)?;
+        self.touch = TouchDetector::new(params.timing.touch_force);
         self.impedance = CartesianImpedance::new(params.impedance)?;
         self.timing = timing;
         self.stiffness = stiffness;
@@ -395,6 +401,8 @@ impl Controller {
         let e_dot = input.v - r0.y_dot;
 
         let f_cond = self.filter.step(&input.f_ext, dt);
+        // A touch is the conditioned force, or a lighter one the touch detector feels.
+        let felt = f_cond.norm() + self.touch.step(&input.f_ext, dt);
         let k = self.stiffness.k();
         let damping = self.params.impedance.damping();
         let damping_power = e_dot.dot(&damping.component_mul(&e_dot));
@@ -405,7 +413,7 @@ impl Controller {
             &e,
             &input.v,
             &self.dmp.velocity_state(),
-            (flow.beta, f_cond.norm()),
+            (flow.beta, felt),
             dt,
         );
         let tau_next = advance.tau;

@@ -96,6 +96,15 @@ pub struct TimingParams {
     /// Default 1 (docs/control.md: 0.3 and 0.5 s let the phase creep 3-4 % in the
     /// simulated repair's light hold).
     pub touch_hold: f64,
+    /// A touch lighter than the force conditioning's dead band: the `robust` law also counts
+    /// as a touch a change of the force estimate of more than this from its untouched level
+    /// (a 2 Hz low-pass against a 0.05 Hz baseline tared at the cycle's start, which holds
+    /// still while a touch is felt; [`crate::TouchDetector`]). A light grip of 3-5 N, which
+    /// the 5 N dead band hides from the stiffness law, then stops the phase as soon as it
+    /// is felt. Unit: N. Range [0, 100]; 0 turns the detector off (only the conditioned
+    /// force counts). Default 2: the LWR4+'s estimate is noisy by 1.5 N per sample, 0.12 N
+    /// after the 2 Hz filter, and its constant bias is tared (docs/control.md).
+    pub touch_force: f64,
     /// Guard: tau never falls below `tau_min_ratio * tau_s` (the DMP runs at most
     /// `1 / tau_min_ratio` times faster than demonstrated). Unit: 1. Range (0, 1). Default 0.1.
     pub tau_min_ratio: f64,
@@ -118,6 +127,7 @@ impl Default for TimingParams {
             eps: 1e-6,
             lag_band: 3e-3,
             touch_hold: 1.0,
+            touch_force: 2.0,
             tau_min_ratio: 0.1,
             tau_max_ratio: 1e4,
             n_x: 100.0,
@@ -136,6 +146,11 @@ impl TimingParams {
             "timing.touch_hold",
             self.touch_hold,
             Range::closed(0.0, 10.0),
+        )?;
+        check(
+            "timing.touch_force",
+            self.touch_force,
+            Range::closed(0.0, 100.0),
         )?;
         check(
             "timing.tau_min_ratio",

@@ -82,7 +82,11 @@ pub use error::ParamError;
 pub use geometry::rotation_error;
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
-pub use stiffness::{ForceConditioner, ForceFilterParams, StiffnessParams, VariableStiffness};
+pub use stiffness::{
+    ForceConditioner, ForceFilterParams, StiffnessParams, TOUCH_BASELINE_FELT_HZ,
+    TOUCH_BASELINE_HZ, TOUCH_FREEZE_S, TOUCH_SIGNAL_HZ, TOUCH_TARE_S, TouchDetector,
+    VariableStiffness,
+};
 pub use tank::{EnergyTank, TankFlow, TankParams, TankSwitching};
 pub use teleop::{OperatorInput, Teleop, TeleopFlow, TeleopParams, refill_share};
 pub use train::{TrainOptions, rms_error, train, train_and_evaluate, train_and_evaluate_until};

@@ -227,6 +227,107 @@ impl ForceConditioner {
     }
 }
 
+/// Seconds of force samples averaged to tare the [`TouchDetector`] at a cycle's start.
+pub const TOUCH_TARE_S: f64 = 0.1;
+/// The [`TouchDetector`]'s signal filter, Hz.
+pub const TOUCH_SIGNAL_HZ: f64 = 2.0;
+/// The [`TouchDetector`]'s baseline filter, Hz, while no touch is felt.
+pub const TOUCH_BASELINE_HZ: f64 = 0.05;
+/// The baseline's filter while a touch is felt, Hz: a hold of a few seconds stays felt.
+pub const TOUCH_BASELINE_FELT_HZ: f64 = 0.005;
+/// Seconds of continuous feel after which the baseline follows at [`TOUCH_BASELINE_HZ`]
+/// again: what stays felt that long is more likely an offset of the estimate than a hand (a
+/// bias that turns with the wrist: the estimate is taken in the tool frame), and it is
+/// forgotten a few seconds later instead of holding the band closed for good.
+pub const TOUCH_FREEZE_S: f64 = 3.0;
+
+/// Feels a touch lighter than the force conditioning's dead band (`timing.touch_force`).
+///
+/// The raw force estimate goes through a 2 Hz first-order low-pass (the signal) and a
+/// 0.05 Hz one (the baseline); a touch is felt while the signal departs from the baseline by
+/// more than `threshold`. Both start from the mean of the first [`TOUCH_TARE_S`] of
+/// samples, which tares the estimate's constant bias (nothing is felt until then); the
+/// baseline all but holds still while a touch is felt, so a steady grip stays felt, for
+/// [`TOUCH_FREEZE_S`] at most: an offset is forgotten after that, whatever its cause. The
+/// signal's noise is the estimate's times `sqrt(a / (2 - a))`, `a = 1 - exp(-2 pi 2 Hz dt)`:
+/// 1.5 N per sample is 0.12 N per axis at 1 kHz.
+#[derive(Debug, Clone)]
+pub struct TouchDetector {
+    threshold: f64,
+    signal: Vec3,
+    baseline: Vec3,
+    /// Seconds and sum of the tare's samples; the tare is over once `tared`.
+    tare: (f64, Vec3, u32),
+    tared: bool,
+    /// Seconds the touch has been felt without a break.
+    felt_for: f64,
+}
+
+impl TouchDetector {
+    /// A detector that feels a departure of more than `threshold` N (0: never).
+    pub fn new(threshold: f64) -> Self {
+        Self {
+            threshold,
+            signal: Vec3::zeros(),
+            baseline: Vec3::zeros(),
+            tare: (0.0, Vec3::zeros(), 0),
+            tared: false,
+            felt_for: 0.0,
+        }
+    }
+
+    /// Forgets everything: the next samples tare it again.
+    pub fn reset(&mut self) {
+        *self = Self::new(self.threshold);
+    }
+
+    /// One period's raw force estimate `f` (N) over `dt` (s); returns how far beyond the
+    /// threshold the departure is (N), 0 while nothing is felt. Non-finite samples are
+    /// skipped.
+    pub fn step(&mut self, f: &Vec3, dt: f64) -> f64 {
+        if self.threshold <= 0.0 || !(dt.is_finite() && dt > 0.0) {
+            return 0.0;
+        }
+        if !f.iter().all(|c| c.is_finite()) {
+            return self.excess();
+        }
+        if !self.tared {
+            let (t, sum, n) = &mut self.tare;
+            *t += dt;
+            *sum += f;
+            *n += 1;
+            if *t >= TOUCH_TARE_S {
+                self.signal = *sum / f64::from(*n);
+                self.baseline = self.signal;
+                self.tared = true;
+            }
+            return 0.0;
+        }
+        let gain = |hz: f64| 1.0 - (-2.0 * std::f64::consts::PI * hz * dt).exp();
+        self.signal += (f - self.signal) * gain(TOUCH_SIGNAL_HZ);
+        let base_hz = if self.felt_for > 0.0 && self.felt_for < TOUCH_FREEZE_S {
+            TOUCH_BASELINE_FELT_HZ
+        } else {
+            TOUCH_BASELINE_HZ
+        };
+        self.baseline += (f - self.baseline) * gain(base_hz);
+        let excess = self.excess();
+        self.felt_for = if excess > 0.0 {
+            self.felt_for + dt
+        } else {
+            0.0
+        };
+        excess
+    }
+
+    fn excess(&self) -> f64 {
+        if !self.tared {
+            return 0.0;
+        }
+        ((self.signal - self.baseline).norm() - self.threshold).max(0.0)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -313,5 +414,121 @@ mod tests {
             out = c.step(&Vec3::new(0.0, 30.0, 0.0), 1e-3);
         }
         assert!((out - Vec3::new(0.0, 25.0, 0.0)).norm() < 1e-6);
+    }
+
+    /// Gaussian noise for the tests: a 64-bit LCG and Box-Muller.
+    struct Noise(u64);
+    impl Noise {
+        fn uniform(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((self.0 >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+        fn normal(&mut self) -> f64 {
+            let (a, b) = (self.uniform(), self.uniform());
+            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        }
+        fn vec(&mut self, sigma: f64) -> Vec3 {
+            Vec3::new(self.normal(), self.normal(), self.normal()) * sigma
+        }
+    }
+
+    const BIAS: [f64; 3] = [1.0, -1.5, 0.8];
+
+    #[test]
+    fn the_touch_detector_feels_nothing_in_a_minute_of_the_lwr4s_noise_and_bias() {
+        let mut d = TouchDetector::new(2.0);
+        let mut noise = Noise(7);
+        let mut largest: f64 = 0.0;
+        for _ in 0..60_000 {
+            let f = Vec3::from(BIAS) + noise.vec(1.5);
+            assert_eq!(d.step(&f, 1e-3), 0.0);
+            largest = largest.max((d.signal - d.baseline).norm());
+        }
+        // The signal's noise: 1.5 N sqrt(a / (2 - a)) = 0.12 N per axis; nothing near 2 N.
+        assert!(largest < 1.0, "{largest}");
+        // A large constant bias from the start is tared away too.
+        let mut d = TouchDetector::new(2.0);
+        for _ in 0..10_000 {
+            assert_eq!(d.step(&Vec3::new(10.0, 0.0, 0.0), 1e-3), 0.0);
+        }
+    }
+
+    #[test]
+    fn a_3_n_grip_is_felt_when_the_filters_say_held_while_it_lasts_and_gone_after() {
+        let mut d = TouchDetector::new(2.0);
+        let bias = Vec3::from(BIAS);
+        for _ in 0..1000 {
+            assert_eq!(d.step(&bias, 1e-3), 0.0);
+        }
+        // The step response of the two first-order filters, in closed form: the departure
+        // is 3 N (exp(-w_b t) - exp(-w_s t)), which first exceeds 2 N after about 0.1 s.
+        let w = |hz: f64| 2.0 * std::f64::consts::PI * hz;
+        let (ws, wb) = (w(TOUCH_SIGNAL_HZ), w(TOUCH_BASELINE_HZ));
+        let departure = |t: f64| 3.0 * ((-wb * t).exp() - (-ws * t).exp());
+        let expected = (1..1000)
+            .find(|i| departure(*i as f64 * 1e-3) > 2.0)
+            .unwrap();
+        let grip = bias + Vec3::new(0.0, 0.0, -3.0);
+        let first = (1..=3000).find(|_| d.step(&grip, 1e-3) > 0.0).unwrap();
+        assert!(
+            (first as i64 - expected as i64).abs() <= 2,
+            "felt after {first} ms, {expected} expected"
+        );
+        // Held for 3 s: felt all along (the baseline holds still while it is).
+        for i in 0..3000 {
+            assert!(d.step(&grip, 1e-3) > 0.0, "lost after {i} ms of the grip");
+        }
+        // Let go: gone within 0.2 s, and not felt again.
+        let gone = (1..=200).find(|_| d.step(&bias, 1e-3) == 0.0);
+        assert!(gone.is_some());
+        for _ in 0..5000 {
+            assert_eq!(d.step(&bias, 1e-3), 0.0);
+        }
+    }
+
+    #[test]
+    fn an_offset_that_stays_is_forgotten_within_seconds() {
+        // The estimate's bias turned with the wrist: a 4 N offset from then on. It is felt
+        // like a grip, for the freeze and the baseline's catching up, then no longer.
+        let mut d = TouchDetector::new(2.0);
+        let bias = Vec3::from(BIAS);
+        for _ in 0..1000 {
+            d.step(&bias, 1e-3);
+        }
+        let turned = bias + Vec3::new(-4.0, 0.0, 0.0);
+        let felt = (0..20_000).filter(|_| d.step(&turned, 1e-3) > 0.0).count();
+        // The freeze (3 s), then the 0.05 Hz baseline: 4 exp(-w t) < 2 N after ln 2 / w.
+        let catch_up = 2f64.ln() / (2.0 * std::f64::consts::PI * TOUCH_BASELINE_HZ);
+        let most = ((TOUCH_FREEZE_S + catch_up + 0.2) * 1000.0) as usize;
+        assert!(
+            felt > 3000 && felt < most,
+            "felt for {felt} ms, at most {most}"
+        );
+        assert_eq!(d.step(&turned, 1e-3), 0.0);
+    }
+
+    #[test]
+    fn the_touch_detector_tares_first_skips_bad_samples_and_can_be_turned_off() {
+        let mut d = TouchDetector::new(2.0);
+        // The first 0.1 s are the tare: nothing is felt, whatever the force.
+        for _ in 0..99 {
+            assert_eq!(d.step(&Vec3::new(50.0, 0.0, 0.0), 1e-3), 0.0);
+        }
+        d.reset();
+        for _ in 0..200 {
+            d.step(&Vec3::zeros(), 1e-3);
+        }
+        for _ in 0..500 {
+            d.step(&Vec3::new(f64::NAN, 0.0, 0.0), 1e-3);
+        }
+        assert_eq!(d.step(&Vec3::zeros(), 1e-3), 0.0);
+        assert!(d.signal.iter().all(|c| c.is_finite()));
+        let mut off = TouchDetector::new(0.0);
+        for _ in 0..1000 {
+            assert_eq!(off.step(&Vec3::new(0.0, 0.0, -50.0), 1e-3), 0.0);
+        }
     }
 }

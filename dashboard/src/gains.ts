@@ -43,6 +43,13 @@ export const GAINS: Record<string, Meta> = {
     min: 0,
     max: 10,
   },
+  "timing.touch_force": {
+    unit: "N",
+    range: "[0, 100]",
+    help: "a change of the force estimate this large from its tared level is a touch too, under the dead band (0: off)",
+    min: 0,
+    max: 100,
+  },
   "timing.a_tau": {
     unit: "1/s",
     range: "(0, 1e5]",

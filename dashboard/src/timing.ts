@@ -35,7 +35,8 @@ export function explainTiming(timing: Timing | null | undefined): string {
         `Law "robust" (the default). ${rate}, with xi = 1 + n_y (e·z) / tau_s (eq. 6, n_y = ${num(timing, "n_y")} s/m²). ` +
         `Only the along-path lead or lag beyond ±${mm(num(timing, "lag_band"))} (timing.lag_band) counts while nobody ` +
         `touches the arm, so friction and tracking lag inside that band leave tau at tau_s. ` +
-        `While a person's force is felt, and ${num(timing, "touch_hold")} s after (timing.touch_hold), every lag counts: ` +
+        `While a person's force is felt (past the dead band, or a change of more than ${num(timing, "touch_force")} N ` +
+        `from the tared estimate: timing.touch_force), and ${num(timing, "touch_hold")} s after (timing.touch_hold), every lag counts: ` +
         `a person who leads shortens tau, a person who holds the arm stops the phase (xi ≤ 0).`
       );
     case "synchronized":

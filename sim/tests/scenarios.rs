@@ -153,12 +153,12 @@ fn assert_tank_books_balance(rows: &[TraceRow], dt: f64) {
 
 #[test]
 fn repair_holds_yields_and_recovers() {
-    for friction in [0.0, 0.05] {
+    for friction in [0.0, 0.05, 0.10] {
         let out = run(ScenarioName::Repair, &config(friction));
         assert_eq!(f64::from(u8::from(repair(&out).finished)), 1.0);
-        // The hold: the phase stops (the person's grip closes the robust law's band and
-        // xi <= 0). Issue 11's figure: less than 2 % of free motion in the hold's last second
-        // (with the default noise seed; docs/reproduction.md gives the other seeds).
+        // The hold: the phase stops (the person's grip, felt by the touch detector under the
+        // force dead band, closes the robust law's band and xi <= 0). Issue 11's figure: less
+        // than 2 % of free motion in the hold's last second.
         let (x0, x1) = (repair(&out).phase_at_3_5_s, repair(&out).phase_at_4_5_s);
         let nominal = x0 * (1.0 - (-3.0f64 / 13.7).exp());
         assert!(
@@ -175,6 +175,30 @@ fn repair_holds_yields_and_recovers() {
         assert!(d > 13.7 + 0.5 && d < 20.0, "duration {d}");
         assert_tank_books_balance(&out.cycles[0].rows, 1e-3);
         assert!(repair(&out).tank_max_j > 0.04, "the tank stored energy");
+    }
+    // Every noise seed holds, not only the default one (before the touch detector, seeds 3
+    // and 4 crept 6 %: their light grip stayed inside the dead band for over a second); and
+    // without the detector (`touch_force = 0`) seed 3 does creep, so the check can fail.
+    for seed in 1..=5 {
+        let mut c = config(0.0);
+        c.arm.seed = seed;
+        let hold = |c: &ScenarioConfig| match run(ScenarioName::Repair, c).summary.figures {
+            Figures::Repair(f) => f.hold_phase_percent,
+            other => panic!("not the repair figures: {other:?}"),
+        };
+        let percent = hold(&c);
+        assert!(
+            percent < 2.0,
+            "seed {seed}: the phase moved {percent} % of its free rate in the hold"
+        );
+        if seed == 3 {
+            c.controller.timing.touch_force = 0.0;
+            let without = hold(&c);
+            assert!(
+                without > 2.0,
+                "seed 3 without the touch detector: {without} %"
+            );
+        }
     }
     // The paper's law with the stable discrete step: tau large during the hold, but at the
     // continuous law's value (hundreds of seconds), not the 75 476 s the old step produced.
