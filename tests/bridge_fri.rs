@@ -735,3 +735,173 @@ fn an_operator_jogs_the_arm_over_fri_and_its_force_is_capped() {
     );
     rig.finish();
 }
+
+/// One line of `phri krc-sim --record`: the period, when it was recorded, the commanded
+/// joint torques and the flange force they amount to (from the simulator's own Jacobian).
+struct Commanded {
+    wall_ns: u64,
+    period: u64,
+    torque: [f64; 7],
+    force: [f64; 3],
+}
+
+fn read_record(path: &std::path::Path) -> Vec<Commanded> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines.next().expect("the record's header");
+    assert!(header.starts_with("wall_ns,period,q1,"), "{header}");
+    lines
+        // The line being written when the file was read may be cut short.
+        .filter_map(|line| {
+            let v: Vec<f64> = line
+                .split(',')
+                .map(|c| c.parse().ok())
+                .collect::<Option<_>>()?;
+            (v.len() == 2 + 7 + 7 + 3).then(|| Commanded {
+                wall_ns: v[0] as u64,
+                period: v[1] as u64,
+                torque: std::array::from_fn(|i| v[9 + i]),
+                force: [v[16], v[17], v[18]],
+            })
+        })
+        .collect()
+}
+
+#[test]
+fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_force() {
+    // The oracle is the simulated KRC: it records the joint torques it was sent, and the
+    // flange force they amount to through its own Jacobian. The operator asks for 100 N
+    // for 0.1 s early in a cycle, while the arm is still slow, across the path (which starts along
+    // (0.1, 0.3, ...): a push along it would lead the DMP and speed the reference up). The
+    // bridge lets an operator's force change by at most `max_force / ramp` (0.8 N per 1 ms
+    // period: a 40 N step whipped the wrist past its velocity limit, see `Teleop::shape`).
+    // So the commanded force, still in the period before, rises by exactly that in the period
+    // the force arrives, in the push's direction, and keeps rising at about that rate (the
+    // controller's own force changes by hundredths of a newton a period): the cap, read off
+    // the torques, is that step times `ramp / dt`.
+    let across = [3.0 / 10f64.sqrt(), -1.0 / 10f64.sqrt(), 0.0];
+    let record = std::env::temp_dir().join(format!("phri-krc-record-{}.csv", std::process::id()));
+    let path = record.to_str().unwrap().to_string();
+    let (mut rig, _serial) = Rig::start(&["--record", &path]);
+    assert!(rig.commanding(Duration::from_secs(10)));
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
+        .unwrap();
+    let slot = rig.handle.as_ref().unwrap().teleop.clone();
+    let mut steps = None;
+    for attempt in 1..=3 {
+        rig.events.clear();
+        rig.command(BridgeCommand::StartCycle).unwrap();
+        assert!(rig.until(Duration::from_secs(15), |r| r.mode == Mode::Running));
+        // Past the touch detector's 0.1 s tare (a force at the cycle's start is tared as none).
+        rig.until(Duration::from_millis(300), |_| false);
+        let on = bridge::link::wall_clock_ns();
+        let sender = {
+            let slot = slot.clone();
+            std::thread::spawn(move || operate(slot, across.map(|c| 100.0 * c), 0.1))
+        };
+        while !sender.is_finished() {
+            rig.pump();
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        sender.join().unwrap();
+        let done = rig.until(Duration::from_secs(60), |r| {
+            r.events.iter().any(|e| {
+                matches!(
+                    e,
+                    BridgeEvent::CycleFinished { .. } | BridgeEvent::Faulted { .. }
+                )
+            })
+        });
+        assert!(done, "{:?}", rig.events);
+        let rows = read_record(&record);
+        // The periods from just before the push to well after its start, all answered.
+        let window: Vec<&Commanded> = rows
+            .iter()
+            .filter(|c| c.wall_ns + 30_000_000 >= on && c.wall_ns <= on + 100_000_000)
+            .collect();
+        let unbroken =
+            window.len() > 50 && window.windows(2).all(|w| w[1].period == w[0].period + 1);
+        if unbroken {
+            // Each period's step in the commanded force.
+            let jumps: Vec<[f64; 3]> = window
+                .windows(2)
+                .map(|w| std::array::from_fn(|i| w[1].force[i] - w[0].force[i]))
+                .collect();
+            steps = Some((jumps, rows));
+            break;
+        }
+        // A host stall ended the cycle or broke the link in the window: again.
+        eprintln!(
+            "attempt {attempt}: the KRC did not command every period of the push: {:?}",
+            rig.fault()
+        );
+        if rig.mode == Mode::Fault {
+            rig.reset_and_recover();
+        } else {
+            assert!(rig.commanding(Duration::from_secs(10)));
+        }
+    }
+    let (jumps, rows) = steps.expect("three attempts, each broken by a host stall");
+    let along = |d: &[f64; 3]| (0..3).map(|i| d[i] * across[i]).sum::<f64>();
+    let teleop = control::TeleopParams::default();
+    let rate = teleop.max_force / teleop.ramp * 1e-3;
+    let onset = jumps
+        .iter()
+        .position(|d| along(d) > rate / 2.0)
+        .expect("the operator's force in the commanded torques");
+    assert!(onset > 10, "the push began {onset} periods into the window");
+    let before = jumps[..onset].iter().map(norm).fold(0.0, f64::max);
+    assert!(
+        before < 0.1,
+        "the commanded force stepped by {before} N before the push"
+    );
+    let first = jumps[onset];
+    let across_part = norm(&std::array::from_fn(|i| {
+        first[i] - along(&first) * across[i]
+    }));
+    let cap = along(&first) * teleop.ramp / 1e-3;
+    eprintln!(
+        "the commanded force's step as the operator's 100 N arrived: {:.4} N along the push, {across_part:.4} N across; the cap read off the torques: {cap:.2} N",
+        along(&first)
+    );
+    assert!(
+        (cap / teleop.max_force - 1.0).abs() < 0.02 && across_part < 0.05,
+        "the step {first:?} N: the cap read as {cap} N"
+    );
+    for (k, d) in jumps[onset..onset + 10].iter().enumerate() {
+        let a = along(d);
+        assert!(
+            a > 0.75 * rate && a < 1.05 * rate,
+            "period {k} of the push: {a} N along it"
+        );
+    }
+    // What followed: the cycle completes, or the supervisor stops it on joint 6's velocity.
+    // With the torque mode's soft orientation hold (10 Nm/rad, docs/real-robot.md), 40 N
+    // across the path at the flange turns the wrist: a held push of that size ends the
+    // cycle in a controlled stop, before the KRC's own limits (`finish` checks the KRC
+    // never fell back on a limit). 20 N, the dashboard's and the gamepad's largest, does not.
+    let fault = rig.fault();
+    eprintln!("the cycle after the push: {:?}", rig.events);
+    assert!(
+        matches!(fault, None | Some(Fault::JointVelocity { .. })),
+        "{fault:?}"
+    );
+    // Bounded, over the whole run: the bridge's force cap and the joint torque limits.
+    let limits = bridge::Limits::default();
+    for c in &rows {
+        assert!(
+            norm(&c.force) <= limits.max_command_force + 1e-3,
+            "{:?} N",
+            c.force
+        );
+        for (t, max) in c.torque.iter().zip(limits.joint_torque) {
+            assert!(t.abs() <= max + 1e-3, "{:?} Nm", c.torque);
+        }
+    }
+    let _ = std::fs::remove_file(&record);
+    rig.finish();
+}
+
+fn norm(v: &[f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}

@@ -147,6 +147,8 @@ pub struct Teleop {
     next: Option<(Vec3, f64)>,
     /// The error `e` at the last booking.
     last_e: Option<Vec3>,
+    /// The force [`Teleop::shape`] let through last period.
+    shaped: Vec3,
 }
 
 impl Teleop {
@@ -160,6 +162,7 @@ impl Teleop {
             pending: None,
             next: None,
             last_e: None,
+            shaped: Vec3::zeros(),
         })
     }
 
@@ -204,6 +207,30 @@ impl Teleop {
         } else {
             f
         }
+    }
+
+    /// The force the port lets through this period: `requested` (see [`Teleop::requested`]),
+    /// changed by at most `max_force / ramp * dt` from the last period's, so it rises from
+    /// nothing to the cap, and falls back, over `ramp` at the fastest (50 ms by default).
+    /// Why: in torque mode the flange's force acts through a soft orientation hold, and a
+    /// step of it whips the wrist. A 40 N step across the path drove the simulated LWR4+'s
+    /// joint 6 past its 184 deg/s limit within 6 ms, and the KRC fell back to monitor mode
+    /// (tests/bridge_fri.rs). A non-finite or non-positive `dt` lets nothing through.
+    pub fn shape(&mut self, requested: &Vec3, dt: f64) -> Vec3 {
+        let p = &self.params;
+        if !(dt.is_finite() && dt > 0.0 && requested.iter().all(|c| c.is_finite())) {
+            self.shaped = Vec3::zeros();
+            return self.shaped;
+        }
+        let step = p.max_force / p.ramp * dt;
+        let change = requested - self.shaped;
+        let n = change.norm();
+        self.shaped += if n > step {
+            change * (step / n)
+        } else {
+            change
+        };
+        self.shaped
     }
 
     /// Idle: the set-point's velocity for a requested force, `f / jog_damping`, at most
@@ -338,6 +365,42 @@ mod tests {
         assert!(f(0.15).abs() < 1e-9);
         assert_eq!(f(0.2), 0.0);
         assert_eq!(f(f64::INFINITY), 0.0);
+    }
+
+    #[test]
+    fn the_force_rises_and_falls_at_most_at_the_caps_rate() {
+        let mut t = port();
+        let push = Vec3::new(0.0, 100.0, 0.0);
+        let asked = t.requested(&OperatorInput {
+            force: push,
+            age: 0.0,
+        });
+        // 40 N over the 50 ms ramp: 0.8 N per 1 ms period, up and down.
+        let mut last = Vec3::zeros();
+        for i in 1..=60 {
+            let f = t.shape(&asked, 1e-3);
+            let expected = (0.8 * f64::from(i)).min(40.0);
+            assert!(
+                (f.y - expected).abs() < 1e-9 && f.x == 0.0,
+                "period {i}: {f:?}"
+            );
+            assert!((f - last).norm() <= 0.8 + 1e-12);
+            last = f;
+        }
+        for i in 1..=60 {
+            let f = t.shape(&Vec3::zeros(), 1e-3);
+            assert!(
+                (f.y - (40.0 - 0.8 * f64::from(i)).max(0.0)).abs() < 1e-9,
+                "period {i}"
+            );
+        }
+        // A small change passes at once; a broken period lets nothing through.
+        assert_eq!(
+            t.shape(&Vec3::new(0.5, 0.0, 0.0), 1e-3),
+            Vec3::new(0.5, 0.0, 0.0)
+        );
+        assert_eq!(t.shape(&Vec3::new(0.5, 0.0, 0.0), f64::NAN), Vec3::zeros());
+        assert_eq!(t.shape(&Vec3::new(f64::NAN, 0.0, 0.0), 1e-3), Vec3::zeros());
     }
 
     #[test]

@@ -78,6 +78,7 @@ fn controller_step_allocates_nothing() {
             force: Vec3::new(30.0, 0.0, if n > 1500 { 50.0 } else { 0.0 }),
             age: (n % 300) as f64 * 1e-3,
         });
+        let requested = teleop.shape(&requested, 1e-3);
         let flow = teleop.meter(&requested, &i.v, &i.v, &[25.0; 3], 2010.0, 1e-3);
         let out = c.step(i);
         teleop.book(&out.e);

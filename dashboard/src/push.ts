@@ -11,11 +11,16 @@ import { problem, toast } from "./dom";
 let timer = 0;
 let target: number[] | null = null;
 
-function send(force: number[]) {
+/** Sends one operator force; a refusal is shown, then rejects (the caller stops sending). */
+export function sendOperatorForce(force: number[]): Promise<unknown> {
   return api("POST", `/robots/${app.robot}/teleop`, { force }).catch((e) => {
     toast(problem(e), true);
-    endPush(false);
+    throw e;
   });
+}
+
+function send(force: number[]): Promise<unknown> {
+  return sendOperatorForce(force).catch(() => endPush(false));
 }
 
 function renew() {
@@ -39,7 +44,7 @@ export function pushTarget(): number[] | null {
 }
 
 /** Ends the push; with `tell`, sends a zero force so that it ends now, not at its expiry. */
-export function endPush(tell = true) {
+export function endPush(tell = true): void {
   const was = timer !== 0;
   window.clearInterval(timer);
   timer = 0;

@@ -209,6 +209,18 @@ try {
       (window.cspViolations = window.cspViolations ?? []).push(`${e.violatedDirective} ${e.blockedURI}`),
     ),
   );
+  // A gamepad the test moves by hand (window.e2ePad): the Gamepad API's getGamepads() reads
+  // it, as it would a pad on USB. Unplugged until the gamepad step plugs it in.
+  await page.addInitScript(() => {
+    const buttons = Array.from({ length: 17 }, () => ({ pressed: false, touched: false, value: 0 }));
+    const pad = { id: "e2e pad (STANDARD GAMEPAD)", index: 0, connected: false, mapping: "standard" };
+    Object.assign(pad, { timestamp: 0, axes: [0, 0, 0, 0], buttons, vibrationActuator: null });
+    window.e2ePad = pad;
+    Object.defineProperty(Navigator.prototype, "getGamepads", {
+      configurable: true,
+      value: () => [pad.connected ? pad : null, null, null, null],
+    });
+  });
   // Reads are closed on loopback here: every request, the stream and the downloads need the
   // token, which the page takes from the fragment (never sent to the server) and keeps for the
   // tab; what opens by URL carries a single-use ticket instead.
@@ -545,6 +557,59 @@ try {
       );
     },
   );
+
+  await step("a gamepad jogs the idle arm while its deadman is held, and only then", async () => {
+    await untilMode(page, "idle", 60000);
+    const latest = () => page.evaluate(() => window.phri.latest);
+    const gap = (a, b) => norm3([0, 1, 2].map((k) => a[k] - b[k]));
+    await page.evaluate(() => (window.e2ePad.connected = true));
+    await until("the pad shown", async () => (await page.textContent("#gamepad")).includes("e2e pad"));
+    // The left stick up, full deflection (+x), without the deadman: nothing is sent.
+    const p0 = (await latest()).p;
+    const n0 = pushes.length;
+    await page.evaluate(() => (window.e2ePad.axes[1] = -1));
+    await sleep(500);
+    if (pushes.length !== n0) throw new Error(`${pushes.length - n0} forces sent without the deadman`);
+    const p1 = (await latest()).p;
+    if (!(gap(p0, p1) < 0.002)) throw new Error(`the arm moved ${gap(p0, p1)} m without the deadman`);
+    // The deadman held (L1): the pad's 20 N along +x, and the idle arm jogs along +x.
+    await page.evaluate(() => (window.e2ePad.buttons[4].pressed = true));
+    await until("the jog", async () => (await latest()).p[0] - p1[0] > 0.02, 10000);
+    const p2 = (await latest()).p;
+    const text = await page.textContent("#gamepad");
+    if (!text.includes("pushing 20 N")) throw new Error(`the pad's line says: ${text}`);
+    const sent = pushes.slice(n0);
+    if (!sent.length || sent.some((f) => f[0] !== 20 || f[1] !== 0 || f[2] !== 0))
+      throw new Error(`the pad sent ${JSON.stringify(sent.slice(0, 3))}...`);
+    if (!(Math.hypot(p2[1] - p1[1], p2[2] - p1[2]) < 0.005))
+      throw new Error(`the jog went across: ${p1} -> ${p2}`);
+    // The deadman let go, the stick still up: one zero force, then nothing; the arm stops.
+    await page.evaluate(() => (window.e2ePad.buttons[4].pressed = false));
+    await until("a zero force sent", () => pushes[pushes.length - 1].every((c) => c === 0), 5000);
+    await until(
+      "the arm at rest, no operator force",
+      async () => {
+        const s = await latest();
+        return (s.f_op ?? [0, 0, 0]).every((c) => c === 0) && norm3(s.v) < 0.005;
+      },
+      5000,
+    );
+    const n1 = pushes.length;
+    const p3 = (await latest()).p;
+    await sleep(500);
+    const p4 = (await latest()).p;
+    if (pushes.length !== n1)
+      throw new Error(`${pushes.length - n1} forces sent after the deadman was let go`);
+    if (!(gap(p3, p4) < 0.002))
+      throw new Error(`the arm moved ${gap(p3, p4)} m after the deadman was let go`);
+    await page.evaluate(() => {
+      window.e2ePad.axes[1] = 0;
+      window.e2ePad.connected = false;
+    });
+    console.log(
+      `gamepad: ${((p4[0] - p1[0]) * 1000).toFixed(0)} mm along +x with the deadman held, 0 forces sent without it`,
+    );
+  });
 
   await step("two runs overlay, with the lineage, and one click retrains from a run", async () => {
     await untilMode(page, "idle", 60000);

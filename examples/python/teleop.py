@@ -5,6 +5,7 @@
     python examples/python/teleop.py                            # the keyboard, `phri up`'s router
     python examples/python/teleop.py --pattern line --seconds 1 --force 20
     python examples/python/teleop.py --config zenoh/operator.json5 --robot lwr   # the secured profile
+    python examples/python/teleop.py --latency 50               # measure the latency, idle robot
 
 Idle, the robot's held position moves with the force (20 N: 0.1 m/s); during a cycle the force
 acts as a second person's push (docs/teleop.md). The bridge stops obeying 100 ms after the last
@@ -58,6 +59,8 @@ def main():
     ap.add_argument("--force", type=float, default=20.0, help="N (the bridge caps it, 40 N by default)")
     ap.add_argument("--seconds", type=float, default=4.0, help="how long a pattern runs")
     ap.add_argument("--rate", type=float, default=200.0, help="samples per second (at most 1000)")
+    ap.add_argument("--latency", type=int, metavar="N",
+                    help="measure instead: N short 5 N steps, alternately along +x and -x, on an idle robot")
     args = ap.parse_args()
     period = 1.0 / min(max(args.rate, 20.0), 1000.0)
     key = f"phri/{args.robot}/teleop"
@@ -70,6 +73,9 @@ def main():
             seq += 1
             pub.put(json.dumps({"seq": seq, "stamp_ns": time.time_ns(), "force": force}))
 
+        if args.latency:
+            latency(session, send, f"phri/{args.robot}/state", args.latency)
+            return
         start = time.monotonic()
         if args.pattern:
             while (t := time.monotonic() - start) < args.seconds:
@@ -79,6 +85,74 @@ def main():
             print(f"sent {seq} samples on {key} in {time.monotonic() - start:.2f} s", flush=True)
             return
         keyboard(send, period, args.force, key)
+
+
+def latency(session, send, state_key, steps, force=5.0):
+    """Times N operator steps end to end, on this machine's clock alone: from the put of one
+    sample to the first state the robot publishes with that force applied (`f_op`), which is
+    the operator's round trip through the router, the bridge's loop and back. Also reports the
+    bridge's own measure of the one-way part (`op_delay_ms`: the sample's arrival at the
+    bridge minus its stamp, which needs the two clocks synchronised). Each step is a sample
+    sent every 5 ms until it shows, then a zero; the steps alternate along +x and -x so that
+    the idle arm ends where it began (each jogs it by a millimetre or so)."""
+    import queue
+    states = queue.Queue()
+
+    def on_state(sample):
+        st = json.loads(sample.payload.to_bytes())
+        states.put((time.monotonic_ns(), st.get("mode"), st.get("f_op") or [0.0, 0.0, 0.0], st.get("op_delay_ms")))
+
+    sub = session.declare_subscriber(state_key, on_state)
+    round_trips, one_way = [], []
+    try:
+        first = states.get(timeout=10)
+        if first[1] != "idle":
+            raise SystemExit(f"--latency needs an idle robot; it is {first[1]}")
+        # Zeros for half a second first: a publisher's first samples can go before the
+        # routes to the bridge are known, and would be lost from the first step's timing.
+        for _ in range(100):
+            send([0.0, 0.0, 0.0])
+            time.sleep(0.005)
+        for i in range(steps):
+            sign = 1.0 if i % 2 == 0 else -1.0
+            while not states.empty():
+                states.get_nowait()
+            t0 = time.monotonic_ns()
+            send([sign * force, 0.0, 0.0])
+            deadline = time.monotonic() + 2.0
+            resend = time.monotonic() + 0.005
+            while True:
+                # The step's sample again every 5 ms until it shows (the time counts from the
+                # first): an operator sends at a steady rate, and one sample may be lost.
+                if time.monotonic() >= resend:
+                    send([sign * force, 0.0, 0.0])
+                    resend = time.monotonic() + 0.005
+                try:
+                    at, mode, f_op, delay = states.get(timeout=max(0.0, min(deadline, resend) - time.monotonic()))
+                except queue.Empty:
+                    if time.monotonic() < deadline:
+                        continue
+                    raise SystemExit(f"step {i + 1}: no state with the force applied within 2 s")
+                if mode != "idle":
+                    raise SystemExit(f"step {i + 1}: the robot left idle ({mode})")
+                if sign * f_op[0] > 0.0:
+                    round_trips.append((at - t0) / 1e6)
+                    if delay is not None:
+                        one_way.append(delay)
+                    break
+            send([0.0, 0.0, 0.0])
+            time.sleep(0.05 + 0.01 * (i % 3))
+    finally:
+        sub.undeclare()
+
+    def q(v, p):
+        v = sorted(v)
+        return v[min(len(v) - 1, int(p * len(v)))]
+
+    for name, v in (("round trip, put to the first state with the force applied", round_trips),
+                    ("one way, the bridge's op_delay_ms", one_way)):
+        print(f"{name}: p50 {q(v, 0.5):.2f} ms, p95 {q(v, 0.95):.2f} ms, max {max(v):.2f} ms ({len(v)} steps)",
+              flush=True)
 
 
 def keyboard(send, period, force, key):

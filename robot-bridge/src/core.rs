@@ -599,11 +599,13 @@ impl BridgeCore {
                 .filter(|o| o.age <= self.config.teleop.deadman + self.config.teleop.ramp)
                 .and(s.operator_delay_ms),
         };
-        // The operator's force after the deadman and the cap; what of it acts depends on the
-        // mode (idle: the jog; a cycle: metered by the operator tank; otherwise nothing).
-        let operator = s
+        // The operator's force after the deadman, the cap and the rate limit; what of it acts
+        // depends on the mode (idle: the jog; a cycle: metered by the operator tank;
+        // otherwise nothing).
+        let requested = s
             .operator
             .map_or_else(Vec3::zeros, |o| self.teleop.requested(&o));
+        let operator = self.teleop.shape(&requested, s.dt);
         let mut observation = Observation {
             p: s.p,
             v: s.v,

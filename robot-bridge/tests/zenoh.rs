@@ -779,15 +779,16 @@ fn an_operator_over_zenoh_jogs_the_idle_arm_and_the_deadman_stops_it() {
             .all(|v| v["p_d"] == stopped[0]["p_d"] && v["op_delay_ms"].is_null())
     );
 
-    // Above the cap, 100 N: scaled to 40 N. Stale (a second old) and malformed samples:
-    // dropped and counted, the arm not moved by them.
+    // Above the cap, 100 N: scaled to 40 N (reached after the 50 ms rise the bridge's rate
+    // limit allows, and never passed). Stale (a second old) and malformed samples: dropped
+    // and counted, the arm not moved by them.
     for _ in 0..50 {
         send([0.0, 0.0, 100.0], now_ns());
         std::thread::sleep(Duration::from_millis(1));
     }
     let capped = wait_for_value(|| {
         let v = next(Duration::from_millis(200))?;
-        (vec3(&v["f_op"])[2] > 0.0).then_some(v)
+        (vec3(&v["f_op"])[2] > 40.0 - 1e-9).then_some(v)
     });
     assert!(
         (vec3(&capped["f_op"])[2] - 40.0).abs() < 1e-9,
@@ -932,5 +933,135 @@ fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
     assert!(
         (booked - moved).abs() < 1e-3 + 0.02 * spent,
         "the tank moved {booked} J, its books say {moved} J ({spent} J of work)"
+    );
+}
+
+/// Shared control, with both partners at once: during a cycle the person at the simulated
+/// robot pushes along -z (`cmd/virtual_force`, a force on the simulated arm, sensed as a
+/// person's is) while a remote operator pushes along +y (`teleop`). Both enter the force the
+/// stiffness and duration laws see, the robot yields (k falls), and the executed path leaves
+/// the reference in both directions: the next cycle's demonstration carries both.
+#[test]
+fn a_person_and_a_remote_operator_share_a_cycle() {
+    let bridge = start_bridge();
+    let s = client(bridge.port);
+    let prefix = format!("phri/{}", bridge.robot);
+    let events = s
+        .declare_subscriber(format!("{prefix}/events"))
+        .wait()
+        .unwrap();
+    let model = train(&reference_demonstration(5.0), &TrainOptions::default()).unwrap();
+    wait_for_value(|| query(&s, &format!("{prefix}/cmd/model"), &model.to_json()).ok());
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
+    let mut started = false;
+    let end = Instant::now() + Duration::from_secs(20);
+    while !started && Instant::now() < end {
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(100)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            started = v["event"] == "cycle_started";
+        }
+    }
+    assert!(started, "the cycle started");
+    std::thread::sleep(Duration::from_millis(500));
+    let teleop = s
+        .declare_publisher(format!("{prefix}/teleop"))
+        .wait()
+        .unwrap();
+    // Gentle pushes: a yielded arm has only D_d = 25 N s/m left resisting, and the speed limit
+    // is 0.5 m/s (the operator's force fades from 0.15 m/s on, the person's does not).
+    let (person, operator) = ([0.0, 0.0, -8.0], [0.0, 10.0, 0.0]);
+    let start = Instant::now();
+    let mut last_push: Option<Instant> = None;
+    let mut seq = 0u64;
+    while start.elapsed() < Duration::from_millis(1500) {
+        if last_push.is_none_or(|t| t.elapsed() > Duration::from_millis(50)) {
+            let body = format!("{{\"force\": {person:?}}}");
+            query(&s, &format!("{prefix}/cmd/virtual_force"), &body).unwrap();
+            last_push = Some(Instant::now());
+        }
+        seq += 1;
+        let stamp = now_ns();
+        let body = format!("{{\"seq\":{seq},\"stamp_ns\":{stamp},\"force\":{operator:?}}}");
+        teleop.put(body).wait().unwrap();
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    query(
+        &s,
+        &format!("{prefix}/cmd/virtual_force"),
+        "{\"force\": [0, 0, 0]}",
+    )
+    .unwrap();
+    let mut ready = false;
+    let end = Instant::now() + Duration::from_secs(30);
+    while !ready && Instant::now() < end {
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            ready = v["event"] == "recording_ready" && v["kind"] == "cycle";
+        }
+    }
+    assert!(ready, "the cycle's recording");
+    let rec = query(&s, &format!("{prefix}/cycles/latest"), "").unwrap();
+    let samples: Vec<&Value> = rec["samples"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|v| v["mode"] == "running")
+        .collect();
+    let get = |v: &Value, k: &str| control::Vec3::from(vec3(&v[k]));
+    // Where both push, after the laws' 5 Hz conditioning has settled (0.2 s of each).
+    let both: Vec<&&Value> = samples
+        .iter()
+        .filter(|v| get(v, "f_op").y > 1.0 && get(v, "f_ext").z < -4.0)
+        .collect();
+    assert!(both.len() > 800, "{} periods with both pushing", both.len());
+    let settled = &both[200..both.len() - 50];
+    let mean =
+        |k: &str| settled.iter().map(|v| get(v, k)).sum::<control::Vec3>() / settled.len() as f64;
+    let (sensed, applied, seen) = (mean("f_ext"), mean("f_op"), mean("f"));
+    // The person: the simulator's sensed force is what was pushed plus the estimate's bias
+    // (its noise averages out).
+    let bias = control::Vec3::from(sim::ArmParams::default().force_bias);
+    assert!(
+        (sensed - bias - control::Vec3::from(person)).norm() < 1.0,
+        "the person's push sensed as {sensed:?} (bias {bias:?})"
+    );
+    // The operator: along +y, at most what was sent (the bridge fades it with the arm's
+    // speed and meters it with its tank).
+    assert!(
+        applied.y > 3.0
+            && applied.y <= 10.0 + 1e-9
+            && applied.x.abs() < 1e-9
+            && applied.z.abs() < 1e-9,
+        "the operator's force applied as {applied:?}"
+    );
+    // The laws see both: the conditioned force points along their sum, with a share of each.
+    let sum = sensed + applied;
+    let cos = seen.dot(&sum) / (seen.norm() * sum.norm());
+    assert!(
+        cos > 0.95 && seen.y > 2.0 && seen.z < -2.0,
+        "the laws saw {seen:?} for a person's {sensed:?} and an operator's {applied:?}"
+    );
+    let k_before = samples.first().unwrap()["k"].as_f64().unwrap();
+    let k_min = settled
+        .iter()
+        .map(|v| v["k"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min);
+    assert!(
+        k_min < 0.5 * k_before,
+        "k {k_min} from {k_before}: the robot yields to both"
+    );
+    // The path leaves the reference towards each partner's push.
+    let off = |i: usize| {
+        settled
+            .iter()
+            .map(move |v| (get(v, "p") - get(v, "p_d"))[i])
+    };
+    let (y_max, z_min) = (
+        off(1).fold(f64::MIN, f64::max),
+        off(2).fold(f64::MAX, f64::min),
+    );
+    assert!(
+        y_max > 0.005 && z_min < -0.005,
+        "the path left its reference by {y_max} m along +y and {z_min} m along z"
     );
 }

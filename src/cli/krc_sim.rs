@@ -90,6 +90,76 @@ pub(super) struct KrcSimArgs {
     /// Print one JSON line of statistics per second.
     #[arg(long)]
     verbose: bool,
+    /// Write what the robot is commanded to this CSV file, one line per period in command
+    /// mode: the wall-clock time (UNIX ns), the period, the measured joint angles (rad), the
+    /// commanded joint torques (Nm) and the force they amount to at the flange (N, the base
+    /// frame, from this simulator's own Jacobian). Written as it goes.
+    #[arg(long)]
+    record: Option<std::path::PathBuf>,
+}
+
+/// `--record`: what the simulated robot was commanded.
+struct Recorder {
+    out: std::io::BufWriter<std::fs::File>,
+    path: std::path::PathBuf,
+}
+
+impl Recorder {
+    fn create(path: &std::path::Path) -> Result<Self, CliError> {
+        let file = std::fs::File::create(path)
+            .map_err(|e| CliError::Input(format!("--record {}: {e}", path.display())))?;
+        let mut r = Recorder {
+            out: std::io::BufWriter::new(file),
+            path: path.to_path_buf(),
+        };
+        let joints = |name: &str| (1..=7).map(|i| format!("{name}{i}")).collect::<Vec<_>>();
+        let header = ["wall_ns".to_string(), "period".to_string()]
+            .into_iter()
+            .chain(joints("q"))
+            .chain(joints("tau"))
+            .chain(["fx", "fy", "fz"].map(String::from))
+            .collect::<Vec<_>>()
+            .join(",");
+        r.line(&header)?;
+        Ok(r)
+    }
+
+    fn line(&mut self, text: &str) -> Result<(), CliError> {
+        use std::io::Write;
+        writeln!(self.out, "{text}")
+            .and_then(|()| self.out.flush())
+            .map_err(|e| CliError::Other(anyhow::anyhow!("--record {}: {e}", self.path.display())))
+    }
+
+    /// One period in command mode: the joint angles measured and the command applied to them.
+    fn period(&mut self, period: u64, q: &[f32; 7], applied: &Applied) -> Result<(), CliError> {
+        let q = fri::convert::joints_from_kuka(q);
+        let (torque, force) = match applied {
+            Applied::Hold { .. } => return Ok(()),
+            Applied::JointImpedance { torque, .. } => {
+                // The flange's wrench whose J^T is the torque, by least squares: (J J^T)^-1 J tau.
+                // Torques in J's null space (the bridge's null-space damping) do not count.
+                let j = isir().jacobian(&q);
+                let tau = nalgebra::SVector::<f64, 7>::from(*torque);
+                let wrench = (j * j.transpose())
+                    .try_inverse()
+                    .map_or(nalgebra::Vector6::repeat(f64::NAN), |inv| inv * (j * tau));
+                (*torque, [wrench[0], wrench[1], wrench[2]])
+            }
+            Applied::CartesianImpedance { wrench, .. } => ([0.0; 7], wrench.0),
+        };
+        let wall = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        let numbers = q
+            .iter()
+            .chain(torque.iter())
+            .chain(force.iter())
+            .map(|v| v.to_string())
+            .collect::<Vec<_>>()
+            .join(",");
+        self.line(&format!("{wall},{period},{numbers}"))
+    }
 }
 
 fn robot_data(arm: &mut SimulatedArm, error: u16) -> RobotData {
@@ -212,6 +282,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         first.measurement.msr_jnt_pos,
         first.measurement.msr_cart_pos,
     );
+    let mut record = args.record.as_deref().map(Recorder::create).transpose()?;
     let mut rng = Rng::new(args.seed ^ 0xF417);
     let start = Instant::now();
     let mut next = start;
@@ -318,7 +389,13 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 }
             }
         }
-        let command = arm_command(&krc.applied());
+        let applied = krc.applied();
+        if let Some(r) = record.as_mut()
+            && krc.state() == FriState::Command
+        {
+            r.period(cycle, &robot.measurement.msr_jnt_pos, &applied)?;
+        }
+        let command = arm_command(&applied);
         arm.step_command(&command, &Vector3::zeros(), period.as_secs_f64());
         while let Some(e) = krc.poll_event() {
             if let KrcEvent::FellBack { reason } = e {

@@ -303,9 +303,10 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
                 "permission": "allow", "key_exprs": ["phri/*/cycles/**"] }),
         json!({ "id": "viewer-receives", "messages": ["put", "delete", "reply", "liveliness_token"],
                 "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
-        // Knowing where subscribers are is what lets a bridge send its state at all; it
-        // reveals key expressions, not data.
-        json!({ "id": "bridges-learn-subscriptions",
+        // Knowing where subscribers are is what lets a bridge send its state, and an
+        // operator's declared publisher its samples, at all; it reveals key expressions, not
+        // data.
+        json!({ "id": "publishers-learn-subscriptions",
                 "messages": ["declare_subscriber", "declare_liveliness_subscriber"],
                 "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
         // A remote operator: its force samples on any robot's `teleop`, nothing else.
@@ -322,7 +323,7 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives"],
                 "subjects": ["viewers"] }),
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
-                          "operator-publishes-teleop"],
+                          "operator-publishes-teleop", "publishers-learn-subscriptions"],
                 "subjects": ["operators"] }),
     ];
     for (robot, id) in bridges {
@@ -353,7 +354,7 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         policies.push(json!({
             "rules": [format!("bridge-{robot}-publishes"), format!("bridge-{robot}-receives-commands"),
                       format!("bridge-{robot}-subscribes-teleop"), format!("bridge-{robot}-receives-teleop"),
-                      "bridges-learn-subscriptions"],
+                      "publishers-learn-subscriptions"],
             "subjects": [format!("bridge-{robot}")],
         }));
     }

@@ -6,7 +6,8 @@ Each namespace has only its loopback and its links, with addresses of its own; n
 them, and the test removes them at the end. zenohd runs the secured profile of `phri zenoh
 init`, the bridge and the server theirs, and a viewer on the server machine
 (tests/python/netns_probe.py) measures the state stream: its rate, missing periods and the
-latency from the bridge's measurement (`stamp_ns`) to the viewer, on the shared clock.
+latency from the bridge's measurement (`stamp_ns`) to the viewer, on the shared clock; and a
+remote operator there (examples/python/teleop.py --latency) times its teleop round trip.
 
 Then the link between the robot PC and the router is cut for 5 s (`ip link set down`) in the
 middle of a cycle. The loop goes on at its period: the cycle's recording reaches the server
@@ -120,6 +121,13 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
             answer("ready")
             ask("steady")
             steady = answer("steady")
+            # A remote operator on the server machine (the secured profile's operator
+            # identity): the teleop round trip across the namespaces, for docs/teleop.md.
+            lat = subprocess.run(["ip", "netns", "exec", NS["server"], sys.executable,
+                                  os.path.join(ROOT, "examples/python/teleop.py"), "--config",
+                                  f"{profile}/operator.json5", "--robot", "lwr", "--latency", "40"],
+                                 capture_output=True, text=True, timeout=120)
+            assert lat.returncode == 0 and lat.stdout.count("(40 steps)") == 2, lat.stdout + lat.stderr
             ask("start")
             answer("started")
             ip("-n", NS["router"], "link", "set", robot_link, "down")
@@ -131,6 +139,7 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
             ask("quit")
 
             print(f"\nacross three namespaces: {json.dumps(steady)}\n5 s cut of the robot link: {json.dumps(outage)}")
+            print(f"a remote operator on the server machine:\n{lat.stdout}")
             assert steady["missing"] == 0 and steady["samples"] > 1000, steady
             run = outage["run"]
             # The loop went on: the cycle's recording is complete, every period, and it is

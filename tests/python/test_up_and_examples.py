@@ -95,6 +95,19 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
             assert jog.returncode == 0 and "sent" in jog.stdout, jog.stdout + jog.stderr
             after = wait("the jog's end", lambda: (lambda m, p: p if p[0] - before[0] > 0.05 else None)(*position()), 10)
             assert abs(after[1] - before[1]) < 0.005 and abs(after[2] - before[2]) < 0.005, (before, after)
+
+            # Its latency mode, whose figures docs/teleop.md quotes: a figure, not a threshold;
+            # only that every step was seen applied and timed.
+            wait("the robot idle after the jog", lambda: position()[0] == "idle")
+            lat = subprocess.run(
+                [sys.executable, os.path.join(ROOT, "examples/python/teleop.py"),
+                 "--connect", f"tcp/127.0.0.1:{zport}", "--latency", "40"],
+                capture_output=True, text=True, timeout=120)
+            assert lat.returncode == 0, lat.stdout + lat.stderr
+            print(lat.stdout)
+            figures = re.findall(r"p50 ([0-9.]+) ms, p95 ([0-9.]+) ms, max ([0-9.]+) ms \((\d+) steps\)", lat.stdout)
+            assert len(figures) == 2 and all(int(n) == 40 for *_, n in figures), lat.stdout
+            assert all(0 < float(a) <= float(b) <= float(c) for a, b, c, _ in figures), lat.stdout
         finally:
             p.send_signal(signal.SIGINT)
             code = p.wait(timeout=60)

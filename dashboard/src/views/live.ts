@@ -8,7 +8,8 @@ import type { ModelInfo, RunInfo, Settings } from "../rest";
 import { el, problem, toast } from "../dom";
 import { app, CHARTS, hooks } from "../app";
 import type { State } from "../stream";
-import { endPush, pushTarget, pushTowards } from "../push";
+import { endPush, pushTarget, pushTowards, sendOperatorForce } from "../push";
+import { watchGamepad, type PadStatus } from "../gamepad";
 import { Scene3D } from "../scene3d";
 import { boundsOf, drawViews, projector, VIEWS, type Bounds, type Layer } from "../paths2d";
 import { explainTiming, pathError } from "../timing";
@@ -82,6 +83,20 @@ export function liveView(): HTMLElement {
       "drag the end-effector: idle the arm jogs towards the pointer, during a cycle it yields as to a person",
   }) as HTMLCanvasElement;
   setupDrag(canvas);
+  const pad = el("p", { class: "hint", id: "gamepad" }, padText(null));
+  let padPushing = false;
+  const stopPad = watchGamepad(
+    sendOperatorForce,
+    () => pushTarget() !== null,
+    (st) => {
+      const text = padText(st);
+      if (pad.textContent !== text) pad.textContent = text;
+      // The pad's force is drawn as a drag's is; a drag draws its own.
+      if (st?.force) app.force = st.force;
+      else if (padPushing && pushTarget() === null) app.force = null;
+      padPushing = Boolean(st?.force);
+    },
+  );
   // Where the end-effector is drawn in view `vi` (canvas pixels), for the browser tests.
   hooks.screen = (vi: number, p?: ArrayLike<number>) =>
     app.latest ? projector(canvas, liveBounds()).to(vi, p ?? app.latest.p) : null;
@@ -105,6 +120,7 @@ export function liveView(): HTMLElement {
         { class: "side" },
         controls(),
         readout,
+        pad,
         el("h3", {}, "events"),
         el("div", { id: "events", class: "events" }),
       ),
@@ -179,11 +195,24 @@ export function liveView(): HTMLElement {
   onLeave(() => {
     cancelAnimationFrame(raf);
     endPush();
+    stopPad();
     plots.forEach((p) => p.destroy());
     view3d.dispose();
   });
   logEvent({ event: "dashboard_opened" });
   return node;
+}
+
+/** The gamepad's line under the read-out. */
+function padText(s: PadStatus | null): string {
+  if (!s)
+    return "gamepad: none seen (connect one and press a button; then hold L1 or R1 and move the sticks to push)";
+  const what = s.force
+    ? `pushing ${fmt(norm(s.force), "N")}`
+    : s.deadman
+      ? "deadman held"
+      : "hold L1 or R1 to push";
+  return `gamepad ${s.id}: ${what}`;
 }
 
 /** The read-out: a name and its text from a live state. */

@@ -4,6 +4,7 @@ import { duration, fmt, norm } from "../../src/format";
 import { flatten, GAINS, setPath } from "../../src/gains";
 import { decimate, envelope, resample, Ring } from "../../src/ring";
 import { MAX_FORCE_N, springForce } from "../../src/spring";
+import { DEAD_ZONE, padForce } from "../../src/gamepad";
 import { explainTiming, pathError } from "../../src/timing";
 import { decode } from "../../src/stream";
 
@@ -206,5 +207,30 @@ describe("springForce", () => {
     const f = springForce([1, 1, 0], [0, 0, 0]);
     expect(Math.hypot(f[0], f[1], f[2])).toBeCloseTo(MAX_FORCE_N, 9);
     expect(f[0]).toBeCloseTo(f[1], 12);
+  });
+});
+
+describe("padForce", () => {
+  const pressed = (...down: number[]) => Array.from({ length: 17 }, (_, i) => down.includes(i));
+  it("asks for nothing without the deadman, whatever the sticks say", () => {
+    expect(padForce({ axes: [1, -1, 0, -1], pressed: pressed() })).toBeNull();
+    expect(padForce({ axes: [1, -1, 0, -1], pressed: pressed(0, 1, 2, 3, 6, 7) })).toBeNull();
+  });
+  it("maps the sticks to the base frame with either shoulder button held", () => {
+    // Left stick up: +x at full force; right: -y; right stick up: +z.
+    expect(padForce({ axes: [0, -1, 0, 0], pressed: pressed(4) })).toEqual([MAX_FORCE_N, 0, 0]);
+    expect(padForce({ axes: [1, 0, 0, 0], pressed: pressed(5) })).toEqual([0, -MAX_FORCE_N, 0]);
+    expect(padForce({ axes: [0, 0, 0, -1], pressed: pressed(4) })).toEqual([0, 0, MAX_FORCE_N]);
+  });
+  it("ignores a stick resting inside its dead zone and rises from zero at its edge", () => {
+    expect(padForce({ axes: [0.08, 0.08, 0, 0.1], pressed: pressed(4) })).toEqual([0, 0, 0]);
+    const [x] = padForce({ axes: [0, -(DEAD_ZONE + 0.01), 0, 0], pressed: pressed(4) })!;
+    expect(x).toBeGreaterThan(0);
+    expect(x).toBeLessThan(0.02 * MAX_FORCE_N);
+  });
+  it("never asks for more than the cap, and nothing of a broken axis", () => {
+    const f = padForce({ axes: [1, -1, 0, -1], pressed: pressed(4) })!;
+    expect(Math.hypot(...f)).toBeCloseTo(MAX_FORCE_N, 9);
+    expect(padForce({ axes: [NaN, -5, 0, Infinity], pressed: pressed(4) })).toEqual([MAX_FORCE_N, 0, 0]);
   });
 });
