@@ -402,7 +402,8 @@ impl Controller {
 
         let f_cond = self.filter.step(&input.f_ext, dt);
         // A touch is the conditioned force, or a lighter one the touch detector feels.
-        let felt = f_cond.norm() + self.touch.step(&input.f_ext, dt);
+        let pushed = f_cond != Vec3::zeros();
+        let felt = f_cond.norm() + self.touch.step(&input.f_ext, dt, pushed);
         let k = self.stiffness.k();
         let damping = self.params.impedance.damping();
         let damping_power = e_dot.dot(&damping.component_mul(&e_dot));

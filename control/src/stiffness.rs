@@ -236,9 +236,10 @@ pub const TOUCH_BASELINE_HZ: f64 = 0.05;
 /// The baseline's filter while a touch is felt, Hz: a hold of a few seconds stays felt.
 pub const TOUCH_BASELINE_FELT_HZ: f64 = 0.005;
 /// Seconds of continuous feel after which the baseline follows at [`TOUCH_BASELINE_HZ`]
-/// again: what stays felt that long is more likely an offset of the estimate than a hand (a
-/// bias that turns with the wrist: the estimate is taken in the tool frame), and it is
-/// forgotten a few seconds later instead of holding the band closed for good.
+/// again, unless the force conditioning passes a push: what only the detector feels that long
+/// is more likely an offset of the estimate than a hand (a model error that changed with the
+/// pose, or a light force that was on the arm during the tare), and it is forgotten a few
+/// seconds later instead of holding the band closed for good.
 pub const TOUCH_FREEZE_S: f64 = 3.0;
 
 /// Feels a touch lighter than the force conditioning's dead band (`timing.touch_force`).
@@ -246,11 +247,13 @@ pub const TOUCH_FREEZE_S: f64 = 3.0;
 /// The raw force estimate goes through a 2 Hz first-order low-pass (the signal) and a
 /// 0.05 Hz one (the baseline); a touch is felt while the signal departs from the baseline by
 /// more than `threshold`. Both start from the mean of the first [`TOUCH_TARE_S`] of
-/// samples, which tares the estimate's constant bias (nothing is felt until then); the
-/// baseline all but holds still while a touch is felt, so a steady grip stays felt, for
-/// [`TOUCH_FREEZE_S`] at most: an offset is forgotten after that, whatever its cause. The
-/// signal's noise is the estimate's times `sqrt(a / (2 - a))`, `a = 1 - exp(-2 pi 2 Hz dt)`:
-/// 1.5 N per sample is 0.12 N per axis at 1 kHz.
+/// samples nobody pushed in (the force conditioning passing nothing), which tares the
+/// estimate's constant bias (nothing is felt until then). The baseline holds still while
+/// the conditioning passes a push, however long (a person guiding the arm for seconds), and
+/// all but holds still while only this detector feels a touch, so a steady light grip stays
+/// felt, for [`TOUCH_FREEZE_S`] at most: such an offset is forgotten after that, whatever
+/// its cause. The signal's noise is the estimate's times `sqrt(a / (2 - a))`,
+/// `a = 1 - exp(-2 pi 2 Hz dt)`: 1.5 N per sample is 0.12 N per axis at 1 kHz.
 #[derive(Debug, Clone)]
 pub struct TouchDetector {
     threshold: f64,
@@ -282,9 +285,11 @@ impl TouchDetector {
     }
 
     /// One period's raw force estimate `f` (N) over `dt` (s); returns how far beyond the
-    /// threshold the departure is (N), 0 while nothing is felt. Non-finite samples are
-    /// skipped.
-    pub fn step(&mut self, f: &Vec3, dt: f64) -> f64 {
+    /// threshold the departure is (N), 0 while nothing is felt. `pushed` says the force
+    /// conditioning passes a push this period (beyond its dead band): the tare waits until
+    /// nobody pushes, so that a person guiding the arm from the cycle's start is not taken
+    /// for its untouched level. Non-finite samples are skipped.
+    pub fn step(&mut self, f: &Vec3, dt: f64, pushed: bool) -> f64 {
         if self.threshold <= 0.0 || !(dt.is_finite() && dt > 0.0) {
             return 0.0;
         }
@@ -292,6 +297,10 @@ impl TouchDetector {
             return self.excess();
         }
         if !self.tared {
+            if pushed {
+                self.tare = (0.0, Vec3::zeros(), 0);
+                return 0.0;
+            }
             let (t, sum, n) = &mut self.tare;
             *t += dt;
             *sum += f;
@@ -305,14 +314,19 @@ impl TouchDetector {
         }
         let gain = |hz: f64| 1.0 - (-2.0 * std::f64::consts::PI * hz * dt).exp();
         self.signal += (f - self.signal) * gain(TOUCH_SIGNAL_HZ);
-        let base_hz = if self.felt_for > 0.0 && self.felt_for < TOUCH_FREEZE_S {
-            TOUCH_BASELINE_FELT_HZ
-        } else {
-            TOUCH_BASELINE_HZ
-        };
-        self.baseline += (f - self.baseline) * gain(base_hz);
+        // A push the conditioning passes is a person, never an offset: the baseline holds
+        // still for as long as it lasts. What only this detector feels holds it for
+        // TOUCH_FREEZE_S at most.
+        if !pushed {
+            let base_hz = if self.felt_for > 0.0 && self.felt_for < TOUCH_FREEZE_S {
+                TOUCH_BASELINE_FELT_HZ
+            } else {
+                TOUCH_BASELINE_HZ
+            };
+            self.baseline += (f - self.baseline) * gain(base_hz);
+        }
         let excess = self.excess();
-        self.felt_for = if excess > 0.0 {
+        self.felt_for = if excess > 0.0 && !pushed {
             self.felt_for + dt
         } else {
             0.0
@@ -444,7 +458,7 @@ mod tests {
         let mut largest: f64 = 0.0;
         for _ in 0..60_000 {
             let f = Vec3::from(BIAS) + noise.vec(1.5);
-            assert_eq!(d.step(&f, 1e-3), 0.0);
+            assert_eq!(d.step(&f, 1e-3, false), 0.0);
             largest = largest.max((d.signal - d.baseline).norm());
         }
         // The signal's noise: 1.5 N sqrt(a / (2 - a)) = 0.12 N per axis; nothing near 2 N.
@@ -452,7 +466,7 @@ mod tests {
         // A large constant bias from the start is tared away too.
         let mut d = TouchDetector::new(2.0);
         for _ in 0..10_000 {
-            assert_eq!(d.step(&Vec3::new(10.0, 0.0, 0.0), 1e-3), 0.0);
+            assert_eq!(d.step(&Vec3::new(10.0, 0.0, 0.0), 1e-3, false), 0.0);
         }
     }
 
@@ -461,7 +475,7 @@ mod tests {
         let mut d = TouchDetector::new(2.0);
         let bias = Vec3::from(BIAS);
         for _ in 0..1000 {
-            assert_eq!(d.step(&bias, 1e-3), 0.0);
+            assert_eq!(d.step(&bias, 1e-3, false), 0.0);
         }
         // The step response of the two first-order filters, in closed form: the departure
         // is 3 N (exp(-w_b t) - exp(-w_s t)), which first exceeds 2 N after about 0.1 s.
@@ -472,20 +486,25 @@ mod tests {
             .find(|i| departure(*i as f64 * 1e-3) > 2.0)
             .unwrap();
         let grip = bias + Vec3::new(0.0, 0.0, -3.0);
-        let first = (1..=3000).find(|_| d.step(&grip, 1e-3) > 0.0).unwrap();
+        let first = (1..=3000)
+            .find(|_| d.step(&grip, 1e-3, false) > 0.0)
+            .unwrap();
         assert!(
             (first as i64 - expected as i64).abs() <= 2,
             "felt after {first} ms, {expected} expected"
         );
         // Held for 3 s: felt all along (the baseline holds still while it is).
         for i in 0..3000 {
-            assert!(d.step(&grip, 1e-3) > 0.0, "lost after {i} ms of the grip");
+            assert!(
+                d.step(&grip, 1e-3, false) > 0.0,
+                "lost after {i} ms of the grip"
+            );
         }
         // Let go: gone within 0.2 s, and not felt again.
-        let gone = (1..=200).find(|_| d.step(&bias, 1e-3) == 0.0);
+        let gone = (1..=200).find(|_| d.step(&bias, 1e-3, false) == 0.0);
         assert!(gone.is_some());
         for _ in 0..5000 {
-            assert_eq!(d.step(&bias, 1e-3), 0.0);
+            assert_eq!(d.step(&bias, 1e-3, false), 0.0);
         }
     }
 
@@ -496,10 +515,12 @@ mod tests {
         let mut d = TouchDetector::new(2.0);
         let bias = Vec3::from(BIAS);
         for _ in 0..1000 {
-            d.step(&bias, 1e-3);
+            d.step(&bias, 1e-3, false);
         }
         let turned = bias + Vec3::new(-4.0, 0.0, 0.0);
-        let felt = (0..20_000).filter(|_| d.step(&turned, 1e-3) > 0.0).count();
+        let felt = (0..20_000)
+            .filter(|_| d.step(&turned, 1e-3, false) > 0.0)
+            .count();
         // The freeze (3 s), then the 0.05 Hz baseline: 4 exp(-w t) < 2 N after ln 2 / w.
         let catch_up = 2f64.ln() / (2.0 * std::f64::consts::PI * TOUCH_BASELINE_HZ);
         let most = ((TOUCH_FREEZE_S + catch_up + 0.2) * 1000.0) as usize;
@@ -507,7 +528,7 @@ mod tests {
             felt > 3000 && felt < most,
             "felt for {felt} ms, at most {most}"
         );
-        assert_eq!(d.step(&turned, 1e-3), 0.0);
+        assert_eq!(d.step(&turned, 1e-3, false), 0.0);
     }
 
     #[test]
@@ -515,20 +536,38 @@ mod tests {
         let mut d = TouchDetector::new(2.0);
         // The first 0.1 s are the tare: nothing is felt, whatever the force.
         for _ in 0..99 {
-            assert_eq!(d.step(&Vec3::new(50.0, 0.0, 0.0), 1e-3), 0.0);
+            assert_eq!(d.step(&Vec3::new(50.0, 0.0, 0.0), 1e-3, false), 0.0);
         }
         d.reset();
         for _ in 0..200 {
-            d.step(&Vec3::zeros(), 1e-3);
+            d.step(&Vec3::zeros(), 1e-3, false);
         }
         for _ in 0..500 {
-            d.step(&Vec3::new(f64::NAN, 0.0, 0.0), 1e-3);
+            d.step(&Vec3::new(f64::NAN, 0.0, 0.0), 1e-3, false);
         }
-        assert_eq!(d.step(&Vec3::zeros(), 1e-3), 0.0);
+        assert_eq!(d.step(&Vec3::zeros(), 1e-3, false), 0.0);
         assert!(d.signal.iter().all(|c| c.is_finite()));
+        // A push during the tare (a person guiding from the cycle's start) restarts it: the
+        // untouched level is taken once nobody pushes, and the release is no touch.
+        let mut d = TouchDetector::new(2.0);
+        let bias = Vec3::from(BIAS);
+        for _ in 0..2000 {
+            assert_eq!(d.step(&(bias + Vec3::new(0.0, 20.0, 0.0)), 1e-3, true), 0.0);
+        }
+        for _ in 0..5000 {
+            assert_eq!(d.step(&bias, 1e-3, false), 0.0);
+        }
+        assert!(d.step(&(bias + Vec3::new(0.0, 0.0, 4.0)), 1e-3, false) == 0.0);
+        assert!((0..500).any(|_| d.step(&(bias + Vec3::new(0.0, 0.0, 4.0)), 1e-3, false) > 0.0));
+        // A person guiding for 10 s (pushed all along), then letting go: nothing felt after.
+        for _ in 0..10_000 {
+            d.step(&(bias + Vec3::new(12.0, 0.0, 0.0)), 1e-3, true);
+        }
+        assert!((0..300).any(|_| d.step(&bias, 1e-3, false) == 0.0));
+        assert!((0..5000).all(|_| d.step(&bias, 1e-3, false) == 0.0));
         let mut off = TouchDetector::new(0.0);
         for _ in 0..1000 {
-            assert_eq!(off.step(&Vec3::new(0.0, 0.0, -50.0), 1e-3), 0.0);
+            assert_eq!(off.step(&Vec3::new(0.0, 0.0, -50.0), 1e-3, false), 0.0);
         }
     }
 }

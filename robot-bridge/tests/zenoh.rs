@@ -823,22 +823,19 @@ fn an_operator_over_zenoh_jogs_the_idle_arm_and_the_deadman_stops_it() {
     );
 }
 
-/// During a cycle an operator 100 ms late (with up to 20 ms of jitter) pushes as a second
-/// human: k falls, the operator tank stays in [0, budget], and its books balance. The books
-/// are recomputed from the cycle's lossless recording alone: between two samples the tank
-/// gains `eta e_dot^T D_d e_dot dt` and pays `f_op^T (e(k+1) - e(k))` (docs/control.md).
-#[test]
-fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
-    let bridge = start_bridge();
-    let s = client(bridge.port);
-    let prefix = format!("phri/{}", bridge.robot);
+/// Loads a model of the 5 s reference demonstration and starts a cycle over `s`; returns the
+/// subscriber to the robot's events once the cycle has started.
+fn start_a_5_s_cycle(
+    s: &zenoh::Session,
+    prefix: &str,
+) -> zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>> {
     let events = s
         .declare_subscriber(format!("{prefix}/events"))
         .wait()
         .unwrap();
     let model = train(&reference_demonstration(5.0), &TrainOptions::default()).unwrap();
-    wait_for_value(|| query(&s, &format!("{prefix}/cmd/model"), &model.to_json()).ok());
-    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
+    wait_for_value(|| query(s, &format!("{prefix}/cmd/model"), &model.to_json()).ok());
+    query(s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
     let mut started = false;
     let end = Instant::now() + Duration::from_secs(20);
     while !started && Instant::now() < end {
@@ -848,6 +845,38 @@ fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
         }
     }
     assert!(started, "the cycle started");
+    events
+}
+
+/// Waits for the cycle's recording to be announced on `events`; returns its samples.
+fn the_cycles_recording(
+    s: &zenoh::Session,
+    prefix: &str,
+    events: &zenoh::pubsub::Subscriber<zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>>,
+) -> Vec<Value> {
+    let mut ready = false;
+    let end = Instant::now() + Duration::from_secs(30);
+    while !ready && Instant::now() < end {
+        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            ready = v["event"] == "recording_ready" && v["kind"] == "cycle";
+        }
+    }
+    assert!(ready, "the cycle's recording");
+    let rec = query(s, &format!("{prefix}/cycles/latest"), "").unwrap();
+    rec["samples"].as_array().unwrap().clone()
+}
+
+/// During a cycle an operator 100 ms late (with up to 20 ms of jitter) pushes as a second
+/// human: k falls, the operator tank stays in [0, budget], and its books balance. The books
+/// are recomputed from the cycle's lossless recording alone: between two samples the tank
+/// gains `eta e_dot^T D_d e_dot dt` and pays `f_op^T (e(k+1) - e(k))` (docs/control.md).
+#[test]
+fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
+    let bridge = start_bridge();
+    let s = client(bridge.port);
+    let prefix = format!("phri/{}", bridge.robot);
+    let events = start_a_5_s_cycle(&s, &prefix);
     // 2 s of a push along +z, as sent 100-120 ms earlier.
     let teleop = s
         .declare_publisher(format!("{prefix}/teleop"))
@@ -873,22 +902,8 @@ fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
             .unwrap();
         std::thread::sleep(Duration::from_millis(1));
     }
-    let mut ready = false;
-    let end = Instant::now() + Duration::from_secs(30);
-    while !ready && Instant::now() < end {
-        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
-            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
-            ready = v["event"] == "recording_ready" && v["kind"] == "cycle";
-        }
-    }
-    assert!(ready, "the cycle's recording");
-    let rec = query(&s, &format!("{prefix}/cycles/latest"), "").unwrap();
-    let samples: Vec<&Value> = rec["samples"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|v| v["mode"] == "running")
-        .collect();
+    let rec = the_cycles_recording(&s, &prefix, &events);
+    let samples: Vec<&Value> = rec.iter().filter(|v| v["mode"] == "running").collect();
     let get = |v: &Value, k: &str| control::Vec3::from(vec3(&v[k]));
     let pushed: Vec<&&Value> = samples.iter().filter(|v| get(v, "f_op").z > 1.0).collect();
     assert!(pushed.len() > 500, "{} periods pushed", pushed.len());
@@ -946,22 +961,7 @@ fn a_person_and_a_remote_operator_share_a_cycle() {
     let bridge = start_bridge();
     let s = client(bridge.port);
     let prefix = format!("phri/{}", bridge.robot);
-    let events = s
-        .declare_subscriber(format!("{prefix}/events"))
-        .wait()
-        .unwrap();
-    let model = train(&reference_demonstration(5.0), &TrainOptions::default()).unwrap();
-    wait_for_value(|| query(&s, &format!("{prefix}/cmd/model"), &model.to_json()).ok());
-    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
-    let mut started = false;
-    let end = Instant::now() + Duration::from_secs(20);
-    while !started && Instant::now() < end {
-        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(100)) {
-            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
-            started = v["event"] == "cycle_started";
-        }
-    }
-    assert!(started, "the cycle started");
+    let events = start_a_5_s_cycle(&s, &prefix);
     std::thread::sleep(Duration::from_millis(500));
     let teleop = s
         .declare_publisher(format!("{prefix}/teleop"))
@@ -991,22 +991,8 @@ fn a_person_and_a_remote_operator_share_a_cycle() {
         "{\"force\": [0, 0, 0]}",
     )
     .unwrap();
-    let mut ready = false;
-    let end = Instant::now() + Duration::from_secs(30);
-    while !ready && Instant::now() < end {
-        if let Ok(Some(e)) = events.recv_timeout(Duration::from_millis(200)) {
-            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
-            ready = v["event"] == "recording_ready" && v["kind"] == "cycle";
-        }
-    }
-    assert!(ready, "the cycle's recording");
-    let rec = query(&s, &format!("{prefix}/cycles/latest"), "").unwrap();
-    let samples: Vec<&Value> = rec["samples"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .filter(|v| v["mode"] == "running")
-        .collect();
+    let rec = the_cycles_recording(&s, &prefix, &events);
+    let samples: Vec<&Value> = rec.iter().filter(|v| v["mode"] == "running").collect();
     let get = |v: &Value, k: &str| control::Vec3::from(vec3(&v[k]));
     // Where both push, after the laws' 5 Hz conditioning has settled (0.2 s of each).
     let both: Vec<&&Value> = samples

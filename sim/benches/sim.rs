@@ -57,7 +57,8 @@ fn scenario_repair(c: &mut Criterion) {
 }
 
 /// One point of `phri sim sweep` on the LWR4+: the faster user (1.5x) with the default law,
-/// 11.4 s simulated, training included. Real-time factor per core = 11.4 s / this.
+/// about 12 s simulated, with the model the sweep learns once for all its points. Real-time
+/// factor per core = the simulated time / this.
 fn sweep_point_lwr4(c: &mut Criterion) {
     let point = sim::study::SweepPoint {
         law: control::TimingLaw::Robust,
@@ -65,12 +66,17 @@ fn sweep_point_lwr4(c: &mut Criterion) {
         n_y: 1e5,
         user_ratio: Some(1.5),
     };
-    let simulated = sim::study::sweep_point(point).simulated_s;
+    let model = sim::study::sweep_model();
+    let simulated = sim::study::sweep_point_with(&model, point).simulated_s;
     eprintln!("sweep point: {simulated} s simulated");
     let mut group = c.benchmark_group("sweep");
     group.sample_size(20);
     group.bench_function("point_lwr4", |b| {
-        b.iter(|| black_box(sim::study::sweep_point(point)))
+        b.iter(|| black_box(sim::study::sweep_point_with(&model, point)))
+    });
+    // What the sweep no longer repeats per point: learning the reference demonstration.
+    group.bench_function("learn_once", |b| {
+        b.iter(|| black_box(sim::study::sweep_model()))
     });
     group.finish();
 }

@@ -246,13 +246,23 @@ pub struct SweepResult {
     pub simulated_s: f64,
 }
 
-/// Runs one sweep point.
+/// The model every sweep point runs: the reference demonstration, learned. No swept
+/// parameter changes it, so a sweep learns it once ([`sweep_point_with`]).
+pub fn sweep_model() -> DmpModel {
+    learned(&ScenarioConfig::default()).0
+}
+
+/// Runs one sweep point, learning its model first (see [`sweep_point_with`]).
 pub fn sweep_point(point: SweepPoint) -> SweepResult {
+    sweep_point_with(&sweep_model(), point)
+}
+
+/// Runs one sweep point with `model`, the one [`sweep_model`] returns.
+pub fn sweep_point_with(model: &DmpModel, point: SweepPoint) -> SweepResult {
     let config = configured(point.law, point.friction, point.n_y);
-    let (model, _) = learned(&config);
     match point.user_ratio {
         None => {
-            let c = autonomous(&model, &config);
+            let c = autonomous(model, &config);
             SweepResult {
                 point,
                 duration_s: c.duration(),
@@ -265,7 +275,7 @@ pub fn sweep_point(point: SweepPoint) -> SweepResult {
         }
         Some(ratio) => {
             let mut plant = make_plant(config.plant, config.arm);
-            let (c, user) = run_user(plant.as_mut(), &model, &config, ratio);
+            let (c, user) = run_user(plant.as_mut(), model, &config, ratio);
             SweepResult {
                 point,
                 duration_s: c.duration(),

@@ -13,7 +13,7 @@ use control::TimingLaw;
 use control::{ControllerParams, StiffnessParams};
 use sim::study::{
     LawFigures, PaperFigures, SensingFigures, SweepResult, law_figures, paper_figures,
-    sensing_figures, sweep_grid, sweep_point,
+    sensing_figures, sweep_grid, sweep_model, sweep_point_with,
 };
 
 use super::sim::parse_law;
@@ -354,8 +354,12 @@ fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     check_grid(args)?;
     let threads = threads(args.threads)?;
     let points = sweep_grid(&args.law, &args.friction, &args.n_y, &args.ratio);
+    // Learned once: no swept parameter changes the model.
+    let learning = Instant::now();
+    let model = sweep_model();
+    let learned_in = learning.elapsed().as_secs_f64();
     let start = Instant::now();
-    let results: Vec<SweepResult> = parallel(&points, threads, |&p| sweep_point(p));
+    let results: Vec<SweepResult> = parallel(&points, threads, |&p| sweep_point_with(&model, p));
     let wall = start.elapsed().as_secs_f64();
     std::fs::create_dir_all(&args.out).map_err(|e| {
         CliError::Input(format!(
@@ -375,9 +379,10 @@ fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     }
     let simulated: f64 = results.iter().map(|r| r.simulated_s).sum();
     println!(
-        "{} runs, {simulated:.0} s simulated in {wall:.1} s on {threads} thread(s): {:.0}x real time per thread -> {}",
+        "{} runs, {simulated:.0} s simulated in {wall:.1} s on {threads} thread(s): {:.0}x real time per thread (the model learned once before, in {:.1} ms) -> {}",
         results.len(),
         simulated / wall / threads as f64,
+        learned_in * 1e3,
         args.out.display()
     );
     Ok(())

@@ -394,8 +394,15 @@ def test_up_with_fri_and_krc_sim():
         krc = Started(cmd("cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose"), d)
         base = "http://127.0.0.1:8080/api"
         wait("the robot over FRI", lambda: [r for r in get(f"{base}/robots") if r["alive"] and r["mode"] == "idle"])
-        # A cycle starts only once the KRC is in command mode (docs/safety.md).
-        wait("command mode", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2)
+        # A cycle starts only once the KRC is in command mode (docs/safety.md). It enters it at
+        # PERFECT quality: 99 of the last 100 answers, with a mean latency under half a period.
+        # A loaded 2-core VM can miss that for a minute (ci13 did); the KRC's statistics say why.
+        try:
+            wait("command mode", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2,
+                 limit=180)
+        except AssertionError as e:
+            stats = [l for l in krc.output().splitlines() if l.startswith("{")][-5:]
+            raise AssertionError(f"{e}; the KRC's last statistics:\n" + "\n".join(stats)) from None
         model = get(f"{base}/models")[0]
         token = "docs-test-token-0123456789"
         # A host stall during the move to the start makes the KRC fall back before the cycle
