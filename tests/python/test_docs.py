@@ -21,6 +21,7 @@ import shutil
 import signal
 import socket
 import subprocess
+import urllib.error
 import sys
 
 from helpers import get, post, wait
@@ -406,9 +407,20 @@ def test_up_with_fri_and_krc_sim():
         model = get(f"{base}/models")[0]
         token = "docs-test-token-0123456789"
         # A host stall during the move to the start makes the KRC fall back before the cycle
-        # begins (a link fault, no run yet): reset and start again, at most three times.
+        # begins (a link fault, no run yet): reset and start again, at most three times. A stall
+        # between seeing command mode and the start makes the KRC fall back while idle (no
+        # fault, the bridge asks for command mode again): the start is refused with 409, which
+        # names the link, and waits for command mode again.
+        mode = None
         for attempt in range(3):
-            post(f"{base}/robots/lwr/cycles", token, {"model_id": model["id"]})
+            try:
+                post(f"{base}/robots/lwr/cycles", token, {"model_id": model["id"]})
+            except urllib.error.HTTPError as e:
+                body = e.read().decode(errors="replace")
+                assert e.code == 409 and ("command mode" in body or "FRI" in body), (e.code, body)
+                wait("command mode again", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2,
+                     limit=180)
+                continue
             mode = wait("the cycle running over FRI (or the KRC falling back)",
                         lambda: (lambda m: m if m in ("running", "fault") else None)(
                             get(f"{base}/robots/lwr")["mode"]), limit=120)
