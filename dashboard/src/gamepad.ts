@@ -83,6 +83,8 @@ export function watchGamepad(
     const reading = { axes: pad.axes, pressed: pad.buttons.map((b) => b.pressed) };
     const asked = document.hidden ? null : padForce(reading);
     if (asked === null) refused = false;
+    // A drag under way owns the operator's channel: the pad neither pushes nor sends its zero.
+    if (busy()) pushing = false;
     const force = asked && asked.some((c) => c !== 0) && !refused && !busy() ? asked : null;
     if (force) {
       pushing = true;

@@ -823,6 +823,14 @@ fn an_operator_over_zenoh_jogs_the_idle_arm_and_the_deadman_stops_it() {
     );
 }
 
+/// The smallest stiffness `k` among recorded samples.
+fn k_min<'a>(samples: impl IntoIterator<Item = &'a Value>) -> f64 {
+    samples
+        .into_iter()
+        .map(|v| v["k"].as_f64().unwrap())
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// Loads a model of the 5 s reference demonstration and starts a cycle over `s`; returns the
 /// subscriber to the robot's events once the cycle has started.
 fn start_a_5_s_cycle(
@@ -912,10 +920,7 @@ fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
         assert!((95.0..140.0).contains(&d), "a delay of {d} ms measured");
     }
     let k_before = samples.first().unwrap()["k"].as_f64().unwrap();
-    let k_min = samples
-        .iter()
-        .map(|v| v["k"].as_f64().unwrap())
-        .fold(f64::INFINITY, f64::min);
+    let k_min = k_min(samples.iter().copied());
     assert!(
         k_min < 0.5 * k_before,
         "k {k_min} from {k_before}: the robot yields to the operator"
@@ -1028,10 +1033,7 @@ fn a_person_and_a_remote_operator_share_a_cycle() {
         "the laws saw {seen:?} for a person's {sensed:?} and an operator's {applied:?}"
     );
     let k_before = samples.first().unwrap()["k"].as_f64().unwrap();
-    let k_min = settled
-        .iter()
-        .map(|v| v["k"].as_f64().unwrap())
-        .fold(f64::INFINITY, f64::min);
+    let k_min = k_min(settled.iter().map(|v| **v));
     assert!(
         k_min < 0.5 * k_before,
         "k {k_min} from {k_before}: the robot yields to both"
