@@ -1,5 +1,5 @@
-//! Hot paths of the control crate: one controller period, one DMP step with and without
-//! orientation, and DMP learning.
+//! Hot paths of the control crate: one controller period (position alone, and the whole
+//! pose), one DMP step with and without orientation, and DMP learning.
 #![allow(missing_docs)] // criterion_group! generates undocumented items
 
 #[path = "../tests/common/mod.rs"]
@@ -8,9 +8,10 @@ mod common;
 use std::hint::black_box;
 
 use control::{
-    ControlInput, Controller, Demonstration, Dmp, TrainOptions, ValidParams, Vec3, train,
+    ControlInput, Controller, Demonstration, Dmp, PoseInput, TrainOptions, ValidParams, Vec3, train,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
+use nalgebra::UnitQuaternion;
 
 /// One full `Controller::step` with N = 110 kernels, mid-movement, with a user pushing.
 fn control_tick(c: &mut Criterion) {
@@ -32,6 +33,42 @@ fn control_tick(c: &mut Criterion) {
                 f_ext: Vec3::new(0.0, 3.0 + wobble, 1.0),
                 dt: 1e-3,
                 model: None,
+                pose: None,
+            };
+            black_box(ctl.step(black_box(&input)))
+        })
+    });
+}
+
+/// The same period over the whole pose: a model with orientation, the robot reporting its
+/// orientation, angular velocity and a moment (issue 17, item 6: under 600 ns).
+fn control_tick_pose(c: &mut Criterion) {
+    let demo = with_orientation(&common::demonstration(13.7, 1000.0, 0.0));
+    let model = train(&demo, &TrainOptions::default()).unwrap();
+    let mut ctl = Controller::new(model, ValidParams::default()).unwrap();
+    let mut i = 0u64;
+    c.bench_function("control_tick_pose", |b| {
+        b.iter(|| {
+            i += 1;
+            if ctl.phase() < 0.06 {
+                ctl.reset();
+            }
+            let r = ctl.reference();
+            let q_d = ctl
+                .orientation_reference()
+                .unwrap_or_else(UnitQuaternion::identity);
+            let wobble = (i % 97) as f64 * 1e-5;
+            let input = ControlInput {
+                p: r.y + Vec3::new(wobble, -wobble, 0.5 * wobble),
+                v: r.y_dot,
+                f_ext: Vec3::new(0.0, 3.0 + wobble, 1.0),
+                dt: 1e-3,
+                model: None,
+                pose: Some(PoseInput {
+                    q: UnitQuaternion::from_scaled_axis(Vec3::new(wobble, 0.0, -wobble)) * q_d,
+                    w: Vec3::new(0.0, wobble, 0.01),
+                    m_ext: Vec3::new(0.2, 0.0, 0.6 + wobble),
+                }),
             };
             black_box(ctl.step(black_box(&input)))
         })
@@ -99,6 +136,7 @@ fn dmp_train_pose(c: &mut Criterion) {
 criterion_group!(
     benches,
     control_tick,
+    control_tick_pose,
     dmp_train,
     dmp_advance,
     dmp_train_pose

@@ -1,12 +1,15 @@
 //! One control period of the whole method: DMP + duration law + variable stiffness + tank
 //! + impedance.
 
+use nalgebra::{UnitQuaternion, Vector6};
 use serde::{Deserialize, Serialize};
 
 use crate::dmp::{Dmp, DmpModel, Reference};
 use crate::duration::{DurationAdapter, TimingParams};
 use crate::error::{Range, check};
+use crate::geometry::quat_error;
 use crate::impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
+use crate::rotation::RotationParams;
 use crate::stiffness::{
     ForceConditioner, ForceFilterParams, StiffnessParams, TouchDetector, VariableStiffness,
 };
@@ -75,6 +78,9 @@ pub struct ControllerParams {
     pub impedance: ImpedanceParams,
     /// End-of-movement criterion.
     pub finish: FinishParams,
+    /// The orientation's impedance, variable stiffness and weight in the duration law
+    /// (beyond the paper; used when the robot reports its orientation, [`PoseInput`]).
+    pub rotation: RotationParams,
 }
 
 impl ControllerParams {
@@ -86,6 +92,7 @@ impl ControllerParams {
         self.tank.validate()?;
         self.impedance.validate()?;
         self.check_envelope()?;
+        self.rotation.validate()?;
         check(
             "finish.goal_tolerance",
             self.finish.goal_tolerance,
@@ -202,6 +209,59 @@ pub struct ControlInput {
     pub dt: f64,
     /// The Cartesian model, for the optional feedforward of (10).
     pub model: Option<CartesianModel>,
+    /// The orientation, when the robot reports it: the controller then commands the
+    /// orientation too ([`PoseOutput`]). Without it the robot holds its orientation itself,
+    /// as in the paper.
+    pub pose: Option<PoseInput>,
+}
+
+/// What the robot measured of its orientation this period (beyond the paper).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseInput {
+    /// End-effector orientation `q`, base frame. Its norm must be 1 within 1e-3.
+    pub q: UnitQuaternion<f64>,
+    /// Angular velocity `omega`. Unit: rad/s, base frame.
+    pub w: Vec3,
+    /// Estimated external moment `M_p` on the end-effector. Unit: Nm, base frame.
+    pub m_ext: Vec3,
+}
+
+/// The orientation half of a period's output, when the input had a [`PoseInput`].
+///
+/// ```text
+/// e_r = log(q conj(q_d))                 rad, base frame
+/// w~  = omega - omega_d                  rad/s
+/// m_c = -k_c e_r - D_r w~ + m_u          (10) for rotation
+/// m_u = -beta k_r e_r                    (16) for rotation, the tank's beta for the pose
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PoseOutput {
+    /// Desired orientation `q_d`: the orientation DMP's, or the orientation held since the
+    /// cycle's first period when the model has none.
+    pub q_d: UnitQuaternion<f64>,
+    /// Desired angular velocity `omega_d`. Unit: rad/s, base frame.
+    pub w_d: Vec3,
+    /// Commanded moment `m_c`. Unit: Nm, base frame.
+    pub m_c: Vec3,
+    /// Variable-stiffness moment `m_u = -beta k_r e_r`. Unit: Nm.
+    pub m_u: Vec3,
+    /// Orientation error `e_r`. Unit: rad.
+    pub e_r: Vec3,
+    /// Angular velocity error `w~`. Unit: rad/s.
+    pub w_err: Vec3,
+    /// The moment entering (14) after conditioning. Unit: Nm.
+    pub m_cond: Vec3,
+    /// Added rotational stiffness `k_r`. Unit: Nm/rad.
+    pub k: f64,
+    /// The rotational stiffness `m_c` amounts to, `k_c + beta k_r`: what an impedance layer
+    /// that evaluates the moment itself (KUKA's Cartesian impedance) is set to. Unit: Nm/rad.
+    pub stiffness: f64,
+    /// The rotational damping `d` of `m_c`. Unit: Nm s/rad.
+    pub damping: f64,
+    /// The rotational part of the tank's damping power, `mu/2 w~^T D_r w~`. Unit: W.
+    pub power_damping: f64,
+    /// The rotational part of the variable-stiffness power, `beta k_r e_r^T w~`. Unit: W.
+    pub power_stiffness: f64,
 }
 
 /// Whether the period was computed from valid input.
@@ -250,15 +310,17 @@ pub struct ControlOutput {
     pub mu: f64,
     /// Tank energy `p_t` after the period. Unit: J.
     pub tank_energy: f64,
-    /// Power stored from damping in (17). Unit: W.
+    /// Power stored from damping in (17), translation and rotation. Unit: W.
     pub power_damping: f64,
-    /// Power exchanged with the variable stiffness in (17). Unit: W.
+    /// Power exchanged with the variable stiffness in (17), translation and rotation. Unit: W.
     pub power_stiffness: f64,
     /// The movement has finished: phase at or below `exp(-a_x)`, reference within the goal
     /// and speed tolerances.
     pub finished: bool,
     /// Whether the input was valid.
     pub status: StepStatus,
+    /// The orientation's command and signals, when the input had a [`PoseInput`].
+    pub pose: Option<PoseOutput>,
 }
 
 /// The paper's controller for one DMP: composes [`Dmp`], [`DurationAdapter`],
@@ -282,6 +344,45 @@ pub struct Controller {
     tank: EnergyTank,
     impedance: CartesianImpedance,
     last: Reference,
+    rotation: Rotation,
+}
+
+/// The orientation's laws and state.
+#[derive(Debug, Clone)]
+struct Rotation {
+    filter: ForceConditioner,
+    stiffness: VariableStiffness,
+    /// The orientation held when the model has none: the first measured one of the cycle.
+    hold: Option<UnitQuaternion<f64>>,
+}
+
+impl Rotation {
+    fn new(params: &ControllerParams) -> Result<Self, ParamError> {
+        let r = &params.rotation;
+        Ok(Self {
+            filter: ForceConditioner::new(ForceFilterParams {
+                cutoff_hz: params.force_filter.cutoff_hz,
+                dead_band: r.dead_band,
+            })?,
+            stiffness: VariableStiffness::new(r.stiffness(), r.k_c)?,
+            hold: None,
+        })
+    }
+}
+
+/// The orientation's quantities at a period's start.
+#[derive(Debug, Clone, Copy)]
+struct Turn {
+    q_d: UnitQuaternion<f64>,
+    w_d: Vec3,
+    e_r: Vec3,
+    w_err: Vec3,
+    m_cond: Vec3,
+}
+
+/// `[a; b]`.
+fn stack(a: &Vec3, b: &Vec3) -> Vector6<f64> {
+    Vector6::new(a.x, a.y, a.z, b.x, b.y, b.z)
 }
 
 impl Controller {
@@ -297,6 +398,7 @@ impl Controller {
             stiffness: VariableStiffness::new(params.stiffness, params.impedance.k_c)?,
             tank: EnergyTank::new(params.tank)?,
             impedance: CartesianImpedance::new(params.impedance)?,
+            rotation: Rotation::new(&params)?,
             params,
             dmp,
             last,
@@ -311,6 +413,9 @@ impl Controller {
         self.touch.reset();
         self.stiffness.reset();
         self.tank.reset();
+        self.rotation.filter.reset();
+        self.rotation.stiffness.reset();
+        self.rotation.hold = None;
         self.last = self.dmp.reference(self.timing.tau(), 0.0);
     }
 
@@ -331,6 +436,12 @@ impl Controller {
         self.filter = ForceConditioner::new(params.force_filter)?;
         self.touch = TouchDetector::new(params.timing.touch_force);
         self.impedance = CartesianImpedance::new(params.impedance)?;
+        let mut rotation = Rotation::new(&params)?;
+        rotation
+            .stiffness
+            .set_k(self.rotation.stiffness.k().min(params.rotation.k_max));
+        rotation.hold = self.rotation.hold;
+        self.rotation = rotation;
         self.timing = timing;
         self.stiffness = stiffness;
         self.tank = tank;
@@ -375,10 +486,26 @@ impl Controller {
         self.tank.energy()
     }
 
+    /// Current added rotational stiffness k_r, Nm/rad.
+    pub fn k_rotation(&self) -> f64 {
+        self.rotation.stiffness.k()
+    }
+
+    /// The desired orientation of the next [`Controller::step`] with a [`PoseInput`]: the
+    /// orientation DMP's, else the orientation held since the cycle's first period (`None`
+    /// before it).
+    pub fn orientation_reference(&self) -> Option<UnitQuaternion<f64>> {
+        self.dmp.orientation().or(self.rotation.hold)
+    }
+
     fn input_is_valid(input: &ControlInput) -> bool {
         let finite = |v: &Vec3| v.iter().all(|c| c.is_finite());
         let model_ok = input.model.is_none_or(|m| {
             m.lambda.iter().all(|c| c.is_finite()) && m.coriolis.iter().all(|c| c.is_finite())
+        });
+        let pose_ok = input.pose.is_none_or(|pose| {
+            let n = pose.q.quaternion().norm();
+            (n - 1.0).abs() <= 1e-3 && finite(&pose.w) && finite(&pose.m_ext)
         });
         finite(&input.p)
             && finite(&input.v)
@@ -387,6 +514,7 @@ impl Controller {
             && input.dt > 0.0
             && input.dt <= MAX_DT
             && model_ok
+            && pose_ok
     }
 
     /// One control period. Cannot fail, does not allocate, reads no clock.
@@ -401,22 +529,48 @@ impl Controller {
         let e_dot = input.v - r0.y_dot;
 
         let f_cond = self.filter.step(&input.f_ext, dt);
-        // A touch is the conditioned force, or a lighter one the touch detector feels.
-        let pushed = f_cond != Vec3::zeros();
-        let felt = f_cond.norm() + self.touch.step(&input.f_ext, dt, pushed);
+        // The orientation's error and conditioned moment, before the tank and the duration
+        // law, which both take the pose.
+        let turn = input
+            .pose
+            .map(|pose| self.orientation_error(&pose, tau, dt));
+        let m_cond = turn.map_or(Vec3::zeros(), |t| t.m_cond);
+        // A touch is the conditioned force or moment, or a lighter force the touch detector
+        // feels. A moment counts as the force it would be at lambda_2's ratio.
+        let pushed = f_cond != Vec3::zeros() || m_cond != Vec3::zeros();
+        let r = &self.params.rotation;
+        let felt = f_cond.norm()
+            + self.touch.step(&input.f_ext, dt, pushed)
+            + m_cond.norm() * (self.params.stiffness.lambda_2 / r.lambda_2);
         let k = self.stiffness.k();
+        let k_r = self.rotation.stiffness.k();
         let damping = self.params.impedance.damping();
-        let damping_power = e_dot.dot(&damping.component_mul(&e_dot));
-        let flow = self.tank.step(damping_power, k * e.dot(&e_dot), dt);
+        let mut damping_power = e_dot.dot(&damping.component_mul(&e_dot));
+        let mut stiffness_power = k * e.dot(&e_dot);
+        let (mut damping_power_r, mut stiffness_power_r) = (0.0, 0.0);
+        if let Some(t) = &turn {
+            // e_r^T J^-1(e_r) = e_r^T: the spring's power is k_r e_r^T w~ exactly
+            // (docs/control.md).
+            damping_power_r = r.d * t.w_err.norm_squared();
+            stiffness_power_r = k_r * t.e_r.dot(&t.w_err);
+            damping_power += damping_power_r;
+            stiffness_power += stiffness_power_r;
+        }
+        let flow = self.tank.step(damping_power, stiffness_power, dt);
 
-        // (6) with y_dot = z / tau, and the step of (5) (control/src/duration.rs).
-        let advance = self.timing.advance(
-            &e,
-            &input.v,
-            &self.dmp.velocity_state(),
-            (flow.beta, felt),
-            dt,
-        );
+        // (6) with y_dot = z / tau, and the step of (5) (control/src/duration.rs); with an
+        // orientation, over the pose vectors [p~; w_r e_r].
+        let z = self.dmp.velocity_state();
+        let advance = match (&turn, input.pose) {
+            (Some(t), Some(pose)) => self.timing.advance(
+                &stack(&e, &(t.e_r * r.weight)),
+                &stack(&input.v, &(pose.w * r.weight)),
+                &stack(&z, &(t.w_d * (tau * r.weight))),
+                (flow.beta, felt),
+                dt,
+            ),
+            _ => self.timing.advance(&e, &input.v, &z, (flow.beta, felt), dt),
+        };
         let tau_next = advance.tau;
         let xi = self.timing.xi_at(advance.coupling, tau);
         let tau_dot = (tau_next - tau) / dt;
@@ -429,9 +583,31 @@ impl Controller {
         let f_c = self
             .impedance
             .force(&e, &e_dot, &u_c, &r0, input.model.as_ref());
+        let pose = turn.map(|t| {
+            let m_u = -t.e_r * (flow.beta * k_r);
+            PoseOutput {
+                q_d: t.q_d,
+                w_d: t.w_d,
+                m_c: -t.e_r * r.k_c - t.w_err * r.d + m_u,
+                m_u,
+                e_r: t.e_r,
+                w_err: t.w_err,
+                m_cond: t.m_cond,
+                k: k_r,
+                stiffness: r.k_c + flow.beta * k_r,
+                damping: r.d,
+                power_damping: 0.5 * flow.mu * damping_power_r,
+                power_stiffness: flow.beta * stiffness_power_r,
+            }
+        });
 
         let e_norm = e.norm();
         self.stiffness.step(f_cond.norm(), e_norm, dt);
+        if let Some(t) = &turn {
+            self.rotation
+                .stiffness
+                .step(m_cond.norm(), t.e_r.norm(), dt);
+        }
         // Over the period tau moved from `tau` to `tau_next`: the DMP integrates with the
         // constant tau that scales time as tau's path did.
         self.dmp
@@ -464,11 +640,27 @@ impl Controller {
             power_stiffness: flow.power_stiffness,
             finished,
             status: StepStatus::Ok,
+            pose,
         }
     }
 
-    /// The command for invalid input: damping on the measured velocity where it is
-    /// finite, otherwise no force; no stiffness, state unchanged.
+    /// The orientation's reference, error and conditioned moment at the period's start.
+    fn orientation_error(&mut self, pose: &PoseInput, tau: f64, dt: f64) -> Turn {
+        let (q_d, w_d) = match self.dmp.orientation_and_angular_velocity(tau) {
+            Some(reference) => reference,
+            None => (*self.rotation.hold.get_or_insert(pose.q), Vec3::zeros()),
+        };
+        Turn {
+            q_d,
+            w_d,
+            e_r: quat_error(&pose.q, &q_d),
+            w_err: pose.w - w_d,
+            m_cond: self.rotation.filter.step(&pose.m_ext, dt),
+        }
+    }
+
+    /// The command for invalid input: damping on the measured velocity (and angular
+    /// velocity) where it is finite, otherwise no force; no stiffness, state unchanged.
     fn safe_output(&self, input: &ControlInput) -> ControlOutput {
         let v_ok = input.v.iter().all(|c| c.is_finite());
         let f_c = if v_ok {
@@ -497,6 +689,29 @@ impl Controller {
             power_stiffness: 0.0,
             finished: false,
             status: StepStatus::InvalidInput,
+            pose: input.pose.map(|pose| {
+                let w_ok = pose.w.iter().all(|c| c.is_finite());
+                PoseOutput {
+                    q_d: self
+                        .orientation_reference()
+                        .unwrap_or_else(UnitQuaternion::identity),
+                    w_d: Vec3::zeros(),
+                    m_c: if w_ok {
+                        -pose.w * self.params.rotation.d
+                    } else {
+                        Vec3::zeros()
+                    },
+                    m_u: Vec3::zeros(),
+                    e_r: Vec3::zeros(),
+                    w_err: Vec3::zeros(),
+                    m_cond: Vec3::zeros(),
+                    k: self.rotation.stiffness.k(),
+                    stiffness: 0.0,
+                    damping: self.params.rotation.d,
+                    power_damping: 0.0,
+                    power_stiffness: 0.0,
+                }
+            }),
         }
     }
 }

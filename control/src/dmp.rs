@@ -4,7 +4,7 @@ use nalgebra::{Quaternion, UnitQuaternion};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Range, check};
-use crate::geometry::{left_jacobian, quat_error, quat_exp};
+use crate::geometry::{exp_and_left_jacobian_times, left_jacobian_times, quat_error, quat_exp};
 use crate::kernels::KernelBasis;
 use crate::{ParamError, Vec3};
 
@@ -471,6 +471,10 @@ pub struct Dmp {
     position: Channel,
     orientation: Option<Channel>,
     x: f64,
+    /// The phase's decay over the last step: `(a_x rate / tau, dt)` and the factors
+    /// `exp(-decay dt / 2)`, `exp(-decay dt)`. Tau is constant while nobody interacts, so
+    /// most periods reuse them (bit for bit the same values).
+    decay: ((f64, f64), (f64, f64)),
 }
 
 /// One transformation system (1): its state and the forcing at the current phase, cached
@@ -541,6 +545,7 @@ impl Dmp {
             position,
             orientation,
             x: 1.0,
+            decay: ((f64::NAN, f64::NAN), (1.0, 1.0)),
         }
     }
 
@@ -583,12 +588,21 @@ impl Dmp {
         self.orientation.as_ref().map(|c| (c.y, c.z / tau))
     }
 
+    /// [`Dmp::orientation`] and [`Dmp::angular_velocity`] together, at the cost of one.
+    pub fn orientation_and_angular_velocity(
+        &self,
+        tau: f64,
+    ) -> Option<(UnitQuaternion<f64>, Vec3)> {
+        let (o, c) = (self.model.orientation.as_ref()?, self.orientation.as_ref()?);
+        Some(exp_and_left_jacobian_times(&c.y, &o.goal, &(c.z / tau)))
+    }
+
     /// The desired angular velocity for duration `tau`, base frame (rad/s), if the model has
-    /// orientation: `omega_d = J_l(e) e_dot` (see [`left_jacobian`]).
+    /// orientation: `omega_d = J_l(e) e_dot` (see [`crate::left_jacobian`]).
     pub fn angular_velocity(&self, tau: f64) -> Option<Vec3> {
         self.orientation
             .as_ref()
-            .map(|c| left_jacobian(&c.y) * (c.z / tau))
+            .map(|c| left_jacobian_times(&c.y, &(c.z / tau)))
     }
 
     /// Current phase `x`.
@@ -625,8 +639,15 @@ impl Dmp {
     /// stage.
     pub fn advance(&mut self, tau: f64, rate: f64, dt: f64) {
         let decay = self.model.params.a_x * rate / tau;
-        let x_mid = self.x * (-decay * 0.5 * dt).exp();
-        let x_end = self.x * (-decay * dt).exp();
+        if self.decay.0 != (decay, dt) {
+            self.decay = (
+                (decay, dt),
+                ((-decay * 0.5 * dt).exp(), (-decay * dt).exp()),
+            );
+        }
+        let (half, full) = self.decay.1;
+        let x_mid = self.x * half;
+        let x_end = self.x * full;
         let m = &self.model;
         match (&mut self.orientation, &m.orientation) {
             (Some(c), Some(o)) => {

@@ -3,7 +3,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Range, check, check_less};
-use crate::{ParamError, Vec3};
+use nalgebra::SVector;
+
+use crate::ParamError;
 
 /// What one period of the duration law gives the rest of the controller.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -271,7 +273,16 @@ impl DurationAdapter {
     /// far as the added stiffness can act (`beta` of it), so that a robot the controller
     /// cannot pull (tank empty, only `k_c` left) is not waited for by a stopped DMP.
     /// `touched` (see [`DurationAdapter::touched`]) closes the band for a lag.
-    pub fn coupling(&self, e: &Vec3, z: &Vec3, beta: f64, touched: bool) -> f64 {
+    ///
+    /// Generic over the dimension: the controller passes 3-vectors for position alone, and
+    /// the pose vectors `[p~; w_r e_r]` and `[z; w_r z_r]` when it holds an orientation too.
+    pub fn coupling<const D: usize>(
+        &self,
+        e: &SVector<f64, D>,
+        z: &SVector<f64, D>,
+        beta: f64,
+        touched: bool,
+    ) -> f64 {
         let ez = e.dot(z);
         let effective = match self.params.law {
             TimingLaw::Synchronized => ez,
@@ -367,11 +378,14 @@ impl DurationAdapter {
     /// `e(s) = e + (v - z / tau) s`. The literal law, whose xi reacts to that within a
     /// period, takes [`TAU_SUBSTEPS`] implicit steps with the error at each one's midpoint;
     /// the robust law takes its exact step with the error at the period's midpoint.
-    pub fn advance(
+    ///
+    /// Like [`DurationAdapter::coupling`], generic over the dimension: position alone, or the
+    /// pose with the velocity `[v; w_r omega]`.
+    pub fn advance<const D: usize>(
         &mut self,
-        e: &Vec3,
-        v: &Vec3,
-        z: &Vec3,
+        e: &SVector<f64, D>,
+        v: &SVector<f64, D>,
+        z: &SVector<f64, D>,
         (beta, force): (f64, f64),
         dt: f64,
     ) -> Advance {
@@ -458,6 +472,7 @@ fn implicit_step(tau: f64, c: f64, tau_s: f64, eps: f64, e: f64, (lo, hi): (f64,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::Vec3;
 
     fn law_of(law: TimingLaw) -> DurationAdapter {
         DurationAdapter::new(

@@ -40,14 +40,36 @@ pub fn quat_log(q: &UnitQuaternion<f64>) -> Vector3<f64> {
 /// Allocation-free.
 pub fn quat_exp(e: &Vector3<f64>) -> UnitQuaternion<f64> {
     let angle = e.norm();
-    let half = 0.5 * angle;
+    let (sin, cos) = (0.5 * angle).sin_cos();
     // sin(half) / angle, with its limit 1/2 for small angles.
     let k = if angle < 1e-8 {
         0.5 - angle * angle / 48.0
     } else {
-        half.sin() / angle
+        sin / angle
     };
-    UnitQuaternion::new_unchecked(Quaternion::new(half.cos(), e.x * k, e.y * k, e.z * k))
+    UnitQuaternion::new_unchecked(Quaternion::new(cos, e.x * k, e.y * k, e.z * k))
+}
+
+/// `(exp(e) q_g, J_l(e) v)` with one evaluation of the half angle's sine and cosine:
+/// [`quat_exp`] and [`left_jacobian_times`] together, as the orientation DMP's reference
+/// needs them every period (`1 - cos t = 2 sin^2(t/2)`, `sin t = 2 sin(t/2) cos(t/2)`).
+/// Allocation-free.
+pub fn exp_and_left_jacobian_times(
+    e: &Vector3<f64>,
+    q_g: &UnitQuaternion<f64>,
+    v: &Vector3<f64>,
+) -> (UnitQuaternion<f64>, Vector3<f64>) {
+    let t2 = e.norm_squared();
+    let t = t2.sqrt();
+    if t < 1e-4 {
+        return (quat_exp(e) * q_g, left_jacobian_times(e, v));
+    }
+    let (sin, cos) = (0.5 * t).sin_cos();
+    let k = sin / t;
+    let q = UnitQuaternion::new_unchecked(Quaternion::new(cos, e.x * k, e.y * k, e.z * k));
+    let (a, b) = (2.0 * sin * sin / t2, (t - 2.0 * sin * cos) / (t2 * t));
+    let ev = e.cross(v);
+    (q * q_g, v + ev * a + e.cross(&ev) * b)
 }
 
 /// The orientation error of `q` relative to `q_g` in the tangent space at `q_g`:
@@ -71,6 +93,21 @@ pub fn left_jacobian(e: &Vector3<f64>) -> Matrix3<f64> {
     };
     let k = e.cross_matrix();
     Matrix3::identity() + k * a + k * k * b
+}
+
+/// `J_l(e) v` (see [`left_jacobian`]) without forming the matrix:
+/// `v + a (e x v) + b e x (e x v)`. Allocation-free.
+pub fn left_jacobian_times(e: &Vector3<f64>, v: &Vector3<f64>) -> Vector3<f64> {
+    let t2 = e.norm_squared();
+    let t = t2.sqrt();
+    let (a, b) = if t < 1e-4 {
+        (0.5 - t2 / 24.0, 1.0 / 6.0 - t2 / 120.0)
+    } else {
+        let (sin, cos) = t.sin_cos();
+        ((1.0 - cos) / t2, (t - sin) / (t2 * t))
+    };
+    let ev = e.cross(v);
+    v + ev * a + e.cross(&ev) * b
 }
 
 #[cfg(test)]
@@ -140,5 +177,15 @@ mod tests {
             );
         }
         assert_eq!(left_jacobian(&Vector3::zeros()), Matrix3::identity());
+        // The matrix-free product is the same map.
+        let v = Vector3::new(0.3, -1.2, 0.7);
+        for e in [path(0.7), path(1e-5), Vector3::new(0.0, 0.0, 3.0)] {
+            let direct = left_jacobian_times(&e, &v);
+            assert!((direct - left_jacobian(&e) * v).norm() < 1e-14, "{e}");
+            let g = UnitQuaternion::from_euler_angles(0.3, -0.2, 0.1);
+            let (q, w) = exp_and_left_jacobian_times(&e, &g, &v);
+            assert!(q.angle_to(&(quat_exp(&e) * g)) < 1e-14, "{e}");
+            assert!((w - direct).norm() < 1e-14, "{e}");
+        }
     }
 }

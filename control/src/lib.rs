@@ -11,6 +11,7 @@
 //! | variable stiffness | (12)-(15) | [`VariableStiffness`], fed by [`ForceConditioner`] |
 //! | energy tank | (16)-(19) | [`EnergyTank`] |
 //! | Cartesian impedance | (10) | [`CartesianImpedance`] |
+//! | the same laws for the orientation (beyond the paper) | (10), (12)-(19) | [`RotationParams`], [`PoseInput`] |
 //! | all of them, one period | | [`Controller`] |
 //!
 //! What this crate is not: it opens no file or socket, spawns no thread, logs nothing and
@@ -45,6 +46,7 @@
 //!         f_ext: Vec3::zeros(),
 //!         dt: 1e-3,
 //!         model: None,
+//!         pose: None,
 //!     });
 //!     finished |= out.finished;
 //! }
@@ -61,6 +63,7 @@ mod error;
 mod geometry;
 mod impedance;
 mod kernels;
+mod rotation;
 mod stiffness;
 mod tank;
 mod teleop;
@@ -71,8 +74,8 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 
 pub use controller::{
     ControlInput, ControlOutput, Controller, ControllerParams, FinishParams,
-    HEAVIEST_CARTESIAN_INERTIA, MAX_DAMPING_RATIO, MAX_DT, MAX_TOTAL_STIFFNESS, StepStatus,
-    ValidParams, max_damping,
+    HEAVIEST_CARTESIAN_INERTIA, MAX_DAMPING_RATIO, MAX_DT, MAX_TOTAL_STIFFNESS, PoseInput,
+    PoseOutput, StepStatus, ValidParams, max_damping,
 };
 pub use demonstration::{DemoError, Demonstration, MIN_SAMPLES, QUATERNION_NORM_TOLERANCE, Row};
 pub use dmp::{
@@ -81,9 +84,16 @@ pub use dmp::{
 };
 pub use duration::{Advance, DurationAdapter, TAU_SUBSTEPS, TimingLaw, TimingParams};
 pub use error::ParamError;
-pub use geometry::{left_jacobian, quat_error, quat_exp, quat_log, rotation_error};
+pub use geometry::{
+    exp_and_left_jacobian_times, left_jacobian, left_jacobian_times, quat_error, quat_exp,
+    quat_log, rotation_error,
+};
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
+pub use rotation::{
+    LIGHTEST_WRIST_INERTIA, MAX_ROTATIONAL_DAMPING, MAX_TOTAL_ROTATIONAL_STIFFNESS, ROTATION_SCALE,
+    RotationParams, SAMPLED_SPRING_RATE,
+};
 pub use stiffness::{
     ForceConditioner, ForceFilterParams, StiffnessParams, TOUCH_BASELINE_FELT_HZ,
     TOUCH_BASELINE_HZ, TOUCH_FREEZE_S, TOUCH_SIGNAL_HZ, TOUCH_TARE_S, TouchDetector,

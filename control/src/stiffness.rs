@@ -185,6 +185,8 @@ impl ForceFilterParams {
 pub struct ForceConditioner {
     params: ForceFilterParams,
     state: Vec3,
+    /// The filter's gain for the last `dt`: `(dt, 1 - exp(-2 pi f_c dt))`.
+    gain: (f64, f64),
 }
 
 impl ForceConditioner {
@@ -194,6 +196,7 @@ impl ForceConditioner {
         Ok(Self {
             params,
             state: Vec3::zeros(),
+            gain: (f64::NAN, 0.0),
         })
     }
 
@@ -214,8 +217,11 @@ impl ForceConditioner {
             if self.params.cutoff_hz == 0.0 {
                 self.state = *f;
             } else {
-                let alpha = 1.0 - (-2.0 * std::f64::consts::PI * self.params.cutoff_hz * dt).exp();
-                self.state += (f - self.state) * alpha;
+                if self.gain.0 != dt {
+                    let decay = (-2.0 * std::f64::consts::PI * self.params.cutoff_hz * dt).exp();
+                    self.gain = (dt, 1.0 - decay);
+                }
+                self.state += (f - self.state) * self.gain.1;
             }
         }
         let n = self.state.norm();
@@ -264,6 +270,8 @@ pub struct TouchDetector {
     tared: bool,
     /// Seconds the touch has been felt without a break.
     felt_for: f64,
+    /// The filters' gains for the last `dt`: signal, baseline, baseline while felt.
+    gains: (f64, [f64; 3]),
 }
 
 impl TouchDetector {
@@ -276,6 +284,7 @@ impl TouchDetector {
             tare: (0.0, Vec3::zeros(), 0),
             tared: false,
             felt_for: 0.0,
+            gains: (f64::NAN, [0.0; 3]),
         }
     }
 
@@ -312,18 +321,29 @@ impl TouchDetector {
             }
             return 0.0;
         }
-        let gain = |hz: f64| 1.0 - (-2.0 * std::f64::consts::PI * hz * dt).exp();
-        self.signal += (f - self.signal) * gain(TOUCH_SIGNAL_HZ);
+        if self.gains.0 != dt {
+            let gain = |hz: f64| 1.0 - (-2.0 * std::f64::consts::PI * hz * dt).exp();
+            self.gains = (
+                dt,
+                [
+                    gain(TOUCH_SIGNAL_HZ),
+                    gain(TOUCH_BASELINE_HZ),
+                    gain(TOUCH_BASELINE_FELT_HZ),
+                ],
+            );
+        }
+        let [signal_gain, base_gain, felt_gain] = self.gains.1;
+        self.signal += (f - self.signal) * signal_gain;
         // A push the conditioning passes is a person, never an offset: the baseline holds
         // still for as long as it lasts. What only this detector feels holds it for
         // TOUCH_FREEZE_S at most.
         if !pushed {
-            let base_hz = if self.felt_for > 0.0 && self.felt_for < TOUCH_FREEZE_S {
-                TOUCH_BASELINE_FELT_HZ
+            let gain = if self.felt_for > 0.0 && self.felt_for < TOUCH_FREEZE_S {
+                felt_gain
             } else {
-                TOUCH_BASELINE_HZ
+                base_gain
             };
-            self.baseline += (f - self.baseline) * gain(base_hz);
+            self.baseline += (f - self.baseline) * gain;
         }
         let excess = self.excess();
         self.felt_for = if excess > 0.0 && !pushed {

@@ -25,6 +25,7 @@ fn input(p: Vec3, v: Vec3, f_ext: Vec3) -> ControlInput {
         f_ext,
         dt: DT,
         model: None,
+        pose: None,
     }
 }
 

@@ -154,6 +154,7 @@ fn compare(n_y: f64, grasp_s: f64, stop_s: f64, hold_s: f64, offset: Vec3) -> Ou
             f_ext: Vec3::zeros(),
             dt: DT,
             model: None,
+            pose: None,
         });
     }
     let r = c.reference();
@@ -197,6 +198,7 @@ fn compare(n_y: f64, grasp_s: f64, stop_s: f64, hold_s: f64, offset: Vec3) -> Ou
             f_ext: Vec3::zeros(),
             dt: DT,
             model: None,
+            pose: None,
         });
         let h = DT / SUBSTEPS as f64;
         for j in 0..SUBSTEPS {

@@ -47,6 +47,56 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 #[test]
+fn a_pose_step_allocates_nothing() {
+    let demo = common::demonstration(3.0, 1000.0, 0.0);
+    let q: Vec<[f64; 4]> = demo
+        .times()
+        .iter()
+        .map(|t| {
+            let r = nalgebra::UnitQuaternion::from_scaled_axis(Vec3::new(0.0, 0.2 * t, 0.1));
+            [r.w, r.i, r.j, r.k]
+        })
+        .collect();
+    let p = demo.positions().iter().map(|p| [p.x, p.y, p.z]).collect();
+    let demo = control::Demonstration::with_orientation(demo.times().to_vec(), p, q).unwrap();
+    let model = train(&demo, &TrainOptions::default()).unwrap();
+    let mut c = Controller::new(model, ValidParams::default()).unwrap();
+    let inputs: Vec<ControlInput> = (0..4000)
+        .map(|i| {
+            let s = i as f64 * 1e-3;
+            ControlInput {
+                p: Vec3::new(0.45 + 0.1 * s, -0.2, 0.3),
+                v: Vec3::new(0.1, 0.0, 0.0),
+                f_ext: Vec3::zeros(),
+                dt: 1e-3,
+                model: None,
+                pose: Some(control::PoseInput {
+                    q: nalgebra::UnitQuaternion::from_scaled_axis(Vec3::new(0.0, 0.1 * s, 0.1)),
+                    w: Vec3::new(0.0, if i == 3000 { f64::NAN } else { 0.1 }, 0.0),
+                    m_ext: Vec3::new(0.0, if i > 2000 { 3.0 } else { 0.0 }, 0.0),
+                }),
+            }
+        })
+        .collect();
+    let mut outputs = Vec::with_capacity(inputs.len());
+    ALLOCATIONS.store(0, Ordering::SeqCst);
+    ARMED.with(|a| a.set(true));
+    for i in &inputs {
+        outputs.push(c.step(i));
+    }
+    c.reset();
+    ARMED.with(|a| a.set(false));
+    assert_eq!(ALLOCATIONS.load(Ordering::SeqCst), 0);
+    // The sequence exercised the twist and the invalid input.
+    assert!(outputs.iter().any(|o| o.pose.is_some_and(|p| p.k < 50.0)));
+    assert!(
+        outputs
+            .iter()
+            .any(|o| o.status == control::StepStatus::InvalidInput)
+    );
+}
+
+#[test]
 fn controller_step_allocates_nothing() {
     let model = train(
         &common::demonstration(3.0, 1000.0, 0.0),
@@ -63,6 +113,7 @@ fn controller_step_allocates_nothing() {
                 f_ext: Vec3::new(if i > 2000 { 40.0 } else { 0.0 }, 0.0, 1.0),
                 dt: if i == 3000 { f64::NAN } else { 1e-3 },
                 model: None,
+                pose: None,
             }
         })
         .collect();

@@ -733,6 +733,7 @@ impl BridgeCore {
                     f_ext: s.f_ext + flow.applied,
                     dt: s.dt,
                     model: s.model,
+                    pose: None,
                 });
                 self.teleop.book(&out.e);
                 self.last_v_d = out.v_d;

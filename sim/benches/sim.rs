@@ -33,6 +33,7 @@ fn sim_step_lwr4(c: &mut Criterion) {
                 f_ext: s.f_ext_hat,
                 dt: 1e-3,
                 model: Some(s.model),
+                pose: None,
             });
             arm.advance(&out.f_c, &f_h, 1e-3);
             black_box(out.k)

@@ -332,6 +332,7 @@ pub fn run_cycle(
             f_ext: s.f_ext_hat,
             dt,
             model: Some(s.model),
+            pose: None,
         });
         plant.advance(&out.f_c, &f_h, dt);
         rows.push(TraceRow {

@@ -1,0 +1,238 @@
+//! The orientation half of the controller (beyond the paper): eqs. (10) and (12)-(15) for
+//! rotation, with their own parameters, and the weighting that lets the duration law (5)-(6)
+//! see an orientation error.
+
+use serde::{Deserialize, Serialize};
+
+use crate::ParamError;
+use crate::error::{Range, check};
+use crate::stiffness::StiffnessParams;
+
+/// The stiffest rotational impedance the LWR4+ holds, Nm/rad: `k_c + k_max` of
+/// [`RotationParams`] may not exceed it (specs/lwr4.md 3.2, KUKA's documented 0-300 Nm/rad).
+pub const MAX_TOTAL_ROTATIONAL_STIFFNESS: f64 = 300.0;
+
+/// The lightest rotational inertia a moment of the controller acts on, kg m^2: link 7 about
+/// the flange axis (specs/lwr4.md 2.3: 5e-5 kg m^2 for the link, 7e-5 with its share of the
+/// wrist, the simulator's nominal figure).
+pub const LIGHTEST_WRIST_INERTIA: f64 = 7e-5;
+
+/// The largest rotational damping allowed, Nm s/rad: `d T / I_min < 2` for a 1 kHz loop
+/// (`T` = 1 ms) on [`LIGHTEST_WRIST_INERTIA`], the bound beyond which a damper sampled once a
+/// period makes the flange's roll oscillate instead of slowing it. The simulator's KUKA
+/// layer evaluates the rotational impedance at its sub-steps, which is looser; a real arm
+/// commanded in torque mode over FRI is not.
+pub const MAX_ROTATIONAL_DAMPING: f64 = 0.14;
+
+/// The rotational stiffness is TABLE I's translational one times this, m^2/rad (see
+/// [`RotationParams`]).
+pub const ROTATION_SCALE: f64 = 0.05;
+
+/// `2 / T` for the 1 kHz loop, 1/s: a rotational spring `K` sampled once a period stays
+/// passive with the damping `d` only while `K < 2 d / T` (Colgate and Schenkel, 1997), so
+/// `k_c + k_max` of [`RotationParams`] may not exceed this times `d`.
+pub const SAMPLED_SPRING_RATE: f64 = 2000.0;
+
+/// Parameters of the orientation's impedance, variable stiffness and weighting. The
+/// translational laws of TABLE I carry over with their own figures (docs/control.md
+/// "Orientation through the whole controller"):
+///
+/// - the stiffnesses are TABLE I's times 0.05 m^2/rad ([`ROTATION_SCALE`]): `k_max`
+///   100 Nm/rad, the Stanford FRI library's start-up rotational stiffness (specs/lwr4.md
+///   3.2; the public LWR defaults pair 100 to 200 Nm/rad with 1000 to 2000 N/m), `k_c` 0.5
+///   and `k(0)` 50 Nm/rad. The ceiling is the sampled-data one: a spring sampled at 1 kHz
+///   stays passive only while the damping exceeds `K T / 2` (Colgate and Schenkel), and
+///   `k_c + k_max` = 100.5 Nm/rad keeps twice that margin with the damping below, as TABLE
+///   I's translation does many times over. KUKA's range, 0-300 Nm/rad, is the hard limit;
+/// - `k_f` and `w_min` are TABLE I's times `sqrt(0.05)`, so `k` rises and falls with the
+///   same time course as the translational one (at most 0.03 Nm/rad per period, far under
+///   the 30 Nm/rad per cycle the iiwa ramps by);
+/// - the thresholds are TABLE I's seen at a 10 cm lever, a hand on a tool's handle:
+///   `lambda_2` 7 Nm for 70 N, the dead band 0.5 Nm for 5 N; `lambda_1` is 0.5 rad (29
+///   degrees), the twist a person makes on purpose, where TABLE I's 0.1 m is the push's;
+/// - the damping is the simulator's fixed orientation spring's, 0.12 Nm s/rad: a damping
+///   ratio of 0.7 on link 7 at 100.5 Nm/rad, under [`MAX_ROTATIONAL_DAMPING`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RotationParams {
+    /// `k_c` of the orientation, the constant rotational stiffness. Unit: Nm/rad. Range
+    /// (0, 300]. Default 0.5.
+    pub k_c: f64,
+    /// Rotational damping `D_r = d I`. Unit: Nm s/rad. Range (0, 0.14]
+    /// ([`MAX_ROTATIONAL_DAMPING`]). Default 0.12.
+    pub d: f64,
+    /// `k_max` of the added rotational stiffness. Unit: Nm/rad. Range (0, 300), and
+    /// `k_c + k_max` at most [`SAMPLED_SPRING_RATE`] times `d` (the sampled-data bound).
+    /// Default 100.
+    pub k_max: f64,
+    /// `k_f` of (14) for rotation. Unit: sqrt(Nm/rad)/s. Range [0, 1e4]. Default 2.68.
+    pub k_f: f64,
+    /// `w_min` of (15) for rotation. Unit: sqrt(Nm/rad). Range [0, 1e4]. Default 1.12.
+    pub w_min: f64,
+    /// `lambda_1` of (14), the orientation-error threshold. Unit: rad. Range (0, 3.2].
+    /// Default 0.5.
+    pub lambda_1: f64,
+    /// `lambda_2` of (14), the external-moment threshold. Unit: Nm. Range (0, 1e3].
+    /// Default 7.
+    pub lambda_2: f64,
+    /// `k(0)` of the rotation. Unit: Nm/rad. Range [0, k_max]. Default 50.
+    pub k_init: f64,
+    /// Radial dead band of the moment entering (14), after the force filter's low-pass
+    /// (`force_filter.cutoff_hz`). Unit: Nm. Range [0, 100]. Default 0.5.
+    pub dead_band: f64,
+    /// How much an orientation error counts in the duration law, `w_r`: its pose vectors are
+    /// `[p~; w_r e_r]` and `[z; w_r z_r]`, so a lag of 1 rad along the orientation's path
+    /// counts as `w_r` metres along the position's. Unit: m/rad. Range [0, 10]; 0 leaves the
+    /// duration law to the position, as in the paper. Default 0.1 (the same 10 cm lever).
+    pub weight: f64,
+}
+
+impl Default for RotationParams {
+    fn default() -> Self {
+        let root = ROTATION_SCALE.sqrt();
+        Self {
+            k_c: 0.5,
+            d: 0.12,
+            k_max: 100.0,
+            k_f: (12.0 * root * 100.0).round() / 100.0,
+            w_min: (5.0 * root * 100.0).round() / 100.0,
+            lambda_1: 0.5,
+            lambda_2: 7.0,
+            k_init: 50.0,
+            dead_band: 0.5,
+            weight: 0.1,
+        }
+    }
+}
+
+impl RotationParams {
+    /// Checks every field against its documented range and the LWR4+'s rotational envelope.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        check(
+            "rotation.k_c",
+            self.k_c,
+            Range::open_closed(0.0, MAX_TOTAL_ROTATIONAL_STIFFNESS),
+        )?;
+        check(
+            "rotation.k_max",
+            self.k_max,
+            Range::open(0.0, MAX_TOTAL_ROTATIONAL_STIFFNESS),
+        )?;
+        let room = MAX_TOTAL_ROTATIONAL_STIFFNESS - self.k_max;
+        if self.k_c > room {
+            return Err(ParamError {
+                field: "rotation.k_c",
+                value: self.k_c,
+                allowed: format!(
+                    "(0, {room}]: rotation.k_c + rotation.k_max ({}) is at most {MAX_TOTAL_ROTATIONAL_STIFFNESS} Nm/rad, the stiffest rotational impedance of the LWR4+",
+                    self.k_max
+                ),
+            });
+        }
+        check(
+            "rotation.d",
+            self.d,
+            Range::open_closed(0.0, MAX_ROTATIONAL_DAMPING),
+        )?;
+        let k_sampled = SAMPLED_SPRING_RATE * self.d;
+        if self.k_c + self.k_max > k_sampled {
+            return Err(ParamError {
+                field: "rotation.k_max",
+                value: self.k_max,
+                allowed: format!(
+                    "(0, {}]: rotation.k_c + rotation.k_max is at most {k_sampled} Nm/rad with rotation.d = {} Nm s/rad, the stiffest spring a 1 kHz loop keeps passive (D > K T / 2)",
+                    k_sampled - self.k_c,
+                    self.d
+                ),
+            });
+        }
+        check("rotation.k_f", self.k_f, Range::closed(0.0, 1e4))?;
+        check("rotation.w_min", self.w_min, Range::closed(0.0, 1e4))?;
+        check(
+            "rotation.lambda_1",
+            self.lambda_1,
+            Range::open_closed(0.0, 3.2),
+        )?;
+        check(
+            "rotation.lambda_2",
+            self.lambda_2,
+            Range::open_closed(0.0, 1e3),
+        )?;
+        check(
+            "rotation.k_init",
+            self.k_init,
+            Range::closed(0.0, self.k_max),
+        )?;
+        check(
+            "rotation.dead_band",
+            self.dead_band,
+            Range::closed(0.0, 100.0),
+        )?;
+        check("rotation.weight", self.weight, Range::closed(0.0, 10.0))
+    }
+
+    /// The variable-stiffness law's figures for rotation, in the shape of the translational
+    /// one (the units are Nm/rad, rad and Nm instead of N/m, m and N).
+    pub(crate) fn stiffness(&self) -> StiffnessParams {
+        StiffnessParams {
+            k_max: self.k_max,
+            k_f: self.k_f,
+            w_min: self.w_min,
+            lambda_1: self.lambda_1,
+            lambda_2: self.lambda_2,
+            k_init: self.k_init,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ImpedanceParams;
+
+    #[test]
+    fn the_defaults_are_valid_and_scale_table_one() {
+        let p = RotationParams::default();
+        p.validate().unwrap();
+        let t = StiffnessParams::default();
+        // A twentieth of the stiffness, the same time course: k_f sqrt(k) scales by 0.05.
+        assert!((p.k_max / t.k_max - ROTATION_SCALE).abs() < 1e-12);
+        assert!((p.k_c / ImpedanceParams::default().k_c - ROTATION_SCALE).abs() < 1e-12);
+        let rate = p.k_f * p.k_max.sqrt() / (t.k_f * t.k_max.sqrt());
+        assert!((rate - ROTATION_SCALE).abs() < 2e-3, "{rate}");
+        assert!((p.w_min / t.w_min - ROTATION_SCALE.sqrt()).abs() < 2e-3);
+        assert!(p.k_c + p.k_max <= MAX_TOTAL_ROTATIONAL_STIFFNESS);
+        assert!(p.d <= MAX_ROTATIONAL_DAMPING);
+        // Twice the sampled-data margin.
+        assert!(2.0 * (p.k_c + p.k_max) <= SAMPLED_SPRING_RATE * p.d);
+    }
+
+    #[test]
+    fn the_envelope_names_the_field() {
+        let stiff = RotationParams {
+            k_max: 290.0,
+            k_c: 20.0,
+            ..RotationParams::default()
+        };
+        let e = stiff.validate().unwrap_err();
+        assert_eq!(e.field, "rotation.k_c");
+        assert!(e.allowed.contains("300"), "{}", e.allowed);
+        let damped = RotationParams {
+            d: 0.15,
+            ..RotationParams::default()
+        };
+        assert_eq!(damped.validate().unwrap_err().field, "rotation.d");
+        let sampled = RotationParams {
+            d: 0.05,
+            ..RotationParams::default()
+        };
+        let e = sampled.validate().unwrap_err();
+        assert_eq!(e.field, "rotation.k_max");
+        assert!(e.allowed.contains("(0, 99.5]"), "{}", e.allowed);
+        let nan = RotationParams {
+            weight: f64::NAN,
+            ..RotationParams::default()
+        };
+        assert_eq!(nan.validate().unwrap_err().field, "rotation.weight");
+    }
+}
