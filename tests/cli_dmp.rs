@@ -10,6 +10,29 @@ fn phri(args: &[&str]) -> std::process::Output {
         .expect("run phri")
 }
 
+/// Trains `demo` into `model` and rolls it out into `rollout`, both of which must succeed;
+/// returns what `phri dmp train` printed.
+fn train_and_roll_out(demo: &Path, model: &Path, rollout: &Path) -> String {
+    let run_ok = |args: &[&str]| {
+        let out = phri(args);
+        assert!(
+            out.status.success(),
+            "phri {}: {}",
+            args.join(" "),
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let (demo, model, rollout) = (
+        demo.to_str().unwrap(),
+        model.to_str().unwrap(),
+        rollout.to_str().unwrap(),
+    );
+    let trained = run_ok(&["dmp", "train", demo, "--out", model]);
+    run_ok(&["dmp", "rollout", model, "--out", rollout]);
+    trained
+}
+
 fn demo_csv(rows: usize) -> String {
     let mut s = String::from("t,x,y,z\n");
     for i in 0..rows {
@@ -32,37 +55,14 @@ fn train_then_rollout_reproduces_the_demonstration() {
     let dir = tempfile::tempdir().unwrap();
     let demo = dir.path().join("demo.csv");
     std::fs::write(&demo, demo_csv(301)).unwrap();
-    let model = dir.path().join("model.json");
-    let out = phri(&[
-        "dmp",
-        "train",
-        demo.to_str().unwrap(),
-        "--out",
-        model.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let (model, rollout) = (
+        dir.path().join("model.json"),
+        dir.path().join("rollout.csv"),
     );
-    let stdout = String::from_utf8_lossy(&out.stdout);
+    let stdout = train_and_roll_out(&demo, &model, &rollout);
     assert!(
         stdout.contains("trained 110 kernels on 301 samples"),
         "{stdout}"
-    );
-
-    let rollout = dir.path().join("rollout.csv");
-    let out = phri(&[
-        "dmp",
-        "rollout",
-        model.to_str().unwrap(),
-        "--out",
-        rollout.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
     );
     let text = std::fs::read_to_string(&rollout).unwrap();
     let rows: Vec<Vec<f64>> = text
@@ -234,40 +234,17 @@ fn a_demonstration_with_orientation_trains_and_rolls_out_its_quaternions() {
     let dir = tempfile::tempdir().unwrap();
     let demo = dir.path().join("pose.csv");
     std::fs::write(&demo, pose_csv(301)).unwrap();
-    let model = dir.path().join("model.json");
-    let out = phri(&[
-        "dmp",
-        "train",
-        demo.to_str().unwrap(),
-        "--out",
-        model.to_str().unwrap(),
-    ]);
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let (model, rollout) = (
+        dir.path().join("model.json"),
+        dir.path().join("rollout.csv"),
     );
+    let stdout = train_and_roll_out(&demo, &model, &rollout);
     assert!(
         stdout.contains(" deg -> "),
         "the orientation error is reported: {stdout}"
     );
     let json = std::fs::read_to_string(&model).unwrap();
     assert!(json.contains("\"schema_version\": 2") && json.contains("\"orientation\""));
-
-    let rollout = dir.path().join("rollout.csv");
-    let out = phri(&[
-        "dmp",
-        "rollout",
-        model.to_str().unwrap(),
-        "--out",
-        rollout.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
     let text = std::fs::read_to_string(&rollout).unwrap();
     assert_eq!(text.lines().next(), Some("t,x,y,z,qw,qx,qy,qz"));
     let rows: Vec<Vec<f64>> = text

@@ -21,6 +21,7 @@ fn every_scenario_writes_its_trace_summary_and_figures() {
         "slower-user",
         "teach",
         "retrain",
+        "reorient",
     ] {
         let out_dir = dir.path().join(scenario);
         let out = phri(&[
@@ -61,6 +62,17 @@ fn every_scenario_writes_its_trace_summary_and_figures() {
             let bytes = std::fs::read(f.path()).unwrap();
             assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
         }
+        // On the LWR4+ the controller commands the orientation: every cycle has its plot.
+        let cycles = usize::from(!summary["figures"]["cycle2_finished"].is_null()) + 1;
+        let oriented = std::fs::read_dir(&out_dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with("orientation.png"))
+            .count();
+        assert_eq!(
+            oriented, cycles,
+            "{scenario}: {oriented} orientation figures"
+        );
     }
 }
 
@@ -88,5 +100,20 @@ fn bad_arguments_exit_2_with_a_message() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--friction = 2 is outside"));
+    let out = phri(&[
+        "sim",
+        "--scenario",
+        "reorient",
+        "--plant",
+        "point-mass",
+        "--out",
+        out_dir.to_str().unwrap(),
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--scenario reorient needs --plant lwr4"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     assert!(!out_dir.exists(), "nothing may be written");
 }

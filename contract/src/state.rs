@@ -128,4 +128,25 @@ pub struct Sample {
     /// its `stamp_ns`, ms. Absent while no operator sample is in force.
     #[serde(default)]
     pub op_delay_ms: Option<f64>,
+    /// Measured end-effector orientation, unit quaternion `[w, x, y, z]` in the base frame,
+    /// when the link reports it (the simulator does). Absent in older recordings.
+    #[serde(default)]
+    pub orientation: Option<[f64; 4]>,
+    /// Desired orientation `q_d` while the controller commands the orientation (a cycle with
+    /// a link that reports it): the orientation DMP's, or the orientation held since the
+    /// cycle's start. Absent otherwise.
+    #[serde(default)]
+    pub orientation_d: Option<[f64; 4]>,
+    /// Orientation error `|log(q conj(q_d))|`, rad (0 while not commanded).
+    #[serde(default)]
+    pub err_r: f64,
+    /// Added rotational stiffness `k_r`, Nm/rad (0 while not commanded).
+    #[serde(default)]
+    pub k_r: f64,
+    /// The commanded moment `m_c`, Nm (zero while the link holds the orientation itself).
+    #[serde(default)]
+    pub m_c: [f64; 3],
+    /// External moment estimate, Nm, when the link reports it.
+    #[serde(default)]
+    pub m_ext: [f64; 3],
 }

@@ -13,7 +13,7 @@ use crate::state::Sample;
 #[serde(tag = "type", content = "data", rename_all = "snake_case")]
 pub enum StreamMessage {
     /// The latest state, decimated to the stream's rate.
-    State(Sample),
+    State(Box<Sample>),
     /// The latest health report.
     Health(HealthReport),
     /// An event of the robot's bridge or of the server, as it happens.

@@ -26,7 +26,7 @@ pub const MAX_ROTATIONAL_DAMPING: f64 = 0.14;
 
 /// The rotational stiffness is TABLE I's translational one times this, m^2/rad (see
 /// [`RotationParams`]).
-pub const ROTATION_SCALE: f64 = 0.05;
+pub const ROTATION_SCALE: f64 = 0.025;
 
 /// `2 / T` for the 1 kHz loop, 1/s: a rotational spring `K` sampled once a period stays
 /// passive with the damping `d` only while `K < 2 d / T` (Colgate and Schenkel, 1997), so
@@ -37,37 +37,39 @@ pub const SAMPLED_SPRING_RATE: f64 = 2000.0;
 /// translational laws of TABLE I carry over with their own figures (docs/control.md
 /// "Orientation through the whole controller"):
 ///
-/// - the stiffnesses are TABLE I's times 0.05 m^2/rad ([`ROTATION_SCALE`]): `k_max`
-///   100 Nm/rad, the Stanford FRI library's start-up rotational stiffness (specs/lwr4.md
-///   3.2; the public LWR defaults pair 100 to 200 Nm/rad with 1000 to 2000 N/m), `k_c` 0.5
-///   and `k(0)` 50 Nm/rad. The ceiling is the sampled-data one: a spring sampled at 1 kHz
-///   stays passive only while the damping exceeds `K T / 2` (Colgate and Schenkel), and
-///   `k_c + k_max` = 100.5 Nm/rad keeps twice that margin with the damping below, as TABLE
-///   I's translation does many times over. KUKA's range, 0-300 Nm/rad, is the hard limit;
-/// - `k_f` and `w_min` are TABLE I's times `sqrt(0.05)`, so `k` rises and falls with the
-///   same time course as the translational one (at most 0.03 Nm/rad per period, far under
+/// - the stiffnesses are TABLE I's times 0.025 m^2/rad ([`ROTATION_SCALE`]): `k_max`
+///   50 Nm/rad, the stiffness the simulator held the orientation with before the controller
+///   commanded it, inside the 30-200 Nm/rad of public LWR code (specs/lwr4.md 3.2), `k_c`
+///   0.25 and `k(0)` 25 Nm/rad. Stiffer is worse here, not better: with `k_max` = 100 the
+///   slower user's synchronization at 10 % residual joint friction read 0.630 against the
+///   person's 0.6 (0.608 at 50), the wrist's friction pulling through the stiffer spring.
+///   A spring sampled at 1 kHz stays passive only while the damping exceeds `K T / 2`
+///   (Colgate and Schenkel): 50.25 Nm/rad keeps nearly five times that margin. KUKA's range,
+///   0-300 Nm/rad, is the hard limit;
+/// - `k_f` and `w_min` are TABLE I's times `sqrt(0.025)`, so `k` rises and falls with the
+///   same time course as the translational one (at most 0.01 Nm/rad per period, far under
 ///   the 30 Nm/rad per cycle the iiwa ramps by);
 /// - the thresholds are TABLE I's seen at a 10 cm lever, a hand on a tool's handle:
 ///   `lambda_2` 7 Nm for 70 N, the dead band 0.5 Nm for 5 N; `lambda_1` is 0.5 rad (29
 ///   degrees), the twist a person makes on purpose, where TABLE I's 0.1 m is the push's;
 /// - the damping is the simulator's fixed orientation spring's, 0.12 Nm s/rad: a damping
-///   ratio of 0.7 on link 7 at 100.5 Nm/rad, under [`MAX_ROTATIONAL_DAMPING`].
+///   ratio of 1.0 on link 7 at 50.25 Nm/rad, under [`MAX_ROTATIONAL_DAMPING`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RotationParams {
     /// `k_c` of the orientation, the constant rotational stiffness. Unit: Nm/rad. Range
-    /// (0, 300]. Default 0.5.
+    /// (0, 300]. Default 0.25.
     pub k_c: f64,
     /// Rotational damping `D_r = d I`. Unit: Nm s/rad. Range (0, 0.14]
     /// ([`MAX_ROTATIONAL_DAMPING`]). Default 0.12.
     pub d: f64,
     /// `k_max` of the added rotational stiffness. Unit: Nm/rad. Range (0, 300), and
     /// `k_c + k_max` at most [`SAMPLED_SPRING_RATE`] times `d` (the sampled-data bound).
-    /// Default 100.
+    /// Default 50.
     pub k_max: f64,
-    /// `k_f` of (14) for rotation. Unit: sqrt(Nm/rad)/s. Range [0, 1e4]. Default 2.68.
+    /// `k_f` of (14) for rotation. Unit: sqrt(Nm/rad)/s. Range [0, 1e4]. Default 1.9.
     pub k_f: f64,
-    /// `w_min` of (15) for rotation. Unit: sqrt(Nm/rad). Range [0, 1e4]. Default 1.12.
+    /// `w_min` of (15) for rotation. Unit: sqrt(Nm/rad). Range [0, 1e4]. Default 0.79.
     pub w_min: f64,
     /// `lambda_1` of (14), the orientation-error threshold. Unit: rad. Range (0, 3.2].
     /// Default 0.5.
@@ -75,7 +77,7 @@ pub struct RotationParams {
     /// `lambda_2` of (14), the external-moment threshold. Unit: Nm. Range (0, 1e3].
     /// Default 7.
     pub lambda_2: f64,
-    /// `k(0)` of the rotation. Unit: Nm/rad. Range [0, k_max]. Default 50.
+    /// `k(0)` of the rotation. Unit: Nm/rad. Range [0, k_max]. Default 25.
     pub k_init: f64,
     /// Radial dead band of the moment entering (14), after the force filter's low-pass
     /// (`force_filter.cutoff_hz`). Unit: Nm. Range [0, 100]. Default 0.5.
@@ -91,14 +93,14 @@ impl Default for RotationParams {
     fn default() -> Self {
         let root = ROTATION_SCALE.sqrt();
         Self {
-            k_c: 0.5,
+            k_c: 0.25,
             d: 0.12,
-            k_max: 100.0,
+            k_max: 50.0,
             k_f: (12.0 * root * 100.0).round() / 100.0,
             w_min: (5.0 * root * 100.0).round() / 100.0,
             lambda_1: 0.5,
             lambda_2: 7.0,
-            k_init: 50.0,
+            k_init: 25.0,
             dead_band: 0.5,
             weight: 0.1,
         }
@@ -195,7 +197,7 @@ mod tests {
         let p = RotationParams::default();
         p.validate().unwrap();
         let t = StiffnessParams::default();
-        // A twentieth of the stiffness, the same time course: k_f sqrt(k) scales by 0.05.
+        // A fortieth of the stiffness, the same time course: k_f sqrt(k) scales by 0.025.
         assert!((p.k_max / t.k_max - ROTATION_SCALE).abs() < 1e-12);
         assert!((p.k_c / ImpedanceParams::default().k_c - ROTATION_SCALE).abs() < 1e-12);
         let rate = p.k_f * p.k_max.sqrt() / (t.k_f * t.k_max.sqrt());
@@ -223,12 +225,12 @@ mod tests {
         };
         assert_eq!(damped.validate().unwrap_err().field, "rotation.d");
         let sampled = RotationParams {
-            d: 0.05,
+            d: 0.0025,
             ..RotationParams::default()
         };
         let e = sampled.validate().unwrap_err();
         assert_eq!(e.field, "rotation.k_max");
-        assert!(e.allowed.contains("(0, 99.5]"), "{}", e.allowed);
+        assert!(e.allowed.contains("(0, 4.75]"), "{}", e.allowed);
         let nan = RotationParams {
             weight: f64::NAN,
             ..RotationParams::default()

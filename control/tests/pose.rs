@@ -134,7 +134,7 @@ fn a_twist_lowers_the_rotational_stiffness_and_letting_go_restores_it() {
         lowest = lowest.min(pose(&out).k);
         assert!(out.tank_energy >= 0.0 && out.tank_energy <= params.tank.max);
     }
-    // (14) at rest: k settles where (k / k_c) |M| / lambda_2 = 1, 1.4 Nm/rad.
+    // (14) at rest: k settles where (k / k_c) |M| / lambda_2 = 1, 0.7 Nm/rad.
     let settled = r.k_c * r.lambda_2 / (3.0 - r.dead_band);
     assert!(
         (c.k_rotation() - settled).abs() < 0.05 * settled,
@@ -145,7 +145,7 @@ fn a_twist_lowers_the_rotational_stiffness_and_letting_go_restores_it() {
     // The translational stiffness did not see the twist.
     assert!(c.k() > 1900.0, "k {}", c.k());
     // Let go: k_r climbs back to k_max on (14)'s free-motion rate,
-    // 2 sqrt(k) = k_f t + const: about 7 s from 1.4 to 100 Nm/rad.
+    // 2 sqrt(k) = k_f t + const: about 7 s from 0.7 to 50 Nm/rad.
     for _ in 0..10_000 {
         c.step(&tracking(&c, still(q, Vec3::zeros())));
     }

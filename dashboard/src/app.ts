@@ -17,7 +17,7 @@ export interface Chart {
   label: string;
   unit: string;
   series: Series[];
-  limit: "k_max" | "tau_s" | "tank_max" | null;
+  limit: "k_max" | "k_r_max" | "tau_s" | "tank_max" | null;
   /** Whether hovering it explains what drives tau (the law in force). */
   timing?: boolean;
 }
@@ -44,6 +44,9 @@ export const CHARTS: Chart[] = [
   { key: "err", label: "|e| = |p - p_d|", unit: "mm", series: one("err", "|e|"), limit: null },
   { key: "force", label: "|F_ext|", unit: "N", series: one("force", "|F_ext|"), limit: null },
   { key: "beta", label: "beta", unit: "", series: one("beta", "beta"), limit: null },
+  // The orientation (beyond the paper): zero while the controller does not command it.
+  { key: "k_r", label: "k_r (rotation)", unit: "Nm/rad", series: one("k_r", "k_r"), limit: "k_r_max" },
+  { key: "err_r", label: "|e_r| orientation error", unit: "deg", series: one("err_r", "|e_r|"), limit: null },
 ];
 
 /** The ring's columns: every chart's series, in order. */
@@ -61,7 +64,7 @@ export const app = {
   health: null as HealthReport | null,
   fault: "",
   status: "connecting" as Status,
-  limits: { k_max: NaN, tau_s: NaN, tank_max: NaN },
+  limits: { k_max: NaN, k_r_max: NaN, tau_s: NaN, tank_max: NaN },
   windowS: 30,
   paused: false,
   force: null as null | number[],

@@ -100,6 +100,52 @@ export const GAINS: Record<string, Meta> = {
     max: 1,
   },
   "finish.speed_tolerance": { unit: "m/s", range: "(0, 10]", help: "end: and this slow", min: 0, max: 10 },
+  // The orientation (beyond the paper; docs/control.md "The orientation through the whole controller").
+  "rotation.k_c": {
+    unit: "Nm/rad",
+    range: "(0, 300 − k_max]",
+    help: "constant rotational stiffness (10)",
+    min: 0,
+  },
+  "rotation.d": {
+    unit: "N·m·s/rad",
+    range: "(0, 0.14]",
+    help: "rotational damping (link 7 at 1 kHz)",
+    min: 0,
+    max: 0.14,
+  },
+  "rotation.k_max": {
+    unit: "Nm/rad",
+    range: "(0, 300), k_c + k_max ≤ 2000 d",
+    help: "largest added rotational stiffness (13)",
+    min: 0,
+    max: 300,
+  },
+  "rotation.k_f": { unit: "√(Nm/rad)/s", range: "[0, 1e4]", help: "rate gain (14)", min: 0, max: 1e4 },
+  "rotation.w_min": {
+    unit: "√(Nm/rad)",
+    range: "[0, 1e4]",
+    help: "minimum rise rate (15)",
+    min: 0,
+    max: 1e4,
+  },
+  "rotation.lambda_1": {
+    unit: "rad",
+    range: "(0, 3.2]",
+    help: "orientation-error threshold (14)",
+    min: 0,
+    max: 3.2,
+  },
+  "rotation.lambda_2": { unit: "Nm", range: "(0, 1e3]", help: "moment threshold (14)", min: 0, max: 1e3 },
+  "rotation.k_init": { unit: "Nm/rad", range: "[0, k_max]", help: "k_r at the start of a cycle", min: 0 },
+  "rotation.dead_band": { unit: "Nm", range: "[0, 100]", help: "the moment's dead band", min: 0, max: 100 },
+  "rotation.weight": {
+    unit: "m/rad",
+    range: "[0, 10]",
+    help: "a radian along the turn counts as this along the path in xi (6)",
+    min: 0,
+    max: 10,
+  },
 };
 
 /** Flattens nested gains to dotted paths (arrays and objects with `kind` stay whole). */

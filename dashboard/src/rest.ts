@@ -279,6 +279,8 @@ export interface Sample {
   cycle: number;
   /** |p - p_d|, m. */
   err: number;
+  /** Orientation error `|log(q conj(q_d))|`, rad (0 while not commanded). */
+  err_r?: number;
   /** The conditioned force entering eq. (14), N. */
   f: number[];
   /** The commanded Cartesian force F_c of eq. (10) as sent, after the force cap, N. */
@@ -293,6 +295,12 @@ export interface Sample {
   f_op?: number[];
   /** Added stiffness k, N/m. */
   k: number;
+  /** Added rotational stiffness `k_r`, Nm/rad (0 while not commanded). */
+  k_r?: number;
+  /** The commanded moment `m_c`, Nm (zero while the link holds the orientation itself). */
+  m_c?: number[];
+  /** External moment estimate, Nm, when the link reports it. */
+  m_ext?: number[];
   /** The bridge's mode. */
   mode: Mode;
   /**
@@ -302,6 +310,17 @@ export interface Sample {
   op_delay_ms?: number | null;
   /** The operator tank p_o, J (docs/control.md, "The remote operator"). */
   op_tank?: number;
+  /**
+   * Measured end-effector orientation, unit quaternion `[w, x, y, z]` in the base frame,
+   * when the link reports it (the simulator does). Absent in older recordings.
+   */
+  orientation?: number[] | null;
+  /**
+   * Desired orientation `q_d` while the controller commands the orientation (a cycle with
+   * a link that reports it): the orientation DMP's, or the orientation held since the
+   * cycle's start. Absent otherwise.
+   */
+  orientation_d?: number[] | null;
   /** Measured position, m. */
   p: number[];
   /** Desired position, m. */

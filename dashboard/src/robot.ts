@@ -78,6 +78,7 @@ export async function loadLimits() {
     app.gains = g;
     app.limits.k_max = g.stiffness.k_max as number;
     app.limits.tank_max = g.tank.max as number;
+    app.limits.k_r_max = (g.rotation?.k_max as number | undefined) ?? NaN;
   } catch {
     /* shown by the gains view */
   }
@@ -117,6 +118,8 @@ export function onMessage(m: import("./stream").Message) {
       s.err * 1000,
       norm(s.f_ext),
       s.beta,
+      s.k_r ?? 0,
+      ((s.err_r ?? 0) * 180) / Math.PI,
     ]);
     if (s.mode === "running" || s.mode === "teach") {
       app.path.p.push(s.p);

@@ -655,9 +655,13 @@ try {
 
   await step("the timing signals are charted and the law in force is explained", async () => {
     await page.click('[data-view="live"]');
-    for (const key of ["xi", "path_error", "tau"])
+    for (const key of ["xi", "path_error", "tau", "k_r", "err_r"])
       if ((await page.locator(`[data-signal="${key}"] canvas`).count()) === 0)
         throw new Error(`no ${key} chart`);
+    // The simulated arm reports its orientation, which the state carries to the page.
+    const q = await page.evaluate(() => window.phri.latest?.orientation);
+    if (!(Array.isArray(q) && q.length === 4 && Math.abs(Math.hypot(...q) - 1) < 1e-6))
+      throw new Error(`the state's orientation: ${JSON.stringify(q)}`);
     const gains = await rest("GET", `/robots/${robot}/gains`);
     await until("the explanation", async () =>
       ((await page.getAttribute('[data-signal="xi"]', "title")) ?? "").includes(`"${gains.timing.law}"`),
@@ -670,7 +674,7 @@ try {
   });
 
   await step(
-    `frame rate and latency with the 3-D view and 9 charts x ${BENCH_FILL_S} s at 100 Hz`,
+    `frame rate and latency with the 3-D view and 11 charts x ${BENCH_FILL_S} s at 100 Hz`,
     async () => {
       await page.click('[data-view="live"]');
       await sleep(BENCH_FILL_S * 1000); // fill the window (30 s by default: 31 s fills it)

@@ -8,7 +8,7 @@ use contract::Fault;
 pub use contract::{Event as BridgeEvent, Mode, Recording, RecordingKind, Sample};
 use control::{
     CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, OperatorInput,
-    ParamError, Teleop, TeleopParams, ValidParams, Vec3,
+    ParamError, PoseInput, PoseOutput, Teleop, TeleopParams, ValidParams, Vec3,
 };
 
 use crate::supervisor::{JointObservation, Limits, Observation, Supervisor};
@@ -31,6 +31,9 @@ pub struct RobotState {
     pub f_ext: Vec3,
     /// The Cartesian model, when the link has one.
     pub model: Option<CartesianModel>,
+    /// The measured orientation, angular velocity and external moment, when the link
+    /// reports them: the controller then commands the orientation during a cycle.
+    pub pose: Option<PoseInput>,
     /// Joint measurements, when the link has them.
     pub joints: Option<JointObservation>,
     /// Consecutive missing measurements.
@@ -132,6 +135,10 @@ impl std::error::Error for CommandError {}
 pub struct StepOutput {
     /// The commanded force F_c, N, base frame.
     pub f_c: Vec3,
+    /// The controller's orientation command during a cycle with a link that reports its
+    /// orientation: the link applies the rotational impedance around `q_d` (the simulator
+    /// in its KUKA layer). `None`: the link holds the orientation itself, from where it is.
+    pub pose: Option<PoseOutput>,
     /// True when the link should stop commanding and let the robot hold itself (FRI:
     /// mirror). The sim link applies `f_c` (the hold) either way.
     pub release: bool,
@@ -592,6 +599,12 @@ impl BridgeCore {
             uc_norm: 0.0,
             f_c: [0.0; 3],
             q: s.joints.map(|j| j.q),
+            orientation: s.pose.map(|p| [p.q.w, p.q.i, p.q.j, p.q.k]),
+            m_ext: s.pose.map_or([0.0; 3], |p| p.m_ext.into()),
+            orientation_d: None,
+            err_r: 0.0,
+            k_r: 0.0,
+            m_c: [0.0; 3],
             f_op: [0.0; 3],
             op_tank: self.teleop.tank(),
             op_delay_ms: s
@@ -618,6 +631,7 @@ impl BridgeCore {
         };
         let mut release = false;
         let mut renew_link = false;
+        let mut pose = None;
         // The robot's controller took the arm back: what runs must stop (a fault); an idle
         // hold loses nothing, so it is re-anchored where the arm is and command mode is asked
         // for again.
@@ -733,8 +747,15 @@ impl BridgeCore {
                     f_ext: s.f_ext + flow.applied,
                     dt: s.dt,
                     model: s.model,
-                    pose: None,
+                    pose: s.pose,
                 });
+                pose = out.pose;
+                if let Some(p) = &out.pose {
+                    sample.orientation_d = Some([p.q_d.w, p.q_d.i, p.q_d.j, p.q_d.k]);
+                    sample.err_r = p.e_r.norm();
+                    sample.k_r = p.k;
+                    sample.m_c = p.m_c.into();
+                }
                 self.teleop.book(&out.e);
                 self.last_v_d = out.v_d;
                 sample.f_op = flow.applied.into();
@@ -841,8 +862,14 @@ impl BridgeCore {
                 r.dropped += 1;
             }
         }
+        // A stop or a fault hands the orientation back to the link, which holds it where it is.
+        if release || self.mode() != Mode::Running {
+            pose = None;
+            sample.m_c = [0.0; 3];
+        }
         StepOutput {
             f_c,
+            pose,
             release,
             sample,
             mode: self.mode(),

@@ -7,13 +7,20 @@ use bridge::{
     RobotState,
 };
 use control::{ControllerParams, DmpModel, OperatorInput, TrainOptions, ValidParams, Vec3, train};
+use nalgebra::UnitQuaternion;
 use sim::scenario::reference_demonstration;
-use sim::{ArmParams, Plant, SensedPointMass, SimulatedArm, home, isir, limits_set_a};
+use sim::{
+    ArmParams, Plant, SensedPointMass, SimulatedArm, VirtualWrist, WristParams, home, isir,
+    limits_set_a,
+};
 
 const DT: f64 = 1e-3;
 
 /// Rewrites what the link reports at time t (fault injection).
 type Tamper = Box<dyn FnMut(f64, &mut RobotState)>;
+
+/// The person's moment at time t on the orientation and angular velocity, Nm.
+type Twist = Box<dyn Fn(f64, &UnitQuaternion<f64>, &Vec3) -> Vec3>;
 
 fn model(duration: f64) -> DmpModel {
     train(&reference_demonstration(duration), &TrainOptions::default()).unwrap()
@@ -28,6 +35,8 @@ struct Rig {
     push: Vec3,
     /// Overrides of what the link reports (fault injection).
     tamper: Tamper,
+    /// The moment the "person" applies.
+    twist: Twist,
 }
 
 impl Rig {
@@ -39,6 +48,7 @@ impl Rig {
             events: Vec::new(),
             push: Vec3::zeros(),
             tamper: Box::new(|_, _| {}),
+            twist: Box::new(|_, _, _| Vec3::zeros()),
         }
     }
 
@@ -51,7 +61,11 @@ impl Rig {
     }
 
     fn step(&mut self) -> bridge::StepOutput {
-        let sensed = self.plant.sense(&self.push);
+        let m_h = match self.plant.orientation() {
+            Some((q, w)) => (self.twist)(self.t, &q, &w),
+            None => Vec3::zeros(),
+        };
+        let sensed = self.plant.sense(&self.push, &m_h);
         let mut state = RobotState {
             t: self.t,
             dt: DT,
@@ -59,13 +73,15 @@ impl Rig {
             v: sensed.v,
             f_ext: sensed.f_ext_hat,
             model: None,
+            pose: sensed.pose,
             link_interrupted: None,
             commandable: true,
             ..RobotState::default()
         };
         (self.tamper)(self.t, &mut state);
         let out = self.core.step(&state);
-        self.plant.advance(&out.f_c, &self.push, DT);
+        self.plant
+            .advance(&out.f_c, out.pose.as_ref(), &self.push, &m_h, DT);
         self.events.extend(self.core.drain_events());
         self.t += DT;
         out
@@ -544,6 +560,89 @@ fn a_cycle_on_the_seven_joint_arm() {
     assert!(
         rec.complete && (n / 3000.0 - 1.0).abs() < 0.03,
         "{n} samples"
+    );
+}
+
+/// The bridge commands the orientation of an arm that reports it (issue 17): a person who
+/// twists the tool during a cycle lowers the rotational stiffness, the sample carries the
+/// orientation, and when the cycle ends the arm holds the orientation it has then instead of
+/// springing back to an earlier one.
+#[test]
+fn a_twist_during_a_cycle_lowers_the_rotational_stiffness_and_the_arm_keeps_its_new_orientation() {
+    let params = ArmParams {
+        friction_fraction: 0.0,
+        ..ArmParams::default()
+    };
+    let arm = SimulatedArm::new(isir(), limits_set_a(), params, home());
+    let start = sim::quaternion(&arm.flange_rotation());
+    let mut rig = Rig::new(Box::new(arm));
+    // From 1 s into the run the person turns the tool by 30 degrees about the base's z and
+    // keeps it there until 1 s after the 3 s movement has ended.
+    let turned = UnitQuaternion::from_scaled_axis(Vec3::z() * 30f64.to_radians()) * start;
+    let wrist = VirtualWrist::new(WristParams::default(), 1.0, 5.5, move |_| {
+        (turned, Vec3::zeros())
+    });
+    rig.twist = Box::new(move |t, q, w| wrist.moment(t, q, w));
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    let mut k_r = (f64::INFINITY, 0.0);
+    let mut turned_most: f64 = 0.0;
+    let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    let rec = rig.core.take_finished().unwrap();
+    for s in &rec.samples {
+        let q_d = s
+            .orientation_d
+            .expect("a cycle on an arm that reports its orientation");
+        assert!(s.orientation.is_some());
+        k_r.1 = f64::max(k_r.1, s.k_r);
+        if s.t > 2.5 {
+            k_r.0 = k_r.0.min(s.k_r);
+        }
+        let q_d = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q_d[0], q_d[1], q_d[2], q_d[3],
+        ));
+        // The held orientation is the cycle's first: the start's.
+        assert!(
+            q_d.angle_to(&start) < 1e-3,
+            "q_d moved by {}",
+            q_d.angle_to(&start)
+        );
+        turned_most = turned_most.max(s.err_r);
+    }
+    // k_r rose from k(0) towards k_max before the twist and fell under it.
+    let r = ControllerParams::default().rotation;
+    assert!(k_r.1 > r.k_init, "k_r peaked at {}", k_r.1);
+    assert!(k_r.0 < 0.2 * r.k_init, "k_r fell only to {}", k_r.0);
+    assert!(
+        turned_most.to_degrees() > 15.0,
+        "turned by {} degrees",
+        turned_most.to_degrees()
+    );
+    // Idle: no orientation command; the person lets go at 5.5 s, and the arm stays where the
+    // cycle left it, turned.
+    let end = UnitQuaternion::from_quaternion({
+        let q = out.sample.orientation.unwrap();
+        nalgebra::Quaternion::new(q[0], q[1], q[2], q[3])
+    });
+    let out = rig.run(2.0);
+    assert_eq!(out.sample.orientation_d, None);
+    assert_eq!(out.sample.m_c, [0.0; 3]);
+    let now = UnitQuaternion::from_quaternion({
+        let q = out.sample.orientation.unwrap();
+        nalgebra::Quaternion::new(q[0], q[1], q[2], q[3])
+    });
+    assert!(
+        now.angle_to(&start).to_degrees() > 15.0,
+        "sprang back to the start"
+    );
+    assert!(
+        now.angle_to(&end).to_degrees() < 2.0,
+        "moved by {} degrees in idle",
+        now.angle_to(&end).to_degrees()
     );
 }
 

@@ -164,8 +164,14 @@ impl Channels {
         let put =
             |c: &RawChannel, v: serde_json::Value| c.log_with_meta(v.to_string().as_bytes(), at);
         self.state.log_with_meta(text.as_bytes(), at);
-        put(&self.actual, scene::pose_in_frame(robot, time, s.p));
-        put(&self.desired, scene::pose_in_frame(robot, time, s.p_d));
+        put(
+            &self.actual,
+            scene::pose_in_frame(robot, time, s.p, s.orientation),
+        );
+        // The desired orientation while the controller commands it, else the measured one
+        // (the robot holds it).
+        let q_d = s.orientation_d.or(s.orientation);
+        put(&self.desired, scene::pose_in_frame(robot, time, s.p_d, q_d));
         if let Some(q) = &s.q {
             put(&self.tf, scene::frame_transforms(robot, time, q));
         }

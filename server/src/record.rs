@@ -214,8 +214,9 @@ fn write_to(
     for s in &rec.samples {
         let time = log_time(s);
         put(&mut w, state, time, &serde_json::to_vec(s)?)?;
-        for (channel, p) in [(actual, s.p), (desired, s.p_d)] {
-            let msg = scene::pose_in_frame(robot, time, p);
+        let q_d = s.orientation_d.or(s.orientation);
+        for (channel, p, q) in [(actual, s.p, s.orientation), (desired, s.p_d, q_d)] {
+            let msg = scene::pose_in_frame(robot, time, p, q);
             put(&mut w, channel, time, msg.to_string().as_bytes())?;
         }
         if let Some(q) = &s.q {

@@ -54,15 +54,22 @@ pub fn time_json(ns: u64) -> Value {
 
 /// A pose at `p` with no rotation.
 pub fn pose_json(p: [f64; 3]) -> Value {
+    oriented_pose_json(p, None)
+}
+
+/// A pose at `p` with the orientation `q` (the contract's `[w, x, y, z]`; none: no rotation).
+pub fn oriented_pose_json(p: [f64; 3], q: Option<[f64; 4]>) -> Value {
+    let [w, x, y, z] = q.unwrap_or([1.0, 0.0, 0.0, 0.0]);
     json!({
         "position": {"x": p[0], "y": p[1], "z": p[2]},
-        "orientation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
+        "orientation": {"x": x, "y": y, "z": z, "w": w},
     })
 }
 
-/// `foxglove.PoseInFrame` at `p` in `robot`'s base frame.
-pub fn pose_in_frame(robot: &str, time: u64, p: [f64; 3]) -> Value {
-    json!({"timestamp": time_json(time), "frame_id": base_frame(robot), "pose": pose_json(p)})
+/// `foxglove.PoseInFrame` at `p` with the orientation `q` (`[w, x, y, z]`, when the robot
+/// reports it) in `robot`'s base frame.
+pub fn pose_in_frame(robot: &str, time: u64, p: [f64; 3], q: Option<[f64; 4]>) -> Value {
+    json!({"timestamp": time_json(time), "frame_id": base_frame(robot), "pose": oriented_pose_json(p, q)})
 }
 
 /// `foxglove.PosesInFrame` through `points` in `robot`'s base frame.
@@ -308,6 +315,27 @@ pub fn scene_update_schema() -> FoxgloveSchema {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_pose_carries_the_contracts_orientation_in_foxglove_order() {
+        // The contract's quaternions are [w, x, y, z]; Foxglove's are {x, y, z, w}.
+        let q = [0.5, -0.5, 0.5, 0.5];
+        let m = pose_in_frame("lwr", 7, [0.1, 0.2, 0.3], Some(q));
+        let o = &m["pose"]["orientation"];
+        assert_eq!(
+            [
+                o["w"].clone(),
+                o["x"].clone(),
+                o["y"].clone(),
+                o["z"].clone()
+            ],
+            [json!(0.5), json!(-0.5), json!(0.5), json!(0.5)]
+        );
+        assert_eq!(m["pose"]["position"]["z"], json!(0.3));
+        let none = pose_in_frame("lwr", 7, [0.1, 0.2, 0.3], None);
+        assert_eq!(none["pose"]["orientation"]["w"], json!(1.0));
+        assert_eq!(none["pose"]["orientation"]["x"], json!(0.0));
+    }
 
     /// The flange position the transforms chain to, composed here as rotation matrices
     /// (not quaternions): base to link 1 to ... to the flange.

@@ -26,16 +26,16 @@ fn sim_step_lwr4(c: &mut Criterion) {
                 (ctl, arm) = fresh();
             }
             let f_h = Vec3::new(0.0, if i % 5000 > 2500 { 15.0 } else { 0.0 }, 0.0);
-            let s = arm.sense(&f_h);
+            let s = arm.sense(&f_h, &Vec3::zeros());
             let out = ctl.step(&ControlInput {
                 p: s.p,
                 v: s.v,
                 f_ext: s.f_ext_hat,
                 dt: 1e-3,
                 model: Some(s.model),
-                pose: None,
+                pose: s.pose,
             });
-            arm.advance(&out.f_c, &f_h, 1e-3);
+            arm.advance(&out.f_c, out.pose.as_ref(), &f_h, &Vec3::zeros(), 1e-3);
             black_box(out.k)
         })
     });

@@ -29,13 +29,23 @@ pub struct ArmParams {
     /// what KUKA's torque control leaves uncompensated. Range [0, 1]. Default 0.05.
     pub friction_fraction: f64,
     /// Velocity at which Coulomb friction reaches 76 % of its value (tanh smoothing).
-    /// Unit: rad/s. Default 0.02.
+    /// Unit: rad/s. Default 0.02. A joint too light for that slope at the sub-step (the
+    /// wrist's roll) is smoothed over the velocity that keeps it stable instead,
+    /// `c C_i h (M^-1)_ii` (about 0.5 rad/s for A6 at 10 % friction).
     pub friction_smoothing: f64,
     /// Standard deviation of the white noise on the external force estimate, per axis.
     /// Unit: N. Default 1.5 (spec 3.4).
     pub force_noise: f64,
     /// Constant bias of the external force estimate. Unit: N, base frame. Default (1, -1.5, 0.8).
     pub force_bias: [f64; 3],
+    /// Standard deviation of the white noise on the external moment estimate, per axis.
+    /// Unit: Nm. Default 0.15: the force's 1.5 N at a 10 cm lever, as the controller's
+    /// moment thresholds are (specs/lwr4.md 3.4 gives no separate figure for `estFT`'s
+    /// moment).
+    pub moment_noise: f64,
+    /// Constant bias of the external moment estimate. Unit: Nm, base frame. Default
+    /// (0.1, -0.15, 0.08), the force's bias at the same lever.
+    pub moment_bias: [f64; 3],
     /// Below this smallest singular value of the translational Jacobian (m) the estimate is
     /// flagged unreliable and reported as zero, as libfranka does near singularities.
     /// Default 0.05.
@@ -61,6 +71,8 @@ impl Default for ArmParams {
             friction_smoothing: 0.02,
             force_noise: 1.5,
             force_bias: [1.0, -1.5, 0.8],
+            moment_noise: 0.15,
+            moment_bias: [0.1, -0.15, 0.08],
             singular_threshold: 0.05,
             seed: 1,
             substeps: 8,
@@ -82,6 +94,13 @@ pub struct ArmMeasurement {
     /// Estimated external force at the flange, with bias and noise. Unit: N, base frame.
     /// Zero when not reliable.
     pub f_ext_hat: Vector3<f64>,
+    /// Flange orientation, base frame.
+    pub rotation: Matrix3<f64>,
+    /// Flange angular velocity `J_w qd`. Unit: rad/s, base frame.
+    pub w: Vector3<f64>,
+    /// Estimated external moment at the flange, with bias and noise. Unit: Nm, base frame.
+    /// Zero when not reliable (as the force).
+    pub m_ext_hat: Vector3<f64>,
     /// Whether the estimate is reliable (away from singularities).
     pub f_ext_reliable: bool,
     /// A joint is beyond its position limit.
@@ -108,6 +127,11 @@ pub struct SimulatedArm {
     qd: JointVector,
     orientation: Matrix3<f64>,
     rng: Rng,
+    /// The moment estimate's noise (see [`SimulatedArm::measure_wrench`]).
+    moment_rng: Rng,
+    /// The last period's command was [`ArmCommand::Pose`]: a [`ArmCommand::Cartesian`]
+    /// after it holds the orientation the flange has then, not the one before.
+    oriented: bool,
     saturated: bool,
     substeps: usize,
     /// Link poses, Jacobian and mass matrix at `kinematics.q`, refreshed in place when `q`
@@ -176,7 +200,13 @@ struct Frozen {
     /// What acts beside the command: the human force through `J_v^T`, less the Coriolis
     /// and centrifugal torques at `q0` and the period's starting velocity, Nm.
     external: JointVector,
+    /// Per joint, `1 / s_i` with `s_i` the velocity over which the Coulomb friction's tanh
+    /// rises (see [`ArmParams::friction_smoothing`] and [`SimulatedArm::step_wrench`]).
+    inv_smoothing: [f64; N],
 }
+
+/// Mixed into the seed of the moment estimate's noise.
+const MOMENT_SEED: u64 = 0x6d6f_6d65_6e74_5f5f;
 
 /// Nominal inertia for KUKA's rotational Cartesian damping, kg m^2 (the wrist about the
 /// flange; the true value depends on the axis).
@@ -188,6 +218,23 @@ pub enum ArmCommand {
     /// The paper's set-up: a Cartesian force (N) through `J_v^T`, orientation held by the
     /// rotational spring-damper of [`ArmParams`], null-space damping.
     Cartesian(Vector3<f64>),
+    /// The controller's command over the whole pose: the Cartesian force (N) through
+    /// `J_v^T`, and the rotational impedance (10) of the controller around its desired
+    /// orientation, `m = -k e_r - d (omega - omega_d)` with `e_r` the rotation vector of
+    /// `R R_d^T`, evaluated by the KUKA layer at its sub-steps (as its Cartesian impedance
+    /// is); null-space damping.
+    Pose {
+        /// Cartesian force, N.
+        force: Vector3<f64>,
+        /// Desired orientation `R_d`.
+        rotation: Matrix3<f64>,
+        /// Desired angular velocity, rad/s.
+        w_d: Vector3<f64>,
+        /// Rotational stiffness, Nm/rad.
+        stiffness: f64,
+        /// Rotational damping, Nm s/rad.
+        damping: f64,
+    },
     /// Joint impedance (FRI strategy 30): `tau = k (q_d - q) - D qd + tau_add` with
     /// `D = 2 xi sqrt(k M_ii)`; zero stiffness and damping make it torque control.
     JointImpedance {
@@ -382,6 +429,8 @@ impl SimulatedArm {
             chain,
             limits,
             rng: Rng::new(params.seed),
+            moment_rng: Rng::new(params.seed ^ MOMENT_SEED),
+            oriented: false,
             params,
             q: q0,
             qd: JointVector::zeros(),
@@ -390,6 +439,29 @@ impl SimulatedArm {
             substeps: params.substeps.max(1),
             kinematics,
         }
+    }
+
+    /// Makes the orientation [`ArmCommand::Cartesian`] holds the flange's current one. The
+    /// hand-over from an [`ArmCommand::Pose`] does this by itself.
+    pub fn hold_orientation(&mut self) {
+        self.orientation = self.flange_rotation();
+    }
+
+    /// True flange orientation.
+    pub fn flange_rotation(&self) -> Matrix3<f64> {
+        match self.cached() {
+            Some(k) => k.frames.poses[N - 1].rotation,
+            None => self.chain.flange(&self.q).rotation,
+        }
+    }
+
+    /// True flange angular velocity, rad/s.
+    pub fn angular_velocity(&self) -> Vector3<f64> {
+        let j = match self.cached() {
+            Some(k) => k.jacobian,
+            None => self.chain.jacobian(&self.q),
+        };
+        j.fixed_rows::<3>(3) * self.qd
     }
 
     /// The rigid-body model.
@@ -432,18 +504,34 @@ impl SimulatedArm {
     /// The measurement of this period, given the true external force `f_h` (N) acting
     /// at the flange.
     pub fn measure(&mut self, f_h: &Vector3<f64>) -> ArmMeasurement {
+        self.measure_wrench(f_h, &Vector3::zeros())
+    }
+
+    /// The measurement of this period, given the true external force `f_h` (N) and moment
+    /// `m_h` (Nm) acting at the flange. The moment's noise has its own generator, so a seed
+    /// gives the force the same noise whether or not anyone reads the moment.
+    pub fn measure_wrench(&mut self, f_h: &Vector3<f64>, m_h: &Vector3<f64>) -> ArmMeasurement {
         self.refresh_kinematics();
         let noise = Vector3::new(self.rng.normal(), self.rng.normal(), self.rng.normal())
             * self.params.force_noise;
+        let moment_noise = if self.params.moment_noise > 0.0 {
+            let r = &mut self.moment_rng;
+            Vector3::new(r.normal(), r.normal(), r.normal()) * self.params.moment_noise
+        } else {
+            Vector3::zeros()
+        };
         let k = &self.kinematics;
         let (poses, j) = (&k.frames.poses, &k.jacobian);
         let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
         let sigma_min = smallest_eigenvalue(&(jv * jv.transpose())).max(0.0).sqrt();
         let reliable = sigma_min >= self.params.singular_threshold;
-        let f_ext_hat = if reliable {
-            f_h + Vector3::from(self.params.force_bias) + noise
+        let (f_ext_hat, m_ext_hat) = if reliable {
+            (
+                f_h + Vector3::from(self.params.force_bias) + noise,
+                m_h + Vector3::from(self.params.moment_bias) + moment_noise,
+            )
         } else {
-            Vector3::zeros()
+            (Vector3::zeros(), Vector3::zeros())
         };
         // Lambda = (J_v M^-1 J_v^T)^-1.
         let lambda = k.task_space_inertia(&jv);
@@ -454,6 +542,9 @@ impl SimulatedArm {
             p,
             v: jv * self.qd,
             f_ext_hat,
+            rotation: poses[N - 1].rotation,
+            w: j.fixed_rows::<3>(3) * self.qd,
+            m_ext_hat,
             f_ext_reliable: reliable,
             position_limit: (0..N).any(|i| self.q[i].abs() > self.limits.position[i]),
             velocity_limit: (0..N).any(|i| self.qd[i].abs() > self.limits.velocity[i]),
@@ -485,7 +576,7 @@ impl SimulatedArm {
         }
         let mut saturated = false;
         let c = self.params.friction_fraction;
-        let inv_smoothing = 1.0 / self.params.friction_smoothing;
+        let inv_smoothing = &frozen.inv_smoothing;
         for i in 0..N {
             let limit = self.limits.torque[i];
             if tau[i].abs() > limit {
@@ -493,7 +584,7 @@ impl SimulatedArm {
                 saturated = true;
             }
             tau[i] += frozen.external[i]
-                - c * (COULOMB[i] * tanh(qd[i] * inv_smoothing) + VISCOUS[i] * qd[i]);
+                - c * (COULOMB[i] * tanh(qd[i] * inv_smoothing[i]) + VISCOUS[i] * qd[i]);
         }
         // M^-1 tau.
         let m_inv = frozen.mass_inverse.as_slice();
@@ -518,7 +609,12 @@ impl SimulatedArm {
 
     /// The period's frozen quantities at the current `q`; the caller has refreshed the
     /// kinematics.
-    fn freeze(&self, command: &ArmCommand, f_h: &Vector3<f64>) -> Frozen {
+    fn freeze(
+        &self,
+        command: &ArmCommand,
+        (f_h, m_h): (&Vector3<f64>, &Vector3<f64>),
+        h: f64,
+    ) -> Frozen {
         let k = &self.kinematics;
         let j = &k.jacobian;
         let jv: SMatrix<f64, 3, N> = j.fixed_rows::<3>(0).into_owned();
@@ -538,6 +634,22 @@ impl SimulatedArm {
                     jv.transpose() * f_c - jw.transpose() * r0 * self.params.rot_stiffness,
                     jwtjw * -self.params.rot_stiffness,
                     jwtjw * -self.params.rot_damping + null_damping(),
+                )
+            }
+            ArmCommand::Pose {
+                force,
+                rotation,
+                w_d,
+                stiffness,
+                damping,
+            } => {
+                // Moment -k (r0 + J_w dq) - d (J_w qd - omega_d) through J_w^T.
+                let jwtjw = jw.transpose() * jw;
+                let r0 = rotation_error(&flange.rotation, rotation);
+                (
+                    jv.transpose() * force + jw.transpose() * (w_d * *damping - r0 * *stiffness),
+                    jwtjw * -*stiffness,
+                    jwtjw * -*damping + null_damping(),
                 )
             }
             ArmCommand::JointImpedance {
@@ -588,12 +700,25 @@ impl SimulatedArm {
                 )
             }
         };
+        let mass_inverse = k.mass_inverse.unwrap_or_else(MassMatrix::zeros);
+        // The smoothed Coulomb friction is a damper of slope `c C_i / s` near rest, taken
+        // explicitly at each sub-step: it stays stable while `slope h (M^-1)_ii < 1`. The
+        // lightest joint (A6, the flange's roll, 7e-5 kg m^2) needs about 0.5 rad/s where the
+        // others keep `friction_smoothing`; with 0.02 it chattered at the sub-step rate, at
+        // 0.4 rad/s, which the flange's position did not show but its angular velocity did.
+        let friction = self.params.friction_fraction;
+        let inv_smoothing = std::array::from_fn(|i| {
+            let stable = friction * COULOMB[i] * h * mass_inverse[(i, i)];
+            1.0 / self.params.friction_smoothing.max(stable)
+        });
         Frozen {
-            mass_inverse: k.mass_inverse.unwrap_or_else(MassMatrix::zeros),
+            mass_inverse,
+            inv_smoothing,
             command,
             stiffness,
             damping,
-            external: jv.transpose() * f_h - self.chain.coriolis_torques_at(&k.frames, &self.qd),
+            external: jv.transpose() * f_h + jw.transpose() * m_h
+                - self.chain.coriolis_torques_at(&k.frames, &self.qd),
         }
     }
 
@@ -610,9 +735,25 @@ impl SimulatedArm {
     /// controller executes it (evaluated at every sub-step, gravity compensated), and the
     /// human force `f_h`.
     pub fn step_command(&mut self, command: &ArmCommand, f_h: &Vector3<f64>, dt: f64) {
+        self.step_wrench(command, f_h, &Vector3::zeros(), dt);
+    }
+
+    /// [`SimulatedArm::step_command`] with a human moment `m_h` (Nm, base frame, at the
+    /// flange) beside the force.
+    pub fn step_wrench(
+        &mut self,
+        command: &ArmCommand,
+        f_h: &Vector3<f64>,
+        m_h: &Vector3<f64>,
+        dt: f64,
+    ) {
         let h = dt / self.substeps as f64;
         self.refresh_kinematics();
-        let frozen = self.freeze(command, f_h);
+        let oriented = matches!(command, ArmCommand::Pose { .. });
+        if std::mem::replace(&mut self.oriented, oriented) && !oriented {
+            self.hold_orientation();
+        }
+        let frozen = self.freeze(command, (f_h, m_h), h);
         let q0 = self.q;
         let mut saturated = false;
         for _ in 0..self.substeps {

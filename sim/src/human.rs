@@ -1,7 +1,8 @@
 //! A virtual person who grasps the end-effector, guides it along an intended path, and
 //! lets go.
 
-use nalgebra::Vector3;
+use control::quat_error;
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// How the hand behaves. Defaults are those of a relaxed adult hand guiding a light
 /// load (an order of magnitude; tune per scenario).
@@ -103,6 +104,87 @@ impl<I: Intention> VirtualHuman<I> {
     }
 }
 
+/// How a wrist twists a tool: the hand's rotational spring-damper, the translational
+/// [`HandParams`] seen at a 10 cm lever (stiffness times 0.01 m^2/rad), with a damping low
+/// enough for the flange's light roll (7e-5 kg m^2) sampled at 1 kHz (`d T / I < 1`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WristParams {
+    /// Towards the intended orientation. Unit: Nm/rad. Default 4.
+    pub stiffness: f64,
+    /// Towards the intended angular velocity. Unit: Nm s/rad. Default 0.05.
+    pub damping: f64,
+    /// The largest moment the person applies. Unit: Nm. Default 10.
+    pub max_moment: f64,
+    /// Duration of the smooth grasp onset. Unit: s. Default 0.3.
+    pub onset: f64,
+    /// Duration of the smooth release. Unit: s. Default 0.3.
+    pub release: f64,
+}
+
+impl Default for WristParams {
+    fn default() -> Self {
+        Self {
+            stiffness: 4.0,
+            damping: 0.05,
+            max_moment: 10.0,
+            onset: 0.3,
+            release: 0.3,
+        }
+    }
+}
+
+/// A hand that twists the end-effector towards an intended orientation between `grasp` and
+/// `release`, as [`VirtualHuman`] pushes it towards an intended position:
+///
+/// ```text
+/// M_h = s(t) sat( K_w log(q_i(t) conj(q)) + D_w (omega_i(t) - omega) )
+/// ```
+#[derive(Debug, Clone)]
+pub struct VirtualWrist<I> {
+    params: WristParams,
+    grasp: f64,
+    release: f64,
+    intention: I,
+}
+
+impl<I: Fn(f64) -> (UnitQuaternion<f64>, Vector3<f64>)> VirtualWrist<I> {
+    /// A wrist that grasps at `grasp` (s) and has let go completely at `release` (s);
+    /// `intention(t)` is the intended orientation and angular velocity (rad/s).
+    pub fn new(params: WristParams, grasp: f64, release: f64, intention: I) -> Self {
+        Self {
+            params,
+            grasp,
+            release,
+            intention,
+        }
+    }
+
+    /// How firmly the hand holds at `t`, in [0, 1].
+    pub fn engagement(&self, t: f64) -> f64 {
+        let on = smoothstep((t - self.grasp) / self.params.onset.max(1e-9));
+        let off = smoothstep((self.release - t) / self.params.release.max(1e-9));
+        on.min(off)
+    }
+
+    /// The moment (Nm, base frame) at time `t` on an end-effector at orientation `q`
+    /// turning at `w` (rad/s).
+    pub fn moment(&self, t: f64, q: &UnitQuaternion<f64>, w: &Vector3<f64>) -> Vector3<f64> {
+        let s = self.engagement(t);
+        if s == 0.0 {
+            return Vector3::zeros();
+        }
+        let (q_i, w_i) = (self.intention)(t);
+        let m = quat_error(&q_i, q) * self.params.stiffness + (w_i - w) * self.params.damping;
+        let n = m.norm();
+        let m = if n > self.params.max_moment {
+            m * (self.params.max_moment / n)
+        } else {
+            m
+        };
+        m * s
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -165,5 +247,24 @@ mod tests {
             )
             .x > 0.0
         );
+    }
+
+    #[test]
+    fn a_wrist_twists_towards_its_intention_and_lets_go() {
+        let start = UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0);
+        let turned = UnitQuaternion::from_scaled_axis(Vector3::z() * 0.2) * start;
+        let w = VirtualWrist::new(WristParams::default(), 1.0, 3.0, move |_| {
+            (turned, Vector3::zeros())
+        });
+        assert_eq!(w.moment(0.5, &start, &Vector3::zeros()), Vector3::zeros());
+        assert_eq!(w.moment(3.5, &start, &Vector3::zeros()), Vector3::zeros());
+        // 0.2 rad short about z: 4 Nm/rad of it, about z.
+        let m = w.moment(2.0, &start, &Vector3::zeros());
+        assert!((m - Vector3::new(0.0, 0.0, 0.8)).norm() < 1e-12, "{m}");
+        // Damping resists turning away from the intended rate; the moment is capped.
+        let m = w.moment(2.0, &turned, &Vector3::new(1.0, 0.0, 0.0));
+        assert!((m - Vector3::new(-0.05, 0.0, 0.0)).norm() < 1e-12, "{m}");
+        let far = UnitQuaternion::from_scaled_axis(Vector3::z() * -3.0) * turned;
+        assert!((w.moment(2.0, &far, &Vector3::zeros()).norm() - 10.0).abs() < 1e-9);
     }
 }

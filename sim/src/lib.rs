@@ -19,8 +19,10 @@ pub mod study;
 
 pub use arm::{ArmCommand, ArmMeasurement, ArmParams, SimulatedArm};
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkFrames, LinkPoses, MassMatrix, Pose};
-pub use human::{HandParams, Intention, VirtualHuman};
+pub use human::{HandParams, Intention, VirtualHuman, VirtualWrist, WristParams};
 pub use lwr4::{JOINT_NAMES, JointLimits, URDF, centro_epiaggio_kinematics, isir, limits_set_a};
-pub use plant::{Plant, PlantKind, Sensed, SensedPointMass, home, home_position, make_plant};
+pub use plant::{
+    Plant, PlantKind, Sensed, SensedPointMass, home, home_position, make_plant, quaternion,
+};
 pub use point_mass::PointMass;
 pub use rng::Rng;

@@ -1,10 +1,10 @@
 //! The robot as the scenarios drive it: the 7-joint LWR4+ or the point mass, behind one
 //! narrow interface.
 
-use control::{CartesianModel, Vec3};
-use nalgebra::Matrix3;
+use control::{CartesianModel, PoseInput, PoseOutput, Vec3};
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
-use crate::arm::{ArmParams, SimulatedArm};
+use crate::arm::{ArmCommand, ArmParams, SimulatedArm};
 use crate::chain::JointVector;
 use crate::lwr4::{isir, limits_set_a};
 use crate::point_mass::PointMass;
@@ -21,17 +21,25 @@ pub struct Sensed {
     pub f_ext_hat: Vec3,
     /// The Cartesian model at this state, for the optional feedforward.
     pub model: CartesianModel,
+    /// The measured orientation, angular velocity and estimated external moment, when the
+    /// plant has an orientation (the LWR4+; the point mass has none).
+    pub pose: Option<PoseInput>,
 }
 
-/// A simulated robot: senses itself under a true external force and moves under a
-/// commanded and an external force.
+/// A simulated robot: senses itself under a true external wrench and moves under a
+/// commanded and an external wrench.
 pub trait Plant {
     /// True position (m) and velocity (m/s) of the end-effector.
     fn state(&self) -> (Vec3, Vec3);
-    /// The controller's measurement with the true external force `f_h` acting (N).
-    fn sense(&mut self, f_h: &Vec3) -> Sensed;
-    /// Advances by `dt` under the commanded force `f_c` and the external force `f_h`.
-    fn advance(&mut self, f_c: &Vec3, f_h: &Vec3, dt: f64);
+    /// True orientation and angular velocity (rad/s) of the end-effector, if it has one.
+    fn orientation(&self) -> Option<(UnitQuaternion<f64>, Vec3)>;
+    /// The controller's measurement with the true external force `f_h` (N) and moment `m_h`
+    /// (Nm) acting.
+    fn sense(&mut self, f_h: &Vec3, m_h: &Vec3) -> Sensed;
+    /// Advances by `dt` under the commanded force `f_c`, the controller's orientation
+    /// command `pose` (without it the robot holds its orientation itself, as in the paper)
+    /// and the external force `f_h` and moment `m_h`.
+    fn advance(&mut self, f_c: &Vec3, pose: Option<&PoseOutput>, f_h: &Vec3, m_h: &Vec3, dt: f64);
 }
 
 /// Which plant a scenario runs on.
@@ -61,8 +69,11 @@ impl Plant for SimulatedArm {
     fn state(&self) -> (Vec3, Vec3) {
         (self.position(), self.velocity())
     }
-    fn sense(&mut self, f_h: &Vec3) -> Sensed {
-        let m = self.measure(f_h);
+    fn orientation(&self) -> Option<(UnitQuaternion<f64>, Vec3)> {
+        Some((quaternion(&self.flange_rotation()), self.angular_velocity()))
+    }
+    fn sense(&mut self, f_h: &Vec3, m_h: &Vec3) -> Sensed {
+        let m = self.measure_wrench(f_h, m_h);
         Sensed {
             p: m.p,
             v: m.v,
@@ -71,11 +82,31 @@ impl Plant for SimulatedArm {
                 lambda: m.lambda,
                 coriolis: Matrix3::zeros(),
             },
+            pose: Some(PoseInput {
+                q: quaternion(&m.rotation),
+                w: m.w,
+                m_ext: m.m_ext_hat,
+            }),
         }
     }
-    fn advance(&mut self, f_c: &Vec3, f_h: &Vec3, dt: f64) {
-        self.step(f_c, f_h, dt);
+    fn advance(&mut self, f_c: &Vec3, pose: Option<&PoseOutput>, f_h: &Vec3, m_h: &Vec3, dt: f64) {
+        let command = match pose {
+            Some(pose) => ArmCommand::Pose {
+                force: *f_c,
+                rotation: pose.q_d.to_rotation_matrix().into_inner(),
+                w_d: pose.w_d,
+                stiffness: pose.stiffness,
+                damping: pose.damping,
+            },
+            None => ArmCommand::Cartesian(*f_c),
+        };
+        self.step_wrench(&command, f_h, m_h, dt);
     }
+}
+
+/// The unit quaternion of a rotation matrix that is orthonormal up to rounding.
+pub fn quaternion(r: &Matrix3<f64>) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*r))
 }
 
 /// The point mass with the LWR4+'s sensor model (bias and white noise on the force).
@@ -106,7 +137,10 @@ impl Plant for SensedPointMass {
     fn state(&self) -> (Vec3, Vec3) {
         (self.mass.p, self.mass.v)
     }
-    fn sense(&mut self, f_h: &Vec3) -> Sensed {
+    fn orientation(&self) -> Option<(UnitQuaternion<f64>, Vec3)> {
+        None
+    }
+    fn sense(&mut self, f_h: &Vec3, _m_h: &Vec3) -> Sensed {
         let noise = Vec3::new(self.rng.normal(), self.rng.normal(), self.rng.normal())
             * self.params.force_noise;
         Sensed {
@@ -117,9 +151,10 @@ impl Plant for SensedPointMass {
                 lambda: *self.mass.lambda(),
                 coriolis: Matrix3::zeros(),
             },
+            pose: None,
         }
     }
-    fn advance(&mut self, f_c: &Vec3, f_h: &Vec3, dt: f64) {
+    fn advance(&mut self, f_c: &Vec3, _: Option<&PoseOutput>, f_h: &Vec3, _: &Vec3, dt: f64) {
         self.mass.step(&(f_c + f_h), dt);
     }
 }

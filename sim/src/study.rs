@@ -12,9 +12,9 @@ use nalgebra::UnitQuaternion;
 use crate::plant::make_plant;
 use crate::rng::Rng;
 use crate::scenario::{
-    AutonomousFigures, Cycle, RetrainFigures, ScenarioConfig, TeachFigures, UserFigures,
-    autonomous, bump, min_jerk, path_distance_rms, reference_demonstration, reference_path, repair,
-    run_cycle, run_user, teach,
+    self, AutonomousFigures, Cycle, Figures, ReorientFigures, RetrainFigures, ScenarioConfig,
+    ScenarioName, TeachFigures, UserFigures, autonomous, bump, min_jerk, path_distance_rms,
+    reference_demonstration, reference_path, repair, run_cycle, run_user, teach,
 };
 
 /// A scenario configuration with the given law, residual friction and `n_y`.
@@ -211,6 +211,20 @@ pub fn orientation_figures(noise_mm: f64, noise_deg: f64) -> OrientationFigures 
         replay_deg: (angle / samples).sqrt().to_degrees(),
         samples_deg: model.training().rms_orientation_error.to_degrees(),
         position_mm: (distance / samples).sqrt() * 1e3,
+    }
+}
+
+/// The `reorient` scenario (issue 17) with the robust law and `friction` residual joint
+/// friction on the LWR4+ (docs/reproduction.md).
+pub fn reorient_figures(friction: f64) -> ReorientFigures {
+    let n_y = ScenarioConfig::default().controller.timing.n_y;
+    let config = configured(TimingLaw::Robust, friction, n_y);
+    match scenario::run(ScenarioName::Reorient, &config)
+        .summary
+        .figures
+    {
+        Figures::Reorient(f) => f,
+        _ => unreachable!("the reorient scenario gives its own figures"),
     }
 }
 

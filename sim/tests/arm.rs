@@ -155,3 +155,42 @@ fn kuka_joint_and_cartesian_impedance_commands_hold_the_arm() {
         (a.position() - target).norm()
     );
 }
+
+/// The measured angular velocity is the flange's: over every 50 ms its samples add up
+/// (trapezoid) to the flange's own turn within 0.01 degree and 10 %, with residual friction on every joint and a moment on the wrist.
+/// (The wrist's roll joint is light, 7e-5 kg m^2: its smoothed Coulomb friction, taken
+/// explicitly, once chattered at the sub-step rate at 0.4 rad/s, which the flange's
+/// orientation did not show and its sampled angular velocity did.)
+#[test]
+fn the_angular_velocity_is_the_rate_of_the_orientation() {
+    let mut a = arm(ArmParams {
+        friction_fraction: 0.1,
+        ..ArmParams::default()
+    });
+    let target = a.position() + Vector3::new(0.05, -0.03, 0.02);
+    let (mut start, mut sum) = (a.measure(&Vector3::zeros()).rotation, Vector3::zeros());
+    let mut worst: f64 = 0.0;
+    for i in 1..=1000 {
+        let m = a.measure(&Vector3::zeros());
+        let f_c = -(m.p - target) * 800.0 - m.v * 60.0;
+        let m_h = Vector3::new(0.0, 0.1, if i < 500 { 0.4 } else { 0.0 });
+        a.step_wrench(
+            &sim::ArmCommand::Cartesian(f_c),
+            &Vector3::zeros(),
+            &m_h,
+            1e-3,
+        );
+        // The trapezoid of the period's two samples.
+        sum += (m.w + a.angular_velocity()) * 0.5e-3;
+        if i % 50 == 0 {
+            let now = a.measure(&Vector3::zeros()).rotation;
+            let turn = control::rotation_error(&now, &start);
+            worst = worst.max((turn - sum).norm() / (2e-4 + 0.1 * turn.norm()));
+            (start, sum) = (now, Vector3::zeros());
+        }
+    }
+    assert!(
+        worst < 1.0,
+        "the sampled angular velocity left the orientation's turn by {worst}"
+    );
+}

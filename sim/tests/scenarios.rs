@@ -130,7 +130,9 @@ fn faster_and_slower_users_synchronize_tau() {
 
 /// The tank's books recomputed from the trace: every period's change is
 /// `dt (1/2 e_dot^T D_d e_dot + beta k e^T e_dot)` of (17), from the measured error, its
-/// rate and k, not from the tank's own report (D_d = 25 I, mu = 1 below the tank's top).
+/// rate and k, not from the tank's own report (D_d = 25 I, mu = 1 below the tank's top),
+/// plus the orientation's `dt (1/2 d |w~|^2 + beta k_r e_r^T w~)` (d = 0.12 Nm s/rad), with
+/// `e_r` from nalgebra's quaternion algebra.
 fn assert_tank_books_balance(rows: &[TraceRow], dt: f64) {
     let mut worst: f64 = 0.0;
     let mut flow: f64 = 0.0;
@@ -140,7 +142,11 @@ fn assert_tank_books_balance(rows: &[TraceRow], dt: f64) {
             continue;
         }
         let (e, e_dot) = (r.p - r.pd, r.v - r.vd);
-        let power = 0.5 * 25.0 * e_dot.norm_squared() + r.beta * r.k * e.dot(&e_dot);
+        let (e_r, w_err) = ((r.q * r.q_d.inverse()).scaled_axis(), r.w - r.w_d);
+        let power = 0.5 * 25.0 * e_dot.norm_squared()
+            + r.beta * r.k * e.dot(&e_dot)
+            + 0.5 * 0.12 * w_err.norm_squared()
+            + r.beta * r.k_r * e_r.dot(&w_err);
         worst = worst.max((r.tank - w[0].tank - power * dt).abs());
         flow += (power * dt).abs();
     }
@@ -297,4 +303,54 @@ fn the_point_mass_plant_runs_every_scenario() {
         "{:?}",
         out.summary.figures
     );
+}
+
+/// Issue 17's `reorient`: the person twists the tool by 30 degrees during the movement and
+/// lets go. The rotational stiffness falls while the tool is turned and recovers, the tank
+/// stays in bounds, and the DMP learned from the cycle's pose replays its orientation
+/// profile within 1 degree RMS. The RMS is recomputed here from the two cycles' measured
+/// orientations, not taken from the scenario's figures.
+#[test]
+fn reorient_yields_recovers_and_the_retrained_cycle_turns_the_same_way() {
+    for friction in [0.0, ScenarioConfig::default().arm.friction_fraction] {
+        let out = run(ScenarioName::Reorient, &config(friction));
+        let f = match out.summary.figures {
+            Figures::Reorient(f) => f,
+            other => panic!("not the reorient figures: {other:?}"),
+        };
+        let r = ScenarioConfig::default().controller.rotation;
+        assert!(f.finished && f.cycle2_finished, "{f:?}");
+        assert!(f.k_r_at_grasp > 0.9 * r.k_max, "{f:?}");
+        assert!(f.k_r_min < 0.1 * r.k_max, "{f:?}");
+        assert!(f.k_r_final > 0.9 * r.k_max, "{f:?}");
+        assert!(f.tank_min_j >= 0.0 && f.tank_max_j <= 10.0, "{f:?}");
+        assert!(f.twist_peak_deg > 20.0, "{f:?}");
+        let (c1, c2) = (&out.cycles[0], &out.cycles[1]);
+        let n = c1.rows.len().min(c2.rows.len());
+        let rms = (c1.rows[..n]
+            .iter()
+            .zip(&c2.rows[..n])
+            .map(|(a, b)| (a.q * b.q.inverse()).angle().powi(2))
+            .sum::<f64>()
+            / n as f64)
+            .sqrt()
+            .to_degrees();
+        assert!(
+            rms < 1.0,
+            "friction {friction}: cycle 2 is {rms} degrees RMS from cycle 1"
+        );
+        // Cycle 2 turns by itself: the orientation DMP, not a hand.
+        assert!(c2.rows.iter().all(|r| r.mh == Vec3::zeros()));
+        let start = c2.rows[0].q;
+        let turn = c2
+            .rows
+            .iter()
+            .map(|r| r.q.angle_to(&start))
+            .fold(0.0, f64::max);
+        assert!(
+            turn.to_degrees() > 20.0,
+            "cycle 2 turned by {} degrees",
+            turn.to_degrees()
+        );
+    }
 }

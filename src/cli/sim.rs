@@ -17,7 +17,7 @@ use crate::plot::{COLORS, Panel, Series, paths, stacked};
 pub(super) struct SimArgs {
     #[command(subcommand)]
     study: Option<super::sim_study::Study>,
-    /// The scenario: autonomous, repair, faster-user, slower-user, teach or retrain.
+    /// The scenario: autonomous, repair, faster-user, slower-user, teach, retrain or reorient.
     #[arg(long, value_parser = parse_scenario, required = true)]
     scenario: Option<ScenarioName>,
     /// Output directory (created if missing).
@@ -75,6 +75,12 @@ pub(super) fn run_cli(args: SimArgs) -> Result<(), CliError> {
             "phri sim needs --scenario and --out (or a study: report, sweep)".into(),
         ));
     };
+    if scenario == ScenarioName::Reorient && args.plant == PlantKind::PointMass {
+        return Err(CliError::Input(
+            "--scenario reorient needs --plant lwr4: the point mass has no orientation to twist"
+                .into(),
+        ));
+    }
     if !(0.0..=1.0).contains(&args.friction) {
         return Err(CliError::Input(format!(
             "--friction = {} is outside the allowed range [0, 1]",
@@ -240,6 +246,42 @@ fn figures(dir: &Path, output: &ScenarioOutput, config: &ScenarioConfig) -> anyh
                 },
             ],
         )?;
+        // The orientation, where the controller commanded it (the LWR4+).
+        if cycle.rows.iter().any(|r| r.k_r > 0.0) {
+            let start = cycle.rows[0].q;
+            let k_r_max = config.controller.rotation.k_max;
+            stacked(
+                &dir.join(format!("{prefix}orientation.png")),
+                "Orientation: turn, error, rotational stiffness and the person's moment",
+                "t (s)",
+                &[
+                    Panel {
+                        y_label: "turn from start (deg)",
+                        series: vec![series("angle", COLORS[0], &|r| {
+                            r.q.angle_to(&start).to_degrees()
+                        })],
+                        marks: vec![],
+                    },
+                    Panel {
+                        y_label: "|e_r| (deg)",
+                        series: vec![series("|e_r|", COLORS[2], &|r| {
+                            r.q.angle_to(&r.q_d).to_degrees()
+                        })],
+                        marks: vec![],
+                    },
+                    Panel {
+                        y_label: "k_r (Nm/rad)",
+                        series: vec![series("k_r", COLORS[1], &|r| r.k_r)],
+                        marks: vec![(k_r_max, "k_max")],
+                    },
+                    Panel {
+                        y_label: "|M_h| (Nm)",
+                        series: vec![series("|M_h| true", COLORS[3], &|r| r.mh.norm())],
+                        marks: vec![],
+                    },
+                ],
+            )?;
+        }
     }
     let to3 = |v: &control::Vec3| [v.x, v.y, v.z];
     let mut lines = vec![(

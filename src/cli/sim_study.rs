@@ -11,9 +11,11 @@ use std::time::Instant;
 use clap::{Args, Subcommand};
 use control::TimingLaw;
 use control::{ControllerParams, StiffnessParams};
+use sim::scenario::ReorientFigures;
 use sim::study::{
     LawFigures, OrientationFigures, PaperFigures, SensingFigures, SweepResult, law_figures,
-    orientation_figures, paper_figures, sensing_figures, sweep_grid, sweep_model, sweep_point_with,
+    orientation_figures, paper_figures, reorient_figures, sensing_figures, sweep_grid, sweep_model,
+    sweep_point_with,
 };
 
 use super::sim::parse_law;
@@ -105,7 +107,7 @@ fn parallel<T: Sync, R: Send>(items: &[T], threads: usize, f: impl Fn(&T) -> R +
         .collect()
 }
 
-/// The report: three Markdown tables, exactly as docs/reproduction.md shows them.
+/// The report: five Markdown tables, exactly as docs/reproduction.md shows them.
 pub(super) fn report(threads: usize) -> String {
     let mut cases = Vec::new();
     for law in [
@@ -123,6 +125,8 @@ pub(super) fn report(threads: usize) -> String {
     let noise = [(0.0, 0.0), (0.05, 0.1), (0.2, 0.5)];
     let orientation: Vec<OrientationFigures> =
         parallel(&noise, threads, |&(mm, deg)| orientation_figures(mm, deg));
+    let reorient: Vec<(f64, ReorientFigures)> =
+        parallel(&[0.0, 0.05, 0.1], threads, |&f| (f, reorient_figures(f)));
 
     let mut out = String::new();
     out.push_str(
@@ -203,6 +207,34 @@ pub(super) fn report(threads: usize) -> String {
             out,
             "| {name} | {:.3} | {:.3} | {:.3} |",
             o.replay_deg, o.samples_deg, o.position_mm
+        );
+    }
+    out.push('\n');
+    out.push_str(
+        "| `reorient`: a 30 degree twist from 3 s, let go at 7 s (robust law, LWR4+) | turn (deg) \
+         | k_r at the grasp / min / end (Nm/rad) | tank (J) | duration (s) \
+         | cycle 2: orientation from cycle 1, RMS (deg; target 1) | cycle 2: path from cycle 1, RMS (mm) |\n",
+    );
+    out.push_str("|---|---|---|---|---|---|---|\n");
+    for (friction, r) in &reorient {
+        let _ = writeln!(
+            out,
+            "| {:.0} % residual friction | {:.1} | {:.0} / {:.2} / {:.0} | {:.3} to {:.3} | {:.2}{} | {:.2} | {:.2} |",
+            friction * 100.0,
+            r.twist_peak_deg,
+            r.k_r_at_grasp,
+            r.k_r_min,
+            r.k_r_final,
+            r.tank_min_j,
+            r.tank_max_j,
+            r.duration_s,
+            if r.finished && r.cycle2_finished {
+                ""
+            } else {
+                " (not finished)"
+            },
+            r.cycle2_rms_to_cycle1_orientation_deg,
+            r.cycle2_rms_to_cycle1_path_mm,
         );
     }
     out

@@ -314,6 +314,9 @@ impl RobotLink for FriLink {
                 lambda: cartesian_inertia(&m),
                 coriolis: Matrix3::zeros(),
             }),
+            // The orientation stays the KRC's (its own spring, `fri.rot_stiffness`) until this
+            // link commands the controller's moment (issue 17).
+            pose: None,
             joints: Some(JointObservation {
                 q: q.into(),
                 qd: self.qd.into(),

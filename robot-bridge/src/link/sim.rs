@@ -5,9 +5,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use control::{CartesianModel, Vec3};
+use control::{CartesianModel, PoseInput, Vec3};
 use nalgebra::Matrix3;
-use sim::{ArmParams, SimulatedArm, home, isir, limits_set_a};
+use sim::{ArmCommand, ArmParams, SimulatedArm, home, isir, limits_set_a, quaternion};
 
 use super::clock::{sleep_until, wall_clock_ns};
 use super::{InjectedFault, LinkError, LinkStatus, Period, RobotLink, limit_torques};
@@ -158,6 +158,11 @@ impl RobotLink for SimLink {
                 lambda: m.lambda,
                 coriolis: Matrix3::zeros(),
             }),
+            pose: Some(PoseInput {
+                q: quaternion(&m.rotation),
+                w: m.w,
+                m_ext: m.m_ext_hat,
+            }),
             joints: Some(JointObservation {
                 q: m.q.into(),
                 qd: m.qd.into(),
@@ -195,7 +200,7 @@ impl RobotLink for SimLink {
             _ => {}
         }
         let j = isir().jacobian(self.arm.q());
-        let tau = j.fixed_rows::<3>(0).transpose() * out.f_c;
+        let mut tau = j.fixed_rows::<3>(0).transpose() * out.f_c;
         let mut torque = [0.0; 7];
         for (o, t) in torque.iter_mut().zip(tau.iter()) {
             *o = *t;
@@ -207,8 +212,27 @@ impl RobotLink for SimLink {
             self.torque_limited += 1;
             f_c *= scale;
         }
+        let command = match &out.pose {
+            Some(pose) => {
+                // The torque record carries the moment as the KUKA layer starts the period.
+                tau = j.fixed_rows::<3>(3).transpose() * pose.m_c;
+                for (o, t) in torque.iter_mut().zip(tau.iter()) {
+                    *o += *t;
+                }
+                ArmCommand::Pose {
+                    force: f_c,
+                    rotation: pose.q_d.to_rotation_matrix().into_inner(),
+                    w_d: pose.w_d,
+                    stiffness: pose.stiffness,
+                    damping: pose.damping,
+                }
+            }
+            // The arm holds the orientation it has when the command stops.
+            None => ArmCommand::Cartesian(f_c),
+        };
         self.last_tau = torque;
-        self.arm.step(&f_c, &self.f_h, self.period.as_secs_f64());
+        self.arm
+            .step_command(&command, &self.f_h, self.period.as_secs_f64());
         Ok(())
     }
 

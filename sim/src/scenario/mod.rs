@@ -7,6 +7,7 @@
 //! retraining after it), [`user`] (the faster and the slower user) and [`teach`].
 
 pub mod autonomous;
+pub mod reorient;
 pub mod repair;
 pub mod teach;
 pub mod user;
@@ -19,6 +20,7 @@ use control::{
     ControlInput, Controller, ControllerParams, Demonstration, DmpModel, TrainOptions, ValidParams,
     Vec3, train,
 };
+use nalgebra::UnitQuaternion;
 use serde::Serialize;
 
 use crate::arm::ArmParams;
@@ -26,6 +28,7 @@ use crate::human::{HandParams, VirtualHuman};
 use crate::plant::{Plant, PlantKind, home_position, make_plant};
 
 pub use autonomous::AutonomousFigures;
+pub use reorient::ReorientFigures;
 pub use repair::{RepairFigures, RetrainFigures};
 pub use teach::TeachFigures;
 pub use user::{UserFigures, run_user};
@@ -64,6 +67,19 @@ pub struct TraceRow {
     pub fh: Vec3,
     /// |u_c|, N.
     pub uc_norm: f64,
+    /// Measured orientation (the identity for a plant without one).
+    pub q: UnitQuaternion<f64>,
+    /// Desired orientation `q_d` (the measured one when the controller does not command it).
+    pub q_d: UnitQuaternion<f64>,
+    /// Measured angular velocity, rad/s (zero for a plant without orientation).
+    pub w: Vec3,
+    /// Desired angular velocity `omega_d`, rad/s.
+    pub w_d: Vec3,
+    /// Added rotational stiffness `k_r`, Nm/rad (0 when the controller does not command the
+    /// orientation).
+    pub k_r: f64,
+    /// The true human moment, Nm.
+    pub mh: Vec3,
 }
 
 impl TraceRow {
@@ -115,6 +131,19 @@ impl Cycle {
         let p = self.rows.iter().map(|r| [r.p.x, r.p.y, r.p.z]).collect();
         Demonstration::new(t, p).ok()
     }
+
+    /// The executed trajectory with its measured orientation (t, p, q), for retraining the
+    /// whole pose.
+    pub fn executed_pose(&self) -> Option<Demonstration> {
+        let t = self.rows.iter().map(|r| r.t).collect();
+        let p = self.rows.iter().map(|r| [r.p.x, r.p.y, r.p.z]).collect();
+        let q = self
+            .rows
+            .iter()
+            .map(|r| [r.q.w, r.q.i, r.q.j, r.q.k])
+            .collect();
+        Demonstration::with_orientation(t, p, q).ok()
+    }
 }
 
 /// The scenarios of `phri sim`.
@@ -133,17 +162,21 @@ pub enum ScenarioName {
     Teach,
     /// Cycle 1 = repair; a DMP learned from it; cycle 2 runs autonomously.
     Retrain,
+    /// Beyond the paper: the user twists the tool by 30 degrees and lets go; the DMP learned
+    /// from the cycle's pose runs autonomously (the LWR4+ only).
+    Reorient,
 }
 
 impl ScenarioName {
     /// Every scenario.
-    pub const ALL: [ScenarioName; 6] = [
+    pub const ALL: [ScenarioName; 7] = [
         ScenarioName::Autonomous,
         ScenarioName::Repair,
         ScenarioName::FasterUser,
         ScenarioName::SlowerUser,
         ScenarioName::Teach,
         ScenarioName::Retrain,
+        ScenarioName::Reorient,
     ];
 
     /// The command-line name.
@@ -155,6 +188,7 @@ impl ScenarioName {
             ScenarioName::SlowerUser => "slower-user",
             ScenarioName::Teach => "teach",
             ScenarioName::Retrain => "retrain",
+            ScenarioName::Reorient => "reorient",
         }
     }
 }
@@ -240,6 +274,8 @@ pub enum Figures {
     User(UserFigures),
     /// `teach`.
     Teach(TeachFigures),
+    /// `reorient`.
+    Reorient(ReorientFigures),
 }
 
 /// Headline figures and parameters of a run, for summary.json.
@@ -304,6 +340,10 @@ pub fn reference_demonstration(tau_s: f64) -> Demonstration {
 
 pub(crate) type HumanFn<'a> = dyn Fn(f64, &Vec3, &Vec3) -> Vec3 + 'a;
 
+/// A person's moment (Nm) at time `t` for the end-effector's orientation and angular
+/// velocity.
+pub(crate) type TwistFn<'a> = dyn Fn(f64, &UnitQuaternion<f64>, &Vec3) -> Vec3 + 'a;
+
 /// Runs one cycle of `model` on `plant` until the movement finishes (and no human is
 /// holding) or `max_time` passes.
 pub fn run_cycle(
@@ -312,6 +352,19 @@ pub fn run_cycle(
     params: ControllerParams,
     dt: f64,
     human: Option<&HumanFn<'_>>,
+    max_time: f64,
+) -> Cycle {
+    run_cycle_with_twist(plant, model, params, dt, (human, None), max_time)
+}
+
+/// [`run_cycle`] with a person who may also apply a moment. The controller commands the
+/// orientation whenever the plant reports one (the LWR4+), with or without a moment.
+pub(crate) fn run_cycle_with_twist(
+    plant: &mut dyn Plant,
+    model: DmpModel,
+    params: ControllerParams,
+    dt: f64,
+    (human, twist): (Option<&HumanFn<'_>>, Option<&TwistFn<'_>>),
     max_time: f64,
 ) -> Cycle {
     // Parameters were validated by the caller (ScenarioConfig comes from validated parts).
@@ -325,16 +378,21 @@ pub fn run_cycle(
         let t = i as f64 * dt;
         let (p, v) = plant.state();
         let f_h = human.map_or(Vec3::zeros(), |h| h(t, &p, &v));
-        let s = plant.sense(&f_h);
+        let m_h = match (twist, plant.orientation()) {
+            (Some(twist), Some((q, w))) => twist(t, &q, &w),
+            _ => Vec3::zeros(),
+        };
+        let s = plant.sense(&f_h, &m_h);
         let out = controller.step(&ControlInput {
             p: s.p,
             v: s.v,
             f_ext: s.f_ext_hat,
             dt,
             model: Some(s.model),
-            pose: None,
+            pose: s.pose,
         });
-        plant.advance(&out.f_c, &f_h, dt);
+        plant.advance(&out.f_c, out.pose.as_ref(), &f_h, &m_h, dt);
+        let q = s.pose.map_or(UnitQuaternion::identity(), |p| p.q);
         rows.push(TraceRow {
             t,
             x: out.phase,
@@ -350,8 +408,14 @@ pub fn run_cycle(
             f: out.f_cond,
             fh: f_h,
             uc_norm: out.u_c.norm(),
+            q,
+            q_d: out.pose.map_or(q, |p| p.q_d),
+            w: s.pose.map_or(Vec3::zeros(), |p| p.w),
+            w_d: out.pose.map_or(Vec3::zeros(), |p| p.w_d),
+            k_r: out.pose.map_or(0.0, |p| p.k),
+            mh: m_h,
         });
-        if out.finished && f_h == Vec3::zeros() {
+        if out.finished && f_h == Vec3::zeros() && m_h == Vec3::zeros() {
             finished = true;
             break;
         }
@@ -368,8 +432,9 @@ pub fn run_teach(plant: &mut dyn Plant, dt: f64, human: &HumanFn<'_>, duration: 
         let t = i as f64 * dt;
         let (p, v) = plant.state();
         let f_h = human(t, &p, &v);
-        let s = plant.sense(&f_h);
-        plant.advance(&Vec3::zeros(), &f_h, dt);
+        let s = plant.sense(&f_h, &Vec3::zeros());
+        plant.advance(&Vec3::zeros(), None, &f_h, &Vec3::zeros(), dt);
+        let q = s.pose.map_or(UnitQuaternion::identity(), |p| p.q);
         rows.push(TraceRow {
             t,
             x: 0.0,
@@ -385,6 +450,12 @@ pub fn run_teach(plant: &mut dyn Plant, dt: f64, human: &HumanFn<'_>, duration: 
             f: Vec3::zeros(),
             fh: f_h,
             uc_norm: 0.0,
+            q,
+            q_d: q,
+            w: s.pose.map_or(Vec3::zeros(), |p| p.w),
+            w_d: Vec3::zeros(),
+            k_r: 0.0,
+            mh: Vec3::zeros(),
         });
     }
     Cycle {
@@ -465,6 +536,10 @@ pub fn run(name: ScenarioName, config: &ScenarioConfig) -> ScenarioOutput {
         ScenarioName::Teach => {
             let (cycles, f) = teach::run(plant.as_mut(), config);
             (cycles, Figures::Teach(f))
+        }
+        ScenarioName::Reorient => {
+            let (cycles, f) = reorient::run(plant.as_mut(), &model, config);
+            (cycles, Figures::Reorient(f))
         }
     };
     let arm = config.arm;
