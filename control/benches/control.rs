@@ -46,6 +46,15 @@ fn control_tick_pose(c: &mut Criterion) {
     let demo = with_orientation(&common::demonstration(13.7, 1000.0, 0.0));
     let model = train(&demo, &TrainOptions::default()).unwrap();
     let mut ctl = Controller::new(model, ValidParams::default()).unwrap();
+    // The measured orientation is the last period's reference tilted by a small wobble,
+    // whose 97 rotations are made once: the loop times the controller, not the test input.
+    let tilts: Vec<UnitQuaternion<f64>> = (0..97)
+        .map(|i| {
+            let w = i as f64 * 1e-5;
+            UnitQuaternion::from_scaled_axis(Vec3::new(w, 0.0, -w))
+        })
+        .collect();
+    let mut q_d = ctl.orientation_reference().unwrap();
     let mut i = 0u64;
     c.bench_function("control_tick_pose", |b| {
         b.iter(|| {
@@ -54,10 +63,8 @@ fn control_tick_pose(c: &mut Criterion) {
                 ctl.reset();
             }
             let r = ctl.reference();
-            let q_d = ctl
-                .orientation_reference()
-                .unwrap_or_else(UnitQuaternion::identity);
-            let wobble = (i % 97) as f64 * 1e-5;
+            let k = (i % 97) as usize;
+            let wobble = k as f64 * 1e-5;
             let input = ControlInput {
                 p: r.y + Vec3::new(wobble, -wobble, 0.5 * wobble),
                 v: r.y_dot,
@@ -65,12 +72,16 @@ fn control_tick_pose(c: &mut Criterion) {
                 dt: 1e-3,
                 model: None,
                 pose: Some(PoseInput {
-                    q: UnitQuaternion::from_scaled_axis(Vec3::new(wobble, 0.0, -wobble)) * q_d,
+                    q: tilts[k] * q_d,
                     w: Vec3::new(0.0, wobble, 0.01),
                     m_ext: Vec3::new(0.2, 0.0, 0.6 + wobble),
                 }),
             };
-            black_box(ctl.step(black_box(&input)))
+            let out = ctl.step(black_box(&input));
+            if let Some(p) = &out.pose {
+                q_d = p.q_d;
+            }
+            black_box(out)
         })
     });
 }
