@@ -31,6 +31,8 @@ export interface CreateModel {
 export type DemonstrationFull = DemonstrationInfo & {
   /** Positions, m. */
   p: number[][];
+  /** Orientations, unit quaternions `[w, x, y, z]`, when the demonstration has them. */
+  q?: number[][] | null;
   /** Times, s. */
   t: number[];
 };
@@ -53,12 +55,17 @@ export interface DemonstrationInfo {
   source: string;
 }
 
-/** A demonstration as JSON: times and positions. */
+/** A demonstration as JSON: times, positions and optionally orientations. */
 export interface DemonstrationUpload {
   /** A name for people. Default "demonstration". */
   name?: string | null;
   /** Positions, m, robot base frame, one `[x, y, z]` per time. */
   p: number[][];
+  /**
+   * Orientations, unit quaternions `[w, x, y, z]` in the base frame, one per time
+   * (optional): the model then learns the orientation too (docs/control.md).
+   */
+  q?: number[][] | null;
   /** Times, s, strictly increasing. */
   t: number[];
 }

@@ -220,6 +220,16 @@ pub fn rfc3339(t: std::time::SystemTime) -> String {
 struct Samples {
     t: Vec<f64>,
     p: Vec<[f64; 3]>,
+    /// Unit quaternions `[w, x, y, z]`, one per time, when the demonstration has an
+    /// orientation (absent in rows written before orientations were stored).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    q: Option<Vec<[f64; 4]>>,
+}
+
+/// `demo`'s quaternions as `[w, x, y, z]`, if it has an orientation.
+pub fn quaternions(demo: &Demonstration) -> Option<Vec<[f64; 4]>> {
+    demo.orientations()
+        .map(|q| q.iter().map(|q| [q.w, q.i, q.j, q.k]).collect())
 }
 
 impl Db {
@@ -266,6 +276,7 @@ impl Db {
         let data = serde_json::to_string(&Samples {
             t: demo.times().to_vec(),
             p: demo.positions().iter().map(|p| [p.x, p.y, p.z]).collect(),
+            q: quaternions(demo),
         })
         .map_err(|e| rusqlite::Error::ToSqlConversionFailure(Box::new(e)))?;
         let created_at = now();
@@ -334,7 +345,11 @@ impl Db {
         let s: Samples = serde_json::from_str(&data).map_err(|e| {
             rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, Box::new(e))
         })?;
-        let demo = Demonstration::new(s.t, s.p).map_err(|e| {
+        let demo = match s.q {
+            Some(q) => Demonstration::with_orientation(s.t, s.p, q),
+            None => Demonstration::new(s.t, s.p),
+        }
+        .map_err(|e| {
             rusqlite::Error::FromSqlConversionFailure(7, rusqlite::types::Type::Text, Box::new(e))
         })?;
         Ok(Some((info, demo)))

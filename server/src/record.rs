@@ -77,9 +77,15 @@ impl RecordingExt for Recording {
         s
     }
 
+    /// The executed trajectory, with its orientation when every sample of it has one (a
+    /// link that reports the orientation): retraining then learns the orientation too.
     fn demonstration(&self) -> Result<Demonstration, control::DemoError> {
         let (t, p): (Vec<f64>, Vec<[f64; 3]>) = self.movement().map(|s| (s.t, s.p)).unzip();
-        Demonstration::new(t, p)
+        let q: Option<Vec<[f64; 4]>> = self.movement().map(|s| s.orientation).collect();
+        match q {
+            Some(q) => Demonstration::with_orientation(t, p, q),
+            None => Demonstration::new(t, p),
+        }
     }
 }
 

@@ -390,6 +390,140 @@ async fn demonstrations_round_trip_in_csv_and_json() {
     a.problem();
 }
 
+/// A 2 s reference movement whose tool turns by 30 degrees about z on the same profile.
+fn turning_demonstration() -> control::Demonstration {
+    let d = sim::scenario::reference_demonstration(2.0);
+    let q = d
+        .times()
+        .iter()
+        .map(|t| {
+            let r = nalgebra::UnitQuaternion::from_scaled_axis(
+                control::Vec3::z() * (30f64.to_radians() * t / 2.0),
+            );
+            [r.w, r.i, r.j, r.k]
+        })
+        .collect();
+    let p = d.positions().iter().map(|p| [p.x, p.y, p.z]).collect();
+    control::Demonstration::with_orientation(d.times().to_vec(), p, q).unwrap()
+}
+
+/// Issue 17: demonstrations keep their orientation (CSV `qw,qx,qy,qz` or JSON `q`), a model
+/// trained from one learns it, and a run whose samples carry the orientation retrains into
+/// a model with orientation.
+#[tokio::test(flavor = "multi_thread")]
+async fn orientations_are_stored_learned_and_retrained_from() {
+    let t = setup().await;
+    let demo = turning_demonstration();
+    let a = call(
+        &t,
+        "POST",
+        "/api/demonstrations?name=turning",
+        Some("text/csv"),
+        demo.to_csv(),
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    let id = a.json()["id"].as_i64().unwrap();
+    let one = get(&t, &format!("/api/demonstrations/{id}")).await.json();
+    let q = one["q"].as_array().expect("the orientation is kept");
+    assert_eq!(q.len(), demo.len());
+    let last = demo.orientations().unwrap().last().unwrap();
+    let stored: Vec<f64> = q
+        .last()
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (stored[0] - last.w).abs() < 1e-12 && (stored[3] - last.k).abs() < 1e-12,
+        "{stored:?} vs {last}"
+    );
+    // JSON with `q`, and a position-only upload has none.
+    let a = post_json(
+        &t,
+        "/api/demonstrations",
+        json!({"t": demo.times(), "p": demo.positions().iter().map(|p| [p.x, p.y, p.z]).collect::<Vec<_>>(),
+               "q": demo.orientations().unwrap().iter().map(|q| [q.w, q.i, q.j, q.k]).collect::<Vec<_>>()}),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::CREATED);
+    let plain = upload(&t, 2.0).await;
+    assert!(
+        get(&t, &format!("/api/demonstrations/{plain}"))
+            .await
+            .json()
+            .get("q")
+            .is_none()
+    );
+    // A model trained from it turns the tool: its rollout ends 30 degrees about z.
+    let a = post_json(&t, "/api/models", json!({"demonstration_id": id})).await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    let model = get(&t, &format!("/api/models/{}", a.json()["id"]))
+        .await
+        .json();
+    let dmp = control::DmpModel::from_json(&model["dmp"].to_string()).unwrap();
+    let o = dmp
+        .orientation()
+        .expect("the model learned the orientation");
+    // The goal is the smoothed end (docs/control.md): within half a degree of the last sample.
+    assert!(
+        (o.goal().angle() - 30f64.to_radians()).abs() < 0.5f64.to_radians(),
+        "{}",
+        o.goal().angle()
+    );
+
+    // A run whose samples carry the orientation retrains into a model with orientation.
+    let mut rec = recording("b1", 1, "cycle", true, None);
+    for (i, s) in rec["samples"]
+        .as_array_mut()
+        .unwrap()
+        .iter_mut()
+        .enumerate()
+    {
+        let r = nalgebra::UnitQuaternion::from_scaled_axis(
+            control::Vec3::z() * (0.3 * (i as f64 / 2500.0)),
+        );
+        s["orientation"] = json!([r.w, r.i, r.j, r.k]);
+    }
+    let _bridge = FakeBridge::start(&t, "sim1", vec![rec], true);
+    assert!(runs_reach(&t, 1).await, "the run is stored");
+    let run = get(&t, "/api/runs").await.json()[0]["id"].as_i64().unwrap();
+    let a = call(
+        &t,
+        "POST",
+        &format!("/api/runs/{run}/retrain"),
+        None,
+        Body::empty(),
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    let model = get(&t, &format!("/api/models/{}", a.json()["id"]))
+        .await
+        .json();
+    let dmp = control::DmpModel::from_json(&model["dmp"].to_string()).unwrap();
+    assert!(
+        dmp.orientation().is_some(),
+        "retraining learned the run's orientation"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread")]
 async fn bad_demonstrations_are_refused_with_where_and_nothing_is_stored() {
     let t = setup().await;
@@ -470,13 +604,14 @@ async fn bad_demonstrations_are_refused_with_where_and_nothing_is_stored() {
             StatusCode::UNPROCESSABLE_ENTITY,
             "",
         ),
-        // Orientation is learned by `phri dmp train`; the server would drop it.
+        // A quaternion of the wrong norm is named with its line.
         (
             good.replace("t,x,y,z\n", "t,x,y,z,qw,qx,qy,qz\n")
-                .replace(",0.4\n", ",0.4,1,0,0,0\n"),
+                .replace(",0.4\n", ",0.4,1,0,0,0\n")
+                .replacen(",0.4,1,0,0,0\n", ",0.4,2,0,0,0\n", 3),
             "text/csv",
             StatusCode::UNPROCESSABLE_ENTITY,
-            "line 1",
+            "line 2, qw,qx,qy,qz",
         ),
         (
             good.clone(),

@@ -2,7 +2,7 @@
 
 use super::prelude::*;
 
-/// A demonstration as JSON: times and positions.
+/// A demonstration as JSON: times, positions and optionally orientations.
 #[derive(Debug, Clone, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub(super) struct DemonstrationUpload {
@@ -13,6 +13,10 @@ pub(super) struct DemonstrationUpload {
     pub t: Vec<f64>,
     /// Positions, m, robot base frame, one `[x, y, z]` per time.
     pub p: Vec<[f64; 3]>,
+    /// Orientations, unit quaternions `[w, x, y, z]` in the base frame, one per time
+    /// (optional): the model then learns the orientation too (docs/control.md).
+    #[serde(default)]
+    pub q: Option<Vec<[f64; 4]>>,
 }
 
 /// A demonstration with its samples.
@@ -25,6 +29,9 @@ pub(super) struct DemonstrationFull {
     pub t: Vec<f64>,
     /// Positions, m.
     pub p: Vec<[f64; 3]>,
+    /// Orientations, unit quaternions `[w, x, y, z]`, when the demonstration has them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub q: Option<Vec<[f64; 4]>>,
 }
 
 /// Query of `POST /api/demonstrations` with a CSV body.
@@ -116,24 +123,16 @@ pub(super) async fn create_demonstration(
                 .at("body"));
             }
             let demo = Demonstration::from_csv(text).map_err(demo_error)?;
-            if demo.orientations().is_some() {
-                // Stored positions only, the orientation would be lost without a word.
-                return Err(ApiError::invalid(
-                    "the server stores positions only (t,x,y,z): the orientation columns \
-                     qw,qx,qy,qz are not accepted yet; `phri dmp train` learns them",
-                )
-                .at("line 1"));
-            }
             (check_name(q.name)?, demo, true)
         }
         "application/json" => {
             let up: DemonstrationUpload = parse_json(&b)?;
             let name = check_name(up.name.or(q.name))?;
-            (
-                name,
-                Demonstration::new(up.t, up.p).map_err(demo_error)?,
-                false,
-            )
+            let demo = match up.q {
+                Some(q) => Demonstration::with_orientation(up.t, up.p, q),
+                None => Demonstration::new(up.t, up.p),
+            };
+            (name, demo.map_err(demo_error)?, false)
         }
         other => {
             return Err(ApiError::new(
@@ -222,6 +221,7 @@ pub(super) async fn get_demonstration(
             info,
             t: demo.times().to_vec(),
             p: demo.positions().iter().map(|p| [p.x, p.y, p.z]).collect(),
+            q: crate::db::quaternions(&demo),
         }))
     })
     .await
