@@ -49,6 +49,9 @@ struct Rig {
     /// report from before it may still be in the queue).
     fresh_after: u64,
     next_id: u64,
+    /// State samples seen in a cycle with the controller's desired orientation, and the
+    /// largest rotational stiffness among them.
+    oriented: (u64, f64),
 }
 
 impl Drop for Rig {
@@ -76,6 +79,16 @@ impl Rig {
         (rig, serial)
     }
 
+    /// [`Rig::start`] with the link driving the arm in `mode`.
+    fn start_in(
+        extra: &[&str],
+        mode: fri::DriveMode,
+    ) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        let (mut rig, serial) = Self::unconnected_with(extra, BRIDGE_MISSED, mode);
+        rig.connect();
+        (rig, serial)
+    }
+
     /// The bridge's loop on the FRI link, with no KRC sending yet.
     fn unconnected(extra: &[&str]) -> (Self, std::sync::MutexGuard<'static, ()>) {
         Self::unconnected_tolerating(extra, BRIDGE_MISSED)
@@ -85,12 +98,21 @@ impl Rig {
         extra: &[&str],
         missed: u32,
     ) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        Self::unconnected_with(extra, missed, fri::DriveMode::JointTorque)
+    }
+
+    fn unconnected_with(
+        extra: &[&str],
+        missed: u32,
+        mode: fri::DriveMode,
+    ) -> (Self, std::sync::MutexGuard<'static, ()>) {
         // One simulated KRC at a time: they are real-time processes on a small machine.
         static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
         let link = FriLink::bind(FriLinkConfig {
             bind: "127.0.0.1:0".parse::<SocketAddr>().unwrap(),
             krc_address: Some("127.0.0.1".parse().unwrap()),
+            mode,
             ..FriLinkConfig::default()
         })
         .unwrap();
@@ -164,6 +186,7 @@ impl Rig {
                 fri_seq: 0,
                 fresh_after: 0,
                 next_id: 1,
+                oriented: (0, 0.0),
             },
             serial,
         )
@@ -192,6 +215,9 @@ impl Rig {
         let mut fri = self.fri_state;
         let h = self.handle.as_mut().unwrap();
         while let Ok(s) = h.samples.pop() {
+            if s.mode == Mode::Running && s.orientation_d.is_some() && s.orientation.is_some() {
+                self.oriented = (self.oriented.0 + 1, self.oriented.1.max(s.k_r));
+            }
             mode = s.mode;
             self.last = s;
             self.sample_seq = s.seq;
@@ -379,6 +405,37 @@ fn a_cycle_over_fri() {
         .unwrap();
     assert!(rig.completes_a_cycle(), "{:?}", rig.events);
     assert_eq!(rig.fault(), None);
+    assert_eq!(
+        rig.oriented.0, 0,
+        "torque mode keeps the link's own orientation spring"
+    );
+    rig.finish();
+}
+
+/// Issue 17: in Cartesian impedance mode the KRC evaluates the rotational spring itself, so
+/// the link reports the orientation and the controller commands it during a cycle (its q_d
+/// at k_c + beta k_r); the cycle runs to its end with no set-point jump. In torque mode the
+/// link keeps its own spring and reports no orientation (`a_cycle_over_fri` checks that none
+/// is commanded).
+#[test]
+fn in_cartesian_impedance_mode_a_cycle_commands_the_orientation() {
+    let (mut rig, _serial) = Rig::start_in(&[], fri::DriveMode::CartesianImpedance);
+    assert!(
+        rig.commanding(Duration::from_secs(10)),
+        "the KRC entered command mode"
+    );
+    rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
+        .unwrap();
+    assert!(rig.completes_a_cycle(), "{:?}", rig.events);
+    assert_eq!(rig.fault(), None);
+    let (samples, k_r) = rig.oriented;
+    assert!(
+        samples > 100,
+        "{samples} samples of the cycle had a desired orientation"
+    );
+    let r = control::ControllerParams::default().rotation;
+    assert!(k_r > r.k_init, "k_r rose to {k_r} only");
+    assert!(!rig.krc_log().contains("jump"), "{}", rig.krc_log());
     rig.finish();
 }
 

@@ -5,10 +5,10 @@
 use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
-use control::CartesianModel;
+use control::{CartesianModel, PoseInput};
 use fri::drive::{OrientationHold, cartesian_inertia, torque_setpoint};
 use fri::{CMD_SIZE, DriveMode, Event, FriState, RemoteConfig, RemoteSession};
-use nalgebra::Matrix3;
+use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
 use super::clock::wall_clock_ns;
 use super::{LinkError, LinkStatus, Period, RobotLink, limit_torques};
@@ -299,7 +299,18 @@ impl RobotLink for FriLink {
         }
         let j = fri::convert::jacobian_from_kuka(&m.jacobian);
         let v = j.fixed_rows::<3>(0) * self.qd;
-        let (force, _) = fri::convert::six_from_kuka(&m.est_ext_tcp_ft);
+        let (force, moment) = fri::convert::six_from_kuka(&m.est_ext_tcp_ft);
+        // In Cartesian impedance mode the KRC evaluates the rotational spring at its own rate,
+        // so the controller commands the orientation (its q_d and k_c + beta k_r). In torque
+        // mode the moment would be the bridge's own, sampled at 1 kHz, which link 7 bounds far
+        // below the law's stiffness (docs/real-robot.md): the link keeps its spring there.
+        let pose = (self.config.mode == DriveMode::CartesianImpedance).then(|| PoseInput {
+            q: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+                frame.rotation,
+            )),
+            w: j.fixed_rows::<3>(3) * self.qd,
+            m_ext: moment,
+        });
         // The measured joint torques include gravity; the supervisor checks the torque the
         // arm must produce, which is what the KRC measures.
         let tau = fri::convert::joints_from_kuka(&m.msr_jnt_trq);
@@ -314,9 +325,7 @@ impl RobotLink for FriLink {
                 lambda: cartesian_inertia(&m),
                 coriolis: Matrix3::zeros(),
             }),
-            // The orientation stays the KRC's (its own spring, `fri.rot_stiffness`) until this
-            // link commands the controller's moment (issue 17).
-            pose: None,
+            pose,
             joints: Some(JointObservation {
                 q: q.into(),
                 qd: self.qd.into(),
@@ -353,22 +362,33 @@ impl RobotLink for FriLink {
             } else {
                 // Cartesian impedance mode: the force is sent as the additional TCP force at
                 // zero added stiffness, the pose being the measured one (the paper's spring
-                // is inside F_c).
+                // is inside F_c). During a cycle the orientation is the controller's: its q_d
+                // at k_c + beta k_r, KUKA's normalised damping, and the damping of omega_d
+                // (which KUKA's damper, acting on the measured velocity, leaves out) as an
+                // additional moment. Otherwise the link's hold, which follows the flange
+                // while the controller commands it, so a cycle's end holds where it left it.
+                let measured = fri::convert::frame_from_kuka(&m.msr_cart_pos);
+                let (rotation, k_r, moment) = match &out.pose {
+                    Some(pose) => {
+                        if let Some(h) = self.hold.as_mut() {
+                            h.rotation = measured.rotation;
+                        }
+                        (
+                            pose.q_d.to_rotation_matrix().into_inner(),
+                            pose.stiffness,
+                            (pose.w_d * pose.damping).into(),
+                        )
+                    }
+                    None => (hold.rotation, hold.stiffness, [0.0; 3]),
+                };
                 self.session.set_setpoint(fri::Setpoint::Cartesian {
                     frame: fri::convert::Frame {
-                        rotation: hold.rotation,
-                        translation: fri::convert::frame_from_kuka(&m.msr_cart_pos).translation,
+                        rotation,
+                        translation: measured.translation,
                     },
-                    stiffness: [
-                        0.0,
-                        0.0,
-                        0.0,
-                        hold.stiffness,
-                        hold.stiffness,
-                        hold.stiffness,
-                    ],
+                    stiffness: [0.0, 0.0, 0.0, k_r, k_r, k_r],
                     damping: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
-                    wrench: (out.f_c.into(), [0.0; 3]),
+                    wrench: (out.f_c.into(), moment),
                 });
             }
         }
