@@ -67,6 +67,14 @@ fn smoothstep(u: f64) -> f64 {
     u * u * (3.0 - 2.0 * u)
 }
 
+/// How firmly a hand that grasps at `grasp` over `onset` and has let go at `release` after
+/// letting go over `letting_go` holds at `t`, in [0, 1] (s throughout).
+fn engagement(t: f64, (grasp, onset): (f64, f64), (release, letting_go): (f64, f64)) -> f64 {
+    let on = smoothstep((t - grasp) / onset.max(1e-9));
+    let off = smoothstep((release - t) / letting_go.max(1e-9));
+    on.min(off)
+}
+
 impl<I: Intention> VirtualHuman<I> {
     /// A person who grasps at `grasp` (s) and has let go completely at `release` (s).
     pub fn new(params: HandParams, grasp: f64, release: f64, intention: I) -> Self {
@@ -80,9 +88,8 @@ impl<I: Intention> VirtualHuman<I> {
 
     /// How firmly the hand holds at `t`, in [0, 1].
     pub fn engagement(&self, t: f64) -> f64 {
-        let on = smoothstep((t - self.grasp) / self.params.onset.max(1e-9));
-        let off = smoothstep((self.release - t) / self.params.release.max(1e-9));
-        on.min(off)
+        let p = &self.params;
+        engagement(t, (self.grasp, p.onset), (self.release, p.release))
     }
 
     /// The force (N, base frame) the hand applies at time `t` to an end-effector at `p` (m)
@@ -161,9 +168,8 @@ impl<I: Fn(f64) -> (UnitQuaternion<f64>, Vector3<f64>)> VirtualWrist<I> {
 
     /// How firmly the hand holds at `t`, in [0, 1].
     pub fn engagement(&self, t: f64) -> f64 {
-        let on = smoothstep((t - self.grasp) / self.params.onset.max(1e-9));
-        let off = smoothstep((self.release - t) / self.params.release.max(1e-9));
-        on.min(off)
+        let p = &self.params;
+        engagement(t, (self.grasp, p.onset), (self.release, p.release))
     }
 
     /// The moment (Nm, base frame) at time `t` on an end-effector at orientation `q`
