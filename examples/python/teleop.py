@@ -108,11 +108,21 @@ def latency(session, send, state_key, steps, force=5.0):
         first = states.get(timeout=10)
         if first[1] != "idle":
             raise SystemExit(f"--latency needs an idle robot; it is {first[1]}")
-        # Zeros for half a second first: a publisher's first samples can go before the
-        # routes to the bridge are known, and would be lost from the first step's timing.
-        for _ in range(100):
+        # Zeros first, until the robot shows an operator sample in force (`op_delay_ms`): a
+        # publisher's first samples can go before the routes to the bridge are known (across
+        # a router that took up to seconds), and would be lost from the first step's timing.
+        deadline = time.monotonic() + 10.0
+        while True:
             send([0.0, 0.0, 0.0])
             time.sleep(0.005)
+            seen = False
+            while not states.empty():
+                seen |= states.get_nowait()[3] is not None
+            if seen:
+                break
+            if time.monotonic() > deadline:
+                raise SystemExit("no state showed an operator sample in force within 10 s: "
+                                 "is the teleop key reachable (the operator identity, the router)?")
         for i in range(steps):
             sign = 1.0 if i % 2 == 0 else -1.0
             while not states.empty():
