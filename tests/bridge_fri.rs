@@ -652,19 +652,54 @@ fn in_monitor_mode_a_cycle_start_is_refused() {
     // The KRC's quality stays BAD: its KRL program never switches to command mode.
     let (mut rig, _serial) = Rig::start(&["--quality-drop-at-s", "0", "--quality-drop-s", "1000"]);
     assert!(rig.until(Duration::from_secs(10), |r| r.fri_state == 1));
-    for command in [
-        BridgeCommand::LoadModel(Box::new(model()), None),
-        BridgeCommand::StartTeach,
-    ] {
-        let err = rig.command(command).unwrap_err();
+    let commands: [fn() -> BridgeCommand; 3] = [
+        || BridgeCommand::LoadModel(Box::new(model()), None),
+        || BridgeCommand::StartTeach,
+        || BridgeCommand::StartCycle,
+    ];
+    for command in commands {
+        let err = rig.refusal_in_monitor_mode(command);
         assert!(err.contains("not in command mode"), "{err}");
     }
-    assert!(
-        rig.command(BridgeCommand::StartCycle)
-            .unwrap_err()
-            .contains("not in command mode")
-    );
     rig.finish();
+}
+
+impl Rig {
+    /// The bridge's answer to a command sent in monitor mode. A host stall of this VM
+    /// long enough for the bridge's watchdog faults the bridge even in monitor mode (ci24),
+    /// and a faulted bridge refuses everything for that reason instead: such a fault is
+    /// reset, the link waited for in monitor mode again, and the command sent again, at
+    /// most three times in all.
+    fn refusal_in_monitor_mode(&mut self, command: impl Fn() -> BridgeCommand) -> String {
+        for attempt in 1..=3 {
+            let err = refused(self.command(command()));
+            let fault = self.fault();
+            let stalled = matches!(
+                fault,
+                Some(Fault::Link { .. } | Fault::MissedMeasurements { .. })
+            );
+            if attempt == 3 || !stalled || !err.contains("in fault") {
+                return err;
+            }
+            eprintln!("attempt {attempt}: the bridge faulted with {fault:?} (a host stall); reset");
+            self.command(BridgeCommand::ResetFault).unwrap();
+            self.events.clear();
+            assert!(
+                self.until(Duration::from_secs(10), |r| r.mode == Mode::Idle
+                    && r.fri_state == 1),
+                "back in monitor mode after the reset: {:?}",
+                self.events
+            );
+        }
+        unreachable!()
+    }
+}
+
+fn refused(result: Result<(), String>) -> String {
+    match result {
+        Ok(()) => panic!("a command in monitor mode was accepted"),
+        Err(e) => e,
+    }
 }
 
 /// Sends valid-looking measurements to `to` at 2 kHz from `from` until `stop`.
@@ -850,8 +885,11 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
     rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
     let slot = rig.handle.as_ref().unwrap().teleop.clone();
+    let along = |d: &[f64; 3]| (0..3).map(|i| d[i] * across[i]).sum::<f64>();
+    let teleop = control::TeleopParams::default();
+    let rate = teleop.max_force / teleop.ramp * 1e-3;
     let mut steps = None;
-    for attempt in 1..=3 {
+    for attempt in 1..=5 {
         rig.events.clear();
         rig.command(BridgeCommand::StartCycle).unwrap();
         assert!(rig.until(Duration::from_secs(15), |r| r.mode == Mode::Running));
@@ -877,29 +915,43 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
         });
         assert!(done, "{:?}", rig.events);
         let rows = read_record(&record);
-        // The periods from just before the push to well after its start, all answered.
+        // The periods from just before the push to well after its start.
         let window: Vec<&Commanded> = rows
             .iter()
             .filter(|c| c.wall_ns + 30_000_000 >= on && c.wall_ns <= on + 100_000_000)
             .collect();
-        // A period the bridge's answer missed holds the previous command: its step is zero
-        // and the next one doubles (ci19 saw that in the push), so every one must be answered.
-        let unbroken = window.len() > 50
-            && window.windows(2).all(|w| w[1].period == w[0].period + 1)
-            && window.iter().all(|c| c.answered);
-        if unbroken {
-            // Each period's step in the commanded force.
-            let jumps: Vec<[f64; 3]> = window
-                .windows(2)
-                .map(|w| std::array::from_fn(|i| w[1].force[i] - w[0].force[i]))
-                .collect();
-            steps = Some((jumps, rows));
-            break;
+        // Each period's step in the commanded force. A period the bridge's answer missed
+        // holds the previous command: its step is zero and the next one doubles (ci19 saw
+        // that in the push). So a step counts only between two consecutive periods that
+        // both got a fresh command, and the ten periods either side of the push's onset must
+        // all be such steps. The VM misses about 2 % of the answers, in bursts (ci24 saw
+        // three windows of 130 periods each broken): only the onset's neighbourhood needs
+        // to be whole.
+        let raw: Vec<[f64; 3]> = window
+            .windows(2)
+            .map(|w| std::array::from_fn(|i| w[1].force[i] - w[0].force[i]))
+            .collect();
+        let fresh: Vec<bool> = window
+            .windows(2)
+            .map(|w| w[1].period == w[0].period + 1 && w[0].answered && w[1].answered)
+            .collect();
+        let onset = raw.iter().position(|d| along(d) > rate / 2.0);
+        match onset {
+            Some(onset)
+                if onset > 10
+                    && onset + 10 < raw.len()
+                    && fresh[onset - 10..=onset + 10].iter().all(|&f| f) =>
+            {
+                steps = Some((raw, fresh, onset, rows));
+                break;
+            }
+            _ => {}
         }
-        // A host stall ended the cycle, broke the link or missed an answer in the window:
-        // again.
+        // A host stall ended the cycle, broke the link or missed an answer next to the
+        // push's onset: again.
         eprintln!(
-            "attempt {attempt}: the KRC did not get a fresh command every period of the push: {:?}",
+            "attempt {attempt}: the push's onset {onset:?} of {} steps, not inside ten fresh commands either side: {:?}",
+            raw.len(),
             rig.fault()
         );
         if rig.mode == Mode::Fault {
@@ -908,16 +960,14 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
             assert!(rig.commanding(Duration::from_secs(10)));
         }
     }
-    let (jumps, rows) = steps.expect("three attempts, each broken by a host stall");
-    let along = |d: &[f64; 3]| (0..3).map(|i| d[i] * across[i]).sum::<f64>();
-    let teleop = control::TeleopParams::default();
-    let rate = teleop.max_force / teleop.ramp * 1e-3;
-    let onset = jumps
+    let (jumps, fresh, onset, rows) =
+        steps.expect("five attempts, each broken next to the push's onset by a host stall");
+    let before = jumps[..onset]
         .iter()
-        .position(|d| along(d) > rate / 2.0)
-        .expect("the operator's force in the commanded torques");
-    assert!(onset > 10, "the push began {onset} periods into the window");
-    let before = jumps[..onset].iter().map(norm).fold(0.0, f64::max);
+        .zip(&fresh)
+        .filter(|&(_, &f)| f)
+        .map(|(d, _)| norm(d))
+        .fold(0.0, f64::max);
     assert!(
         before < 0.1,
         "the commanded force stepped by {before} N before the push"
