@@ -109,13 +109,13 @@ impl Rig {
         // One simulated KRC at a time: they are real-time processes on a small machine.
         static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        let link = FriLink::bind(FriLinkConfig {
+        let link_config = FriLinkConfig {
             bind: "127.0.0.1:0".parse::<SocketAddr>().unwrap(),
             krc_address: Some("127.0.0.1".parse().unwrap()),
             mode,
             ..FriLinkConfig::default()
-        })
-        .unwrap();
+        };
+        let link = FriLink::bind(link_config).unwrap();
         let port = link.local_addr().unwrap().port();
         let remote = format!("127.0.0.1:{port}");
         let mut args: Vec<String> = vec![
@@ -148,6 +148,8 @@ impl Rig {
                     max_missed_measurements: missed,
                     ..bridge::Limits::default()
                 },
+                // As phri-bridge sets it (robot-bridge/src/cli.rs).
+                rotation_bound: link_config.rotation_bound(),
                 ..CoreConfig::default()
             },
             ValidParams::default(),
@@ -403,20 +405,50 @@ fn a_cycle_over_fri() {
     );
     rig.command(BridgeCommand::LoadModel(Box::new(model()), None))
         .unwrap();
+    // Issue 17: in torque mode the bridge sends the controller's moment, its gains scaled
+    // into link 7's bound (`fri.rot_stiffness` 10 Nm/rad, `fri.rot_damping` 0.05 Nm s/rad,
+    // docs/real-robot.md) as a whole. The defaults' damping binds: (0.05 / 0.12)^2.
+    let find = |events: &[BridgeEvent]| {
+        events.iter().find_map(|e| match e {
+            BridgeEvent::RotationScaled {
+                scale,
+                stiffness,
+                damping,
+            } => Some((*scale, *stiffness, *damping)),
+            _ => None,
+        })
+    };
+    rig.until(Duration::from_secs(1), |r| find(&r.events).is_some());
+    let scaled = find(&rig.events);
     assert!(rig.completes_a_cycle(), "{:?}", rig.events);
     assert_eq!(rig.fault(), None);
-    assert_eq!(
-        rig.oriented.0, 0,
-        "torque mode keeps the link's own orientation spring"
+    let link = FriLinkConfig::default();
+    let (scale, stiffness, damping) = scaled.expect("the rotation scaled into the link's bound");
+    assert!(
+        stiffness <= link.rot_stiffness && (damping - link.rot_damping).abs() < 1e-12,
+        "{stiffness} Nm/rad, {damping} Nm s/rad"
+    );
+    assert!((scale - (0.05f64 / 0.12).powi(2)).abs() < 1e-12, "{scale}");
+    let r = control::ControllerParams::default().rotation.scaled(scale);
+    let (samples, k_r) = rig.oriented;
+    assert!(
+        samples > 100,
+        "{samples} samples of the cycle had a desired orientation"
+    );
+    assert!(
+        k_r > r.k_init && k_r <= r.k_max,
+        "k_r rose to {k_r}, in force ({}, {}]",
+        r.k_init,
+        r.k_max
     );
     rig.finish();
 }
 
 /// Issue 17: in Cartesian impedance mode the KRC evaluates the rotational spring itself, so
 /// the link reports the orientation and the controller commands it during a cycle (its q_d
-/// at k_c + beta k_r); the cycle runs to its end with no set-point jump. In torque mode the
-/// link keeps its own spring and reports no orientation (`a_cycle_over_fri` checks that none
-/// is commanded).
+/// at k_c + beta k_r, its damping as KUKA's ratio per axis); the cycle runs to its end with
+/// no set-point jump, and the gains are the controller's own (no scaling). Torque mode:
+/// `a_cycle_over_fri`.
 #[test]
 fn in_cartesian_impedance_mode_a_cycle_commands_the_orientation() {
     let (mut rig, _serial) = Rig::start_in(&[], fri::DriveMode::CartesianImpedance);
@@ -435,6 +467,13 @@ fn in_cartesian_impedance_mode_a_cycle_commands_the_orientation() {
     );
     let r = control::ControllerParams::default().rotation;
     assert!(k_r > r.k_init, "k_r rose to {k_r} only");
+    assert!(
+        !rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::RotationScaled { .. })),
+        "{:?}",
+        rig.events
+    );
     assert!(!rig.krc_log().contains("jump"), "{}", rig.krc_log());
     rig.finish();
 }
@@ -993,10 +1032,11 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
         );
     }
     // What followed: the cycle completes, or the supervisor stops it on joint 6's velocity.
-    // With the torque mode's soft orientation hold (10 Nm/rad, docs/real-robot.md), 40 N
-    // across the path at the flange turns the wrist: a held push of that size ends the
-    // cycle in a controlled stop, before the KRC's own limits (`finish` checks the KRC
-    // never fell back on a limit). 20 N, the dashboard's and the gamepad's largest, does not.
+    // With torque mode's soft orientation (the rotation law scaled into link 7's bound, at
+    // most 8.7 Nm/rad, docs/real-robot.md), 40 N across the path at the flange turns the
+    // wrist: a held push of that size ends the cycle in a controlled stop, before the KRC's
+    // own limits (`finish` checks the KRC never fell back on a limit). 20 N, the dashboard's
+    // and the gamepad's largest, does not.
     let fault = rig.fault();
     eprintln!("the cycle after the push: {:?}", rig.events);
     assert!(

@@ -173,6 +173,36 @@ impl RotationParams {
         check("rotation.weight", self.weight, Range::closed(0.0, 10.0))
     }
 
+    /// The same law on a wrist that takes less: the stiffnesses `k_c`, `k_max` and `k_init`
+    /// times `s`, and the damping `d` and the rates `k_f` and `w_min` times `sqrt(s)`, so the
+    /// damping ratio (`d / (2 sqrt(K I))`) and the time course of `k_r` (`k_dot / k`) are the
+    /// same; the thresholds and the weight, which are geometric or the person's, stay. A valid
+    /// set stays valid for `s` in (0, 1]: every bound scales by at least as much
+    /// (`K <= 2000 d` becomes `sqrt(s) K <= 2000 d`). `s` is clamped to (0, 1].
+    pub fn scaled(&self, s: f64) -> Self {
+        let s = s.clamp(f64::MIN_POSITIVE, 1.0);
+        let root = s.sqrt();
+        Self {
+            k_c: self.k_c * s,
+            k_max: self.k_max * s,
+            k_init: self.k_init * s,
+            d: self.d * root,
+            k_f: self.k_f * root,
+            w_min: self.w_min * root,
+            ..*self
+        }
+    }
+
+    /// The largest scale `s` in (0, 1] of [`RotationParams::scaled`] whose stiffness
+    /// `k_c + k_max` is at most `stiffness` (Nm/rad) and whose damping `d` at most `damping`
+    /// (Nm s/rad): the bound of a link that samples the rotational impedance itself (FRI's
+    /// torque mode, docs/real-robot.md). 1 when the parameters already fit.
+    pub fn scale_within(&self, stiffness: f64, damping: f64) -> f64 {
+        let by_stiffness = stiffness / (self.k_c + self.k_max);
+        let by_damping = (damping / self.d).powi(2);
+        by_stiffness.min(by_damping).clamp(f64::MIN_POSITIVE, 1.0)
+    }
+
     /// The variable-stiffness law's figures for rotation, in the shape of the translational
     /// one (the units are Nm/rad, rad and Nm instead of N/m, m and N).
     pub(crate) fn stiffness(&self) -> StiffnessParams {
@@ -207,6 +237,33 @@ mod tests {
         assert!(p.d <= MAX_ROTATIONAL_DAMPING);
         // Twice the sampled-data margin.
         assert!(2.0 * (p.k_c + p.k_max) <= SAMPLED_SPRING_RATE * p.d);
+    }
+
+    #[test]
+    fn scaled_into_a_bound_the_law_keeps_its_damping_ratio_and_time_course() {
+        let p = RotationParams::default();
+        assert_eq!(p.scale_within(300.0, 0.14), 1.0);
+        assert_eq!(p.scaled(1.0), p);
+        // FRI torque mode's default bound (docs/real-robot.md): 10 Nm/rad, 0.05 Nm s/rad.
+        let s = p.scale_within(10.0, 0.05);
+        let q = p.scaled(s);
+        q.validate().unwrap();
+        assert!(q.k_c + q.k_max <= 10.0 + 1e-12, "{q:?}");
+        assert!(q.d <= 0.05 + 1e-12, "{q:?}");
+        // Damping binds here: (0.05 / 0.12)^2 = 0.174 < 10 / 50.25 = 0.199.
+        assert!((q.d - 0.05).abs() < 1e-12, "{q:?}");
+        // The ratio d / sqrt(K I) and the relative rate k_f sqrt(k) / k at k_max, as before.
+        let ratio = |r: &RotationParams| r.d / (r.k_c + r.k_max).sqrt();
+        assert!((ratio(&q) / ratio(&p) - 1.0).abs() < 1e-12);
+        let rate = |r: &RotationParams| r.k_f * r.k_max.sqrt() / r.k_max;
+        assert!((rate(&q) / rate(&p) - 1.0).abs() < 1e-12);
+        assert_eq!(
+            (q.lambda_1, q.lambda_2, q.dead_band, q.weight),
+            (p.lambda_1, p.lambda_2, p.dead_band, p.weight)
+        );
+        // A stiffness bound that binds first.
+        let s = p.scale_within(5.0, 0.1);
+        assert!((p.scaled(s).k_c + p.scaled(s).k_max - 5.0).abs() < 1e-12);
     }
 
     #[test]

@@ -57,6 +57,23 @@ export type Event =
   | {
     event: "gains_applied";
   }
+  /**
+   * The link computes the controller's moment once a period itself (FRI's torque mode),
+   * which a light wrist bounds (`fri.rot_stiffness`, `fri.rot_damping`,
+   * docs/real-robot.md): the gains of the orientation run scaled into that bound as a
+   * whole, stiffnesses by `scale` and the damping and the rates by `sqrt(scale)`, the same
+   * damping ratio and time course. Emitted with a model or gains whose rotation does not
+   * fit.
+   */
+  | {
+    /** `rotation.d` in force, Nm s/rad. */
+    damping: number;
+    event: "rotation_scaled";
+    /** The stiffnesses' factor, in (0, 1). */
+    scale: number;
+    /** `rotation.k_c + rotation.k_max` in force, Nm/rad. */
+    stiffness: number;
+  }
   /** Moving to the DMP's start. */
   | {
     /** Cycle number. */

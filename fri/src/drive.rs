@@ -46,11 +46,28 @@ pub fn torque_setpoint(
     hold: &OrientationHold,
     null_damping: f64,
 ) -> Setpoint {
+    wrench_setpoint(m, f_c, &hold_moment(m, qd, hold), qd, null_damping)
+}
+
+/// The moment of the orientation `hold` at the measured pose, `-K_r log(R R_d^T) - D_r w`
+/// (Nm, base frame), with the angular velocity from the estimated joint velocity `qd`.
+pub fn hold_moment(m: &Measurement, qd: &Joints, hold: &OrientationHold) -> Vector3<f64> {
     let j = jacobian_from_kuka(&m.jacobian);
     let frame = frame_from_kuka(&m.msr_cart_pos);
     let omega = j.fixed_rows::<3>(3) * qd;
-    let moment =
-        -rotation_error(&frame.rotation, &hold.rotation) * hold.stiffness - omega * hold.damping;
+    -rotation_error(&frame.rotation, &hold.rotation) * hold.stiffness - omega * hold.damping
+}
+
+/// Torque mode with the moment given: `J^T [f_c; moment]` and the null-space damping, as
+/// [`torque_setpoint`] (the controller's own moment `m_c` when it commands the orientation).
+pub fn wrench_setpoint(
+    m: &Measurement,
+    f_c: &Vector3<f64>,
+    moment: &Vector3<f64>,
+    qd: &Joints,
+    null_damping: f64,
+) -> Setpoint {
+    let j = jacobian_from_kuka(&m.jacobian);
     let wrench = nalgebra::Vector6::new(f_c.x, f_c.y, f_c.z, moment.x, moment.y, moment.z);
     let mut tau = j.transpose() * wrench;
     let jjt: Matrix6<f64> = j * j.transpose() + Matrix6::identity() * 1e-6;
@@ -74,6 +91,42 @@ pub fn cartesian_inertia(m: &Measurement) -> Matrix3<f64> {
         .cholesky()
         .and_then(|c| (jv * c.solve(&jv.transpose())).try_inverse())
         .unwrap_or_else(Matrix3::identity)
+}
+
+/// Rotational Cartesian inertia `(J_w M^-1 J_w^T)^-1` from the measurement, kg m^2 (base
+/// frame); identity if the mass matrix or the product is singular.
+pub fn rotational_inertia(m: &Measurement) -> Matrix3<f64> {
+    let j = jacobian_from_kuka(&m.jacobian);
+    let jw: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(3).into_owned();
+    mass_matrix_from_kuka(&m.mass_matrix)
+        .cholesky()
+        .and_then(|c| (jw * c.solve(&jw.transpose())).try_inverse())
+        .unwrap_or_else(Matrix3::identity)
+}
+
+/// Cartesian impedance mode's rotational damping for the controller's `damping` `d`
+/// (Nm s/rad) at the rotational stiffness `stiffness` `K` (Nm/rad): KUKA's normalised ratio
+/// per axis, `xi_i = d / (2 sqrt(K Lambda_r,ii))` clamped to [0.1, 1] with `Lambda_r` the
+/// measurement's [`rotational_inertia`], and the moment that makes up what the clamp cannot
+/// express, `-(d - D_kuka,i) w_i` (KUKA damps the measured angular velocity `w`, rad/s). The
+/// same mapping as the translation's ([`cartesian_setpoint`]).
+pub fn rotational_damping(
+    m: &Measurement,
+    stiffness: f64,
+    damping: f64,
+    w: &Vector3<f64>,
+) -> ([f64; 3], Vector3<f64>) {
+    let lambda = rotational_inertia(m);
+    let k = stiffness.max(0.0);
+    let mut xi = [0.0; 3];
+    let mut rest = Vector3::zeros();
+    for i in 0..3 {
+        let scale = 2.0 * (k * lambda[(i, i)].max(0.0)).sqrt();
+        let ratio = if scale > 0.0 { damping / scale } else { 1.0 };
+        xi[i] = ratio.clamp(0.1, 1.0);
+        rest[i] = -(damping - xi[i] * scale) * w[i];
+    }
+    (xi, rest)
 }
 
 /// Inputs of the Cartesian impedance mapping.
@@ -182,6 +235,54 @@ mod tests {
             "joint 7 shares the x direction"
         );
         assert!(torque[3].abs() < 1e-9, "no orientation error, no moment");
+    }
+
+    #[test]
+    fn torque_mode_maps_the_controllers_moment_through_j_transpose() {
+        let m = measurement();
+        let Setpoint::JointTorque { torque } = wrench_setpoint(
+            &m,
+            &Vector3::zeros(),
+            &Vector3::new(1.0, 2.0, 3.0),
+            &Joints::zeros(),
+            0.5,
+        ) else {
+            panic!("torque mode gives joint torques");
+        };
+        // Columns 4-6 turn the flange about x, y, z alone.
+        assert_eq!(
+            torque.map(|t| (t * 1e9).round() / 1e9),
+            [0.0, 0.0, 0.0, 1.0, 2.0, 3.0, 0.0]
+        );
+    }
+
+    #[test]
+    fn cartesian_mode_maps_the_rotational_damping_per_axis() {
+        let mut m = measurement();
+        // Joints 4, 5 and 6 alone turn the flange about x, y and z: Lambda_r is their
+        // masses, 1e-4, 4e-4 and 2 kg m^2.
+        let masses = [2.0, 2.0, 2.0, 1e-4, 4e-4, 2.0, 2.0];
+        m.mass_matrix = mass_matrix_to_kuka(&SMatrix::<f64, JOINTS, JOINTS>::from_diagonal(
+            &masses.into(),
+        ));
+        let lambda = rotational_inertia(&m);
+        for (i, want) in [1e-4, 4e-4, 2.0].into_iter().enumerate() {
+            assert!((lambda[(i, i)] / want - 1.0).abs() < 1e-5, "{lambda}");
+        }
+        let w = Vector3::new(0.1, -0.2, 0.3);
+        let (xi, rest) = rotational_damping(&m, 50.0, 0.12, &w);
+        // 2 sqrt(K Lambda): 0.1414, 0.2828 and 20 Nm s/rad. The first two express 0.12
+        // exactly, the third clamps at 0.1 (2 Nm s/rad) and the moment takes back 1.88 of it.
+        let expected = [
+            0.12 / (2.0 * 5e-3f64.sqrt()),
+            0.12 / (2.0 * 0.02f64.sqrt()),
+            0.1,
+        ];
+        for i in 0..3 {
+            assert!((xi[i] - expected[i]).abs() < 1e-5, "{xi:?}");
+        }
+        assert!(rest.x.abs() < 1e-6 && rest.y.abs() < 1e-6, "{rest}");
+        assert!((rest.z - 1.88 * 0.3).abs() < 1e-5, "{rest}");
     }
 
     #[test]

@@ -99,6 +99,10 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         CoreConfig {
             limits: config.limits,
             teleop: config.teleop,
+            rotation_bound: match config.backend {
+                Backend::Fri => config.fri.rotation_bound(),
+                Backend::Sim => None,
+            },
             ..CoreConfig::default()
         },
         config.controller,

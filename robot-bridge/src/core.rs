@@ -178,6 +178,22 @@ pub struct CoreConfig {
     pub limits: Limits,
     /// The remote operator's port.
     pub teleop: TeleopParams,
+    /// The stiffest and most damped rotational impedance the link applies stably, when it
+    /// computes the controller's moment once a period itself (FRI's torque mode:
+    /// `fri.rot_stiffness`, `fri.rot_damping`, docs/real-robot.md). The controller's rotation
+    /// then runs scaled into it as a whole ([`control::RotationParams::scaled`]), and
+    /// [`BridgeEvent::RotationScaled`] says so. `None` (default): the link evaluates the
+    /// impedance at its own rate (the simulator's KUKA layer, FRI's Cartesian mode).
+    pub rotation_bound: Option<RotationBound>,
+}
+
+/// A bound on the rotational impedance of [`CoreConfig::rotation_bound`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RotationBound {
+    /// The largest `rotation.k_c + rotation.k_max`, Nm/rad.
+    pub stiffness: f64,
+    /// The largest `rotation.d`, Nm s/rad.
+    pub damping: f64,
 }
 
 impl Default for CoreConfig {
@@ -193,6 +209,7 @@ impl Default for CoreConfig {
             recording_capacity: 300_000,
             limits: Limits::default(),
             teleop: TeleopParams::default(),
+            rotation_bound: None,
         }
     }
 }
@@ -361,6 +378,36 @@ impl BridgeCore {
         self.force_limited
     }
 
+    /// The parameters the controller runs with: `params`, with the rotation scaled into the
+    /// link's [`CoreConfig::rotation_bound`] when it does not fit, and then the event that
+    /// says so.
+    fn in_force(
+        &self,
+        params: ValidParams,
+    ) -> Result<(ValidParams, Option<BridgeEvent>), CommandError> {
+        let Some(bound) = self.config.rotation_bound else {
+            return Ok((params, None));
+        };
+        let scale = params.rotation.scale_within(bound.stiffness, bound.damping);
+        if scale >= 1.0 {
+            return Ok((params, None));
+        }
+        let rotation = params.rotation.scaled(scale);
+        let scaled = ValidParams::new(ControllerParams {
+            rotation,
+            ..*params.get()
+        })
+        .map_err(CommandError::Param)?;
+        Ok((
+            scaled,
+            Some(BridgeEvent::RotationScaled {
+                scale,
+                stiffness: rotation.k_c + rotation.k_max,
+                damping: rotation.d,
+            }),
+        ))
+    }
+
     fn emit(&mut self, e: BridgeEvent) {
         if let Some(slot) = self.events.iter_mut().find(|s| s.is_none()) {
             *slot = Some(e);
@@ -434,11 +481,14 @@ impl BridgeCore {
                     return Err(CommandError::Busy(mode));
                 }
                 self.ready_to_command()?;
-                let controller =
-                    Controller::new(*model, self.params).map_err(CommandError::Param)?;
+                let (params, scaled) = self.in_force(self.params)?;
+                let controller = Controller::new(*model, params).map_err(CommandError::Param)?;
                 self.controller = Some(controller);
                 self.model_fingerprint = fingerprint;
                 self.emit(BridgeEvent::ModelSwapped);
+                if let Some(e) = scaled {
+                    self.emit(e);
+                }
                 Ok(())
             }
             BridgeCommand::SetGains(params) => {
@@ -448,11 +498,15 @@ impl BridgeCore {
                     return Err(CommandError::GainsLocked(mode));
                 }
                 let params = *params;
+                let (in_force, scaled) = self.in_force(params)?;
                 if let Some(c) = self.controller.as_mut() {
-                    c.set_params(params).map_err(CommandError::Param)?;
+                    c.set_params(in_force).map_err(CommandError::Param)?;
                 }
                 self.params = params;
                 self.emit(BridgeEvent::GainsApplied);
+                if let Some(e) = scaled {
+                    self.emit(e);
+                }
                 Ok(())
             }
             BridgeCommand::StartCycle => {

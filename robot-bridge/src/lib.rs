@@ -20,6 +20,6 @@ pub mod zenoh_io;
 
 pub use crate::core::{
     BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Mode, Recording,
-    RecordingKind, RobotState, Sample, StepOutput,
+    RecordingKind, RobotState, RotationBound, Sample, StepOutput,
 };
 pub use supervisor::{Fault, JointObservation, Limits, Observation, Supervisor};

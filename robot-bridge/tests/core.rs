@@ -777,3 +777,84 @@ fn a_stop_right_after_a_start_from_the_start_position_runs_nothing() {
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
     assert_eq!(rig.step().mode, Mode::Running);
 }
+
+#[test]
+fn a_link_that_bounds_the_rotation_runs_the_law_scaled_into_it_and_says_so() {
+    // FRI's torque mode's bound (docs/real-robot.md), here on the simulated arm.
+    let params = ArmParams {
+        friction_fraction: 0.0,
+        ..ArmParams::default()
+    };
+    let arm = SimulatedArm::new(isir(), limits_set_a(), params, home());
+    let mut rig = Rig::new(Box::new(arm));
+    let bound = bridge::RotationBound {
+        stiffness: 10.0,
+        damping: 0.05,
+    };
+    rig.core = BridgeCore::new(
+        CoreConfig {
+            rotation_bound: Some(bound),
+            ..CoreConfig::default()
+        },
+        ValidParams::default(),
+    )
+    .unwrap();
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
+        .unwrap();
+    rig.run(0.01);
+    let scaled = |events: &[BridgeEvent]| {
+        events
+            .iter()
+            .filter_map(|e| match e {
+                BridgeEvent::RotationScaled {
+                    scale,
+                    stiffness,
+                    damping,
+                } => Some((*scale, *stiffness, *damping)),
+                _ => None,
+            })
+            .collect::<Vec<_>>()
+    };
+    let found = scaled(&rig.events);
+    assert_eq!(found.len(), 1, "{:?}", rig.events);
+    let (scale, stiffness, damping) = found[0];
+    // The requested gains stay what they were; the controller runs the scaled ones.
+    let requested = rig.core.params().rotation;
+    assert_eq!(requested, ControllerParams::default().rotation);
+    let in_force = requested.scaled(scale);
+    assert!(stiffness <= bound.stiffness && damping <= bound.damping + 1e-12);
+    assert_eq!(
+        (in_force.k_c + in_force.k_max, in_force.d),
+        (stiffness, damping)
+    );
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    let rec = rig.core.take_finished().unwrap();
+    let k_r = rec.samples.iter().map(|s| s.k_r).fold(0.0, f64::max);
+    assert!(
+        k_r > in_force.k_init && k_r <= in_force.k_max + 1e-9,
+        "k_r reached {k_r}, in force ({}, {}]",
+        in_force.k_init,
+        in_force.k_max
+    );
+    // Gains that fit the bound run as they are: no event.
+    let mut soft = ControllerParams::default();
+    soft.rotation = soft.rotation.scaled(0.1);
+    rig.events.clear();
+    rig.core
+        .apply(BridgeCommand::SetGains(Box::new(
+            ValidParams::new(soft).unwrap(),
+        )))
+        .unwrap();
+    rig.run(0.01);
+    assert!(scaled(&rig.events).is_empty(), "{:?}", rig.events);
+    // Gains that do not fit are scaled again, and said so again.
+    rig.core
+        .apply(BridgeCommand::SetGains(Box::default()))
+        .unwrap();
+    rig.run(0.01);
+    assert_eq!(scaled(&rig.events).len(), 1, "{:?}", rig.events);
+}

@@ -173,8 +173,9 @@ impl Kinematics {
         self.mass_inverse = spd_inverse(&m);
     }
 
-    /// Task-space inertia of the flange position, `(J_v M^-1 J_v^T)^-1` (kg); the identity
-    /// for a non-physical parameter set or at a singularity.
+    /// Task-space inertia of the flange position, `(J_v M^-1 J_v^T)^-1` (kg), or of its
+    /// orientation with `J_w` (kg m^2); the identity for a non-physical parameter set or at
+    /// a singularity.
     fn task_space_inertia(&self, jv: &SMatrix<f64, 3, N>) -> Matrix3<f64> {
         self.mass_inverse
             .as_ref()
@@ -207,10 +208,6 @@ struct Frozen {
 
 /// Mixed into the seed of the moment estimate's noise.
 const MOMENT_SEED: u64 = 0x6d6f_6d65_6e74_5f5f;
-
-/// Nominal inertia for KUKA's rotational Cartesian damping, kg m^2 (the wrist about the
-/// flange; the true value depends on the axis).
-const WRIST_INERTIA: f64 = 7e-5;
 
 /// What KUKA's controller is asked to do over a period.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -677,6 +674,7 @@ impl SimulatedArm {
                 moment,
             } => {
                 let lambda = k.task_space_inertia(&jv);
+                let lambda_r = k.task_space_inertia(&jw);
                 let r0 = rotation_error(&flange.rotation, rotation);
                 let p0 = flange.translation;
                 let (mut f, mut m) = (Vector3::from(*force), Vector3::from(*moment));
@@ -689,9 +687,11 @@ impl SimulatedArm {
                     d_lin[(i, i)] =
                         2.0 * damping[i] * (stiffness[i] * lambda[(i, i)]).max(0.0).sqrt();
                     k_rot[(i, i)] = stiffness[3 + i];
-                    // Rotational damping from the same ratio and a nominal wrist inertia.
-                    d_rot[(i, i)] =
-                        2.0 * damping[3 + i] * (stiffness[3 + i] * WRIST_INERTIA).sqrt();
+                    // Rotational damping from the same ratio and the rotational inertia
+                    // `(J_w M^-1 J_w^T)^-1`, as the translational one.
+                    d_rot[(i, i)] = 2.0
+                        * damping[3 + i]
+                        * (stiffness[3 + i] * lambda_r[(i, i)]).max(0.0).sqrt();
                 }
                 (
                     jv.transpose() * f + jw.transpose() * m,

@@ -6,13 +6,15 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 use control::{CartesianModel, PoseInput};
-use fri::drive::{OrientationHold, cartesian_inertia, torque_setpoint};
+use fri::drive::{
+    OrientationHold, cartesian_inertia, rotational_damping, torque_setpoint, wrench_setpoint,
+};
 use fri::{CMD_SIZE, DriveMode, Event, FriState, RemoteConfig, RemoteSession};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
 use super::clock::wall_clock_ns;
 use super::{LinkError, LinkStatus, Period, RobotLink, limit_torques};
-use crate::core::{RobotState, StepOutput};
+use crate::core::{RobotState, RotationBound, StepOutput};
 use crate::supervisor::JointObservation;
 
 /// The robot PC's address on the network card dedicated to the KRC (docs/real-robot.md).
@@ -62,6 +64,24 @@ impl Default for FriLinkConfig {
         }
     }
 }
+
+impl FriLinkConfig {
+    /// What this link bounds the controller's rotational gains to
+    /// ([`crate::CoreConfig::rotation_bound`]): in torque mode the bridge computes the moment
+    /// once a period, which link 7 bounds (`rot_stiffness`, `rot_damping`,
+    /// docs/real-robot.md); in Cartesian impedance mode the KRC evaluates the rotational
+    /// impedance itself, and nothing is bounded here.
+    pub fn rotation_bound(&self) -> Option<RotationBound> {
+        (self.mode == DriveMode::JointTorque).then_some(RotationBound {
+            stiffness: self.rot_stiffness,
+            damping: self.rot_damping,
+        })
+    }
+}
+
+/// KUKA's normalised damping of the link's orientation hold in Cartesian impedance mode, the
+/// value public LWR programs use (specs/fri.md 8).
+const HOLD_DAMPING_RATIO: f64 = 0.7;
 
 /// Periods in monitor mode with the drives on, after a reset's renewed request, before the
 /// request is renewed again: a renewal made while the KRC still falls back (a drive error
@@ -300,11 +320,10 @@ impl RobotLink for FriLink {
         let j = fri::convert::jacobian_from_kuka(&m.jacobian);
         let v = j.fixed_rows::<3>(0) * self.qd;
         let (force, moment) = fri::convert::six_from_kuka(&m.est_ext_tcp_ft);
-        // In Cartesian impedance mode the KRC evaluates the rotational spring at its own rate,
-        // so the controller commands the orientation (its q_d and k_c + beta k_r). In torque
-        // mode the moment would be the bridge's own, sampled at 1 kHz, which link 7 bounds far
-        // below the law's stiffness (docs/real-robot.md): the link keeps its spring there.
-        let pose = (self.config.mode == DriveMode::CartesianImpedance).then(|| PoseInput {
+        // The controller commands the orientation during a cycle: in Cartesian impedance mode
+        // the KRC holds its q_d at k_c + beta k_r; in torque mode the bridge sends its moment,
+        // with the gains scaled into the bound of `rotation_bound` (the core does that).
+        let pose = Some(PoseInput {
             q: UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
                 frame.rotation,
             )),
@@ -351,8 +370,20 @@ impl RobotLink for FriLink {
             if out.release || !self.session.commanding() {
                 self.session.clear_setpoint();
             } else if self.config.mode == DriveMode::JointTorque {
-                let mut setpoint =
-                    torque_setpoint(&m, &out.f_c, &self.qd, &hold, self.config.null_damping);
+                // During a cycle the controller's moment m_c; otherwise the link's hold, which
+                // follows the flange while the controller commands it, so a cycle's end holds
+                // where it left it.
+                let mut setpoint = match &out.pose {
+                    Some(pose) => {
+                        if let Some(h) = self.hold.as_mut() {
+                            h.rotation = fri::convert::frame_from_kuka(&m.msr_cart_pos).rotation;
+                        }
+                        wrench_setpoint(&m, &out.f_c, &pose.m_c, &self.qd, self.config.null_damping)
+                    }
+                    None => {
+                        torque_setpoint(&m, &out.f_c, &self.qd, &hold, self.config.null_damping)
+                    }
+                };
                 if let fri::Setpoint::JointTorque { torque } = &mut setpoint
                     && limit_torques(torque, &self.config.torque_limits).is_some()
                 {
@@ -363,23 +394,34 @@ impl RobotLink for FriLink {
                 // Cartesian impedance mode: the force is sent as the additional TCP force at
                 // zero added stiffness, the pose being the measured one (the paper's spring
                 // is inside F_c). During a cycle the orientation is the controller's: its q_d
-                // at k_c + beta k_r, KUKA's normalised damping, and the damping of omega_d
-                // (which KUKA's damper, acting on the measured velocity, leaves out) as an
-                // additional moment. Otherwise the link's hold, which follows the flange
-                // while the controller commands it, so a cycle's end holds where it left it.
+                // at k_c + beta k_r, and its damping d as KUKA's normalised ratio per axis
+                // (`rotational_damping`), with the damping of omega_d (which KUKA's damper,
+                // acting on the measured velocity, leaves out) and what the ratio's clamp
+                // cannot express as an additional moment. Otherwise the link's hold, which
+                // follows the flange while the controller commands it, so a cycle's end holds
+                // where it left it.
                 let measured = fri::convert::frame_from_kuka(&m.msr_cart_pos);
-                let (rotation, k_r, moment) = match &out.pose {
+                let (rotation, k_r, xi, moment) = match &out.pose {
                     Some(pose) => {
                         if let Some(h) = self.hold.as_mut() {
                             h.rotation = measured.rotation;
                         }
+                        let w = fri::convert::jacobian_from_kuka(&m.jacobian).fixed_rows::<3>(3)
+                            * self.qd;
+                        let (xi, rest) = rotational_damping(&m, pose.stiffness, pose.damping, &w);
                         (
                             pose.q_d.to_rotation_matrix().into_inner(),
                             pose.stiffness,
-                            (pose.w_d * pose.damping).into(),
+                            xi,
+                            (pose.w_d * pose.damping + rest).into(),
                         )
                     }
-                    None => (hold.rotation, hold.stiffness, [0.0; 3]),
+                    None => (
+                        hold.rotation,
+                        hold.stiffness,
+                        [HOLD_DAMPING_RATIO; 3],
+                        [0.0; 3],
+                    ),
                 };
                 self.session.set_setpoint(fri::Setpoint::Cartesian {
                     frame: fri::convert::Frame {
@@ -387,7 +429,7 @@ impl RobotLink for FriLink {
                         translation: measured.translation,
                     },
                     stiffness: [0.0, 0.0, 0.0, k_r, k_r, k_r],
-                    damping: [0.1, 0.1, 0.1, 0.7, 0.7, 0.7],
+                    damping: [0.1, 0.1, 0.1, xi[0], xi[1], xi[2]],
                     wrench: (out.f_c.into(), moment),
                 });
             }
