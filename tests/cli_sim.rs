@@ -9,7 +9,7 @@ fn phri(args: &[&str]) -> std::process::Output {
         .expect("run phri")
 }
 
-const COLUMNS: &str = "t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x,pd_y,pd_z,vd_x,vd_y,vd_z,v_x,v_y,v_z,f_x,f_y,f_z,fh_x,fh_y,fh_z,uc_norm";
+const COLUMNS: &str = "t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x,pd_y,pd_z,vd_x,vd_y,vd_z,v_x,v_y,v_z,f_x,f_y,f_z,fh_x,fh_y,fh_z,uc_norm,q_w,q_x,q_y,q_z,qd_w,qd_x,qd_y,qd_z,err_r,k_r,mh_x,mh_y,mh_z,cycle";
 
 #[test]
 fn every_scenario_writes_its_trace_summary_and_figures() {
@@ -39,10 +39,28 @@ fn every_scenario_writes_its_trace_summary_and_figures() {
         let trace = std::fs::read_to_string(out_dir.join("trace.csv")).unwrap();
         let mut lines = trace.lines();
         let header = lines.next().unwrap();
-        assert!(header.starts_with(COLUMNS), "{header}");
+        assert_eq!(header, COLUMNS);
         let rows: Vec<&str> = lines.collect();
         assert!(rows.len() > 10_000, "{scenario}: {} rows", rows.len());
-        assert!(rows.iter().all(|r| r.split(',').count() == 27));
+        assert!(rows.iter().all(|r| r.split(',').count() == 40));
+        // The orientation's columns: unit quaternions, and on the LWR4+ the controller's
+        // rotational stiffness (it commands the orientation) with the error it yields to.
+        let column = |name: &str| COLUMNS.split(',').position(|c| c == name).unwrap();
+        let (q_w, qd_w, k_r) = (column("q_w"), column("qd_w"), column("k_r"));
+        let mut k_r_max: f64 = 0.0;
+        for r in &rows {
+            let v: Vec<f64> = r.split(',').map(|c| c.parse().unwrap()).collect();
+            for at in [q_w, qd_w] {
+                let n = v[at..at + 4].iter().map(|c| c * c).sum::<f64>().sqrt();
+                assert!((n - 1.0).abs() < 1e-6, "{scenario}: |q| = {n} in {r}");
+            }
+            k_r_max = k_r_max.max(v[k_r]);
+        }
+        let r = control::ControllerParams::default().rotation;
+        assert!(
+            k_r_max > r.k_init && k_r_max <= r.k_max,
+            "{scenario}: k_r at most {k_r_max}"
+        );
         let summary: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(out_dir.join("summary.json")).unwrap())
                 .unwrap();

@@ -4,15 +4,19 @@
 
 use crate::state::Sample;
 
-/// The trace columns, in order.
-pub const TRACE_COLUMNS: [&str; 26] = [
+/// How many columns a trace has.
+pub const TRACE_WIDTH: usize = 39;
+
+/// The trace columns, in order: the paper's signals, then the orientation's (issue 17).
+pub const TRACE_COLUMNS: [&str; TRACE_WIDTH] = [
     "t", "x", "tau", "xi", "k", "beta", "tank", "p_x", "p_y", "p_z", "pd_x", "pd_y", "pd_z",
     "vd_x", "vd_y", "vd_z", "v_x", "v_y", "v_z", "f_x", "f_y", "f_z", "fh_x", "fh_y", "fh_z",
-    "uc_norm",
+    "uc_norm", "q_w", "q_x", "q_y", "q_z", "qd_w", "qd_x", "qd_y", "qd_z", "err_r", "k_r", "mh_x",
+    "mh_y", "mh_z",
 ];
 
 /// One row of the trace.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TracePoint {
     /// Time, s.
     pub t: f64,
@@ -43,6 +47,44 @@ pub struct TracePoint {
     pub fh: [f64; 3],
     /// |u_c|, N.
     pub uc_norm: f64,
+    /// Measured orientation, a unit quaternion `[w, x, y, z]`; NaN when the robot reports
+    /// none.
+    pub q: [f64; 4],
+    /// Desired orientation `q_d`, the same; NaN when the controller does not command it.
+    pub qd: [f64; 4],
+    /// Orientation error `|e_r|`, rad (0 when not commanded).
+    pub err_r: f64,
+    /// Added rotational stiffness `k_r`, Nm/rad (0 when not commanded).
+    pub k_r: f64,
+    /// The human's moment: the true one in the simulator, the external moment estimate on a
+    /// robot, Nm.
+    pub mh: [f64; 3],
+}
+
+impl Default for TracePoint {
+    fn default() -> Self {
+        Self {
+            t: 0.0,
+            x: 0.0,
+            tau: 0.0,
+            xi: 0.0,
+            k: 0.0,
+            beta: 0.0,
+            tank: 0.0,
+            p: [0.0; 3],
+            pd: [0.0; 3],
+            vd: [0.0; 3],
+            v: [0.0; 3],
+            f: [0.0; 3],
+            fh: [0.0; 3],
+            uc_norm: 0.0,
+            q: [f64::NAN; 4],
+            qd: [f64::NAN; 4],
+            err_r: 0.0,
+            k_r: 0.0,
+            mh: [0.0; 3],
+        }
+    }
 }
 
 impl TracePoint {
@@ -63,12 +105,17 @@ impl TracePoint {
             f: s.f,
             fh: s.f_ext,
             uc_norm: s.uc_norm,
+            q: s.orientation.unwrap_or([f64::NAN; 4]),
+            qd: s.orientation_d.unwrap_or([f64::NAN; 4]),
+            err_r: s.err_r,
+            k_r: s.k_r,
+            mh: s.m_ext,
         }
     }
 
     /// The values in the order of [`TRACE_COLUMNS`].
-    pub fn values(&self) -> [f64; 26] {
-        let mut out = [0.0; 26];
+    pub fn values(&self) -> [f64; TRACE_WIDTH] {
+        let mut out = [0.0; TRACE_WIDTH];
         out[..7].copy_from_slice(&[
             self.t, self.x, self.tau, self.xi, self.k, self.beta, self.tank,
         ]);
@@ -79,6 +126,11 @@ impl TracePoint {
             out[7 + 3 * i..10 + 3 * i].copy_from_slice(v);
         }
         out[25] = self.uc_norm;
+        out[26..30].copy_from_slice(&self.q);
+        out[30..34].copy_from_slice(&self.qd);
+        out[34] = self.err_r;
+        out[35] = self.k_r;
+        out[36..39].copy_from_slice(&self.mh);
         out
     }
 }
@@ -104,6 +156,11 @@ mod tests {
             f: [13.0, 14.0, 15.0],
             f_ext: [16.0, 17.0, 18.0],
             uc_norm: 19.0,
+            orientation: Some([0.5, 0.5, 0.5, 0.5]),
+            orientation_d: Some([1.0, 0.0, 0.0, 0.0]),
+            err_r: 0.25,
+            k_r: 40.0,
+            m_ext: [20.0, 21.0, 22.0],
             ..Sample::default()
         };
         let row = TracePoint::from_sample(&s, 0.5).values();
@@ -120,8 +177,19 @@ mod tests {
             ("fh_x", 16.0),
             ("fh_z", 18.0),
             ("uc_norm", 19.0),
+            ("q_w", 0.5),
+            ("q_z", 0.5),
+            ("qd_w", 1.0),
+            ("qd_x", 0.0),
+            ("err_r", 0.25),
+            ("k_r", 40.0),
+            ("mh_x", 20.0),
+            ("mh_z", 22.0),
         ] {
             assert_eq!(at(column), want, "{column}");
         }
+        // No orientation reported: NaN, which the CSV writers leave empty.
+        let bare = TracePoint::from_sample(&Sample::default(), 0.0).values();
+        assert!(bare[26..34].iter().all(|v| v.is_nan()));
     }
 }

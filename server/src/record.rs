@@ -313,8 +313,9 @@ pub fn file_name(robot: &str, bridge: &str, cycle: u64) -> String {
 }
 
 /// The trace as CSV: `seq`, `mode` and the simulator's columns
-/// ([`contract::TRACE_COLUMNS`], `fh` being the force estimate here); time since the run's
-/// first sample.
+/// ([`contract::TRACE_COLUMNS`], `fh` and `mh` being the force and moment estimates here);
+/// time since the run's first sample. The orientation's cells are empty where the robot
+/// reported none (the one value a trace point leaves NaN).
 pub fn trace_csv(samples: &[StateSample]) -> String {
     let mut out = format!("seq,mode,{}\n", contract::TRACE_COLUMNS.join(","));
     let t0 = samples.first().map_or(0.0, |s| s.t);
@@ -324,7 +325,13 @@ pub fn trace_csv(samples: &[StateSample]) -> String {
             contract::TracePoint::from_sample(s, t0)
                 .values()
                 .iter()
-                .map(f64::to_string),
+                .map(|v| {
+                    if v.is_nan() {
+                        String::new()
+                    } else {
+                        v.to_string()
+                    }
+                }),
         );
         out.push_str(&row.join(","));
         out.push('\n');

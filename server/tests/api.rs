@@ -1033,6 +1033,24 @@ async fn runs_are_stored_summarised_traced_recorded_and_retrained_from() {
     let text = String::from_utf8(csv.body).unwrap();
     assert!(text.starts_with("seq,mode,t,x,tau,xi,k,beta,tank,p_x,p_y,p_z,pd_x"));
     assert_eq!(text.lines().count(), 2500);
+    // The orientation's columns, empty where the robot reported no orientation.
+    let mut lines = text.lines();
+    assert_eq!(
+        lines.next().unwrap(),
+        format!("seq,mode,{}", contract::TRACE_COLUMNS.join(","))
+    );
+    let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let at = |c: &str| {
+        2 + contract::TRACE_COLUMNS
+            .iter()
+            .position(|n| *n == c)
+            .unwrap()
+    };
+    assert_eq!(row.len(), 2 + contract::TRACE_COLUMNS.len());
+    for c in ["q_w", "q_z", "qd_w", "qd_z"] {
+        assert_eq!(row[at(c)], "", "{c}");
+    }
+    assert_eq!((row[at("k_r")], row[at("mh_x")]), ("0", "0"));
     let js = get(&t, &format!("/api/runs/{id}/trace?format=json"))
         .await
         .json();

@@ -129,7 +129,7 @@ pub(super) fn run_cli(args: SimArgs) -> Result<(), CliError> {
 
 /// The trace: the columns of [`TRACE_COLUMNS`] and the cycle number, one row per period.
 pub(super) fn trace_csv(cycles: &[Cycle]) -> String {
-    let mut out = String::with_capacity(cycles.iter().map(|c| c.rows.len()).sum::<usize>() * 300);
+    let mut out = String::with_capacity(cycles.iter().map(|c| c.rows.len()).sum::<usize>() * 450);
     out.push_str(&TRACE_COLUMNS.join(","));
     out.push_str(",cycle\n");
     for (n, cycle) in cycles.iter().enumerate() {

@@ -101,11 +101,16 @@ impl TraceRow {
             f: a(self.f),
             fh: a(self.fh),
             uc_norm: self.uc_norm,
+            q: [self.q.w, self.q.i, self.q.j, self.q.k],
+            qd: [self.q_d.w, self.q_d.i, self.q_d.j, self.q_d.k],
+            err_r: (self.q * self.q_d.inverse()).angle(),
+            k_r: self.k_r,
+            mh: a(self.mh),
         }
     }
 
     /// The row's values in the order of [`TRACE_COLUMNS`].
-    pub fn values(&self) -> [f64; 26] {
+    pub fn values(&self) -> [f64; contract::TRACE_WIDTH] {
         self.point().values()
     }
 }
