@@ -63,6 +63,7 @@ mod error;
 mod geometry;
 mod impedance;
 mod kernels;
+mod params_doc;
 mod rotation;
 mod stiffness;
 mod tank;
@@ -90,6 +91,7 @@ pub use geometry::{
 };
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
+pub use params_doc::{PARAM_DOCS, ParamDoc, param_doc, param_docs_typescript, toml_comment};
 pub use rotation::{
     LIGHTEST_WRIST_INERTIA, MAX_ROTATIONAL_DAMPING, MAX_TOTAL_ROTATIONAL_STIFFNESS, ROTATION_SCALE,
     RotationParams, SAMPLED_SPRING_RATE,

@@ -1,7 +1,7 @@
 import { readFileSync } from "node:fs";
 import { describe, expect, it } from "vitest";
 import { duration, fmt, norm } from "../../src/format";
-import { flatten, GAINS, setPath } from "../../src/gains";
+import { flatten, GAINS, setPath, typeset } from "../../src/gains";
 import { decimate, envelope, resample, Ring } from "../../src/ring";
 import { MAX_FORCE_N, springForce } from "../../src/spring";
 import { DEAD_ZONE, padForce } from "../../src/gamepad";
@@ -133,6 +133,17 @@ describe("gains", () => {
     }
     expect(keys.length).toBeGreaterThan(15);
     for (const k of keys.filter((k) => k !== "tank.switching")) expect(GAINS[k], k).toBeDefined();
+  });
+  it("is the controller's own table, typeset", () => {
+    expect(GAINS["stiffness.k_f"].unit).toBe("√(N/m)/s");
+    expect(GAINS["impedance.d_d"].unit).toBe("N·s/m");
+    expect(GAINS["rotation.d"].unit).toBe("Nm·s/rad");
+    expect(GAINS["timing.n_y"].unit).toBe("s/m²");
+    expect(GAINS["impedance.k_c"].range).toBe("(0, 5000 − k_max]");
+    expect(GAINS["rotation.k_max"].range).toBe("(0, 300) and k_c + k_max ≤ 2000 d");
+    expect(GAINS["rotation.d"].max).toBe(0.14);
+    expect(GAINS["timing.law"].options).toEqual(["robust", "synchronized", "phase_stopping", "fixed"]);
+    expect(typeset("a >= b - c")).toBe("a ≥ b − c");
   });
   it("flattens, sets and parses", () => {
     const g = {

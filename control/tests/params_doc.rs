@@ -1,0 +1,145 @@
+//! control/src/params_doc.rs against what it describes: every parameter of
+//! `ControllerParams` has one entry, every constant bound of an entry is the one
+//! `validate` enforces (bracket for bracket), config/controller.toml's comments are the
+//! entries', and the dashboard's generated table is current.
+//! `PHRI_BLESS=1 cargo test -p phri-control --test params_doc` rewrites the dashboard's table.
+
+use std::path::PathBuf;
+
+use control::{ControllerParams, PARAM_DOCS, param_doc, toml_comment};
+use serde_json::Value;
+
+/// The dotted paths of the leaves: numbers, words and arrays; a tagged object (`kind`) is
+/// one leaf.
+fn leaves(v: &Value, prefix: &str, out: &mut Vec<String>) {
+    match v {
+        Value::Object(map) if !map.contains_key("kind") => {
+            for (k, v) in map {
+                let path = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaves(v, &path, out);
+            }
+        }
+        _ => out.push(prefix.to_string()),
+    }
+}
+
+#[test]
+fn every_parameter_has_one_entry_and_every_entry_a_parameter() {
+    let mut paths = Vec::new();
+    leaves(
+        &serde_json::to_value(ControllerParams::default()).unwrap(),
+        "",
+        &mut paths,
+    );
+    paths.retain(|p| p != "tank.switching");
+    let mut documented: Vec<String> = PARAM_DOCS.iter().map(|d| d.path.to_string()).collect();
+    paths.sort();
+    documented.sort();
+    assert_eq!(paths, documented);
+}
+
+/// `validate` of the defaults with `path` set to `value` (every element of an array): the
+/// field its error names, if any (an array's without its index).
+fn rejected_field(path: &str, value: f64) -> Option<&'static str> {
+    let mut json = serde_json::to_value(ControllerParams::default()).unwrap();
+    let (group, key) = path.split_once('.').unwrap();
+    let slot = &mut json[group][key];
+    *slot = match slot {
+        Value::Array(a) => Value::Array(vec![Value::from(value); a.len()]),
+        _ => Value::from(value),
+    };
+    let params: ControllerParams = serde_json::from_value(json).unwrap();
+    params
+        .validate()
+        .err()
+        .map(|e| e.field.split_once('[').map_or(e.field, |(f, _)| f))
+}
+
+#[test]
+fn every_constant_bound_is_the_one_validation_enforces() {
+    let mut probed = 0;
+    for d in PARAM_DOCS
+        .iter()
+        .filter(|d| d.options.is_empty() && !d.unit.is_empty())
+    {
+        let open_lo = d.range.trim_start_matches("each ").starts_with('(');
+        if let Some(lo) = d.min {
+            let below = lo - 1e-9 * lo.abs().max(1.0);
+            assert_eq!(
+                rejected_field(d.path, below),
+                Some(d.path),
+                "{} = {below}",
+                d.path
+            );
+            // At the bound: accepted by its own check when closed. (Another parameter's
+            // envelope may still object: that names the other field.)
+            let at = rejected_field(d.path, lo);
+            assert_eq!(at == Some(d.path), open_lo, "{} = {lo}: {at:?}", d.path);
+            probed += 1;
+        }
+        if let Some(hi) = d.max {
+            let open_hi = d.range.ends_with(')') || d.range.contains(") and");
+            let above = hi + 1e-9 * hi.abs().max(1.0);
+            assert_eq!(
+                rejected_field(d.path, above),
+                Some(d.path),
+                "{} = {above}",
+                d.path
+            );
+            let at = rejected_field(d.path, hi);
+            assert_eq!(at == Some(d.path), open_hi, "{} = {hi}: {at:?}", d.path);
+            probed += 1;
+        }
+    }
+    assert!(probed > 50, "{probed} bounds probed");
+}
+
+#[test]
+fn the_example_configuration_comments_each_key_with_its_entry() {
+    let text = include_str!("../../config/controller.toml");
+    let mut section = String::new();
+    let mut seen = Vec::new();
+    for line in text.lines() {
+        if let Some(s) = line.strip_prefix('[') {
+            section = s.trim_end_matches(']').to_string();
+            continue;
+        }
+        let Some((key, rest)) = line.split_once('=') else {
+            continue;
+        };
+        let key = key.trim();
+        if line.starts_with('#') || key.contains(' ') || key.is_empty() {
+            continue;
+        }
+        let path = format!("{section}.{key}");
+        let Some(doc) = param_doc(&path) else {
+            assert_eq!(path, "tank.switching", "{line}");
+            continue;
+        };
+        let comment = rest.split_once('#').map(|(_, c)| c.trim());
+        assert_eq!(comment, Some(toml_comment(doc).as_str()), "{path}");
+        seen.push(path);
+    }
+    assert_eq!(seen.len(), PARAM_DOCS.len(), "{seen:?}");
+}
+
+#[test]
+fn the_dashboards_table_is_current() {
+    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../dashboard/src/gains_meta.ts");
+    let generated = control::param_docs_typescript();
+    if std::env::var_os("PHRI_BLESS").is_some() {
+        std::fs::write(&path, &generated).unwrap();
+        return;
+    }
+    let committed =
+        std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    assert!(
+        committed == generated,
+        "{} is stale: run `PHRI_BLESS=1 cargo test -p phri-control --test params_doc` and commit it",
+        path.display()
+    );
+}
