@@ -66,32 +66,19 @@ fn every_constant_bound_is_the_one_validation_enforces() {
         .iter()
         .filter(|d| d.options.is_empty() && !d.unit.is_empty())
     {
-        let open_lo = d.range.trim_start_matches("each ").starts_with('(');
-        if let Some(lo) = d.min {
-            let below = lo - 1e-9 * lo.abs().max(1.0);
-            assert_eq!(
-                rejected_field(d.path, below),
-                Some(d.path),
-                "{} = {below}",
-                d.path
-            );
-            // At the bound: accepted by its own check when closed. (Another parameter's
-            // envelope may still object: that names the other field.)
-            let at = rejected_field(d.path, lo);
-            assert_eq!(at == Some(d.path), open_lo, "{} = {lo}: {at:?}", d.path);
-            probed += 1;
-        }
-        if let Some(hi) = d.max {
-            let open_hi = d.range.ends_with(')') || d.range.contains(") and");
-            let above = hi + 1e-9 * hi.abs().max(1.0);
-            assert_eq!(
-                rejected_field(d.path, above),
-                Some(d.path),
-                "{} = {above}",
-                d.path
-            );
-            let at = rejected_field(d.path, hi);
-            assert_eq!(at == Some(d.path), open_hi, "{} = {hi}: {at:?}", d.path);
+        let range = d.range.trim_start_matches("each ");
+        let open_lo = range.starts_with('(');
+        let open_hi = range.ends_with(')') || range.contains(") and");
+        // (bound, open, the way out): just beyond is refused naming the field; at the bound
+        // its own check refuses exactly when the bracket is open (another parameter's
+        // envelope may still object, naming the other field).
+        for (bound, open, out) in [(d.min, open_lo, -1.0), (d.max, open_hi, 1.0)] {
+            let Some(bound) = bound else { continue };
+            let beyond = bound + out * 1e-9 * bound.abs().max(1.0);
+            let field = rejected_field(d.path, beyond);
+            assert_eq!(field, Some(d.path), "{} = {beyond}", d.path);
+            let at = rejected_field(d.path, bound);
+            assert_eq!(at == Some(d.path), open, "{} = {bound}: {at:?}", d.path);
             probed += 1;
         }
     }

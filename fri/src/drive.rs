@@ -85,22 +85,22 @@ pub fn wrench_setpoint(
 /// Translational Cartesian inertia `(J_v M^-1 J_v^T)^-1` from the measurement, kg; identity
 /// if the mass matrix or the product is singular.
 pub fn cartesian_inertia(m: &Measurement) -> Matrix3<f64> {
-    let j = jacobian_from_kuka(&m.jacobian);
-    let jv: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(0).into_owned();
-    mass_matrix_from_kuka(&m.mass_matrix)
-        .cholesky()
-        .and_then(|c| (jv * c.solve(&jv.transpose())).try_inverse())
-        .unwrap_or_else(Matrix3::identity)
+    task_inertia(m, 0)
 }
 
 /// Rotational Cartesian inertia `(J_w M^-1 J_w^T)^-1` from the measurement, kg m^2 (base
 /// frame); identity if the mass matrix or the product is singular.
 pub fn rotational_inertia(m: &Measurement) -> Matrix3<f64> {
+    task_inertia(m, 3)
+}
+
+/// `(J_r M^-1 J_r^T)^-1` for the three rows of the Jacobian from `row`.
+fn task_inertia(m: &Measurement, row: usize) -> Matrix3<f64> {
     let j = jacobian_from_kuka(&m.jacobian);
-    let jw: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(3).into_owned();
+    let rows: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(row).into_owned();
     mass_matrix_from_kuka(&m.mass_matrix)
         .cholesky()
-        .and_then(|c| (jw * c.solve(&jw.transpose())).try_inverse())
+        .and_then(|c| (rows * c.solve(&rows.transpose())).try_inverse())
         .unwrap_or_else(Matrix3::identity)
 }
 
