@@ -8,8 +8,10 @@ use contract::Fault;
 pub use contract::{Event as BridgeEvent, Mode, Recording, RecordingKind, Sample};
 use control::{
     CartesianModel, ControlInput, Controller, ControllerParams, DmpModel, OperatorInput,
-    ParamError, PoseInput, PoseOutput, Teleop, TeleopParams, ValidParams, Vec3,
+    ParamError, PoseInput, PoseOutput, Teleop, TeleopParams, ValidParams, Vec3, quat_error,
+    quat_exp,
 };
+use nalgebra::UnitQuaternion;
 
 use crate::supervisor::{JointObservation, Limits, Observation, Supervisor};
 
@@ -162,6 +164,13 @@ pub struct CoreConfig {
     pub move_speed: f64,
     /// Within this distance of the start the cycle begins at once, m. Default 0.002.
     pub start_tolerance: f64,
+    /// Peak angular speed of the move's turn to a model's start orientation, rad/s.
+    /// Default 0.5.
+    pub move_angular_speed: f64,
+    /// Within this angle of the model's start orientation the cycle may begin, rad.
+    /// Default 0.05 (3 degrees: the wrist's friction against the move's stiffness leaves
+    /// about 1).
+    pub start_tolerance_angle: f64,
     /// Damping of the hold, the move and the controlled stop, N s/m. Default 25 (D_d).
     pub damping: f64,
     /// In fault, faster than this the arm is braked with damping only and the hold moves
@@ -203,6 +212,8 @@ impl Default for CoreConfig {
             move_stiffness: 1010.0,
             move_speed: 0.1,
             start_tolerance: 0.002,
+            move_angular_speed: 0.5,
+            start_tolerance_angle: 0.05,
             damping: 25.0,
             rest_speed: 0.01,
             brake_damping: 200.0,
@@ -220,6 +231,9 @@ struct Move {
     to: Vec3,
     duration: f64,
     t: f64,
+    /// The tool's turn to the model's start orientation, when the model has one and the link
+    /// reports the orientation: from where, and the rotation vector to go (rad, base frame).
+    turn: Option<(UnitQuaternion<f64>, Vec3)>,
 }
 
 fn min_jerk(s: f64) -> (f64, f64) {
@@ -295,6 +309,8 @@ pub struct BridgeCore {
     teleop: Teleop,
     /// The reference velocity of the last period (the operator's port meters against it).
     last_v_d: Vec3,
+    /// The last orientation the link reported.
+    last_q: Option<UnitQuaternion<f64>>,
 }
 
 impl BridgeCore {
@@ -321,6 +337,7 @@ impl BridgeCore {
             model_fingerprint: None,
             teleop,
             last_v_d: Vec3::zeros(),
+            last_q: None,
         })
     }
 
@@ -522,17 +539,32 @@ impl BridgeCore {
                 let start = controller.model().start();
                 self.cycle += 1;
                 let distance = (start - self.last_p).norm();
+                // A model with an orientation starts the tool in its start orientation: the
+                // move turns it there too, or the cycle's first period would spring the
+                // wrist across the difference (a run retrained after a twist ends where the
+                // person left the tool and starts where the cycle began).
+                let turn = match (controller.model().orientation(), self.last_q) {
+                    (Some(o), Some(q)) => Some((q, quat_error(&o.start(), &q))),
+                    _ => None,
+                };
+                let angle = turn.map_or(0.0, |(_, t)| t.norm());
                 self.supervisor.restart();
-                if distance <= self.config.start_tolerance {
+                if distance <= self.config.start_tolerance
+                    && angle <= self.config.start_tolerance_angle
+                {
                     self.begin_cycle(controller);
                 } else {
-                    // Min-jerk peak speed is 1.875 d / T: the duration keeps it at move_speed.
-                    let duration = (1.875 * distance / self.config.move_speed).max(1.0);
+                    // Min-jerk peak speed is 1.875 d / T: the duration keeps it at move_speed,
+                    // and the turn's at move_angular_speed.
+                    let duration = (1.875 * distance / self.config.move_speed)
+                        .max(1.875 * angle / self.config.move_angular_speed)
+                        .max(1.0);
                     let motion = Move {
                         from: self.last_p,
                         to: start,
                         duration,
                         t: 0.0,
+                        turn,
                     };
                     self.enter(State::MovingToStart { motion, controller });
                     self.emit(BridgeEvent::MovingToStart { cycle: self.cycle });
@@ -630,6 +662,11 @@ impl BridgeCore {
         let trusted = self.last_p;
         if s.p.iter().all(|c| c.is_finite()) {
             self.last_p = s.p;
+        }
+        if let Some(p) = s.pose
+            && (p.q.quaternion().norm() - 1.0).abs() <= 1e-3
+        {
+            self.last_q = Some(p.q);
         }
         let mut sample = Sample {
             seq: self.seq,
@@ -761,7 +798,10 @@ impl BridgeCore {
                 stiffness_in_force = 0.0;
                 Vec3::zeros()
             }
-            State::MovingToStart { motion: m, .. } => {
+            State::MovingToStart {
+                motion: m,
+                controller,
+            } => {
                 // Start-up of a cycle: a min-jerk move, then the cycle itself.
                 m.t += s.dt;
                 let (u, du) = min_jerk(m.t / m.duration);
@@ -777,6 +817,36 @@ impl BridgeCore {
                 // The cycle starts once the move is over and the robot has arrived; until
                 // then the end of the move is held.
                 arrived = m.t >= m.duration && (s.p - m.to).norm() <= self.config.start_tolerance;
+                // The turn, on the same min-jerk profile about one axis, at the rotational
+                // stiffness a cycle starts with (`k_c + k(0)` of the rotation in force, as
+                // move_stiffness is the translation's) and the rotation's damping.
+                if let (Some((from, turn)), Some(p)) = (m.turn, s.pose) {
+                    let q_ref = quat_exp(&(turn * u)) * from;
+                    let w_ref = turn * (du / m.duration);
+                    let r = controller.params().rotation;
+                    let (k, d) = (r.k_c + r.k_init, r.d);
+                    let e_r = quat_error(&p.q, &q_ref);
+                    let w_err = p.w - w_ref;
+                    let m_c = -e_r * k - w_err * d;
+                    pose = Some(PoseOutput {
+                        q_d: q_ref,
+                        w_d: w_ref,
+                        m_c,
+                        m_u: Vec3::zeros(),
+                        e_r,
+                        w_err,
+                        m_cond: Vec3::zeros(),
+                        k: 0.0,
+                        stiffness: k,
+                        damping: d,
+                        power_damping: 0.0,
+                        power_stiffness: 0.0,
+                    });
+                    sample.orientation_d = Some([q_ref.w, q_ref.i, q_ref.j, q_ref.k]);
+                    sample.err_r = e_r.norm();
+                    sample.m_c = m_c.into();
+                    arrived &= e_r.norm() <= self.config.start_tolerance_angle;
+                }
                 (p_ref - s.p) * self.config.move_stiffness + (v_ref - s.v) * damping
             }
             State::Running {
@@ -917,7 +987,7 @@ impl BridgeCore {
             }
         }
         // A stop or a fault hands the orientation back to the link, which holds it where it is.
-        if release || self.mode() != Mode::Running {
+        if release || !matches!(self.mode(), Mode::Running | Mode::MovingToStart) {
             pose = None;
             sample.m_c = [0.0; 3];
         }

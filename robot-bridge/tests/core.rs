@@ -858,3 +858,61 @@ fn a_link_that_bounds_the_rotation_runs_the_law_scaled_into_it_and_says_so() {
     rig.run(0.01);
     assert_eq!(scaled(&rig.events).len(), 1, "{:?}", rig.events);
 }
+
+#[test]
+fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
+    // A model whose demonstration held the tool 30 degrees about the base's z from where it
+    // is now (a run retrained after a twist starts where its cycle began, and the arm is
+    // where the person left it).
+    let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
+    let now = sim::quaternion(&arm.flange_rotation());
+    let start = UnitQuaternion::from_scaled_axis(Vec3::z() * 30f64.to_radians()) * now;
+    let demo = reference_demonstration(3.0);
+    let positions: Vec<[f64; 3]> = demo.positions().iter().map(|p| [p.x, p.y, p.z]).collect();
+    let q = [start.w, start.i, start.j, start.k];
+    let turned = control::Demonstration::with_orientation(
+        demo.times().to_vec(),
+        positions,
+        vec![q; demo.len()],
+    )
+    .unwrap();
+    let model = train(&turned, &TrainOptions::default()).unwrap();
+    let mut rig = Rig::new(Box::new(arm));
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model), None))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    // The move to the start turns the tool, on the min-jerk profile at 0.5 rad/s at most.
+    let mut periods = 0;
+    let mut peak: f64 = 0.0;
+    loop {
+        let out = rig.step();
+        if out.mode == Mode::Running {
+            break;
+        }
+        assert_eq!(out.mode, Mode::MovingToStart, "{:?}", rig.core.fault());
+        periods += 1;
+        assert!(periods < 10_000, "the move did not arrive");
+        let (_, w) = rig.plant.orientation().unwrap();
+        peak = peak.max(w.norm());
+    }
+    // The cycle's first period finds the tool within 3 degrees of the model's start: no
+    // spring across 30 degrees at the cycle's start.
+    let (q, _) = rig.plant.orientation().unwrap();
+    let off = control::quat_error(&q, &start).norm().to_degrees();
+    assert!(
+        off < 3.0,
+        "{off} degrees from the start orientation after {periods} periods"
+    );
+    let limit = CoreConfig::default().move_angular_speed;
+    eprintln!(
+        "turned in {periods} periods to {off:.2} degrees from the start, at {peak:.3} rad/s at most"
+    );
+    assert!(
+        peak > 0.6 * limit && peak < 1.2 * limit,
+        "the turn's peak angular speed {peak} rad/s"
+    );
+    let out = rig.run_until(30.0, |o| o.mode != Mode::Running);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+}
