@@ -169,8 +169,11 @@ pub struct CoreConfig {
     pub move_angular_speed: f64,
     /// Within this angle of the model's start orientation the cycle may begin, rad.
     /// Default 0.05 (3 degrees: the wrist's friction against the move's stiffness leaves
-    /// about 1).
+    /// about 2 on the simulated LWR4+).
     pub start_tolerance_angle: f64,
+    /// Or once the tool turns slower than this after the move, rad/s: friction holds it
+    /// short of the tolerance. Default 0.01.
+    pub rest_angular_speed: f64,
     /// Damping of the hold, the move and the controlled stop, N s/m. Default 25 (D_d).
     pub damping: f64,
     /// In fault, faster than this the arm is braked with damping only and the hold moves
@@ -214,6 +217,7 @@ impl Default for CoreConfig {
             start_tolerance: 0.002,
             move_angular_speed: 0.5,
             start_tolerance_angle: 0.05,
+            rest_angular_speed: 0.01,
             damping: 25.0,
             rest_speed: 0.01,
             brake_damping: 200.0,
@@ -845,7 +849,13 @@ impl BridgeCore {
                     sample.orientation_d = Some([q_ref.w, q_ref.i, q_ref.j, q_ref.k]);
                     sample.err_r = e_r.norm();
                     sample.m_c = m_c.into();
-                    arrived &= e_r.norm() <= self.config.start_tolerance_angle;
+                    // The move's last reference is the cycle's first q_d, at the same
+                    // stiffness, so the hand-over is continuous however far the tool still
+                    // is; the wait is for the DMP to start where it was demonstrated. A
+                    // wrist that friction holds short of the tolerance (a soft, scaled
+                    // rotation in FRI torque mode) starts once it is at rest.
+                    arrived &= e_r.norm() <= self.config.start_tolerance_angle
+                        || p.w.norm() <= self.config.rest_angular_speed;
                 }
                 (p_ref - s.p) * self.config.move_stiffness + (v_ref - s.v) * damping
             }

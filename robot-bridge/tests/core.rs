@@ -859,11 +859,13 @@ fn a_link_that_bounds_the_rotation_runs_the_law_scaled_into_it_and_says_so() {
     assert_eq!(scaled(&rig.events).len(), 1, "{:?}", rig.events);
 }
 
-#[test]
-fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
-    // A model whose demonstration held the tool 30 degrees about the base's z from where it
-    // is now (a run retrained after a twist starts where its cycle began, and the arm is
-    // where the person left it).
+/// A model whose demonstration held the tool 30 degrees about the base's z from where it is
+/// now (a run retrained after a twist starts where its cycle began, and the arm is where the
+/// person left it), started on the 7-joint arm at 5 % friction with the rotation bound
+/// `bound`. The periods the move took, how far (degrees) the tool was from the start at the
+/// cycle's first period, and the peak angular speed of the move, rad/s; the cycle runs to
+/// its end.
+fn start_turned(bound: Option<bridge::RotationBound>) -> (usize, f64, f64) {
     let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
     let now = sim::quaternion(&arm.flange_rotation());
     let start = UnitQuaternion::from_scaled_axis(Vec3::z() * 30f64.to_radians()) * now;
@@ -878,12 +880,19 @@ fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
     .unwrap();
     let model = train(&turned, &TrainOptions::default()).unwrap();
     let mut rig = Rig::new(Box::new(arm));
+    rig.core = BridgeCore::new(
+        CoreConfig {
+            rotation_bound: bound,
+            ..CoreConfig::default()
+        },
+        ValidParams::default(),
+    )
+    .unwrap();
     rig.run(0.05);
     rig.core
         .apply(BridgeCommand::LoadModel(Box::new(model), None))
         .unwrap();
     rig.core.apply(BridgeCommand::StartCycle).unwrap();
-    // The move to the start turns the tool, on the min-jerk profile at 0.5 rad/s at most.
     let mut periods = 0;
     let mut peak: f64 = 0.0;
     loop {
@@ -893,26 +902,45 @@ fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
         }
         assert_eq!(out.mode, Mode::MovingToStart, "{:?}", rig.core.fault());
         periods += 1;
-        assert!(periods < 10_000, "the move did not arrive");
+        assert!(periods < 20_000, "the move did not arrive");
         let (_, w) = rig.plant.orientation().unwrap();
         peak = peak.max(w.norm());
     }
-    // The cycle's first period finds the tool within 3 degrees of the model's start: no
-    // spring across 30 degrees at the cycle's start.
     let (q, _) = rig.plant.orientation().unwrap();
     let off = control::quat_error(&q, &start).norm().to_degrees();
-    assert!(
-        off < 3.0,
-        "{off} degrees from the start orientation after {periods} periods"
-    );
+    let out = rig.run_until(30.0, |o| o.mode != Mode::Running);
+    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    (periods, off, peak)
+}
+
+#[test]
+fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
+    // The move to the start turns the tool, on the min-jerk profile at 0.5 rad/s at most, and
+    // the cycle's first period finds it within 3 degrees of the model's start: no spring
+    // across 30 degrees at the cycle's start.
+    let (periods, off, peak) = start_turned(None);
     let limit = CoreConfig::default().move_angular_speed;
     eprintln!(
         "turned in {periods} periods to {off:.2} degrees from the start, at {peak:.3} rad/s at most"
     );
     assert!(
+        off < 3.0,
+        "{off} degrees from the start orientation after {periods} periods"
+    );
+    assert!(
         peak > 0.6 * limit && peak < 1.2 * limit,
         "the turn's peak angular speed {peak} rad/s"
     );
-    let out = rig.run_until(30.0, |o| o.mode != Mode::Running);
-    assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    // FRI torque mode's bound: the rotation runs at a sixth of the stiffness, which the
+    // wrist's friction holds further off; the move still ends, once the tool is at rest.
+    let bound = bridge::RotationBound {
+        stiffness: 10.0,
+        damping: 0.05,
+    };
+    let (periods, off, _) = start_turned(Some(bound));
+    eprintln!("with FRI torque mode's bound: {periods} periods, {off:.2} degrees from the start");
+    assert!(
+        off < 15.0,
+        "{off} degrees from the start orientation after {periods} periods"
+    );
 }
