@@ -91,7 +91,10 @@ pub use geometry::{
 };
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
-pub use params_doc::{PARAM_DOCS, ParamDoc, param_doc, param_docs_typescript, toml_comment};
+pub use params_doc::{
+    BandDoc, PARAM_DOCS, ParamDoc, SWITCHING_BANDS, SWITCHING_KINDS, param_doc,
+    param_docs_typescript, toml_comment,
+};
 pub use rotation::{
     LIGHTEST_WRIST_INERTIA, MAX_ROTATIONAL_DAMPING, MAX_TOTAL_ROTATIONAL_STIFFNESS, ROTATION_SCALE,
     RotationParams, SAMPLED_SPRING_RATE,

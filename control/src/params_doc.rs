@@ -335,6 +335,44 @@ pub const PARAM_DOCS: &[ParamDoc] = &[
     ),
 ];
 
+/// One band of the smooth `tank.switching` ([`crate::TankSwitching::Smooth`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BandDoc {
+    /// The field, e.g. `band_low`.
+    pub key: &'static str,
+    /// Unit, ASCII.
+    pub unit: &'static str,
+    /// The allowed range.
+    pub range: &'static str,
+    /// What it does.
+    pub help: &'static str,
+}
+
+/// The kinds of `tank.switching`, as its `kind` tag spells them.
+pub const SWITCHING_KINDS: &[&str] = &["hard", "smooth"];
+
+/// The smooth kind's bands (their defaults are [`crate::TankSwitching::Smooth`]'s).
+pub const SWITCHING_BANDS: &[BandDoc] = &[
+    BandDoc {
+        key: "band_low",
+        unit: "J",
+        range: "(0, max)",
+        help: "below this the tank is treated as empty",
+    },
+    BandDoc {
+        key: "band_high",
+        unit: "J",
+        range: "(0, max)",
+        help: "this far below the top it is treated as full",
+    },
+    BandDoc {
+        key: "band_power",
+        unit: "W",
+        range: "(0, 1e3]",
+        help: "power band of beta's blend",
+    },
+];
+
 /// The entry of `path`.
 pub fn param_doc(path: &str) -> Option<&'static ParamDoc> {
     PARAM_DOCS.iter().find(|d| d.path == path)
@@ -384,6 +422,30 @@ pub fn param_docs_typescript() -> String {
         }
         out.push_str(" },\n");
     }
-    out.push_str("};\n");
+    out.push_str("};\n\n");
+    // The smooth kind's defaults, from what an empty smooth switching deserializes to.
+    let smooth: crate::TankSwitching =
+        serde_json::from_str(r#"{"kind": "smooth"}"#).expect("the smooth kind has defaults");
+    let defaults = serde_json::to_value(smooth).expect("the switching serializes");
+    out.push_str(
+        "/** The tank's switching kinds and the smooth kind's bands with their defaults\n \
+         * (control::TankSwitching). */\nexport const SWITCHING = {\n",
+    );
+    let kinds: Vec<String> = SWITCHING_KINDS.iter().map(|k| q(k)).collect();
+    out.push_str(&format!("  kinds: [{}],\n  bands: [\n", kinds.join(", ")));
+    for b in SWITCHING_BANDS {
+        let default = defaults[b.key]
+            .as_f64()
+            .expect("every band has a numeric default");
+        out.push_str(&format!(
+            "    {{ key: {}, unit: {}, range: {}, default: {}, help: {} }},\n",
+            q(b.key),
+            q(b.unit),
+            q(b.range),
+            n(default),
+            q(b.help)
+        ));
+    }
+    out.push_str("  ],\n};\n");
     out
 }

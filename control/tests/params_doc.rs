@@ -130,3 +130,51 @@ fn the_dashboards_table_is_current() {
         path.display()
     );
 }
+
+#[test]
+fn the_switching_kinds_and_bands_are_the_tanks() {
+    use control::{SWITCHING_BANDS, SWITCHING_KINDS, TankSwitching};
+    for kind in SWITCHING_KINDS {
+        let parsed: Result<TankSwitching, _> =
+            serde_json::from_value(serde_json::json!({ "kind": kind }));
+        assert!(parsed.is_ok(), "{kind}: {parsed:?}");
+    }
+    assert!(serde_json::from_value::<TankSwitching>(serde_json::json!({"kind": "soft"})).is_err());
+    let smooth = serde_json::to_value(
+        serde_json::from_value::<TankSwitching>(serde_json::json!({"kind": "smooth"})).unwrap(),
+    )
+    .unwrap();
+    let mut fields: Vec<&str> = smooth
+        .as_object()
+        .unwrap()
+        .keys()
+        .map(String::as_str)
+        .filter(|k| *k != "kind")
+        .collect();
+    let mut documented: Vec<&str> = SWITCHING_BANDS.iter().map(|b| b.key).collect();
+    fields.sort();
+    documented.sort();
+    assert_eq!(fields, documented);
+    // Each band's range against validate: open at 0, and `(0, max)` or `(0, 1e3]` above.
+    let max = ControllerParams::default().tank.max;
+    for b in SWITCHING_BANDS {
+        let with = |v: f64| {
+            let mut json = serde_json::to_value(ControllerParams::default()).unwrap();
+            json["tank"]["switching"] = smooth.clone();
+            json["tank"]["switching"][b.key] = Value::from(v);
+            let params: ControllerParams = serde_json::from_value(json).unwrap();
+            params.validate().err().map(|e| e.field)
+        };
+        let field = format!("tank.switching.{}", b.key);
+        assert_eq!(with(0.0), Some(field.as_str()), "{}", b.key);
+        let hi = if b.range == "(0, max)" {
+            assert_eq!(with(max), Some(field.as_str()), "{}", b.key);
+            max * 0.999
+        } else {
+            assert_eq!(b.range, "(0, 1e3]");
+            assert_eq!(with(1e3 * (1.0 + 1e-9)), Some(field.as_str()));
+            1e3
+        };
+        assert_eq!(with(hi), None, "{} = {hi}", b.key);
+    }
+}

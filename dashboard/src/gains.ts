@@ -1,9 +1,10 @@
 /** Units, ranges and help of the controller's parameters: generated from the controller's
  * own table (control/src/params_doc.rs, which its validation and config/controller.toml are
  * checked against), written the way people read it here. */
-import { PARAMS, type Meta } from "./gains_meta";
+import { PARAMS, SWITCHING, type Meta } from "./gains_meta";
 
 export type { Meta };
+export { SWITCHING };
 
 /** ASCII units and ranges as set in type: `sqrt(N/m)` as `√(N/m)`, `s/m^2` as `s/m²`,
  * `N s/m` as `N·s/m`, `5000 - k_c` as `5000 − k_c`, `<=` as `≤`. */
@@ -23,17 +24,6 @@ export const GAINS: Record<string, Meta> = Object.fromEntries(
     { ...m, unit: typeset(m.unit), range: typeset(m.range), help: typeset(m.help) },
   ]),
 );
-
-/** The tank's switching kinds and the smooth kind's bands with their defaults, J and W
- * (control/src/tank.rs). */
-export const SWITCHING = {
-  kinds: ["hard", "smooth"],
-  bands: [
-    { key: "band_low", unit: "J", default: 0.01, help: "below this the tank is treated as empty" },
-    { key: "band_high", unit: "J", default: 0.5, help: "this far below the top it is treated as full" },
-    { key: "band_power", unit: "W", default: 1e-3, help: "power band of beta's blend" },
-  ],
-};
 
 /** Flattens nested gains to dotted paths (arrays and objects with `kind` stay whole). */
 export function flatten(obj: unknown, prefix = ""): [string, unknown][] {

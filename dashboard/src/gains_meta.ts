@@ -51,3 +51,14 @@ export const PARAMS: Record<string, Meta> = {
   "rotation.dead_band": { unit: "Nm", range: "[0, 100]", help: "the moment's dead band (after force_filter's low-pass)", min: 0.0, max: 100.0 },
   "rotation.weight": { unit: "m/rad", range: "[0, 10]", help: "a rad along the turn counts as this along the path (6)", min: 0.0, max: 10.0 },
 };
+
+/** The tank's switching kinds and the smooth kind's bands with their defaults
+ * (control::TankSwitching). */
+export const SWITCHING = {
+  kinds: ["hard", "smooth"],
+  bands: [
+    { key: "band_low", unit: "J", range: "(0, max)", default: 0.01, help: "below this the tank is treated as empty" },
+    { key: "band_high", unit: "J", range: "(0, max)", default: 0.5, help: "this far below the top it is treated as full" },
+    { key: "band_power", unit: "W", range: "(0, 1e3]", default: 0.001, help: "power band of beta's blend" },
+  ],
+};

@@ -3,7 +3,7 @@
  * checkbox, a choice of laws, the tank's switching kind with its bands. */
 
 import { api, ApiError } from "../api";
-import { flatten, GAINS, setPath, SWITCHING, type Gains, type Meta } from "../gains";
+import { flatten, GAINS, setPath, SWITCHING, typeset, type Gains, type Meta } from "../gains";
 import { el, problem, toast } from "../dom";
 import { app } from "../app";
 import { loadLimits } from "../robot";
@@ -103,7 +103,7 @@ function field(path: string, value: unknown): Field {
         typeof v[b.key] === "number" ? (v[b.key] as number) : b.default,
         {
           unit: b.unit,
-          range: "> 0",
+          range: typeset(b.range),
           help: b.help,
           min: 0,
         },

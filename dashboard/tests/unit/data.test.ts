@@ -1,7 +1,7 @@
 import { readFileSync } from "node:fs";
 import { describe, expect, it } from "vitest";
 import { duration, fmt, norm } from "../../src/format";
-import { flatten, GAINS, setPath, typeset } from "../../src/gains";
+import { flatten, GAINS, setPath, SWITCHING, typeset } from "../../src/gains";
 import { decimate, envelope, resample, Ring } from "../../src/ring";
 import { MAX_FORCE_N, springForce } from "../../src/spring";
 import { DEAD_ZONE, padForce } from "../../src/gamepad";
@@ -144,6 +144,12 @@ describe("gains", () => {
     expect(GAINS["rotation.d"].max).toBe(0.14);
     expect(GAINS["timing.law"].options).toEqual(["robust", "synchronized", "phase_stopping", "fixed"]);
     expect(typeset("a >= b - c")).toBe("a ≥ b − c");
+    expect(SWITCHING.kinds).toEqual(["hard", "smooth"]);
+    expect(SWITCHING.bands.map((b) => [b.key, b.default])).toEqual([
+      ["band_low", 0.01],
+      ["band_high", 0.5],
+      ["band_power", 0.001],
+    ]);
   });
   it("flattens, sets and parses", () => {
     const g = {
