@@ -586,13 +586,17 @@ try {
     // The deadman let go, the stick still up: one zero force, then nothing; the arm stops.
     await page.evaluate(() => (window.e2ePad.buttons[4].pressed = false));
     await until("a zero force sent", () => pushes[pushes.length - 1].every((c) => c === 0), 5000);
+    // At rest in three polls in a row: one slow sample in the hold's settling is not rest
+    // (a run saw the arm drift 3.7 mm after such a sample).
+    let still = 0;
     await until(
       "the arm at rest, no operator force",
       async () => {
         const s = await latest();
-        return (s.f_op ?? [0, 0, 0]).every((c) => c === 0) && norm3(s.v) < 0.005;
+        still = (s.f_op ?? [0, 0, 0]).every((c) => c === 0) && norm3(s.v) < 0.005 ? still + 1 : 0;
+        return still >= 3;
       },
-      5000,
+      8000,
     );
     const n1 = pushes.length;
     const p3 = (await latest()).p;
