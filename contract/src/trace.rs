@@ -61,32 +61,6 @@ pub struct TracePoint {
     pub mh: [f64; 3],
 }
 
-impl Default for TracePoint {
-    fn default() -> Self {
-        Self {
-            t: 0.0,
-            x: 0.0,
-            tau: 0.0,
-            xi: 0.0,
-            k: 0.0,
-            beta: 0.0,
-            tank: 0.0,
-            p: [0.0; 3],
-            pd: [0.0; 3],
-            vd: [0.0; 3],
-            v: [0.0; 3],
-            f: [0.0; 3],
-            fh: [0.0; 3],
-            uc_norm: 0.0,
-            q: [f64::NAN; 4],
-            qd: [f64::NAN; 4],
-            err_r: 0.0,
-            k_r: 0.0,
-            mh: [0.0; 3],
-        }
-    }
-}
-
 impl TracePoint {
     /// A recorded sample as a trace row, its time counted from `t0`.
     pub fn from_sample(s: &Sample, t0: f64) -> Self {
