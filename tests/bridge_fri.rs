@@ -5,13 +5,16 @@
 //! reset.
 //!
 //! This machine is a 2-core virtual machine whose CPUs the host deschedules for up to tens of
-//! milliseconds now and then (more under load): the bridge then answers late or not at all,
-//! whatever its priority. These tests are about the bridge's reactions, not the link's
-//! quality, so the simulated KRC tolerates 40 missing answers in a row and an answer rate
-//! down to 60 % (`--ok-rate 0.6`), and enters command mode from 90 % (`--perfect-rate 0.9`;
-//! runs here saw 3-10 % of answers missing for seconds), unless a test sets its own, and the bridge tolerates 20
-//! missing measurements. PHRI_TEST_VERBOSE=1 shows
-//! both sides; the KRC's log is printed when a test fails.
+//! milliseconds now and then (more under load), and whose timers wake late: on an idle day
+//! the simulated KRC in real time sent 600 measurements a second and saw 70-80 % of them
+//! answered. These tests are about the bridge's reactions, not the link's quality, so the
+//! simulated KRC runs in lockstep (`--lockstep`): it waits for each answer, up to 200 ms,
+//! on simulated time, and only the injected faults cost answers. Beyond that it tolerates 40
+//! missing answers in a row and an answer rate down to 60 % (`--ok-rate 0.6`), and enters
+//! command mode from 90 % (`--perfect-rate 0.9`), unless a test sets its own, for the
+//! injected loss. The bridge keeps the wall clock: a stall of the KRC's process still
+//! misses measurements, of which it tolerates 20. PHRI_TEST_VERBOSE=1 shows both sides; the
+//! KRC's log is printed when a test fails.
 
 use std::io::Read;
 use std::net::SocketAddr;
@@ -123,6 +126,7 @@ impl Rig {
             "--remote".into(),
             remote,
             "--verbose".into(),
+            "--lockstep".into(),
         ];
         for (flag, default) in [
             ("--max-missed", "40"),
@@ -698,7 +702,11 @@ fn in_monitor_mode_a_cycle_start_is_refused() {
     ];
     for command in commands {
         let err = rig.refusal_in_monitor_mode(command);
-        assert!(err.contains("not in command mode"), "{err}");
+        assert!(
+            err.contains("not in command mode"),
+            "{err}: {:?}",
+            rig.fault()
+        );
     }
     rig.finish();
 }

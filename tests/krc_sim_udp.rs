@@ -1,6 +1,8 @@
 //! `phri krc-sim` against a remote session over real UDP on loopback: 10,000 cycles at
 //! 1 kHz with every measurement answered, command mode entered through the KRL hand-shake,
-//! and the simulator's fault injection seen from the remote side.
+//! and the simulator's fault injection seen from the remote side. The simulator runs in
+//! lockstep (`--lockstep`, it waits for each answer on simulated time): on this shared
+//! machine a real-time KRC's quality, and so command mode, depends on the host's scheduling.
 
 use std::net::UdpSocket;
 use std::process::{Command, Stdio};
@@ -28,7 +30,14 @@ fn run(cycles: u32, extra: &[&str]) -> Run {
         .unwrap();
     let remote = format!("127.0.0.1:{port}");
     let cycles = cycles.to_string();
-    let mut args = vec!["krc-sim", "--remote", &remote, "--cycles", &cycles];
+    let mut args = vec![
+        "krc-sim",
+        "--remote",
+        &remote,
+        "--cycles",
+        &cycles,
+        "--lockstep",
+    ];
     args.extend_from_slice(extra);
     let child = Command::new(env!("CARGO_BIN_EXE_phri"))
         .args(&args)
@@ -94,9 +103,9 @@ fn ten_thousand_cycles_over_loopback_all_answered() {
         "the hand-shake reached command mode: {}",
         r.report
     );
-    // Whether each answer also arrived within its period depends on this shared machine's
-    // scheduling (a stall of a few ms makes the simulated KRC fall back, as the real one
-    // would); the simulator reports it, and it is not asserted.
+    // In lockstep every answer the remote sent counts as in time; the simulator's report
+    // says how many it saw.
+    assert_eq!(r.report["miss_counter"], 0, "{}", r.report);
     eprintln!("simulated KRC: {}", r.report);
 }
 
@@ -182,4 +191,33 @@ fn an_outage_is_counted_lost_and_the_controller_falls_back_for_missed_answers() 
     // timing of either process.
     assert!(r.counters.lost >= 40, "{:?}", r.counters);
     assert_eq!(r.report["last_fall_back"], "missed answers", "{}", r.report);
+}
+
+#[test]
+fn bad_flags_are_refused_by_name_before_anything_is_sent() {
+    for (flag, value) in [
+        ("--lockstep-timeout-ms", "0"),
+        ("--period-ms", "101"),
+        ("--drop-rate", "1.5"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_phri"))
+            .args([
+                "krc-sim",
+                "--remote",
+                "127.0.0.1:9",
+                "--cycles",
+                "10",
+                flag,
+                value,
+            ])
+            .output()
+            .expect("run phri krc-sim");
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {stderr}");
+        assert!(
+            stderr.contains(&format!("{flag} = {value}")) && stderr.contains("allowed range"),
+            "{flag} {value}: {stderr}"
+        );
+        assert!(out.stdout.is_empty(), "{flag} {value}: nothing reported");
+    }
 }

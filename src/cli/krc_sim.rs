@@ -87,6 +87,15 @@ pub(super) struct KrcSimArgs {
     /// Seed of the noise and of the fault injection.
     #[arg(long, default_value_t = 1)]
     seed: u64,
+    /// Lockstep: wait for the answer to each measurement (up to `--lockstep-timeout-ms`)
+    /// before the period ends, and run the controller's clock on simulated time, so the
+    /// host's scheduling cannot cost an answer. Injected faults still happen, on simulated
+    /// time. For tests on shared machines; a real KRC keeps its own clock.
+    #[arg(long)]
+    lockstep: bool,
+    /// Lockstep: how long to wait for an answer before counting it missing, ms (1-10000).
+    #[arg(long, default_value_t = 200)]
+    lockstep_timeout_ms: u64,
     /// Print one JSON line of statistics per second.
     #[arg(long)]
     verbose: bool,
@@ -240,6 +249,12 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
             args.period_ms
         )));
     }
+    if !(1..=10_000).contains(&args.lockstep_timeout_ms) {
+        return Err(CliError::Input(format!(
+            "--lockstep-timeout-ms = {} is outside the allowed range [1, 10000]",
+            args.lockstep_timeout_ms
+        )));
+    }
     for (name, p) in [
         ("--drop-rate", args.drop_rate),
         ("--duplicate-rate", args.duplicate_rate),
@@ -311,7 +326,13 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         if STOP.load(Ordering::Acquire) || args.cycles.is_some_and(|n| cycle >= n) {
             break;
         }
-        let now = next.duration_since(start);
+        // The controller's clock: the wall clock, or in lockstep the simulated one.
+        let virtual_now = period * u32::try_from(cycle).unwrap_or(u32::MAX);
+        let now = if args.lockstep {
+            virtual_now
+        } else {
+            next.duration_since(start)
+        };
         let t = now.as_secs_f64();
         if let Some(at) = args.quality_drop_at_s {
             krc.force_quality((t >= at && t < at + args.quality_drop_s).then_some(Quality::Bad));
@@ -330,7 +351,12 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         let robot = robot_data(&mut arm, error);
         // The datagram's time is when it leaves, not when the period began.
         let sent_at = Instant::now();
-        let m = krc.measurement(sent_at.duration_since(start), &robot);
+        let sent_time = if args.lockstep {
+            virtual_now
+        } else {
+            sent_at.duration_since(start)
+        };
+        let m = krc.measurement(sent_time, &robot);
         let mut out = [0u8; MSR_SIZE];
         m.encode(&mut out);
         let in_outage = args.outage_every_s.is_some_and(|every| {
@@ -342,6 +368,8 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 sent += 1;
             }
         };
+        // Whether this period's measurement left now (lockstep waits for its answer).
+        let mut on_time = false;
         if !in_outage && rng.uniform() >= drop_rate {
             if rng.uniform() < args.late_rate {
                 late.push((Instant::now() + Duration::from_millis(args.late_ms), out));
@@ -349,6 +377,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 held = Some(out);
             } else {
                 send(&out);
+                on_time = true;
                 if let Some(h) = held.take() {
                     send(&h);
                 }
@@ -372,25 +401,39 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         // measurement actually left (a real KRC never falls behind its own clock; a
         // simulated one on a busy machine can, and must not blame the remote for it).
         let deadline = (next + period).max(sent_at + period * 9 / 10);
+        // Lockstep waits past the period for an answer that can still come: to a measurement
+        // that left, none of whose answers was dropped. On simulated time each answer arrives
+        // within a quarter of the period.
+        let give_up = sent_at + Duration::from_millis(args.lockstep_timeout_ms);
+        let mut waiting = args.lockstep && on_time;
         loop {
             match socket.recv_from(&mut buf) {
                 Ok((n, from)) if from == args.remote => {
                     if in_outage || rng.uniform() < drop_rate {
+                        waiting = false;
                         continue;
                     }
-                    let at = Instant::now().duration_since(start);
+                    let at = if args.lockstep {
+                        virtual_now + sent_at.elapsed().min(period / 4)
+                    } else {
+                        Instant::now().duration_since(start)
+                    };
                     krc.handle_datagram(at, &buf[..n], &robot.measurement);
+                    waiting &= !krc.answered();
                 }
                 Ok(_) => {}
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                    let left = deadline.saturating_duration_since(Instant::now());
+                    let until = if waiting { give_up } else { deadline };
+                    let left = until.saturating_duration_since(Instant::now());
                     if left.is_zero() {
                         break;
                     }
                     std::thread::sleep(left.min(Duration::from_micros(50)));
                 }
                 Err(_) => {
-                    // ICMP errors (remote not listening yet) are reported here; keep going.
+                    // ICMP errors (remote not listening yet) are reported here; keep going,
+                    // without waiting for an answer from nobody.
+                    waiting = false;
                     if Instant::now() >= deadline {
                         break;
                     }

@@ -164,6 +164,46 @@ impl FriLink {
         self.fault = None;
     }
 
+    /// Waits up to two periods for the next valid measurement from the KRC: a foreign, stale
+    /// or malformed datagram neither feeds the watchdog nor starts a period. `Some` is the
+    /// period to run without one.
+    fn await_measurement(&mut self, period: Duration) -> Option<Period> {
+        let end = Instant::now() + period * 2;
+        let mut valid = false;
+        while !valid {
+            let left = end.saturating_duration_since(Instant::now());
+            let Some((n, from)) = (if left.is_zero() {
+                None
+            } else {
+                self.wait(left)
+            }) else {
+                break;
+            };
+            valid = self
+                .session
+                .handle_datagram(self.start.elapsed(), from, &self.buf[..n]);
+            if !valid {
+                self.rejected += 1;
+            }
+        }
+        if !valid {
+            // A missing measurement: the loop still runs a period so the supervisor sees it.
+            self.missed += 1;
+            self.session.handle_timeout(self.start.elapsed());
+            let mut state = self.last_state;
+            state.missed = self.missed;
+            state.link_interrupted = None;
+            state.t = self.start.elapsed().as_secs_f64();
+            state.stamp_ns = wall_clock_ns();
+            return Some(Period {
+                state,
+                deadline: Instant::now() + period,
+                wakeup_us: 0.0,
+            });
+        }
+        None
+    }
+
     fn wait(&mut self, timeout: Duration) -> Option<(usize, SocketAddr)> {
         let end = Instant::now() + timeout;
         loop {
@@ -199,50 +239,24 @@ impl RobotLink for FriLink {
         let period = self.session.period();
         if self.session.measurement().is_none() {
             // Not connected yet: nothing to control, nothing missing. Short waits, so that
-            // the loop refuses commands at once meanwhile.
-            if let Some((n, from)) = self.wait(Duration::from_millis(10))
-                && !self
-                    .session
-                    .handle_datagram(self.start.elapsed(), from, &self.buf[..n])
-            {
-                self.rejected += 1;
-            }
-            return Err(LinkError::NotConnected);
-        }
-        // Only a new, valid measurement from the KRC ends the wait: a foreign, stale or
-        // malformed datagram neither feeds the watchdog nor starts a period.
-        let end = Instant::now() + period * 2;
-        let mut valid = false;
-        while !valid {
-            let left = end.saturating_duration_since(Instant::now());
-            let Some((n, from)) = (if left.is_zero() {
-                None
-            } else {
-                self.wait(left)
-            }) else {
-                break;
+            // the loop refuses commands at once meanwhile. The first valid measurement starts
+            // the first period: a missing one reported before any was measured would hand
+            // the supervisor a state never measured (the origin, a workspace fault).
+            let first = match self.wait(Duration::from_millis(10)) {
+                Some((n, from)) => {
+                    let valid =
+                        self.session
+                            .handle_datagram(self.start.elapsed(), from, &self.buf[..n]);
+                    self.rejected += u64::from(!valid);
+                    valid
+                }
+                None => false,
             };
-            valid = self
-                .session
-                .handle_datagram(self.start.elapsed(), from, &self.buf[..n]);
-            if !valid {
-                self.rejected += 1;
+            if !first || self.session.measurement().is_none() {
+                return Err(LinkError::NotConnected);
             }
-        }
-        if !valid {
-            // A missing measurement: the loop still runs a period so the supervisor sees it.
-            self.missed += 1;
-            self.session.handle_timeout(self.start.elapsed());
-            let mut state = self.last_state;
-            state.missed = self.missed;
-            state.link_interrupted = None;
-            state.t = self.start.elapsed().as_secs_f64();
-            state.stamp_ns = wall_clock_ns();
-            return Ok(Period {
-                state,
-                deadline: Instant::now() + period,
-                wakeup_us: 0.0,
-            });
+        } else if let Some(missing) = self.await_measurement(period) {
+            return Ok(missing);
         }
         let arrived = Instant::now();
         let now = arrived - self.start;
@@ -468,5 +482,40 @@ impl RobotLink for FriLink {
 
     fn reset(&mut self) {
         self.renew_request();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A KRC that sends one measurement of the flange at (0.4, 0.1, 0.6) m, then nothing.
+    #[test]
+    fn the_first_measurement_is_a_period_and_a_silence_after_it_reports_it_not_the_origin() {
+        let mut link = FriLink::bind(FriLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            krc_address: Some("127.0.0.1".parse().unwrap()),
+            ..FriLinkConfig::default()
+        })
+        .unwrap();
+        let to = link.local_addr().unwrap();
+        assert!(matches!(link.next(), Err(LinkError::NotConnected)));
+
+        let mut robot = fri::RobotData::default();
+        let frame = [1.0, 0.0, 0.0, 0.4, 0.0, 1.0, 0.0, 0.1, 0.0, 0.0, 1.0, 0.6];
+        robot.measurement.msr_cart_pos = frame;
+        let mut krc = fri::KrcSession::open(fri::KrcConfig::default(), [0.0; 7], frame);
+        let mut out = [0u8; fri::MSR_SIZE];
+        krc.measurement(Duration::ZERO, &robot).encode(&mut out);
+        let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
+        socket.send_to(&out, to).unwrap();
+
+        let measured = link.next().expect("the first measurement's period");
+        assert_eq!(measured.state.missed, 0);
+        assert!((measured.state.p - nalgebra::Vector3::new(0.4, 0.1, 0.6)).norm() < 1e-6);
+        // No more measurements: the next period is a missing one, of the last state.
+        let missing = link.next().expect("a period without a measurement");
+        assert_eq!(missing.state.missed, 1);
+        assert_eq!(missing.state.p, measured.state.p);
     }
 }
