@@ -206,16 +206,23 @@ def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
         assert code == 409 and "in mode fault" in body["detail"], body
         # The faulted arm yields to the push and is braked; it never springs back towards
         # where the fault happened, so nothing above the cap is asked once the push ends.
+        # The push lasts 200 of the robot's periods: braked, the arm can be at rest before
+        # it ends, and a reset then would fault again on the same push (ci31), so the arm
+        # at rest also means the push is over.
         def at_rest():
             with watch.lock:
                 last = watch.states[-1]
-            return last["mode"] == "fault" and math.sqrt(sum(c * c for c in last["v"])) < 0.005
+            norm = lambda v: math.sqrt(sum(c * c for c in v))
+            return last["mode"] == "fault" and norm(last["v"]) < 0.005 and norm(last["f_ext"]) < 10.0
         wait("the arm at rest", at_rest, 10)
         assert "force_limited" not in watch.names(), watch.names()
         code, body = api.post(f"/robots/{robot}/reset")
         assert code == 200, body
         wait("the reset", lambda: watch.event("fault_reset"), 5)
-        wait("idle", lambda: watch.mode() == "idle", 5)
+        try:
+            wait("idle", lambda: watch.mode() == "idle", 5)
+        except AssertionError as e:
+            raise AssertionError(f"{e}: mode {watch.mode()}, events {watch.names()}") from None
         assert watch.mode() == "idle" and watch.names().count("faulted") == 1, watch.names()
         code, body = api.post(f"/robots/{robot}/reset")
         assert code == 409, body
