@@ -983,9 +983,16 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
             .map(|w| w[1].period == w[0].period + 1 && w[0].answered && w[1].answered)
             .collect();
         let onset = raw.iter().position(|d| along(d) > rate / 2.0);
+        // A stall of the simulator's process the bridge's watchdog saw is no verdict on the
+        // push either.
+        let stalled = matches!(
+            rig.fault(),
+            Some(Fault::MissedMeasurements { .. } | Fault::Link { .. })
+        );
         match onset {
             Some(onset)
-                if onset > 10
+                if !stalled
+                    && onset > 10
                     && onset + 10 < raw.len()
                     && fresh[onset - 10..=onset + 10].iter().all(|&f| f) =>
             {
@@ -1039,17 +1046,20 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
             "period {k} of the push: {a} N along it"
         );
     }
-    // What followed: the cycle completes, or the supervisor stops it on joint 6's velocity.
-    // With torque mode's soft orientation (the rotation law scaled into link 7's bound, at
-    // most 8.7 Nm/rad, docs/real-robot.md), 40 N across the path at the flange turns the
-    // wrist: a held push of that size ends the cycle in a controlled stop, before the KRC's
-    // own limits (`finish` checks the KRC never fell back on a limit). 20 N, the dashboard's
-    // and the gamepad's largest, does not.
+    // What followed: the cycle completes. Torque mode's orientation is soft (the rotation
+    // law scaled into link 7's bound, at most 8.7 Nm/rad, docs/real-robot.md); the bridge
+    // applies the operator's force as a hand would, with the moment that keeps it from
+    // turning the flange (`fri::drive::hand_moment`). As a bare force through J^T this push
+    // swung joint 6 past its velocity limit within 30 ms, a controlled stop in every run.
     let fault = rig.fault();
     eprintln!("the cycle after the push: {:?}", rig.events);
+    assert!(fault.is_none(), "{fault:?}: {:?}", rig.events);
     assert!(
-        matches!(fault, None | Some(Fault::JointVelocity { .. })),
-        "{fault:?}"
+        rig.events
+            .iter()
+            .any(|e| matches!(e, BridgeEvent::CycleFinished { .. })),
+        "{:?}",
+        rig.events
     );
     // Bounded, over the whole run: the bridge's force cap and the joint torque limits.
     let limits = bridge::Limits::default();

@@ -82,6 +82,40 @@ pub fn wrench_setpoint(
     Setpoint::JointTorque { torque }
 }
 
+/// The moment a hand adds to its push `force` (N, base frame) at the flange so that the push
+/// does not turn the flange (Nm, base frame): with `G = J M^-1 J^T` in blocks of the
+/// translation (`v`) and the rotation (`w`), the wrench `[force; m]` accelerates the flange
+/// at `G [force; m]`, whose angular part vanishes for `m = -G_ww^-1 G_wv force`. At most
+/// [`HAND_LEVER`] times `|force|` (near a wrist singularity `G_ww` loses rank); zero if the
+/// mass matrix or `G_ww` is singular.
+///
+/// A person's hand on the flange holds it as well as pushing it. A bare force through
+/// `J^T` at the flange instead moves it through the arm's lightest path, the wrist: over FRI
+/// in torque mode, where link 7 bounds the orientation's stiffness (docs/real-robot.md), a
+/// remote operator's 40 N across the path swung joint 6 past its velocity limit in 30 ms.
+pub fn hand_moment(m: &Measurement, force: &Vector3<f64>) -> Vector3<f64> {
+    let j = jacobian_from_kuka(&m.jacobian);
+    let Some(chol) = mass_matrix_from_kuka(&m.mass_matrix).cholesky() else {
+        return Vector3::zeros();
+    };
+    let g: Matrix6<f64> = j * chol.solve(&j.transpose());
+    let g_ww: Matrix3<f64> = g.fixed_view::<3, 3>(3, 3).into_owned();
+    let g_wv: Matrix3<f64> = g.fixed_view::<3, 3>(3, 0).into_owned();
+    let Some(moment) = g_ww.cholesky().map(|c| -c.solve(&(g_wv * force))) else {
+        return Vector3::zeros();
+    };
+    let most = HAND_LEVER * force.norm();
+    if moment.norm() > most {
+        moment * (most / moment.norm())
+    } else {
+        moment
+    }
+}
+
+/// The longest lever [`hand_moment`] gives a push, m: the moment never exceeds this times
+/// the force.
+pub const HAND_LEVER: f64 = 0.15;
+
 /// Translational Cartesian inertia `(J_v M^-1 J_v^T)^-1` from the measurement, kg; identity
 /// if the mass matrix or the product is singular.
 pub fn cartesian_inertia(m: &Measurement) -> Matrix3<f64> {
@@ -283,6 +317,70 @@ mod tests {
         }
         assert!(rest.x.abs() < 1e-6 && rest.y.abs() < 1e-6, "{rest}");
         assert!((rest.z - 1.88 * 0.3).abs() < 1e-5, "{rest}");
+    }
+
+    /// Joints 1-3 move the tip along x, y, z (10 kg each), joints 4-6 turn it about x, y, z
+    /// (1e-2 kg m^2 each), and joint 5 also moves it along x with a lever `lever`, as a wrist
+    /// does; joint 7 (10 kg) repeats joint 1.
+    fn wrist_measurement(lever: f64) -> Measurement {
+        let mut m = measurement();
+        let mut j = SMatrix::<f64, 6, JOINTS>::zeros();
+        for i in 0..6 {
+            j[(i, i)] = 1.0;
+        }
+        j[(0, 4)] = lever;
+        j[(0, 6)] = 1.0;
+        m.jacobian = jacobian_to_kuka(&j);
+        let masses = [10.0, 10.0, 10.0, 1e-2, 1e-2, 1e-2, 10.0];
+        m.mass_matrix = mass_matrix_to_kuka(&SMatrix::<f64, JOINTS, JOINTS>::from_diagonal(
+            &masses.into(),
+        ));
+        m
+    }
+
+    /// The flange's angular acceleration `J_w M^-1 J^T [f; moment]` for the diagonal masses of
+    /// [`wrist_measurement`], divided out joint by joint.
+    fn angular_acceleration(
+        m: &Measurement,
+        f: &Vector3<f64>,
+        moment: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let j = jacobian_from_kuka(&m.jacobian);
+        let masses = mass_matrix_from_kuka(&m.mass_matrix).diagonal();
+        let wrench = nalgebra::Vector6::new(f.x, f.y, f.z, moment.x, moment.y, moment.z);
+        let qdd = (j.transpose() * wrench).component_div(&masses);
+        j.fixed_rows::<3>(3) * qdd
+    }
+
+    #[test]
+    fn a_hands_push_does_not_turn_the_flange_and_a_bare_force_does() {
+        let m = wrist_measurement(0.078);
+        let f = Vector3::new(40.0, 0.0, 0.0);
+        // Bare, the push turns the wrist about y at 0.078 * 40 / 1e-2 = 312 rad/s^2.
+        let bare = angular_acceleration(&m, &f, &Vector3::zeros());
+        // (The wire's f32 leaves about 1e-7 of it.)
+        assert!((bare.y - 312.0).abs() < 1e-3, "{bare}");
+        // The hand's moment is the wrist lever's -0.078 * 40 Nm about y, and the flange does
+        // not turn.
+        let hand = hand_moment(&m, &f);
+        assert!(
+            (hand - Vector3::new(0.0, -3.12, 0.0)).norm() < 1e-6,
+            "{hand}"
+        );
+        assert!(angular_acceleration(&m, &f, &hand).norm() < 1e-6);
+        // No push, no moment.
+        assert_eq!(hand_moment(&m, &Vector3::zeros()), Vector3::zeros());
+    }
+
+    #[test]
+    fn a_hands_moment_is_bounded_by_its_lever() {
+        // A 0.5 m lever would need 20 Nm for 40 N: the hand gives 0.15 m's worth, 6 Nm.
+        let m = wrist_measurement(0.5);
+        let hand = hand_moment(&m, &Vector3::new(40.0, 0.0, 0.0));
+        assert!(
+            (hand - Vector3::new(0.0, -40.0 * HAND_LEVER, 0.0)).norm() < 1e-6,
+            "{hand}"
+        );
     }
 
     #[test]

@@ -141,6 +141,10 @@ pub struct StepOutput {
     /// orientation: the link applies the rotational impedance around `q_d` (the simulator
     /// in its KUKA layer). `None`: the link holds the orientation itself, from where it is.
     pub pose: Option<PoseOutput>,
+    /// The remote operator's force inside `f_c` (N, base frame; zero when none acts): the
+    /// link may apply it as a hand would, holding the flange's orientation too
+    /// (`fri::drive::hand_moment`).
+    pub f_op: Vec3,
     /// True when the link should stop commanding and let the robot hold itself (FRI:
     /// mirror). The sim link applies `f_c` (the hold) either way.
     pub release: bool,
@@ -714,6 +718,7 @@ impl BridgeCore {
             .operator
             .map_or_else(Vec3::zeros, |o| self.teleop.requested(&o));
         let operator = self.teleop.shape(&requested, s.dt);
+        let mut f_op = Vec3::zeros();
         let mut observation = Observation {
             p: s.p,
             v: s.v,
@@ -914,6 +919,7 @@ impl BridgeCore {
                 if out.finished {
                     finished = Some(s.t - started_at);
                 }
+                f_op = flow.applied;
                 out.f_c + flow.applied
             }
         };
@@ -977,6 +983,7 @@ impl BridgeCore {
         let force = f_c.norm();
         if force > cap {
             f_c *= cap / force;
+            f_op *= cap / force;
             self.force_limited += 1;
             if !self.limiting {
                 self.emit(BridgeEvent::ForceLimited { force, cap });
@@ -1001,8 +1008,12 @@ impl BridgeCore {
             pose = None;
             sample.m_c = [0.0; 3];
         }
+        if release || self.mode() != Mode::Running {
+            f_op = Vec3::zeros();
+        }
         StepOutput {
             f_c,
+            f_op,
             pose,
             release,
             sample,

@@ -427,6 +427,8 @@ fn an_operator_jogs_the_idle_arm_and_the_deadman_stops_it() {
     let out = rig.run(1.0);
     assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
     assert_eq!(out.sample.f_op, [20.0, 0.0, 0.0]);
+    // The jog moves the hold's set-point: no operator's force inside F_c for the link.
+    assert_eq!(out.f_op, Vec3::zeros());
     assert_eq!(out.sample.op_delay_ms, Some(3.0));
     // 20 N / 200 N s/m = 0.1 m/s for 1 s: the set-point moved 10 cm along +x, the arm with it.
     let p_d = Vec3::from(out.sample.p_d) - start;
@@ -473,6 +475,8 @@ fn during_a_cycle_the_operator_pushes_as_a_second_human() {
             k_min = k_min.min(out.sample.k);
             err_max = err_max.max(out.sample.err);
             f_op_max = f_op_max.max(Vec3::from(out.sample.f_op).norm());
+            // The link is told which part of F_c is the operator's (FRI applies it as a hand).
+            assert_eq!(out.f_op, Vec3::from(out.sample.f_op));
             assert!(out.sample.op_tank >= 0.0 && out.sample.op_tank <= 10.0);
         }
         (k_min, err_max, f_op_max)

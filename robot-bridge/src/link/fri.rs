@@ -7,7 +7,8 @@ use std::time::{Duration, Instant};
 
 use control::{CartesianModel, PoseInput};
 use fri::drive::{
-    OrientationHold, cartesian_inertia, rotational_damping, torque_setpoint, wrench_setpoint,
+    OrientationHold, cartesian_inertia, hand_moment, hold_moment, rotational_damping,
+    wrench_setpoint,
 };
 use fri::{CMD_SIZE, DriveMode, Event, FriState, RemoteConfig, RemoteSession};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
@@ -387,17 +388,25 @@ impl RobotLink for FriLink {
                 // During a cycle the controller's moment m_c; otherwise the link's hold, which
                 // follows the flange while the controller commands it, so a cycle's end holds
                 // where it left it.
-                let mut setpoint = match &out.pose {
+                // The operator's force, if any, as a hand's: with the moment that keeps it
+                // from turning the flange (`hand_moment`).
+                let hand = hand_moment(&m, &out.f_op);
+                let moment = match &out.pose {
                     Some(pose) => {
                         if let Some(h) = self.hold.as_mut() {
                             h.rotation = fri::convert::frame_from_kuka(&m.msr_cart_pos).rotation;
                         }
-                        wrench_setpoint(&m, &out.f_c, &pose.m_c, &self.qd, self.config.null_damping)
+                        pose.m_c
                     }
-                    None => {
-                        torque_setpoint(&m, &out.f_c, &self.qd, &hold, self.config.null_damping)
-                    }
+                    None => hold_moment(&m, &self.qd, &hold),
                 };
+                let mut setpoint = wrench_setpoint(
+                    &m,
+                    &out.f_c,
+                    &(moment + hand),
+                    &self.qd,
+                    self.config.null_damping,
+                );
                 if let fri::Setpoint::JointTorque { torque } = &mut setpoint
                     && limit_torques(torque, &self.config.torque_limits).is_some()
                 {
@@ -444,7 +453,11 @@ impl RobotLink for FriLink {
                     },
                     stiffness: [0.0, 0.0, 0.0, k_r, k_r, k_r],
                     damping: [0.1, 0.1, 0.1, xi[0], xi[1], xi[2]],
-                    wrench: (out.f_c.into(), moment),
+                    // The operator's force as a hand's, as in torque mode.
+                    wrench: (
+                        out.f_c.into(),
+                        (nalgebra::Vector3::from(moment) + hand_moment(&m, &out.f_op)).into(),
+                    ),
                 });
             }
         }
