@@ -79,7 +79,9 @@ pub struct Recording {
 
 /// A model's identity: FNV-1a (64 bit) of its JSON in the model file format, as
 /// `control::DmpModel::to_json` writes it, in 16 hex digits. The bridge reports the model
-/// it ran; the server finds it among the models it stored.
+/// it ran, of the model as it parsed and re-wrote what it was sent; the server finds it
+/// among the models it stored by the same rewrite of each (parsing normalises an
+/// orientation's goal quaternion, so the stored text itself can differ in a last digit).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub struct ModelFingerprint(pub u64);
 

@@ -493,7 +493,7 @@ impl Db {
         let rows = stmt.query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?)))?;
         for row in rows {
             let (id, json) = row?;
-            if contract::ModelFingerprint::of_json(&json) == fp {
+            if fingerprint_of_stored(&json) == Some(fp) {
                 return Ok(Some((id, json)));
             }
         }
@@ -605,6 +605,17 @@ impl Db {
     }
 }
 
+/// The fingerprint the bridge reports for a model it was sent as `json`: of the model as it
+/// parses and re-writes it (`ModelFingerprint`). Not of the stored text itself: parsing
+/// normalises an orientation's goal quaternion, which can move its last digit, so a stored
+/// model with an orientation could otherwise go unrecognised (a run without its model).
+/// `None` if the text is no longer a valid model.
+fn fingerprint_of_stored(json: &str) -> Option<contract::ModelFingerprint> {
+    control::DmpModel::from_json(json)
+        .ok()
+        .map(|m| contract::ModelFingerprint::of_json(&m.to_json()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -617,6 +628,51 @@ mod tests {
         assert_eq!(rfc3339(t(0, 0)), "1970-01-01T00:00:00.000Z");
         assert_eq!(rfc3339(t(951_782_400, 5)), "2000-02-29T00:00:00.005Z");
         assert_eq!(rfc3339(t(1_796_908_245, 0)), "2026-12-10T13:10:45.000Z");
+    }
+
+    #[test]
+    fn a_model_is_found_by_the_fingerprint_of_what_the_bridge_rewrites_not_of_its_text() {
+        let dir = tempfile::tempdir().unwrap();
+        let db = Db::open(&dir.path().join("db.sqlite3")).unwrap();
+        let t: Vec<f64> = (0..400).map(|i| f64::from(i) * 0.005).collect();
+        let p = t.iter().map(|s| [0.4 + 0.05 * s, 0.0, 0.5]).collect();
+        let q = t.iter().map(|s| {
+            let a = 0.2 * s;
+            [a.cos(), 0.0, 0.0, a.sin()]
+        });
+        let demo = control::Demonstration::with_orientation(t.clone(), p, q.collect()).unwrap();
+        let model = control::train(&demo, &control::TrainOptions::default()).unwrap();
+        let stored = db
+            .insert_model(&NewModel {
+                parent_id: None,
+                demonstration_id: None,
+                run_id: None,
+                options: serde_json::json!({}),
+                model: &model,
+            })
+            .unwrap();
+        // A goal within the parser's 1e-6 of unit norm but not normalised: the text as a
+        // trainer's rounding can leave it, exaggerated. The bridge normalises it on parsing.
+        let (_, text) = db.model(stored.id).unwrap().unwrap();
+        let mut value: serde_json::Value = serde_json::from_str(&text).unwrap();
+        value["orientation"]["goal"] = serde_json::json!([1.0000004, 0.0, 0.0, 0.0]);
+        let text = serde_json::to_string(&value).unwrap();
+        db.conn()
+            .execute(
+                "UPDATE models SET model = ?1 WHERE id = ?2",
+                params![text, stored.id],
+            )
+            .unwrap();
+        let bridge = control::DmpModel::from_json(&text).unwrap().to_json();
+        assert_ne!(bridge, text, "the bridge rewrites the goal");
+        let fp = contract::ModelFingerprint::of_json(&bridge);
+        let found = db.model_by_fingerprint(fp).unwrap();
+        assert_eq!(found.map(|(id, _)| id), Some(stored.id));
+        assert_eq!(
+            db.model_by_fingerprint(contract::ModelFingerprint(0x0123_4567_89ab_cdef))
+                .unwrap(),
+            None
+        );
     }
 
     #[test]

@@ -611,8 +611,14 @@ def faults(c, model_id):
     wait("the admin session's route to the bridge",
          lambda: c.zquery(c.admin, f"phri/{c.robot}/cycles/index")[0] is not None, 60)
     c.procs["server"].send_signal(signal.SIGSTOP)
-    ok, text = c.zquery(c.admin, f"phri/{c.robot}/cmd/cycle", json.dumps({"action": "start"}))
-    assert ok, text
+    # The start, asked again if no answer came in 3 s (ci34 once saw none, right after the
+    # router's return of case 2): a start that went through and answered too late is then
+    # refused as busy ("not while running"), which says the same.
+    for _ in range(3):
+        ok, text = c.zquery(c.admin, f"phri/{c.robot}/cmd/cycle", json.dumps({"action": "start"}))
+        if ok is not None:
+            break
+    assert ok or (ok is False and ("not while moving" in text or "not while running" in text)), text
     wait("the recording", lambda: any(e["cycle"] not in done for e in c.ready_events() if e["kind"] == "cycle"), 60)
     e = [e for e in c.ready_events() if e["kind"] == "cycle" and e["cycle"] not in done][0]
     done[e["cycle"]] = e["samples"]
