@@ -423,7 +423,12 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 }
                 Ok(_) => {}
                 Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                    let until = if waiting { give_up } else { deadline };
+                    // Never less than the period, whatever the timeout.
+                    let until = if waiting {
+                        give_up.max(deadline)
+                    } else {
+                        deadline
+                    };
                     let left = until.saturating_duration_since(Instant::now());
                     if left.is_zero() {
                         break;
