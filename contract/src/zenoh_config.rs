@@ -10,6 +10,16 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Deserializer, Serialize};
 
+/// How many batches a Zenoh link's data queue holds, in every configuration phri writes or
+/// builds: Zenoh's maximum (its default is 2).
+///
+/// `state` is 1 kHz telemetry published with congestion control Drop: when a link's queue is
+/// full a sample is dropped. Two batches are about 0.2 s of `state`; sixteen let a subscriber
+/// or a router pause for about 1.5 s (a GC pause, a stalled virtual machine) before a sample
+/// is lost, for about 1 MB per link. The router's queue towards a subscriber is the one a
+/// slow subscriber fills, so the router's configuration needs it as much as the bridge's.
+pub const DATA_TX_QUEUE_BATCHES: u32 = 16;
+
 /// A Zenoh session's mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -240,11 +250,11 @@ impl ZenohSection {
                 "scouting/gossip/enabled",
                 json(&false),
             ),
-            // `state` is 1 kHz telemetry published with congestion control Drop. Zenoh's
-            // default data queue holds two batches (~0.2 s of `state`); sixteen, its maximum,
-            // let a subscriber or router pause for about 1.5 s (a GC pause, a stalled VM)
-            // before samples are dropped, for about 1 MB per link.
-            ("mode", "transport/link/tx/queue/size/data", json(&16)),
+            (
+                "mode",
+                "transport/link/tx/queue/size/data",
+                json(&DATA_TX_QUEUE_BATCHES),
+            ),
         ] {
             c.insert_json5(zenoh_key, &value)
                 .map_err(|e| ZenohConfigError::Value {

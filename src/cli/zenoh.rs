@@ -196,6 +196,11 @@ fn profile(
         users.push_str(&format!("{}:{}\n", id.user, id.password));
     }
 
+    // The router's queue towards each subscriber is what a slow subscriber fills; the
+    // bridge's towards the router is what a slow router fills (contract's constant says how
+    // long each lets them pause).
+    let tx_queue =
+        json!({ "queue": { "size": { "data": contract::zenoh_config::DATA_TX_QUEUE_BATCHES } } });
     let no_scouting = json!({ "multicast": { "enabled": false }, "gossip": { "enabled": false } });
     let router_conf = json!({
         "mode": "router",
@@ -203,10 +208,13 @@ fn profile(
         "connect": { "endpoints": [] },
         "scouting": no_scouting,
         "transport": {
-            "link": { "tls": {
-                "listen_certificate": path("router.pem"),
-                "listen_private_key": path("router-key.pem"),
-            } },
+            "link": {
+                "tls": {
+                    "listen_certificate": path("router.pem"),
+                    "listen_private_key": path("router-key.pem"),
+                },
+                "tx": tx_queue,
+            },
             "auth": { "usrpwd": { "dictionary_file": path("users.txt") } },
         },
         "access_control": access_control(&bridges),
@@ -218,7 +226,7 @@ fn profile(
             "listen": { "endpoints": [] },
             "scouting": no_scouting,
             "transport": {
-                "link": { "tls": { "root_ca_certificate": path("ca.pem") } },
+                "link": { "tls": { "root_ca_certificate": path("ca.pem") }, "tx": tx_queue },
                 "auth": { "usrpwd": { "user": id.user, "password": id.password } },
             },
         })
@@ -258,7 +266,8 @@ fn profile(
         (
             "operator.json5".to_string(),
             json5_file(
-                "A remote operator's client (examples/python/teleop.py --config): what a viewer                  may, and publish force samples on phri/<robot>/teleop (docs/teleop.md).",
+                "A remote operator's client (examples/python/teleop.py --config): what a viewer \
+                 may, and publish force samples on phri/<robot>/teleop (docs/teleop.md).",
                 &client("client", &operator),
             ),
         ),
@@ -431,4 +440,52 @@ fn write_private(path: &Path, bytes: &[u8]) -> Result<(), CliError> {
         let _ = fs::remove_file(&tmp);
     }
     result.map_err(|e| CliError::Other(anyhow::anyhow!("{}: {e}", path.display())))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn args(dir: &Path) -> InitArgs {
+        InitArgs {
+            dir: dir.to_path_buf(),
+            hosts: vec![],
+            robots: vec![],
+            port: 7447,
+            listen: "0.0.0.0".into(),
+            mounted_at: None,
+            force: false,
+            keep: false,
+        }
+    }
+
+    #[test]
+    fn every_generated_zenoh_file_is_a_config_zenoh_reads_with_the_deep_data_queue() {
+        let dir = tempfile::tempdir().unwrap();
+        let robots = vec![RobotId::new("lwr").unwrap(), RobotId::new("arm2").unwrap()];
+        let files = profile(&robots, &args(dir.path()), dir.path(), "localhost").unwrap();
+        let confs: Vec<_> = files
+            .iter()
+            .filter(|(n, _)| n.ends_with(".json5"))
+            .collect();
+        let names: Vec<&str> = confs.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "router.json5",
+                "server.json5",
+                "viewer.json5",
+                "operator.json5",
+                "bridge-lwr.json5",
+                "bridge-arm2.json5"
+            ]
+        );
+        for (name, text) in confs {
+            // Zenoh's own parser is the oracle: what zenohd and the Python client load.
+            let c = zenoh::Config::from_json5(text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let data = c.get_json("transport/link/tx/queue/size/data").unwrap();
+            assert_eq!(data, "16", "{name}");
+            assert!(!text.contains("  may"), "{name}: a comment broken mid-line");
+        }
+    }
 }
