@@ -8,7 +8,7 @@
 //! milliseconds now and then (more under load), and whose timers wake late: on an idle day
 //! the simulated KRC in real time sent 600 measurements a second and saw 70-80 % of them
 //! answered. These tests are about the bridge's reactions, not the link's quality, so the
-//! simulated KRC runs in lockstep (`--lockstep`): it waits for each answer, up to 200 ms,
+//! simulated KRC runs in lockstep (its default, without `--realtime`): it waits for each answer, up to 200 ms,
 //! on simulated time, and only the injected faults cost answers. Beyond that it tolerates 40
 //! missing answers in a row and an answer rate down to 60 % (`--ok-rate 0.6`), and enters
 //! command mode from 90 % (`--perfect-rate 0.9`), unless a test sets its own, for the
@@ -126,7 +126,6 @@ impl Rig {
             "--remote".into(),
             remote,
             "--verbose".into(),
-            "--lockstep".into(),
         ];
         for (flag, default) in [
             ("--max-missed", "40"),

@@ -1,7 +1,7 @@
 //! `phri krc-sim` against a remote session over real UDP on loopback: 10,000 cycles at
 //! 1 kHz with every measurement answered, command mode entered through the KRL hand-shake,
 //! and the simulator's fault injection seen from the remote side. The simulator runs in
-//! lockstep (`--lockstep`, it waits for each answer on simulated time): on this shared
+//! lockstep (its default; it waits for each answer on simulated time): on this shared
 //! machine a real-time KRC's quality, and so command mode, depends on the host's scheduling.
 
 use std::net::UdpSocket;
@@ -20,6 +20,11 @@ struct Run {
 /// Runs the simulator for `cycles` periods with `extra` flags against a remote session that
 /// requests command mode and commands zero torque.
 fn run(cycles: u32, extra: &[&str]) -> Run {
+    run_answering_after(cycles, extra, Duration::ZERO)
+}
+
+/// [`run`], with each answer sent `delay` after its measurement was read.
+fn run_answering_after(cycles: u32, extra: &[&str], delay: Duration) -> Run {
     // One simulator at a time: they are real-time processes on a small machine.
     static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -30,14 +35,7 @@ fn run(cycles: u32, extra: &[&str]) -> Run {
         .unwrap();
     let remote = format!("127.0.0.1:{port}");
     let cycles = cycles.to_string();
-    let mut args = vec![
-        "krc-sim",
-        "--remote",
-        &remote,
-        "--cycles",
-        &cycles,
-        "--lockstep",
-    ];
+    let mut args = vec!["krc-sim", "--remote", &remote, "--cycles", &cycles];
     args.extend_from_slice(extra);
     let child = Command::new(env!("CARGO_BIN_EXE_phri"))
         .args(&args)
@@ -62,6 +60,9 @@ fn run(cycles: u32, extra: &[&str]) -> Run {
         if session.commanding() {
             saw_command_mode = true;
             session.set_setpoint(Setpoint::JointTorque { torque: [0.0; 7] });
+        }
+        if !delay.is_zero() {
+            std::thread::sleep(delay);
         }
         while let Some((to, len)) = session.poll_transmit(now, &mut out) {
             socket.send_to(&out[..len], to).unwrap();
@@ -107,6 +108,22 @@ fn ten_thousand_cycles_over_loopback_all_answered() {
     // says how many it saw.
     assert_eq!(r.report["miss_counter"], 0, "{}", r.report);
     eprintln!("simulated KRC: {}", r.report);
+}
+
+#[test]
+fn a_remote_five_periods_late_reaches_command_mode_in_lockstep_and_never_in_real_time() {
+    // Every answer leaves 5 ms (five periods) after its measurement arrived. The default
+    // simulated KRC waits for it and counts it in time; with `--realtime` the KRC's clock
+    // goes on, each answer comes after its period has ended, and the quality never reaches
+    // PERFECT. However the host schedules either process, an answer cannot come sooner.
+    let late = Duration::from_millis(5);
+    let lockstep = run_answering_after(300, &[], late);
+    assert!(lockstep.saw_command_mode, "{}", lockstep.report);
+    assert_eq!(lockstep.report["miss_counter"], 0, "{}", lockstep.report);
+    assert_eq!(lockstep.report["quality"], "Perfect", "{}", lockstep.report);
+    let realtime = run_answering_after(300, &["--realtime"], late);
+    assert!(!realtime.saw_command_mode, "{}", realtime.report);
+    assert_ne!(realtime.report["quality"], "Perfect", "{}", realtime.report);
 }
 
 #[test]

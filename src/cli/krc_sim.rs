@@ -3,7 +3,8 @@
 //!
 //! Each period: build the measurement from the arm, send it to the remote, collect answers
 //! until the period ends, then move the arm as the KRC would (hold in monitor mode, the
-//! commanded scheme in command mode).
+//! commanded scheme in command mode). By default the period waits for the answer (lockstep,
+//! on simulated time); `--realtime` keeps the wall clock as a real KRC does.
 
 use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -87,12 +88,14 @@ pub(super) struct KrcSimArgs {
     /// Seed of the noise and of the fault injection.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Lockstep: wait for the answer to each measurement (up to `--lockstep-timeout-ms`)
-    /// before the period ends, and run the controller's clock on simulated time, so the
-    /// host's scheduling cannot cost an answer. Injected faults still happen, on simulated
-    /// time. For tests on shared machines; a real KRC keeps its own clock.
+    /// Real time: the controller's clock is the wall clock and an answer that comes after its
+    /// period is missing, as on a real KRC. Without it (the default, lockstep) the simulated
+    /// KRC waits for the answer to each measurement (up to `--lockstep-timeout-ms`) and runs
+    /// its clock, and the times of its injected faults, on simulated time, so only injected
+    /// faults cost answers, whatever the host's scheduling does. Rehearse in real time on the
+    /// host the bridge will run on, to see it keep the KRC's timing.
     #[arg(long)]
-    lockstep: bool,
+    realtime: bool,
     /// Lockstep: how long to wait for an answer before counting it missing, ms (1-10000).
     #[arg(long, default_value_t = 200)]
     lockstep_timeout_ms: u64,
@@ -273,6 +276,9 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         .set_nonblocking(true)
         .map_err(|e| CliError::Other(anyhow::anyhow!("non-blocking socket: {e}")))?;
     let period = Duration::from_millis(args.period_ms);
+    // The controller's clock: simulated, waiting for each answer (lockstep), unless asked
+    // for the wall clock.
+    let lockstep = !args.realtime;
     // The simulated controller keeps its period like the real one: SCHED_FIFO where
     // permitted (root or CAP_SYS_NICE), the normal scheduler otherwise.
     let param = libc::sched_param { sched_priority: 60 };
@@ -328,7 +334,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         }
         // The controller's clock: the wall clock, or in lockstep the simulated one.
         let virtual_now = period * u32::try_from(cycle).unwrap_or(u32::MAX);
-        let now = if args.lockstep {
+        let now = if lockstep {
             virtual_now
         } else {
             next.duration_since(start)
@@ -351,7 +357,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         let robot = robot_data(&mut arm, error);
         // The datagram's time is when it leaves, not when the period began.
         let sent_at = Instant::now();
-        let sent_time = if args.lockstep {
+        let sent_time = if lockstep {
             virtual_now
         } else {
             sent_at.duration_since(start)
@@ -394,9 +400,8 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 true
             }
         });
-        // Collect answers until the period ends. SO_RCVTIMEO is rounded up to kernel ticks
-        // (several ms on Linux), so the socket is non-blocking and the wait is a short
-        // high-resolution sleep between polls.
+        // Collect answers until the period ends: the socket is non-blocking, and between two
+        // reads the thread sleeps until a datagram comes or the time is up (`wait_readable`).
         // The answer window: the period, but never less than most of a period after the
         // measurement actually left (a real KRC never falls behind its own clock; a
         // simulated one on a busy machine can, and must not blame the remote for it).
@@ -405,7 +410,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         // that left, none of whose answers was dropped. On simulated time each answer arrives
         // within a quarter of the period.
         let give_up = sent_at + Duration::from_millis(args.lockstep_timeout_ms);
-        let mut waiting = args.lockstep && on_time;
+        let mut waiting = lockstep && on_time;
         loop {
             match socket.recv_from(&mut buf) {
                 Ok((n, from)) if from == args.remote => {
@@ -413,7 +418,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                         waiting = false;
                         continue;
                     }
-                    let at = if args.lockstep {
+                    let at = if lockstep {
                         virtual_now + sent_at.elapsed().min(period / 4)
                     } else {
                         Instant::now().duration_since(start)
@@ -433,7 +438,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                     if left.is_zero() {
                         break;
                     }
-                    std::thread::sleep(left.min(Duration::from_micros(50)));
+                    wait_readable(&socket, left);
                 }
                 Err(_) => {
                     // ICMP errors (remote not listening yet) are reported here; keep going,
@@ -481,6 +486,25 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     }
     println!("{}", report(&krc, sent, last_fall_back));
     Ok(())
+}
+
+/// Sleeps until `socket` has a datagram or `left` has passed, on a high-resolution timer
+/// (`ppoll`; SO_RCVTIMEO is rounded up to kernel ticks, several ms): one wake-up per datagram
+/// or deadline. Polling in short sleeps instead woke the CPU twenty times a period, and a
+/// virtual machine's host makes every wake-up late: on this project's 2-core VM the host
+/// then held the vCPUs off for half of the time (steal time in /proc/stat).
+fn wait_readable(socket: &UdpSocket, left: Duration) {
+    let mut pfd = libc::pollfd {
+        fd: std::os::fd::AsRawFd::as_raw_fd(socket),
+        events: libc::POLLIN,
+        revents: 0,
+    };
+    let timeout = libc::timespec {
+        tv_sec: libc::time_t::try_from(left.as_secs()).unwrap_or(libc::time_t::MAX),
+        tv_nsec: libc::c_long::from(left.subsec_nanos() as i32),
+    };
+    // SAFETY: one valid pollfd, a valid timespec, no signal mask.
+    unsafe { libc::ppoll(&mut pfd, 1, &timeout, std::ptr::null()) };
 }
 
 static STOP: AtomicBool = AtomicBool::new(false);

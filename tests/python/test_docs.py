@@ -397,52 +397,49 @@ def test_up_with_fri_and_krc_sim():
         wait("the robot over FRI", lambda: [r for r in get(f"{base}/robots") if r["alive"] and r["mode"] == "idle"])
         # A cycle starts only once the KRC is in command mode (docs/safety.md). It enters it at
         # PERFECT quality: 99 of the last 100 answers, with a mean latency under half a period.
-        # A loaded 2-core VM can miss that for a minute (ci13 did); the KRC's statistics say why.
+        # The simulated KRC runs in lockstep by default (docs/real-robot.md), so however late
+        # this shared machine wakes either process, no answer is missed for it.
+        def stats():
+            return "the KRC's last statistics:\n" + "\n".join(
+                [l for l in krc.output().splitlines() if l.startswith("{")][-5:])
         try:
             wait("command mode", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2,
                  limit=180)
         except AssertionError as e:
-            stats = [l for l in krc.output().splitlines() if l.startswith("{")][-5:]
-            raise AssertionError(f"{e}; the KRC's last statistics:\n" + "\n".join(stats)) from None
+            raise AssertionError(f"{e}; {stats()}") from None
         model = get(f"{base}/models")[0]
         token = "docs-test-token-0123456789"
-        # A host stall during the move to the start makes the KRC fall back before the cycle
-        # begins (a link fault, no run yet): reset and start again, at most three times. A stall
-        # between seeing command mode and the start makes the KRC fall back while idle (no
-        # fault, the bridge asks for command mode again): the start is refused with 409, which
-        # names the link, and waits for command mode again.
+        # The bridge keeps the wall clock: a stall of the simulator's process longer than its
+        # watchdog allows is a link fault (no run yet when it comes during the move to the
+        # start). Then: reset and start again, at most three times, as an operator would.
         mode = None
         for attempt in range(3):
             try:
                 post(f"{base}/robots/lwr/cycles", token, {"model_id": model["id"]})
             except urllib.error.HTTPError as e:
+                # Such a fault while idle: the start is refused, and says why.
                 body = e.read().decode(errors="replace")
-                assert e.code == 409 and ("command mode" in body or "FRI" in body), (e.code, body)
-                wait("command mode again", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2,
-                     limit=180)
-                continue
-            mode = wait("the cycle running over FRI (or the KRC falling back)",
-                        lambda: (lambda m: m if m in ("running", "fault") else None)(
-                            get(f"{base}/robots/lwr")["mode"]), limit=120)
+                assert e.code == 409, (e.code, body)
+                mode = "refused: " + body
+            else:
+                mode = wait("the cycle running over FRI (or a fault)",
+                            lambda: (lambda m: m if m in ("running", "fault") else None)(
+                                get(f"{base}/robots/lwr")["mode"]), limit=120)
             if mode == "running":
                 break
-            assert "fell back to monitor mode" in krc.output(), krc.output()[-3000:]
-            post(f"{base}/robots/lwr/reset", token, {})
+            if get(f"{base}/robots/lwr")["mode"] == "fault":
+                post(f"{base}/robots/lwr/reset", token, {})
             wait("command mode again", lambda: get(f"{base}/robots/lwr")["mode"] == "idle"
                  and (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2)
-        assert mode == "running", "three starts over FRI, each ended by the KRC falling back"
-        # Over FRI the KRC has the last word: on this shared machine a stall of the host can make
-        # it fall back to monitor mode, which ends the cycle early; either way the run is kept.
+        assert mode == "running", f"three starts over FRI, the last: {mode}; {stats()}"
         # What the docs promise is that the cycle runs over FRI and its run is stored with its
-        # model: a complete run, or a shorter one the KRC's fallback ended (CI runs saw 642 and
-        # 35 samples, complete: false, with the machine loaded), and then the robot is in a
-        # link fault, never anything else.
+        # model: a complete run, or, when a stall of this machine made the bridge's watchdog
+        # end it, a shorter one kept all the same, and then the robot is in a fault.
         run_ = wait("the cycle's run", lambda: get(f"{base}/runs"), limit=300)[0]
         assert run_["model_id"] == model["id"] and run_["samples"] > 0, run_
         if not run_["complete"]:
             robot = get(f"{base}/robots/lwr")
-            assert robot["mode"] == "fault", robot
-            assert "fell back to monitor mode" in krc.output(), krc.output()[-3000:]
+            assert robot["mode"] == "fault", (robot, stats())
     finally:
         stop_all(*([krc] if krc else []), up)
 
