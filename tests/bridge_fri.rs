@@ -30,6 +30,18 @@ use sim::scenario::reference_demonstration;
 /// The bridge's tolerance of missing measurements in these tests (10 by default).
 const BRIDGE_MISSED: u32 = 20;
 
+/// The CPU the bridge's loop and the simulated KRC share. This VM's host takes a vCPU away
+/// for 10 ms and more several times a second and for 40 ms or more every few seconds, idle
+/// or busy (a 1 ms sleep at SCHED_FIFO, and a spinning loop, see the same gaps). With the
+/// KRC on one vCPU and the bridge on the other, such a gap of the KRC's alone is a silence
+/// the bridge's watchdog counts (20 waits of 2 ms and it faults), though a real KRC is never
+/// held off. On one vCPU the host stalls both alike: the bridge's loop, held off too, sees
+/// no more than a wait or two without a measurement, as the KRC's own clock, in lockstep,
+/// sees no gap at all. What each test injects still reaches the bridge as it would.
+fn rig_cpu() -> usize {
+    std::thread::available_parallelism().map_or(0, |n| n.get() - 1)
+}
+
 struct Rig {
     krc: Option<Child>,
     krc_args: Vec<String>,
@@ -166,7 +178,7 @@ impl Rig {
                 // machine the normal scheduler can delay an answer by milliseconds.
                 realtime: Some(RealTime {
                     priority: Some(50),
-                    cpu: None,
+                    cpu: Some(rig_cpu()),
                     lock_memory: false,
                 }),
                 report_every: Duration::from_millis(100),
@@ -200,8 +212,21 @@ impl Rig {
     /// Starts the simulated KRC.
     fn connect(&mut self) {
         let file = std::fs::File::create(&self.log).unwrap();
+        let cpu = rig_cpu();
+        let mut command = Command::new(env!("CARGO_BIN_EXE_phri"));
+        // SAFETY: between fork and exec only sched_setaffinity runs, on plain data.
+        unsafe {
+            std::os::unix::process::CommandExt::pre_exec(&mut command, move || {
+                let mut set: libc::cpu_set_t = std::mem::zeroed();
+                libc::CPU_SET(cpu, &mut set);
+                if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
         self.krc = Some(
-            Command::new(env!("CARGO_BIN_EXE_phri"))
+            command
                 .args(&self.krc_args)
                 .stdout(Stdio::from(file.try_clone().unwrap()))
                 .stderr(Stdio::from(file))

@@ -322,6 +322,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
     let mut buf = [0u8; 2048];
     let mut cycle: u64 = 0;
     let mut last_fall_back: Option<&'static str> = None;
+    let mut held_off = HeldOff::default();
     // Ctrl-C (or SIGTERM) ends the run after the current period, with the final report.
     // SAFETY: the handler only stores to an atomic.
     unsafe {
@@ -414,6 +415,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         loop {
             match socket.recv_from(&mut buf) {
                 Ok((n, from)) if from == args.remote => {
+                    held_off.note(queued_for(&socket), args.verbose);
                     if in_outage || rng.uniform() < drop_rate {
                         waiting = false;
                         continue;
@@ -439,6 +441,10 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                         break;
                     }
                     wait_readable(&socket, left);
+                    held_off.note(
+                        Instant::now().saturating_duration_since(until),
+                        args.verbose,
+                    );
                 }
                 Err(_) => {
                     // ICMP errors (remote not listening yet) are reported here; keep going,
@@ -473,7 +479,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         }
         if args.verbose && last_report.elapsed() >= Duration::from_secs(1) {
             last_report = Instant::now();
-            println!("{}", report(&krc, sent, last_fall_back));
+            println!("{}", report(&krc, sent, last_fall_back, &held_off));
         }
         next = deadline;
         cycle += 1;
@@ -484,8 +490,69 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
             next = now;
         }
     }
-    println!("{}", report(&krc, sent, last_fall_back));
+    println!("{}", report(&krc, sent, last_fall_back, &held_off));
     Ok(())
+}
+
+/// Times the host held this process off: a wake-up later than asked, or an answer that sat in
+/// the socket's queue. A real KRC is never held off; a simulated one on a virtual machine is,
+/// and meanwhile the remote sees no measurement, which its watchdog counts. Every hold-off of
+/// [`HeldOff::NOTED`] or more is counted and, with `--verbose`, printed as it ends
+/// (tests/bridge_fri.rs tells a stall of the host from a fault of the bridge by it).
+#[derive(Debug, Default)]
+struct HeldOff {
+    count: u64,
+    longest: Duration,
+}
+
+impl HeldOff {
+    const NOTED: Duration = Duration::from_millis(10);
+
+    fn note(&mut self, late: Duration, verbose: bool) {
+        if late < Self::NOTED {
+            return;
+        }
+        self.count += 1;
+        self.longest = self.longest.max(late);
+        if verbose {
+            eprintln!(
+                "krc-sim: held off {:.1} ms by the host (no measurement left meanwhile)",
+                late.as_secs_f64() * 1e3
+            );
+        }
+    }
+}
+
+/// How long the datagram just read from `socket` sat in its queue: now against the kernel's
+/// time of its arrival (SIOCGSTAMPNS). Zero when the kernel has no time for it.
+fn queued_for(socket: &UdpSocket) -> Duration {
+    // linux/sockios.h; the same number on every 64-bit architecture.
+    const SIOCGSTAMPNS: libc::c_ulong = 0x8907;
+    let mut arrived = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: the request writes one timespec, which `arrived` is.
+    let r = unsafe {
+        libc::ioctl(
+            std::os::fd::AsRawFd::as_raw_fd(socket),
+            SIOCGSTAMPNS,
+            &mut arrived,
+        )
+    };
+    let (Ok(secs), Ok(nanos)) = (
+        u64::try_from(arrived.tv_sec),
+        u32::try_from(arrived.tv_nsec),
+    ) else {
+        return Duration::ZERO;
+    };
+    if r != 0 {
+        return Duration::ZERO;
+    }
+    let now = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .unwrap_or_default();
+    now.saturating_sub(Duration::new(secs, nanos))
 }
 
 /// Sleeps until `socket` has a datagram or `left` has passed, on a high-resolution timer
@@ -524,7 +591,7 @@ fn describe(e: &KrcEvent) -> String {
     }
 }
 
-fn report(krc: &KrcSession, sent: u64, fall_back: Option<&str>) -> String {
+fn report(krc: &KrcSession, sent: u64, fall_back: Option<&str>, held_off: &HeldOff) -> String {
     let s = krc.statistics();
     let state = match krc.state() {
         FriState::Off => "off",
@@ -532,12 +599,14 @@ fn report(krc: &KrcSession, sent: u64, fall_back: Option<&str>) -> String {
         FriState::Command => "command",
     };
     format!(
-        "{{\"sent\":{sent},\"state\":\"{state}\",\"quality\":\"{:?}\",\"answer_rate\":{},\"latency_s\":{},\"jitter_s\":{},\"miss_counter\":{},\"last_fall_back\":{}}}",
+        "{{\"sent\":{sent},\"state\":\"{state}\",\"quality\":\"{:?}\",\"answer_rate\":{},\"latency_s\":{},\"jitter_s\":{},\"miss_counter\":{},\"last_fall_back\":{},\"held_off\":{},\"held_off_max_ms\":{:.1}}}",
         krc.quality(),
         s.answer_rate,
         s.latency,
         s.jitter,
         s.miss_counter,
-        fall_back.map_or("null".to_string(), |r| format!("\"{r}\""))
+        fall_back.map_or("null".to_string(), |r| format!("\"{r}\"")),
+        held_off.count,
+        held_off.longest.as_secs_f64() * 1e3,
     )
 }
