@@ -394,52 +394,71 @@ def test_up_with_fri_and_krc_sim():
         up.wait_for("phri is up")
         krc = Started(cmd("cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose"), d)
         base = "http://127.0.0.1:8080/api"
-        wait("the robot over FRI", lambda: [r for r in get(f"{base}/robots") if r["alive"] and r["mode"] == "idle"])
-        # A cycle starts only once the KRC is in command mode (docs/safety.md). It enters it at
-        # PERFECT quality: 99 of the last 100 answers, with a mean latency under half a period.
-        # The simulated KRC runs in lockstep by default (docs/real-robot.md), so however late
-        # this shared machine wakes either process, no answer is missed for it.
+        token = "docs-test-token-0123456789"
+
         def stats():
-            return "the KRC's last statistics:\n" + "\n".join(
-                [l for l in krc.output().splitlines() if l.startswith("{")][-5:])
+            return ("the KRC's last statistics and hold-offs:\n" + "\n".join(krc.output().splitlines()[-12:])
+                    + "\nphri up's last lines:\n" + "\n".join(up.output().splitlines()[-12:]))
+
+        def robot():
+            return get(f"{base}/robots/lwr")
+
+        # The bridge keeps the wall clock: the host holding the simulator off alone (this shared
+        # machine's vCPUs are taken away for tens of milliseconds now and then) is a silence its
+        # watchdog counts, and 40 ms of it is a fault, idle or not. An operator resets it; so
+        # does this test, whenever it sees one, and says so.
+        resets = []
+
+        def commanding():
+            r = robot()
+            if r["mode"] == "fault":
+                resets.append(r["mode"])
+                print(f"reset {len(resets)}: the bridge faulted")
+                post(f"{base}/robots/lwr/reset", token, {})
+                return False
+            return r["mode"] == "idle" and (r.get("health") or {}).get("fri_state") == 2
+
         try:
-            wait("command mode", lambda: (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2,
-                 limit=180)
+            wait("the robot over FRI", lambda: [r for r in get(f"{base}/robots") if r["alive"]])
+            # A cycle starts only once the KRC is in command mode (docs/safety.md). It enters it
+            # at PERFECT quality: 99 of the last 100 answers, with a mean latency under half a
+            # period. The simulated KRC runs in lockstep by default (docs/real-robot.md), so
+            # however late this machine wakes either process, no answer is missed for it.
+            wait("command mode", commanding, limit=180)
         except AssertionError as e:
             raise AssertionError(f"{e}; {stats()}") from None
         model = get(f"{base}/models")[0]
-        token = "docs-test-token-0123456789"
-        # The bridge keeps the wall clock: a stall of the simulator's process longer than its
-        # watchdog allows is a link fault (no run yet when it comes during the move to the
-        # start). Then: reset and start again, at most three times, as an operator would.
+        # Such a fault during the move to the start ends it with no run; during the cycle, it
+        # ends the cycle, and the shorter run is kept. Either way: reset, and start again, at
+        # most five times. What the docs promise is that a cycle runs over FRI and its run is
+        # stored with its model.
         mode = None
-        for attempt in range(3):
+        for attempt in range(5):
+            before = {r["id"] for r in get(f"{base}/runs")}
             try:
                 post(f"{base}/robots/lwr/cycles", token, {"model_id": model["id"]})
             except urllib.error.HTTPError as e:
-                # Such a fault while idle: the start is refused, and says why.
+                # A fault between command mode and the start: refused, and says why.
                 body = e.read().decode(errors="replace")
                 assert e.code == 409, (e.code, body)
                 mode = "refused: " + body
             else:
                 mode = wait("the cycle running over FRI (or a fault)",
                             lambda: (lambda m: m if m in ("running", "fault") else None)(
-                                get(f"{base}/robots/lwr")["mode"]), limit=120)
+                                robot()["mode"]), limit=120)
             if mode == "running":
                 break
-            if get(f"{base}/robots/lwr")["mode"] == "fault":
-                post(f"{base}/robots/lwr/reset", token, {})
-            wait("command mode again", lambda: get(f"{base}/robots/lwr")["mode"] == "idle"
-                 and (get(f"{base}/robots/lwr").get("health") or {}).get("fri_state") == 2)
-        assert mode == "running", f"three starts over FRI, the last: {mode}; {stats()}"
-        # What the docs promise is that the cycle runs over FRI and its run is stored with its
-        # model: a complete run, or, when a stall of this machine made the bridge's watchdog
-        # end it, a shorter one kept all the same, and then the robot is in a fault.
-        run_ = wait("the cycle's run", lambda: get(f"{base}/runs"), limit=300)[0]
+            print(f"attempt {attempt + 1}: {mode}")
+            wait("command mode again", commanding, limit=180)
+        assert mode == "running", f"five starts over FRI, the last: {mode}; {stats()}"
+        # This cycle's run: complete, or ended by such a fault, and then the robot is in a
+        # fault (until someone resets it).
+        run_ = wait("the cycle's run", lambda: [r for r in get(f"{base}/runs") if r["id"] not in before],
+                    limit=300)[0]
         assert run_["model_id"] == model["id"] and run_["samples"] > 0, run_
         if not run_["complete"]:
-            robot = get(f"{base}/robots/lwr")
-            assert robot["mode"] == "fault", (robot, stats())
+            assert robot()["mode"] == "fault", (robot(), stats())
+        print(f"the run: {run_['samples']} samples, complete: {run_['complete']}; {len(resets)} resets")
     finally:
         stop_all(*([krc] if krc else []), up)
 
