@@ -100,9 +100,13 @@ class Campaign:
                    f'[recordings]\ndir = "{tmp}/recordings"\n'
                    f'[zenoh]\nconfig_file = "{self.profile}/bridge-{self.robot}.json5"\n')
         self.fri_port = free_port()
+        # The FRI bridge's loop and the simulated KRC share one CPU, as in tests/bridge_fri.rs
+        # (docs/fri.md): this VM's host takes a vCPU away for tens of milliseconds now and
+        # then, and a KRC held off alone is a silence the bridge's watchdog counts.
+        self.fri_cpu = os.cpu_count() - 1
         self.write("fri.toml",
                    f'robot = "{self.fri_robot}"\nbackend = "fri"\n[fri]\nbind = "127.0.0.1:{self.fri_port}"\n'
-                   f'krc_address = "127.0.0.1"\n[realtime]\npriority = 0\nlock_memory = false\n'
+                   f'krc_address = "127.0.0.1"\n[realtime]\npriority = 0\ncpu = {self.fri_cpu}\nlock_memory = false\n'
                    f'[recordings]\ndir = "{tmp}/recordings"\n'
                    f'[zenoh]\nconfig_file = "{self.profile}/bridge-{self.fri_robot}.json5"\n')
         self.events = []
@@ -120,11 +124,12 @@ class Campaign:
 
     # Processes ---------------------------------------------------------------------------
 
-    def start(self, name, args, log=True):
+    def start(self, name, args, log=True, cpu=None):
         f = open(os.path.join(self.tmp, f"{name}.log"), "a")
         env = dict(os.environ, PHRI_TOKEN=TOKEN)
         env.pop("RUST_LOG", None)
-        self.procs[name] = subprocess.Popen(args, cwd=self.tmp, env=env, stdout=f, stderr=f)
+        pin = (lambda: os.sched_setaffinity(0, {cpu})) if cpu is not None else None
+        self.procs[name] = subprocess.Popen(args, cwd=self.tmp, env=env, stdout=f, stderr=f, preexec_fn=pin)
         return self.procs[name]
 
     def start_router(self):
@@ -484,7 +489,7 @@ def run_campaign(c):
 def fri_cases(c):
     """Foreign and malformed datagrams at an FRI bridge driven by `phri krc-sim`."""
     c.start("fri-bridge", [os.environ["PHRI"], "bridge", "--config", f"{c.tmp}/fri.toml"])
-    c.start("krc", [os.environ["PHRI"], "krc-sim", "--remote", f"127.0.0.1:{c.fri_port}"])
+    c.start("krc", [os.environ["PHRI"], "krc-sim", "--remote", f"127.0.0.1:{c.fri_port}"], cpu=c.fri_cpu)
     latest = {}
 
     def on_health(s):
