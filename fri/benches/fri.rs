@@ -6,7 +6,7 @@ use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use fri::convert::{Joints, jacobian_to_kuka, mass_matrix_to_kuka};
-use fri::drive::{hand_moment, wrench_setpoint};
+use fri::drive::{TaskModel, wrench_setpoint};
 use fri::{CMD_SIZE, Command, MSR_SIZE, Measurement};
 use nalgebra::{SMatrix, Vector3};
 
@@ -30,9 +30,11 @@ fn fri_decode_encode(c: &mut Criterion) {
     });
 }
 
-/// Torque mode during a cycle with a remote operator pushing: the hand's moment for the
-/// operator's force (a 7x7 Cholesky, `G = J M^-1 J^T`, a 3x3 solve) and `J^T [F_c; m]` with
-/// the null-space damping (a 6x6 inverse), from a measurement with a full mass matrix.
+/// Torque mode during a cycle with a remote operator pushing, as the link runs it each period:
+/// the measurement's task model (a 7x7 Cholesky, `G = J M^-1 J^T`), the state's Cartesian
+/// inertia (a 3x3 inverse), the hand's moment for the operator's force (a 3x3 solve) and
+/// `J^T [F_c; m]` with the null-space damping (a 6x6 inverse), from a measurement with a full
+/// mass matrix.
 fn fri_torque_command(c: &mut Criterion) {
     let mut m = Measurement::default();
     let j = SMatrix::<f64, 6, 7>::from_fn(|r, c| ((r * 7 + c) as f64 * 0.37).sin());
@@ -47,7 +49,9 @@ fn fri_torque_command(c: &mut Criterion) {
     c.bench_function("fri_torque_command", |b| {
         b.iter(|| {
             let m = black_box(&m);
-            let moment = black_box(m_c) + hand_moment(m, black_box(&f_op));
+            let task = TaskModel::new(m);
+            black_box(task.translational_inertia());
+            let moment = black_box(m_c) + task.hand_moment(black_box(&f_op));
             black_box(wrench_setpoint(m, &(f_c + f_op), &moment, &qd, 0.5))
         })
     });

@@ -14,7 +14,7 @@
 //!   eq. (10) the error velocity), go into the additional force:
 //!   `F_add = D_d p_d_dot - (D_d - D_kuka) p_dot`.
 
-use nalgebra::{Matrix3, Matrix6, SMatrix, Vector3};
+use nalgebra::{Matrix3, Matrix6, Vector3};
 
 use crate::convert::{
     Frame, Joints, frame_from_kuka, jacobian_from_kuka, joints_from_kuka, mass_matrix_from_kuka,
@@ -94,22 +94,7 @@ pub fn wrench_setpoint(
 /// in torque mode, where link 7 bounds the orientation's stiffness (docs/real-robot.md), a
 /// remote operator's 40 N across the path swung joint 6 past its velocity limit in 30 ms.
 pub fn hand_moment(m: &Measurement, force: &Vector3<f64>) -> Vector3<f64> {
-    let j = jacobian_from_kuka(&m.jacobian);
-    let Some(chol) = mass_matrix_from_kuka(&m.mass_matrix).cholesky() else {
-        return Vector3::zeros();
-    };
-    let g: Matrix6<f64> = j * chol.solve(&j.transpose());
-    let g_ww: Matrix3<f64> = g.fixed_view::<3, 3>(3, 3).into_owned();
-    let g_wv: Matrix3<f64> = g.fixed_view::<3, 3>(3, 0).into_owned();
-    let Some(moment) = g_ww.cholesky().map(|c| -c.solve(&(g_wv * force))) else {
-        return Vector3::zeros();
-    };
-    let most = HAND_LEVER * force.norm();
-    if moment.norm() > most {
-        moment * (most / moment.norm())
-    } else {
-        moment
-    }
+    TaskModel::new(m).hand_moment(force)
 }
 
 /// The longest lever [`hand_moment`] gives a push, m: the moment never exceeds this times
@@ -119,38 +104,89 @@ pub const HAND_LEVER: f64 = 0.15;
 /// Translational Cartesian inertia `(J_v M^-1 J_v^T)^-1` from the measurement, kg; identity
 /// if the mass matrix or the product is singular.
 pub fn cartesian_inertia(m: &Measurement) -> Matrix3<f64> {
-    task_inertia(m, 0)
+    TaskModel::new(m).translational_inertia()
 }
 
 /// Rotational Cartesian inertia `(J_w M^-1 J_w^T)^-1` from the measurement, kg m^2 (base
 /// frame); identity if the mass matrix or the product is singular.
 pub fn rotational_inertia(m: &Measurement) -> Matrix3<f64> {
-    task_inertia(m, 3)
+    TaskModel::new(m).rotational_inertia()
 }
 
-/// `(J_r M^-1 J_r^T)^-1` for the three rows of the Jacobian from `row`.
-fn task_inertia(m: &Measurement, row: usize) -> Matrix3<f64> {
-    let j = jacobian_from_kuka(&m.jacobian);
-    let rows: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(row).into_owned();
-    mass_matrix_from_kuka(&m.mass_matrix)
-        .cholesky()
-        .and_then(|c| (rows * c.solve(&rows.transpose())).try_inverse())
-        .unwrap_or_else(Matrix3::identity)
+/// The arm in task space as one measurement has it, from one factorisation of its mass
+/// matrix: the mobility `G = J M^-1 J^T` (6x6, the flange's acceleration per unit wrench),
+/// whose diagonal blocks are the inverse Cartesian inertias and whose blocks together give a
+/// hand's moment. The link makes one per measurement and uses it for all three; the free
+/// functions [`cartesian_inertia`], [`rotational_inertia`] and [`hand_moment`] make their own.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskModel {
+    /// `None` when the mass matrix is not positive definite.
+    mobility: Option<Matrix6<f64>>,
+}
+
+impl TaskModel {
+    /// The task model of measurement `m`.
+    pub fn new(m: &Measurement) -> Self {
+        let j = jacobian_from_kuka(&m.jacobian);
+        let mobility = mass_matrix_from_kuka(&m.mass_matrix)
+            .cholesky()
+            .map(|c| j * c.solve(&j.transpose()));
+        Self { mobility }
+    }
+
+    /// The 3x3 block of the mobility at (`row`, `col`).
+    fn block(&self, row: usize, col: usize) -> Option<Matrix3<f64>> {
+        self.mobility
+            .map(|g| g.fixed_view::<3, 3>(row, col).into_owned())
+    }
+
+    /// Translational Cartesian inertia `(J_v M^-1 J_v^T)^-1`, kg; identity if the mass
+    /// matrix or the product is singular.
+    pub fn translational_inertia(&self) -> Matrix3<f64> {
+        self.block(0, 0)
+            .and_then(|g| g.try_inverse())
+            .unwrap_or_else(Matrix3::identity)
+    }
+
+    /// Rotational Cartesian inertia `(J_w M^-1 J_w^T)^-1`, kg m^2 (base frame); identity if
+    /// the mass matrix or the product is singular.
+    pub fn rotational_inertia(&self) -> Matrix3<f64> {
+        self.block(3, 3)
+            .and_then(|g| g.try_inverse())
+            .unwrap_or_else(Matrix3::identity)
+    }
+
+    /// The moment a hand adds to its push `force` (N, base frame) so that the push does not
+    /// turn the flange, Nm: see [`hand_moment`].
+    pub fn hand_moment(&self, force: &Vector3<f64>) -> Vector3<f64> {
+        let (Some(g_ww), Some(g_wv)) = (self.block(3, 3), self.block(3, 0)) else {
+            return Vector3::zeros();
+        };
+        let Some(moment) = g_ww.cholesky().map(|c| -c.solve(&(g_wv * force))) else {
+            return Vector3::zeros();
+        };
+        let most = HAND_LEVER * force.norm();
+        if moment.norm() > most {
+            moment * (most / moment.norm())
+        } else {
+            moment
+        }
+    }
 }
 
 /// Cartesian impedance mode's rotational damping for the controller's `damping` `d`
 /// (Nm s/rad) at the rotational stiffness `stiffness` `K` (Nm/rad): KUKA's normalised ratio
 /// per axis, `xi_i = d / (2 sqrt(K Lambda_r,ii))` clamped to [0.1, 1] with `Lambda_r` the
-/// measurement's [`rotational_inertia`], and the moment that makes up what the clamp cannot
+/// measurement's rotational inertia ([`TaskModel::rotational_inertia`]), and the moment that makes up what the clamp cannot
 /// express, `-(d - D_kuka,i) w_i` (KUKA damps the measured angular velocity `w`, rad/s). The
 /// same mapping as the translation's ([`cartesian_setpoint`]).
 pub fn rotational_damping(
-    m: &Measurement,
+    task: &TaskModel,
     stiffness: f64,
     damping: f64,
     w: &Vector3<f64>,
 ) -> ([f64; 3], Vector3<f64>) {
-    let lambda = rotational_inertia(m);
+    let lambda = task.rotational_inertia();
     let k = stiffness.max(0.0);
     let mut xi = [0.0; 3];
     let mut rest = Vector3::zeros();
@@ -226,6 +262,7 @@ pub fn measured_joints(m: &Measurement) -> Joints {
 mod tests {
     use super::*;
     use crate::convert::{jacobian_to_kuka, mass_matrix_to_kuka};
+    use nalgebra::SMatrix;
 
     fn measurement() -> Measurement {
         let mut m = Measurement::default();
@@ -304,7 +341,7 @@ mod tests {
             assert!((lambda[(i, i)] / want - 1.0).abs() < 1e-5, "{lambda}");
         }
         let w = Vector3::new(0.1, -0.2, 0.3);
-        let (xi, rest) = rotational_damping(&m, 50.0, 0.12, &w);
+        let (xi, rest) = rotational_damping(&TaskModel::new(&m), 50.0, 0.12, &w);
         // 2 sqrt(K Lambda): 0.1414, 0.2828 and 20 Nm s/rad. The first two express 0.12
         // exactly, the third clamps at 0.1 (2 Nm s/rad) and the moment takes back 1.88 of it.
         let expected = [
@@ -370,6 +407,41 @@ mod tests {
         assert!(angular_acceleration(&m, &f, &hand).norm() < 1e-6);
         // No push, no moment.
         assert_eq!(hand_moment(&m, &Vector3::zeros()), Vector3::zeros());
+    }
+
+    #[test]
+    fn one_task_model_gives_the_inertias_of_the_explicit_inverses() {
+        // Oracle: `(J_r M^-1 J_r^T)^-1` with M^-1 an explicit inverse, for each three rows,
+        // on a wrist with a full (non-diagonal) mass matrix.
+        let mut m = wrist_measurement(0.3);
+        let a = SMatrix::<f64, JOINTS, JOINTS>::from_fn(|r, c| ((r * 7 + c) as f64 * 0.53).cos());
+        let mass = a * a.transpose() + SMatrix::<f64, JOINTS, JOINTS>::identity() * 0.5;
+        m.mass_matrix = mass_matrix_to_kuka(&mass);
+        let j = jacobian_from_kuka(&m.jacobian);
+        let m_inv = mass_matrix_from_kuka(&m.mass_matrix).try_inverse().unwrap();
+        let explicit = |row: usize| {
+            let rows: SMatrix<f64, 3, JOINTS> = j.fixed_rows::<3>(row).into_owned();
+            (rows * m_inv * rows.transpose()).try_inverse().unwrap()
+        };
+        let task = TaskModel::new(&m);
+        for (got, want) in [
+            (task.translational_inertia(), explicit(0)),
+            (task.rotational_inertia(), explicit(3)),
+        ] {
+            assert!(
+                (got - want).norm() < 1e-6 * want.norm(),
+                "{got} against {want}"
+            );
+        }
+        assert_eq!(cartesian_inertia(&m), task.translational_inertia());
+        assert_eq!(rotational_inertia(&m), task.rotational_inertia());
+        let f = Vector3::new(40.0, -10.0, 5.0);
+        assert_eq!(hand_moment(&m, &f), task.hand_moment(&f));
+        // A mass matrix that is not positive definite: identities and no moment.
+        m.mass_matrix = mass_matrix_to_kuka(&(-mass));
+        let none = TaskModel::new(&m);
+        assert_eq!(none.translational_inertia(), Matrix3::identity());
+        assert_eq!(none.hand_moment(&f), Vector3::zeros());
     }
 
     #[test]

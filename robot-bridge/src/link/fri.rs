@@ -6,10 +6,7 @@ use std::net::{SocketAddr, UdpSocket};
 use std::time::{Duration, Instant};
 
 use control::{CartesianModel, PoseInput};
-use fri::drive::{
-    OrientationHold, cartesian_inertia, hand_moment, hold_moment, rotational_damping,
-    wrench_setpoint,
-};
+use fri::drive::{OrientationHold, TaskModel, hold_moment, rotational_damping, wrench_setpoint};
 use fri::{CMD_SIZE, DriveMode, Event, FriState, RemoteConfig, RemoteSession};
 use nalgebra::{Matrix3, Rotation3, UnitQuaternion};
 
@@ -110,6 +107,9 @@ pub struct FriLink {
     awaiting: u32,
     torque_limited: u64,
     rejected: u64,
+    /// The task model of the measurement with this sequence number: one mass-matrix
+    /// factorisation a period serves the state's inertia and the set-point's.
+    task: Option<(u16, TaskModel)>,
     buf: [u8; 2048],
 }
 
@@ -141,6 +141,7 @@ impl FriLink {
             awaiting: 0,
             torque_limited: 0,
             rejected: 0,
+            task: None,
             buf: [0; 2048],
         })
     }
@@ -154,6 +155,19 @@ impl FriLink {
     /// The local address.
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
         self.socket.local_addr()
+    }
+
+    /// The task model of measurement `m`: the one `next` made for it, or a new one.
+    fn task_model(&mut self, m: &fri::Measurement) -> TaskModel {
+        let seq = m.header.send_seq;
+        match self.task {
+            Some((s, task)) if s == seq => task,
+            _ => {
+                let task = TaskModel::new(m);
+                self.task = Some((seq, task));
+                task
+            }
+        }
     }
 
     /// Renews the request for command mode (after a fall-back the KRL program needs the
@@ -348,6 +362,9 @@ impl RobotLink for FriLink {
         // The measured joint torques include gravity; the supervisor checks the torque the
         // arm must produce, which is what the KRC measures.
         let tau = fri::convert::joints_from_kuka(&m.msr_jnt_trq);
+        // Made afresh for every measurement; `send` reuses it for the same one.
+        let task = TaskModel::new(&m);
+        self.task = Some((m.header.send_seq, task));
         let state = RobotState {
             t: now.as_secs_f64(),
             stamp_ns: wall_clock_ns(),
@@ -356,7 +373,7 @@ impl RobotLink for FriLink {
             v,
             f_ext: force,
             model: Some(CartesianModel {
-                lambda: cartesian_inertia(&m),
+                lambda: task.translational_inertia(),
                 coriolis: Matrix3::zeros(),
             }),
             pose,
@@ -382,6 +399,7 @@ impl RobotLink for FriLink {
 
     fn send(&mut self, out: &StepOutput) -> Result<(), LinkError> {
         if let (Some(m), Some(hold)) = (self.session.measurement().copied(), self.hold) {
+            let task = self.task_model(&m);
             if out.release || !self.session.commanding() {
                 self.session.clear_setpoint();
             } else if self.config.mode == DriveMode::JointTorque {
@@ -390,7 +408,7 @@ impl RobotLink for FriLink {
                 // where it left it.
                 // The operator's force, if any, as a hand's: with the moment that keeps it
                 // from turning the flange (`hand_moment`).
-                let hand = hand_moment(&m, &out.f_op);
+                let hand = task.hand_moment(&out.f_op);
                 let moment = match &out.pose {
                     Some(pose) => {
                         if let Some(h) = self.hold.as_mut() {
@@ -431,7 +449,8 @@ impl RobotLink for FriLink {
                         }
                         let w = fri::convert::jacobian_from_kuka(&m.jacobian).fixed_rows::<3>(3)
                             * self.qd;
-                        let (xi, rest) = rotational_damping(&m, pose.stiffness, pose.damping, &w);
+                        let (xi, rest) =
+                            rotational_damping(&task, pose.stiffness, pose.damping, &w);
                         (
                             pose.q_d.to_rotation_matrix().into_inner(),
                             pose.stiffness,
@@ -456,7 +475,7 @@ impl RobotLink for FriLink {
                     // The operator's force as a hand's, as in torque mode.
                     wrench: (
                         out.f_c.into(),
-                        (nalgebra::Vector3::from(moment) + hand_moment(&m, &out.f_op)).into(),
+                        (nalgebra::Vector3::from(moment) + task.hand_moment(&out.f_op)).into(),
                     ),
                 });
             }
