@@ -177,7 +177,15 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             sub = viewer.declare_subscriber(f"phri/{robot}/state", lambda s: states.append(s))
             wait("state for the viewer", lambda: len(states) > 10, 20)
             sub.undeclare()
-            index = [r for r in viewer.get(f"phri/{robot}/cycles/index", timeout=5.0) if r.ok is not None]
+            # A query sent as a session opens can reach the router before the route to the
+            # bridge's queryable does (test_interop.py's read_gains): asked again, at most
+            # three times, as a client of an idempotent query would.
+            index = []
+            for _ in range(3):
+                index = [r for r in viewer.get(f"phri/{robot}/cycles/index", timeout=5.0) if r.ok is not None]
+                if index:
+                    break
+                time.sleep(0.5)
             assert index, "the viewer reads recordings"
             # A valid command from the viewer never reaches the bridge: no answer at all.
             gains["stiffness"]["k_max"] = 1500.0
@@ -199,23 +207,38 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             assert rest_idempotent("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
 
             # Teleop: only the operator identity's samples reach the bridge; the viewer's and
-            # another bridge's, sent first, are never counted (docs/teleop.md).
-            def teleop_received():
-                return (rest("GET", f"{base}/robots/{robot}").get("health") or {}).get("teleop_received", 0)
+            # another bridge's, sent first, are never counted (docs/teleop.md). What is counted
+            # is every sample that reached the bridge, taken or dropped as stale or malformed:
+            # on a stalled host a sample can arrive older than `teleop.max_age`.
+            def teleop_arrived():
+                h = rest("GET", f"{base}/robots/{robot}").get("health") or {}
+                return sum(h.get(k, 0) for k in ("teleop_received", "teleop_stale", "teleop_rejected"))
             seq = [0]
-            def put_teleop(session):
-                for _ in range(50):
+            def put_teleop(session, n=50):
+                for _ in range(n):
                     seq[0] += 1
                     session.put(f"phri/{robot}/teleop",
                                 json.dumps({"seq": seq[0], "stamp_ns": time.time_ns(), "force": [0.0, 0.0, 0.0]}))
             operator = zenoh.open(conf(profile, "operator.json5"))
             sessions.append(operator)
-            before = teleop_received()
+            # Zenoh propagates a new session's routes asynchronously: what it puts before its
+            # route to the bridge's subscriber is in place reaches nobody (ci39 lost all 50 so).
+            # The operator sends one sample at a time until the bridge has one, as a remote
+            # operator's stream would.
+            def route_in_place():
+                n = teleop_arrived()
+                put_teleop(operator, 1)
+                try:
+                    return wait("one sample", lambda: teleop_arrived() > n, 2)
+                except AssertionError:
+                    return False
+            wait("the operator's route to the bridge", route_in_place, 30)
+            before = teleop_arrived()
             put_teleop(viewer)
             put_teleop(impostor)
             put_teleop(operator)
-            after = wait("the operator's samples", lambda: (lambda n: n if n >= before + 50 else None)(teleop_received()), 20)
-            assert after == before + 50, f"{after - before} taken: only the operator's 50 may be"
+            after = wait("the operator's samples", lambda: (lambda n: n if n >= before + 50 else None)(teleop_arrived()), 20)
+            assert after == before + 50, f"{after - before} arrived: only the operator's 50 may"
 
             # A wrong password does not connect.
             with open(os.path.join(profile, "viewer.json5")) as f:
