@@ -497,8 +497,8 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
 /// Times the host held this process off: a wake-up later than asked, or an answer that sat in
 /// the socket's queue. A real KRC is never held off; a simulated one on a virtual machine is,
 /// and meanwhile the remote sees no measurement, which its watchdog counts. Every hold-off of
-/// [`HeldOff::NOTED`] or more is counted and, with `--verbose`, printed as it ends
-/// (tests/bridge_fri.rs tells a stall of the host from a fault of the bridge by it).
+/// [`HeldOff::NOTED`] or more is counted and, with `--verbose`, printed as it ends (what
+/// `PHRI_TEST_VERBOSE=1` shows of a tests/bridge_fri.rs run, docs/fri.md).
 #[derive(Debug, Default)]
 struct HeldOff {
     count: u64,
