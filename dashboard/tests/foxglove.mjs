@@ -9,7 +9,9 @@
 // - every `tf` message chains from the base `lwr/lwr_link_0` to `lwr/flange`, and the chain,
 //   composed here, puts the flange at the `p` of the state logged at the same time (the
 //   bridge's simulator computes `p` by its own forward kinematics);
-// - `scene` has the arm's 8 links and the force entity;
+// - `scene` has the arm's 8 links and the force entity, the links within the first three
+//   messages the subscription gets (the server sends them to a new subscriber at once; ci of
+//   stop 26 subscribed just after the once-a-second send, and 200 states later had none);
 // - during a cycle, the movement it was given (`path/demonstrated`, from the demonstration's
 //   start to its end) and the executed and desired paths so far;
 // - the URDF is served as an asset;
@@ -153,7 +155,7 @@ try {
     const t = topicOf.get(subscriptionId);
     messages[t].push({ timestamp, msg: JSON.parse(decoder.decode(data)) });
   });
-  // The window: until 200 states came (about 2 s at the configured 100 Hz), however long
+  // The window: until 200 states came (under a second at the default 250 Hz), however long
   // this machine takes; the bridge's time says how long it was.
   for (const end = Date.now() + 30000; messages["/phri/lwr/state"].length < 200 && Date.now() < end;) {
     await sleep(50);
@@ -193,11 +195,15 @@ try {
     JSON.stringify(bad ?? { tfs: tfs.length, chained, worst }),
   );
 
-  const entities = new Set(messages["/phri/lwr/scene"].flatMap(({ msg }) => msg.entities.map((e) => e.id)));
+  const scenes = messages["/phri/lwr/scene"];
+  const entities = new Set(scenes.flatMap(({ msg }) => msg.entities.map((e) => e.id)));
   const links = [...Array(8).keys()].map((i) => `lwr/link_${i}`);
+  // A subscriber gets the links with the next state or the one after (a state logged while
+  // the subscription was being made may carry the force alone), not a second later.
+  const armAt = scenes.findIndex(({ msg }) => msg.entities.some((e) => e.id === "lwr/link_0"));
   check(
-    "the scene has the arm's 8 links and the force arrow",
-    links.every((l) => entities.has(l)) && entities.has("lwr/force"),
+    `the scene has the arm's 8 links and the force arrow, the links in message ${armAt + 1} of ${scenes.length}`,
+    links.every((l) => entities.has(l)) && entities.has("lwr/force") && armAt >= 0 && armAt < 3,
     [...entities].join(", "),
   );
 

@@ -6,7 +6,8 @@
 //! - `state`: the contract's sample as the bridge sent it (JSON, `phri.State`);
 //! - `pose/actual`, `pose/desired`: `foxglove.PoseInFrame`;
 //! - `tf`: the arm's link frames, `foxglove.FrameTransforms`;
-//! - `scene`: the arm's links (every second) and the human force arrow,
+//! - `scene`: the arm's links (at once to a client that subscribes, and every second) and the
+//!   human force arrow,
 //!   `foxglove.SceneUpdate`;
 //! - `path/actual`, `path/desired`: the current cycle's executed and desired paths so far,
 //!   and `path/demonstrated`: the movement of the model the server last gave the robot
@@ -18,13 +19,13 @@
 
 use std::collections::HashMap;
 use std::net::SocketAddr;
-use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
-
-use std::sync::Mutex;
 
 use contract::{Mode, RobotId, Sample};
 use control::DmpModel;
+use foxglove::websocket::ChannelView;
 use foxglove::{ChannelBuilder, Context, PartialMetadata, RawChannel, Schema, WebSocketServer};
 
 use crate::robots::Robots;
@@ -33,7 +34,8 @@ use crate::scene::{self, FoxgloveSchema};
 /// The URDF's asset URI.
 pub const URDF_URI: &str = "package://phri/urdf/lwr4plus.urdf";
 
-/// How often the arm's links are sent again, for a client that connected since.
+/// How often the arm's links are sent again, besides at once to a client that subscribes to
+/// `scene` ([`SceneSubscriptions`]).
 const ARM_EVERY: Duration = Duration::from_secs(1);
 
 /// How often the paths are sent.
@@ -74,6 +76,20 @@ impl DemonstratedPaths {
     }
 }
 
+/// Counts the subscriptions to any robot's `scene`, so that a client that subscribes gets the
+/// arm's links with the next state rather than up to [`ARM_EVERY`] later (a `SceneUpdate`
+/// entity replaces the one of its id, so the clients subscribed before see no change).
+#[derive(Debug, Default)]
+struct SceneSubscriptions(AtomicU64);
+
+impl foxglove::websocket::ServerListener for SceneSubscriptions {
+    fn on_subscribe(&self, _client: foxglove::websocket::Client, channel: ChannelView) {
+        if channel.topic().ends_with("/scene") {
+            self.0.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
 /// A running Foxglove server.
 pub struct FoxgloveServer {
     /// The address it listens on.
@@ -101,7 +117,8 @@ struct Channels {
     path_desired: Arc<RawChannel>,
     path_demonstrated: Arc<RawChannel>,
     last_seq: Option<u64>,
-    arm_sent: Option<Instant>,
+    /// When the arm was last sent, and the count of `scene` subscriptions then.
+    arm_sent: Option<(Instant, u64)>,
     /// The cycle the paths are of, their points, and when they were last sent.
     cycle: u64,
     points_actual: Vec<[f64; 3]>,
@@ -158,7 +175,15 @@ impl Channels {
     }
 
     /// Logs `state` (its JSON as the bridge sent it) and what is drawn from it.
-    fn log(&mut self, robot: &str, text: &str, s: &Sample, demonstrated: Option<&[[f64; 3]]>) {
+    /// `subscriptions` is the count of `scene` subscriptions so far.
+    fn log(
+        &mut self,
+        robot: &str,
+        text: &str,
+        s: &Sample,
+        demonstrated: Option<&[[f64; 3]]>,
+        subscriptions: u64,
+    ) {
         let time = crate::record::log_time(s);
         let at = PartialMetadata::with_log_time(time);
         let put =
@@ -175,9 +200,12 @@ impl Channels {
         if let Some(q) = &s.q {
             put(&self.tf, scene::frame_transforms(robot, time, q));
         }
-        if self.arm_sent.is_none_or(|t| t.elapsed() >= ARM_EVERY) {
+        if self
+            .arm_sent
+            .is_none_or(|(t, n)| t.elapsed() >= ARM_EVERY || n != subscriptions)
+        {
             put(&self.scene, scene::arm(robot, time));
-            self.arm_sent = Some(Instant::now());
+            self.arm_sent = Some((Instant::now(), subscriptions));
         }
         put(&self.scene, scene::force(robot, time, s));
         // The current cycle's paths: a new cycle starts them again.
@@ -216,10 +244,12 @@ impl FoxgloveServer {
         demonstrated: Arc<DemonstratedPaths>,
     ) -> Result<Self, FoxgloveError> {
         let ctx = Context::new();
+        let subscriptions = Arc::new(SceneSubscriptions::default());
         let handle = WebSocketServer::new()
             .name("phri")
             .bind(address.ip().to_string(), address.port())
             .context(&ctx)
+            .listener(subscriptions.clone())
             .fetch_asset_handler_blocking_fn(|_client, uri: String| {
                 if uri == URDF_URI {
                     Ok(sim::URDF.as_bytes())
@@ -266,7 +296,14 @@ impl FoxgloveServer {
                     }
                     c.last_seq = Some(s.seq);
                     let d = demonstrated.get(&robot);
-                    c.log(robot.as_str(), &text, &s, d.as_deref().map(Vec::as_slice));
+                    let n = subscriptions.0.load(Ordering::Relaxed);
+                    c.log(
+                        robot.as_str(),
+                        &text,
+                        &s,
+                        d.as_deref().map(Vec::as_slice),
+                        n,
+                    );
                 }
             }
         });
