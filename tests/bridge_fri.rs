@@ -214,15 +214,10 @@ impl Rig {
         let file = std::fs::File::create(&self.log).unwrap();
         let cpu = rig_cpu();
         let mut command = Command::new(env!("CARGO_BIN_EXE_phri"));
-        // SAFETY: between fork and exec only sched_setaffinity runs, on plain data.
+        // SAFETY: between fork and exec only sched_setaffinity runs (pin_to_cpu's promise).
         unsafe {
             std::os::unix::process::CommandExt::pre_exec(&mut command, move || {
-                let mut set: libc::cpu_set_t = std::mem::zeroed();
-                libc::CPU_SET(cpu, &mut set);
-                if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                    return Err(std::io::Error::last_os_error());
-                }
-                Ok(())
+                bridge::runtime::pin_to_cpu(cpu)
             });
         }
         self.krc = Some(

@@ -184,6 +184,20 @@ impl BridgeHandle {
     }
 }
 
+/// Pins the calling thread to `cpu`. It calls `sched_setaffinity` alone, on data of its own
+/// stack, so it is also fit to run between `fork` and `exec` (`CommandExt::pre_exec`).
+pub fn pin_to_cpu(cpu: usize) -> std::io::Result<()> {
+    // SAFETY: cpu_set_t is plain data; CPU_SET writes inside it; 0 is the calling thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    Ok(())
+}
+
 fn set_realtime(rt: &RealTime) -> Vec<String> {
     let mut warnings = Vec::new();
     if rt.lock_memory {
@@ -207,18 +221,10 @@ fn set_realtime(rt: &RealTime) -> Vec<String> {
             ));
         }
     }
-    if let Some(cpu) = rt.cpu {
-        // SAFETY: cpu_set_t is plain data; CPU_SET writes inside it.
-        unsafe {
-            let mut set: libc::cpu_set_t = std::mem::zeroed();
-            libc::CPU_SET(cpu, &mut set);
-            if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) != 0 {
-                warnings.push(format!(
-                    "pinning to CPU {cpu} refused ({})",
-                    std::io::Error::last_os_error()
-                ));
-            }
-        }
+    if let Some(cpu) = rt.cpu
+        && let Err(e) = pin_to_cpu(cpu)
+    {
+        warnings.push(format!("pinning to CPU {cpu} refused ({e})"));
     }
     // Pre-fault a generous part of the stack.
     let mut stack = [0u8; 256 * 1024];

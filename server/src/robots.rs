@@ -131,6 +131,37 @@ pub fn mode_of(state: &str) -> Option<Mode> {
     serde_json::from_str::<ModeOnly>(state).ok().map(|m| m.mode)
 }
 
+/// Subscribes to every robot's `what` and gives each sample's text to `set`, with the entry
+/// of its robot (a sample that is not UTF-8, or of a robot beyond [`MAX_ROBOTS`], is dropped).
+async fn keep_latest(
+    session: &zenoh::Session,
+    entries: &Arc<Mutex<HashMap<RobotId, Entry>>>,
+    what: &'static str,
+    set: fn(&mut Entry, Arc<str>),
+) -> Result<zenoh::pubsub::Subscriber<()>, SubscribeError> {
+    let entries = entries.clone();
+    session
+        .declare_subscriber(select::every_robot(what))
+        .callback(move |sample| {
+            let Some(robot) = robot_of(sample.key_expr().as_str()) else {
+                return;
+            };
+            let Ok(text) = sample.payload().try_to_string() else {
+                return;
+            };
+            let text: Arc<str> = Arc::from(text.as_ref());
+            let mut m = entries.lock().unwrap_or_else(|p| p.into_inner());
+            if let Some(e) = entry(&mut m, &robot) {
+                set(e, text);
+            }
+        })
+        .await
+        .map_err(|e| SubscribeError {
+            what,
+            message: e.to_string(),
+        })
+}
+
 impl Robots {
     /// Subscribes to every robot; recordings and appearances go to `ingest`.
     pub async fn start(
@@ -184,55 +215,18 @@ impl Robots {
                 })?,
         );
 
-        let with = lock(&entries);
         subscribers.push(
-            session
-                .declare_subscriber(select::every_robot("state"))
-                .callback(move |sample| {
-                    let Some(robot) = robot_of(sample.key_expr().as_str()) else {
-                        return;
-                    };
-                    let Ok(text) = sample.payload().try_to_string() else {
-                        return;
-                    };
-                    let text: Arc<str> = Arc::from(text.as_ref());
-                    with(&mut |m| {
-                        if let Some(e) = entry(m, &robot) {
-                            e.state = Some(text.clone());
-                            e.state_at = Some(Instant::now());
-                        }
-                    });
-                })
-                .await
-                .map_err(|e| SubscribeError {
-                    what: "state",
-                    message: e.to_string(),
-                })?,
+            keep_latest(&session, &entries, "state", |e, text| {
+                e.state = Some(text);
+                e.state_at = Some(Instant::now());
+            })
+            .await?,
         );
-
-        let with = lock(&entries);
         subscribers.push(
-            session
-                .declare_subscriber(select::every_robot("health"))
-                .callback(move |sample| {
-                    let Some(robot) = robot_of(sample.key_expr().as_str()) else {
-                        return;
-                    };
-                    let Ok(text) = sample.payload().try_to_string() else {
-                        return;
-                    };
-                    let text: Arc<str> = Arc::from(text.as_ref());
-                    with(&mut |m| {
-                        if let Some(e) = entry(m, &robot) {
-                            e.health = Some(text.clone());
-                        }
-                    });
-                })
-                .await
-                .map_err(|e| SubscribeError {
-                    what: "health",
-                    message: e.to_string(),
-                })?,
+            keep_latest(&session, &entries, "health", |e, text| {
+                e.health = Some(text)
+            })
+            .await?,
         );
 
         let events_tx = events.clone();
