@@ -351,6 +351,9 @@ pub struct Controller {
 #[derive(Debug, Clone)]
 struct Rotation {
     filter: ForceConditioner,
+    /// The touch detector on the moment estimate, at `timing.touch_force` taken to a moment
+    /// at lambda_2's ratio (0.2 Nm by default).
+    touch: TouchDetector,
     stiffness: VariableStiffness,
     /// The orientation held when the model has none: the first measured one of the cycle.
     hold: Option<UnitQuaternion<f64>>,
@@ -364,10 +367,17 @@ impl Rotation {
                 cutoff_hz: params.force_filter.cutoff_hz,
                 dead_band: r.dead_band,
             })?,
+            touch: TouchDetector::new(params.timing.touch_force / moment_as_force(params)),
             stiffness: VariableStiffness::new(r.stiffness(), r.k_c)?,
             hold: None,
         })
     }
+}
+
+/// The force a moment counts as in the duration law's touch, per Nm: the ratio of the
+/// stiffness laws' thresholds, `lambda_2 / rotation.lambda_2` (10 N per Nm by default).
+fn moment_as_force(params: &ControllerParams) -> f64 {
+    params.stiffness.lambda_2 / params.rotation.lambda_2
 }
 
 /// The orientation's quantities at a period's start.
@@ -414,6 +424,7 @@ impl Controller {
         self.stiffness.reset();
         self.tank.reset();
         self.rotation.filter.reset();
+        self.rotation.touch.reset();
         self.rotation.stiffness.reset();
         self.rotation.hold = None;
         self.last = self.dmp.reference(self.timing.tau(), 0.0);
@@ -535,13 +546,17 @@ impl Controller {
             .pose
             .map(|pose| self.orientation_error(&pose, tau, dt));
         let m_cond = turn.map_or(Vec3::zeros(), |t| t.m_cond);
-        // A touch is the conditioned force or moment, or a lighter force the touch detector
-        // feels. A moment counts as the force it would be at lambda_2's ratio.
+        // A touch is the conditioned force or moment, or a lighter force or moment the touch
+        // detectors feel. A moment counts as the force it would be at lambda_2's ratio.
         let pushed = f_cond != Vec3::zeros() || m_cond != Vec3::zeros();
-        let r = &self.params.rotation;
+        let twisted = match (&turn, &input.pose) {
+            (Some(_), Some(pose)) => self.rotation.touch.step(&pose.m_ext, dt, pushed),
+            _ => 0.0,
+        };
         let felt = f_cond.norm()
             + self.touch.step(&input.f_ext, dt, pushed)
-            + m_cond.norm() * (self.params.stiffness.lambda_2 / r.lambda_2);
+            + (m_cond.norm() + twisted) * moment_as_force(&self.params);
+        let r = &self.params.rotation;
         let k = self.stiffness.k();
         let k_r = self.rotation.stiffness.k();
         let damping = self.params.impedance.damping();

@@ -105,7 +105,10 @@ pub struct TimingParams {
     /// the 5 N dead band hides from the stiffness law, then stops the phase as soon as it
     /// is felt. Unit: N. Range [0, 100]; 0 turns the detector off (only the conditioned
     /// force counts). Default 2: the LWR4+'s estimate is noisy by 1.5 N per sample, 0.12 N
-    /// after the 2 Hz filter, and its constant bias is tared (docs/control.md).
+    /// after the 2 Hz filter, and its constant bias is tared (docs/control.md). With an
+    /// orientation, a second detector feels the moment estimate at this taken to a moment at
+    /// lambda_2's ratio (`rotation.lambda_2 / stiffness.lambda_2`: 0.2 Nm by default, under
+    /// the 0.5 Nm rotational dead band), so a light twist stops the phase as a light grip does.
     pub touch_force: f64,
     /// Guard: tau never falls below `tau_min_ratio * tau_s` (the DMP runs at most
     /// `1 / tau_min_ratio` times faster than demonstrated). Unit: 1. Range (0, 1). Default 0.1.

@@ -116,7 +116,7 @@ pub const PARAM_DOCS: &[ParamDoc] = &[
         "[0, 100]",
         Some(0.0),
         Some(100.0),
-        "a change of the force estimate this large from its tared level is a touch too (0: off)",
+        "a change of the force estimate this large from its tared level is a touch too, and of the moment estimate at lambda_2's ratio (0: off)",
     ),
     num(
         "timing.tau_min_ratio",

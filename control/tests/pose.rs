@@ -276,3 +276,44 @@ fn new_gains_keep_the_held_orientation_and_clamp_the_rotational_stiffness() {
         .to_string();
     assert!(err.contains("rotation.k_c"), "{err}");
 }
+
+/// Holds the tool at its start orientation as [`held_twist`] does, with a twist of
+/// `moment` Nm against the turn from 0.2 s (after the touch detector's 0.1 s tare), and
+/// `timing.touch_force` = `touch`; returns the phase after 1.5 s, and whether the rotational
+/// force conditioning passed any of the moment.
+fn lightly_held(moment: f64, touch: f64) -> (f64, bool) {
+    let mut p = ControllerParams::default();
+    p.timing.touch_force = touch;
+    let mut c = Controller::new(model(true), ValidParams::new(p).unwrap()).unwrap();
+    let mut conditioned = false;
+    for i in 0..1500 {
+        let m = if i >= 200 { moment } else { 0.0 };
+        let out = c.step(&tracking(&c, still(start(), Vec3::new(0.0, 0.0, m))));
+        conditioned |= pose(&out).m_cond != Vec3::zeros();
+    }
+    (c.phase(), conditioned)
+}
+
+#[test]
+fn a_twist_lighter_than_the_dead_band_holds_the_movement_as_a_firm_one_does() {
+    // 0.3 Nm is under the rotational dead band (0.5 Nm): the stiffness law never feels it,
+    // the touch detector on the moment does (timing.touch_force 2 N is 0.2 Nm at lambda_2's
+    // ratio, 70 N : 7 Nm). The band then closes for the lag, and the movement stops where the
+    // 3 Nm hold of the test above stops it, by a different path (the conditioned moment).
+    let (firm, firm_conditioned) = lightly_held(-3.0, 2.0);
+    let (light, light_conditioned) = lightly_held(-0.3, 2.0);
+    assert!(firm_conditioned && !light_conditioned);
+    assert!((light - firm).abs() < 0.01, "light {light}, firm {firm}");
+    // Without the detector (touch_force 0) the light twist is not felt: the reference runs
+    // ahead until the lag leaves the band, as with nobody there at all.
+    let (unfelt, _) = lightly_held(-0.3, 0.0);
+    let (nobody, _) = lightly_held(0.0, 2.0);
+    println!(
+        "phase after 1.5 s: firm {firm:.3}, light {light:.3}, unfelt {unfelt:.3}, nobody {nobody:.3}"
+    );
+    assert!(firm - unfelt > 0.2, "unfelt {unfelt}, firm {firm}");
+    assert!(
+        (unfelt - nobody).abs() < 1e-9,
+        "unfelt {unfelt}, nobody {nobody}"
+    );
+}

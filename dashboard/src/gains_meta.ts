@@ -21,7 +21,7 @@ export const PARAMS: Record<string, Meta> = {
   "timing.eps": { unit: "1", range: "(0, 1e-3]", help: "epsilon of (5)", min: 0.0, max: 0.001 },
   "timing.lag_band": { unit: "m", range: "[0, 0.05]", help: "along-path lead or lag the robust law ignores", min: 0.0, max: 0.05 },
   "timing.touch_hold": { unit: "s", range: "[0, 10]", help: "the band is closed for a lag while a person's force is felt and this long after", min: 0.0, max: 10.0 },
-  "timing.touch_force": { unit: "N", range: "[0, 100]", help: "a change of the force estimate this large from its tared level is a touch too (0: off)", min: 0.0, max: 100.0 },
+  "timing.touch_force": { unit: "N", range: "[0, 100]", help: "a change of the force estimate this large from its tared level is a touch too, and of the moment estimate at lambda_2's ratio (0: off)", min: 0.0, max: 100.0 },
   "timing.tau_min_ratio": { unit: "1", range: "(0, 1)", help: "tau >= ratio tau_s (0.1: at most 10x faster than demonstrated)", min: 0.0, max: 1.0 },
   "timing.tau_max_ratio": { unit: "1", range: "(1, 1e9]", help: "tau <= ratio tau_s (1e4: the phase practically stopped)", min: 1.0, max: 1000000000.0 },
   "timing.n_x": { unit: "1/m", range: "[0, 1e6]", help: "phase-stopping gain, used only by \"phase_stopping\"", min: 0.0, max: 1000000.0 },
