@@ -128,17 +128,25 @@ def main():
 
 
 def start_cycle(model_id):
-    """Starts a cycle: asked again on a 504 while the robot is still idle (a query route
-    through the router can lag the robot's liveliness for a moment, and over TLS a link is
-    sometimes re-opened within milliseconds: tests/python/test_hostile.py, Campaign.read)."""
+    """Starts a cycle. A 504 leaves the outcome unknown: a query route through the router can
+    lag the robot's liveliness for a moment (nothing was applied), and over TLS a link is
+    sometimes re-opened within milliseconds, losing the answer of a command the robot applied
+    (tests/python/test_hostile.py, Campaign.read). So after a 504 it looks before asking again,
+    once the state had time to show a start: moving to the start or running is started, idle
+    is asked again, as test_hostile.py's start_cycle does. (ci43 looked at once, saw idle,
+    asked again, was refused with a 409, and failed.)"""
     for attempt in range(10):
         try:
             return rest("POST", f"/robots/{robot}/cycles", {"model_id": model_id})
         except urllib.error.HTTPError as e:
+            if e.code != 504 or attempt == 9:
+                raise RuntimeError(f"POST cycles: {e.code} {e.read().decode(errors='replace')}") from e
+            time.sleep(0.5)
             mode = (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode")
-            if e.code != 504 or mode != "idle" or attempt == 9:
-                raise
-            time.sleep(0.3)
+            if mode in ("moving_to_start", "running"):
+                return None
+            if mode != "idle":
+                raise RuntimeError(f"POST cycles: 504, then the robot is {mode}") from e
 
 
 try:
