@@ -549,10 +549,9 @@ impl Controller {
         // A touch is the conditioned force or moment, or a lighter force or moment the touch
         // detectors feel. A moment counts as the force it would be at lambda_2's ratio.
         let pushed = f_cond != Vec3::zeros() || m_cond != Vec3::zeros();
-        let twisted = match (&turn, &input.pose) {
-            (Some(_), Some(pose)) => self.rotation.touch.step(&pose.m_ext, dt, pushed),
-            _ => 0.0,
-        };
+        let twisted = input.pose.map_or(0.0, |pose| {
+            self.rotation.touch.step(&pose.m_ext, dt, pushed)
+        });
         let felt = f_cond.norm()
             + self.touch.step(&input.f_ext, dt, pushed)
             + (m_cond.norm() + twisted) * moment_as_force(&self.params);

@@ -171,16 +171,9 @@ impl Robots {
     ) -> Result<Arc<Self>, SubscribeError> {
         let entries: Arc<Mutex<HashMap<RobotId, Entry>>> = Arc::default();
         let (events, _) = broadcast::channel(1024);
-        let lock = |e: &Arc<Mutex<HashMap<RobotId, Entry>>>| {
-            let e = e.clone();
-            move |f: &mut dyn FnMut(&mut HashMap<RobotId, Entry>)| {
-                let mut m = e.lock().unwrap_or_else(|p| p.into_inner());
-                f(&mut m);
-            }
-        };
         let mut subscribers = Vec::new();
 
-        let with = lock(&entries);
+        let alive_entries = entries.clone();
         let tx = ingest.clone();
         subscribers.push(
             session
@@ -192,13 +185,10 @@ impl Robots {
                         return;
                     };
                     let alive = sample.kind() == SampleKind::Put;
-                    let mut known = false;
-                    with(&mut |m| {
-                        if let Some(e) = entry(m, &robot) {
-                            e.alive = alive;
-                            known = true;
-                        }
-                    });
+                    let known = {
+                        let mut m = alive_entries.lock().unwrap_or_else(|p| p.into_inner());
+                        entry(&mut m, &robot).map(|e| e.alive = alive).is_some()
+                    };
                     if !known {
                         return;
                     }
