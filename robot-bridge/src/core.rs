@@ -307,7 +307,9 @@ pub struct BridgeCore {
     finished: Option<Recording>,
     events: [Option<BridgeEvent>; 8],
     last_p: Vec3,
-    restart_supervisor: bool,
+    /// The number of the state entered last: each state's reference is a new one for the
+    /// supervisor's jump checks.
+    reference: u64,
     commandable: bool,
     force_limited: u64,
     limiting: bool,
@@ -338,7 +340,7 @@ impl BridgeCore {
             finished: None,
             events: [const { None }; 8],
             last_p: Vec3::zeros(),
-            restart_supervisor: false,
+            reference: 0,
             commandable: false,
             force_limited: 0,
             limiting: false,
@@ -385,6 +387,7 @@ impl BridgeCore {
 
     /// Enters `next`; a cycle's controller goes back to the core.
     fn enter(&mut self, next: State) {
+        self.reference += 1;
         match std::mem::replace(&mut self.state, next) {
             State::MovingToStart { controller, .. } | State::Running { controller, .. } => {
                 self.controller = Some(controller);
@@ -556,7 +559,6 @@ impl BridgeCore {
                     _ => None,
                 };
                 let angle = turn.map_or(0.0, |(_, t)| t.norm());
-                self.supervisor.restart();
                 if distance <= self.config.start_tolerance
                     && angle <= self.config.start_tolerance_angle
                 {
@@ -629,7 +631,6 @@ impl BridgeCore {
                     return Err(CommandError::NotApplicable(mode));
                 }
                 self.enter(State::Idle { hold: None });
-                self.supervisor.restart();
                 self.emit(BridgeEvent::FaultReset);
                 Ok(())
             }
@@ -655,8 +656,6 @@ impl BridgeCore {
             controller,
             started_at: None,
         });
-        // The DMP's stiffness starts at k(0): not a rise from the move's.
-        self.restart_supervisor = true;
         self.begin_recording(RecordingKind::Cycle);
         self.emit(BridgeEvent::CycleStarted { cycle: self.cycle });
     }
@@ -729,6 +728,8 @@ impl BridgeCore {
             link_fault: s.link_fault,
             ..Observation::default()
         };
+        // The reference this period's state follows (a state entered in it starts the next).
+        let reference = self.reference;
         let mut release = false;
         let mut renew_link = false;
         let mut pose = None;
@@ -777,7 +778,7 @@ impl BridgeCore {
                     sample.f_op = operator.into();
                     sample.v_d = jog.into();
                     observation.v_d = jog;
-                    observation.reference_active = true;
+                    observation.reference = Some(reference);
                 }
                 sample.p_d = at.into();
                 observation.p_d = at;
@@ -821,7 +822,7 @@ impl BridgeCore {
                 observation.p_d = p_ref;
                 observation.v_d = v_ref;
                 observation.spring = (p_ref - s.p) * self.config.move_stiffness;
-                observation.reference_active = true;
+                observation.reference = Some(reference);
                 stiffness_in_force = self.config.move_stiffness;
                 // The cycle starts once the move is over and the robot has arrived; until
                 // then the end of the move is held.
@@ -914,7 +915,7 @@ impl BridgeCore {
                 observation.u_c = out.u_c;
                 observation.spring = out.e * self.params.impedance.k_c;
                 observation.k = out.k;
-                observation.reference_active = true;
+                observation.reference = Some(reference);
                 stiffness_in_force = self.params.impedance.k_c + out.beta * out.k;
                 if out.finished {
                     finished = Some(s.t - started_at);
@@ -943,10 +944,6 @@ impl BridgeCore {
         let mut f_c = f_c;
         observation.f_c = f_c;
         let verdict = self.supervisor.check(&observation);
-        if self.restart_supervisor {
-            self.restart_supervisor = false;
-            self.supervisor.restart();
-        }
         let mode = self.mode();
         if mode != Mode::Fault
             && let Some(fault) = verdict

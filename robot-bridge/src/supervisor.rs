@@ -216,8 +216,12 @@ pub struct Observation {
     pub missed: u32,
     /// A fault reported by the link itself.
     pub link_fault: Option<&'static str>,
-    /// Whether a reference (cycle or move) is active: jumps and speeds of p_d are checked.
-    pub reference_active: bool,
+    /// The reference p_d follows, if one is active (a move, a cycle, a jog of the idle
+    /// hold), by a number that changes whenever a new one begins: speeds of p_d are checked
+    /// while one is active, jumps only between two periods of the same one. A new reference
+    /// starts where the arm is, not where the last one ended (an idle hold anchored at a
+    /// person who pushed the arm 3 cm off the path is no jump).
+    pub reference: Option<u64>,
 }
 
 /// Joint-level measurements.
@@ -235,7 +239,8 @@ pub struct JointObservation {
 #[derive(Debug, Clone)]
 pub struct Supervisor {
     limits: Limits,
-    previous: Option<(Vec3, f64)>,
+    /// The last period's reference, its p_d and its k.
+    previous: Option<(u64, Vec3, f64)>,
 }
 
 fn finite(v: &Vec3) -> bool {
@@ -343,12 +348,12 @@ impl Supervisor {
         if speed > l.max_speed {
             return Some(Fault::Speed { speed });
         }
-        if o.reference_active {
+        if let Some(reference) = o.reference {
             let speed = o.v_d.norm();
             if speed > l.max_reference_speed {
                 return Some(Fault::ReferenceSpeed { speed });
             }
-            if let Some((p_d, k)) = self.previous {
+            if let Some((_, p_d, k)) = self.previous.filter(|p| p.0 == reference) {
                 let distance = (o.p_d - p_d).norm();
                 if distance > l.max_reference_step {
                     return Some(Fault::ReferenceJump { distance });
@@ -357,7 +362,7 @@ impl Supervisor {
                     return Some(Fault::StiffnessJump { from: k, to: o.k });
                 }
             }
-            self.previous = Some((o.p_d, o.k));
+            self.previous = Some((reference, o.p_d, o.k));
         } else {
             self.previous = None;
         }
@@ -375,7 +380,7 @@ mod tests {
             p_d: Vec3::new(-0.6, 0.0, 0.4),
             v_d: Vec3::new(0.05, 0.0, 0.0),
             k: 1000.0,
-            reference_active: true,
+            reference: Some(1),
             ..Observation::default()
         }
     }
@@ -457,7 +462,7 @@ mod tests {
     }
 
     #[test]
-    fn jumps_are_faults_only_while_a_reference_is_active() {
+    fn jumps_are_faults_only_within_one_reference() {
         let mut s = Supervisor::new(Limits::default());
         let mut o = nominal();
         assert_eq!(s.check(&o), None);
@@ -477,9 +482,19 @@ mod tests {
         // Without an active reference (idle), a new hold position is no jump.
         let mut s = Supervisor::new(Limits::default());
         let mut o = nominal();
-        o.reference_active = false;
+        o.reference = None;
         s.check(&o);
         o.p_d.x += 0.05;
         assert_eq!(s.check(&o), None);
+        // A new reference starts anywhere, at any stiffness; its second period is checked.
+        let mut s = Supervisor::new(Limits::default());
+        let mut o = nominal();
+        s.check(&o);
+        o.reference = Some(2);
+        o.p_d.x += 0.05;
+        o.k += 500.0;
+        assert_eq!(s.check(&o), None);
+        o.p_d.x += 0.01;
+        assert!(matches!(s.check(&o), Some(Fault::ReferenceJump { .. })));
     }
 }

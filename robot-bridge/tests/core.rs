@@ -496,6 +496,46 @@ fn during_a_cycle_the_operator_pushes_as_a_second_human() {
     );
 }
 
+/// What the dashboard test saw on stop 26's CI: a person (here the operator) still pushes the
+/// arm off the path when the cycle ends. The idle hold that follows starts where the arm is,
+/// and the jog moves it from there; the DMP's last reference, centimetres away, is no jump.
+#[test]
+fn an_operator_still_pushing_when_a_cycle_ends_jogs_the_idle_arm_from_where_it_is() {
+    for ending in ["stop", "finish"] {
+        let mut rig = one_second_into_a_cycle();
+        // Along the path: the person leads, and the arm runs ahead of the reference.
+        rig.tamper = operator_until(Vec3::new(0.0, 20.0, 0.0), f64::INFINITY);
+        // The cycle's last period (its sample is the DMP's), then the idle hold's first.
+        let running = if ending == "stop" {
+            let out = rig.run(0.7);
+            rig.core.apply(BridgeCommand::Stop).unwrap();
+            out
+        } else {
+            rig.run_until(20.0, |o| o.mode != Mode::Running)
+        };
+        let idle = rig.step();
+        assert_eq!(idle.mode, Mode::Idle, "{ending}: {:?}", rig.core.fault());
+        // The case the guard must tell apart: the first idle set-point is the arm's
+        // position, more than one period's 2 mm from the cycle's last p_d (3.7 mm after the
+        // stop, 2.2 cm at the finish).
+        let apart = (Vec3::from(running.sample.p_d) - Vec3::from(idle.sample.p_d)).norm();
+        assert!(apart > 0.003, "{ending}: {apart} m between the references");
+        let anchor = (Vec3::from(idle.sample.p_d) - Vec3::from(idle.sample.p)).norm();
+        assert!(
+            anchor < 1e-3,
+            "{ending}: the hold starts {anchor} m from the arm"
+        );
+        // The jog goes on from there, 20 N / 200 N s/m, and the guard watches it.
+        let out = rig.run(0.5);
+        assert_eq!(out.mode, Mode::Idle, "{ending}: {:?}", rig.core.fault());
+        assert!(
+            (out.sample.v_d[1] - 0.1).abs() < 1e-9,
+            "{ending}: {:?}",
+            out.sample.v_d
+        );
+    }
+}
+
 #[test]
 fn the_controlled_stop_never_raises_stiffness() {
     // Fault while the person has lowered k: the hold keeps the low stiffness. (The felt
