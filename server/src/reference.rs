@@ -214,7 +214,9 @@ fn reason(status: &str) -> &'static str {
         "404" => "Not Found",
         "409" => "Conflict",
         "503" => "Service Unavailable",
-        "504" => "Gateway Timeout: the robot did not answer in time",
+        "504" => {
+            "Gateway Timeout: the robot did not answer in time, or could not be reached (the detail says which)"
+        }
         "4XX" => "The request is refused; the problem says why",
         "5XX" => "The server or the robot failed; the problem says why",
         _ => "",

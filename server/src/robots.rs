@@ -69,12 +69,21 @@ pub struct RobotEvent {
     pub json: Arc<str>,
 }
 
+/// How long [`Robots::query_with`] waits before it asks again a query that reached no
+/// queryable.
+pub const QUERY_RETRY: Duration = Duration::from_millis(50);
+
 /// Why a command did not go through.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum CommandError {
-    /// No answer within the timeout.
+    /// The query reached the robot's bridge, or may have, and no answer came within the
+    /// timeout: the command may have been applied.
     #[error("no answer within {} ms", .0.as_millis())]
     Timeout(Duration),
+    /// The query reached no queryable of the robot, asked again for the whole timeout: no
+    /// bridge took the command.
+    #[error("unreachable for {} ms", .0.as_millis())]
+    Unreachable(Duration),
     /// The bridge answered with an error.
     #[error("the bridge refused: {0}")]
     Refused(String),
@@ -365,6 +374,13 @@ impl Robots {
     }
 
     /// As [`Robots::query`] with its own timeout.
+    ///
+    /// A query that ends with no reply before the timeout reached no queryable: the robot's
+    /// bridge is not (yet, or no longer) known on the route, or the client session's table of
+    /// queryables is stale for a moment (zenoh 1.10, eclipse-zenoh/zenoh#2767: such a query
+    /// never leaves the session). A bridge answers every query it takes, so no bridge took
+    /// this one: it is asked again every [`QUERY_RETRY`] until the timeout, and fails as
+    /// [`CommandError::Unreachable`] if it never arrives.
     pub async fn query_with(
         &self,
         robot: &RobotId,
@@ -372,20 +388,37 @@ impl Robots {
         payload: Option<String>,
         timeout: Duration,
     ) -> Result<String, CommandError> {
-        let mut get = self
-            .session
-            .get(robot.key(topic).to_string())
-            // Zenoh's own timeout answers with an error reply; ours below decides first.
-            .timeout(timeout + Duration::from_secs(1));
-        if let Some(p) = payload {
-            get = get.payload(p);
-        }
-        let replies = get
-            .await
-            .map_err(|e| CommandError::Transport(e.to_string()))?;
-        match tokio::time::timeout(timeout, replies.recv_async()).await {
-            Err(_) | Ok(Err(_)) => Err(CommandError::Timeout(timeout)),
-            Ok(Ok(reply)) => match reply.result() {
+        let key = robot.key(topic).to_string();
+        let deadline = tokio::time::Instant::now() + timeout;
+        loop {
+            let mut get = self
+                .session
+                .get(key.as_str())
+                // Zenoh's own timeout answers with an error reply; ours below decides first.
+                .timeout(timeout + Duration::from_secs(1));
+            if let Some(p) = &payload {
+                get = get.payload(p.as_str());
+            }
+            let replies = get
+                .await
+                .map_err(|e| CommandError::Transport(e.to_string()))?;
+            let reply = match tokio::time::timeout_at(deadline, replies.recv_async()).await {
+                Err(_) => return Err(CommandError::Timeout(timeout)),
+                Ok(Ok(reply)) => reply,
+                Ok(Err(_)) => {
+                    let now = tokio::time::Instant::now();
+                    // Ended without a reply only at the deadline: something may have held it.
+                    if now >= deadline {
+                        return Err(CommandError::Timeout(timeout));
+                    }
+                    if now + QUERY_RETRY >= deadline {
+                        return Err(CommandError::Unreachable(timeout));
+                    }
+                    tokio::time::sleep(QUERY_RETRY).await;
+                    continue;
+                }
+            };
+            return match reply.result() {
                 Ok(sample) => Ok(sample
                     .payload()
                     .try_to_string()
@@ -402,7 +435,7 @@ impl Robots {
                         .unwrap_or(text);
                     Err(CommandError::Refused(message))
                 }
-            },
+            };
         }
     }
 }

@@ -1254,12 +1254,62 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
 
     let a = get(&t, "/api/robots/mute/gains").await;
     assert_eq!(a.status, StatusCode::GATEWAY_TIMEOUT);
+    let detail = a.problem()["detail"].as_str().unwrap().to_string();
     assert!(
-        a.problem()["detail"]
-            .as_str()
-            .unwrap()
-            .contains("did not answer within 300 ms")
+        detail.contains("did not answer within 300 ms: the command may have been applied"),
+        "{detail}"
     );
+
+    // A robot whose token is there and no queryable: each query ends at once with no reply
+    // (as zenoh#2767's stale route does); it is asked again until the timeout, and the error
+    // says no bridge took it.
+    let session = t.state.robots.session().clone();
+    let _ghost = session
+        .liveliness()
+        .declare_token("phri/ghost/alive")
+        .await
+        .unwrap();
+    assert!(
+        wait_for(Duration::from_secs(5), async || t
+            .state
+            .robots
+            .alive(&"ghost".parse().unwrap()))
+        .await
+    );
+    let a = get(&t, "/api/robots/ghost/gains").await;
+    assert_eq!(a.status, StatusCode::GATEWAY_TIMEOUT);
+    let detail = a.problem()["detail"].as_str().unwrap().to_string();
+    assert!(
+        detail.contains("could not be reached for 300 ms") && detail.contains("no bridge took"),
+        "{detail}"
+    );
+    // A queryable that appears while the query is asked again answers it.
+    let late: contract::RobotId = "late".parse().unwrap();
+    let appear = {
+        let session = session.clone();
+        tokio::spawn(async move {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+            session
+                .declare_queryable("phri/late/cmd/gains")
+                .callback(|q| {
+                    let _ = q.reply(q.key_expr().clone(), "{\"late\":true}").wait();
+                })
+                .await
+                .unwrap()
+        })
+    };
+    let answer = t
+        .state
+        .robots
+        .query_with(
+            &late,
+            contract::Topic::Command(contract::Command::Gains),
+            None,
+            Duration::from_secs(20),
+        )
+        .await;
+    assert_eq!(answer, Ok("{\"late\":true}".to_string()));
+    drop(appear.await.unwrap());
 
     // A robot in the middle of a cycle: a new one is refused and its model is left alone.
     let demo = upload(&t, 2.0).await;

@@ -31,6 +31,25 @@ def wait(what, f, limit=60.0):
     raise AssertionError(f"timed out waiting for {what}")
 
 
+def zget(session, key, payload=None, timeout=3.0):
+    """The replies to a Zenoh query, asked again while it ends at once with none.
+
+    A zenoh 1.10 client's query can end with no reply without ever leaving the session when
+    its table of queryables is stale for a moment (eclipse-zenoh/zenoh#2767); the server's
+    queries do the same (server/src/robots.rs `query_with`). A query that nobody may answer
+    (an ACL's denial) ends with none after `timeout` either way."""
+    end = time.monotonic() + timeout
+    while True:
+        left = end - time.monotonic()
+        kw = {"timeout": max(left, 0.05)}
+        if payload is not None:
+            kw["payload"] = payload
+        replies = list(session.get(key, **kw))
+        if replies or time.monotonic() + 0.05 >= end:
+            return replies
+        time.sleep(0.05)
+
+
 def get(url, token=None):
     """GET `url`: the decoded JSON, or the raw bytes of another content type."""
     req = urllib.request.Request(url, headers={"Authorization": f"Bearer {token}"} if token else {})

@@ -26,7 +26,7 @@ import urllib.request
 import pytest
 import zenoh
 
-from helpers import free_port, wait
+from helpers import free_port, wait, zget
 from test_server_e2e import demonstration_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -144,6 +144,14 @@ class Campaign:
     def start_bridge(self):
         self.start("bridge", [os.environ["PHRI"], "bridge", "--config", f"{self.tmp}/bridge.toml"])
 
+    def dump_logs(self, lines=60):
+        """The end of each process's log, for a failure's report (pytest shows stderr)."""
+        for name in self.procs:
+            path = os.path.join(self.tmp, f"{name}.log")
+            if os.path.exists(path):
+                tail = open(path, errors="replace").read().splitlines()[-lines:]
+                print(f"----- {name}.log (last {len(tail)} lines)", *tail, sep="\n", file=sys.stderr)
+
     def kill(self, name, sig=signal.SIGKILL):
         p = self.procs.get(name)
         if p and p.poll() is None:
@@ -201,10 +209,7 @@ class Campaign:
 
     def zquery(self, session, key, payload=None, timeout=3.0):
         """(ok, text) of the first reply, or (None, 'no answer')."""
-        kw = {"timeout": timeout}
-        if payload is not None:
-            kw["payload"] = payload
-        for r in session.get(key, **kw):
+        for r in zget(session, key, payload, timeout):
             if r.ok is not None:
                 return True, r.ok.payload.to_string()
             return False, r.err.payload.to_string()
@@ -309,12 +314,17 @@ def ws_open(port, path, origin=None):
 def test_the_hostile_campaign(campaign):
     try:
         run_campaign(campaign)
+    except BaseException:
+        campaign.dump_logs()
+        raise
     finally:
         # The page of this run, whatever happened: what the next test holds docs/ to.
         os.makedirs(os.path.dirname(LAST), exist_ok=True)
         with open(LAST, "w") as f:
             f.write(page(campaign.rows))
     c = campaign
+    if not all(r[4] for r in c.rows):
+        c.dump_logs()
     assert all(r[4] for r in c.rows), "\n".join(f"{r[1]}: must {r[2]}, observed {r[3]}" for r in c.rows if not r[4])
 
 

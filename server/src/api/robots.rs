@@ -18,7 +18,20 @@ pub(super) fn command_error(e: CommandError) -> ApiError {
     match e {
         CommandError::Timeout(t) => ApiError::new(
             StatusCode::GATEWAY_TIMEOUT,
-            format!("the robot did not answer within {} ms", t.as_millis()),
+            format!(
+                "the robot did not answer within {} ms: the command may have been applied; \
+                 its state says whether it was",
+                t.as_millis()
+            ),
+        ),
+        CommandError::Unreachable(t) => ApiError::new(
+            StatusCode::GATEWAY_TIMEOUT,
+            format!(
+                "the robot's bridge could not be reached for {} ms (asked every {} ms): no \
+                 bridge took the command",
+                t.as_millis(),
+                crate::robots::QUERY_RETRY.as_millis()
+            ),
         ),
         CommandError::Refused(m) => ApiError::conflict(format!("the robot refused: {m}")),
         CommandError::Transport(m) => ApiError::new(StatusCode::BAD_GATEWAY, format!("zenoh: {m}")),
