@@ -345,6 +345,8 @@ pub struct Controller {
     impedance: CartesianImpedance,
     last: Reference,
     rotation: Rotation,
+    /// The reference's speed governor, m/s ([`Controller::set_speed_limit`]).
+    speed_limit: f64,
 }
 
 /// The orientation's laws and state.
@@ -412,7 +414,25 @@ impl Controller {
             params,
             dmp,
             last,
+            speed_limit: f64::INFINITY,
         })
+    }
+
+    /// Governs the reference's speed: at the end of each period tau is raised to at least
+    /// `|z| / limit` for the DMP's new `z`, and the next period's steps of tau stay above it,
+    /// so `|y_dot| = |z| / tau` is at most `limit` (m/s) however far a person leads, and a
+    /// movement demonstrated faster runs slower. It acts through tau: the laws that hold tau
+    /// at tau_s (`phase_stopping`, `fixed`) run at the demonstrated speed whatever the limit.
+    /// `f64::INFINITY`, the default, is no governor; the paper has none.
+    /// The bridge sets one under its supervisor's reference speed limit (docs/safety.md).
+    /// Kept across [`Controller::reset`] and [`Controller::set_params`].
+    pub fn set_speed_limit(&mut self, limit: f64) {
+        self.speed_limit = if limit > 0.0 { limit } else { f64::INFINITY };
+    }
+
+    /// The speed governor's limit, m/s (`f64::INFINITY` for none).
+    pub fn speed_limit(&self) -> f64 {
+        self.speed_limit
     }
 
     /// Back to the start of the movement with every law's initial state.
@@ -626,6 +646,10 @@ impl Controller {
         // constant tau that scales time as tau's path did.
         self.dmp
             .advance(advance.tau_effective, self.timing.phase_rate(e_norm), dt);
+        // The governor: tau at least |z| / limit for the DMP's new z, so that the next
+        // period's reference speed |z| / tau is at most the limit.
+        self.timing
+            .set_floor(self.dmp.velocity_state().norm() / self.speed_limit);
         self.last = reference;
 
         let a_x = self.dmp.model().params().a_x;

@@ -216,6 +216,9 @@ pub struct DurationAdapter {
     /// Seconds the band stays closed: `touch_hold` from the last period with a non-zero
     /// conditioned force, counting down.
     touch: f64,
+    /// A lower bound of tau besides `tau_min` (s), set each period by the controller's speed
+    /// governor; 0 without one.
+    floor: f64,
 }
 
 impl DurationAdapter {
@@ -229,6 +232,7 @@ impl DurationAdapter {
             tau: tau_s,
             decay: (0.0, 1.0),
             touch: 0.0,
+            floor: 0.0,
         })
     }
 
@@ -236,6 +240,19 @@ impl DurationAdapter {
     pub fn reset(&mut self) {
         self.tau = self.tau_s;
         self.touch = 0.0;
+        self.floor = 0.0;
+    }
+
+    /// A lower bound of tau (s), besides `tau_min` and below `tau_max`, for the controller's
+    /// speed governor ([`crate::Controller::set_speed_limit`]): a law that adapts tau is
+    /// raised to it at once, and its steps that follow stay above it. A NaN or a negative
+    /// floor is none.
+    pub fn set_floor(&mut self, floor: f64) {
+        self.floor = if floor > 0.0 { floor } else { 0.0 };
+        if self.params.law.adapts_tau() {
+            let (lo, hi) = self.bounds();
+            self.tau = self.tau.clamp(lo, hi);
+        }
     }
 
     /// Whether the robust law counts the whole along-path error: a person's force was felt
@@ -260,12 +277,12 @@ impl DurationAdapter {
         self.tau
     }
 
-    /// Lower and upper bound of tau, s.
+    /// Lower and upper bound of tau, s: `[tau_min, tau_max]`, the lower one raised to the
+    /// floor if one is set ([`DurationAdapter::set_floor`]).
     pub fn bounds(&self) -> (f64, f64) {
-        (
-            self.params.tau_min_ratio * self.tau_s,
-            self.params.tau_max_ratio * self.tau_s,
-        )
+        let hi = self.params.tau_max_ratio * self.tau_s;
+        let lo = (self.params.tau_min_ratio * self.tau_s).max(self.floor);
+        (lo.min(hi), hi)
     }
 
     /// `c = n_y e_eff^T z` (s) for tracking error `e = p - y` (m) and the DMP's velocity
@@ -357,8 +374,10 @@ impl DurationAdapter {
         if self.params.law == TimingLaw::Robust {
             // xi does not depend on tau: the target is constant over the period and the
             // exponential step is the exact solution of (5).
+            // A floor raised above tau since the last step lifts it there at once.
             let target = self.target(self.xi(c));
-            self.tau = target + (self.tau - target) * self.decay.1;
+            let (lo, hi) = self.bounds();
+            self.tau = (target + (self.tau - target) * self.decay.1).clamp(lo, hi);
             return self.tau;
         }
         self.tau = implicit_step(

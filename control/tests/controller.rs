@@ -358,3 +358,61 @@ proptest! {
         }
     }
 }
+
+/// The speed governor (`Controller::set_speed_limit`), against two oracles: the bound itself
+/// on every period, and the path length, which no movement held to `limit` covers faster than
+/// `length / limit`.
+#[test]
+fn the_speed_governor_bounds_the_reference_for_a_lead_and_for_a_fast_demonstration() {
+    let m = model(13.7);
+    let peak = |out: &[ControlOutput]| out.iter().map(|o| o.v_d.norm()).fold(0.0, f64::max);
+    let free = {
+        let mut c = Controller::new(m.clone(), ValidParams::default()).unwrap();
+        run_with(&mut c, 14_000, |r| (r.y, r.y_dot))
+    };
+    let v0 = peak(&free);
+    let length: f64 = free.windows(2).map(|w| (w[1].p_d - w[0].p_d).norm()).sum();
+    let ahead = |r: &control::Reference| {
+        let dir = r.y_dot / r.y_dot.norm().max(1e-12);
+        (r.y + dir * 0.02, r.y_dot)
+    };
+    for law in [TimingLaw::Robust, TimingLaw::Synchronized] {
+        let params = ValidParams::new(params_with(law)).unwrap();
+        // A person 2 cm ahead along the path the whole way: tau falls, the reference speeds
+        // up past 1.2 times its demonstrated peak unless governed.
+        let limit = 1.2 * v0;
+        let mut led = Controller::new(m.clone(), params).unwrap();
+        let mut governed = led.clone();
+        governed.set_speed_limit(limit);
+        let led = run_with(&mut led, 8000, ahead);
+        let governed_out = run_with(&mut governed, 8000, ahead);
+        assert!(
+            peak(&led) > 1.5 * limit,
+            "{law:?}: led to {} only",
+            peak(&led)
+        );
+        assert!(
+            peak(&governed_out) <= limit * 1.001,
+            "{law:?}: {} against {limit}",
+            peak(&governed_out)
+        );
+        assert_eq!(governed.speed_limit(), limit);
+        // A movement demonstrated at twice the limit's speed runs at the limit, and takes at
+        // least its length over the limit.
+        let limit = 0.5 * v0;
+        let mut c = Controller::new(m.clone(), params).unwrap();
+        c.set_speed_limit(limit);
+        let out = run_with(&mut c, 60_000, |r| (r.y, r.y_dot));
+        let end = out.iter().position(|o| o.finished).expect("it finishes");
+        assert!(peak(&out) <= limit * 1.001, "{law:?}: {}", peak(&out));
+        let took = end as f64 * DT;
+        assert!(
+            took >= length / limit && took > 13.7,
+            "{law:?}: {took} s for {length} m at {limit} m/s"
+        );
+        // Kept across a reset and a change of the parameters.
+        c.reset();
+        c.set_params(params).unwrap();
+        assert_eq!(c.speed_limit(), limit);
+    }
+}

@@ -104,6 +104,8 @@ fn controller_step_allocates_nothing() {
     )
     .unwrap();
     let mut c = Controller::new(model, ValidParams::default()).unwrap();
+    // With the speed governor set, as the bridge sets it: its floor is computed every period.
+    c.set_speed_limit(0.05);
     let inputs: Vec<ControlInput> = (0..4000)
         .map(|i| {
             let s = i as f64 * 1e-3;

@@ -203,6 +203,11 @@ pub struct CoreConfig {
     pub rotation_bound: Option<RotationBound>,
 }
 
+/// The share of `limits.max_reference_speed` the controller's speed governor holds a cycle's
+/// reference to ([`control::Controller::set_speed_limit`]): the reference's speed changes by
+/// the DMP's velocity over one period past the governor's bound, far less than the rest.
+pub const GOVERNED_SPEED_SHARE: f64 = 0.9;
+
 /// A bound on the rotational impedance of [`CoreConfig::rotation_bound`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RotationBound {
@@ -510,7 +515,12 @@ impl BridgeCore {
                 }
                 self.ready_to_command()?;
                 let (params, scaled) = self.in_force(self.params)?;
-                let controller = Controller::new(*model, params).map_err(CommandError::Param)?;
+                let mut controller =
+                    Controller::new(*model, params).map_err(CommandError::Param)?;
+                // The reference is governed under the supervisor's limit: a person who leads
+                // fast meets the spring, not a fault.
+                controller
+                    .set_speed_limit(GOVERNED_SPEED_SHARE * self.config.limits.max_reference_speed);
                 self.controller = Some(controller);
                 self.model_fingerprint = fingerprint;
                 self.emit(BridgeEvent::ModelSwapped);

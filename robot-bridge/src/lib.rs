@@ -19,7 +19,7 @@ pub mod teleop;
 pub mod zenoh_io;
 
 pub use crate::core::{
-    BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, Mode, Recording,
-    RecordingKind, RobotState, RotationBound, Sample, StepOutput,
+    BridgeCommand, BridgeCore, BridgeEvent, CommandError, CoreConfig, GOVERNED_SPEED_SHARE, Mode,
+    Recording, RecordingKind, RobotState, RotationBound, Sample, StepOutput,
 };
 pub use supervisor::{Fault, JointObservation, Limits, Observation, Supervisor};

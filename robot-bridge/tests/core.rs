@@ -988,3 +988,49 @@ fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
         "{off} degrees from the start orientation after {periods} periods"
     );
 }
+
+/// A person who leads along the path with a steady 10 N (light hand guiding) drives tau down
+/// until the reference would pass the supervisor's 0.25 m/s; the governor holds it at 90 % of
+/// that instead, the person meets the spring, and the cycle ends with no fault. Without
+/// the governor the same push faults the cycle 0.6 s in (`reference speed 0.250 m/s`).
+#[test]
+fn a_person_leading_fast_is_governed_under_the_reference_speed_limit_not_faulted() {
+    let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
+    let mut rig = Rig::new(Box::new(arm));
+    rig.run(0.05);
+    rig.core
+        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
+        .unwrap();
+    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    let limit = CoreConfig::default().limits.max_reference_speed;
+    let (mut v_d_max, mut tau_min, mut started): (f64, f64, Option<f64>) =
+        (0.0, f64::INFINITY, None);
+    for _ in 0..20_000 {
+        let t = rig.t;
+        // Along the path (the reference movement runs along +y), from 0.5 s into the cycle
+        // for 1.5 s.
+        rig.push = match started {
+            Some(s) if t - s >= 0.5 && t - s < 2.0 => Vec3::new(0.0, 10.0, 0.0),
+            _ => Vec3::zeros(),
+        };
+        let out = rig.step();
+        if out.mode == Mode::Running {
+            started.get_or_insert(t);
+            v_d_max = v_d_max.max(Vec3::from(out.sample.v_d).norm());
+            tau_min = tau_min.min(out.sample.tau);
+        } else if started.is_some() {
+            break;
+        }
+    }
+    assert_eq!(rig.core.mode(), Mode::Idle, "{:?}", rig.core.fault());
+    // The lead was felt: tau fell to two thirds of tau_s and less. (After the release the
+    // phase pauses for about a second while the arm falls back onto the path, so the whole
+    // cycle is no shorter: docs/control.md.)
+    assert!(tau_min < 3.0, "tau at least {tau_min} s");
+    // And the reference's speed stayed at the governor's bound, to within one period's change.
+    let bound = bridge::GOVERNED_SPEED_SHARE * limit;
+    assert!(
+        v_d_max > 0.95 * bound && v_d_max < 1.01 * bound,
+        "reference at most {v_d_max} m/s against the governor's {bound}"
+    );
+}
