@@ -204,8 +204,9 @@ pub struct CoreConfig {
 }
 
 /// The share of `limits.max_reference_speed` the controller's speed governor holds a cycle's
-/// reference to ([`control::Controller::set_speed_limit`]): the reference's speed changes by
-/// the DMP's velocity over one period past the governor's bound, far less than the rest.
+/// reference to ([`control::Controller::set_speed_limit`]). The governor's bound is exact to
+/// rounding; the margin keeps the supervisor's check, which faults at the limit itself, a
+/// backstop rather than a boundary the reference rides on.
 pub const GOVERNED_SPEED_SHARE: f64 = 0.9;
 
 /// A bound on the rotational impedance of [`CoreConfig::rotation_bound`].

@@ -992,7 +992,7 @@ fn a_model_that_starts_turned_is_turned_to_in_the_move_before_the_cycle() {
 /// A person who leads along the path with a steady 10 N (light hand guiding) drives tau down
 /// until the reference would pass the supervisor's 0.25 m/s; the governor holds it at 90 % of
 /// that instead, the person meets the spring, and the cycle ends with no fault. Without
-/// the governor the same push faults the cycle 0.6 s in (`reference speed 0.250 m/s`).
+/// the governor the same push faults the cycle (`reference speed 0.250 m/s`).
 #[test]
 fn a_person_leading_fast_is_governed_under_the_reference_speed_limit_not_faulted() {
     let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
