@@ -108,21 +108,13 @@ async fn catch_up(state: &AppState, robot: &RobotId) {
 }
 
 /// What the robot keeps. A robot that just appeared may still be opening its queryables:
-/// it is asked a few times.
+/// [`crate::robots::Robots::query`] asks again until its timeout while none answers.
 async fn kept(state: &AppState, robot: &RobotId) -> Option<RecordingIndex> {
-    for attempt in 0..3 {
-        if attempt > 0 {
-            tokio::time::sleep(Duration::from_secs(1)).await;
-        }
-        let answer = state
-            .robots
-            .query(robot, Topic::Cycles(CycleRef::Index), None)
-            .await;
-        if let Some(index) = answer.ok().and_then(|t| serde_json::from_str(&t).ok()) {
-            return Some(index);
-        }
-    }
-    None
+    let answer = state
+        .robots
+        .query(robot, Topic::Cycles(CycleRef::Index), None)
+        .await;
+    answer.ok().and_then(|t| serde_json::from_str(&t).ok())
 }
 
 /// Tells the bridge that `(bridge, cycle)` is stored: it may delete its copy on disk.
