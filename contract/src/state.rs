@@ -125,7 +125,8 @@ pub struct Sample {
     #[serde(default)]
     pub op_tank: f64,
     /// The delay of the operator's sample in use: its arrival on the bridge's wall clock minus
-    /// its `stamp_ns`, ms. Absent while no operator sample is in force.
+    /// its `stamp_ns`, ms. Absent while no operator sample is in force (none inside its
+    /// deadman and ramp, and no force of one still fading).
     #[serde(default)]
     pub op_delay_ms: Option<f64>,
     /// Measured end-effector orientation, unit quaternion `[w, x, y, z]` in the base frame,

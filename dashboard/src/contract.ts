@@ -465,7 +465,8 @@ export interface Sample {
   mode: Mode;
   /**
    * The delay of the operator's sample in use: its arrival on the bridge's wall clock minus
-   * its `stamp_ns`, ms. Absent while no operator sample is in force.
+   * its `stamp_ns`, ms. Absent while no operator sample is in force (none inside its
+   * deadman and ramp, and no force of one still fading).
    */
   op_delay_ms?: number | null;
   /** The operator tank p_o, J (docs/control.md, "The remote operator"). */

@@ -716,10 +716,7 @@ impl BridgeCore {
             m_c: [0.0; 3],
             f_op: [0.0; 3],
             op_tank: self.teleop.tank(),
-            op_delay_ms: s
-                .operator
-                .filter(|o| o.age <= self.config.teleop.deadman + self.config.teleop.ramp)
-                .and(s.operator_delay_ms),
+            op_delay_ms: None,
         };
         // The operator's force after the deadman, the cap and the rate limit; what of it acts
         // depends on the mode (idle: the jog; a cycle: metered by the operator tank;
@@ -728,6 +725,15 @@ impl BridgeCore {
             .operator
             .map_or_else(Vec3::zeros, |o| self.teleop.requested(&o));
         let operator = self.teleop.shape(&requested, s.dt);
+        // The sample in force: inside its deadman and ramp, or its force still falling through
+        // the rate limit (after a stall longer than both, the force fades over `ramp`).
+        sample.op_delay_ms = s
+            .operator
+            .filter(|o| {
+                o.age <= self.config.teleop.deadman + self.config.teleop.ramp
+                    || operator != Vec3::zeros()
+            })
+            .and(s.operator_delay_ms);
         let mut f_op = Vec3::zeros();
         let mut observation = Observation {
             p: s.p,

@@ -417,6 +417,40 @@ fn operator_until(force: Vec3, last: f64) -> Tamper {
     })
 }
 
+/// A stall longer than the deadman and its ramp (the sample in force jumps from fresh to
+/// 200 ms old): the force falls through the rate limit, not in one period, and while it falls
+/// each period still names the delay of the sample it comes from.
+#[test]
+fn a_force_fading_after_a_stall_still_names_its_samples_delay() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    let stall = rig.t + 0.5;
+    rig.tamper = Box::new(move |t, s| {
+        s.operator = Some(OperatorInput {
+            force: Vec3::new(20.0, 0.0, 0.0),
+            age: if t < stall { 0.0 } else { 0.2 },
+        });
+        s.operator_delay_ms = Some(3.0);
+    });
+    let out = rig.run(0.5);
+    assert_eq!(out.sample.f_op, [20.0, 0.0, 0.0]);
+    let after = rig.step().sample;
+    // 40 N over the 50 ms ramp: 0.8 N per 1 ms period.
+    assert!((after.f_op[0] - 19.2).abs() < 1e-9, "{:?}", after.f_op);
+    assert_eq!(after.op_delay_ms, Some(3.0));
+    let fading: Vec<_> = (0..30).map(|_| rig.step().sample).collect();
+    let faded = fading
+        .iter()
+        .position(|v| v.f_op == [0.0; 3])
+        .expect("the force faded");
+    assert_eq!(
+        faded, 23,
+        "19.2 N at 0.8 N per period: zero 24 periods later"
+    );
+    assert!(fading[..faded].iter().all(|v| v.op_delay_ms == Some(3.0)));
+    assert!(fading[faded..].iter().all(|v| v.op_delay_ms.is_none()));
+}
+
 #[test]
 fn an_operator_jogs_the_idle_arm_and_the_deadman_stops_it() {
     let mut rig = Rig::point_mass();

@@ -915,10 +915,20 @@ fn a_late_operator_during_a_cycle_keeps_the_books_of_its_tank() {
     let get = |v: &Value, k: &str| control::Vec3::from(vec3(&v[k]));
     let pushed: Vec<&&Value> = samples.iter().filter(|v| get(v, "f_op").z > 1.0).collect();
     assert!(pushed.len() > 500, "{} periods pushed", pushed.len());
-    for v in &pushed {
-        let d = v["op_delay_ms"].as_f64().unwrap();
-        assert!((95.0..140.0).contains(&d), "a delay of {d} ms measured");
-    }
+    // Every period a force acts names the delay of its sample: never less than the 100 ms it
+    // was stamped before being sent; a stall of this host adds to some, not to the median.
+    let mut delays: Vec<f64> = pushed
+        .iter()
+        .map(|v| {
+            v["op_delay_ms"]
+                .as_f64()
+                .expect("a pushed period names its delay")
+        })
+        .collect();
+    delays.sort_by(f64::total_cmp);
+    assert!(delays[0] >= 99.9, "a delay of {} ms measured", delays[0]);
+    let median = delays[delays.len() / 2];
+    assert!(median < 140.0, "a median delay of {median} ms measured");
     let k_before = samples.first().unwrap()["k"].as_f64().unwrap();
     let k_min = k_min(samples.iter().copied());
     assert!(
