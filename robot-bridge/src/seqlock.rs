@@ -2,7 +2,7 @@
 //! (the loop), and no allocation. What the virtual force and the operator's samples cross
 //! threads in.
 
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicU64, Ordering, fence};
 
 /// `N` words written together and read together.
 #[derive(Debug)]
@@ -23,11 +23,15 @@ impl<const N: usize> Default for SeqCell<N> {
 impl<const N: usize> SeqCell<N> {
     /// Writes all words (one writer at a time: the callers serialise their writers).
     pub fn write(&self, words: [u64; N]) {
-        self.version.fetch_add(1, Ordering::AcqRel);
+        // The odd version is seen before any word (the release fence orders it before the
+        // stores; a release operation alone would not order the stores after it, which a
+        // weakly ordered CPU such as an ARM one could then show first).
+        self.version.fetch_add(1, Ordering::Relaxed);
+        fence(Ordering::Release);
         for (w, v) in self.words.iter().zip(words) {
             w.store(v, Ordering::Relaxed);
         }
-        self.version.fetch_add(1, Ordering::AcqRel);
+        self.version.fetch_add(1, Ordering::Release);
     }
 
     /// A consistent copy of the words, or none if a write kept overlapping eight tries (the
@@ -40,7 +44,10 @@ impl<const N: usize> SeqCell<N> {
                 continue;
             }
             let words = std::array::from_fn(|i| self.words[i].load(Ordering::Relaxed));
-            if self.version.load(Ordering::Acquire) == v0 {
+            // The words are read before the version is read again (an acquire load would
+            // not keep the loads before it from moving past it).
+            fence(Ordering::Acquire);
+            if self.version.load(Ordering::Relaxed) == v0 {
                 return Some(words);
             }
         }
@@ -52,26 +59,35 @@ impl<const N: usize> SeqCell<N> {
 mod tests {
     use super::*;
 
+    /// A reader beside a writer that writes until the reader has seen 100 different values,
+    /// each whole: however the host schedules the two threads, the reads overlap the writes.
     #[test]
     fn a_reader_never_sees_a_torn_write() {
+        use std::sync::atomic::AtomicBool;
         let cell = std::sync::Arc::new(SeqCell::<3>::default());
+        let done = std::sync::Arc::new(AtomicBool::new(false));
         let writer = {
-            let cell = cell.clone();
+            let (cell, done) = (cell.clone(), done.clone());
             std::thread::spawn(move || {
-                for i in 0..200_000u64 {
+                let mut i = 0u64;
+                while !done.load(Ordering::Acquire) {
+                    i += 1;
                     cell.write([i, i, i]);
                 }
+                i
             })
         };
-        let mut seen = 0;
-        while !writer.is_finished() {
+        let (mut distinct, mut last) = (0, 0);
+        while distinct < 100 {
             if let Some([a, b, c]) = cell.read() {
                 assert!(a == b && b == c, "{a} {b} {c}");
-                seen += 1;
+                assert!(a >= last, "{a} read after {last}");
+                distinct += usize::from(a != last);
+                last = a;
             }
         }
-        writer.join().unwrap();
-        assert!(seen > 0);
-        assert_eq!(cell.read(), Some([199_999; 3]));
+        done.store(true, Ordering::Release);
+        let written = writer.join().unwrap();
+        assert_eq!(cell.read(), Some([written; 3]));
     }
 }
