@@ -13,11 +13,16 @@ use control::{
 use criterion::{Criterion, criterion_group, criterion_main};
 use nalgebra::UnitQuaternion;
 
+/// The speed governor's limit the bridge sets on the simulated LWR4+ (m/s).
+const GOVERNED_SPEED: f64 = 0.225;
+
 /// One full `Controller::step` with N = 110 kernels, mid-movement, with a user pushing.
 fn control_tick(c: &mut Criterion) {
     let demo = common::demonstration(13.7, 1000.0, 0.0);
     let model = train(&demo, &TrainOptions::default()).unwrap();
     let mut ctl = Controller::new(model, ValidParams::default()).unwrap();
+    // Governed, as the bridge runs it (90 % of the LWR4+'s 0.25 m/s reference limit).
+    ctl.set_speed_limit(GOVERNED_SPEED);
     let mut i = 0u64;
     c.bench_function("control_tick", |b| {
         b.iter(|| {
@@ -46,6 +51,8 @@ fn control_tick_pose(c: &mut Criterion) {
     let demo = with_orientation(&common::demonstration(13.7, 1000.0, 0.0));
     let model = train(&demo, &TrainOptions::default()).unwrap();
     let mut ctl = Controller::new(model, ValidParams::default()).unwrap();
+    // Governed, as the bridge runs it (90 % of the LWR4+'s 0.25 m/s reference limit).
+    ctl.set_speed_limit(GOVERNED_SPEED);
     // The measured orientation is the last period's reference tilted by a small wobble,
     // whose 97 rotations are made once: the loop times the controller, not the test input.
     let tilts: Vec<UnitQuaternion<f64>> = (0..97)

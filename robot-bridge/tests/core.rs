@@ -87,6 +87,14 @@ impl Rig {
         out
     }
 
+    /// Loads a model of a `duration`-second movement and starts its cycle.
+    fn start_cycle(&mut self, duration: f64) {
+        self.core
+            .apply(BridgeCommand::LoadModel(Box::new(model(duration)), None))
+            .unwrap();
+        self.core.apply(BridgeCommand::StartCycle).unwrap();
+    }
+
     fn run(&mut self, seconds: f64) -> bridge::StepOutput {
         let mut out = self.step();
         for _ in 1..(seconds / DT).round() as usize {
@@ -197,10 +205,7 @@ fn a_cycle_moves_to_the_start_runs_finishes_and_leaves_its_recording() {
 fn at_the_start_already_the_cycle_begins_at_once() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(3.0);
     let out = rig.step();
     assert_eq!(out.mode, Mode::Running);
 }
@@ -209,10 +214,7 @@ fn at_the_start_already_the_cycle_begins_at_once() {
 fn stop_aborts_a_cycle_and_keeps_its_trajectory() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(4.0);
     rig.run(1.0);
     rig.core.apply(BridgeCommand::Stop).unwrap();
     let out = rig.step();
@@ -267,10 +269,7 @@ fn teach_records_a_demonstration_with_no_added_stiffness() {
 fn one_second_into_a_cycle() -> Rig {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(4.0);
     rig.run(1.0);
     assert_eq!(rig.core.mode(), Mode::Running);
     rig
@@ -399,10 +398,7 @@ fn an_interruption_while_idle_is_no_fault_and_renews_the_link() {
     assert!(!out.renew_link, "renewed once per interruption");
     assert_eq!(rig.core.fault(), None);
     // A cycle starts afterwards as usual.
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(4.0);
 }
 
 /// An operator sending `force` every period until `last` (s), then nothing: the sample in
@@ -626,10 +622,7 @@ fn a_cycle_on_the_seven_joint_arm() {
     let arm = SimulatedArm::new(isir(), limits_set_a(), params, home());
     let mut rig = Rig::new(Box::new(arm));
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(3.0);
     let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
     assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
     let rec = rig.core.take_finished().unwrap();
@@ -662,10 +655,7 @@ fn a_twist_during_a_cycle_lowers_the_rotational_stiffness_and_the_arm_keeps_its_
     });
     rig.twist = Box::new(move |t, q, w| wrist.moment(t, q, w));
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(3.0);
     let mut k_r = (f64::INFINITY, 0.0);
     let mut turned_most: f64 = 0.0;
     let out = rig.run_until(30.0, |o| o.mode != Mode::Running && o.sample.t > 0.1);
@@ -728,10 +718,7 @@ fn a_twist_during_a_cycle_lowers_the_rotational_stiffness_and_the_arm_keeps_its_
 fn gains_change_only_between_cycles() {
     let mut rig = Rig::point_mass();
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(3.0);
     rig.run(0.5);
     assert_eq!(rig.core.mode(), Mode::Running);
     let mut stiffer = ControllerParams::default();
@@ -829,10 +816,7 @@ fn a_stop_right_after_a_start_from_the_start_position_runs_nothing() {
     // first period cancels it: no period runs, and no empty recording is left behind.
     let mut rig = Rig::point_mass();
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(3.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(3.0);
     assert_eq!(
         rig.core
             .apply(BridgeCommand::LoadModel(Box::new(model(2.0)), None)),
@@ -1032,10 +1016,7 @@ fn a_person_leading_fast_is_governed_under_the_reference_speed_limit_not_faulted
     let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
     let mut rig = Rig::new(Box::new(arm));
     rig.run(0.05);
-    rig.core
-        .apply(BridgeCommand::LoadModel(Box::new(model(4.0)), None))
-        .unwrap();
-    rig.core.apply(BridgeCommand::StartCycle).unwrap();
+    rig.start_cycle(4.0);
     let limit = CoreConfig::default().limits.max_reference_speed;
     let (mut v_d_max, mut tau_min, mut started): (f64, f64, Option<f64>) =
         (0.0, f64::INFINITY, None);

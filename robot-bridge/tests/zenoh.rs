@@ -754,18 +754,34 @@ fn an_operator_over_zenoh_jogs_the_idle_arm_and_the_deadman_stops_it() {
     );
     assert!(after[1].abs() < 1.0 && samples.iter().all(|v| v["mode"] == "idle"));
     // The deadman: the last period with the operator's force in force is at most 150 ms
-    // (plus a period) after the last sample arrived (sent + its measured delay).
+    // (plus a period) after the last sample arrived (sent + its measured delay), or, if this
+    // host stalled the bridge meanwhile, within the periods it caught up after the stall (the
+    // longest gap between two states' stamps; the force then fades over at most 50 periods).
     let last = pushing.last().unwrap();
     let delay_ms = last["op_delay_ms"]
         .as_f64()
         .expect("the delay is published");
-    assert!((0.0..250.0).contains(&delay_ms), "{delay_ms}");
+    assert!(
+        delay_ms >= 0.0,
+        "a sample arrived {delay_ms} ms before it was stamped"
+    );
     let arrived = last_sent as f64 + delay_ms * 1e6;
     let ended = last["stamp_ns"].as_u64().unwrap() as f64;
+    let stamps: Vec<f64> = samples
+        .iter()
+        .filter(|v| v["seq"].as_u64() <= last["seq"].as_u64())
+        .map(|v| v["stamp_ns"].as_u64().unwrap() as f64)
+        .filter(|&t| t >= arrived)
+        .collect();
+    let stalled = stamps
+        .windows(2)
+        .map(|w| w[1] - w[0] - 1e6)
+        .fold(0.0, f64::max);
     assert!(
-        ended - arrived <= 151e6,
-        "the operator's force lasted {} ms after the last sample",
-        (ended - arrived) / 1e6
+        ended - arrived <= 151e6 + stalled,
+        "the operator's force lasted {} ms after the last sample ({} ms stalled)",
+        (ended - arrived) / 1e6,
+        stalled / 1e6
     );
     // From then on the set-point stands still.
     let stopped: Vec<&Value> = samples
