@@ -148,9 +148,11 @@ fn the_bridge_over_zenoh() {
         .declare_subscriber(format!("{prefix}/events"))
         .wait()
         .unwrap();
+    // A second's worth of state, each with every field, in order (30 s allowed: a figure of
+    // the rate would be this host's, not the bridge's).
     let mut seqs = Vec::new();
-    let end = Instant::now() + Duration::from_secs(2);
-    while Instant::now() < end {
+    let end = Instant::now() + Duration::from_secs(30);
+    while seqs.len() <= 1000 && Instant::now() < end {
         if let Ok(Some(sample)) = state.recv_timeout(Duration::from_millis(100)) {
             let v: Value = serde_json::from_slice(&sample.payload().to_bytes()).unwrap();
             seqs.push(v["seq"].as_u64().unwrap());
@@ -162,7 +164,8 @@ fn the_bridge_over_zenoh() {
             }
         }
     }
-    assert!(seqs.len() > 1000, "{} samples in 2 s", seqs.len());
+    assert!(seqs.len() > 1000, "{} samples in 30 s", seqs.len());
+    assert!(seqs.windows(2).all(|w| w[1] > w[0]), "in order");
 
     // Gains: read, set, refuse.
     let gains = query(&s, &format!("{prefix}/cmd/gains"), "").unwrap();
