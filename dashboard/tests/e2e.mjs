@@ -509,7 +509,15 @@ try {
       await sleep(300);
       // What the controller takes in: the force conditioned for eq. (14) (a 5 Hz low-pass and a
       // 5 N dead band, docs/control.md), exactly zero without a push; and the raw estimate.
-      const last = await page.evaluate(() => window.phri.latest);
+      // Released while that force is held: it is read until it passes 1 N, for up to 5 s. It
+      // runs near the dead band, so the speed fade, the operator tank, or a stall of the
+      // browser, the server or the bridge longer than the 150 ms deadman can take it under
+      // for a moment (ci52 read 0 N once).
+      let last = await page.evaluate(() => window.phri.latest);
+      for (const end = Date.now() + 5000; !(norm3(last.f) > 1) && Date.now() < end;) {
+        await sleep(20);
+        last = await page.evaluate(() => window.phri.latest);
+      }
       const held = norm3(last.f);
       const heldRaw = applied(last.f_ext);
       await page.mouse.up();
@@ -536,7 +544,7 @@ try {
       if (!arrow) throw new Error("no force arrow while dragging");
       if (!(held > 1))
         throw new Error(
-          `only ${held} N (${heldRaw} N raw) held at the release, in mode ${last.mode} at t ${last.t}: nothing to end`,
+          `only ${held} N (${heldRaw} N raw) held at the release, in mode ${last.mode} at t ${last.t} (operator's force ${last.f_op}, its tank ${last.op_tank} J, its delay ${last.op_delay_ms} ms, speed ${norm3(last.v)} m/s): nothing to end`,
         );
       const zero = pushes[pushes.length - 1];
       if (zero.some((c) => c !== 0)) throw new Error(`the last force sent is ${zero}, not zero`);
