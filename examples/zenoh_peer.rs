@@ -7,7 +7,8 @@
 //! cargo run --release --example zenoh_peer -- --config zenoh/viewer.json5 --peer lwr 3
 //! ```
 //!
-//! It prints one JSON line: how many `state` samples arrived in that many seconds, the first
+//! It prints one JSON line: how many `state` samples arrived over that many seconds of the
+//! robot's periods (its `seq`, 1 kHz, not this process's clock), the first
 //! and last `seq`, how many periods are missing between them, and the gains answer (or the
 //! error).
 
@@ -62,21 +63,28 @@ fn main() -> anyhow::Result<()> {
         .declare_subscriber(format!("phri/{robot}/state"))
         .wait()
         .map_err(|e| anyhow::anyhow!(e))?;
-    let mut seqs = Vec::new();
-    // The first sample may take the time discovery takes; the window starts with it.
-    let first_by = Instant::now() + Duration::from_secs(20);
-    let mut end = None;
+    // SECONDS of the robot's own time: from the first sample to one SECONDS x 1000 periods
+    // later (1 kHz), however long this machine takes to deliver them. The first sample may
+    // take the time discovery takes (20 s at most); 120 s more bound a robot that stops.
+    let periods = (seconds * 1000.0).round() as u64;
+    let mut seqs: Vec<u64> = Vec::new();
+    let mut limit = Instant::now() + Duration::from_secs(20);
     loop {
         let now = Instant::now();
-        let limit = end.unwrap_or(first_by);
         if now >= limit {
             break;
         }
         match subscriber.recv_timeout(limit - now) {
             Ok(Some(sample)) => {
                 let v: serde_json::Value = serde_json::from_slice(&sample.payload().to_bytes())?;
-                seqs.push(v["seq"].as_u64().unwrap_or(0));
-                end.get_or_insert(Instant::now() + Duration::from_secs_f64(seconds));
+                let seq = v["seq"].as_u64().unwrap_or(0);
+                if seqs.is_empty() {
+                    limit = Instant::now() + Duration::from_secs(120);
+                }
+                seqs.push(seq);
+                if seq >= seqs[0] + periods {
+                    break;
+                }
             }
             Ok(None) => {}
             Err(_) => break,

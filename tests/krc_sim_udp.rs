@@ -31,13 +31,13 @@ fn run_answering_after(cycles: u32, extra: &[&str], delay: Duration) -> Run {
     let socket = UdpSocket::bind("127.0.0.1:0").unwrap();
     let port = socket.local_addr().unwrap().port();
     socket
-        .set_read_timeout(Some(Duration::from_secs(2)))
+        .set_read_timeout(Some(Duration::from_millis(100)))
         .unwrap();
     let remote = format!("127.0.0.1:{port}");
     let cycles = cycles.to_string();
     let mut args = vec!["krc-sim", "--remote", &remote, "--cycles", &cycles];
     args.extend_from_slice(extra);
-    let child = Command::new(env!("CARGO_BIN_EXE_phri"))
+    let mut child = Command::new(env!("CARGO_BIN_EXE_phri"))
         .args(&args)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -52,8 +52,28 @@ fn run_answering_after(cycles: u32, extra: &[&str], delay: Duration) -> Run {
     let mut out = [0u8; CMD_SIZE];
     let mut saw_command_mode = false;
     let mut events = Vec::new();
-    // Until the simulator has finished (no datagram for 2 s).
-    while let Ok((n, from)) = socket.recv_from(&mut buf) {
+    // Until the simulator has finished: its process has exited (a silence is a wait, not
+    // the end, however long this host holds either process off).
+    loop {
+        let (n, from) = match socket.recv_from(&mut buf) {
+            Ok(got) => got,
+            Err(e)
+                if matches!(
+                    e.kind(),
+                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
+                ) =>
+            {
+                if child.try_wait().unwrap().is_some() {
+                    break;
+                }
+                assert!(
+                    start.elapsed() < Duration::from_secs(300),
+                    "the simulated KRC ran for 300 s"
+                );
+                continue;
+            }
+            Err(e) => panic!("receiving from the simulated KRC: {e}"),
+        };
         let now = start.elapsed();
         session.handle_timeout(now);
         session.handle_datagram(now, from, &buf[..n]);
@@ -69,9 +89,6 @@ fn run_answering_after(cycles: u32, extra: &[&str], delay: Duration) -> Run {
         }
         while let Some(e) = session.poll_event() {
             events.push(e);
-        }
-        if start.elapsed() > Duration::from_secs(120) {
-            break;
         }
     }
     let output = child.wait_with_output().unwrap();

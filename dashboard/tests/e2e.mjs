@@ -242,9 +242,7 @@ try {
         ),
       );
       const a = await page.evaluate(() => window.phri.latest.seq);
-      await sleep(500);
-      const b = await page.evaluate(() => window.phri.latest.seq);
-      if (!(b > a)) throw new Error(`seq ${a} -> ${b}`);
+      await until(`a state newer than ${a}`, () => page.evaluate((seq) => window.phri.latest.seq > seq, a));
       const k = await page.textContent('[data-readout="k"]');
       if (!k || k === "–") throw new Error(`readout ${k}`);
       await page.screenshot({ path: join(ART, "live.png") });
@@ -279,7 +277,7 @@ try {
     await page.click('[data-view="live"]');
     await until("model option", async () => (await page.locator("#model option").count()) > 0);
     await page.click("#start");
-    await untilMode(page, "running", 15000);
+    await untilMode(page, "running", 60000);
     await sleep(1000);
     await page.screenshot({ path: join(ART, "live-cycle.png") });
     await until("run stored", async () => (await rest("GET", "/runs")).length === 1, 60000);
@@ -366,7 +364,7 @@ try {
     await page.click('[data-view="live"]');
     await untilMode(page, "idle", 30000);
     await page.click("#start");
-    await untilMode(page, "running", 15000);
+    await untilMode(page, "running", 60000);
     await sleep(800);
     const before = await page.evaluate(() => window.phri.latest.k);
     // Grab the end-effector in the top view and pull it 3 cm sideways (in x, across the path:
@@ -386,14 +384,22 @@ try {
     const [gx, gy] = client(tx, ty);
     await page.mouse.move(cx, cy);
     await page.mouse.down();
+    // Held until the robot yields (k below 80 % of where it was), however long this host
+    // takes: the verdict is the robot's reaction, not what a fixed window caught of it.
     let minK = before;
     let vmax = 0;
-    for (let i = 0; i < 12; i++) {
+    const end = Date.now() + 20000;
+    for (;;) {
       await page.mouse.move(gx, gy, { steps: 2 });
       await sleep(100);
       const s = await page.evaluate(() => window.phri.latest);
       minK = Math.min(minK, s.k);
       vmax = Math.max(vmax, norm3(s.v));
+      if (minK < 0.8 * before) break;
+      if (s.mode !== "running" || Date.now() > end) {
+        await page.mouse.up();
+        throw new Error(`k ${before} -> min ${minK} while the drag was held (mode ${s.mode})`);
+      }
     }
     console.log(`2-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, at most ${vmax.toFixed(2)} m/s`);
     await page.screenshot({ path: join(ART, "drag.png") });
@@ -451,7 +457,7 @@ try {
     async () => {
       await untilMode(page, "idle", 60000);
       await page.click("#start");
-      await untilMode(page, "running", 15000);
+      await untilMode(page, "running", 60000);
       // The force estimate's bias (the simulator's, and its noise) before anybody pushes.
       const rest = [];
       for (let i = 0; i < 20; i++) {

@@ -105,23 +105,34 @@ fn a_stalled_publisher_costs_samples_not_periods() {
             ..virtual_config()
         },
     );
-    // Nobody drains the samples for a while.
-    std::thread::sleep(Duration::from_millis(300));
-    let mut reports = Vec::new();
-    while let Ok(r) = h.health.pop() {
-        reports.push(r);
-    }
-    let last = *reports.last().expect("health reports keep coming");
-    assert!(last.queue_drops > 0, "{last:?}");
+    // Nobody drains the samples until a health report counts drops, however long the host
+    // takes to run the loop that far.
+    let end = Instant::now() + Duration::from_secs(30);
+    let last = loop {
+        if let Ok(r) = h.health.pop()
+            && r.queue_drops > 0
+        {
+            break r;
+        }
+        assert!(Instant::now() < end, "no drops counted in 30 s");
+        std::thread::yield_now();
+    };
+    // Every period ran and made a sample: the 256 the queue holds, then the dropped ones.
     assert!(
-        last.seq > 256 + last.queue_drops / 2,
+        last.seq >= 256 + last.queue_drops,
         "the loop ran on: {last:?}"
     );
     // Draining again, samples flow with consecutive numbers.
     while h.samples.pop().is_ok() {}
-    std::thread::sleep(Duration::from_millis(20));
-    let a = h.samples.pop().unwrap().seq;
-    let b = h.samples.pop().unwrap().seq;
+    let mut next = || loop {
+        if let Ok(s) = h.samples.pop() {
+            break s.seq;
+        }
+        assert!(Instant::now() < end + Duration::from_secs(30), "no sample");
+        std::thread::yield_now();
+    };
+    let a = next();
+    let b = next();
     assert_eq!(b, a + 1);
     h.stop().unwrap();
 }
@@ -139,21 +150,29 @@ fn the_real_time_pacing_reports_its_health() {
             ..LoopConfig::default()
         },
     );
-    std::thread::sleep(Duration::from_millis(700));
+    // Three reports, however long the host takes to make them.
+    let end = Instant::now() + Duration::from_secs(30);
     let mut reports = Vec::new();
-    while let Ok(r) = h.health.pop() {
-        reports.push(r);
+    while reports.len() < 3 {
+        while h.samples.pop().is_ok() {}
+        if let Ok(r) = h.health.pop() {
+            reports.push(r);
+        }
+        assert!(Instant::now() < end, "{} reports in 30 s", reports.len());
+        std::thread::yield_now();
     }
-    while h.samples.pop().is_ok() {}
-    assert!(!reports.is_empty());
-    let r = reports.last().unwrap();
-    // Every period that woke up was computed and counted (how many fit in a report is the
-    // machine's business: counts, not timing, are asserted).
-    assert!(
-        r.wakeup.count > 0 && r.compute.count == r.wakeup.count,
-        "{r:?}"
-    );
-    assert_eq!(r.fri_state, 2);
+    // Every period between two reports was timed once, as the period counter says (how many
+    // fit in a report is the machine's business: counts, not timing, are asserted).
+    for w in reports.windows(2) {
+        let periods = w[1].seq - w[0].seq;
+        assert!(
+            periods > 0 && w[1].wakeup.count == periods && w[1].compute.count == periods,
+            "{periods} periods between {:?} and {:?}",
+            w[0],
+            w[1]
+        );
+    }
+    assert_eq!(reports[2].fri_state, 2);
     h.stop().unwrap();
 }
 
@@ -209,13 +228,31 @@ fn a_command_past_its_deadline_is_dropped_unapplied() {
         .unwrap();
     let r = reply(&mut h);
     assert_eq!(r.result.unwrap_err(), bridge::CommandError::NoModel);
-    let mut seqs = Vec::new();
-    assert!(!wait_for(
+    // The positive control, on the same queue: a model in time is applied, and the loop's
+    // events up to its cycle's start hold one swap, its own.
+    let model = train(&reference_demonstration(3.0), &TrainOptions::default()).unwrap();
+    h.requests
+        .push(Request::new(
+            3,
+            BridgeCommand::LoadModel(Box::new(model), None),
+        ))
+        .unwrap();
+    assert_eq!(reply(&mut h).result, Ok(()));
+    h.requests
+        .push(Request::new(4, BridgeCommand::StartCycle))
+        .unwrap();
+    assert_eq!(reply(&mut h).result, Ok(()));
+    let (mut seqs, mut swaps) = (Vec::new(), 0);
+    assert!(wait_for(
         &mut h,
-        Duration::from_millis(200),
-        |e| matches!(e, BridgeEvent::ModelSwapped),
+        Duration::from_secs(60),
+        |e| {
+            swaps += usize::from(matches!(e, BridgeEvent::ModelSwapped));
+            matches!(e, BridgeEvent::CycleStarted { .. })
+        },
         &mut seqs
     ));
+    assert_eq!(swaps, 1, "one model swapped in: the one in time");
     h.stop().unwrap();
 }
 

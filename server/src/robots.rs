@@ -13,6 +13,7 @@ use contract::{ErrorReply, Event, Key, Mode, RobotId, Topic};
 use serde::{Deserialize, Serialize};
 use tokio::sync::{broadcast, mpsc};
 use utoipa::ToSchema;
+use zenoh::qos::Priority;
 use zenoh::sample::SampleKind;
 
 /// What the ingest task is asked to do.
@@ -390,10 +391,20 @@ impl Robots {
     ) -> Result<String, CommandError> {
         let key = robot.key(topic).to_string();
         let deadline = tokio::time::Instant::now() + timeout;
+        // A reply travels at its query's priority. Commands (a stop among them) go ahead of
+        // everything else on every link, and recordings, megabytes each, behind it all, so
+        // that no command waits behind a fetch's bytes in a queue of the bridge, the router
+        // or this session.
+        let priority = match topic {
+            Topic::Command(_) => Priority::InteractiveHigh,
+            Topic::Cycles(_) => Priority::DataLow,
+            _ => Priority::DEFAULT,
+        };
         loop {
             let mut get = self
                 .session
                 .get(key.as_str())
+                .priority(priority)
                 // Zenoh's own timeout answers with an error reply; ours below decides first.
                 .timeout(timeout + Duration::from_secs(1));
             if let Some(p) = &payload {

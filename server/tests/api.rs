@@ -40,9 +40,14 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
     tweak(&mut config);
     let session = zenoh::open(config.zenoh_config().unwrap()).await.unwrap();
     let (tx, rx) = tokio::sync::mpsc::channel(server::ingest::QUEUE);
-    let robots = Robots::start(session, Duration::from_millis(300), tx.clone())
-        .await
-        .unwrap();
+    // Production's own query timeout (its minimum): a shorter one fails on a loaded host.
+    let robots = Robots::start(
+        session,
+        Duration::from_millis(config.robots.timeout_ms),
+        tx.clone(),
+    )
+    .await
+    .unwrap();
     let runs_dir = dir.path().join("runs");
     std::fs::create_dir_all(&runs_dir).unwrap();
     let state = AppState::new(Inner {
@@ -876,6 +881,8 @@ struct FakeBridge {
     robot: String,
     /// The `cmd/acknowledge` payloads received.
     acks: std::sync::Arc<std::sync::Mutex<Vec<Value>>>,
+    /// The queries a bridge that does not answer holds unanswered (until it is dropped).
+    _held: std::sync::Arc<std::sync::Mutex<Vec<zenoh::query::Query>>>,
 }
 
 impl FakeBridge {
@@ -884,6 +891,8 @@ impl FakeBridge {
         let prefix = format!("phri/{robot}/");
         let acks = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
         let acked = acks.clone();
+        let held = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+        let holding = held.clone();
         let queryable = session
             .declare_queryable(format!("phri/{robot}/**"))
             .callback(move |q| {
@@ -930,8 +939,9 @@ impl FakeBridge {
                 } else if answer_commands {
                     let _ = q.reply(q.key_expr().clone(), "{\"ok\":true}").wait();
                 } else {
-                    // A robot that does not answer: the query is held until it times out.
-                    std::thread::sleep(Duration::from_millis(600));
+                    // A robot that does not answer: the query is held, unanswered, past any
+                    // timeout of the asker's.
+                    holding.lock().unwrap().push(q);
                 }
             })
             .wait()
@@ -948,6 +958,7 @@ impl FakeBridge {
             session,
             robot: robot.to_string(),
             acks,
+            _held: held,
         }
     }
 
@@ -962,16 +973,31 @@ impl FakeBridge {
     }
 
     fn recording_ready(&self, cycle: u64) {
+        self.announce("b1", cycle);
+    }
+
+    /// Announces `bridge`'s recording `cycle` on the robot's events.
+    fn announce(&self, bridge: &str, cycle: u64) {
         self.session
-            .put(format!("phri/{}/events", self.robot), json!({"event": "recording_ready", "bridge": "b1", "cycle": cycle, "kind": "cycle", "samples": 2500}).to_string())
+            .put(format!("phri/{}/events", self.robot), json!({"event": "recording_ready", "bridge": bridge, "cycle": cycle, "kind": "cycle", "samples": 2500}).to_string())
             .wait()
             .unwrap();
     }
+
+    /// How many times the server acknowledged recording `cycle`.
+    fn acks_of(&self, cycle: u64) -> usize {
+        self.acks
+            .lock()
+            .unwrap()
+            .iter()
+            .filter(|a| a["cycle"] == cycle)
+            .count()
+    }
 }
 
-/// Whether the server holds `n` runs within 10 s.
+/// Whether the server holds `n` runs within 30 s.
 async fn runs_reach(t: &T, n: usize) -> bool {
-    wait_for(Duration::from_secs(10), async || {
+    wait_for(Duration::from_secs(30), async || {
         get(t, "/api/runs").await.json().as_array().unwrap().len() == n
     })
     .await
@@ -1006,8 +1032,14 @@ async fn runs_are_stored_summarised_traced_recorded_and_retrained_from() {
         runs_reach(&t, 3).await,
         "catch-up stores what the bridge kept"
     );
+    // Announced again: the server takes the announcement (it acknowledges a run it already
+    // holds, the positive control) and stores nothing twice.
+    let acked = bridge.acks_of(2);
     bridge.recording_ready(2);
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(
+        wait_for(Duration::from_secs(30), async || bridge.acks_of(2) > acked).await,
+        "the second announcement of cycle 2 was taken"
+    );
     let runs = get(&t, "/api/runs").await.json();
     assert_eq!(runs.as_array().unwrap().len(), 3, "stored once: {runs}");
     let r1 = runs
@@ -1188,7 +1220,7 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
     // A robot that never answers: 504 with a message.
     let _mute = FakeBridge::start(&t, "mute", vec![], false);
     assert!(
-        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots")
+        wait_for(Duration::from_secs(30), async || get(&t, "/api/robots")
             .await
             .json()
             .as_array()
@@ -1212,7 +1244,7 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
         })
         .await
         .unwrap();
-    for f in [1.5, -2.5] {
+    let send = async |f: f64| {
         let a = post_json(
             &t,
             "/api/robots/mute/teleop",
@@ -1220,7 +1252,9 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
         )
         .await;
         assert_eq!(a.status, StatusCode::OK, "{:?}", a.json());
-    }
+    };
+    send(1.5).await;
+    send(-2.5).await;
     let a = post_json(
         &t,
         "/api/robots/mute/teleop",
@@ -1229,15 +1263,19 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
     .await;
     assert_eq!(a.status, StatusCode::UNPROCESSABLE_ENTITY);
     assert_eq!(a.problem()["field"], "force[2]");
+    // The positive control: a good sample after the bad one arrives, and the server's
+    // samples arrive in order, so the bad one would have come before it.
+    send(3.5).await;
     assert!(
-        wait_for(Duration::from_secs(5), async || sent.lock().unwrap().len()
-            >= 2)
+        wait_for(Duration::from_secs(30), async || sent.lock().unwrap().len()
+            >= 3)
         .await
     );
     let got = sent.lock().unwrap().clone();
-    assert_eq!(got.len(), 2, "{got:?}");
+    assert_eq!(got.len(), 3, "{got:?}");
     assert_eq!(got[0]["force"], json!([1.5, 0.0, 0.0]));
     assert_eq!(got[1]["force"], json!([-2.5, 0.0, 0.0]));
+    assert_eq!(got[2]["force"], json!([3.5, 0.0, 0.0]));
     assert!(got[1]["seq"].as_u64() > got[0]["seq"].as_u64());
     let now = std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
@@ -1256,7 +1294,7 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
     assert_eq!(a.status, StatusCode::GATEWAY_TIMEOUT);
     let detail = a.problem()["detail"].as_str().unwrap().to_string();
     assert!(
-        detail.contains("did not answer within 300 ms: the command may have been applied"),
+        detail.contains("did not answer within 1500 ms: the command may have been applied"),
         "{detail}"
     );
 
@@ -1270,7 +1308,7 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
         .await
         .unwrap();
     assert!(
-        wait_for(Duration::from_secs(5), async || t
+        wait_for(Duration::from_secs(30), async || t
             .state
             .robots
             .alive(&"ghost".parse().unwrap()))
@@ -1280,7 +1318,7 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
     assert_eq!(a.status, StatusCode::GATEWAY_TIMEOUT);
     let detail = a.problem()["detail"].as_str().unwrap().to_string();
     assert!(
-        detail.contains("could not be reached for 300 ms") && detail.contains("no bridge took"),
+        detail.contains("could not be reached for 1500 ms") && detail.contains("no bridge took"),
         "{detail}"
     );
     // A queryable that appears while the query is asked again answers it.
@@ -1321,9 +1359,12 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
     let busy = FakeBridge::start(&t, "busy", vec![], true);
     busy.state("running");
     assert!(
-        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots/busy")
-            .await
-            .json()["mode"]
+        wait_for(Duration::from_secs(30), async || get(
+            &t,
+            "/api/robots/busy"
+        )
+        .await
+        .json()["mode"]
             == "running")
         .await
     );
@@ -1341,9 +1382,12 @@ async fn robot_commands_validate_first_time_out_and_refuse_when_busy() {
     // Idle: the cycle starts and the server remembers the model.
     busy.state("idle");
     assert!(
-        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots/busy")
-            .await
-            .json()["mode"]
+        wait_for(Duration::from_secs(30), async || get(
+            &t,
+            "/api/robots/busy"
+        )
+        .await
+        .json()["mode"]
             == "idle")
         .await
     );
@@ -1406,7 +1450,7 @@ async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
     for s in calm["samples"].as_array_mut().unwrap() {
         s["f"] = json!([0.0, 0.0, 0.0]);
     }
-    let _bridge = FakeBridge::start(
+    let bridge = FakeBridge::start(
         &t,
         "auto",
         vec![recording("b7", 1, "cycle", true, None), calm],
@@ -1414,7 +1458,7 @@ async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
     );
     assert!(runs_reach(&t, 2).await);
     assert!(
-        wait_for(Duration::from_secs(10), async || !get(&t, "/api/models")
+        wait_for(Duration::from_secs(30), async || !get(&t, "/api/models")
             .await
             .json()
             .as_array()
@@ -1422,7 +1466,12 @@ async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
             .is_empty())
         .await
     );
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    // The ingest takes one job at a time: once a later announcement is acknowledged, cycle
+    // 2's job has ended, its decision not to learn included (the positive control of the
+    // single model below).
+    let acked = bridge.acks_of(1);
+    bridge.announce("b7", 1);
+    assert!(wait_for(Duration::from_secs(30), async || bridge.acks_of(1) > acked).await);
     let runs = get(&t, "/api/runs").await.json();
     let pushed = runs
         .as_array()
@@ -1447,9 +1496,12 @@ async fn auto_retrain_learns_and_loads_the_next_model_after_an_intervention() {
     assert_eq!(models[0]["run_id"], pushed["id"]);
     // ... and it was loaded onto the robot for its next cycle.
     assert!(
-        wait_for(Duration::from_secs(5), async || get(&t, "/api/robots/auto")
-            .await
-            .json()["model_id"]
+        wait_for(Duration::from_secs(30), async || get(
+            &t,
+            "/api/robots/auto"
+        )
+        .await
+        .json()["model_id"]
             == models[0]["id"])
         .await
     );
@@ -1773,7 +1825,7 @@ async fn a_run_names_the_model_the_bridge_ran_and_every_stored_run_is_acknowledg
     assert_eq!(model_of(2), Value::Null, "a model this server never stored");
     assert_eq!(model_of(3), Value::Null);
     assert!(
-        wait_for(Duration::from_secs(5), async || bridge
+        wait_for(Duration::from_secs(30), async || bridge
             .acks
             .lock()
             .unwrap()

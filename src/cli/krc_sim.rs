@@ -97,7 +97,9 @@ pub(super) struct KrcSimArgs {
     #[arg(long)]
     realtime: bool,
     /// Lockstep: how long to wait for an answer before counting it missing, ms (1-10000).
-    #[arg(long, default_value_t = 200)]
+    /// Long enough that only a remote that stopped answering exhausts it, never a host that
+    /// held the remote off for a moment.
+    #[arg(long, default_value_t = 2000)]
     lockstep_timeout_ms: u64,
     /// Print one JSON line of statistics per second.
     #[arg(long)]

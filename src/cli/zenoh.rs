@@ -23,6 +23,16 @@ use super::CliError;
 pub(super) enum ZenohCommand {
     /// Generate the secured profile (TLS, per-identity passwords, access control) in DIR.
     Init(InitArgs),
+    /// Run a standalone Zenoh router from a configuration file, as `zenohd -c FILE` does
+    /// (the same zenoh release and transports; no plugins), until SIGINT or SIGTERM.
+    Router(RouterArgs),
+}
+
+#[derive(Debug, Args)]
+pub(super) struct RouterArgs {
+    /// The router's configuration (JSON5), e.g. a profile's router.json5.
+    #[arg(short, long)]
+    config: PathBuf,
 }
 
 #[derive(Debug, Args)]
@@ -60,7 +70,43 @@ pub(super) struct InitArgs {
 pub(super) fn run(cmd: ZenohCommand) -> Result<(), CliError> {
     match cmd {
         ZenohCommand::Init(args) => init(args),
+        ZenohCommand::Router(args) => router(&args.config),
     }
+}
+
+/// A router from `config`, in router mode unless the file names another (as zenohd does);
+/// whatever else the file leaves out is zenoh's default. It serves until SIGINT or SIGTERM.
+fn router(config: &Path) -> Result<(), CliError> {
+    use zenoh::Wait;
+    let mut c = zenoh::Config::from_file(config)
+        .map_err(|e| CliError::Input(format!("{}: {e}", config.display())))?;
+    if c.get_json("mode").is_ok_and(|v| v == "null") {
+        c.insert_json5("mode", "\"router\"")
+            .map_err(|e| CliError::Other(anyhow::anyhow!("mode: {e}")))?;
+    }
+    // The signals are blocked before the session's threads exist, so they inherit the mask
+    // and the main thread alone takes SIGINT and SIGTERM, in sigwait.
+    // SAFETY: a local, initialised signal set, used only by these calls.
+    let set = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+        set
+    };
+    let session = zenoh::open(c)
+        .wait()
+        .map_err(|e| CliError::Other(anyhow::anyhow!("{}: {e}", config.display())))?;
+    println!("zenoh router {} from {}", session.zid(), config.display());
+    let mut signal: libc::c_int = 0;
+    // SAFETY: `set` is the initialised set above; `signal` is a valid out-pointer.
+    unsafe { libc::sigwait(&set, &mut signal) };
+    session
+        .close()
+        .wait()
+        .map_err(|e| CliError::Other(anyhow::anyhow!("closing the router: {e}")))?;
+    Ok(())
 }
 
 /// One identity: who connects, with which password.

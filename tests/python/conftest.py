@@ -1,8 +1,8 @@
-"""pytest's configuration for the Python tests: the `zenohd` marker."""
+"""pytest's configuration for the Python tests: the `router` marker."""
 
 
 def pytest_configure(config):
     config.addinivalue_line(
         "markers",
-        "zenohd: needs the standalone zenohd (scripts/test builds it in the background and runs these last)",
+        "router: runs a standalone Zenoh router (helpers.router_command), as docker-compose does",
     )

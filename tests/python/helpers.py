@@ -17,10 +17,16 @@ def free_port():
     return port
 
 
+# The least time any wait allows: a wait is for an event, and only a defect, never a loaded
+# host's scheduling, may exhaust it (docs/testing.md). A shorter `limit` is raised to it.
+LEAST_WAIT_S = 30.0
+
+
 def wait(what, f, limit=60.0):
-    """f()'s first truthy value within `limit` seconds; connection errors count as not yet."""
-    end = time.time() + limit
-    while time.time() < end:
+    """f()'s first truthy value within `limit` seconds (at least LEAST_WAIT_S); connection
+    errors count as not yet."""
+    end = time.monotonic() + max(limit, LEAST_WAIT_S)
+    while time.monotonic() < end:
         try:
             v = f()
             if v:
@@ -69,20 +75,22 @@ def post(url, token, body):
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 
-def zenohd_binary():
-    """The standalone router: $PHRI_ZENOHD, `zenohd` on the PATH, or the one scripts/test
-    installs into target/zenohd (crates.io's zenohd, the version the project builds with)."""
-    for candidate in (os.environ.get("PHRI_ZENOHD"), shutil.which("zenohd"),
-                      os.path.join(ROOT, "target", "zenohd", "bin", "zenohd")):
-        if candidate and os.access(candidate, os.X_OK):
-            return candidate
-    raise AssertionError("zenohd not found: scripts/test installs it (cargo install zenohd@1.10.2 "
-                         "--root target/zenohd ...), or set PHRI_ZENOHD")
+def router_command(config):
+    """The standalone router docker-compose runs (`zenohd -c config`), as a command.
+
+    By default `phri zenoh router -c config`: the workspace's own zenoh 1.10.2 (the release
+    zenohd is built from, with the transports the profiles use) opening the same configuration
+    in router mode, which is all zenohd does when the file loads no plugin. $PHRI_ZENOHD names
+    a zenohd binary to run instead (docs/testing.md)."""
+    zenohd = os.environ.get("PHRI_ZENOHD")
+    if zenohd:
+        return [zenohd, "-c", config]
+    return [os.environ["PHRI"], "zenoh", "router", "-c", config]
 
 
-def start_zenohd(config, log_path):
-    """`zenohd -c config`, as docker-compose runs it, logging to log_path."""
+def start_router(config, log_path):
+    """The standalone router from `config` (router_command), logging to log_path."""
     log = open(log_path, "w")
-    p = subprocess.Popen([zenohd_binary(), "-c", config], stdout=log, stderr=subprocess.STDOUT)
+    p = subprocess.Popen(router_command(config), stdout=log, stderr=subprocess.STDOUT)
     p.log_path = log_path
     return p

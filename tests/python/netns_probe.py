@@ -1,11 +1,13 @@
 """The server machine's view in tests/python/test_across_hosts.py, run inside the server's
 network namespace (`ip netns exec`): REST to the server there, Zenoh as the viewer through
-zenohd in the router's namespace.
+the standalone router in the router's namespace.
 
 It speaks one JSON object per line on stdout, and takes one word per line on stdin:
 
 - `ready` after the robot is alive, a model is trained and state flows;
-- then it measures SECONDS of `state` and prints `steady` (rate, gaps, latency);
+- `steady`: it takes the next COUNT states as they come, however long the host takes, and
+  prints `steady`: their order, the periods missing between them, the rate and the latency
+  (figures for docs/deployment.md, never pass marks);
 - `start` starts a cycle and prints `started`;
 - `cut` marks the link cut (sent by the test as it cuts it), `restored` its return: the probe
   then waits for `state` to flow again and for the cycle's run, and prints `outage`.
@@ -23,7 +25,7 @@ import zenoh
 
 from helpers import wait  # this script's directory is tests/python
 
-http, token, profile, robot, seconds = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], float(sys.argv[5])
+http, token, profile, robot, count = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4], int(sys.argv[5])
 base = f"http://127.0.0.1:{http}/api"
 
 
@@ -73,7 +75,7 @@ def main():
         lines.append(f"{i / 1000.0},{p[0]},{p[1] + 0.12 * h},{p[2] - 0.05 * h}")
     demo = rest("POST", "/demonstrations", "\n".join(lines) + "\n", "text/csv")
     model = rest("POST", "/models", {"demonstration_id": demo["id"]})
-    wait("state through zenohd", lambda: len(received) > 100, 60)
+    wait("state through the standalone router", lambda: len(received) > 100, 60)
     # The robot's queryables are reachable through the router (not only its liveliness).
     wait("the robot's query route", lambda: rest("GET", f"/robots/{robot}/gains"), 60)
     say(event="ready")
@@ -81,13 +83,16 @@ def main():
     for line in sys.stdin:
         word = line.strip()
         if word == "steady":
-            t0 = time.time_ns()
-            time.sleep(seconds)
-            w = window(t0)
+            with lock:
+                first = len(received)
+            wait(f"{count} states", lambda: len(received) >= first + count, 300)
+            with lock:
+                w = received[first:first + count]
             seqs = [r[0] for r in w]
             lat = [(r[2] - r[1]) / 1e6 for r in w]
             span_s = (w[-1][2] - w[0][2]) / 1e9 if len(w) > 1 else 0
-            say(event="steady", samples=len(w), rate_hz=(len(w) - 1) / span_s if span_s else 0,
+            say(event="steady", samples=len(w), in_order=all(b > a for a, b in zip(seqs, seqs[1:])),
+                rate_hz=(len(w) - 1) / span_s if span_s else 0,
                 missing=(seqs[-1] - seqs[0] + 1 - len(seqs)) if seqs else None,
                 latency_ms={"p50": percentile(lat, 0.5), "p99": percentile(lat, 0.99), "max": max(lat)})
         elif word == "start":

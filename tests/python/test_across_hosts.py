@@ -1,9 +1,9 @@
 """Across hosts (issue 15): three network namespaces joined by veth links, as three machines.
 
-    robot PC (bridge)  --veth 10.231.1.0/24--  router (zenohd)  --veth 10.231.2.0/24--  server
+    robot PC (bridge)  --veth 10.231.1.0/24--  router (phri zenoh router)  --veth 10.231.2.0/24--  server
 
 Each namespace has only its loopback and its links, with addresses of its own; nothing leaves
-them, and the test removes them at the end. zenohd runs the secured profile of `phri zenoh
+them, and the test removes them at the end. The standalone router runs the secured profile of `phri zenoh
 init`, the bridge and the server theirs, and a viewer on the server machine
 (tests/python/netns_probe.py) measures the state stream: its rate, missing periods and the
 latency from the bridge's measurement (`stamp_ns`) to the viewer, on the shared clock; and a
@@ -27,7 +27,7 @@ import time
 
 import pytest
 
-from helpers import ROOT, free_port, zenohd_binary
+from helpers import ROOT, free_port, router_command
 from test_secure_profile import TOKEN, write_config
 
 TAG = f"p{os.getpid() % 100000}"
@@ -35,7 +35,7 @@ NS = {"robot": f"phri-{TAG}-robot", "router": f"phri-{TAG}-router", "server": f"
 ROUTER_ON_ROBOT_LINK = "10.231.1.1"
 OUTAGE_S = 5.0
 
-pytestmark = [pytest.mark.zenohd,
+pytestmark = [pytest.mark.router,
               pytest.mark.skipif(os.geteuid() != 0, reason="network namespaces need root")]
 
 
@@ -80,9 +80,9 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
             zport, http = free_port(), free_port()
             profile = init_profile_for(tmp, zport)
             env = dict(os.environ, PHRI_TOKEN=TOKEN)
-            logs = {n: open(os.path.join(tmp, f"{n}.log"), "w") for n in ("zenohd", "server", "bridge")}
-            procs.append(in_ns("router", [zenohd_binary(), "-c", f"{profile}/router.json5"],
-                               stdout=logs["zenohd"], stderr=subprocess.STDOUT))
+            logs = {n: open(os.path.join(tmp, f"{n}.log"), "w") for n in ("router", "server", "bridge")}
+            procs.append(in_ns("router", router_command(f"{profile}/router.json5"),
+                               stdout=logs["router"], stderr=subprocess.STDOUT))
             server_cfg = write_config(tmp, "server.toml", f'[http]\nlisten = "127.0.0.1:{http}"\n'
                                       f'[storage]\ndata_dir = "{tmp}/data"\n'
                                       f'[zenoh]\nconfig_file = "{profile}/server.json5"\n')
@@ -95,7 +95,7 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
             procs.append(in_ns("robot", [os.environ["PHRI"], "bridge", "--config", bridge_cfg],
                                stdout=subprocess.DEVNULL, stderr=logs["bridge"], cwd=f"{tmp}/robot-pc"))
             probe = in_ns("server", [sys.executable, os.path.join(ROOT, "tests/python/netns_probe.py"), str(http),
-                                     TOKEN, f"{profile}/viewer.json5", "lwr", "5"],
+                                     TOKEN, f"{profile}/viewer.json5", "lwr", "5000"],
                           stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
             procs.append(probe)
 
@@ -140,7 +140,9 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
 
             print(f"\nacross three namespaces: {json.dumps(steady)}\n5 s cut of the robot link: {json.dumps(outage)}")
             print(f"a remote operator on the server machine:\n{lat.stdout}")
-            assert steady["missing"] == 0 and steady["samples"] > 1000, steady
+            # Every state that arrives is a newer one; how many a stalled host's queues dropped
+            # on the way is a figure (printed above), not a verdict.
+            assert steady["in_order"] and steady["samples"] == 5000, steady
             run = outage["run"]
             # The loop went on: the cycle's recording is complete, every period, and it is
             # stored once.

@@ -79,6 +79,11 @@ COMMANDS = {
     # docs/real-robot.md
     "cargo run --release -- up --backend fri --fri-bind 127.0.0.1:49938 --krc-address 127.0.0.1": "test_up_with_fri_and_krc_sim",
     "cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose": "test_up_with_fri_and_krc_sim",
+    # docs/testing.md
+    "scripts/stress 3": "stress by hand",
+    "cargo fmt --all -- --check": "scripts/test",
+    "cargo doc --release --workspace --no-deps --locked": "scripts/test",
+    "cargo test --release --workspace --locked --no-fail-fast": "scripts/test",
     # docs/topics.md: the Python snippets, by their first line
     "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
     "python: import json, time, zenoh": "test_server_bridge_and_topics_snippet",
@@ -99,6 +104,8 @@ ELSEWHERE = {
     "no Docker engine here": "this machine has no Docker engine and no registry; the compose file "
                              "is validated against the Compose specification by scripts/test "
                              "and its configurations are checked against a generated profile by test_config_checks",
+    "stress by hand": "scripts/stress runs both suites three times under a CPU load, the better part of an "
+                      "hour: a documented command, not part of the test command (docs/testing.md records a run)",
     "fuzzing by hand": "fuzzing is a documented command, not part of the test command: cargo-fuzz "
                        "compiles from source and the fuzzer runs for minutes (docs/fri.md)",
 }
@@ -379,7 +386,8 @@ def test_server_bridge_and_topics_snippet():
         before = position()
         p = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=120)
         assert p.returncode == 0, p.stderr
-        wait("the jog", lambda: position()[0] - before[0] > 0.05, 10)
+        # Along +x (how far depends on how steadily this host let the snippet send).
+        wait("the jog", lambda: position()[0] - before[0] > 0.01, 10)
     finally:
         stop_all(*([bridge] if bridge else []), server)
     assert "controlled stop" in bridge.output()
@@ -389,7 +397,7 @@ def test_up_with_fri_and_krc_sim():
     d = scratch("up-fri")
     ports_free(8080, 7447)
     up = Started(cmd("cargo run --release -- up --backend fri --fri-bind 127.0.0.1:49938 --krc-address 127.0.0.1"), d, env={"PHRI_TOKEN": "docs-test-token-0123456789"})
-    krc = None
+    krc = session = None
     try:
         up.wait_for("phri is up")
         krc = Started(cmd("cargo run --release -- krc-sim --remote 127.0.0.1:49938 --verbose"), d)
@@ -406,15 +414,28 @@ def test_up_with_fri_and_krc_sim():
         # The bridge keeps the wall clock: the host holding the simulator off alone (this shared
         # machine's vCPUs are taken away for tens of milliseconds now and then) is a silence its
         # watchdog counts, and 40 ms of it is a fault, idle or not. An operator resets it; so
-        # does this test, whenever it sees one, and says so.
-        resets = []
+        # does this test, whenever it sees one, and says so. Only such a fault is reset: the
+        # faults arrive on the robot's events (a stock client of phri up's router), and any
+        # other kind fails the test.
+        resets, faults = [], []
+        import zenoh
+        session = zenoh.open(zenoh.Config.from_json5(
+            '{mode:"client",connect:{endpoints:["tcp/127.0.0.1:7447"]},scouting:{multicast:{enabled:false}}}'))
+        session.declare_subscriber("phri/lwr/events", lambda s: (lambda e: faults.append(e["fault"])
+                                   if e.get("event") == "faulted" else None)(json.loads(s.payload.to_bytes())))
+        watchdog = ("missed_measurements", "link")
+
+        def reset_a_watchdog_fault():
+            seen = wait("the fault's event", lambda: faults[len(resets):], 30)
+            assert all(f["kind"] in watchdog for f in seen), f"not the watchdog's fault: {seen}; {stats()}"
+            resets.extend(seen)
+            print(f"reset {len(resets)}: the bridge faulted ({seen})")
+            post(f"{base}/robots/lwr/reset", token, {})
 
         def commanding():
             r = robot()
             if r["mode"] == "fault":
-                resets.append(r["mode"])
-                print(f"reset {len(resets)}: the bridge faulted")
-                post(f"{base}/robots/lwr/reset", token, {})
+                reset_a_watchdog_fault()
                 return False
             return r["mode"] == "idle" and (r.get("health") or {}).get("fri_state") == 2
 
@@ -458,8 +479,12 @@ def test_up_with_fri_and_krc_sim():
         assert run_["model_id"] == model["id"] and run_["samples"] > 0, run_
         if not run_["complete"]:
             assert robot()["mode"] == "fault", (robot(), stats())
+            wait("the fault's event", lambda: faults[len(resets):], 30)
+            assert all(f["kind"] in watchdog for f in faults), f"not the watchdog's fault: {faults}; {stats()}"
         print(f"the run: {run_['samples']} samples, complete: {run_['complete']}; {len(resets)} resets")
     finally:
+        if session is not None:
+            session.close()
         stop_all(*([krc] if krc else []), up)
 
 

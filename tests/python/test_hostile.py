@@ -438,34 +438,55 @@ def run_campaign(c):
 
     # --- Zenoh commands ------------------------------------------------------------------
     key = f"phri/{c.robot}/cmd"
-    bad_conf = open(f"{c.profile}/viewer.json5").read()
-    bad_conf = re.sub(r'"password": "[0-9a-f]+"', '"password": "guess"', bad_conf)
-    try:
-        zenoh.open(zenoh.Config.from_json5(bad_conf)).close()
-        observed = "connected"
-    except Exception:
-        observed = "refused at connect"
-    c.record("Zenoh, no credentials", "a session with a guessed password", "refused at connect", observed,
-             observed == "refused at connect")
+    good_conf = open(f"{c.profile}/viewer.json5").read()
+    bad_conf = re.sub(r'"password": "[0-9a-f]+"', '"password": "guess"', good_conf)
+
+    def connects(conf):
+        """'connected', 'refused at connect' when zenoh says it could reach no endpoint, or
+        the unexpected error's text."""
+        try:
+            zenoh.open(conf).close()
+            return "connected"
+        except zenoh.ZError as e:
+            return "refused at connect" if "Unable to connect" in str(e) else f"failed otherwise: {e}"
+    # The positive control: the same file with its own password connects to the same router.
+    control = connects(zenoh.Config.from_json5(good_conf))
+    observed = connects(zenoh.Config.from_json5(bad_conf))
+    c.record("Zenoh, no credentials", "a session with a guessed password",
+             "refused at connect (the same file with its password connects)", f"{observed}; its own: {control}",
+             observed == "refused at connect" and control == "connected")
     plain = zenoh.Config.from_json5('{mode:"client",connect:{endpoints:["tcp/127.0.0.1:%d"]},'
                                     'scouting:{multicast:{enabled:false}}}' % c.zport)
-    try:
-        zenoh.open(plain).close()
-        observed = "connected"
-    except Exception:
-        observed = "refused at connect"
-    c.record("Zenoh, no credentials", "plain TCP to the TLS router", "refused at connect", observed,
-             observed == "refused at connect")
+    observed = connects(plain)
+    c.record("Zenoh, no credentials", "plain TCP to the TLS router", "refused at connect (TLS there connects)",
+             f"{observed}; TLS: {control}", observed == "refused at connect" and control == "connected")
+    # The viewer's route to the bridge answers what it may ask (a recording index), so that
+    # its command meeting no answer is the access control's doing.
+    index_ok, _ = c.zquery(c.viewer, f"phri/{c.robot}/cycles/index")
+    seq0 = c.info()["state"]["seq"]
     ok, text = c.zquery(c.viewer, f"{key}/cycle", json.dumps({"action": "start"}))
-    time.sleep(0.5)
-    c.record("Zenoh, viewer", "cmd/cycle start from the viewer identity", "no answer, robot stays idle",
-             f"{text}, robot {c.mode()}", ok is None and c.mode() == "idle")
+    # Half a second of the robot's own periods after the query ended: a start it had taken
+    # would show by then.
+    wait("500 more periods", lambda: (c.info().get("state") or {}).get("seq", 0) >= seq0 + 500, 30)
+    c.record("Zenoh, viewer", "cmd/cycle start from the viewer identity",
+             "no answer (its recording index answers), robot stays idle",
+             f"{text} (index {'answers' if index_ok else 'NO ANSWER'}), robot {c.mode()}",
+             ok is None and index_ok and c.mode() == "idle")
     other = zenoh.open(zenoh.Config.from_file(f"{c.profile}/bridge-{c.fri_robot}.json5"))
     ok, text = c.zquery(other, f"{key}/gains", json.dumps(dict(gains0, stiffness=dict(gains0["stiffness"], k_max=900.0))))
     fake = json.dumps({"event": "faulted", "fault": {"kind": "x", "message": "impersonated"}})
     before_events = len(c.events)
+    # The positive control: a marker the same session may publish (under its own robot),
+    # put after the fake; the router forwards one session's messages in order, so once the
+    # marker is here, the fake would be too.
+    marks = []
+    marker_sub = c.viewer.declare_subscriber(f"phri/{c.fri_robot}/probe-marker", lambda s: marks.append(s))
+    wait("the marker's route", lambda: other.put(f"phri/{c.fri_robot}/probe-marker", "route") or
+         time.sleep(0.1) or marks, 30)
     other.put(f"phri/{c.robot}/events", fake)
-    time.sleep(1.0)
+    other.put(f"phri/{c.fri_robot}/probe-marker", "after")
+    wait("the marker after the fake", lambda: any(m.payload.to_string() == "after" for m in marks), 30)
+    marker_sub.undeclare()
     imp = any("impersonated" in json.dumps(e) for e in c.events[before_events:])
     other.close()
     g = c.gains_are(gains0)
@@ -510,10 +531,18 @@ def fri_cases(c):
     rejected0 = latest["h"]["rejected_datagrams"]
     foreign = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     foreign.bind(("127.0.0.2", 0))
+    def rejected_since(r0, n):
+        """The datagrams rejected since the count r0, once at least n are (health is published
+        once a second), or fewer after a wait only a defect exhausts."""
+        try:
+            wait(f"{n} rejected datagrams", lambda: latest["h"]["rejected_datagrams"] - r0 >= n, 30)
+        except AssertionError:
+            pass
+        return latest["h"]["rejected_datagrams"] - r0
+
     for payload in [b"", b"\x00" * 7, os.urandom(1500), b"\xff" * 700]:
         foreign.sendto(payload, ("127.0.0.1", c.fri_port))
-    time.sleep(1.5)
-    rejected = latest["h"]["rejected_datagrams"] - rejected0
+    rejected = rejected_since(rejected0, 4)
     c.record("FRI", "4 datagrams from a foreign sender (empty, short, random, all 0xff)",
              "rejected and counted, robot stays idle", f"{rejected} rejected, robot {c.mode(c.fri_robot)}",
              rejected >= 4 and c.mode(c.fri_robot) == "idle")
@@ -522,30 +551,38 @@ def fri_cases(c):
     r0 = latest["h"]["rejected_datagrams"]
     for payload in [os.urandom(3), b"\x00" * 2000]:
         own.sendto(payload, ("127.0.0.1", c.fri_port))
-    time.sleep(1.5)
+    rejected = rejected_since(r0, 2)
     c.record("FRI", "malformed datagrams from the KRC's address", "rejected and counted, robot stays idle",
-             f"{latest['h']['rejected_datagrams'] - r0} rejected, robot {c.mode(c.fri_robot)}",
-             latest["h"]["rejected_datagrams"] - r0 >= 2 and c.mode(c.fri_robot) == "idle")
+             f"{rejected} rejected, robot {c.mode(c.fri_robot)}",
+             rejected >= 2 and c.mode(c.fri_robot) == "idle")
 
-    def foreign_stream():
-        """Random 900-byte datagrams from the foreign address at about 1 kHz until stopped."""
+    def foreign_stream(count=None):
+        """Random 900-byte datagrams from the foreign address at about 1 kHz, `count` of them
+        or until stopped."""
         stop = threading.Event()
 
         def send():
-            while not stop.is_set():
+            sent = 0
+            while not stop.is_set() and (count is None or sent < count):
                 foreign.sendto(os.urandom(900), ("127.0.0.1", c.fri_port))
+                sent += 1
                 time.sleep(0.001)
         t = threading.Thread(target=send)
         t.start()
-        return lambda: (stop.set(), t.join())
 
-    # Fault: a foreign sender streams at the control rate while the KRC is live.
+        def end(finish=False):
+            """Stops the stream (with `finish`, once all `count` are sent)."""
+            if not finish:
+                stop.set()
+            t.join()
+        return end
+
+    # Fault: a foreign sender streams at the control rate while the KRC is live: 2000
+    # datagrams, about 2 s. A stalled bridge's socket buffer may overflow (the kernel drops
+    # what it cannot hold, uncounted), so the verdict asks for more than 100 counted.
     r0 = latest["h"]["rejected_datagrams"]
-    end_stream = foreign_stream()
-    time.sleep(2.0)
-    end_stream()
-    time.sleep(1.2)
-    grew = latest["h"]["rejected_datagrams"] - r0 > 100
+    foreign_stream(2000)(finish=True)
+    grew = rejected_since(r0, 101) > 100
     mode = c.mode(c.fri_robot)
     c.record("fault", "a foreign FRI sender streams at 1 kHz for 2 s beside the KRC",
              "every datagram rejected and counted; the robot stays idle, no fault",
@@ -654,7 +691,11 @@ def faults(c, model_id):
     with open(filler, "wb") as f:
         f.write(b"\0" * max(0, free.f_bavail * free.f_frsize - 64 * 1024))
     e = cycle()
-    time.sleep(3)
+    # The server tried and failed (its log says so for this cycle): only then is "not stored"
+    # an observation and not just early.
+    failed = re.compile(rf"run not stored.*\bcycle={e['cycle']}\b")
+    wait("the server's failed store", lambda: any(failed.search(l) for l in
+                                                  open(os.path.join(c.tmp, "server.log"), errors="replace")), 60)
     before = stored_once(e["cycle"])
     os.remove(filler)
     wait("the run once space is back", lambda: stored_once(e["cycle"]) == 1, 60)

@@ -3,7 +3,7 @@
 Two deployments, each with a simulated bridge in its default configuration:
 
 - `phri up`: the server is the router, on loopback, plain TCP;
-- docker-compose's: a standalone `zenohd -c router.json5` from `phri zenoh init`, the server
+- docker-compose's: a standalone router (`zenohd -c router.json5`, here `phri zenoh router`, helpers.router_command) from `phri zenoh init`, the server
   and the bridge its clients, over TLS with passwords and access control.
 
 Against each, the official Python client as a client, as a peer in Zenoh's default
@@ -21,7 +21,7 @@ import time
 import pytest
 import zenoh
 
-from helpers import ROOT, free_port, get, start_zenohd, wait
+from helpers import ROOT, free_port, get, start_router, wait
 from test_secure_profile import TOKEN, bridge_toml, init_profile, rest, server_toml, start, stop
 
 SECONDS = 3.0
@@ -29,8 +29,8 @@ EXAMPLE = os.path.join(ROOT, "target", "release", "examples", "zenoh_peer")
 
 
 def python_client(conf, robot, gains_conf=None):
-    """What a Python session opened from `conf` receives of `state` in SECONDS (from its first
-    sample) and its answer to a `cmd/gains` GET (through `gains_conf` when the reading identity
+    """What a Python session opened from `conf` receives of `state` over SECONDS of the robot's
+    periods (from its first sample) and its answer to a `cmd/gains` GET (through `gains_conf` when the reading identity
     is another one), in the shape examples/zenoh_peer.rs prints."""
     session = zenoh.open(conf)
     try:
@@ -38,9 +38,8 @@ def python_client(conf, robot, gains_conf=None):
         sub = session.declare_subscriber(
             f"phri/{robot}/state", lambda s: seqs.append(json.loads(s.payload.to_bytes())["seq"]))
         wait("the first state sample", lambda: seqs, 20)
-        end = time.time() + SECONDS
-        while time.time() < end:
-            time.sleep(0.05)
+        # SECONDS of the robot's own periods (1 kHz), however long they take to arrive.
+        wait(f"{SECONDS} s of the robot's state", lambda: seqs[-1] >= seqs[0] + SECONDS * 1000, 120)
         sub.undeclare()
         window = list(seqs)
         reader = zenoh.open(gains_conf) if gains_conf is not None else session
@@ -57,7 +56,7 @@ def python_client(conf, robot, gains_conf=None):
 def read_gains(session, robot, attempts=3, timeout=5.0):
     """The robot's gains through `session`. A query sent the moment a session opens can reach
     a router before the route to the bridge's queryable does (seen once in a few CI runs with a
-    fresh client session through zenohd), so a read that finds nobody is asked again, as any
+    fresh client session through the standalone router), so a read that finds nobody is asked again, as any
     client of an idempotent query would; a reply, or an error reply, ends it."""
     for attempt in range(attempts):
         for reply in session.get(f"phri/{robot}/cmd/gains", timeout=timeout):
@@ -83,10 +82,11 @@ def rust_peer(args, robot):
 
 
 def check(name, got):
-    # The robot's state, period by period, in order: at least a second's worth arrived, each a
-    # newer period than the one before. How many periods the window lacks is printed, not
+    # The robot's state, period by period, in order: of the SECONDS of periods the client
+    # waited for (the robot's clock), at least a second's worth arrived, each a newer period
+    # than the one before. How many periods the window lacks is printed, not
     # asserted: `state` drops rather than stalls under congestion (docs/topics.md), and ci41
-    # lost 17 through zenohd to a host that stalled a process for longer than the queues hold.
+    # lost 17 through the standalone router to a host that stalled a process for longer than the queues hold.
     print(f"{name}: {got['received']} received, {got['missing']} periods missing")
     assert got["received"] >= 1000, f"{name}: {got}"
     assert got["in_order"], f"{name}: out of order: {got}"
@@ -139,12 +139,12 @@ def up_stack():
 
 
 @pytest.fixture(scope="module")
-def zenohd_stack():
-    """docker-compose's layout: zenohd with the secured profile, the server and a bridge."""
+def router_stack():
+    """docker-compose's layout: the standalone router with the secured profile, the server and a bridge."""
     with tempfile.TemporaryDirectory() as tmp:
         zport, http = free_port(), free_port()
         profile = init_profile(tmp, zport, ["lwr"])
-        router = start_zenohd(os.path.join(profile, "router.json5"), os.path.join(tmp, "zenohd.log"))
+        router = start_router(os.path.join(profile, "router.json5"), os.path.join(tmp, "router.log"))
         procs = []
         try:
             procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")], tmp))
@@ -152,10 +152,10 @@ def zenohd_stack():
             wait("the server", lambda: rest("GET", f"{base}/health"))
             procs.append(start(["bridge", "--config", bridge_toml(tmp, "lwr", f"{profile}/bridge-lwr.json5")], tmp))
             try:
-                wait("the robot through zenohd", lambda: (lambda r: r["alive"] and r.get("state"))(
+                wait("the robot through the standalone router", lambda: (lambda r: r["alive"] and r.get("state"))(
                     rest("GET", f"{base}/robots/lwr")))
             except AssertionError:
-                raise AssertionError("no live robot through zenohd; zenohd said:\n" + open(router.log_path).read())
+                raise AssertionError("no live robot through the standalone router; the router said:\n" + open(router.log_path).read())
             yield profile
         finally:
             stop(procs)
@@ -191,24 +191,24 @@ def profile_conf(profile, name, mode):
     return doc_conf("conf = zenoh.Config.from_file(", replace)
 
 
-@pytest.mark.zenohd
+@pytest.mark.router
 @pytest.mark.parametrize("mode", ["client", "peer"])
-def test_zenohd_python_viewer(zenohd_stack, mode):
+def test_router_python_viewer(router_stack, mode):
     # The viewer subscribes; reading the gains is a query on the command key, which only the
     # server's identity may send (the same key with a payload changes them).
-    got = python_client(profile_conf(zenohd_stack, "viewer.json5", mode), "lwr",
-                        gains_conf=profile_conf(zenohd_stack, "server.json5", mode))
-    check(f"python {mode} through zenohd", got)
+    got = python_client(profile_conf(router_stack, "viewer.json5", mode), "lwr",
+                        gains_conf=profile_conf(router_stack, "server.json5", mode))
+    check(f"python {mode} through the standalone router", got)
     # And the viewer's own query gets nothing: the router's access control.
-    viewer = zenoh.open(profile_conf(zenohd_stack, "viewer.json5", mode))
+    viewer = zenoh.open(profile_conf(router_stack, "viewer.json5", mode))
     try:
         assert read_gains(viewer, "lwr", attempts=1, timeout=10.0) == {"error": "no reply"}
     finally:
         viewer.close()
 
 
-@pytest.mark.zenohd
-def test_zenohd_rust_peer(zenohd_stack):
-    got = rust_peer(["--config", os.path.join(zenohd_stack, "server.json5"), "--peer"], "lwr")
+@pytest.mark.router
+def test_router_rust_peer(router_stack):
+    got = rust_peer(["--config", os.path.join(router_stack, "server.json5"), "--peer"], "lwr")
     assert got["mode"] == "peer", got
-    check("rust peer through zenohd", got)
+    check("rust peer through the standalone router", got)

@@ -9,8 +9,9 @@ server's Zenoh router, watched by a stock eclipse-zenoh client.
 - A loop killed by an injected fault (a panic, a failing send): a `faulted` event of kind
   `loop_stopped`, the liveliness token gone (the server shows the robot as gone), exit code
   non-zero.
-- A stop sent while full recordings are being fetched is answered, and takes effect, before
-  the fetches are done (an ordering of events, no wall-clock bound).
+- A stop sent while full recordings are being fetched is applied and answered while a fetch
+  that began before it is still on the way (an ordering of events, no wall-clock bound): the
+  server asks commands at a higher Zenoh priority than recordings.
 
 The `phri` binary comes from the PHRI environment variable (scripts/test sets it).
 """
@@ -145,7 +146,21 @@ def test_a_mid_cycle_gain_change_is_refused_and_the_arm_stays_within_its_budget(
             states = list(watch.states)
         in_cycle = [s for s in states if s["mode"] == "running"]
         assert len(in_cycle) > 1000
-        peak = max(math.sqrt(sum(c * c for c in s["f_c"])) for s in states)
+        # The demand, recomputed from each state's own fields with the gains in force, not
+        # the published f_c (the bridge caps that before it publishes it, so it cannot pass
+        # the cap whatever was asked): eq. (10)'s spring and damper, the tank's |u_c| and the
+        # operator's force bound it.
+        code, gains = api.call("GET", f"/robots/{robot}/gains")
+        assert code == 200, gains
+        k_c, d_d = gains["impedance"]["k_c"], gains["impedance"]["d_d"]
+        norm = lambda v: math.sqrt(sum(c * c for c in v))
+
+        def demand(s):
+            spring_damper = [-k_c * (p - pd) - d * (v - vd)
+                             for p, pd, v, vd, d in zip(s["p"], s["p_d"], s["v"], s["v_d"], d_d)]
+            return norm(spring_damper) + s["uc_norm"] + norm(s["f_op"])
+        peak = max(demand(s) for s in in_cycle)
+        print(f"the cycle's largest demand: {peak:.1f} N (cap {CAP} N)")
         assert peak <= CAP, peak
         assert all(s["mode"] != "fault" for s in states)
         wait("a health report", lambda: watch.health, 5)
@@ -160,19 +175,28 @@ def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
         api, robot = system.api, system.robot
         wait("the state stream", lambda: watch.mode() == "idle", 20)
 
-        # The virtual force lasts 200 ms of the robot's time unless refreshed: 200 periods.
+        # The virtual force lasts 200 ms of the robot's time unless refreshed: 200 periods,
+        # counted in the bridge's own period numbers (seq), so however late this client is
+        # scheduled, or whatever its queues dropped, the count is the robot's.
         with watch.lock:
             first = len(watch.states)
         code, body = api.post(f"/robots/{robot}/virtual-force", {"force": [0.0, 0.0, 20.0]})
         assert code == 200 and "200 ms" in body["status"], body
-        time.sleep(1.0)
-        with watch.lock:
-            window = watch.states[first:]
+
+        def pushed_then_released():
+            with watch.lock:
+                window = watch.states[first:]
+            on = [s for s in window if abs(s["f_ext"][2]) > 10.0]
+            ended = on and any(s["seq"] > on[-1]["seq"] and abs(s["f_ext"][2]) <= 10.0 for s in window)
+            return (window, on) if ended else None
+        window, pushed = wait("the push and its end", pushed_then_released, 30)
         seqs = [s["seq"] for s in window]
-        assert all(b - a == 1 for a, b in zip(seqs, seqs[1:])), "every period seen"
-        pushed = [s for s in window if abs(s["f_ext"][2]) > 10.0]
-        assert 185 <= len(pushed) <= 215, len(pushed)
-        assert pushed[-1]["seq"] - pushed[0]["seq"] + 1 <= 215
+        assert all(b > a for a, b in zip(seqs, seqs[1:])), "the states arrive in order"
+        span = pushed[-1]["seq"] - pushed[0]["seq"] + 1
+        assert 185 <= span <= 215, f"the push lasted {span} periods"
+        # One push: every period between its first and its last has it.
+        during = [s for s in window if pushed[0]["seq"] <= s["seq"] <= pushed[-1]["seq"]]
+        assert all(abs(s["f_ext"][2]) > 10.0 for s in during), "the push is one interval"
 
         # cmd/teach over Zenoh.
         ok, body = watch.ask("cmd/teach", {"action": "start"})
@@ -245,34 +269,49 @@ def test_a_loop_that_dies_says_so_drops_its_token_and_exits_non_zero():
 def test_a_stop_is_not_held_up_by_recording_fetches():
     with running() as (system, watch):
         api, robot = system.api, system.robot
-        model = model_for(system, 8.0)
+        # A 12 s movement: recordings of 12000 samples, each fetch long beside a command.
+        model = model_for(system, 12.0)
         code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
         assert code == 202, body
         _, ready = wait("the recording", lambda: watch.event("recording_ready", kind="cycle"), 90)
-        assert ready["samples"] > 7900, ready
+        assert ready["samples"] > 11900, ready
         code, body = api.post(f"/robots/{robot}/cycles", {"model_id": model["id"]})
         assert code == 202, body
         wait("the second cycle", lambda: watch.mode() == "running", 30)
 
-        done = []
+        # Six clients fetch full recordings, one after another, until the stop has taken
+        # effect, so fetches are in flight whenever the stop is sent, however the host
+        # schedules them. Each fetch's start and end are kept.
+        spans, stopped = [], threading.Event()
 
         def fetch():
-            replies = watch.session.get(f"phri/{robot}/cycles/{ready['cycle']}", timeout=30.0)
-            for r in replies:
-                assert r.ok is not None
-                assert len(json.loads(r.ok.payload.to_bytes())["samples"]) == ready["samples"]
-            done.append(time.monotonic())
+            while not stopped.is_set():
+                t0 = time.monotonic()
+                replies = watch.session.get(f"phri/{robot}/cycles/{ready['cycle']}", timeout=30.0)
+                for r in replies:
+                    assert r.ok is not None
+                    assert len(json.loads(r.ok.payload.to_bytes())["samples"]) == ready["samples"]
+                with watch.lock:
+                    spans.append((t0, time.monotonic()))
 
         fetches = [threading.Thread(target=fetch) for _ in range(6)]
         for f in fetches:
             f.start()
-        ok, body = watch.ask("cmd/cycle", {"action": "stop"})
+        wait("a fetch done", lambda: spans, 60)
+        # The operator's stop, through the server as the dashboard sends it. The bridge
+        # answers a command once its loop has applied it.
+        sent = time.monotonic()
+        code, body = api.post(f"/robots/{robot}/stop")
         answered = time.monotonic()
-        assert ok, body
+        assert code == 200, body
+        wait("the abort", lambda: watch.event("cycle_aborted"), 30)
+        stopped.set()
         for f in fetches:
-            f.join(timeout=60)
-        assert len(done) == 6
-        aborted, _ = wait("the abort", lambda: watch.event("cycle_aborted"), 10)
-        # The stop was answered, and took effect, while recordings were still on the way.
-        assert answered < max(done), (answered, done)
-        assert aborted < max(done), (aborted, done)
+            f.join(timeout=120)
+        assert not any(f.is_alive() for f in fetches)
+        # The stop was applied and answered while recordings were still on the way: a fetch
+        # that began before the stop was sent ended only after it was answered.
+        overlapping = [(a, b) for a, b in spans if a < sent and b > answered]
+        print(f"the stop answered in {(answered - sent) * 1000:.0f} ms; fetches of "
+              f"{ready['samples']} samples took {min(b - a for a, b in spans):.2f}-{max(b - a for a, b in spans):.2f} s")
+        assert overlapping, (sent, answered, spans[-12:])

@@ -22,7 +22,7 @@ import urllib.request
 import pytest
 import zenoh
 
-from helpers import free_port, start_zenohd, wait
+from helpers import free_port, start_router, wait, zget
 
 TOKEN = "secure-test-token-0123456789"
 
@@ -94,16 +94,24 @@ def stop(procs):
         p.wait(timeout=20)
 
 
-def received(session, key, action, settle=1.5):
-    """What a subscriber to `key` on `session` gets while action() runs, and settle s after."""
-    got = []
-    sub = session.declare_subscriber(key, lambda s: got.append(s.payload.to_string()))
-    time.sleep(0.5)  # the subscription reaches the router before the action (not a timing claim)
+def received(session, key, publisher, marker_key, action):
+    """What a subscriber to `key` on `session` gets from what action() puts through
+    `publisher`'s session.
+
+    The marker makes it a matter of order, not of time: `publisher` puts on `marker_key` (a
+    key it may publish and `session` may receive) until one arrives, so the routes are in
+    place; then action(), then one more marker. Zenoh forwards one session's messages in
+    order, so once the last marker is here, whatever action() put that could arrive has."""
+    got, marks = [], []
+    subs = [session.declare_subscriber(key, lambda s: got.append(s.payload.to_string())),
+            session.declare_subscriber(marker_key, lambda s: marks.append(s.payload.to_string()))]
+    wait(f"the route from the publisher to {marker_key}",
+         lambda: publisher.put(marker_key, "route") or time.sleep(0.1) or marks, 30)
     action()
-    end = time.time() + settle
-    while time.time() < end:
-        time.sleep(0.05)
-    sub.undeclare()
+    publisher.put(marker_key, "after")
+    wait("the marker after the action", lambda: "after" in marks, 30)
+    for sub in subs:
+        sub.undeclare()
     return got
 
 
@@ -180,14 +188,11 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             # A query sent as a session opens can reach the router before the route to the
             # bridge's queryable does (test_interop.py's read_gains): asked again, at most
             # three times, as a client of an idempotent query would.
-            index = []
-            for _ in range(3):
-                index = [r for r in viewer.get(f"phri/{robot}/cycles/index", timeout=5.0) if r.ok is not None]
-                if index:
-                    break
-                time.sleep(0.5)
+            index = wait("the viewer's recording index",
+                         lambda: [r for r in zget(viewer, f"phri/{robot}/cycles/index", timeout=5.0) if r.ok is not None])
             assert index, "the viewer reads recordings"
-            # A valid command from the viewer never reaches the bridge: no answer at all.
+            # A valid command from the viewer never reaches the bridge: no answer at all (the
+            # same session's route to the same bridge answered the index just now).
             gains["stiffness"]["k_max"] = 1500.0
             answers = list(viewer.get(f"phri/{robot}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
             assert not answers, "the router refuses the viewer's command"
@@ -197,9 +202,12 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             impostor = zenoh.open(conf(profile, f"bridge-{other}.json5"))
             sessions.append(impostor)
             fake = json.dumps({"kind": "fault", "fault": {"code": "x", "message": "impersonated"}})
-            got = received(viewer, f"phri/{robot}/events", lambda: impostor.put(f"phri/{robot}/events", fake))
+            marker = f"phri/{other}/probe-marker"
+            got = received(viewer, f"phri/{robot}/events", impostor, marker,
+                           lambda: impostor.put(f"phri/{robot}/events", fake))
             assert not any("impersonated" in g for g in got), got
-            own = received(viewer, f"phri/{other}/events", lambda: impostor.put(f"phri/{other}/events", "own"))
+            own = received(viewer, f"phri/{other}/events", impostor, marker,
+                           lambda: impostor.put(f"phri/{other}/events", "own"))
             assert own == ["own"], f"a bridge publishes its own keys: {own}"
             for target in (robot, other):
                 answers = list(impostor.get(f"phri/{target}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
@@ -240,13 +248,16 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             after = wait("the operator's samples", lambda: (lambda n: n if n >= before + 50 else None)(teleop_arrived()), 20)
             assert after == before + 50, f"{after - before} arrived: only the operator's 50 may"
 
-            # A wrong password does not connect.
+            # A wrong password does not connect, where the same file with its own password
+            # does (the positive control: the same router, port, certificate and user).
             with open(os.path.join(profile, "viewer.json5")) as f:
-                bad = re.sub(r'"password": "[0-9a-f]+"', '"password": "wrong-password"', f.read())
+                good = f.read()
+            bad = re.sub(r'"password": "[0-9a-f]+"', '"password": "wrong-password"', good)
             assert "wrong-password" in bad
+            zenoh.open(zenoh.Config.from_json5(good)).close()
             try:
                 s = zenoh.open(zenoh.Config.from_json5(bad))
-            except Exception:
+            except zenoh.ZError:
                 s = None
             if s is not None:
                 s.close()
@@ -257,13 +268,13 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             stop(procs)
 
 
-@pytest.mark.zenohd
+@pytest.mark.router
 def test_with_a_separate_router_only_the_servers_identity_commands():
     with tempfile.TemporaryDirectory() as tmp:
         zport, http = free_port(), free_port()
         robot = "rtr%d" % os.getpid()
         profile = init_profile(tmp, zport, [robot])
-        router = start_zenohd(os.path.join(profile, "router.json5"), os.path.join(tmp, "zenohd.log"))
+        router = start_router(os.path.join(profile, "router.json5"), os.path.join(tmp, "router.log"))
         procs = []
         try:
             procs.append(start(["server", "--config", server_toml(tmp, http, f"{profile}/server.json5")], tmp))

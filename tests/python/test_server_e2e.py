@@ -125,8 +125,10 @@ def run_cycle(system, model_id, push=False):
     assert code == 202, body
     if push:
         # The person pushes the simulated arm sideways (across the path), mid-cycle.
-        wait("the cycle", lambda: (system.robot_state() or {}).get("mode") == "running", 30)
-        time.sleep(1.0)
+        running = wait("the cycle", lambda: (lambda s: s if (s or {}).get("mode") == "running" else None)(
+            system.robot_state()), 30)
+        # A second into the cycle, in the robot's own periods.
+        wait("a second of the cycle", lambda: (system.robot_state() or {}).get("seq", 0) >= running["seq"] + 1000, 30)
         # 10 N for about 0.4 s: the stiffness falls and the arm yields a few centimetres
         # (pushed longer, it yields until a joint limit stops the cycle).
         for _ in range(3):
@@ -235,8 +237,10 @@ def test_demonstration_train_cycle_mcap_retrain_second_cycle():
             watcher.start()
             try:
                 run = run_cycle(system, model["id"], push=True)
+                # The run_stored event follows the row.
+                wait("run_stored on the stream", lambda: any(
+                    m["type"] == "event" and m["data"]["event"] == "run_stored" for m in list(messages)), 30)
             finally:
-                time.sleep(0.5)  # the run_stored event follows the row
                 done.set()
                 watcher.join(timeout=10)
             states = [m["data"]["seq"] for m in messages if m["type"] == "state"]
@@ -309,8 +313,11 @@ def test_server_restarted_mid_cycle_still_gets_the_run():
             assert code == 202, body
             wait("the cycle", lambda: (system.robot_state() or {}).get("mode") == "running", 30)
             system.stop_server()
-            # The bridge goes on alone and finishes the cycle.
-            time.sleep(7.0)
+            # The bridge goes on alone and finishes the cycle: its recording is written where
+            # it waits for the server (<recordings.dir>/<robot>/<cycle>.json).
+            kept = os.path.join(tmp, "recordings", system.robot)
+            wait("the cycle's recording on the bridge's disk",
+                 lambda: [f for f in os.listdir(kept) if f.endswith(".json")] if os.path.isdir(kept) else None, 60)
             assert system.bridge.poll() is None
             system.start_server()
             runs = wait("the run", lambda: api.get("/runs")[1], 60)
