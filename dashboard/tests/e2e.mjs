@@ -493,9 +493,7 @@ try {
       let moved = -Infinity;
       let arrow = false;
       let vmax = 0;
-      for (let i = 1; i <= 10; i++) {
-        await page.mouse.move(...at(5 * i), { steps: 2 });
-        await sleep(100);
+      const look = async () => {
         const s = await page.evaluate(() => ({
           ...window.phri.latest,
           arrow: window.phri.arm3d().forceShown(),
@@ -507,6 +505,22 @@ try {
           [0, 1, 2].reduce((a, k) => a + (s.p[k] - s.p_d[k]) * dir[k], 0),
         );
         arrow ||= s.arrow;
+        return s;
+      };
+      for (let i = 1; i <= 10; i++) {
+        await page.mouse.move(...at(5 * i), { steps: 2 });
+        await sleep(100);
+        await look();
+      }
+      // Held where the steps left it until the robot has yielded and moved, however long this
+      // host takes (the verdict is the robot's reaction, not what a fixed window caught).
+      for (
+        const end = Date.now() + 20000;
+        !(minK < 0.8 * before && moved > 0.005 && arrow) && Date.now() < end;
+      ) {
+        await page.mouse.move(...at(50), { steps: 1 });
+        await sleep(100);
+        if ((await look()).mode !== "running") break;
       }
       await page.screenshot({ path: join(ART, "drag3d.png") });
       // A last pull, well ahead of the arm, so that the drag's whole force (its 20 N cap) is

@@ -304,11 +304,13 @@ def test_a_stop_is_not_held_up_by_recording_fetches():
         code, body = api.post(f"/robots/{robot}/stop")
         answered = time.monotonic()
         assert code == 200, body
-        wait("the abort", lambda: watch.event("cycle_aborted"), 30)
+        # No new fetch from here: the event of the abort travels on this client's link, which
+        # endless fetches would keep full.
         stopped.set()
         for f in fetches:
             f.join(timeout=120)
         assert not any(f.is_alive() for f in fetches)
+        wait("the abort", lambda: watch.event("cycle_aborted"), 60)
         # The stop was applied and answered while recordings were still on the way: a fetch
         # that began before the stop was sent ended only after it was answered.
         overlapping = [(a, b) for a, b in spans if a < sent and b > answered]
