@@ -84,6 +84,8 @@ COMMANDS = {
     "cargo fmt --all -- --check": "scripts/test",
     "cargo doc --release --workspace --no-deps --locked": "scripts/test",
     "cargo test --release --workspace --locked --no-fail-fast": "scripts/test",
+    "cargo nextest run --release --workspace --locked --no-fail-fast": "scripts/test",
+    "cargo test --release --workspace --locked --doc": "scripts/test",
     # docs/topics.md: the Python snippets, by their first line
     "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
     "python: import json, time, zenoh": "test_server_bridge_and_topics_snippet",
@@ -99,7 +101,7 @@ ELSEWHERE = {
     "test_interop": "tests/python/test_interop.py takes each configuration snippet from docs/topics.md and "
                     "runs it against phri up and zenohd, and runs examples/zenoh_peer.rs (built by the "
                     "release build) with both kinds of arguments",
-    "scripts/test": "scripts/test runs it verbatim before the Python tests",
+    "scripts/test": "scripts/test runs it verbatim (or scripts/cargo-env, which it sources)",
     ".ci/run": ".ci/run runs it on a clean clone",
     "no Docker engine here": "this machine has no Docker engine and no registry; the compose file "
                              "is validated against the Compose specification by scripts/test "
@@ -160,7 +162,9 @@ def test_every_command_shown_is_known_here():
 
 
 def test_commands_run_elsewhere_are_run_there_verbatim():
-    script = open(os.path.join(ROOT, "scripts/test")).read()
+    # scripts/test and the file it sources for its cargo commands.
+    script = "".join(open(os.path.join(ROOT, f)).read() for f in ("scripts/test", "scripts/cargo-env"))
+    assert ". scripts/cargo-env" in script
     for c, by in COMMANDS.items():
         if by == "scripts/test":
             assert c in script, f"scripts/test does not run `{c}` as the docs show it"
