@@ -82,7 +82,8 @@ COMMANDS = {
     # docs/testing.md
     "scripts/stress 3": "stress by hand",
     "cargo fmt --all -- --check": "scripts/test",
-    "cargo doc --release --workspace --no-deps --locked": "scripts/test",
+    "cargo clippy --workspace --all-targets --locked": "scripts/test",
+    "cargo doc --workspace --no-deps --locked": "scripts/test",
     "cargo test --release --workspace --locked --no-fail-fast": "scripts/test",
     "cargo nextest run --release --workspace --locked --no-fail-fast": "scripts/test",
     "cargo test --release --workspace --locked --doc": "scripts/test",
