@@ -18,7 +18,7 @@ use rtrb::{Consumer, Producer, RingBuffer};
 use crate::core::{BridgeCommand, BridgeCore, BridgeEvent, CommandError, Recording, Sample};
 use crate::health::{HealthReport, Histogram};
 use crate::link::{LinkError, RobotLink};
-use crate::teleop::{TeleopSlot, monotonic_ns};
+use crate::teleop::{TeleopSlot, TeleopView, monotonic_ns};
 
 /// Real-time scheduling of the loop thread.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -248,7 +248,7 @@ pub fn spawn(
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flag = stop.clone();
     let teleop = Arc::new(TeleopSlot::default());
-    let operator = teleop.clone();
+    let mut operator = TeleopView::new(teleop.clone());
     let (warn_tx, warn_rx) = std::sync::mpsc::channel();
     let thread = std::thread::Builder::new()
         .name("phri-loop".into())
@@ -364,9 +364,9 @@ pub fn spawn(
                         torque_limited: status.torque_limited,
                         commands_expired: expired,
                         rejected_datagrams: status.rejected,
-                        teleop_received: operator.received.load(Ordering::Relaxed),
-                        teleop_stale: operator.stale.load(Ordering::Relaxed),
-                        teleop_rejected: operator.rejected.load(Ordering::Relaxed),
+                        teleop_received: operator.slot().received.load(Ordering::Relaxed),
+                        teleop_stale: operator.slot().stale.load(Ordering::Relaxed),
+                        teleop_rejected: operator.slot().rejected.load(Ordering::Relaxed),
                     });
                     wakeup.reset();
                     compute.reset();

@@ -34,6 +34,13 @@ impl<const N: usize> SeqCell<N> {
         self.version.fetch_add(1, Ordering::Release);
     }
 
+    /// A writer stopped half-way (preempted after it made the version odd): for tests of
+    /// what readers do meanwhile. The next [`SeqCell::write`] completes normally.
+    #[cfg(test)]
+    pub(crate) fn begin_write_for_test(&self) {
+        self.version.fetch_add(1, Ordering::Relaxed);
+    }
+
     /// A consistent copy of the words, or none if a write kept overlapping eight tries (the
     /// next period reads it).
     pub fn read(&self) -> Option<[u64; N]> {

@@ -152,17 +152,56 @@ impl TeleopSlot {
         ]);
     }
 
-    /// The newest sample as the loop sees it at `now_ns` ([`monotonic_ns`]), with its delay
-    /// in ms; none before the first (or while the writer is mid-update, which the next
-    /// period reads).
+    /// The newest sample at `now_ns` ([`monotonic_ns`]), with its delay in ms; none before
+    /// the first, or while the writer is mid-update (the loop reads through a
+    /// [`TeleopView`], which keeps the sample it read before).
     pub fn get(&self, now_ns: u64) -> Option<(OperatorInput, f64)> {
-        let [x, y, z, arrived, delay] = self.cell.read()?;
-        if arrived == 0 {
-            return None;
+        decode(self.cell.read()?, now_ns)
+    }
+}
+
+/// The sample in `words` as seen at `now_ns`: its force, its age and its delay in ms.
+fn decode(words: [u64; 5], now_ns: u64) -> Option<(OperatorInput, f64)> {
+    let [x, y, z, arrived, delay] = words;
+    if arrived == 0 {
+        return None;
+    }
+    let force = Vec3::new(f64::from_bits(x), f64::from_bits(y), f64::from_bits(z));
+    let age = now_ns.saturating_sub(arrived) as f64 * 1e-9;
+    Some((OperatorInput { force, age }, f64::from_bits(delay) / 1e6))
+}
+
+/// The loop's view of a [`TeleopSlot`]: the newest whole sample it has read.
+///
+/// A read that a write keeps overlapping (the receiving thread preempted in the middle of
+/// its update, which a loaded host does for milliseconds) keeps the sample read before, whose
+/// age goes on growing: the deadman, not the collision, ends an operator's force. Before, such
+/// a period saw no operator at all, so the force faded by a rate-limit step and the state
+/// named no delay for a force still acting (zenoh.rs's late operator under load).
+#[derive(Debug)]
+pub struct TeleopView {
+    slot: std::sync::Arc<TeleopSlot>,
+    last: Option<[u64; 5]>,
+}
+
+impl TeleopView {
+    /// A view of `slot`, with nothing read yet.
+    pub fn new(slot: std::sync::Arc<TeleopSlot>) -> Self {
+        Self { slot, last: None }
+    }
+
+    /// The slot viewed (its counters).
+    pub fn slot(&self) -> &TeleopSlot {
+        &self.slot
+    }
+
+    /// The newest whole sample at `now_ns` ([`monotonic_ns`]) with its delay in ms: the one
+    /// in the slot, or, while a write is half done, the one read before. Allocation-free.
+    pub fn get(&mut self, now_ns: u64) -> Option<(OperatorInput, f64)> {
+        if let Some(words) = self.slot.cell.read() {
+            self.last = Some(words);
         }
-        let force = Vec3::new(f64::from_bits(x), f64::from_bits(y), f64::from_bits(z));
-        let age = now_ns.saturating_sub(arrived) as f64 * 1e-9;
-        Some((OperatorInput { force, age }, f64::from_bits(delay) / 1e6))
+        decode(self.last?, now_ns)
     }
 }
 
@@ -188,6 +227,36 @@ mod tests {
         assert!((delay_ms - 5.0).abs() < 1e-9);
         assert!(input.age >= 0.0 && input.age < 1.0);
         assert_eq!(slot.received.load(Ordering::Relaxed), 1);
+    }
+
+    #[test]
+    fn the_loop_keeps_the_sample_it_read_while_a_write_is_half_done() {
+        let slot = std::sync::Arc::new(TeleopSlot::default());
+        let mut view = TeleopView::new(slot.clone());
+        assert_eq!(
+            view.get(monotonic_ns()),
+            None,
+            "nothing before the first sample"
+        );
+        let mut r = TeleopReceiver::new(0.25);
+        r.take(&slot, &payload(1, NOW - 5_000_000, "[20, 0, 0]"), NOW)
+            .unwrap();
+        let (first, _) = view.get(monotonic_ns()).unwrap();
+        // The writer stopped between its two version steps: the slot reads as nothing.
+        slot.cell.begin_write_for_test();
+        assert_eq!(slot.get(monotonic_ns()), None);
+        // The loop's view still has the sample, older now (the deadman counts from its
+        // arrival), with its delay.
+        let later = monotonic_ns() + 50_000_000;
+        let (held, delay_ms) = view.get(later).unwrap();
+        assert_eq!(held.force, Vec3::new(20.0, 0.0, 0.0));
+        assert!(
+            held.age >= first.age + 0.05 - 1e-9,
+            "{} then {}",
+            first.age,
+            held.age
+        );
+        assert!((delay_ms - 5.0).abs() < 1e-9);
     }
 
     #[test]
