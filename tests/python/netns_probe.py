@@ -144,8 +144,15 @@ def start_cycle(model_id):
         try:
             return rest("POST", f"/robots/{robot}/cycles", {"model_id": model_id})
         except urllib.error.HTTPError as e:
+            body = e.read().decode(errors="replace")
+            # The server asks again a query that ended with no reply (a stale route, or, over
+            # TLS, a link re-opened under the reply): if the first one had reached the bridge,
+            # the second is refused as busy, which says the same as a start (ci on 38f10ae).
+            # Nobody else starts a cycle here.
+            if e.code == 409 and ("not while running" in body or "not while moving" in body):
+                return None
             if e.code != 504 or attempt == 9:
-                raise RuntimeError(f"POST cycles: {e.code} {e.read().decode(errors='replace')}") from e
+                raise RuntimeError(f"POST cycles: {e.code} {body}") from e
             time.sleep(0.5)
             mode = (rest("GET", f"/robots/{robot}").get("state") or {}).get("mode")
             if mode in ("moving_to_start", "running"):
