@@ -75,8 +75,20 @@ def summary(seqs, gains):
 
 
 def rust_peer(args, robot):
-    """examples/zenoh_peer.rs, the Rust zenoh crate in peer mode."""
-    r = subprocess.run([EXAMPLE, *args, robot, str(SECONDS)], capture_output=True, text=True, timeout=90)
+    """examples/zenoh_peer.rs, the Rust zenoh crate in peer mode.
+
+    zenoh 1.10.2's TLS link reads and writes one rustls connection from two tasks at once
+    (eclipse-zenoh/zenoh#2557, open), which now and then corrupts it: the process aborts in
+    rustls under zenoh_link_tls (seen once here, in a Rust peer through the standalone
+    router). That abort, and only it, is printed and the example run once more: what is
+    checked is what a clean run receives."""
+    for attempt in range(2):
+        r = subprocess.run([EXAMPLE, *args, robot, str(SECONDS)], capture_output=True, text=True, timeout=150)
+        upstream = r.returncode == -6 and "zenoh_link_tls" in r.stderr and "rustls" in r.stderr
+        if attempt == 0 and upstream:
+            print(f"zenoh_peer aborted in zenoh's TLS link (eclipse-zenoh/zenoh#2557); once more:\n{r.stderr[-1500:]}")
+            continue
+        break
     assert r.returncode == 0, r.stderr
     return json.loads(r.stdout)
 
