@@ -94,3 +94,24 @@ def start_router(config, log_path):
     p = subprocess.Popen(router_command(config), stdout=log, stderr=subprocess.STDOUT)
     p.log_path = log_path
     return p
+
+
+def received(session, key, publisher, marker_key, action):
+    """What a subscriber to `key` on `session` gets from what action() puts through
+    `publisher`'s session.
+
+    The marker makes it a matter of order, not of time: `publisher` puts on `marker_key` (a
+    key it may publish and `session` may receive) until one arrives, so the routes are in
+    place; then action(), then one more marker. Zenoh forwards one session's messages in
+    order, so once the last marker is here, whatever action() put that could arrive has."""
+    got, marks = [], []
+    subs = [session.declare_subscriber(key, lambda s: got.append(s.payload.to_string())),
+            session.declare_subscriber(marker_key, lambda s: marks.append(s.payload.to_string()))]
+    wait(f"the route from the publisher to {marker_key}",
+         lambda: publisher.put(marker_key, "route") or time.sleep(0.1) or marks, 30)
+    action()
+    publisher.put(marker_key, "after")
+    wait("the marker after the action", lambda: "after" in marks, 30)
+    for sub in subs:
+        sub.undeclare()
+    return got

@@ -26,7 +26,7 @@ import urllib.request
 import pytest
 import zenoh
 
-from helpers import free_port, wait, zget
+from helpers import free_port, received, wait, zget
 from test_server_e2e import demonstration_csv
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -475,19 +475,11 @@ def run_campaign(c):
     other = zenoh.open(zenoh.Config.from_file(f"{c.profile}/bridge-{c.fri_robot}.json5"))
     ok, text = c.zquery(other, f"{key}/gains", json.dumps(dict(gains0, stiffness=dict(gains0["stiffness"], k_max=900.0))))
     fake = json.dumps({"event": "faulted", "fault": {"kind": "x", "message": "impersonated"}})
-    before_events = len(c.events)
     # The positive control: a marker the same session may publish (under its own robot),
-    # put after the fake; the router forwards one session's messages in order, so once the
-    # marker is here, the fake would be too.
-    marks = []
-    marker_sub = c.viewer.declare_subscriber(f"phri/{c.fri_robot}/probe-marker", lambda s: marks.append(s))
-    wait("the marker's route", lambda: other.put(f"phri/{c.fri_robot}/probe-marker", "route") or
-         time.sleep(0.1) or marks, 30)
-    other.put(f"phri/{c.robot}/events", fake)
-    other.put(f"phri/{c.fri_robot}/probe-marker", "after")
-    wait("the marker after the fake", lambda: any(m.payload.to_string() == "after" for m in marks), 30)
-    marker_sub.undeclare()
-    imp = any("impersonated" in json.dumps(e) for e in c.events[before_events:])
+    # put after the fake (helpers.received).
+    got = received(c.viewer, f"phri/{c.robot}/events", other, f"phri/{c.fri_robot}/probe-marker",
+                   lambda: other.put(f"phri/{c.robot}/events", fake))
+    imp = any("impersonated" in g for g in got)
     other.close()
     g = c.gains_are(gains0)
     c.record("Zenoh, another bridge", "another robot's identity commands and impersonates this one",

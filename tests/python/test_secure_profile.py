@@ -22,7 +22,7 @@ import urllib.request
 import pytest
 import zenoh
 
-from helpers import free_port, start_router, wait, zget
+from helpers import free_port, received, start_router, wait, zget
 
 TOKEN = "secure-test-token-0123456789"
 
@@ -92,27 +92,6 @@ def stop(procs):
     for p in reversed(procs):
         p.terminate()
         p.wait(timeout=20)
-
-
-def received(session, key, publisher, marker_key, action):
-    """What a subscriber to `key` on `session` gets from what action() puts through
-    `publisher`'s session.
-
-    The marker makes it a matter of order, not of time: `publisher` puts on `marker_key` (a
-    key it may publish and `session` may receive) until one arrives, so the routes are in
-    place; then action(), then one more marker. Zenoh forwards one session's messages in
-    order, so once the last marker is here, whatever action() put that could arrive has."""
-    got, marks = [], []
-    subs = [session.declare_subscriber(key, lambda s: got.append(s.payload.to_string())),
-            session.declare_subscriber(marker_key, lambda s: marks.append(s.payload.to_string()))]
-    wait(f"the route from the publisher to {marker_key}",
-         lambda: publisher.put(marker_key, "route") or time.sleep(0.1) or marks, 30)
-    action()
-    publisher.put(marker_key, "after")
-    wait("the marker after the action", lambda: "after" in marks, 30)
-    for sub in subs:
-        sub.undeclare()
-    return got
 
 
 def test_off_loopback_without_the_profile_both_processes_refuse_to_start():
