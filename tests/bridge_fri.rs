@@ -58,6 +58,13 @@ struct Rig {
     last: bridge::Sample,
     /// The largest operator's force per axis in any sample since it was last cleared.
     f_op_max: [f64; 3],
+    /// The first sample in fault since it was last cleared.
+    first_fault: Option<bridge::Sample>,
+    /// Every sample, and every health report's period and FRI state, while `tracing` (the
+    /// monitor-mode and wall tests read them afterwards).
+    tracing: bool,
+    trace: Vec<bridge::Sample>,
+    fri_trace: Vec<(u64, u8)>,
     /// The newest period seen in a state sample, and the period of the health report the
     /// FRI state was last read from.
     sample_seq: u64,
@@ -123,6 +130,26 @@ impl Rig {
         missed: u32,
         mode: fri::DriveMode,
     ) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        Self::unconnected_configured(extra, missed, mode, |_| {})
+    }
+
+    /// [`Rig::start_in`] with the core's settings changed by `configure`.
+    fn start_configured(
+        extra: &[&str],
+        mode: fri::DriveMode,
+        configure: impl FnOnce(&mut CoreConfig),
+    ) -> (Self, std::sync::MutexGuard<'static, ()>) {
+        let (mut rig, serial) = Self::unconnected_configured(extra, BRIDGE_MISSED, mode, configure);
+        rig.connect();
+        (rig, serial)
+    }
+
+    fn unconnected_configured(
+        extra: &[&str],
+        missed: u32,
+        mode: fri::DriveMode,
+        configure: impl FnOnce(&mut CoreConfig),
+    ) -> (Self, std::sync::MutexGuard<'static, ()>) {
         // One simulated KRC at a time: they are real-time processes on a small machine.
         static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
@@ -159,19 +186,17 @@ impl Rig {
 
         // The bridge's own tolerance of missing measurements, 10 by default, is 20 here for
         // the same reason; a 50 ms outage (25 missing waits of 2 ms) still exceeds it.
-        let core = BridgeCore::new(
-            CoreConfig {
-                limits: bridge::Limits {
-                    max_missed_measurements: missed,
-                    ..bridge::Limits::default()
-                },
-                // As phri-bridge sets it (robot-bridge/src/cli.rs).
-                rotation_bound: link_config.rotation_bound(),
-                ..CoreConfig::default()
+        let mut core_config = CoreConfig {
+            limits: bridge::Limits {
+                max_missed_measurements: missed,
+                ..bridge::Limits::default()
             },
-            ValidParams::default(),
-        )
-        .unwrap();
+            // As phri-bridge sets it (robot-bridge/src/cli.rs).
+            rotation_bound: link_config.rotation_bound(),
+            ..CoreConfig::default()
+        };
+        configure(&mut core_config);
+        let core = BridgeCore::new(core_config, ValidParams::default()).unwrap();
         let handle = spawn(
             core,
             Box::new(link),
@@ -202,6 +227,10 @@ impl Rig {
                 missed_max: 0,
                 last: bridge::Sample::default(),
                 f_op_max: [0.0; 3],
+                first_fault: None,
+                tracing: false,
+                trace: Vec::new(),
+                fri_trace: Vec::new(),
                 sample_seq: 0,
                 fri_seq: 0,
                 fresh_after: 0,
@@ -247,6 +276,12 @@ impl Rig {
                 self.oriented = (self.oriented.0 + 1, self.oriented.1.max(s.k_r));
             }
             mode = s.mode;
+            if s.mode == Mode::Fault && self.first_fault.is_none() {
+                self.first_fault = Some(s);
+            }
+            if self.tracing {
+                self.trace.push(s);
+            }
             for (m, f) in self.f_op_max.iter_mut().zip(s.f_op) {
                 *m = m.max(f);
             }
@@ -258,6 +293,9 @@ impl Rig {
         }
         while let Ok(r) = h.health.pop() {
             fri = r.fri_state;
+            if self.tracing {
+                self.fri_trace.push((r.seq, r.fri_state));
+            }
             self.fri_seq = r.seq;
             self.rejected = r.rejected_datagrams;
             self.missed_max = self.missed_max.max(r.missed_measurements);
@@ -849,11 +887,17 @@ fn a_foreign_sender_at_2_khz_neither_takes_over_nor_feeds_the_watchdog() {
 }
 
 /// Sends `force` as a remote operator would, at about 1 kHz for `seconds`, into the loop's
-/// teleop slot (the path the Zenoh subscriber takes).
-fn operate(slot: std::sync::Arc<bridge::teleop::TeleopSlot>, force: [f64; 3], seconds: f64) {
+/// teleop slot (the path the Zenoh subscriber takes). Samples the bridge refuses because the
+/// robot does not execute commands are counted: the number taken and the number refused.
+fn operate(
+    slot: std::sync::Arc<bridge::teleop::TeleopSlot>,
+    force: [f64; 3],
+    seconds: f64,
+) -> (u64, u64) {
     let mut receiver = bridge::teleop::TeleopReceiver::new(0.25);
     let start = Instant::now();
     let mut seq = 0;
+    let (mut taken, mut refused) = (0, 0);
     while start.elapsed().as_secs_f64() < seconds {
         seq += 1;
         let now = bridge::link::wall_clock_ns();
@@ -861,9 +905,14 @@ fn operate(slot: std::sync::Arc<bridge::teleop::TeleopSlot>, force: [f64; 3], se
             "{{\"seq\":{seq},\"stamp_ns\":{now},\"force\":[{},{},{}]}}",
             force[0], force[1], force[2]
         );
-        receiver.take(&slot, body.as_bytes(), now).unwrap();
+        match receiver.take(&slot, body.as_bytes(), now) {
+            Ok(()) => taken += 1,
+            Err(bridge::teleop::Refused::NotCommandable) => refused += 1,
+            Err(e) => panic!("{e}"),
+        }
         std::thread::sleep(Duration::from_millis(1));
     }
+    (taken, refused)
 }
 
 #[test]
@@ -922,7 +971,11 @@ struct Commanded {
     period: u64,
     /// The bridge answered this period; otherwise the KRC held the previous command.
     answered: bool,
+    /// The measured joint angles, rad.
+    q: [f64; 7],
     force: [f64; 3],
+    /// The wall's contact force on the flange (`--wall`), N.
+    contact: [f64; 3],
 }
 
 fn read_record(path: &std::path::Path) -> Vec<Commanded> {
@@ -940,11 +993,13 @@ fn read_record(path: &std::path::Path) -> Vec<Commanded> {
                 .split(',')
                 .map(|c| c.parse().ok())
                 .collect::<Option<_>>()?;
-            (v.len() == 3 + 7 + 7 + 3).then(|| Commanded {
+            (v.len() == 3 + 7 + 7 + 3 + 3).then(|| Commanded {
                 wall_ns: v[0] as u64,
                 period: v[1] as u64,
                 answered: v[2] == 1.0,
+                q: std::array::from_fn(|i| v[3 + i]),
                 force: [v[17], v[18], v[19]],
+                contact: [v[20], v[21], v[22]],
             })
         })
         .collect()
@@ -1118,4 +1173,301 @@ fn during_a_cycle_over_fri_the_commanded_torques_carry_the_operators_capped_forc
 
 fn norm(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn speed(s: &bridge::Sample) -> f64 {
+    norm(&s.v)
+}
+
+fn distance(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The protective stop over FRI in `mode`, against `phri krc-sim`: a 40 N jog drives the
+/// set-point at the jog's 0.15 m/s and the supervisor faults once the arm passes 0.12 m/s
+/// (a tightened `limits.max_speed`). The core's brake reaches the arm: it stops within
+/// 10 mm, as in the simulator (tests/core.rs), where before the mirror command left it
+/// unbraked (25 mm). At rest the bridge hands the arm to the KRC's own position hold (the
+/// KRL program's `$FRI_FRM_INT[1] = 3`), which keeps it there, and a reset asks for command
+/// mode again from that hold.
+fn a_fault_at_jog_speed_is_braked_then_handed_to_the_krcs_hold(mode: fri::DriveMode) {
+    let (mut rig, _serial) = Rig::start_configured(&[], mode, |c| c.limits.max_speed = 0.12);
+    assert!(rig.commanding(Duration::from_secs(30)));
+    rig.periods(100);
+    let slot = rig.handle.as_ref().unwrap().teleop.clone();
+    let sender = std::thread::spawn(move || operate(slot, [40.0, 0.0, 0.0], 3.0));
+    assert!(
+        rig.until(Duration::from_secs(30), |r| r.mode == Mode::Fault),
+        "no fault: {:?}",
+        rig.events
+    );
+    assert!(
+        matches!(rig.fault(), Some(Fault::Speed { .. })),
+        "{:?}",
+        rig.events
+    );
+    let at_fault = rig.first_fault.expect("the fault's sample");
+    assert!(speed(&at_fault) > 0.12, "{:?}", at_fault.v);
+    // At rest, then handed over: the KRC reports monitor mode in a health report after the
+    // fault, and the arm stays where it stopped.
+    assert!(
+        rig.until(Duration::from_secs(30), |r| r.fri_state == 1
+            && r.fri_seq > at_fault.seq
+            && speed(&r.last) < 0.002),
+        "the KRC never took the arm: FRI state {}, speed {}",
+        rig.fri_state,
+        speed(&rig.last)
+    );
+    let rested = rig.last.p;
+    let travel = distance(rested, at_fault.p);
+    eprintln!(
+        "{mode:?}: faulted at {:.3} m/s, travelled {:.1} mm",
+        speed(&at_fault),
+        travel * 1e3
+    );
+    assert!(
+        travel <= 0.010,
+        "the arm travelled {travel} m after the fault"
+    );
+    let (_, refused) = sender.join().unwrap();
+    assert!(
+        refused > 0,
+        "the operator's samples in the KRC's hold are refused"
+    );
+    rig.periods(500);
+    assert!(
+        distance(rig.last.p, rested) < 0.5e-3,
+        "the KRC's hold keeps the arm: {:?} then {:?}",
+        rested,
+        rig.last.p
+    );
+    let log = rig.krc_log();
+    assert!(
+        log.contains("control scheme Position"),
+        "the KRL program's protective hold (position control): {log}"
+    );
+    rig.reset_and_recover();
+    assert_eq!(rig.mode, Mode::Idle);
+    rig.finish();
+}
+
+#[test]
+fn a_fault_at_jog_speed_in_torque_mode_is_braked_then_handed_to_the_krcs_hold() {
+    a_fault_at_jog_speed_is_braked_then_handed_to_the_krcs_hold(fri::DriveMode::JointTorque);
+}
+
+#[test]
+fn a_fault_at_jog_speed_in_cartesian_mode_is_braked_then_handed_to_the_krcs_hold() {
+    a_fault_at_jog_speed_is_braked_then_handed_to_the_krcs_hold(fri::DriveMode::CartesianImpedance);
+}
+
+/// A 40 N jog held through a drop to monitor mode (`--quality-drop-at-s 3 --quality-drop-s
+/// 2`): while the KRC does not listen nothing is wound up (the hold's set-point is the
+/// measured pose, |F_c| under 5 N, the operator's samples refused and counted); when command
+/// mode returns, the first command the KRC receives is under 5 N (its own record, through its
+/// own Jacobian, is the oracle), the arm moves less than 2 mm in the 20 periods after, and
+/// nothing faults. Before, the set-point ran on at 0.15 m/s and the force wound up to the
+/// 280 N cap, and the return faulted.
+#[test]
+fn a_jog_held_through_monitor_mode_winds_nothing_up_and_command_mode_returns_bumpless() {
+    let record = std::env::temp_dir().join(format!(
+        "phri-bridge-fri-monitor-jog-{}.csv",
+        std::process::id()
+    ));
+    let path = record.to_string_lossy().to_string();
+    let (mut rig, _serial) = Rig::start(&[
+        "--quality-drop-at-s",
+        "3.0",
+        "--quality-drop-s",
+        "2.0",
+        "--record",
+        &path,
+    ]);
+    assert!(rig.commanding(Duration::from_secs(30)));
+    rig.tracing = true;
+    // The jog starts once the KRC no longer listens, and is held past its return.
+    assert!(
+        rig.until(Duration::from_secs(30), |r| r.fri_state == 1),
+        "the quality drop never came"
+    );
+    let slot = rig.handle.as_ref().unwrap().teleop.clone();
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let sender = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut counts = (0, 0);
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                let (t, r) = operate(slot.clone(), [40.0, 0.0, 0.0], 0.05);
+                counts = (counts.0 + t, counts.1 + r);
+            }
+            counts
+        })
+    };
+    assert!(
+        rig.until(Duration::from_secs(60), |r| r.fri_state == 2),
+        "command mode never returned: {:?}",
+        rig.events
+    );
+    rig.periods(300);
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let (taken, refused) = sender.join().unwrap();
+    rig.periods(100);
+    assert_eq!(rig.fault(), None, "{:?}", rig.events);
+    assert!(refused > 0 && taken > 0, "taken {taken}, refused {refused}");
+
+    // The samples between the first and the last health report in monitor mode.
+    let monitor: Vec<u64> = rig
+        .fri_trace
+        .iter()
+        .filter(|(_, state)| *state == 1)
+        .map(|(seq, _)| *seq)
+        .collect();
+    let (from, to) = (monitor[0], *monitor.last().unwrap());
+    assert!(to > from + 500, "monitor mode from {from} to {to}");
+    let inside: Vec<_> = rig
+        .trace
+        .iter()
+        .filter(|s| (from..=to).contains(&s.seq))
+        .collect();
+    assert!(
+        inside.len() as u64 > (to - from) / 2,
+        "{} samples",
+        inside.len()
+    );
+    let worst_force = inside.iter().map(|s| norm(&s.f_c)).fold(0.0, f64::max);
+    let worst_lead = inside
+        .iter()
+        .map(|s| distance(s.p_d, s.p))
+        .fold(0.0, f64::max);
+    assert!(
+        worst_force < 5.0,
+        "|F_c| {worst_force} N while the KRC did not listen"
+    );
+    assert!(
+        worst_lead < 1e-9,
+        "the set-point led the arm by {worst_lead} m"
+    );
+
+    // The KRC's record: lines in command mode only, so the interval is the largest gap in
+    // its periods.
+    let lines = read_record(&record);
+    let _ = std::fs::remove_file(&record);
+    let gap = (1..lines.len())
+        .max_by_key(|&i| lines[i].period - lines[i - 1].period)
+        .expect("a record");
+    assert!(
+        lines[gap].period - lines[gap - 1].period > 1000,
+        "no monitor interval in the record"
+    );
+    let first = &lines[gap];
+    let force = first.force.iter().map(|c| c * c).sum::<f64>().sqrt();
+    assert!(force < 5.0, "the first command after the return: {force} N");
+    let chain = sim::isir();
+    let flange = |q: &[f64; 7]| chain.flange(&nalgebra::SVector::from(*q)).translation;
+    let after = lines[gap..]
+        .iter()
+        .take_while(|l| l.period <= first.period + 20)
+        .map(|l| (flange(&l.q) - flange(&first.q)).norm())
+        .fold(0.0, f64::max);
+    eprintln!(
+        "the first command after the return: {force:.2} N; the arm moved {:.2} mm in 20 periods",
+        after * 1e3
+    );
+    assert!(
+        after < 0.002,
+        "a lunge of {after} m when command mode returned"
+    );
+    rig.finish();
+}
+
+/// A 40 N jog into a wall 3 cm ahead (`phri krc-sim --wall`), held for 2 s: the jog's leash
+/// keeps the set-point within `teleop.jog_lead` of the arm, so once the impact has passed the
+/// arm presses with at most the 40 N cap; when the deadman expires the set-point is re-seated
+/// where the arm is and within 100 ms the push is under 5 N. The oracle is the simulated
+/// KRC's record of the wall's contact force on the flange (`--record`), matched to the
+/// bridge's samples by the wall clock. Before, the set-point ran on into the wall until the
+/// 140 N external-force fault.
+#[test]
+fn a_jog_against_a_wall_over_fri_presses_with_at_most_the_cap_and_lets_go_at_the_deadman() {
+    jog_against_a_wall(fri::DriveMode::JointTorque, 20.0);
+}
+
+#[test]
+fn a_full_speed_jog_against_a_wall_in_cartesian_mode_presses_with_at_most_the_cap() {
+    jog_against_a_wall(fri::DriveMode::CartesianImpedance, 40.0);
+}
+
+fn jog_against_a_wall(mode: fri::DriveMode, force: f64) {
+    let record =
+        std::env::temp_dir().join(format!("phri-bridge-fri-wall-{}.csv", std::process::id()));
+    let path = record.to_string_lossy().to_string();
+    let wall = format!("+x={}", sim::home_position().x + 0.03);
+    let (mut rig, _serial) = Rig::start_in(&["--wall", &wall, "--record", &path], mode);
+    assert!(rig.commanding(Duration::from_secs(30)));
+    rig.periods(100);
+    rig.tracing = true;
+    let slot = rig.handle.as_ref().unwrap().teleop.clone();
+    let sender = std::thread::spawn(move || operate(slot, [force, 0.0, 0.0], 2.0));
+    while !sender.is_finished() {
+        rig.pump();
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    sender.join().unwrap();
+    rig.periods(1000);
+    assert_eq!(rig.fault(), None, "{:?}", rig.events);
+    let trace = std::mem::take(&mut rig.trace);
+    let jogging: Vec<_> = trace.iter().filter(|s| s.f_op[0] > 0.0).collect();
+    let lead = jogging
+        .iter()
+        .map(|s| distance(s.p_d, s.p))
+        .fold(0.0, f64::max);
+    // The jog's force ramps down over 50 ms once the deadman has expired: its last period
+    // is 50 ms after the expiry.
+    let last_jog = jogging.last().expect("jogging samples").stamp_ns;
+    let expired = last_jog - 50_000_000;
+    let lines = read_record(&record);
+    let _ = std::fs::remove_file(&record);
+    let touched = lines
+        .iter()
+        .find(|l| norm(&l.contact) > 0.0)
+        .expect("the arm never reached the wall")
+        .wall_ns;
+    let peak = lines.iter().map(|l| norm(&l.contact)).fold(0.0, f64::max);
+    let held = lines
+        .iter()
+        .filter(|l| l.wall_ns > touched + 300_000_000 && l.wall_ns <= last_jog)
+        .map(|l| norm(&l.contact))
+        .fold(0.0, f64::max);
+    let after: Vec<_> = lines
+        .iter()
+        .filter(|l| l.wall_ns >= expired + 100_000_000)
+        .collect();
+    let after_max = after.iter().map(|l| norm(&l.contact)).fold(0.0, f64::max);
+    eprintln!(
+        "against the wall over FRI: peak {peak:.1} N at the impact, {held:.1} N held, lead {:.1} mm; \
+         {after_max:.2} N from 100 ms after the deadman",
+        lead * 1e3
+    );
+    assert!(
+        lead <= 0.015 + 1e-6,
+        "the set-point led the arm by {lead} m"
+    );
+    assert!(
+        held <= 40.0 && held > 15.0,
+        "held against the wall with {held} N"
+    );
+    assert!(
+        after.len() > 500,
+        "{} periods after the deadman",
+        after.len()
+    );
+    assert!(
+        after_max < 5.0,
+        "{after_max} N on the wall 100 ms after the deadman"
+    );
+    rig.finish();
 }

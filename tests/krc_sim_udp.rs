@@ -79,7 +79,9 @@ fn run_answering_after(cycles: u32, extra: &[&str], delay: Duration) -> Run {
         session.handle_datagram(now, from, &buf[..n]);
         if session.commanding() {
             saw_command_mode = true;
-            session.set_setpoint(Setpoint::JointTorque { torque: [0.0; 7] });
+            session
+                .set_setpoint(Setpoint::JointTorque { torque: [0.0; 7] })
+                .unwrap();
         }
         if !delay.is_zero() {
             std::thread::sleep(delay);

@@ -62,4 +62,9 @@ pub struct HealthReport {
     /// or above 1000 N) or out of order (a `seq` not above the last one) (total).
     #[serde(default)]
     pub teleop_rejected: u64,
+    /// `teleop` samples refused because the robot did not execute commands when they arrived
+    /// (FRI monitor mode, drives off, no measurement): a jog then would wind the set-point up
+    /// (total).
+    #[serde(default)]
+    pub teleop_refused: u64,
 }

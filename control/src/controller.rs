@@ -40,6 +40,19 @@ pub fn max_damping(k_total: f64) -> f64 {
     2.0 * MAX_DAMPING_RATIO * (k_total.max(0.0) * HEAVIEST_CARTESIAN_INERTIA).sqrt()
 }
 
+/// The smallest damping ratio allowed, at the stiffest setting and the heaviest direction:
+/// half of TABLE I's own (25 N s/m at 2010 N/m on 7.4 kg is 0.10). Below it the arm rings:
+/// an oscillation keeps more than `exp(-2 pi 0.05)` = 73 % of its amplitude from one swing to
+/// the next, and with the issue's `d_d = 0.001` at 5000 N/m it would ring for minutes.
+pub const MIN_DAMPING_RATIO: f64 = 0.05;
+
+/// The smallest damping `D_d` allowed with the total stiffness `k_total = k_c + k_max`,
+/// N s/m: `2 zeta_min sqrt(k_total Lambda_max)`, the heaviest direction having the smallest
+/// ratio for a given damping. With TABLE I (2010 N/m) that is 12.2 N s/m.
+pub fn min_damping(k_total: f64) -> f64 {
+    2.0 * MIN_DAMPING_RATIO * (k_total.max(0.0) * HEAVIEST_CARTESIAN_INERTIA).sqrt()
+}
+
 /// When a movement counts as finished.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -156,7 +169,8 @@ impl<'de> Deserialize<'de> for ValidParams {
 
 impl ControllerParams {
     /// The LWR4+'s safe envelope across laws: the stiffness the arm's impedance holds and a
-    /// damping ratio of at most [`MAX_DAMPING_RATIO`] (see [`max_damping`]).
+    /// damping ratio between [`MIN_DAMPING_RATIO`] and [`MAX_DAMPING_RATIO`] (see
+    /// [`min_damping`], [`max_damping`]).
     fn check_envelope(&self) -> Result<(), ParamError> {
         let k_max = self.stiffness.k_max;
         let room = MAX_TOTAL_STIFFNESS - k_max;
@@ -180,14 +194,15 @@ impl ControllerParams {
         }
         let k_total = self.impedance.k_c + k_max;
         let d_max = max_damping(k_total);
+        let d_min = min_damping(k_total);
         const NAMES: [&str; 3] = ["impedance.d_d[0]", "impedance.d_d[1]", "impedance.d_d[2]"];
         for (field, d) in NAMES.into_iter().zip(self.impedance.d_d) {
-            if d > d_max {
+            if !(d_min..=d_max).contains(&d) {
                 return Err(ParamError {
                     field,
                     value: d,
                     allowed: format!(
-                        "(0, {d_max:.0}]: a damping ratio of at most {MAX_DAMPING_RATIO} at k_c + k_max = {k_total} N/m on {HEAVIEST_CARTESIAN_INERTIA} kg"
+                        "[{d_min:.1}, {d_max:.0}]: a damping ratio of at least {MIN_DAMPING_RATIO} and at most {MAX_DAMPING_RATIO} at k_c + k_max = {k_total} N/m on {HEAVIEST_CARTESIAN_INERTIA} kg"
                     ),
                 });
             }

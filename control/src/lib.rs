@@ -75,8 +75,8 @@ pub type Vec3 = nalgebra::Vector3<f64>;
 
 pub use controller::{
     ControlInput, ControlOutput, Controller, ControllerParams, FinishParams,
-    HEAVIEST_CARTESIAN_INERTIA, MAX_DAMPING_RATIO, MAX_DT, MAX_TOTAL_STIFFNESS, PoseInput,
-    PoseOutput, StepStatus, ValidParams, max_damping,
+    HEAVIEST_CARTESIAN_INERTIA, MAX_DAMPING_RATIO, MAX_DT, MAX_TOTAL_STIFFNESS, MIN_DAMPING_RATIO,
+    PoseInput, PoseOutput, StepStatus, ValidParams, max_damping, min_damping,
 };
 pub use demonstration::{DemoError, Demonstration, MIN_SAMPLES, QUATERNION_NORM_TOLERANCE, Row};
 pub use dmp::{

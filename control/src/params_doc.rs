@@ -226,10 +226,10 @@ pub const PARAM_DOCS: &[ParamDoc] = &[
     num(
         "impedance.d_d",
         "N s/m",
-        "each (0, 2 sqrt((k_c + k_max) 7.4 kg)]",
+        "each (0, 2 sqrt((k_c + k_max) 7.4 kg)] and >= 0.1 sqrt((k_c + k_max) 7.4 kg)",
         Some(0.0),
         None,
-        "damping ratio <= 1",
+        "damping ratio 0.05 to 1",
     ),
     word(
         "impedance.feedforward",

@@ -42,6 +42,13 @@ pub struct TeleopParams {
     /// Largest jog speed. Unit: m/s. Range (0, 0.25] (the reduced speed of hand guiding).
     /// Default 0.15.
     pub max_jog_speed: f64,
+    /// The jog's leash: the idle set-point never leads the measured pose by more than this
+    /// (nor by more than the operator's own force over the hold's stiffness), so the jog
+    /// presses on an obstacle with at most the hold's stiffness times it. Unit: m. Range
+    /// (0, 0.05]. Default 0.015: 30 N at the idle hold's 2010 N/m, under the 40 N cap, and
+    /// above the lead of a free jog (about `v / omega`, 7 mm at 0.15 m/s), so it binds only
+    /// against an obstacle.
+    pub jog_lead: f64,
     /// The operator tank's content at the start of each cycle, and its capacity. Unit: J.
     /// Range (0, 100]. Default 10.
     pub budget: f64,
@@ -64,6 +71,7 @@ impl Default for TeleopParams {
             ramp: 0.05,
             jog_damping: 200.0,
             max_jog_speed: 0.15,
+            jog_lead: 0.015,
             budget: 10.0,
             fade_from: 0.15,
             fade_to: 0.25,
@@ -91,6 +99,11 @@ impl TeleopParams {
             "teleop.max_jog_speed",
             self.max_jog_speed,
             Range::open_closed(0.0, 0.25),
+        )?;
+        check(
+            "teleop.jog_lead",
+            self.jog_lead,
+            Range::open_closed(0.0, 0.05),
         )?;
         check("teleop.budget", self.budget, Range::open_closed(0.0, 100.0))?;
         check(

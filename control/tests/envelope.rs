@@ -1,5 +1,6 @@
 //! The LWR4+'s safe envelope of the gains (specs/lwr4.md 3.2-3.3): k_c + k_max at most
-//! 5000 N/m, and a damping ratio of at most 1 at that stiffness on the heaviest direction.
+//! 5000 N/m, and a damping ratio between 0.05 and 1 at that stiffness on the heaviest
+//! direction.
 
 use control::ControllerParams;
 
@@ -64,7 +65,7 @@ fn the_damping_bound_is_a_damping_ratio_of_one() {
         .validate()
         .unwrap_err();
     assert_eq!(e.field, "impedance.d_d[0]");
-    assert!(e.to_string().contains("(0, 244]"), "{e}");
+    assert!(e.to_string().contains("[12.2, 244]"), "{e}");
     // A softer arm allows less damping.
     let e = with(|p| {
         p.stiffness.k_max = 200.0;
@@ -74,4 +75,32 @@ fn the_damping_bound_is_a_damping_ratio_of_one() {
     .validate()
     .unwrap_err();
     assert_eq!(e.field, "impedance.d_d[0]");
+}
+
+#[test]
+fn the_damping_has_a_floor_of_a_damping_ratio_of_a_twentieth() {
+    // The next-cycle gains: d_d = 0.001 N s/m with k_c = 3000 (5000 N/m in all).
+    let e = with(|p| {
+        p.impedance.k_c = 3000.0;
+        p.impedance.d_d = [0.001; 3];
+    })
+    .validate()
+    .unwrap_err();
+    assert_eq!(e.field, "impedance.d_d[0]");
+    // zeta = D / (2 sqrt(K m)) = 0.05 with K = 5000 N/m and m = 7.4 kg: D = 19.2 N s/m.
+    assert!(e.to_string().contains("[19.2, 385]"), "{e}");
+    assert!(e.to_string().contains("at least 0.05"), "{e}");
+    // With TABLE I's 2010 N/m the floor is 12.2 N s/m, half TABLE I's 25.
+    let d_min = 0.1 * (2010.0f64 * 7.4).sqrt();
+    assert!((d_min - 12.20).abs() < 0.01);
+    assert!((control::min_damping(2010.0) - d_min).abs() < 1e-12);
+    assert!(
+        with(|p| p.impedance.d_d = [d_min + 0.01; 3])
+            .validate()
+            .is_ok()
+    );
+    let e = with(|p| p.impedance.d_d = [25.0, 25.0, d_min - 0.01])
+        .validate()
+        .unwrap_err();
+    assert_eq!(e.field, "impedance.d_d[2]");
 }

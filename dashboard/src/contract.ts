@@ -319,6 +319,12 @@ export interface HealthReport {
   /** `teleop` samples taken (total). */
   teleop_received?: number;
   /**
+   * `teleop` samples refused because the robot did not execute commands when they arrived
+   * (FRI monitor mode, drives off, no measurement): a jog then would wind the set-point up
+   * (total).
+   */
+  teleop_refused?: number;
+  /**
    * `teleop` samples dropped as malformed (not the payload, a force component not finite
    * or above 1000 N) or out of order (a `seq` not above the last one) (total).
    */

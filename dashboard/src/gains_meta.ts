@@ -36,7 +36,7 @@ export const PARAMS: Record<string, Meta> = {
   "tank.initial": { unit: "J", range: "[0, max]", help: "p_t(0)", min: 0.0 },
   "tank.max": { unit: "J", range: "(0, 1e4]", help: "upper bound of p_t", min: 0.0, max: 10000.0 },
   "impedance.k_c": { unit: "N/m", range: "(0, 5000 - k_max]", help: "k_c + k_max at most 5000 (LWR4+)", min: 0.0 },
-  "impedance.d_d": { unit: "N s/m", range: "each (0, 2 sqrt((k_c + k_max) 7.4 kg)]", help: "damping ratio <= 1", min: 0.0 },
+  "impedance.d_d": { unit: "N s/m", range: "each (0, 2 sqrt((k_c + k_max) 7.4 kg)] and >= 0.1 sqrt((k_c + k_max) 7.4 kg)", help: "damping ratio 0.05 to 1", min: 0.0 },
   "impedance.feedforward": { unit: "", range: "true | false", help: "add Lambda p_d_ddot + C p_d_dot when a model is given" },
   "finish.goal_tolerance": { unit: "m", range: "(0, 1]", help: "reference this close to the goal ...", min: 0.0, max: 1.0 },
   "finish.speed_tolerance": { unit: "m/s", range: "(0, 10]", help: "... and this slow, with the phase at exp(-a_x)", min: 0.0, max: 10.0 },

@@ -87,6 +87,12 @@ impl Default for KrcConfig {
     }
 }
 
+/// `$FRI_FRM_INT[1]` asking for the protective hold: leave command mode and hold the arm
+/// where it is in position control (config/krl/phri_fri.src).
+pub const PROTECTIVE_HOLD: i32 = 3;
+/// `$FRI_TO_INT[1]` while the protective hold holds the arm.
+pub const PROTECTIVE_HOLD_STATUS: i32 = 40;
+
 /// What the robot measures this period; the session adds the interface fields.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct RobotData {
@@ -353,7 +359,10 @@ impl KrcSession {
         };
         match self.state {
             FriState::Monitor => {
+                // The protective hold keeps position control while it is asked for; the
+                // wanted strategy applies again once the request leaves 3 (a reset).
                 let wanted = match strategy {
+                    _ if request == PROTECTIVE_HOLD => Some(ControlScheme::Position),
                     20 => Some(ControlScheme::CartImp),
                     30 => Some(ControlScheme::JntImp),
                     10 => Some(ControlScheme::Position),
@@ -364,6 +373,9 @@ impl KrcSession {
                 {
                     self.scheme = s;
                     self.events.push(KrcEvent::SchemeChanged(s));
+                }
+                if request == PROTECTIVE_HOLD {
+                    self.program_status = PROTECTIVE_HOLD_STATUS;
                 }
                 if request != 1 {
                     self.armed = true;
@@ -377,12 +389,20 @@ impl KrcSession {
                 }
             }
             FriState::Command => {
-                if request == 2 {
+                if request == 2 || request == PROTECTIVE_HOLD {
                     self.set_state(FriState::Monitor);
-                    self.program_status = 30;
                     self.held_q = robot.msr_jnt_pos;
                     self.held_frame = robot.msr_cart_pos;
                     self.previous_setpoint = None;
+                    if request == PROTECTIVE_HOLD {
+                        // friStop, then position control where the arm is.
+                        self.program_status = PROTECTIVE_HOLD_STATUS;
+                        self.scheme = ControlScheme::Position;
+                        self.events
+                            .push(KrcEvent::SchemeChanged(ControlScheme::Position));
+                    } else {
+                        self.program_status = 30;
+                    }
                 }
             }
             FriState::Off => {}

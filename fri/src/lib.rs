@@ -20,8 +20,12 @@ pub use datagram::{
     CmdFlags, Command, ControlScheme, DecodeError, FriState, Header, Krl, Measurement, Quality,
     Statistics,
 };
-pub use krc::{Applied, KrcConfig, KrcEvent, KrcSession, QualityThresholds, RobotData};
+pub use krc::{
+    Applied, KrcConfig, KrcEvent, KrcSession, PROTECTIVE_HOLD, PROTECTIVE_HOLD_STATUS,
+    QualityThresholds, RobotData,
+};
 pub use remote::{
-    Counters, DriveMode, Event, RemoteConfig, RemoteSession, SessionError, Setpoint, Time,
+    Counters, DriveMode, Event, NonFinite, RemoteConfig, RemoteSession, SessionError, Setpoint,
+    Time,
 };
 pub use wire::{CMD_ID, CMD_SIZE, JOINTS, KRL_SIZE, MSR_ID, MSR_SIZE};

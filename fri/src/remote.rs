@@ -115,6 +115,42 @@ pub enum Setpoint {
     },
 }
 
+impl Setpoint {
+    /// Whether every value is finite.
+    pub fn is_finite(&self) -> bool {
+        match self {
+            Setpoint::JointTorque { torque } => torque.iter().all(|v| v.is_finite()),
+            Setpoint::Cartesian {
+                frame,
+                stiffness,
+                damping,
+                wrench,
+            } => {
+                frame.rotation.iter().all(|v| v.is_finite())
+                    && frame.translation.iter().all(|v| v.is_finite())
+                    && stiffness
+                        .iter()
+                        .chain(damping)
+                        .chain(&wrench.0)
+                        .chain(&wrench.1)
+                        .all(|v| v.is_finite())
+            }
+        }
+    }
+}
+
+/// A set-point with a NaN or an infinity, refused by [`RemoteSession::set_setpoint`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NonFinite;
+
+impl std::fmt::Display for NonFinite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("a set-point with a non-finite value was refused (the session mirrors)")
+    }
+}
+
+impl std::error::Error for NonFinite {}
+
 /// What the session noticed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Event {
@@ -305,8 +341,17 @@ impl RemoteSession {
     }
 
     /// The set-point for the next answers; used only while commanding.
-    pub fn set_setpoint(&mut self, setpoint: Setpoint) {
-        self.setpoint = Some(setpoint);
+    ///
+    /// A set-point with a non-finite value is never sent: it is refused, the session mirrors
+    /// (holds) from the next answer on, and the caller should treat it as a fault.
+    pub fn set_setpoint(&mut self, setpoint: Setpoint) -> Result<(), NonFinite> {
+        if setpoint.is_finite() {
+            self.setpoint = Some(setpoint);
+            Ok(())
+        } else {
+            self.setpoint = None;
+            Err(NonFinite)
+        }
     }
 
     /// Drops the set-point: the session mirrors (holds) from the next answer on.

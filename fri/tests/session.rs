@@ -87,7 +87,9 @@ impl Pair {
         if let Some(torque) = self.torque
             && self.remote.commanding()
         {
-            self.remote.set_setpoint(Setpoint::JointTorque { torque });
+            self.remote
+                .set_setpoint(Setpoint::JointTorque { torque })
+                .unwrap();
         }
         let mut out = [0u8; CMD_SIZE];
         while let Some((to, len)) = self.remote.poll_transmit(at, &mut out) {
@@ -463,12 +465,14 @@ fn cartesian_impedance_mode_mirrors_the_pose_and_switches_the_strategy() {
     for _ in 0..300 {
         p.step();
         if p.remote.commanding() {
-            p.remote.set_setpoint(Setpoint::Cartesian {
-                frame,
-                stiffness: [2010.0, 2010.0, 2010.0, 100.0, 100.0, 100.0],
-                damping: [0.7; 6],
-                wrench: ([1.0, 0.0, 0.0], [0.0; 3]),
-            });
+            p.remote
+                .set_setpoint(Setpoint::Cartesian {
+                    frame,
+                    stiffness: [2010.0, 2010.0, 2010.0, 100.0, 100.0, 100.0],
+                    damping: [0.7; 6],
+                    wrench: ([1.0, 0.0, 0.0], [0.0; 3]),
+                })
+                .unwrap();
         }
     }
     assert_eq!(p.krc.state(), FriState::Command, "{:?}", p.krc_events);
@@ -484,12 +488,14 @@ fn cartesian_impedance_mode_mirrors_the_pose_and_switches_the_strategy() {
     // A set-point that jumps by 5 cm is refused: the controller falls back.
     let mut far = frame;
     far.translation.x += 0.05;
-    p.remote.set_setpoint(Setpoint::Cartesian {
-        frame: far,
-        stiffness: [2010.0; 6],
-        damping: [0.7; 6],
-        wrench: ([0.0; 3], [0.0; 3]),
-    });
+    p.remote
+        .set_setpoint(Setpoint::Cartesian {
+            frame: far,
+            stiffness: [2010.0; 6],
+            damping: [0.7; 6],
+            wrench: ([0.0; 3], [0.0; 3]),
+        })
+        .unwrap();
     p.step();
     assert!(p.krc_events.iter().any(|e| matches!(
         e,
@@ -574,4 +580,57 @@ fn only_new_measurements_from_the_configured_controller_count() {
     assert!(remote.handle_datagram(PERIOD, krc, &buf));
     let c = remote.counters();
     assert_eq!((c.received, c.foreign, c.stale, c.malformed), (2, 1, 1, 1));
+}
+
+#[test]
+fn a_non_finite_set_point_is_never_sent_the_session_mirrors_instead() {
+    let mut p = Pair::new();
+    for _ in 0..300 {
+        p.step();
+    }
+    assert!(p.remote.commanding(), "{:?}", p.krc_events);
+    p.torque = None;
+    let mut torque = [0.5; 7];
+    torque[3] = f64::NAN;
+    assert_eq!(
+        p.remote.set_setpoint(Setpoint::JointTorque { torque }),
+        Err(fri::NonFinite)
+    );
+    let frame = fri::convert::Frame {
+        rotation: nalgebra::Matrix3::identity(),
+        translation: nalgebra::Vector3::new(0.5, f64::INFINITY, 0.4),
+    };
+    assert_eq!(
+        p.remote.set_setpoint(Setpoint::Cartesian {
+            frame,
+            stiffness: [0.0; 6],
+            damping: [0.7; 6],
+            wrench: ([0.0; 3], [0.0; 3]),
+        }),
+        Err(fri::NonFinite)
+    );
+    // What goes out is the mirror: finite, and the KRC stays in command mode.
+    let sent = p.commands.len();
+    for _ in 0..20 {
+        p.step();
+    }
+    assert!(p.commands.len() >= sent + 20);
+    for c in &p.commands[sent..] {
+        assert!(
+            c.add_jnt_trq
+                .iter()
+                .chain(&c.jnt_pos)
+                .chain(&c.cart_pos)
+                .chain(&c.add_tcp_ft)
+                .all(|v| v.is_finite())
+        );
+    }
+    assert_eq!(p.krc.state(), FriState::Command, "{:?}", p.krc_events);
+    assert!(
+        !p.krc_events
+            .iter()
+            .any(|e| matches!(e, KrcEvent::FellBack { .. })),
+        "{:?}",
+        p.krc_events
+    );
 }

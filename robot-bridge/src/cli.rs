@@ -13,6 +13,7 @@ use crate::{BridgeCore, CoreConfig};
 use anyhow::Context;
 use clap::Parser;
 use sim::ArmParams;
+use zenoh::Wait;
 
 /// The phri robot bridge.
 #[derive(Debug, Parser)]
@@ -213,6 +214,13 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         }
         return handle.control.stop().context("the control loop");
     };
+    // One robot, one bridge: another bridge's token for this robot id refuses this one
+    // (after a controlled stop of the loop, which has only held the arm).
+    if let Err(e) = crate::zenoh_io::refuse_duplicate(&config.robot, &session) {
+        let _ = handle.control.stop();
+        let _ = session.close().wait();
+        return Err(anyhow::anyhow!(e));
+    }
     let (zenoh, control) = crate::zenoh_io::start(
         &config.robot,
         session,

@@ -145,9 +145,15 @@ pub struct StepOutput {
     /// link may apply it as a hand would, holding the flange's orientation too
     /// (`fri::drive::hand_moment`).
     pub f_op: Vec3,
-    /// True when the link should stop commanding and let the robot hold itself (FRI:
-    /// mirror). The sim link applies `f_c` (the hold) either way.
-    pub release: bool,
+    /// The protective stop is in force (a fault): `f_c` is its brake while the arm moves,
+    /// then its hold where the arm came to rest, at no more than the stiffness in force when
+    /// it faulted. Every link applies it as any other period's `f_c` (docs/safety.md).
+    pub stopping: bool,
+    /// The arm has rested in the protective stop for [`CoreConfig::handover_periods`]: a
+    /// link to a robot with a position hold of its own hands the arm to it (FRI:
+    /// `$FRI_FRM_INT[1] = 3`, the KRL program's protective hold, docs/real-robot.md). The
+    /// simulator has none: the core's hold is its hold.
+    pub hand_over: bool,
     /// The published sample.
     pub sample: Sample,
     /// The mode after this period.
@@ -187,6 +193,10 @@ pub struct CoreConfig {
     /// 2010 N/m on the heaviest direction (7.4 kg), and 200 * T / 2.9 kg = 0.07 per period on
     /// the lightest, far inside the loop's stability bound of 1.
     pub brake_damping: f64,
+    /// Periods at rest (slower than `rest_speed`) in the protective stop before the arm is
+    /// handed to the robot's own position hold ([`StepOutput::hand_over`]). Default 100
+    /// (0.1 s: the brake has settled, and the hold took the arm where it stopped).
+    pub handover_periods: u32,
     /// Samples a recording holds (a longer cycle is truncated and flagged). Default 300 000
     /// (5 minutes at 1 kHz).
     pub recording_capacity: usize,
@@ -231,6 +241,7 @@ impl Default for CoreConfig {
             damping: 25.0,
             rest_speed: 0.01,
             brake_damping: 200.0,
+            handover_periods: 100,
             recording_capacity: 300_000,
             limits: Limits::default(),
             teleop: TeleopParams::default(),
@@ -281,8 +292,13 @@ enum State {
     },
     /// Kinesthetic teaching.
     Teach,
-    /// Controlled stop after `fault`, holding `(position, stiffness)`; needs a reset.
-    Fault { fault: Fault, hold: (Vec3, f64) },
+    /// Controlled stop after `fault`, holding `(position, stiffness)`, the arm at rest for
+    /// `rest` periods; needs a reset.
+    Fault {
+        fault: Fault,
+        hold: (Vec3, f64),
+        rest: u32,
+    },
 }
 
 impl State {
@@ -327,6 +343,8 @@ pub struct BridgeCore {
     last_v_d: Vec3,
     /// The last orientation the link reported.
     last_q: Option<UnitQuaternion<f64>>,
+    /// The idle hold's set-point is being jogged.
+    jogging: bool,
 }
 
 impl BridgeCore {
@@ -354,6 +372,7 @@ impl BridgeCore {
             teleop,
             last_v_d: Vec3::zeros(),
             last_q: None,
+            jogging: false,
         })
     }
 
@@ -394,6 +413,7 @@ impl BridgeCore {
     /// Enters `next`; a cycle's controller goes back to the core.
     fn enter(&mut self, next: State) {
         self.reference += 1;
+        self.jogging = false;
         match std::mem::replace(&mut self.state, next) {
             State::MovingToStart { controller, .. } | State::Running { controller, .. } => {
                 self.controller = Some(controller);
@@ -747,7 +767,8 @@ impl BridgeCore {
         };
         // The reference this period's state follows (a state entered in it starts the next).
         let reference = self.reference;
-        let mut release = false;
+        let mut stopping = false;
+        let mut hand_over = false;
         let mut renew_link = false;
         let mut pose = None;
         // The robot's controller took the arm back: what runs must stop (a fault); an idle
@@ -775,9 +796,23 @@ impl BridgeCore {
         let f_c = match &mut self.state {
             State::Idle { hold } => {
                 let (at, k) = hold.get_or_insert((s.p, idle_k));
-                // The operator jogs: the held set-point moves with the admittance, inside the
-                // workspace, and the hold is an impedance about the moving set-point.
-                let mut jog = self.teleop.jog_velocity(&operator);
+                let finite = s.p.iter().all(|c| c.is_finite());
+                let mut jog = if s.commandable {
+                    // The operator jogs: the held set-point moves with the admittance, inside
+                    // the workspace, and the hold is an impedance about the moving set-point.
+                    self.teleop.jog_velocity(&operator)
+                } else {
+                    // While the robot does not listen (FRI monitor mode, drives off, no
+                    // measurement), nothing is wound up: the hold is re-seated at the
+                    // measured pose every period and the jog does not move it, so the first
+                    // period the robot listens again commands the pose it is at (a bumpless
+                    // transfer).
+                    if finite {
+                        *at = s.p;
+                        self.reference += 1;
+                    }
+                    Vec3::zeros()
+                };
                 let margin = 0.02;
                 let lo = self.config.limits.workspace_min;
                 let hi = self.config.limits.workspace_max;
@@ -787,32 +822,62 @@ impl BridgeCore {
                         jog[i] = 0.0;
                     }
                 }
-                if s.dt.is_finite() && s.dt > 0.0 {
-                    *at += jog * s.dt;
+                // The velocity of the set-point, which the hold's damping tracks.
+                let mut v_ref = jog;
+                if jog != Vec3::zeros() {
+                    self.jogging = true;
+                    if s.dt.is_finite() && s.dt > 0.0 {
+                        *at += jog * s.dt;
+                    }
+                    // The leash: the set-point never leads the measured pose by more than
+                    // `teleop.jog_lead`, nor by more than the operator's own force at the
+                    // hold's stiffness, so that against an obstacle the jog presses with at
+                    // most that force (docs/teleop.md). Free, the jog's lead stays inside it
+                    // (about v / omega = f / (d_j omega), 0.6 f / k on the LWR4+). Held at the
+                    // leash, the set-point moves only as the arm does.
+                    let lead_max = self.config.teleop.jog_lead.min(operator.norm() / *k);
+                    let lead = *at - s.p;
+                    if finite && lead.norm() > lead_max {
+                        *at = s.p + lead * (lead_max / lead.norm());
+                        v_ref = Vec3::zeros();
+                    }
+                } else if self.jogging {
+                    // The jog is over (the deadman, or the operator let go): the hold is
+                    // re-seated where the arm is, so nothing keeps pressing on what the jog
+                    // pushed against. A new reference: the next jog starts from here.
+                    self.jogging = false;
+                    if finite {
+                        *at = s.p;
+                        self.reference += 1;
+                    }
                 }
                 let (at, k) = (*at, *k);
                 if jog != Vec3::zeros() {
                     sample.f_op = operator.into();
-                    sample.v_d = jog.into();
-                    observation.v_d = jog;
+                    sample.v_d = v_ref.into();
+                    observation.v_d = v_ref;
                     observation.reference = Some(reference);
                 }
                 sample.p_d = at.into();
                 observation.p_d = at;
                 observation.spring = (at - s.p) * k;
                 stiffness_in_force = k;
-                (at - s.p) * k + (jog - s.v) * damping
+                (at - s.p) * k + (v_ref - s.v) * damping
             }
-            State::Fault { hold, .. } => {
-                release = true;
+            State::Fault { hold, rest, .. } => {
+                stopping = true;
                 let (at, k) = hold;
                 // While the arm still moves (pushed, or coasting), brake it with damping only
                 // and move the hold with it: a faulted arm yields and never springs back
-                // towards where the fault happened. At rest, it holds where it stopped.
+                // towards where the fault happened. At rest, it holds where it stopped. While
+                // the robot does not listen (its own controller holds the arm), the hold
+                // follows the arm too, so nothing is wound up for when it listens again.
                 let moving = s.v.norm() > self.config.rest_speed;
-                if moving && s.p.iter().all(|c| c.is_finite()) {
+                if (moving || !s.commandable) && s.p.iter().all(|c| c.is_finite()) {
                     *at = s.p;
                 }
+                *rest = if moving { 0 } else { rest.saturating_add(1) };
+                hand_over = *rest >= self.config.handover_periods;
                 sample.p_d = (*at).into();
                 stiffness_in_force = *k;
                 if moving {
@@ -977,9 +1042,10 @@ impl BridgeCore {
             self.enter(State::Fault {
                 fault: fault.clone(),
                 hold: (trusted, k),
+                rest: 0,
             });
             f_c = -s.v * self.config.brake_damping;
-            release = true;
+            stopping = true;
             self.emit(BridgeEvent::Faulted { fault });
         }
 
@@ -1018,18 +1084,19 @@ impl BridgeCore {
             }
         }
         // A stop or a fault hands the orientation back to the link, which holds it where it is.
-        if release || !matches!(self.mode(), Mode::Running | Mode::MovingToStart) {
+        if stopping || !matches!(self.mode(), Mode::Running | Mode::MovingToStart) {
             pose = None;
             sample.m_c = [0.0; 3];
         }
-        if release || self.mode() != Mode::Running {
+        if stopping || self.mode() != Mode::Running {
             f_op = Vec3::zeros();
         }
         StepOutput {
             f_c,
             f_op,
             pose,
-            release,
+            stopping,
+            hand_over,
             sample,
             mode: self.mode(),
             renew_link,

@@ -300,6 +300,12 @@ pub fn spawn(
                     }
                 }
                 let mut state = period.state;
+                // The receiver refuses the operator's samples while the robot does not
+                // execute commands (a jog would wind up against an arm that does not follow).
+                operator
+                    .slot()
+                    .commandable
+                    .store(state.commandable, Ordering::Release);
                 if let Some((input, delay_ms)) = operator.get(monotonic_ns()) {
                     state.operator = Some(input);
                     state.operator_delay_ms = Some(delay_ms);
@@ -367,6 +373,7 @@ pub fn spawn(
                         teleop_received: operator.slot().received.load(Ordering::Relaxed),
                         teleop_stale: operator.slot().stale.load(Ordering::Relaxed),
                         teleop_rejected: operator.slot().rejected.load(Ordering::Relaxed),
+                        teleop_refused: operator.slot().refused.load(Ordering::Relaxed),
                     });
                     wakeup.reset();
                     compute.reset();

@@ -2,7 +2,7 @@
 //! arrive (malformed, out of order, stale), then handed over without locks.
 
 use std::sync::OnceLock;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::Instant;
 
 use contract::TeleopSample;
@@ -34,6 +34,9 @@ pub enum Refused {
         /// Arrival minus stamp, ms (negative: stamped in the future).
         age_ms: f64,
     },
+    /// The robot does not execute commands now (FRI monitor mode, drives off, no
+    /// measurement): a jog would wind the set-point up against an arm that does not follow.
+    NotCommandable,
 }
 
 impl std::fmt::Display for Refused {
@@ -47,6 +50,9 @@ impl std::fmt::Display for Refused {
                 )
             }
             Refused::Stale { age_ms } => write!(f, "teleop: stale, {age_ms:.1} ms old"),
+            Refused::NotCommandable => f.write_str(
+                "teleop: the robot does not execute commands now (FRI monitor mode, drives off or no measurement)",
+            ),
         }
     }
 }
@@ -64,6 +70,11 @@ pub struct TeleopSlot {
     pub stale: AtomicU64,
     /// Samples dropped as malformed or out of order.
     pub rejected: AtomicU64,
+    /// Samples refused because the robot did not execute commands when they arrived.
+    pub refused: AtomicU64,
+    /// Whether the robot executes commands: the loop sets it every period from the link's
+    /// state, and samples arriving while it is false are refused.
+    pub commandable: AtomicBool,
 }
 
 /// The subscriber's side: the last `seq` taken and the age limit.
@@ -91,7 +102,13 @@ impl TeleopReceiver {
         payload: &[u8],
         now_wall_ns: u64,
     ) -> Result<(), Refused> {
-        let result = self.check(payload, now_wall_ns);
+        let result = self.check(payload, now_wall_ns).and_then(|taken| {
+            if slot.commandable.load(Ordering::Acquire) {
+                Ok(taken)
+            } else {
+                Err(Refused::NotCommandable)
+            }
+        });
         match &result {
             Ok((sample, delay_ns)) => {
                 slot.set(sample.force, *delay_ns);
@@ -100,6 +117,9 @@ impl TeleopReceiver {
             }
             Err(Refused::Stale { .. }) => {
                 slot.stale.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(Refused::NotCommandable) => {
+                slot.refused.fetch_add(1, Ordering::Relaxed);
             }
             Err(_) => {
                 slot.rejected.fetch_add(1, Ordering::Relaxed);
@@ -211,13 +231,20 @@ mod tests {
 
     const NOW: u64 = 1_700_000_000_000_000_000;
 
+    /// A slot of a robot that executes commands.
+    fn listening() -> TeleopSlot {
+        let slot = TeleopSlot::default();
+        slot.commandable.store(true, Ordering::Release);
+        slot
+    }
+
     fn payload(seq: u64, stamp_ns: u64, force: &str) -> Vec<u8> {
         format!("{{\"seq\": {seq}, \"stamp_ns\": {stamp_ns}, \"force\": {force}}}").into_bytes()
     }
 
     #[test]
     fn a_sample_is_taken_and_read_with_its_delay() {
-        let slot = TeleopSlot::default();
+        let slot = listening();
         assert_eq!(slot.get(monotonic_ns()), None);
         let mut r = TeleopReceiver::new(0.25);
         r.take(&slot, &payload(1, NOW - 5_000_000, "[20, 0, 0]"), NOW)
@@ -231,7 +258,7 @@ mod tests {
 
     #[test]
     fn the_loop_keeps_the_sample_it_read_while_a_write_is_half_done() {
-        let slot = std::sync::Arc::new(TeleopSlot::default());
+        let slot = std::sync::Arc::new(listening());
         let mut view = TeleopView::new(slot.clone());
         assert_eq!(
             view.get(monotonic_ns()),
@@ -261,7 +288,7 @@ mod tests {
 
     #[test]
     fn malformed_late_and_reordered_samples_are_dropped_and_counted() {
-        let slot = TeleopSlot::default();
+        let slot = listening();
         let mut r = TeleopReceiver::new(0.25);
         r.take(&slot, &payload(5, NOW, "[1, 2, 3]"), NOW).unwrap();
         let e = r.take(&slot, b"{\"force\": [1, 2, 3]}", NOW).unwrap_err();
@@ -302,5 +329,29 @@ mod tests {
             slot.get(monotonic_ns()).unwrap().0.force,
             Vec3::new(4.0, 5.0, 6.0)
         );
+    }
+
+    #[test]
+    fn a_sample_is_refused_and_counted_while_the_robot_does_not_execute_commands() {
+        let slot = listening();
+        let mut r = TeleopReceiver::new(0.25);
+        r.take(&slot, &payload(1, NOW, "[20, 0, 0]"), NOW).unwrap();
+        slot.commandable.store(false, Ordering::Release);
+        let e = r
+            .take(&slot, &payload(2, NOW, "[30, 0, 0]"), NOW)
+            .unwrap_err();
+        assert_eq!(e, Refused::NotCommandable);
+        assert!(e.to_string().contains("monitor mode"), "{e}");
+        assert_eq!(slot.refused.load(Ordering::Relaxed), 1);
+        assert_eq!(slot.received.load(Ordering::Relaxed), 1);
+        // The refused sample never reached the loop.
+        assert_eq!(
+            slot.get(monotonic_ns()).unwrap().0.force,
+            Vec3::new(20.0, 0.0, 0.0)
+        );
+        // Listening again, the next sample is taken (its seq is above the last taken).
+        slot.commandable.store(true, Ordering::Release);
+        r.take(&slot, &payload(3, NOW, "[5, 0, 0]"), NOW).unwrap();
+        assert_eq!(slot.received.load(Ordering::Relaxed), 2);
     }
 }

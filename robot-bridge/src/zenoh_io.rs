@@ -42,6 +42,18 @@ pub enum ZenohSideError {
         /// What zenoh said.
         message: String,
     },
+    /// Another bridge process already serves this robot id on the network.
+    #[error(
+        "robot `{robot}` already has a bridge on this Zenoh network ({other}; its token {key} is alive): two bridges of one robot would both obey every command. Stop that one, or give this one another `robot` id"
+    )]
+    Duplicate {
+        /// The robot id.
+        robot: String,
+        /// The liveliness key that answered.
+        key: String,
+        /// The other bridge, as far as it answered: its Zenoh id.
+        other: String,
+    },
     /// A thread could not be started.
     #[error("thread {name}: {source}")]
     Thread {
@@ -254,6 +266,52 @@ pub fn open_session(
             w();
         }
     }
+}
+
+/// How long a starting bridge waits for another bridge's liveliness token of its robot id.
+/// A token a router holds answers at once; in peer mode the peers answer as they are found.
+pub const DUPLICATE_CHECK: Duration = Duration::from_secs(2);
+
+/// Refuses to serve `robot` when another bridge's liveliness token for it is alive: asks
+/// the token (for [`DUPLICATE_CHECK`]) and, if one answers, the other bridge's
+/// `cycles/index` for its Zenoh id, to name it. Two bridges starting within the check's time
+/// of each other are not caught (the second token then meets the first's: the server's
+/// `phri/*/alive` view shows one robot).
+pub fn refuse_duplicate(robot: &RobotId, session: &zenoh::Session) -> Result<(), ZenohSideError> {
+    let key = robot.key(Topic::Alive).to_string();
+    let replies = session
+        .liveliness()
+        .get(&key)
+        .timeout(DUPLICATE_CHECK)
+        .wait()
+        .map_err(|e| ZenohSideError::Session(format!("liveliness query {key}: {e}")))?;
+    let alive = std::iter::from_fn(|| replies.recv().ok()).any(|r| r.result().is_ok());
+    if !alive {
+        return Ok(());
+    }
+    let index = robot
+        .key(Topic::Cycles(contract::CycleRef::Index))
+        .to_string();
+    let other = session
+        .get(&index)
+        .timeout(DUPLICATE_CHECK)
+        .wait()
+        .ok()
+        .and_then(|replies| {
+            std::iter::from_fn(|| replies.recv().ok()).find_map(|r| {
+                let bytes = r.result().ok()?.payload().to_bytes().to_vec();
+                serde_json::from_slice::<contract::RecordingIndex>(&bytes).ok()
+            })
+        })
+        .map_or_else(
+            || "it did not say its Zenoh id".to_string(),
+            |i| format!("Zenoh id {}", i.bridge),
+        );
+    Err(ZenohSideError::Duplicate {
+        robot: robot.to_string(),
+        key,
+        other,
+    })
 }
 
 /// Starts the Zenoh side for the loop behind `handle` on `session` ([`open_session`]);

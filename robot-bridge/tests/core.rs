@@ -37,6 +37,10 @@ struct Rig {
     tamper: Tamper,
     /// The moment the "person" applies.
     twist: Twist,
+    /// An obstacle the arm may press on.
+    wall: Option<sim::Wall>,
+    /// The wall's push in the last period, N.
+    contact: Vec3,
 }
 
 impl Rig {
@@ -49,6 +53,8 @@ impl Rig {
             push: Vec3::zeros(),
             tamper: Box::new(|_, _| {}),
             twist: Box::new(|_, _, _| Vec3::zeros()),
+            wall: None,
+            contact: Vec3::zeros(),
         }
     }
 
@@ -65,7 +71,10 @@ impl Rig {
             Some((q, w)) => (self.twist)(self.t, &q, &w),
             None => Vec3::zeros(),
         };
-        let sensed = self.plant.sense(&self.push, &m_h);
+        let (p, v) = self.plant.state();
+        self.contact = self.wall.map_or_else(Vec3::zeros, |w| w.force(&p, &v));
+        let external = self.push + self.contact;
+        let sensed = self.plant.sense(&external, &m_h);
         let mut state = RobotState {
             t: self.t,
             dt: DT,
@@ -81,7 +90,7 @@ impl Rig {
         (self.tamper)(self.t, &mut state);
         let out = self.core.step(&state);
         self.plant
-            .advance(&out.f_c, out.pose.as_ref(), &self.push, &m_h, DT);
+            .advance(&out.f_c, out.pose.as_ref(), &external, &m_h, DT);
         self.events.extend(self.core.drain_events());
         self.t += DT;
         out
@@ -281,7 +290,7 @@ fn fault_during_cycle(tamper: impl FnMut(f64, &mut RobotState) + 'static) -> (Fa
     rig.tamper = Box::new(tamper);
     let out = rig.run_until(2.0, |o| o.mode == Mode::Fault);
     assert_eq!(out.mode, Mode::Fault, "no fault raised");
-    assert!(out.release, "a fault releases the FRI command (mirror)");
+    assert!(out.stopping, "a fault is a protective stop");
     (rig.core.fault().unwrap().clone(), rig)
 }
 
@@ -1048,4 +1057,179 @@ fn a_person_leading_fast_is_governed_under_the_reference_speed_limit_not_faulted
         v_d_max > 0.95 * bound && v_d_max < 1.01 * bound,
         "reference at most {v_d_max} m/s against the governor's {bound}"
     );
+}
+
+/// A rig whose supervisor faults above `max_speed` (m/s), with the point mass at home.
+fn with_max_speed(max_speed: f64) -> Rig {
+    let mut config = CoreConfig::default();
+    config.limits.max_speed = max_speed;
+    let mut rig = Rig::point_mass();
+    rig.core = BridgeCore::new(config, ValidParams::default()).unwrap();
+    rig
+}
+
+/// The point mass's inertia at home, the oracle of the brake's stopping distance.
+fn home_inertia() -> nalgebra::Matrix3<f64> {
+    let mut arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
+    let lambda = arm.measure(&Vec3::zeros()).lambda;
+    (lambda + lambda.transpose()) * 0.5
+}
+
+#[test]
+fn a_fault_at_jog_speed_brakes_the_arm_then_holds_it_then_hands_it_to_the_robots_hold() {
+    // A 40 N jog drives the set-point at the jog's 0.15 m/s; the supervisor faults once the
+    // arm passes 0.12 m/s.
+    let mut rig = with_max_speed(0.12);
+    rig.run(0.05);
+    rig.tamper = operator_until(Vec3::new(40.0, 0.0, 0.0), f64::INFINITY);
+    let faulted = rig.run_until(2.0, |o| o.mode == Mode::Fault);
+    assert_eq!(faulted.mode, Mode::Fault, "no fault");
+    assert!(matches!(rig.core.fault(), Some(Fault::Speed { .. })));
+    assert!(faulted.stopping && !faulted.hand_over);
+    // The faulting period's measurement: where and how fast the arm was.
+    let (at_fault, v0) = (Vec3::from(faulted.sample.p), Vec3::from(faulted.sample.v));
+    assert!(v0.norm() > 0.12, "{v0}");
+    // Braked with damping only (200 N s/m): the force opposes the motion, and no operator's
+    // force acts in a fault.
+    assert!(faulted.f_c.dot(&v0) < 0.0 && faulted.f_op == Vec3::zeros());
+    // Then at rest: held, and after 100 periods at rest handed to the robot's hold.
+    let mut rest_at = None;
+    for i in 0..2000 {
+        let out = rig.step();
+        assert!(out.stopping, "the protective stop stays in force");
+        assert!(out.f_c.norm() <= 280.0);
+        let v = rig.plant.state().1;
+        if rest_at.is_none() && out.sample.v.iter().map(|c| c * c).sum::<f64>().sqrt() <= 0.01 {
+            rest_at = Some(i);
+        }
+        if out.hand_over {
+            let rest = rest_at.expect("handed over only at rest");
+            assert!(
+                i >= rest + 99,
+                "handed over {i} periods in, at rest from {rest}"
+            );
+            assert!(v.norm() <= 0.01, "{v}");
+            break;
+        }
+        assert!(i < 1999, "never handed over");
+    }
+    // The stopping distance under damping alone, Lambda v0 / d, is the oracle: the hold takes
+    // over at 0.01 m/s, so the arm travels about that and no more than 10 mm.
+    let travel = (rig.plant.state().0 - at_fault).norm();
+    let braked = (home_inertia() * v0).norm() / 200.0;
+    assert!(travel <= 0.010, "{travel} m after the fault");
+    assert!(
+        (travel - braked).abs() <= 0.0015,
+        "travelled {travel} m, damping alone stops in {braked} m"
+    );
+}
+
+#[test]
+fn a_jog_while_the_robot_does_not_execute_commands_winds_nothing_up() {
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    // 40 N, the whole time; the robot does not listen for a second (FRI monitor mode).
+    let (from, to) = (rig.t + 0.2, rig.t + 1.2);
+    rig.tamper = Box::new(move |t, s| {
+        s.operator = Some(OperatorInput {
+            force: Vec3::new(40.0, 0.0, 0.0),
+            age: 0.0,
+        });
+        s.operator_delay_ms = Some(3.0);
+        s.commandable = !(from..to).contains(&t);
+    });
+    rig.run(0.2);
+    let mut listening_again = None;
+    while rig.t < to + 0.5 {
+        let t = rig.t;
+        let out = rig.step();
+        if (from..to).contains(&t) {
+            // Nothing accumulates: the set-point is the measured pose, no jog acts.
+            assert_eq!(out.sample.p_d, out.sample.p, "at {t}");
+            assert_eq!(out.sample.v_d, [0.0; 3]);
+            assert_eq!(out.sample.f_op, [0.0; 3]);
+        } else if t >= to && listening_again.is_none() {
+            listening_again = Some(out);
+        }
+        assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+    }
+    // The first period it listens again commands the pose the arm is at.
+    let first = listening_again.unwrap();
+    let p = Vec3::from(first.sample.p);
+    assert!(first.f_c.norm() < 5.0, "{}", first.f_c);
+    assert!((Vec3::from(first.sample.p_d) - p).norm() < 0.2e-3);
+    assert!(rig.core.force_limited() == 0);
+}
+
+#[test]
+fn the_protective_stop_follows_the_arm_while_the_robot_holds_it_itself() {
+    // A fault, then the robot's own hold (the link handed the arm over): whatever moves the
+    // arm meanwhile, the core's hold is where the arm is when the robot listens again.
+    let mut rig = with_max_speed(0.12);
+    rig.run(0.05);
+    rig.tamper = operator_until(Vec3::new(40.0, 0.0, 0.0), f64::INFINITY);
+    rig.run_until(2.0, |o| o.mode == Mode::Fault);
+    rig.run(0.5);
+    rig.tamper = Box::new(|_, s| s.commandable = false);
+    rig.push = Vec3::new(0.0, 10.0, 0.0);
+    rig.run(0.3);
+    rig.push = Vec3::zeros();
+    let out = rig.run(0.5);
+    assert_eq!(out.sample.p_d, out.sample.p);
+    rig.tamper = Box::new(|_, _| {});
+    let out = rig.step();
+    assert!(out.f_c.norm() < 5.0, "{}", out.f_c);
+}
+
+#[test]
+fn a_jog_against_a_wall_presses_with_at_most_the_cap_and_lets_go_at_the_deadman() {
+    // A wall 3 cm ahead along +x; the operator jogs into it with 40 N (0.15 m/s) for 2 s.
+    let mut rig = Rig::point_mass();
+    rig.run(0.05);
+    let x0 = rig.plant.state().0.x;
+    rig.wall = Some(sim::Wall::across(0, x0 + 0.03, true));
+    let last = rig.t + 2.0;
+    rig.tamper = operator_until(Vec3::new(40.0, 0.0, 0.0), last);
+    let mut touched = None;
+    let mut peak = 0.0f64;
+    let mut held = 0.0f64;
+    while rig.t < last {
+        let out = rig.step();
+        assert_eq!(out.mode, Mode::Idle, "{:?}", rig.core.fault());
+        let f = rig.contact.norm();
+        if f > 0.0 && touched.is_none() {
+            touched = Some(rig.t);
+        }
+        peak = peak.max(f);
+        // After the impact's transient (0.3 s), what the jog holds against the wall.
+        if touched.is_some_and(|t| rig.t > t + 0.3) {
+            held = held.max(f);
+        }
+        let lead = (Vec3::from(out.sample.p_d) - Vec3::from(out.sample.p)).norm();
+        assert!(lead <= 0.015 + 1e-9, "the set-point led by {lead} m");
+    }
+    assert!(touched.is_some(), "the arm never reached the wall");
+    eprintln!("against the wall: peak {peak:.1} N at the impact, {held:.1} N held");
+    assert!(
+        held <= 40.0 && held > 20.0,
+        "held against the wall with {held} N"
+    );
+    // The deadman expires 0.1 s after the last sample; within 0.1 s of it the set-point is
+    // re-seated where the arm is and the wall is let go of.
+    let deadman = last + 0.1;
+    while rig.t < deadman + 0.1 {
+        rig.step();
+    }
+    let after = rig.contact.norm();
+    eprintln!("100 ms after the deadman: {after:.2} N");
+    assert!(
+        after < 5.0,
+        "still {after} N on the wall 100 ms after the deadman"
+    );
+    // And it stays let go of: the hold is where the arm came to rest.
+    for _ in 0..500 {
+        let out = rig.step();
+        assert!(rig.contact.norm() < 5.0, "{}", rig.contact.norm());
+        assert_eq!(out.mode, Mode::Idle);
+    }
 }

@@ -1,6 +1,6 @@
 //! Simulation models for phri, starting with the KUKA LWR4+ rigid-body model.
 //!
-//! What it is: a virtual human hand, the Cartesian point-mass model of eq. (7) for fast tests, and the arm's
+//! What it is: a virtual human hand, a flat wall to press on, the Cartesian point-mass model of eq. (7) for fast tests, and the arm's
 //! kinematics and dynamics (forward kinematics, geometric Jacobian,
 //! recursive Newton-Euler, composite-rigid-body mass matrix, forward dynamics) for a serial
 //! chain of seven revolute joints, with the parameter set of shared/specs/lwr4.md.
@@ -16,6 +16,7 @@ mod point_mass;
 mod rng;
 pub mod scenario;
 pub mod study;
+mod wall;
 
 pub use arm::{ArmCommand, ArmMeasurement, ArmParams, SimulatedArm};
 pub use chain::{Chain, Inertial, Joint, JointVector, LinkFrames, LinkPoses, MassMatrix, Pose};
@@ -26,3 +27,4 @@ pub use plant::{
 };
 pub use point_mass::PointMass;
 pub use rng::Rng;
+pub use wall::Wall;

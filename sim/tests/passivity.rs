@@ -283,8 +283,10 @@ proptest! {
         tank_max in prop_oneof![0.01..0.2f64, 0.2..10.0f64],
         k_init in 0.0..2000.0f64,
         // Sampled-data passivity needs D_d > (k_c + k_max) T / 2 (Colgate and Schenkel, 1997),
-        // 1.005 N s/m at 1 kHz; twice that keeps the zero-order hold inside the margin.
-        damping in prop_oneof![2.1..5.0f64, 5.0..50.0f64],
+        // 1.005 N s/m at 1 kHz; the envelope's floor (a damping ratio of 0.05 on 7.4 kg,
+        // control::min_damping: 12.2 N s/m at 2010 N/m) is well above it. Drawn from the floor
+        // up, the low end twice as often.
+        damping in prop_oneof![control::min_damping(2010.0)..20.0f64, 20.0..50.0f64],
         // The literal law (`synchronized`) is not drawn: since its stable implicit step
         // (docs/control.md), a strong push ahead of a slow reference (xi in the hundreds,
         // tau at its lower guard) leaves V up to 25 % above the booked supply, beyond this
@@ -335,7 +337,7 @@ proptest! {
         jitter in 0.0..0.05f64,
         budget in prop_oneof![0.01..1.0f64, 1.0..100.0f64],
         k_init in 0.0..2000.0f64,
-        damping in prop_oneof![2.1..5.0f64, 5.0..50.0f64],
+        damping in prop_oneof![control::min_damping(2010.0)..20.0f64, 20.0..50.0f64],
         law in prop_oneof![Just(TimingLaw::Fixed), Just(TimingLaw::Robust)],
     ) {
         let sent = pulse(op_onset, op_duration, op_magnitude, op_dir, op_wobble);

@@ -101,13 +101,20 @@ pub(super) struct KrcSimArgs {
     /// held the remote off for a moment.
     #[arg(long, default_value_t = 2000)]
     lockstep_timeout_ms: u64,
+    /// An obstacle: a flat wall the flange presses on, e.g. `+x=0.55` (a face at x = 0.55 m,
+    /// base frame, stopping motion towards +x past it; `-z=0.3` stops it going below 0.3 m).
+    /// Its contact (20 000 N/m, 200 N s/m) acts on the arm and is in the KRC's estimate of
+    /// the external force, as a real obstacle's is.
+    #[arg(long, value_parser = sim::Wall::parse)]
+    wall: Option<sim::Wall>,
     /// Print one JSON line of statistics per second.
     #[arg(long)]
     verbose: bool,
     /// Write what the robot is commanded to this CSV file, one line per period in command
     /// mode: the wall-clock time (UNIX ns), the period, the measured joint angles (rad), the
-    /// commanded joint torques (Nm) and the force they amount to at the flange (N, the base
-    /// frame, from this simulator's own Jacobian). Written as it goes.
+    /// commanded joint torques (Nm), the force they amount to at the flange (N, the base
+    /// frame, from this simulator's own Jacobian) and the wall's contact force on the flange
+    /// (N, zero without `--wall`). Written as it goes.
     #[arg(long)]
     record: Option<std::path::PathBuf>,
 }
@@ -132,7 +139,7 @@ impl Recorder {
             .into_iter()
             .chain(joints("q"))
             .chain(joints("tau"))
-            .chain(["fx", "fy", "fz"].map(String::from))
+            .chain(["fx", "fy", "fz", "contact_x", "contact_y", "contact_z"].map(String::from))
             .collect::<Vec<_>>()
             .join(",");
         r.line(&header)?;
@@ -154,6 +161,7 @@ impl Recorder {
         answered: bool,
         q: &[f32; 7],
         applied: &Applied,
+        contact: &Vector3<f64>,
     ) -> Result<(), CliError> {
         let q = fri::convert::joints_from_kuka(q);
         let (torque, force) = match applied {
@@ -177,6 +185,7 @@ impl Recorder {
             .iter()
             .chain(torque.iter())
             .chain(force.iter())
+            .chain(contact.iter())
             .map(|v| v.to_string())
             .collect::<Vec<_>>()
             .join(",");
@@ -184,9 +193,9 @@ impl Recorder {
     }
 }
 
-fn robot_data(arm: &mut SimulatedArm, error: u16) -> RobotData {
+fn robot_data(arm: &mut SimulatedArm, error: u16, contact: &Vector3<f64>) -> RobotData {
     let chain = isir();
-    let m = arm.measure(&Vector3::zeros());
+    let m = arm.measure(contact);
     let mut d = RobotData::default();
     let r = &mut d.measurement;
     let pose = chain.flange(&m.q);
@@ -297,7 +306,7 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         },
         home(),
     );
-    let first = robot_data(&mut arm, 0);
+    let first = robot_data(&mut arm, 0, &Vector3::zeros());
     let mut krc = KrcSession::open(
         KrcConfig {
             period,
@@ -357,7 +366,12 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
         } else {
             0.0
         };
-        let robot = robot_data(&mut arm, error);
+        // The wall's push on the flange this period: on the arm, and in the measurement.
+        let contact = args.wall.map_or_else(Vector3::zeros, |w| {
+            let (p, v) = sim::Plant::state(&arm);
+            w.force(&p, &v)
+        });
+        let robot = robot_data(&mut arm, error, &contact);
         // The datagram's time is when it leaves, not when the period began.
         let sent_at = Instant::now();
         let sent_time = if lockstep {
@@ -467,10 +481,11 @@ pub(super) fn run_cli(args: KrcSimArgs) -> Result<(), CliError> {
                 krc.answered(),
                 &robot.measurement.msr_jnt_pos,
                 &applied,
+                &contact,
             )?;
         }
         let command = arm_command(&applied);
-        arm.step_command(&command, &Vector3::zeros(), period.as_secs_f64());
+        arm.step_command(&command, &contact, period.as_secs_f64());
         while let Some(e) = krc.poll_event() {
             if let KrcEvent::FellBack { reason } = e {
                 last_fall_back = Some(reason);

@@ -186,3 +186,71 @@ def test_every_payload_is_what_the_contracts_json_schema_says():
                 session.close()
             bridge.terminate()
             bridge.wait(timeout=20)
+
+
+def start_bridge_connecting(tmp, robot, port):
+    """A bridge in peer mode that connects to the bridge listening on `port`."""
+    path = os.path.join(tmp, "bridge.toml")
+    with open(path, "w") as f:
+        f.write(
+            f'robot = "{robot}"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n'
+            f'[zenoh]\nmode = "peer"\nconnect = ["tcp/127.0.0.1:{port}"]\nlisten = []\n'
+        )
+    return subprocess.Popen([os.environ["PHRI_BRIDGE"], "--config", path], cwd=os.path.dirname(path),
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+
+
+def index_of(session, robot):
+    """The bridge's cycles/index reply, or None while nobody answers."""
+    for r in zget(session, f"phri/{robot}/cycles/index"):
+        if r.ok is not None:
+            return json.loads(r.ok.payload.to_bytes())
+    return None
+
+
+def test_a_second_bridge_of_the_same_robot_refuses_to_start_naming_the_first():
+    """One robot, one bridge: a second bridge process with the same robot id exits non-zero
+    and names the first (its Zenoh id, as the first's own cycles/index gives it). The
+    positive control: a bridge of another robot id, connected the same way, runs."""
+    robot = "dup%d" % os.getpid()
+    port = free_port()
+    with tempfile.TemporaryDirectory() as a, tempfile.TemporaryDirectory() as b, \
+            tempfile.TemporaryDirectory() as c:
+        first = start_bridge(a, robot, port)
+        others = []
+        session = None
+        try:
+            session = open_client(port)
+            index = None
+            t0 = time.time()
+            while index is None and time.time() - t0 < 60:
+                index = index_of(session, robot)
+                time.sleep(0.1)
+            assert index is not None, "the first bridge never answered"
+            zid = index["bridge"]
+
+            second = start_bridge_connecting(b, robot, port)
+            others.append(second)
+            _, err = second.communicate(timeout=60)
+            assert second.returncode != 0, err
+            assert f"robot `{robot}` already has a bridge" in err, err
+            assert zid in err, (zid, err)
+            assert first.poll() is None, "the first bridge kept running"
+
+            # Another robot id on the same network starts and serves its own keys.
+            other = start_bridge_connecting(c, robot + "b", port)
+            others.append(other)
+            reply = None
+            t0 = time.time()
+            while reply is None and time.time() - t0 < 60 and other.poll() is None:
+                reply = index_of(session, robot + "b")
+                time.sleep(0.1)
+            assert reply is not None, other.stderr.read() if other.poll() is not None else "no reply"
+            assert reply["bridge"] != zid
+        finally:
+            if session is not None:
+                session.close()
+            for p in [first] + others:
+                if p.poll() is None:
+                    p.terminate()
+                    p.wait(timeout=20)

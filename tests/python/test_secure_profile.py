@@ -199,7 +199,10 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             # on a stalled host a sample can arrive older than `teleop.max_age`.
             def teleop_arrived():
                 h = rest("GET", f"{base}/robots/{robot}").get("health") or {}
-                return sum(h.get(k, 0) for k in ("teleop_received", "teleop_stale", "teleop_rejected"))
+                return sum(
+                    h.get(k, 0)
+                    for k in ("teleop_received", "teleop_stale", "teleop_rejected", "teleop_refused")
+                )
             seq = [0]
             def put_teleop(session, n=50):
                 for _ in range(n):

@@ -107,6 +107,8 @@ pub struct FriLink {
     awaiting: u32,
     torque_limited: u64,
     rejected: u64,
+    /// The protective stop handed the arm to the KRC's hold; until the next reset.
+    handed_over: bool,
     /// The task model of the measurement with this sequence number: one mass-matrix
     /// factorisation a period serves the state's inertia and the set-point's.
     task: Option<(u16, TaskModel)>,
@@ -141,6 +143,7 @@ impl FriLink {
             awaiting: 0,
             torque_limited: 0,
             rejected: 0,
+            handed_over: false,
             task: None,
             buf: [0; 2048],
         })
@@ -170,6 +173,14 @@ impl FriLink {
         }
     }
 
+    /// A set-point the session refused as non-finite: the mirror goes out instead, and the
+    /// next period's state reports the fault, so the core's protective stop follows.
+    fn refuse_non_finite(&mut self, sent: Result<(), fri::NonFinite>) {
+        if sent.is_err() {
+            self.fault = Some("a non-finite command was computed and not sent");
+        }
+    }
+
     /// Renews the request for command mode (after a fall-back the KRL program needs the
     /// request to leave 1 first): call on a fault reset.
     pub fn renew_request(&mut self) {
@@ -177,6 +188,7 @@ impl FriLink {
         self.renew_in = 20;
         self.awaiting = RENEW_AFTER;
         self.fault = None;
+        self.handed_over = false;
     }
 
     /// Waits up to two periods for the next valid measurement from the KRC: a foreign, stale
@@ -208,6 +220,8 @@ impl FriLink {
             let mut state = self.last_state;
             state.missed = self.missed;
             state.link_interrupted = None;
+            // Nothing is measured, so nothing may be wound up meanwhile.
+            state.commandable = false;
             state.t = self.start.elapsed().as_secs_f64();
             state.stamp_ns = wall_clock_ns();
             return Some(Period {
@@ -400,8 +414,22 @@ impl RobotLink for FriLink {
     fn send(&mut self, out: &StepOutput) -> Result<(), LinkError> {
         if let (Some(m), Some(hold)) = (self.session.measurement().copied(), self.hold) {
             let task = self.task_model(&m);
-            if out.release || !self.session.commanding() {
+            // The protective stop at rest: the KRL program takes the arm into the KRC's own
+            // position hold (`$FRI_FRM_INT[1] = 3`); meanwhile, and while the arm is still
+            // braked, the stop's force goes out as any other period's.
+            if out.hand_over && !self.handed_over {
+                self.session.set_krl_int(0, fri::PROTECTIVE_HOLD);
+                self.renew_in = 0;
+                self.awaiting = 0;
+                self.handed_over = true;
+            }
+            if !self.session.commanding() {
+                // The KRC does not listen: the mirror, and the orientation hold re-seated
+                // where the flange is, so command mode begins from the measured pose.
                 self.session.clear_setpoint();
+                if let Some(h) = self.hold.as_mut() {
+                    h.rotation = fri::convert::frame_from_kuka(&m.msr_cart_pos).rotation;
+                }
             } else if self.config.mode == DriveMode::JointTorque {
                 // During a cycle the controller's moment m_c; otherwise the link's hold, which
                 // follows the flange while the controller commands it, so a cycle's end holds
@@ -430,7 +458,8 @@ impl RobotLink for FriLink {
                 {
                     self.torque_limited += 1;
                 }
-                self.session.set_setpoint(setpoint);
+                let sent = self.session.set_setpoint(setpoint);
+                self.refuse_non_finite(sent);
             } else {
                 // Cartesian impedance mode: the force is sent as the additional TCP force at
                 // zero added stiffness, the pose being the measured one (the paper's spring
@@ -465,7 +494,7 @@ impl RobotLink for FriLink {
                         [0.0; 3],
                     ),
                 };
-                self.session.set_setpoint(fri::Setpoint::Cartesian {
+                let sent = self.session.set_setpoint(fri::Setpoint::Cartesian {
                     frame: fri::convert::Frame {
                         rotation,
                         translation: measured.translation,
@@ -478,6 +507,7 @@ impl RobotLink for FriLink {
                         (nalgebra::Vector3::from(moment) + task.hand_moment(&out.f_op)).into(),
                     ),
                 });
+                self.refuse_non_finite(sent);
             }
         }
         let mut buf = [0u8; CMD_SIZE];
@@ -549,5 +579,82 @@ mod tests {
         let missing = link.next().expect("a period without a measurement");
         assert_eq!(missing.state.missed, 1);
         assert_eq!(missing.state.p, measured.state.p);
+    }
+
+    /// A measurement whose model makes the torques NaN (a Jacobian with a NaN in it): the
+    /// NaN set-point is never sent, the mirror goes out instead, and the next period reports
+    /// the fault, so the core's protective stop follows.
+    #[test]
+    fn a_non_finite_command_is_not_sent_and_is_a_fault() {
+        let mut link = FriLink::bind(FriLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            krc_address: Some("127.0.0.1".parse().unwrap()),
+            ..FriLinkConfig::default()
+        })
+        .unwrap();
+        let to = link.local_addr().unwrap();
+        let krc = UdpSocket::bind("127.0.0.1:0").unwrap();
+        krc.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+        let mut m = fri::Measurement {
+            state: FriState::Command,
+            quality: fri::Quality::Perfect,
+            power: 0x7F,
+            ..fri::Measurement::default()
+        };
+        m.msr_cart_pos = [1.0, 0.0, 0.0, 0.4, 0.0, 1.0, 0.0, 0.1, 0.0, 0.0, 1.0, 0.6];
+        m.cmd_cart_pos = m.msr_cart_pos;
+        m.desired_msr_sample_time = 0.001;
+        m.desired_cmd_sample_time = 0.001;
+        for i in 0..7 {
+            m.mass_matrix[i * 7 + i] = 1.0;
+        }
+        for r in 0..6 {
+            m.jacobian[r * 7 + r] = 1.0;
+        }
+        m.jacobian[3] = f32::NAN;
+        let mut out = [0u8; fri::MSR_SIZE];
+        let mut answer = [0u8; 2048];
+        for seq in 1..=2u16 {
+            m.header.send_seq = seq;
+            m.encode(&mut out);
+            krc.send_to(&out, to).unwrap();
+            let period = loop {
+                match link.next() {
+                    Ok(p) => break p,
+                    Err(LinkError::NotConnected) => continue,
+                    Err(e) => panic!("{e}"),
+                }
+            };
+            if seq == 2 {
+                assert_eq!(
+                    period.state.link_fault,
+                    Some("a non-finite command was computed and not sent")
+                );
+            } else {
+                assert_eq!(period.state.link_fault, None);
+            }
+            let output = StepOutput {
+                f_c: nalgebra::Vector3::new(5.0, 0.0, 0.0),
+                pose: None,
+                f_op: nalgebra::Vector3::zeros(),
+                stopping: false,
+                hand_over: false,
+                sample: crate::Sample::default(),
+                mode: crate::Mode::Idle,
+                renew_link: false,
+            };
+            link.send(&output).unwrap();
+            let (n, _) = krc.recv_from(&mut answer).unwrap();
+            let c = fri::Command::decode(&answer[..n]).unwrap();
+            assert!(
+                c.add_jnt_trq
+                    .iter()
+                    .chain(&c.jnt_pos)
+                    .chain(&c.cart_pos)
+                    .chain(&c.add_tcp_ft)
+                    .all(|v| v.is_finite()),
+                "{c:?}"
+            );
+        }
     }
 }
