@@ -51,6 +51,11 @@ pub enum Fault {
         /// Force, N.
         force: f64,
     },
+    /// The commanded moment M_c exceeded the budget.
+    CommandMoment {
+        /// Moment, Nm.
+        moment: f64,
+    },
     /// The added stiffness rose too fast.
     StiffnessJump {
         /// Before, N/m.
@@ -129,6 +134,9 @@ impl fmt::Display for Fault {
             }
             Fault::CommandForce { force } => {
                 write!(f, "commanded force {force:.1} N above the budget")
+            }
+            Fault::CommandMoment { moment } => {
+                write!(f, "commanded moment {moment:.1} Nm above the budget")
             }
             Fault::StiffnessJump { from, to } => write!(
                 f,

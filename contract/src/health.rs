@@ -43,7 +43,8 @@ pub struct HealthReport {
     pub fri_quality: u8,
     /// FRI state: 0 off, 1 monitor, 2 command; 2 for the simulator.
     pub fri_state: u8,
-    /// Periods in which F_c was scaled down to `limits.max_command_force` (total).
+    /// Periods in which F_c was scaled down to `limits.max_command_force`, or M_c to
+    /// `limits.max_command_moment` (total).
     pub force_limited: u64,
     /// Periods in which the joint torques were scaled down to `limits.joint_torque` (total).
     pub torque_limited: u64,

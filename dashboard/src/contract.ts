@@ -225,6 +225,12 @@ export type Fault =
     force: number;
     kind: "command_force";
   }
+  /** The commanded moment M_c exceeded the budget. */
+  | {
+    kind: "command_moment";
+    /** Moment, Nm. */
+    moment: number;
+  }
   /** The added stiffness rose too fast. */
   | {
     /** Before, N/m. */
@@ -298,7 +304,10 @@ export interface HealthReport {
   commands_expired: number;
   /** Compute time of one period (measurement to command). */
   compute: Percentiles;
-  /** Periods in which F_c was scaled down to `limits.max_command_force` (total). */
+  /**
+   * Periods in which F_c was scaled down to `limits.max_command_force`, or M_c to
+   * `limits.max_command_moment` (total).
+   */
   force_limited: number;
   /** FRI quality (0 unacceptable .. 3 perfect), or 3 for the simulator. */
   fri_quality: number;

@@ -94,7 +94,10 @@ export interface HealthReport {
   commands_expired: number;
   /** Compute time of one period (measurement to command). */
   compute: Percentiles;
-  /** Periods in which F_c was scaled down to `limits.max_command_force` (total). */
+  /**
+   * Periods in which F_c was scaled down to `limits.max_command_force`, or M_c to
+   * `limits.max_command_moment` (total).
+   */
   force_limited: number;
   /** FRI quality (0 unacceptable .. 3 perfect), or 3 for the simulator. */
   fri_quality: number;

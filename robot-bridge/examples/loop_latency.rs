@@ -141,6 +141,7 @@ fn main() -> anyhow::Result<()> {
             dir: None,
             keep: 1,
             max_bytes: 1,
+            write_delay: std::time::Duration::ZERO,
         })?
         .0,
         control::TeleopParams::default().max_age,

@@ -117,6 +117,7 @@ struct RecordingsSection {
     dir: String,
     keep: usize,
     max_mb: u64,
+    inject_write_delay_ms: u64,
 }
 
 impl Default for RecordingsSection {
@@ -125,6 +126,7 @@ impl Default for RecordingsSection {
             dir: "recordings".into(),
             keep: 64,
             max_mb: 2048,
+            inject_write_delay_ms: 0,
         }
     }
 }
@@ -254,11 +256,12 @@ impl BridgeConfig {
             "none" => InjectedFault::None,
             "panic" => InjectedFault::Panic,
             "send_error" => InjectedFault::SendError,
+            "hang" => InjectedFault::Hang,
             other => {
                 return Err(invalid(
                     "sim.inject_fault",
                     other,
-                    "\"none\", \"panic\" or \"send_error\"",
+                    "\"none\", \"panic\", \"send_error\" or \"hang\"",
                 ));
             }
         };
@@ -315,6 +318,13 @@ impl BridgeConfig {
                 "in [1, 1000000]",
             ));
         }
+        if f.recordings.inject_write_delay_ms > 60_000 {
+            return Err(invalid(
+                "recordings.inject_write_delay_ms",
+                f.recordings.inject_write_delay_ms,
+                "in [0, 60000]",
+            ));
+        }
         let recordings = crate::recordings::StoreConfig {
             dir: match f.recordings.dir.as_str() {
                 "" => None,
@@ -322,6 +332,7 @@ impl BridgeConfig {
             },
             keep: f.recordings.keep,
             max_bytes: f.recordings.max_mb << 20,
+            write_delay: std::time::Duration::from_millis(f.recordings.inject_write_delay_ms),
         };
         if f.zenoh.mode == ZenohMode::Router {
             return Err(invalid(

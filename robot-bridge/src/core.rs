@@ -1025,6 +1025,7 @@ impl BridgeCore {
 
         let mut f_c = f_c;
         observation.f_c = f_c;
+        observation.m_c = pose.map_or_else(Vec3::zeros, |p| p.m_c);
         let verdict = self.supervisor.check(&observation);
         let mode = self.mode();
         if mode != Mode::Fault
@@ -1087,6 +1088,20 @@ impl BridgeCore {
         if stopping || !matches!(self.mode(), Mode::Running | Mode::MovingToStart) {
             pose = None;
             sample.m_c = [0.0; 3];
+        }
+        // The moment's budget, as the force's: |M_c| never leaves the bridge above the cap
+        // (the supervisor faults on it; this bounds what a non-finite or faulting period
+        // could still carry).
+        if let Some(p) = pose.as_mut() {
+            let cap = self.config.limits.max_command_moment;
+            let moment = p.m_c.norm();
+            if !moment.is_finite() {
+                p.m_c = Vec3::zeros();
+            } else if moment > cap {
+                p.m_c *= cap / moment;
+                self.force_limited += 1;
+            }
+            sample.m_c = p.m_c.into();
         }
         if stopping || self.mode() != Mode::Running {
             f_op = Vec3::zeros();

@@ -27,6 +27,10 @@ pub struct StoreConfig {
     pub keep: usize,
     /// Most bytes of them.
     pub max_bytes: u64,
+    /// Fault injection (`recordings.inject_write_delay_ms`, default 0): every write of a
+    /// recording to disk takes this much longer, as on a slow or saturated disk, to test that
+    /// nothing on the command path waits for storage (docs/safety.md).
+    pub write_delay: std::time::Duration,
 }
 
 /// One recording the store knows.
@@ -136,6 +140,9 @@ impl RecordingStore {
         let file = match &self.config.dir {
             Some(dir) => {
                 let path = dir.join(format!("{}.json", rec.cycle));
+                if !self.config.write_delay.is_zero() {
+                    std::thread::sleep(self.config.write_delay);
+                }
                 match write_synced(&path, &json) {
                     Ok(()) => Some((path, json.len() as u64)),
                     Err(e) => {
@@ -305,6 +312,7 @@ mod tests {
             dir: Some(dir.to_path_buf()),
             keep: 4,
             max_bytes: 1 << 30,
+            write_delay: std::time::Duration::ZERO,
         }
     }
 
@@ -368,6 +376,7 @@ mod tests {
             dir: None,
             keep: 4,
             max_bytes: 1 << 30,
+            write_delay: std::time::Duration::ZERO,
         })
         .unwrap();
         for n in 1..=10 {

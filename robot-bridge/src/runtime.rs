@@ -9,7 +9,7 @@
 //! are sent (a refused command's error is built in the loop).
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -52,6 +52,13 @@ pub struct LoopConfig {
     pub report_every: Duration,
     /// After a stop request, periods of controlled stop before the loop exits. Default 50.
     pub stop_periods: u32,
+    /// The watchdog: a thread of its own that declares the loop hung when it completes no
+    /// period for this long ([`LoopExit::Hung`]); `None`: no watchdog. Default 200 ms: two
+    /// hundred periods, far beyond the longest stall a shared virtual machine's host imposes
+    /// (about 40 ms here, docs/testing.md), and still within what a person holding the arm
+    /// notices. Over FRI the KRC has fallen back to its own hold long before (it tolerates a
+    /// few missing answers); the watchdog makes the hang a reported, restarting failure.
+    pub watchdog: Option<Duration>,
 }
 
 impl Default for LoopConfig {
@@ -61,6 +68,7 @@ impl Default for LoopConfig {
             sample_queue: 8192,
             report_every: Duration::from_secs(1),
             stop_periods: 50,
+            watchdog: Some(Duration::from_millis(200)),
         }
     }
 }
@@ -99,6 +107,8 @@ pub enum LoopExit {
     Link(LinkError),
     /// The loop panicked; the message.
     Panicked(String),
+    /// The loop completed no period for this long (the watchdog); the thread is left as it is.
+    Hung(Duration),
 }
 
 impl std::fmt::Display for LoopExit {
@@ -106,6 +116,11 @@ impl std::fmt::Display for LoopExit {
         match self {
             LoopExit::Link(e) => write!(f, "{e}"),
             LoopExit::Panicked(m) => write!(f, "the control loop panicked: {m}"),
+            LoopExit::Hung(d) => write!(
+                f,
+                "the control loop hung: no period completed for {} ms (watchdog)",
+                d.as_millis()
+            ),
         }
     }
 }
@@ -149,6 +164,8 @@ pub struct BridgeHandle {
 pub struct LoopControl {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<(), LinkError>>>,
+    /// Set by the watchdog when the loop hung: how long it had gone without a period, ms.
+    hung: Arc<AtomicU64>,
 }
 
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
@@ -164,6 +181,10 @@ impl LoopControl {
     /// had ended on its own: the link failed or the loop panicked.
     pub fn stop(mut self) -> Result<(), LoopExit> {
         self.stop.store(true, Ordering::Release);
+        // A hung loop is not waited for: it may never end. The process exits past it.
+        if let Some(d) = self.hung() {
+            return Err(LoopExit::Hung(d));
+        }
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(r)) => r.map_err(LoopExit::Link),
             Some(Err(payload)) => Err(LoopExit::Panicked(panic_message(&*payload))),
@@ -171,9 +192,17 @@ impl LoopControl {
         }
     }
 
-    /// Whether the loop thread is still running.
+    /// Whether the loop thread is still running, and not hung.
     pub fn is_running(&self) -> bool {
-        self.thread.as_ref().is_some_and(|t| !t.is_finished())
+        self.hung().is_none() && self.thread.as_ref().is_some_and(|t| !t.is_finished())
+    }
+
+    /// How long the loop had gone without a period when the watchdog declared it hung.
+    pub fn hung(&self) -> Option<Duration> {
+        match self.hung.load(Ordering::Acquire) {
+            0 => None,
+            ms => Some(Duration::from_millis(ms)),
+        }
     }
 }
 
@@ -250,9 +279,18 @@ pub fn spawn(
     let teleop = Arc::new(TeleopSlot::default());
     let mut operator = TeleopView::new(teleop.clone());
     let (warn_tx, warn_rx) = std::sync::mpsc::channel();
+    // The loop's heartbeat: one more each time round, whatever the round did.
+    let beat = Arc::new(AtomicU64::new(0));
+    let heart = beat.clone();
+    let hung = Arc::new(AtomicU64::new(0));
+    let watchdog = config.watchdog;
+    let thread_done = Arc::new(AtomicBool::new(false));
+    let done = SetOnDrop(thread_done.clone());
     let thread = std::thread::Builder::new()
         .name("phri-loop".into())
         .spawn(move || {
+            // Set when this thread ends, by a return or a panic: the watchdog then ends too.
+            let _done = done;
             let warnings = config
                 .realtime
                 .as_ref()
@@ -267,6 +305,7 @@ pub fn spawn(
             let mut stopping: Option<u32> = None;
             let mut expired = 0u64;
             loop {
+                heart.fetch_add(1, Ordering::Relaxed);
                 let period = match link.next() {
                     Ok(p) => p,
                     Err(LinkError::NotConnected) => {
@@ -390,6 +429,17 @@ pub fn spawn(
     let warnings = warn_rx
         .recv_timeout(Duration::from_secs(5))
         .unwrap_or_default();
+    if let Some(bound) = watchdog {
+        let (hung, stop) = (hung.clone(), stop.clone());
+        let finished = thread_done.clone();
+        let _ = std::thread::Builder::new()
+            .name("phri-watchdog".into())
+            .spawn(move || {
+                watch(beat, bound, hung, stop, || {
+                    !finished.load(Ordering::Acquire)
+                })
+            });
+    }
     BridgeHandle {
         requests: req_tx,
         replies: rep_rx,
@@ -403,6 +453,49 @@ pub fn spawn(
         control: LoopControl {
             stop,
             thread: Some(thread),
+            hung,
         },
+    }
+}
+
+/// Sets its flag when dropped.
+struct SetOnDrop(Arc<AtomicBool>);
+
+impl Drop for SetOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Release);
+    }
+}
+
+/// The loop's watchdog, on a thread of its own: it declares the loop hung (`hung`, in ms)
+/// when the heartbeat does not move for `bound` while the watchdog itself runs on time. A
+/// round in which the watchdog was held off longer than a quarter of the bound (the host
+/// stalled this process, not the loop alone) starts the count again, so a stalled virtual
+/// machine is not taken for a hung loop. It ends when the loop ends or is asked to stop.
+fn watch(
+    beat: Arc<AtomicU64>,
+    bound: Duration,
+    hung: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    running: impl Fn() -> bool,
+) {
+    let tick = (bound / 8).max(Duration::from_millis(1));
+    let mut last = beat.load(Ordering::Relaxed);
+    let mut since = Instant::now();
+    let mut woke = Instant::now();
+    while running() && !stop.load(Ordering::Acquire) {
+        std::thread::sleep(tick);
+        let now = Instant::now();
+        let late = now.duration_since(woke).saturating_sub(tick);
+        woke = now;
+        let b = beat.load(Ordering::Relaxed);
+        if b != last || late > bound / 4 {
+            last = b;
+            since = now;
+        } else if now.duration_since(since) >= bound {
+            let ms = u64::try_from(now.duration_since(since).as_millis()).unwrap_or(u64::MAX);
+            hung.store(ms.max(1), Ordering::Release);
+            return;
+        }
     }
 }

@@ -34,6 +34,12 @@ pub struct Limits {
     /// it and the bridge scales F_c down to it before sending. Unit: N. Default 280, the
     /// ISO/TS 15066 transient contact limit of the hand (the arm's are 300-320 N).
     pub max_command_force: f64,
+    /// Largest commanded moment `|M_c|`, the controller's orientation command of a cycle or
+    /// of the move to its start, capped and checked as the force is: the supervisor faults
+    /// above it and the bridge scales M_c down to it before sending. Unit: Nm. Default 30:
+    /// the torque limit of the wrist's joints 6 and 7 (specs/lwr4.md 1.5) and the KRL
+    /// program's `$stiffness.maxforce` about a, b and c.
+    pub max_command_moment: f64,
     /// Largest rise of the added stiffness k in one period. Unit: N/m. Default 5 (the law of
     /// (13) rises by at most k_f (sqrt(k_max) + w_min) T = 0.6 N/m per ms with TABLE I).
     pub max_stiffness_rise: f64,
@@ -61,6 +67,7 @@ impl Default for Limits {
             max_speed: 0.5,
             max_external_force: 140.0,
             max_command_force: 280.0,
+            max_command_moment: 30.0,
             max_stiffness_rise: 5.0,
             max_reference_step: 0.002,
             joint_position_margin: 0.05,
@@ -84,6 +91,8 @@ pub mod ceiling {
     pub const EXTERNAL_FORCE: f64 = 280.0;
     /// Commanded force |F_c|, N: the same transient hand limit (5.1).
     pub const COMMAND_FORCE: f64 = 280.0;
+    /// Commanded moment |M_c|, Nm: the torque limit of the wrist's joints 6 and 7 (1.5).
+    pub const COMMAND_MOMENT: f64 = 30.0;
     /// Stiffness rise per period, N/m: the Sunrise example's ramp of at most 100 N/m per
     /// control cycle (3.2).
     pub const STIFFNESS_RISE: f64 = 100.0;
@@ -110,7 +119,7 @@ impl Limits {
     /// limits at most the stricter LWR4+ set of specs/lwr4.md 1.5), and a non-empty
     /// workspace box inside the arm's reach. The error names the key and the allowed range.
     pub fn validate(&self) -> Result<(), InvalidLimit> {
-        let bounded: [(&str, f64, f64); 7] = [
+        let bounded: [(&str, f64, f64); 8] = [
             (
                 "max_reference_speed",
                 self.max_reference_speed,
@@ -126,6 +135,11 @@ impl Limits {
                 "max_command_force",
                 self.max_command_force,
                 ceiling::COMMAND_FORCE,
+            ),
+            (
+                "max_command_moment",
+                self.max_command_moment,
+                ceiling::COMMAND_MOMENT,
             ),
             (
                 "max_stiffness_rise",
@@ -208,6 +222,8 @@ pub struct Observation {
     pub u_c: Vec3,
     /// The whole commanded force F_c, N.
     pub f_c: Vec3,
+    /// The controller's commanded moment M_c, Nm (zero when the link holds the orientation).
+    pub m_c: Vec3,
     /// Added stiffness k, N/m.
     pub k: f64,
     /// Joint positions, velocities and torques, when the link reports them.
@@ -344,6 +360,10 @@ impl Supervisor {
         if command > l.max_command_force {
             return Some(Fault::CommandForce { force: command });
         }
+        let moment = o.m_c.norm();
+        if moment > l.max_command_moment {
+            return Some(Fault::CommandMoment { moment });
+        }
         let speed = o.v.norm();
         if speed > l.max_speed {
             return Some(Fault::Speed { speed });
@@ -399,7 +419,7 @@ mod tests {
     #[test]
     fn each_limit_has_its_fault() {
         type Tamper = fn(&mut Observation);
-        let cases: [(Tamper, &str); 12] = [
+        let cases: [(Tamper, &str); 13] = [
             (|o| o.v.x = f64::NAN, "measured velocity is not finite"),
             (|o| o.k = f64::INFINITY, "stiffness is not finite"),
             (
@@ -425,6 +445,10 @@ mod tests {
             (
                 |o| o.f_c = Vec3::new(200.0, 0.0, 200.0),
                 "commanded force 282.8 N above the budget",
+            ),
+            (
+                |o| o.m_c = Vec3::new(0.0, 24.0, 24.0),
+                "commanded moment 33.9 Nm above the budget",
             ),
             (|o| o.missed = 11, "11 measurements missing in a row"),
             (

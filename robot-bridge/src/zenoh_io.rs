@@ -111,6 +111,18 @@ impl ZenohSide {
     }
 }
 
+/// The answer to `cmd/acknowledge`: the recording's file goes, its copy in memory stays while
+/// among the last ones. Storage IO: the recordings thread runs it, between its writes, so no
+/// command waits behind a write (docs/safety.md).
+fn acknowledge(store: &Mutex<RecordingStore>, text: &str) -> Result<String, String> {
+    let r: AcknowledgeRequest = serde_json::from_str(text).map_err(|e| {
+        format!("cmd/acknowledge: {e}; expected {{\"bridge\": \"...\", \"cycle\": n}}")
+    })?;
+    let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
+    store.acknowledge(&r.bridge, r.cycle)?;
+    Ok(to_json(&Ack::OK))
+}
+
 fn to_json<T: serde::Serialize>(value: &T) -> String {
     // The contract's types serialize infallibly (no maps with non-string keys, no
     // non-finite floats rejected by serde_json: they become null).
@@ -128,7 +140,6 @@ fn error_reply(msg: &str) -> String {
 struct Commands {
     gains: Arc<Mutex<ValidParams>>,
     virtual_force: Option<Arc<VirtualForce>>,
-    store: Arc<Mutex<RecordingStore>>,
 }
 
 impl Commands {
@@ -159,13 +170,9 @@ impl Commands {
                 let fingerprint = ModelFingerprint::of_json(&m.to_json());
                 send(BridgeCommand::LoadModel(Box::new(m), Some(fingerprint))).map(|()| ok())
             }
+            // The command thread hands it to the recordings thread (`acknowledge`).
             Command::Acknowledge => {
-                let r: AcknowledgeRequest = serde_json::from_str(text).map_err(|e| {
-                    format!("cmd/acknowledge: {e}; expected {{\"bridge\": \"...\", \"cycle\": n}}")
-                })?;
-                let mut store = self.store.lock().unwrap_or_else(|e| e.into_inner());
-                store.acknowledge(&r.bridge, r.cycle)?;
-                Ok(ok())
+                Err("cmd/acknowledge is answered by the recordings thread".into())
             }
             Command::Cycle => {
                 let r: CycleRequest = serde_json::from_str(text).map_err(|e| {
@@ -342,6 +349,8 @@ pub fn start(
         ..
     } = handle;
     let (finished_tx, finished_rx) = std::sync::mpsc::channel::<Recording>();
+    // `cmd/acknowledge` queries, handed from the command thread to the recordings thread.
+    let (ack_tx, ack_rx) = std::sync::mpsc::channel::<zenoh::query::Query>();
 
     // Publisher thread.
     let publisher = {
@@ -486,6 +495,17 @@ pub fn start(
                             Err(msg) => query.reply_err(error_reply(&msg)).wait(),
                         };
                     }
+                    while let Ok(query) = ack_rx.try_recv() {
+                        idle = false;
+                        let payload = query
+                            .payload()
+                            .map(|p| p.to_bytes().to_vec())
+                            .unwrap_or_default();
+                        let _ = match acknowledge(&store, &String::from_utf8_lossy(&payload)) {
+                            Ok(body) => query.reply(query.key_expr().clone(), body).wait(),
+                            Err(msg) => query.reply_err(error_reply(&msg)).wait(),
+                        };
+                    }
                     if idle {
                         std::thread::sleep(Duration::from_millis(1));
                     }
@@ -505,7 +525,6 @@ pub fn start(
         let commands = Commands {
             gains,
             virtual_force,
-            store: store.clone(),
         };
         let mut requests = requests;
         std::thread::Builder::new()
@@ -553,6 +572,12 @@ pub fn start(
                     for (command, q) in &queryables {
                         while let Ok(Some(query)) = q.try_recv() {
                             idle = false;
+                            if *command == Command::Acknowledge {
+                                // Storage IO, off the command path: the recordings thread
+                                // answers it between its writes.
+                                let _ = ack_tx.send(query);
+                                continue;
+                            }
                             let payload = query
                                 .payload()
                                 .map(|p| p.to_bytes().to_vec())

@@ -1061,9 +1061,12 @@ fn a_person_leading_fast_is_governed_under_the_reference_speed_limit_not_faulted
 
 /// A rig whose supervisor faults above `max_speed` (m/s), with the point mass at home.
 fn with_max_speed(max_speed: f64) -> Rig {
+    with_max_speed_on(max_speed, Rig::point_mass())
+}
+
+fn with_max_speed_on(max_speed: f64, mut rig: Rig) -> Rig {
     let mut config = CoreConfig::default();
     config.limits.max_speed = max_speed;
-    let mut rig = Rig::point_mass();
     rig.core = BridgeCore::new(config, ValidParams::default()).unwrap();
     rig
 }
@@ -1232,4 +1235,80 @@ fn a_jog_against_a_wall_presses_with_at_most_the_cap_and_lets_go_at_the_deadman(
         assert!(rig.contact.norm() < 5.0, "{}", rig.contact.norm());
         assert_eq!(out.mode, Mode::Idle);
     }
+}
+
+/// The moment has a budget as the force has (`limits.max_command_moment`): a twist that makes
+/// the controller's moment exceed a tightened 1 Nm is a fault naming the moment, and no period
+/// before it sent a moment above the cap.
+#[test]
+fn a_moment_above_its_budget_is_a_fault() {
+    let params = ArmParams {
+        friction_fraction: 0.0,
+        ..ArmParams::default()
+    };
+    let arm = SimulatedArm::new(isir(), limits_set_a(), params, home());
+    let start = sim::quaternion(&arm.flange_rotation());
+    let mut rig = Rig::new(Box::new(arm));
+    let mut config = CoreConfig::default();
+    config.limits.max_command_moment = 1.0;
+    rig.core = BridgeCore::new(config, ValidParams::default()).unwrap();
+    let turned = UnitQuaternion::from_scaled_axis(Vec3::z() * 30f64.to_radians()) * start;
+    let wrist = VirtualWrist::new(WristParams::default(), 0.5, 5.5, move |_| {
+        (turned, Vec3::zeros())
+    });
+    rig.twist = Box::new(move |t, q, w| wrist.moment(t, q, w));
+    rig.run(0.05);
+    rig.start_cycle(3.0);
+    let mut largest: f64 = 0.0;
+    let mut out = rig.step();
+    for _ in 0..30_000 {
+        out = rig.step();
+        if let Some(p) = &out.pose {
+            largest = largest.max(p.m_c.norm());
+        }
+        if out.mode == Mode::Fault || (out.mode == Mode::Idle && out.sample.t > 1.0) {
+            break;
+        }
+    }
+    for e in &rig.events {
+        if let BridgeEvent::Faulted { fault } = e {
+            assert!(
+                matches!(fault, Fault::CommandMoment { moment } if *moment > 1.0),
+                "{fault:?}"
+            );
+        }
+    }
+    assert_eq!(out.mode, Mode::Fault, "{:?}", rig.events);
+    assert!(largest <= 1.0 + 1e-9, "a moment of {largest} Nm was sent");
+}
+
+/// The same fault on the simulated LWR4+ (the in-process simulator's arm, with its KUKA layer
+/// and residual friction): the arm stops within 10 mm of where it faulted, at rest, held.
+#[test]
+fn a_fault_at_jog_speed_on_the_simulated_lwr4_stops_the_arm_within_10_mm() {
+    let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
+    let mut rig = with_max_speed_on(0.12, Rig::new(Box::new(arm)));
+    rig.run(0.05);
+    rig.tamper = operator_until(Vec3::new(40.0, 0.0, 0.0), f64::INFINITY);
+    let faulted = rig.run_until(2.0, |o| o.mode == Mode::Fault);
+    assert!(
+        matches!(rig.core.fault(), Some(Fault::Speed { .. })),
+        "{:?}",
+        rig.core.fault()
+    );
+    let at_fault = Vec3::from(faulted.sample.p);
+    let out = rig.run_until(2.0, |o| o.hand_over);
+    assert!(out.hand_over && out.stopping, "never at rest");
+    let travel = (rig.plant.state().0 - at_fault).norm();
+    eprintln!(
+        "the simulated LWR4+ travelled {:.1} mm after the fault",
+        travel * 1e3
+    );
+    assert!(travel <= 0.010, "{travel} m after the fault");
+    let held = rig.plant.state().0;
+    rig.run(0.5);
+    assert!(
+        (rig.plant.state().0 - held).norm() < 1e-3,
+        "held where it stopped"
+    );
 }

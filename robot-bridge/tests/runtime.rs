@@ -307,6 +307,11 @@ fn a_loop_that_dies_says_why() {
             "panicked: injected fault",
         ),
         (bridge::link::InjectedFault::SendError, "injected fault"),
+        // Alive but stuck: the watchdog (200 ms by default) declares it hung.
+        (
+            bridge::link::InjectedFault::Hang,
+            "the control loop hung: no period completed for",
+        ),
     ] {
         let core = BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap();
         let link = SimLink::new(
@@ -324,4 +329,51 @@ fn a_loop_that_dies_says_why() {
         let err = h.stop().unwrap_err().to_string();
         assert!(err.contains(expected), "{fault:?}: {err}");
     }
+}
+
+/// The watchdog trips on a hung loop only: a loop that keeps its periods runs on past many
+/// times the bound (the positive control), one stuck in its link is declared hung.
+#[test]
+fn the_watchdog_trips_on_a_hung_loop_and_not_on_a_running_one() {
+    let bound = Duration::from_millis(50);
+    let config = LoopConfig {
+        watchdog: Some(bound),
+        ..virtual_config()
+    };
+    let core = BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap();
+    let link = SimLink::new(
+        ArmParams::default(),
+        Duration::from_millis(1),
+        Pacing::RealTime,
+    );
+    let mut h = spawn(core, Box::new(link), config);
+    // Ten times the bound of periods, in robot time.
+    let mut last = 0;
+    let end = Instant::now() + Duration::from_secs(30);
+    while last < 500 && Instant::now() < end {
+        while let Ok(s) = h.samples.pop() {
+            last = s.seq;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(last >= 500, "{last} periods");
+    assert!(h.control.is_running() && h.control.hung().is_none());
+    h.stop().unwrap();
+
+    let core = BridgeCore::new(CoreConfig::default(), ValidParams::default()).unwrap();
+    let link = SimLink::new(
+        ArmParams::default(),
+        Duration::from_millis(1),
+        Pacing::RealTime,
+    )
+    .with_injected_fault(bridge::link::InjectedFault::Hang, 100);
+    let h = spawn(core, Box::new(link), config);
+    let end = Instant::now() + Duration::from_secs(30);
+    while h.control.is_running() {
+        assert!(Instant::now() < end, "the hung loop was not caught");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let hung = h.control.hung().expect("declared hung");
+    assert!(hung >= bound, "{hung:?}");
+    assert!(matches!(h.stop(), Err(bridge::runtime::LoopExit::Hung(_))));
 }

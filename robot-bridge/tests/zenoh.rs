@@ -1157,3 +1157,77 @@ fn a_person_and_a_remote_operator_share_a_cycle() {
         "the path left its reference by {y_max} m along +y and {z_min} m along z"
     );
 }
+
+/// A stop never waits for storage (issue 30): with every write of a recording to disk made
+/// 5 s slow (`recordings.inject_write_delay_ms`, as a saturated disk), a teach session's
+/// recording is being written when an acknowledgement arrives, then a cycle is started and
+/// stopped. The acknowledgement waits for the write on the recordings thread; the start and
+/// the stop do not: the cycle's `cycle_aborted` comes before the teach session's
+/// `recording_ready`. Before, the acknowledgement took the store's lock on the command thread
+/// and every command behind it waited for the write.
+#[test]
+fn a_stop_is_applied_while_a_recording_is_written_and_an_acknowledgement_waits() {
+    let port = free_port();
+    let robot = format!("s{}", std::process::id());
+    let bridge = start_bridge_with(
+        &robot,
+        port,
+        &format!(
+            "connect = []\nlisten = [\"tcp/127.0.0.1:{port}\"]\n[recordings]\ninject_write_delay_ms = 5000"
+        ),
+    );
+    let s = client(bridge.port);
+    let prefix = format!("phri/{robot}");
+    let events = s
+        .declare_subscriber(format!("{prefix}/events"))
+        .wait()
+        .unwrap();
+    let model = train(&reference_demonstration(4.0), &TrainOptions::default()).unwrap();
+    wait_for_value(|| query(&s, &format!("{prefix}/cmd/model"), &model.to_json()).ok());
+    query(&s, &format!("{prefix}/cmd/teach"), "{\"action\":\"start\"}").unwrap();
+    let mut seen = Vec::new();
+    let next_event = |seen: &mut Vec<String>, limit: Duration| {
+        if let Ok(Some(e)) = events.recv_timeout(limit) {
+            let v: Value = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+            seen.push(v["event"].as_str().unwrap_or("?").to_string());
+        }
+    };
+    let end = Instant::now() + Duration::from_secs(30);
+    while !seen.iter().any(|e| e == "teach_started") && Instant::now() < end {
+        next_event(&mut seen, Duration::from_millis(100));
+    }
+    query(&s, &format!("{prefix}/cmd/teach"), "{\"action\":\"stop\"}").unwrap();
+    // The teach session's recording is on its way to the slow disk. An acknowledgement
+    // (of nothing the bridge keeps: it is answered all the same, after the write).
+    let ack = {
+        let s = s.clone();
+        let key = format!("{prefix}/cmd/acknowledge");
+        std::thread::spawn(move || {
+            let replies = s
+                .get(&key)
+                .payload("{\"bridge\":\"nobody\",\"cycle\":1}")
+                .timeout(Duration::from_secs(30))
+                .wait()
+                .unwrap();
+            replies
+                .recv_timeout(Duration::from_secs(31))
+                .ok()
+                .flatten()
+                .is_some()
+        })
+    };
+    std::thread::sleep(Duration::from_millis(50));
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
+    query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"stop\"}").unwrap();
+    let end = Instant::now() + Duration::from_secs(60);
+    while !seen.iter().any(|e| e == "recording_ready") && Instant::now() < end {
+        next_event(&mut seen, Duration::from_millis(100));
+    }
+    let at = |name: &str| seen.iter().position(|e| e == name);
+    assert!(ack.join().unwrap(), "the acknowledgement was answered");
+    let (aborted, ready) = (at("cycle_aborted"), at("recording_ready"));
+    assert!(
+        aborted.is_some() && ready.is_some() && aborted < ready,
+        "the stop waited for the write: {seen:?}"
+    );
+}

@@ -253,13 +253,17 @@ def test_stop_reset_teach_the_virtual_force_expiry_and_a_fault_then_reset():
 
 
 def test_a_loop_that_dies_says_so_drops_its_token_and_exits_non_zero():
-    for fault in ["panic", "send_error"]:
+    # A loop that ends (a panic, a socket error) and one that hangs (the watchdog, a thread of
+    # its own, sees no period for 200 ms) take the same way out.
+    says = {"panic": "injected fault", "send_error": "injected fault",
+            "hang": "the control loop hung: no period completed for"}
+    for fault, reason in says.items():
         with running(f'inject_fault = "{fault}"\ninject_after_ms = 4000\n') as (system, watch):
             code = system.bridge.wait(timeout=60)
             assert code != 0, code
             _, e = wait("loop_stopped", lambda: watch.event("faulted"), 10)
             assert e["fault"]["kind"] == "loop_stopped", e
-            assert "injected fault" in e["fault"]["reason"], e
+            assert reason in e["fault"]["reason"], e
             wait("the robot gone", lambda: system.api.get(f"/robots/{system.robot}")[1]
                  .get("alive") is False, 10)
             log = open(f"{system.tmp}/bridge.log").read()

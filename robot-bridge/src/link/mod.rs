@@ -87,6 +87,8 @@ pub enum InjectedFault {
     Panic,
     /// Sending the command fails as a socket would.
     SendError,
+    /// The loop hangs: the link's `send` never returns (the watchdog's test).
+    Hang,
 }
 
 /// The robot, one period at a time. `next` blocks until the period's measurement; `send`

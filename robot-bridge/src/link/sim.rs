@@ -197,6 +197,9 @@ impl RobotLink for SimLink {
                     "injected fault (sim.inject_fault = \"send_error\")",
                 )));
             }
+            (InjectedFault::Hang, after) if self.periods > after => loop {
+                std::thread::sleep(std::time::Duration::from_secs(1));
+            },
             _ => {}
         }
         let j = isir().jacobian(self.arm.q());
