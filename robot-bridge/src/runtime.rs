@@ -181,9 +181,17 @@ impl LoopControl {
     /// had ended on its own: the link failed or the loop panicked.
     pub fn stop(mut self) -> Result<(), LoopExit> {
         self.stop.store(true, Ordering::Release);
-        // A hung loop is not waited for: it may never end. The process exits past it.
+        // A hung loop is not waited for: it may never end, and the process exits past it. A
+        // loop that was ending on its own when the watchdog fired (a panic's unwinding)
+        // reports its own end, if it comes within a second.
         if let Some(d) = self.hung() {
-            return Err(LoopExit::Hung(d));
+            let end = Instant::now() + Duration::from_secs(1);
+            while self.thread.as_ref().is_some_and(|t| !t.is_finished()) {
+                if Instant::now() >= end {
+                    return Err(LoopExit::Hung(d));
+                }
+                std::thread::sleep(Duration::from_millis(5));
+            }
         }
         match self.thread.take().map(JoinHandle::join) {
             Some(Ok(r)) => r.map_err(LoopExit::Link),
@@ -284,6 +292,8 @@ pub fn spawn(
     let heart = beat.clone();
     let hung = Arc::new(AtomicU64::new(0));
     let watchdog = config.watchdog;
+    let tid = Arc::new(AtomicU64::new(0));
+    let loop_tid = tid.clone();
     let thread_done = Arc::new(AtomicBool::new(false));
     let done = SetOnDrop(thread_done.clone());
     let thread = std::thread::Builder::new()
@@ -291,6 +301,8 @@ pub fn spawn(
         .spawn(move || {
             // Set when this thread ends, by a return or a panic: the watchdog then ends too.
             let _done = done;
+            // SAFETY: gettid has no preconditions.
+            loop_tid.store(unsafe { libc::gettid() } as u64, Ordering::Release);
             let warnings = config
                 .realtime
                 .as_ref()
@@ -435,7 +447,7 @@ pub fn spawn(
         let _ = std::thread::Builder::new()
             .name("phri-watchdog".into())
             .spawn(move || {
-                watch(beat, bound, hung, stop, || {
+                watch(beat, tid, bound, hung, stop, || {
                     !finished.load(Ordering::Acquire)
                 })
             });
@@ -468,12 +480,16 @@ impl Drop for SetOnDrop {
 }
 
 /// The loop's watchdog, on a thread of its own: it declares the loop hung (`hung`, in ms)
-/// when the heartbeat does not move for `bound` while the watchdog itself runs on time. A
-/// round in which the watchdog was held off longer than a quarter of the bound (the host
-/// stalled this process, not the loop alone) starts the count again, so a stalled virtual
-/// machine is not taken for a hung loop. It ends when the loop ends or is asked to stop.
+/// when the heartbeat does not move for `bound` and the loop thread (`tid`) is not merely
+/// waiting for a CPU. A thread that is runnable and got almost no CPU time over the stall is
+/// starved (a loaded host, a normal-priority loop behind busy processes), not hung: the count
+/// starts again. One that sleeps or blocks (a deadlock, a call that never returns) or spins
+/// through the stall is hung. A round in which the watchdog itself was held off longer than a
+/// quarter of the bound (the host stalled the whole process) starts the count again too. It
+/// ends when the loop ends or is asked to stop.
 fn watch(
     beat: Arc<AtomicU64>,
+    tid: Arc<AtomicU64>,
     bound: Duration,
     hung: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
@@ -482,6 +498,7 @@ fn watch(
     let tick = (bound / 8).max(Duration::from_millis(1));
     let mut last = beat.load(Ordering::Relaxed);
     let mut since = Instant::now();
+    let mut cpu_since = thread_cpu(tid.load(Ordering::Acquire));
     let mut woke = Instant::now();
     while running() && !stop.load(Ordering::Acquire) {
         std::thread::sleep(tick);
@@ -492,10 +509,40 @@ fn watch(
         if b != last || late > bound / 4 {
             last = b;
             since = now;
+            cpu_since = thread_cpu(tid.load(Ordering::Acquire));
         } else if now.duration_since(since) >= bound {
+            let (state, cpu) = thread_cpu(tid.load(Ordering::Acquire));
+            let spun = cpu.saturating_sub(cpu_since.1) >= bound / 4;
+            if state == Some('R') && !spun {
+                // Runnable, waiting for a CPU: starved, not hung.
+                since = now;
+                cpu_since = (state, cpu);
+                continue;
+            }
             let ms = u64::try_from(now.duration_since(since).as_millis()).unwrap_or(u64::MAX);
             hung.store(ms.max(1), Ordering::Release);
             return;
         }
     }
+}
+
+/// A thread's scheduler state (`R` runnable, `S` sleeping, `D` blocked, ...) and the CPU time
+/// it has used, from /proc; `(None, 0)` when it cannot be read (the thread is gone).
+fn thread_cpu(tid: u64) -> (Option<char>, Duration) {
+    let Ok(stat) = std::fs::read_to_string(format!("/proc/self/task/{tid}/stat")) else {
+        return (None, Duration::ZERO);
+    };
+    // "tid (name) S ppid ...": the fields after the name, whose parentheses may nest.
+    let Some(rest) = stat.rfind(')').map(|i| &stat[i + 1..]) else {
+        return (None, Duration::ZERO);
+    };
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let state = fields.first().and_then(|f| f.chars().next());
+    // utime and stime, fields 14 and 15 of the whole line: 11 and 12 after the state.
+    let ticks: u64 = fields
+        .get(11..13)
+        .map_or(0, |f| f.iter().filter_map(|v| v.parse::<u64>().ok()).sum());
+    // SAFETY: sysconf has no preconditions.
+    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as u64;
+    (state, Duration::from_millis(ticks * 1000 / hz))
 }
