@@ -278,11 +278,18 @@ def a_model(c, seconds=2.0):
 def start_cycle(c, model_id):
     """POST a cycle; through a dropped link (see Campaign.read) it is asked again only if the
     robot is still idle, so it never starts twice."""
+    timed_out = False
     for _ in range(5):
         s, b, _ = c.http.call("POST", f"/api/robots/{c.robot}/cycles", {"model_id": model_id})
         if s == 202:
             return
+        # A start answered 504 may have been applied, and the state that says so may still be
+        # on its way: the robot then refuses the next start as busy, and that is our own.
+        if s == 409 and timed_out and ("not while running" in b.get("detail", "")
+                                       or "not while moving_to_start" in b.get("detail", "")):
+            return
         assert s in (404, 504), b
+        timed_out |= s == 504
         time.sleep(0.5)
         if c.mode() in ("moving_to_start", "running"):
             return
