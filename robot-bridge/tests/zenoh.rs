@@ -1197,26 +1197,15 @@ fn a_stop_is_applied_while_a_recording_is_written_and_an_acknowledgement_waits()
         next_event(&mut seen, Duration::from_millis(100));
     }
     query(&s, &format!("{prefix}/cmd/teach"), "{\"action\":\"stop\"}").unwrap();
-    // The teach session's recording is on its way to the slow disk. An acknowledgement
-    // (of nothing the bridge keeps: it is answered all the same, after the write).
-    let ack = {
-        let s = s.clone();
-        let key = format!("{prefix}/cmd/acknowledge");
-        std::thread::spawn(move || {
-            let replies = s
-                .get(&key)
-                .payload("{\"bridge\":\"nobody\",\"cycle\":1}")
-                .timeout(Duration::from_secs(30))
-                .wait()
-                .unwrap();
-            replies
-                .recv_timeout(Duration::from_secs(31))
-                .ok()
-                .flatten()
-                .is_some()
-        })
-    };
-    std::thread::sleep(Duration::from_millis(50));
+    // The teach session's recording is on its way to the slow disk. An acknowledgement (of
+    // nothing the bridge keeps: it is answered all the same, after the write), sent before
+    // the start on the same session and link, so it reaches the bridge first.
+    let ack = s
+        .get(format!("{prefix}/cmd/acknowledge"))
+        .payload("{\"bridge\":\"nobody\",\"cycle\":1}")
+        .timeout(Duration::from_secs(30))
+        .wait()
+        .unwrap();
     query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"start\"}").unwrap();
     query(&s, &format!("{prefix}/cmd/cycle"), "{\"action\":\"stop\"}").unwrap();
     let end = Instant::now() + Duration::from_secs(60);
@@ -1224,7 +1213,13 @@ fn a_stop_is_applied_while_a_recording_is_written_and_an_acknowledgement_waits()
         next_event(&mut seen, Duration::from_millis(100));
     }
     let at = |name: &str| seen.iter().position(|e| e == name);
-    assert!(ack.join().unwrap(), "the acknowledgement was answered");
+    assert!(
+        ack.recv_timeout(Duration::from_secs(31))
+            .ok()
+            .flatten()
+            .is_some(),
+        "the acknowledgement was answered"
+    );
     let (aborted, ready) = (at("cycle_aborted"), at("recording_ready"));
     assert!(
         aborted.is_some() && ready.is_some() && aborted < ready,
