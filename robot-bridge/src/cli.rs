@@ -218,7 +218,6 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     // (after a controlled stop of the loop, which has only held the arm).
     if let Err(e) = crate::zenoh_io::refuse_duplicate(&config.robot, &session) {
         let _ = handle.control.stop();
-        let _ = session.close().wait();
         return Err(anyhow::anyhow!(e));
     }
     let (zenoh, control) = crate::zenoh_io::start(

@@ -283,7 +283,7 @@ pub const DUPLICATE_CHECK: Duration = Duration::from_secs(2);
 /// the token (for [`DUPLICATE_CHECK`]) and, if one answers, the other bridge's
 /// `cycles/index` for its Zenoh id, to name it. Two bridges starting within the check's time
 /// of each other are not caught (the second token then meets the first's: the server's
-/// `phri/*/alive` view shows one robot).
+/// `phri/*/alive` view shows one robot). Refusing, it closes the session.
 pub fn refuse_duplicate(robot: &RobotId, session: &zenoh::Session) -> Result<(), ZenohSideError> {
     let key = robot.key(Topic::Alive).to_string();
     let replies = session
@@ -314,6 +314,7 @@ pub fn refuse_duplicate(robot: &RobotId, session: &zenoh::Session) -> Result<(),
             || "it did not say its Zenoh id".to_string(),
             |i| format!("Zenoh id {}", i.bridge),
         );
+    let _ = session.close().wait();
     Err(ZenohSideError::Duplicate {
         robot: robot.to_string(),
         key,
