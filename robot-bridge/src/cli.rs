@@ -13,7 +13,6 @@ use crate::{BridgeCore, CoreConfig};
 use anyhow::Context;
 use clap::Parser;
 use sim::ArmParams;
-use zenoh::Wait;
 
 /// The phri robot bridge.
 #[derive(Debug, Parser)]
