@@ -42,9 +42,9 @@ pub struct TeleopParams {
     /// Largest jog speed. Unit: m/s. Range (0, 0.25] (the reduced speed of hand guiding).
     /// Default 0.15.
     pub max_jog_speed: f64,
-    /// The jog's leash: the idle set-point never leads the measured pose by more than this
-    /// (nor by more than the operator's own force over the hold's stiffness), so the jog
-    /// presses on an obstacle with at most the hold's stiffness times it. Unit: m. Range
+    /// The jog's leash: the idle set-point never leads the measured pose along the jog by
+    /// more than this (nor by more than the operator's own force over the hold's stiffness),
+    /// so the jog presses on an obstacle with at most the hold's stiffness times it. Unit: m. Range
     /// (0, 0.05]. Default 0.015: 30 N at the idle hold's 2010 N/m, under the 40 N cap, and
     /// above the lead of a free jog (about `v / omega`, 7 mm at 0.15 m/s), so it binds only
     /// against an obstacle.

@@ -467,6 +467,13 @@ try {
       const bias = [0, 1, 2].map((k) => rest.reduce((s, f) => s + f[k], 0) / rest.length);
       const applied = (f) => norm3([0, 1, 2].map((k) => f[k] - bias[k]));
       await page.locator("#arm3d").scrollIntoViewIfNeeded();
+      // The drag's direction comes from the reference's motion: wait until it moves (the
+      // cycle's first states have v_d = 0, and a loaded host may deliver only those so far).
+      await until(
+        "the reference moving",
+        () => page.evaluate(() => Math.hypot(...window.phri.latest.v_d) > 0.01),
+        20000,
+      );
       const before = await page.evaluate(() => window.phri.latest.k);
       // Drag against the reference's motion, on the screen: the person is slower than the
       // robot, tau grows, and the cycle is still running when the drag ends and after it.

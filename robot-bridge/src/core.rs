@@ -343,8 +343,8 @@ pub struct BridgeCore {
     last_v_d: Vec3,
     /// The last orientation the link reported.
     last_q: Option<UnitQuaternion<f64>>,
-    /// The idle hold's set-point is being jogged.
-    jogging: bool,
+    /// The idle hold's set-point is being jogged, in this direction (a unit vector).
+    jogging: Option<Vec3>,
 }
 
 impl BridgeCore {
@@ -372,7 +372,7 @@ impl BridgeCore {
             teleop,
             last_v_d: Vec3::zeros(),
             last_q: None,
-            jogging: false,
+            jogging: None,
         })
     }
 
@@ -413,7 +413,7 @@ impl BridgeCore {
     /// Enters `next`; a cycle's controller goes back to the core.
     fn enter(&mut self, next: State) {
         self.reference += 1;
-        self.jogging = false;
+        self.jogging = None;
         match std::mem::replace(&mut self.state, next) {
             State::MovingToStart { controller, .. } | State::Running { controller, .. } => {
                 self.controller = Some(controller);
@@ -825,29 +825,36 @@ impl BridgeCore {
                 // The velocity of the set-point, which the hold's damping tracks.
                 let mut v_ref = jog;
                 if jog != Vec3::zeros() {
-                    self.jogging = true;
+                    let along = jog / jog.norm();
+                    self.jogging = Some(along);
                     if s.dt.is_finite() && s.dt > 0.0 {
                         *at += jog * s.dt;
                     }
-                    // The leash: the set-point never leads the measured pose by more than
-                    // `teleop.jog_lead`, nor by more than the operator's own force at the
-                    // hold's stiffness, so that against an obstacle the jog presses with at
-                    // most that force (docs/teleop.md). Free, the jog's lead stays inside it
-                    // (about v / omega = f / (d_j omega), 0.6 f / k on the LWR4+). Held at the
-                    // leash, the set-point moves only as the arm does.
+                    // The leash: along the jog, the set-point never leads the measured pose
+                    // by more than `teleop.jog_lead`, nor by more than the operator's own
+                    // force at the hold's stiffness, so that against an obstacle the jog
+                    // presses with at most that force (docs/teleop.md). Free, the jog's lead
+                    // stays inside it (about v / omega = f / (d_j omega), 0.6 f / k on the
+                    // LWR4+). Held at the leash, the set-point moves only as the arm does.
+                    // Across the jog nothing is leashed: the set-point stays and the hold
+                    // resists being pushed aside, as when idle (a leash on the whole lead
+                    // would let the set-point follow the arm's small lateral errors, period
+                    // after period, and the jog would drift across).
                     let lead_max = self.config.teleop.jog_lead.min(operator.norm() / *k);
-                    let lead = *at - s.p;
-                    if finite && lead.norm() > lead_max {
-                        *at = s.p + lead * (lead_max / lead.norm());
+                    let ahead = (*at - s.p).dot(&along);
+                    if finite && ahead > lead_max {
+                        *at -= along * (ahead - lead_max);
                         v_ref = Vec3::zeros();
                     }
-                } else if self.jogging {
-                    // The jog is over (the deadman, or the operator let go): the hold is
-                    // re-seated where the arm is, so nothing keeps pressing on what the jog
-                    // pushed against. A new reference: the next jog starts from here.
-                    self.jogging = false;
+                } else if let Some(along) = self.jogging.take() {
+                    // The jog is over (the deadman, or the operator let go): the hold's
+                    // set-point is re-seated where the arm is along the jog, so nothing keeps
+                    // pressing on what the jog pushed against. Across the jog it stays: were
+                    // it re-seated there too, a jog in bursts (a stalled browser or network
+                    // ends it each time) would adopt the arm's lateral error at each burst
+                    // and drift across. A new reference: the next jog starts from here.
                     if finite {
-                        *at = s.p;
+                        *at -= along * (*at - s.p).dot(&along);
                         self.reference += 1;
                     }
                 }

@@ -1208,7 +1208,8 @@ fn a_jog_against_a_wall_presses_with_at_most_the_cap_and_lets_go_at_the_deadman(
         if touched.is_some_and(|t| rig.t > t + 0.3) {
             held = held.max(f);
         }
-        let lead = (Vec3::from(out.sample.p_d) - Vec3::from(out.sample.p)).norm();
+        // The leash is along the jog (+x).
+        let lead = out.sample.p_d[0] - out.sample.p[0];
         assert!(lead <= 0.015 + 1e-9, "the set-point led by {lead} m");
     }
     assert!(touched.is_some(), "the arm never reached the wall");
@@ -1311,4 +1312,62 @@ fn a_fault_at_jog_speed_on_the_simulated_lwr4_stops_the_arm_within_10_mm() {
         (rig.plant.state().0 - held).norm() < 1e-3,
         "held where it stopped"
     );
+}
+
+/// An operator sending `force` in bursts: fresh samples for 0.2 s, then none for 0.2 s (longer
+/// than the deadman and its ramp), as a stalled browser or network delivers them.
+fn operator_in_bursts(force: Vec3) -> Tamper {
+    Box::new(move |t, s| {
+        let since = t % 0.4;
+        s.operator = Some(OperatorInput {
+            force,
+            age: (since - 0.2).max(0.0),
+        });
+        s.operator_delay_ms = Some(3.0);
+    })
+}
+
+/// A jog on the simulated LWR4+ (its coupled joint dynamics and KUKA layer, with which the
+/// arm's small lateral errors are real) goes where it is pushed: along the operator's force,
+/// not across it, also while the jog's leash binds at its start and when the operator's
+/// samples come in bursts, each ending the jog and re-seating its hold.
+#[test]
+fn a_jog_on_the_simulated_lwr4_goes_along_the_operators_force() {
+    for bursts in [false, true] {
+        let arm = SimulatedArm::new(isir(), limits_set_a(), ArmParams::default(), home());
+        let mut rig = Rig::new(Box::new(arm));
+        rig.run(0.3);
+        let mut worst: f64 = 0.0;
+        for force in [
+            Vec3::new(20.0, 0.0, 0.0),
+            Vec3::new(0.0, -20.0, 0.0),
+            Vec3::new(0.0, 0.0, 20.0),
+        ] {
+            let from = rig.plant.state().0;
+            let along = force.normalize();
+            let seconds = if bursts { 2.0 } else { 0.5 };
+            rig.tamper = if bursts {
+                operator_in_bursts(force)
+            } else {
+                operator_until(force, rig.t + seconds)
+            };
+            for _ in 0..(seconds / DT) as usize {
+                rig.step();
+                let d = rig.plant.state().0 - from;
+                worst = worst.max((d - along * d.dot(&along)).norm());
+            }
+            let d = rig.plant.state().0 - from;
+            assert!(d.dot(&along) > 0.03, "the jog along {along} moved {d}");
+            rig.tamper = Box::new(|_, _| {});
+            rig.run(1.0);
+        }
+        eprintln!(
+            "the simulated LWR4+'s jogs{} strayed at most {:.2} mm across their force",
+            if bursts { " in bursts" } else { "" },
+            worst * 1e3
+        );
+        // Over 5 to 15 cm of jog: the hold's own lateral error on this arm is up to about
+        // 2 mm (re-seating the whole set-point at each burst's end made it 6.8 mm).
+        assert!(worst < 3e-3, "{worst} m across the jog");
+    }
 }
