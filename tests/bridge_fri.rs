@@ -1385,7 +1385,7 @@ fn a_jog_held_through_monitor_mode_winds_nothing_up_and_command_mode_returns_bum
 }
 
 /// A 40 N jog into a wall 3 cm ahead (`phri krc-sim --wall`), held for 2 s: the jog's leash
-/// keeps the set-point within `teleop.jog_lead` of the arm, so once the impact has passed the
+/// keeps the set-point within `teleop.jog_lead` ahead of the arm along the jog, so once the impact has passed the
 /// arm presses with at most the 40 N cap; when the deadman expires the set-point is re-seated
 /// where the arm is and within 100 ms the push is under 5 N. The oracle is the simulated
 /// KRC's record of the wall's contact force on the flange (`--record`), matched to the
@@ -1421,9 +1421,10 @@ fn jog_against_a_wall(mode: fri::DriveMode, force: f64) {
     assert_eq!(rig.fault(), None, "{:?}", rig.events);
     let trace = std::mem::take(&mut rig.trace);
     let jogging: Vec<_> = trace.iter().filter(|s| s.f_op[0] > 0.0).collect();
+    // The leash is along the jog (+x); across it the set-point stays where it was.
     let lead = jogging
         .iter()
-        .map(|s| distance(s.p_d, s.p))
+        .map(|s| s.p_d[0] - s.p[0])
         .fold(0.0, f64::max);
     // The jog's force ramps down over 50 ms once the deadman has expired: its last period
     // is 50 ms after the expiry.
