@@ -233,9 +233,10 @@ fn error_color(percent: f64) -> RGBColor {
     }
 }
 
-/// The sweep's heat maps: one row per law; left the autonomous cycle's duration error,
-/// right the worst synchronization error over the user ratios; cells are n_y (rows) by
-/// residual friction (columns), each labelled with its value in %.
+/// The sweep's heat maps: one row per law; left the autonomous cycle's duration error, in
+/// the middle the worst synchronization error over the user ratios, right the worst
+/// standard deviation of the speed ratio (its smoothness, % of the user's ratio); cells are
+/// n_y (rows) by residual friction (columns), each labelled with its value in %.
 pub(crate) fn sweep_heat_maps(
     path: &Path,
     axes: &crate::cli::SweepAxes<'_>,
@@ -243,23 +244,23 @@ pub(crate) fn sweep_heat_maps(
 ) -> anyhow::Result<()> {
     register_font();
     let (laws, frictions, n_ys) = (axes.laws, axes.frictions, axes.n_ys);
-    let root = BitMapBackend::new(path, (1100, 60 + 330 * laws.len() as u32)).into_drawing_area();
+    let root = BitMapBackend::new(path, (1600, 60 + 330 * laws.len() as u32)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| anyhow!("{e}"))?;
     let root = root
         .titled(
-            "Sweep: cycle-duration error (autonomous) and synchronization error (users), %",
+            "Sweep: cycle-duration error (autonomous), synchronization error and its smoothness (users), %",
             ("sans-serif", 20),
         )
         .map_err(|e| anyhow!("{e}"))?;
-    let panels = root.split_evenly((laws.len(), 2));
+    let panels = root.split_evenly((laws.len(), 3));
     let same = |a: f64, b: f64| (a - b).abs() <= 1e-12 * a.abs().max(1.0);
     for (row, &law) in laws.iter().enumerate() {
-        for column in 0..2 {
-            let area = &panels[row * 2 + column];
-            let title = if column == 0 {
-                format!("{}: cycle duration vs tau_s", law.as_str())
-            } else {
-                format!("{}: worst |speed ratio / user ratio - 1|", law.as_str())
+        for column in 0..3 {
+            let area = &panels[row * 3 + column];
+            let title = match column {
+                0 => format!("{}: cycle duration vs tau_s", law.as_str()),
+                1 => format!("{}: worst |speed ratio / user ratio - 1|", law.as_str()),
+                _ => format!("{}: worst std of the speed ratio", law.as_str()),
             };
             let area = area
                 .titled(&title, ("sans-serif", 16))
@@ -282,16 +283,19 @@ pub(crate) fn sweep_heat_maps(
                         r.point.law == law
                             && same(r.point.friction, friction)
                             && same(r.point.n_y, n_y)
-                            && r.point.user_ratio.is_some() == (column == 1)
+                            && r.point.user_ratio.is_some() == (column > 0)
                     });
-                    let value = if column == 0 {
-                        matching
+                    let worst = |a: f64, b: f64| if a.is_nan() { b } else { a.max(b) };
+                    let value = match column {
+                        0 => matching
                             .map(|r| r.duration_error_percent)
-                            .fold(f64::NAN, |a, b| if a.is_nan() { b } else { a.max(b) })
-                    } else {
-                        matching
+                            .fold(f64::NAN, worst),
+                        1 => matching
                             .map(|r| r.sync_error_percent.abs())
-                            .fold(f64::NAN, |a, b| if a.is_nan() { b } else { a.max(b) })
+                            .fold(f64::NAN, worst),
+                        _ => matching
+                            .map(|r| r.speed_ratio_std_percent)
+                            .fold(f64::NAN, worst),
                     };
                     area.draw(&Rectangle::new(
                         [(x0, y0), (x0 + cw - 2, y0 + ch - 2)],

@@ -9,6 +9,7 @@ use crate::duration::{DurationAdapter, TimingParams};
 use crate::error::{Range, check};
 use crate::geometry::quat_error;
 use crate::impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
+use crate::observer::DisturbanceObserver;
 use crate::rotation::RotationParams;
 use crate::stiffness::{
     ForceConditioner, ForceFilterParams, StiffnessParams, TouchDetector, VariableStiffness,
@@ -362,6 +363,8 @@ pub struct Controller {
     rotation: Rotation,
     /// The reference's speed governor, m/s ([`Controller::set_speed_limit`]).
     speed_limit: f64,
+    /// The impedance layer's disturbance observer (`impedance.observer_hz`).
+    observer: DisturbanceObserver,
 }
 
 /// The orientation's laws and state.
@@ -430,6 +433,10 @@ impl Controller {
             dmp,
             last,
             speed_limit: f64::INFINITY,
+            observer: DisturbanceObserver::new(
+                params.impedance.observer_hz,
+                params.impedance.observer_cap,
+            )?,
         })
     }
 
@@ -462,6 +469,7 @@ impl Controller {
         self.rotation.touch.reset();
         self.rotation.stiffness.reset();
         self.rotation.hold = None;
+        self.observer.reset();
         self.last = self.dmp.reference(self.timing.tau(), 0.0);
     }
 
@@ -482,6 +490,12 @@ impl Controller {
         self.filter = ForceConditioner::new(params.force_filter)?;
         self.touch = TouchDetector::new(params.timing.touch_force);
         self.impedance = CartesianImpedance::new(params.impedance)?;
+        let mut observer =
+            DisturbanceObserver::new(params.impedance.observer_hz, params.impedance.observer_cap)?;
+        if let Some(bias) = self.observer.bias() {
+            observer.set_bias(bias);
+        }
+        self.observer = observer;
         let mut rotation = Rotation::new(&params)?;
         rotation
             .stiffness
@@ -503,6 +517,25 @@ impl Controller {
     /// The model being executed.
     pub fn model(&self) -> &DmpModel {
         self.dmp.model()
+    }
+
+    /// The external-force estimate's reading with nobody touching (N), for the disturbance
+    /// observer (`impedance.observer_hz`): the caller's mean over a rest before the cycle.
+    /// Kept across [`Controller::reset`] and [`Controller::set_params`].
+    pub fn set_force_bias(&mut self, bias: Vec3) {
+        self.observer.set_bias(bias);
+    }
+
+    /// The force the arm was actually sent in the last period, when the caller changed the
+    /// controller's `f_c` (a cap, an operator's push): the disturbance observer takes the
+    /// arm's response to be to it.
+    pub fn sent(&mut self, f: &Vec3) {
+        self.observer.sent(f);
+    }
+
+    /// The disturbance observer's estimate, N (zero while it is off).
+    pub fn disturbance(&self) -> Vec3 {
+        self.observer.estimate()
     }
 
     /// Current phase x.
@@ -629,9 +662,15 @@ impl Controller {
         // output's `y_ddot`: its tau_dot term is the reference reacting to the robot through
         // (5)-(6), and feeding it forward closes a positive loop of stiffness about
         // Lambda a_tau n_y |y_dot|^2 along the path (millions of N/m with TABLE I).
+        // With the observer (off by default), what else moves the arm is cancelled: in free
+        // motion the arm then tracks y and eq. (6) sees the person's error alone.
         let f_c = self
             .impedance
-            .force(&e, &e_dot, &u_c, &r0, input.model.as_ref());
+            .force(&e, &e_dot, &u_c, &r0, input.model.as_ref())
+            + self
+                .observer
+                .step(&input.v, &input.f_ext, input.model.as_ref(), dt);
+        self.observer.commanded(&input.v, &f_c);
         let pose = turn.map(|t| {
             let m_u = -t.e_r * (flow.beta * k_r);
             PoseOutput {

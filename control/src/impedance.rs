@@ -20,6 +20,14 @@ pub struct ImpedanceParams {
     /// leaves this off. Default false. The controller feeds forward the DMP's acceleration
     /// at the current tau, without the `tau_dot` term (see docs/control.md).
     pub feedforward: bool,
+    /// Bandwidth of the disturbance observer ([`crate::DisturbanceObserver`]): with a model,
+    /// the force that moves the arm besides the commanded and the measured external ones
+    /// (residual friction, model errors) is estimated and cancelled, so that the arm tracks
+    /// its reference in free motion. Unit: Hz. Range [0, 20]; 0 turns it off. Default 0
+    /// (docs/control.md measures it against the timing laws).
+    pub observer_hz: f64,
+    /// The largest force the observer commands. Unit: N. Range (0, 40]. Default 10.
+    pub observer_cap: f64,
 }
 
 impl Default for ImpedanceParams {
@@ -28,6 +36,8 @@ impl Default for ImpedanceParams {
             k_c: 10.0,
             d_d: [25.0; 3],
             feedforward: false,
+            observer_hz: 0.0,
+            observer_cap: 10.0,
         }
     }
 }
@@ -40,7 +50,16 @@ impl ImpedanceParams {
         for (name, d) in NAMES.iter().zip(self.d_d) {
             check(name, d, Range::open_closed(0.0, 1e4))?;
         }
-        Ok(())
+        check(
+            "impedance.observer_hz",
+            self.observer_hz,
+            Range::closed(0.0, 20.0),
+        )?;
+        check(
+            "impedance.observer_cap",
+            self.observer_cap,
+            Range::open_closed(0.0, 40.0),
+        )
     }
 
     /// `D_d` as a vector of its diagonal.

@@ -63,6 +63,7 @@ mod error;
 mod geometry;
 mod impedance;
 mod kernels;
+mod observer;
 mod params_doc;
 mod rotation;
 mod stiffness;
@@ -91,6 +92,7 @@ pub use geometry::{
 };
 pub use impedance::{CartesianImpedance, CartesianModel, ImpedanceParams};
 pub use kernels::{BasisError, KernelBasis};
+pub use observer::{DisturbanceObserver, FALLBACK_TARE};
 pub use params_doc::{
     BandDoc, PARAM_DOCS, ParamDoc, SWITCHING_BANDS, SWITCHING_KINDS, param_doc,
     param_docs_typescript, toml_comment,

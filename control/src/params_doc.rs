@@ -238,6 +238,22 @@ pub const PARAM_DOCS: &[ParamDoc] = &[
         "add Lambda p_d_ddot + C p_d_dot when a model is given",
     ),
     num(
+        "impedance.observer_hz",
+        "Hz",
+        "[0, 20]",
+        Some(0.0),
+        Some(20.0),
+        "disturbance observer's bandwidth; 0 is off",
+    ),
+    num(
+        "impedance.observer_cap",
+        "N",
+        "(0, 40]",
+        Some(0.0),
+        Some(40.0),
+        "largest force the observer commands",
+    ),
+    num(
         "finish.goal_tolerance",
         "m",
         "(0, 1]",

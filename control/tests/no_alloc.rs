@@ -103,9 +103,17 @@ fn controller_step_allocates_nothing() {
         &TrainOptions::default(),
     )
     .unwrap();
-    let mut c = Controller::new(model, ValidParams::default()).unwrap();
+    // With the disturbance observer on, and a model for most periods, so that it runs too.
+    let mut params = control::ControllerParams::default();
+    params.impedance.observer_hz = 1.0;
+    let mut c = Controller::new(model, ValidParams::new(params).unwrap()).unwrap();
+    c.set_force_bias(Vec3::new(0.0, 0.0, 1.0));
     // With the speed governor set, as the bridge sets it: its floor is computed every period.
     c.set_speed_limit(0.05);
+    let cartesian = control::CartesianModel {
+        lambda: nalgebra::Matrix3::from_diagonal(&Vec3::new(7.4, 2.9, 2.9)),
+        coriolis: nalgebra::Matrix3::zeros(),
+    };
     let inputs: Vec<ControlInput> = (0..4000)
         .map(|i| {
             let s = i as f64 * 1e-3;
@@ -114,7 +122,7 @@ fn controller_step_allocates_nothing() {
                 v: Vec3::new(0.1, 0.0, 0.07 * (7.0 * s).cos()),
                 f_ext: Vec3::new(if i > 2000 { 40.0 } else { 0.0 }, 0.0, 1.0),
                 dt: if i == 3000 { f64::NAN } else { 1e-3 },
-                model: None,
+                model: (i < 3500).then_some(cartesian),
                 pose: None,
             }
         })
@@ -138,14 +146,20 @@ fn controller_step_allocates_nothing() {
         applied.push(flow.alpha);
         outputs.push(out);
     }
+    let observed = c.disturbance();
     c.reset();
     teleop.refill();
     ARMED.with(|a| a.set(false));
+    assert!(observed != Vec3::zeros(), "the observer ran");
 
     assert_eq!(ALLOCATIONS.load(Ordering::SeqCst), 0);
     assert_eq!(outputs.len(), 4000);
     // The sequence exercised the interesting branches.
     assert!(outputs.iter().any(|o| o.k < 100.0));
+    assert!(
+        c.disturbance() == Vec3::zeros(),
+        "reset forgets the estimate"
+    );
     assert!(
         outputs
             .iter()

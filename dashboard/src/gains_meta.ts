@@ -38,6 +38,8 @@ export const PARAMS: Record<string, Meta> = {
   "impedance.k_c": { unit: "N/m", range: "(0, 5000 - k_max]", help: "k_c + k_max at most 5000 (LWR4+)", min: 0.0 },
   "impedance.d_d": { unit: "N s/m", range: "each (0, 2 sqrt((k_c + k_max) 7.4 kg)] and >= 0.1 sqrt((k_c + k_max) 7.4 kg)", help: "damping ratio 0.05 to 1", min: 0.0 },
   "impedance.feedforward": { unit: "", range: "true | false", help: "add Lambda p_d_ddot + C p_d_dot when a model is given" },
+  "impedance.observer_hz": { unit: "Hz", range: "[0, 20]", help: "disturbance observer's bandwidth; 0 is off", min: 0.0, max: 20.0 },
+  "impedance.observer_cap": { unit: "N", range: "(0, 40]", help: "largest force the observer commands", min: 0.0, max: 40.0 },
   "finish.goal_tolerance": { unit: "m", range: "(0, 1]", help: "reference this close to the goal ...", min: 0.0, max: 1.0 },
   "finish.speed_tolerance": { unit: "m/s", range: "(0, 10]", help: "... and this slow, with the phase at exp(-a_x)", min: 0.0, max: 10.0 },
   "rotation.k_c": { unit: "Nm/rad", range: "(0, 300 - k_max]", help: "constant rotational stiffness (10)", min: 0.0 },

@@ -163,6 +163,11 @@ pub struct StepOutput {
     pub renew_link: bool,
 }
 
+/// Seconds of idle rest over which the external-force estimate is averaged for the
+/// disturbance observer's bias (`impedance.observer_hz`), as `sim`'s scenarios do
+/// (`sim::scenario::REST_TARE_S`).
+pub(crate) const REST_TARE_S: f64 = 1.0;
+
 /// Settings of the state machine besides the controller's.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoreConfig {
@@ -345,6 +350,9 @@ pub struct BridgeCore {
     last_q: Option<UnitQuaternion<f64>>,
     /// The idle hold's set-point is being jogged, in this direction (a unit vector).
     jogging: Option<Vec3>,
+    /// The external-force estimate at rest while idle, for the disturbance observer's bias:
+    /// seconds of continuous rest and the estimate's running mean over the last second.
+    rest_force: (f64, Vec3),
 }
 
 impl BridgeCore {
@@ -373,6 +381,7 @@ impl BridgeCore {
             last_v_d: Vec3::zeros(),
             last_q: None,
             jogging: None,
+            rest_force: (0.0, Vec3::zeros()),
         })
     }
 
@@ -681,6 +690,11 @@ impl BridgeCore {
 
     fn begin_cycle(&mut self, mut controller: Controller) {
         controller.reset();
+        // The observer's bias (`impedance.observer_hz`): the estimate's mean over the last
+        // second of the idle rest, if the arm rested that long.
+        if self.rest_force.0 >= REST_TARE_S {
+            controller.set_force_bias(self.rest_force.1);
+        }
         self.teleop.refill();
         self.last_v_d = Vec3::zeros();
         self.enter(State::Running {
@@ -858,6 +872,26 @@ impl BridgeCore {
                         self.reference += 1;
                     }
                 }
+                let resting = jog == Vec3::zeros()
+                    && s.commandable
+                    && s.v.norm() < self.config.rest_speed
+                    && s.f_ext.iter().all(|c| c.is_finite())
+                    && s.dt.is_finite()
+                    && s.dt > 0.0;
+                self.rest_force = if resting {
+                    let (t, mean) = self.rest_force;
+                    let a = (s.dt / REST_TARE_S).min(1.0);
+                    (
+                        t + s.dt,
+                        if t == 0.0 {
+                            s.f_ext
+                        } else {
+                            mean + (s.f_ext - mean) * a
+                        },
+                    )
+                } else {
+                    (0.0, Vec3::zeros())
+                };
                 let (at, k) = (*at, *k);
                 if jog != Vec3::zeros() {
                     sample.f_op = operator.into();

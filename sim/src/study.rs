@@ -329,6 +329,12 @@ pub struct SweepResult {
     pub speed_ratio: f64,
     /// With a user: its error against the user's ratio, %.
     pub sync_error_percent: f64,
+    /// With a user: the ratio's standard deviation over the periods, % of the user's ratio.
+    pub speed_ratio_std_percent: f64,
+    /// With a user: the share of periods with the phase stopped, %.
+    pub stopped_percent: f64,
+    /// With a user: the person's mean force, N.
+    pub force_mean_n: f64,
     /// Simulated time, s (for the throughput figure).
     pub simulated_s: f64,
 }
@@ -357,6 +363,9 @@ pub fn sweep_point_with(model: &DmpModel, point: SweepPoint) -> SweepResult {
                 duration_error_percent: (c.duration() / model.tau_s() - 1.0) * 100.0,
                 speed_ratio: f64::NAN,
                 sync_error_percent: f64::NAN,
+                speed_ratio_std_percent: f64::NAN,
+                stopped_percent: f64::NAN,
+                force_mean_n: f64::NAN,
                 simulated_s: c.duration(),
             }
         }
@@ -370,6 +379,9 @@ pub fn sweep_point_with(model: &DmpModel, point: SweepPoint) -> SweepResult {
                 duration_error_percent: f64::NAN,
                 speed_ratio: user.speed_ratio_mean,
                 sync_error_percent: user.speed_ratio_error_percent,
+                speed_ratio_std_percent: user.speed_ratio_std_percent,
+                stopped_percent: user.stopped_percent,
+                force_mean_n: user.force_n.0,
                 simulated_s: c.duration(),
             }
         }
@@ -400,4 +412,99 @@ pub fn sweep_grid(
         }
     }
     points
+}
+
+/// A timing law and the impedance layer's disturbance observer (Hz, 0 for none): one
+/// candidate of the synchronization study (issue 31, docs/reproduction.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Candidate {
+    /// The timing law.
+    pub law: TimingLaw,
+    /// `impedance.observer_hz`.
+    pub observer_hz: f64,
+}
+
+impl Candidate {
+    /// Its name in the tables: the law's, with ` + observer f Hz` when there is one.
+    pub fn name(&self) -> String {
+        if self.observer_hz > 0.0 {
+            format!("{} + observer {} Hz", self.law.as_str(), self.observer_hz)
+        } else {
+            self.law.as_str().to_string()
+        }
+    }
+}
+
+/// The user ratios of the synchronization study: slower and faster users, 0.4 to 3 times
+/// the demonstrated speed.
+pub const STUDY_RATIOS: [f64; 7] = [0.4, 0.6, 0.8, 1.25, 1.5, 2.0, 3.0];
+
+/// How smoothly a candidate follows users at every [`STUDY_RATIOS`] and how long its
+/// untouched cycle lasts, at one residual friction and `n_y` (docs/reproduction.md).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SmoothnessFigures {
+    /// The candidate.
+    pub candidate: Candidate,
+    /// Residual joint friction, fraction of the identified values.
+    pub friction: f64,
+    /// The untouched cycle's duration against tau_s, %.
+    pub free_duration_error_percent: f64,
+    /// Each user's figures, in [`STUDY_RATIOS`] order.
+    pub users: Vec<UserFigures>,
+}
+
+impl SmoothnessFigures {
+    /// The largest `|mean speed ratio / user ratio - 1|` over the users, %.
+    pub fn worst_mean_error_percent(&self) -> f64 {
+        self.users
+            .iter()
+            .map(|u| u.speed_ratio_error_percent.abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// The largest standard deviation of the ratio over the users, % of the user's ratio.
+    pub fn worst_std_percent(&self) -> f64 {
+        self.users
+            .iter()
+            .map(|u| u.speed_ratio_std_percent)
+            .fold(0.0, f64::max)
+    }
+
+    /// The lowest period's ratio against the user's, over the users.
+    pub fn lowest_ratio(&self) -> f64 {
+        self.users
+            .iter()
+            .map(|u| u.speed_ratio_min)
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// The largest share of periods with the phase stopped, %.
+    pub fn most_stopped_percent(&self) -> f64 {
+        self.users
+            .iter()
+            .map(|u| u.stopped_percent)
+            .fold(0.0, f64::max)
+    }
+}
+
+/// The synchronization study's figures of `candidate` at `friction` and `n_y` (TABLE I
+/// otherwise), each case on a fresh plant.
+pub fn smoothness_figures(candidate: Candidate, friction: f64, n_y: f64) -> SmoothnessFigures {
+    let mut config = configured(candidate.law, friction, n_y);
+    config.controller.impedance.observer_hz = candidate.observer_hz;
+    let (model, _) = learned(&config);
+    let free = autonomous(&model, &config);
+    let users = STUDY_RATIOS
+        .iter()
+        .map(|&ratio| {
+            let mut plant = make_plant(config.plant, config.arm);
+            run_user(plant.as_mut(), &model, &config, ratio).1
+        })
+        .collect();
+    SmoothnessFigures {
+        candidate,
+        friction,
+        free_duration_error_percent: (free.duration() / model.tau_s() - 1.0) * 100.0,
+        users,
+    }
 }

@@ -13,8 +13,9 @@ use control::TimingLaw;
 use control::{ControllerParams, StiffnessParams};
 use sim::scenario::ReorientFigures;
 use sim::study::{
-    LawFigures, OrientationFigures, PaperFigures, SensingFigures, SweepResult, law_figures,
-    orientation_figures, paper_figures, reorient_figures, sensing_figures, sweep_grid, sweep_model,
+    Candidate, LawFigures, OrientationFigures, PaperFigures, STUDY_RATIOS, SensingFigures,
+    SmoothnessFigures, SweepResult, law_figures, orientation_figures, paper_figures,
+    reorient_figures, sensing_figures, smoothness_figures, sweep_grid, sweep_model,
     sweep_point_with,
 };
 
@@ -28,7 +29,8 @@ pub(super) enum Study {
     /// the literal law's.
     Report(ReportArgs),
     /// Run a grid of (residual friction, user speed ratio, n_y, law) and write sweep.csv and
-    /// sweep.png (heat maps of the cycle-duration and synchronization errors).
+    /// sweep.png (heat maps of the cycle-duration and synchronization errors and of the
+    /// synchronization's smoothness).
     Sweep(SweepArgs),
 }
 
@@ -127,6 +129,29 @@ pub(super) fn report(threads: usize) -> String {
         parallel(&noise, threads, |&(mm, deg)| orientation_figures(mm, deg));
     let reorient: Vec<(f64, ReorientFigures)> =
         parallel(&[0.0, 0.05, 0.1], threads, |&f| (f, reorient_figures(f)));
+    let mut smooth_cases = Vec::new();
+    for candidate in [
+        Candidate {
+            law: TimingLaw::Robust,
+            observer_hz: 0.0,
+        },
+        Candidate {
+            law: TimingLaw::Synchronized,
+            observer_hz: 0.0,
+        },
+        Candidate {
+            law: TimingLaw::Synchronized,
+            observer_hz: 1.0,
+        },
+    ] {
+        for friction in [0.0, 0.05, 0.15] {
+            smooth_cases.push((candidate, friction));
+        }
+    }
+    let n_y = ControllerParams::default().timing.n_y;
+    let smooth: Vec<SmoothnessFigures> = parallel(&smooth_cases, threads, |&(c, f)| {
+        smoothness_figures(c, f, n_y)
+    });
 
     let mut out = String::new();
     out.push_str(
@@ -235,6 +260,41 @@ pub(super) fn report(threads: usize) -> String {
             },
             r.cycle2_rms_to_cycle1_orientation_deg,
             r.cycle2_rms_to_cycle1_path_mm,
+        );
+    }
+    out.push('\n');
+    out.push_str(&smoothness_table(&smooth));
+    out
+}
+
+/// The synchronization study (issue 31): each candidate's untouched cycle and its users at
+/// 0.4 to 3 times the demonstrated speed, over the middle half of each guided window, every
+/// figure from the trace's phase.
+fn smoothness_table(rows: &[SmoothnessFigures]) -> String {
+    let ratios = STUDY_RATIOS.map(|r| format!("{r}")).join(" / ");
+    let mut out = format!(
+        "| synchronization (LWR4+, n_y 1e5) | residual friction | untouched cycle vs tau_s \
+         | users {ratios}: worst mean speed ratio error | worst standard deviation (% of the user's ratio) \
+         | lowest period (x the user's ratio) | most periods stopped | the person's mean force (N), each user |\n"
+    );
+    out.push_str("|---|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        let forces: Vec<String> = r
+            .users
+            .iter()
+            .map(|u| format!("{:.2}", u.force_n.0))
+            .collect();
+        let _ = writeln!(
+            out,
+            "| `{}` | {:.0} % | {:+.2} % | {:.2} % | {:.1} % | {:.2} | {:.1} % | {} |",
+            r.candidate.name(),
+            r.friction * 100.0,
+            r.free_duration_error_percent,
+            r.worst_mean_error_percent(),
+            r.worst_std_percent(),
+            r.lowest_ratio(),
+            r.most_stopped_percent(),
+            forces.join(" / "),
         );
     }
     out
@@ -455,13 +515,13 @@ fn cell(v: f64) -> String {
 /// One row per run: the parameters and the figures of merit.
 pub(super) fn sweep_csv(results: &[SweepResult]) -> String {
     let mut out = String::from(
-        "law,friction,n_y,user_ratio,scenario,duration_s,finished,duration_error_percent,speed_ratio,sync_error_percent\n",
+        "law,friction,n_y,user_ratio,scenario,duration_s,finished,duration_error_percent,speed_ratio,sync_error_percent,speed_ratio_std_percent,stopped_percent,force_mean_n\n",
     );
     for r in results {
         let p = r.point;
         let _ = writeln!(
             out,
-            "{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{}",
             p.law.as_str(),
             p.friction,
             p.n_y,
@@ -476,6 +536,9 @@ pub(super) fn sweep_csv(results: &[SweepResult]) -> String {
             cell(r.duration_error_percent),
             cell(r.speed_ratio),
             cell(r.sync_error_percent),
+            cell(r.speed_ratio_std_percent),
+            cell(r.stopped_percent),
+            cell(r.force_mean_n),
         );
     }
     out

@@ -301,6 +301,20 @@ def test_sim_report_matches_the_page():
         assert abs(float(r[12].rstrip(" %"))) < 3.0, r
         # Phase stopping cannot follow a faster user.
         assert float(rows[("phase_stopping", friction)][4]) < 1.0
+    # The synchronization study (issue 31): the paper's law with the disturbance observer
+    # meets the users' targets at every friction, from the trace's phase; the default law's
+    # stop-and-go shows in its deviation.
+    study = {tuple(c.strip() for c in line.split("|")[1:3]): [c.strip() for c in line.split("|")[1:-1]]
+             for line in out.splitlines() if line.startswith("| `")}
+    for friction in ("0 %", "5 %", "15 %"):
+        r = study[("`synchronized + observer 1 Hz`", friction)]
+        assert float(r[3].rstrip(" %")) < 3.0 and float(r[4].rstrip(" %")) <= 5.0, r
+        assert float(r[5]) >= 0.3 and float(r[6].rstrip(" %")) == 0.0, r
+    # With no friction the person pushes at most 1.5 times what the paper's law asks.
+    paper = [float(f) for f in study[("`synchronized`", "0 %")][7].split(" / ")]
+    forces = [float(f) for f in study[("`synchronized + observer 1 Hz`", "0 %")][7].split(" / ")]
+    assert len(forces) == 7 and all(f <= 1.5 * p for f, p in zip(forces, paper)), (forces, paper)
+    assert float(study[("`robust`", "5 %")][4].rstrip(" %")) > 20.0, "the default's stop-and-go"
 
 
 def test_sim_sweep():

@@ -362,6 +362,21 @@ pub fn run_cycle(
     run_cycle_with_twist(plant, model, params, dt, (human, None), max_time)
 }
 
+/// Seconds of rest before a cycle over which the external-force estimate is averaged for the
+/// disturbance observer's bias, as the bridge averages it while the arm is held idle.
+pub const REST_TARE_S: f64 = 1.0;
+
+/// The external-force estimate's mean over [`REST_TARE_S`] of samples with nobody touching
+/// and the arm at rest (the plant is sensed, not advanced).
+fn rest_bias(plant: &mut dyn Plant, dt: f64) -> Vec3 {
+    let n = (REST_TARE_S / dt).round().max(1.0) as usize;
+    let mut sum = Vec3::zeros();
+    for _ in 0..n {
+        sum += plant.sense(&Vec3::zeros(), &Vec3::zeros()).f_ext_hat;
+    }
+    sum / n as f64
+}
+
 /// [`run_cycle`] with a person who may also apply a moment. The controller commands the
 /// orientation whenever the plant reports one (the LWR4+), with or without a moment.
 pub(crate) fn run_cycle_with_twist(
@@ -376,6 +391,9 @@ pub(crate) fn run_cycle_with_twist(
     let mut controller = ValidParams::new(params)
         .and_then(|p| Controller::new(model, p))
         .expect("valid controller parameters");
+    if params.impedance.observer_hz > 0.0 {
+        controller.set_force_bias(rest_bias(plant, dt));
+    }
     let mut rows = Vec::with_capacity((max_time / dt) as usize + 1);
     let mut finished = false;
     let steps = (max_time / dt).ceil() as usize;

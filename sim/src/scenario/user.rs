@@ -35,6 +35,36 @@ pub struct UserFigures {
     pub finished: bool,
     /// The lowest k, N/m.
     pub k_min: f64,
+    /// The smoothness of the synchronization over the same window, from the phase of each
+    /// period: the ratio's standard deviation, % of the user's ratio.
+    pub speed_ratio_std_percent: f64,
+    /// The lowest ratio of a period against the user's (1: never slower than the user).
+    pub speed_ratio_min: f64,
+    /// Share of the window's periods with the phase stopped (ratio under 0.05), %.
+    pub stopped_percent: f64,
+    /// Share of the window's periods at full speed (ratio over 0.95) with a slower user, %
+    /// (0 for a user at or above the demonstrated speed).
+    pub full_speed_percent: f64,
+    /// The person's force `|F_h|` over the window, mean and standard deviation, N.
+    pub force_n: (f64, f64),
+}
+
+/// The DMP's speed against its demonstrated speed in each period of `rows`, from the phase
+/// alone: `tau_s ln(x_i / x_(i+1)) / (a_x (t_(i+1) - t_i))`, which is `tau_s / tau` of the
+/// period for every law (the canonical system (4) integrated exactly over it).
+pub fn period_speed_ratios(rows: &[&TraceRow], tau_s: f64, a_x: f64) -> Vec<f64> {
+    rows.windows(2)
+        .filter(|w| w[1].t > w[0].t && w[0].x > 0.0 && w[1].x > 0.0)
+        .map(|w| tau_s * (w[0].x / w[1].x).ln() / (a_x * (w[1].t - w[0].t)))
+        .collect()
+}
+
+/// Mean and standard deviation.
+fn mean_std(values: impl Iterator<Item = f64> + Clone) -> (f64, f64) {
+    let n = values.clone().count().max(1) as f64;
+    let mean = values.clone().sum::<f64>() / n;
+    let var = values.map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
 }
 
 /// A user who grasps at 2 s and moves along the learned path at `ratio` times the
@@ -86,6 +116,11 @@ pub fn run_user(
         }
         _ => f64::NAN,
     };
+    let ratios = period_speed_ratios(&window, tau_s, model.params().a_x);
+    let (_, ratio_std) = mean_std(ratios.iter().copied());
+    let share = |f: &dyn Fn(f64) -> bool| {
+        100.0 * ratios.iter().filter(|&&r| f(r)).count() as f64 / ratios.len().max(1) as f64
+    };
     let figures = UserFigures {
         user_speed_ratio: ratio,
         grasp_s: grasp,
@@ -97,6 +132,15 @@ pub fn run_user(
         duration_s: c.duration(),
         finished: c.finished,
         k_min: k_min(&c),
+        speed_ratio_std_percent: ratio_std / ratio * 100.0,
+        speed_ratio_min: ratios.iter().copied().fold(f64::INFINITY, f64::min) / ratio,
+        stopped_percent: share(&|r| r < 0.05),
+        full_speed_percent: if ratio < 1.0 {
+            share(&|r| r > 0.95)
+        } else {
+            0.0
+        },
+        force_n: mean_std(window.iter().map(|r| r.fh.norm())),
     };
     (c, figures)
 }
