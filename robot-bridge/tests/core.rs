@@ -41,6 +41,10 @@ struct Rig {
     wall: Option<sim::Wall>,
     /// The wall's push in the last period, N.
     contact: Vec3,
+    /// A force on the arm that no sensor measures (residual friction, say), N.
+    disturbance: Vec3,
+    /// Report the plant's Cartesian model to the core (the disturbance observer needs it).
+    with_model: bool,
 }
 
 impl Rig {
@@ -55,6 +59,8 @@ impl Rig {
             twist: Box::new(|_, _, _| Vec3::zeros()),
             wall: None,
             contact: Vec3::zeros(),
+            disturbance: Vec3::zeros(),
+            with_model: false,
         }
     }
 
@@ -81,7 +87,7 @@ impl Rig {
             p: sensed.p,
             v: sensed.v,
             f_ext: sensed.f_ext_hat,
-            model: None,
+            model: self.with_model.then_some(sensed.model),
             pose: sensed.pose,
             link_interrupted: None,
             commandable: true,
@@ -89,8 +95,13 @@ impl Rig {
         };
         (self.tamper)(self.t, &mut state);
         let out = self.core.step(&state);
-        self.plant
-            .advance(&out.f_c, out.pose.as_ref(), &external, &m_h, DT);
+        self.plant.advance(
+            &out.f_c,
+            out.pose.as_ref(),
+            &(external + self.disturbance),
+            &m_h,
+            DT,
+        );
         self.events.extend(self.core.drain_events());
         self.t += DT;
         out
@@ -1370,4 +1381,57 @@ fn a_jog_on_the_simulated_lwr4_goes_along_the_operators_force() {
         // 2 mm (re-seating the whole set-point at each burst's end made it 6.8 mm).
         assert!(worst < 3e-3, "{worst} m across the jog");
     }
+}
+
+/// With the disturbance observer on (`impedance.observer_hz`), the bridge tares the force
+/// estimate over the idle rest before a cycle, so a disturbance no sensor sees (2 N against
+/// +x, as residual friction would be) is cancelled and the cycle tracks its reference; started
+/// without that rest, the observer's fallback tare on the cycle's first periods takes the
+/// disturbance for the estimate's bias, and the arm lags by the analytic `d / (k_c + k)`.
+#[test]
+fn the_observer_is_tared_over_the_idle_rest_and_cancels_an_unmeasured_disturbance() {
+    let lag = |rest: f64| {
+        let mut rig = Rig::new(Box::new(SensedPointMass::at_home(ArmParams {
+            force_noise: 0.0,
+            force_bias: [1.0, -1.5, 0.8],
+            ..ArmParams::default()
+        })));
+        rig.with_model = true;
+        rig.disturbance = Vec3::new(-2.0, 0.0, 0.0);
+        let mut gains = ControllerParams::default();
+        gains.impedance.observer_hz = 2.0;
+        rig.core
+            .apply(BridgeCommand::SetGains(Box::new(
+                ValidParams::new(gains).unwrap(),
+            )))
+            .unwrap();
+        rig.run(rest);
+        rig.start_cycle(4.0);
+        let mut worst: f64 = 0.0;
+        let mut k = 0.0;
+        while rig.t < rest + 8.0 {
+            let out = rig.step();
+            if out.mode == Mode::Running && out.sample.tau > 0.0 && rig.t > rest + 3.0 {
+                let e = Vec3::from(out.sample.p) - Vec3::from(out.sample.p_d);
+                worst = worst.max(e.x.abs());
+                k = out.sample.k;
+            }
+        }
+        assert!(k > 0.0, "the cycle ran: {:?}", rig.events);
+        (worst, k)
+    };
+    let (tared, _) = lag(1.5);
+    let (untared, k) = lag(0.05);
+    let analytic = 2.0 / (ControllerParams::default().impedance.k_c + k);
+    eprintln!(
+        "an unmeasured 2 N: {:.3} mm behind after the idle rest's tare, {:.3} mm without it (d / (k_c + k) = {:.3} mm)",
+        tared * 1e3,
+        untared * 1e3,
+        analytic * 1e3
+    );
+    assert!(tared < 0.2 * analytic, "{tared} m with the rest's tare");
+    assert!(
+        (untared - analytic).abs() < 0.3 * analytic,
+        "{untared} m without it, against {analytic} m"
+    );
 }
