@@ -467,29 +467,39 @@ try {
       const bias = [0, 1, 2].map((k) => rest.reduce((s, f) => s + f[k], 0) / rest.length);
       const applied = (f) => norm3([0, 1, 2].map((k) => f[k] - bias[k]));
       await page.locator("#arm3d").scrollIntoViewIfNeeded();
-      // The drag's direction comes from the reference's motion: wait until it moves (the
-      // cycle's first states have v_d = 0, and a loaded host may deliver only those so far).
+      // The drag's direction comes from the reference's motion: wait until it moves at all
+      // (the cycle's first state has v_d = 0, and a loaded host may have delivered only that
+      // one so far). Any motion gives the direction.
       await until(
         "the reference moving",
-        () => page.evaluate(() => Math.hypot(...window.phri.latest.v_d) > 0.01),
+        () => page.evaluate(() => Math.hypot(...window.phri.latest.v_d) > 0),
         20000,
       );
       const before = await page.evaluate(() => window.phri.latest.k);
       // Drag against the reference's motion, on the screen: the person is slower than the
       // robot, tau grows, and the cycle is still running when the drag ends and after it.
-      const { c, u, dir } = await page.evaluate(() => {
-        const s = window.phri.arm3d();
-        const { p, v_d } = window.phri.latest;
-        const n = Math.hypot(...v_d);
-        const c = s.toClient(p);
-        const ahead = s.toClient(p.map((x, k) => x - (0.05 * v_d[k]) / n));
-        const d = [ahead[0] - c[0], ahead[1] - c[1]];
-        const u = d.map((x) => x / Math.hypot(...d));
-        // Where the pointer's moves land in the view plane: the drag's direction in the world.
-        const a = s.onViewPlane(c[0], c[1], p);
-        const b = s.onViewPlane(c[0] + 40 * u[0], c[1] + 40 * u[1], p);
-        const w = [0, 1, 2].map((k) => b[k] - a[k]);
-        return { c, u, dir: w.map((x) => x / Math.hypot(...w)) };
+      // Aimed at the handle where the scene last drew it, and only once the pointer there
+      // hits it: a press beside it would orbit the camera instead (a loaded host draws
+      // the arm less often than states arrive).
+      const aim = () =>
+        page.evaluate(() => {
+          const s = window.phri.arm3d();
+          const { p: latest, v_d } = window.phri.latest;
+          const p = s.drawnAt ?? latest;
+          const n = Math.hypot(...v_d);
+          const c = s.toClient(p);
+          const ahead = s.toClient(p.map((x, k) => x - (0.05 * v_d[k]) / n));
+          const d = [ahead[0] - c[0], ahead[1] - c[1]];
+          const u = d.map((x) => x / Math.hypot(...d));
+          // Where the pointer's moves land in the view plane: the drag's direction in the world.
+          const a = s.onViewPlane(c[0], c[1], p);
+          const b = s.onViewPlane(c[0] + 40 * u[0], c[1] + 40 * u[1], p);
+          const w = [0, 1, 2].map((k) => b[k] - a[k]);
+          return { c, u, dir: w.map((x) => x / Math.hypot(...w)), hit: s.hits("handle", c[0], c[1]) };
+        });
+      const { c, u, dir } = await until("the handle under the pointer", async () => {
+        const a = await aim();
+        return a.hit && a;
       });
       const [cx, cy] = c;
       const at = (px) => [cx + px * u[0], cy + px * u[1]];
