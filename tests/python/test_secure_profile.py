@@ -214,17 +214,17 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             # Zenoh propagates a new session's routes asynchronously: what it puts before its
             # route to the bridge's subscriber is in place reaches nobody (ci39 lost all 50 so).
             # The operator sends one sample at a time until the bridge has one, as a remote
-            # operator's stream would: a sample every 2 s (a resend's cadence, not a verdict;
-            # `wait` would stretch it to LEAST_WAIT_S, and a first sample lost to the missing
-            # route was then never followed by another: stress run 3 on b3fe69b).
+            # operator's stream would: `wait` polls, and a new sample goes out every 2 s until
+            # one has arrived (a resend's cadence, not a verdict: a first sample lost to the
+            # missing route was once never followed by another, stress run 3 on b3fe69b).
+            probe = {"sent": -1.0, "before": 0}
             def route_in_place():
-                n = teleop_arrived()
-                put_teleop(operator, 1)
-                resend = time.monotonic() + 2.0
-                while time.monotonic() < resend:
-                    if teleop_arrived() > n:
-                        return True
-                    time.sleep(0.1)
+                if teleop_arrived() > probe["before"] and probe["sent"] >= 0:
+                    return True
+                if time.monotonic() - probe["sent"] >= 2.0 or probe["sent"] < 0:
+                    probe["before"] = teleop_arrived()
+                    put_teleop(operator, 1)
+                    probe["sent"] = time.monotonic()
                 return False
             wait("the operator's route to the bridge", route_in_place, 120)
             before = teleop_arrived()
