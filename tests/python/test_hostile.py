@@ -289,7 +289,8 @@ def start_cycle(c, model_id):
                                        or "not while moving_to_start" in b.get("detail", "")):
             return
         assert s in (404, 504), b
-        timed_out |= s == 504
+        # A 404 through a link being re-opened may also have reached the robot.
+        timed_out |= s in (404, 504)
         time.sleep(0.5)
         if c.mode() in ("moving_to_start", "running"):
             return
