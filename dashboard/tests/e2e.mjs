@@ -56,6 +56,23 @@ async function untilMode(page, mode, ms) {
   }
 }
 
+/** The cycle ended before the interaction reached the arm: a loaded host (a page that takes
+ * seconds to answer) spent the cycle before the drag began. No verdict on the robot. */
+class CycleOver extends Error {}
+
+/** Runs `attempt` (one cycle and its drag) until it gives a verdict: a CycleOver is not one, and
+ * the attempt is made again on a new cycle, at most three times. */
+async function onACycle(attempt) {
+  for (let i = 1; ; i++) {
+    try {
+      return await attempt();
+    } catch (e) {
+      if (!(e instanceof CycleOver) || i === 3) throw e;
+      console.log(`attempt ${i}: ${e.message}; once more on a new cycle`);
+    }
+  }
+}
+
 const BENCH_FILL_S = Number(process.env.PHRI_BENCH_FILL_S ?? 0);
 
 let failures = 0;
@@ -156,6 +173,8 @@ function sceneAngles(links) {
   return { angles, offset };
 }
 const norm3 = (v) => Math.hypot(v[0], v[1], v[2]);
+// The demonstrated movement, m: a straight line, so its direction is known before any state.
+const MOVE = [0, 0.12, -0.05];
 
 let browser;
 try {
@@ -167,7 +186,7 @@ try {
   for (let i = 0; i <= 5000; i++) {
     const s = i / 5000;
     const h = 10 * s ** 3 - 15 * s ** 4 + 6 * s ** 5;
-    csv += `${i / 1000},${x0},${y0 + 0.12 * h},${z0 - 0.05 * h}\n`;
+    csv += `${i / 1000},${x0},${y0 + MOVE[1] * h},${z0 + MOVE[2] * h}\n`;
   }
 
   browser = await chromium.launch({
@@ -360,52 +379,66 @@ try {
     await page.screenshot({ path: join(ART, "gains.png") });
   });
 
-  await step("a drag in the sim applies a force and k drops", async () => {
-    await page.click('[data-view="live"]');
-    await untilMode(page, "idle", 30000);
-    await page.click("#start");
-    await untilMode(page, "running", 60000);
-    await sleep(800);
-    const before = await page.evaluate(() => window.phri.latest.k);
-    // Grab the end-effector in the top view and pull it 3 cm sideways (in x, across the path:
-    // 12 N from the drag's spring, under its 20 N cap).
-    await page.locator("#path").scrollIntoViewIfNeeded();
-    const box = await page.locator("#path").boundingBox();
-    const [[sx, sy], [tx, ty]] = await page.evaluate(() => {
-      const p = window.phri.latest.p;
-      return [window.phri.screen(0), window.phri.screen(0, [p[0] + 0.03, p[1], p[2]])];
-    });
-    const size = await page.evaluate(() => [
-      document.getElementById("path").width,
-      document.getElementById("path").height,
-    ]);
-    const client = (x, y) => [box.x + (x * box.width) / size[0], box.y + (y * box.height) / size[1]];
-    const [cx, cy] = client(sx, sy);
-    const [gx, gy] = client(tx, ty);
-    await page.mouse.move(cx, cy);
-    await page.mouse.down();
-    // Held until the robot yields (k below 80 % of where it was), however long this host
-    // takes: the verdict is the robot's reaction, not what a fixed window caught of it.
-    let minK = before;
-    let vmax = 0;
-    const end = Date.now() + 20000;
-    for (;;) {
-      await page.mouse.move(gx, gy, { steps: 2 });
-      await sleep(100);
-      const s = await page.evaluate(() => window.phri.latest);
-      minK = Math.min(minK, s.k);
-      vmax = Math.max(vmax, norm3(s.v));
-      if (minK < 0.8 * before) break;
-      if (s.mode !== "running" || Date.now() > end) {
-        await page.mouse.up();
-        throw new Error(`k ${before} -> min ${minK} while the drag was held (mode ${s.mode})`);
+  await step("a drag in the sim applies a force and k drops", () =>
+    onACycle(async () => {
+      await page.click('[data-view="live"]');
+      await untilMode(page, "idle", 30000);
+      await page.click("#start");
+      await untilMode(page, "running", 60000);
+      const before = await page.evaluate(() => window.phri.latest.k);
+      // Grab the end-effector in the top view and pull it 3 cm sideways (in x, across the path:
+      // 12 N from the drag's spring, under its 20 N cap).
+      await page.locator("#path").scrollIntoViewIfNeeded();
+      const box = await page.locator("#path").boundingBox();
+      const [[sx, sy], [tx, ty]] = await page.evaluate(() => {
+        const p = window.phri.latest.p;
+        return [window.phri.screen(0), window.phri.screen(0, [p[0] + 0.03, p[1], p[2]])];
+      });
+      const size = await page.evaluate(() => [
+        document.getElementById("path").width,
+        document.getElementById("path").height,
+      ]);
+      const client = (x, y) => [box.x + (x * box.width) / size[0], box.y + (y * box.height) / size[1]];
+      const [cx, cy] = client(sx, sy);
+      const [gx, gy] = client(tx, ty);
+      await page.mouse.move(cx, cy);
+      await page.mouse.down();
+      // Held until the robot yields (k below 80 % of where it was), however long this host
+      // takes: the verdict is the robot's reaction, not what a fixed window caught of it.
+      // Only the cycle's states count: an idle state reports no stiffness (k 0) and would pass
+      // for a yield.
+      let minK = before;
+      let vmax = 0;
+      let felt = false;
+      const end = Date.now() + 20000;
+      for (;;) {
+        await page.mouse.move(gx, gy, { steps: 2 });
+        await sleep(100);
+        const s = await page.evaluate(() => window.phri.latest);
+        if (s.mode !== "running") {
+          await page.mouse.up();
+          const had = `k ${before} -> min ${minK} while the drag was held (mode ${s.mode})`;
+          throw felt
+            ? new Error(had)
+            : new CycleOver(`the cycle ended before the drag reached the arm: ${had}`);
+        }
+        felt ||= norm3(s.f) > 0;
+        minK = Math.min(minK, s.k);
+        vmax = Math.max(vmax, norm3(s.v));
+        if (minK < 0.8 * before) break;
+        if (Date.now() > end) {
+          await page.mouse.up();
+          throw new Error(`k ${before} -> min ${minK} while the drag was held 20 s`);
+        }
       }
-    }
-    console.log(`2-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, at most ${vmax.toFixed(2)} m/s`);
-    await page.screenshot({ path: join(ART, "drag.png") });
-    await page.mouse.up();
-    if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
-  });
+      console.log(
+        `2-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, at most ${vmax.toFixed(2)} m/s`,
+      );
+      await page.screenshot({ path: join(ART, "drag.png") });
+      await page.mouse.up();
+      if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
+    }),
+  );
 
   await step("the 3-D view draws the arm at the state's joint angles", async () => {
     await page.click('[data-view="live"]');
@@ -454,150 +487,154 @@ try {
 
   await step(
     "a 3-D drag moves the arm in the drag's direction, lowers k, and its release ends the force",
-    async () => {
-      await untilMode(page, "idle", 60000);
-      await page.click("#start");
-      await untilMode(page, "running", 60000);
-      // The force estimate's bias (the simulator's, and its noise) before anybody pushes.
-      const rest = [];
-      for (let i = 0; i < 20; i++) {
-        rest.push(await page.evaluate(() => window.phri.latest.f_ext));
-        await sleep(30);
-      }
-      const bias = [0, 1, 2].map((k) => rest.reduce((s, f) => s + f[k], 0) / rest.length);
-      const applied = (f) => norm3([0, 1, 2].map((k) => f[k] - bias[k]));
-      await page.locator("#arm3d").scrollIntoViewIfNeeded();
-      // The drag's direction comes from the reference's motion: wait until it moves at all
-      // (the cycle's first state has v_d = 0, and a loaded host may have delivered only that
-      // one so far). Any motion gives the direction.
-      await until(
-        "the reference moving",
-        () => page.evaluate(() => Math.hypot(...window.phri.latest.v_d) > 0),
-        20000,
-      );
-      const before = await page.evaluate(() => window.phri.latest.k);
-      // Drag against the reference's motion, on the screen: the person is slower than the
-      // robot, tau grows, and the cycle is still running when the drag ends and after it.
-      // Aimed at the handle where the scene last drew it, and only once the pointer there
-      // hits it: a press beside it would orbit the camera instead (a loaded host draws
-      // the arm less often than states arrive).
-      const aim = () =>
-        page.evaluate(() => {
-          const s = window.phri.arm3d();
-          const { p: latest, v_d } = window.phri.latest;
-          const p = s.drawnAt ?? latest;
-          const n = Math.hypot(...v_d);
-          const c = s.toClient(p);
-          const ahead = s.toClient(p.map((x, k) => x - (0.05 * v_d[k]) / n));
-          const d = [ahead[0] - c[0], ahead[1] - c[1]];
-          const u = d.map((x) => x / Math.hypot(...d));
-          // Where the pointer's moves land in the view plane: the drag's direction in the world.
-          const a = s.onViewPlane(c[0], c[1], p);
-          const b = s.onViewPlane(c[0] + 40 * u[0], c[1] + 40 * u[1], p);
-          const w = [0, 1, 2].map((k) => b[k] - a[k]);
-          return { c, u, dir: w.map((x) => x / Math.hypot(...w)), hit: s.hits("handle", c[0], c[1]) };
+    () =>
+      onACycle(async () => {
+        await untilMode(page, "idle", 60000);
+        // The force estimate's bias (the simulator's, and its noise) before anybody pushes, read
+        // at rest before the cycle, so that the cycle's time goes to the drag.
+        const rest = [];
+        for (let i = 0; i < 20; i++) {
+          rest.push(await page.evaluate(() => window.phri.latest.f_ext));
+          await sleep(30);
+        }
+        const bias = [0, 1, 2].map((k) => rest.reduce((s, f) => s + f[k], 0) / rest.length);
+        const applied = (f) => norm3([0, 1, 2].map((k) => f[k] - bias[k]));
+        await page.click("#start");
+        // After the click, which scrolls the button into view.
+        await page.locator("#arm3d").scrollIntoViewIfNeeded();
+        await untilMode(page, "running", 60000);
+        const before = await page.evaluate(() => window.phri.latest.k);
+        // Drag against the movement, on the screen: the person is slower than the robot, tau
+        // grows, and the cycle is still running when the drag ends and after it. Its direction
+        // is the demonstration's (a straight line), known without waiting for the reference to
+        // move. Aimed at the handle where the scene last drew it, and only once the pointer
+        // there hits it: a press beside it would orbit the camera instead (a loaded host draws
+        // the arm less often than states arrive).
+        const aim = () =>
+          page.evaluate((move) => {
+            const s = window.phri.arm3d();
+            const p = s.drawnAt ?? window.phri.latest.p;
+            const n = Math.hypot(...move);
+            const c = s.toClient(p);
+            const ahead = s.toClient(p.map((x, k) => x - (0.05 * move[k]) / n));
+            const d = [ahead[0] - c[0], ahead[1] - c[1]];
+            const u = d.map((x) => x / Math.hypot(...d));
+            // Where the pointer's moves land in the view plane: the drag's direction in the world.
+            const a = s.onViewPlane(c[0], c[1], p);
+            const b = s.onViewPlane(c[0] + 40 * u[0], c[1] + 40 * u[1], p);
+            const w = [0, 1, 2].map((k) => b[k] - a[k]);
+            return { c, u, dir: w.map((x) => x / Math.hypot(...w)), hit: s.hits("handle", c[0], c[1]) };
+          }, MOVE);
+        const { c, u, dir } = await until("the handle under the pointer", async () => {
+          const a = await aim();
+          return a.hit && a;
         });
-      const { c, u, dir } = await until("the handle under the pointer", async () => {
-        const a = await aim();
-        return a.hit && a;
-      });
-      const [cx, cy] = c;
-      const at = (px) => [cx + px * u[0], cy + px * u[1]];
-      const pushesBefore = pushes.length;
-      await page.mouse.move(cx, cy);
-      await page.mouse.down();
-      let minK = before;
-      let moved = -Infinity;
-      let arrow = false;
-      let vmax = 0;
-      const look = async () => {
-        const s = await page.evaluate(() => ({
-          ...window.phri.latest,
-          arrow: window.phri.arm3d().forceShown(),
-        }));
-        minK = Math.min(minK, s.k);
-        vmax = Math.max(vmax, norm3(s.v));
-        moved = Math.max(
-          moved,
-          [0, 1, 2].reduce((a, k) => a + (s.p[k] - s.p_d[k]) * dir[k], 0),
+        const [cx, cy] = c;
+        const at = (px) => [cx + px * u[0], cy + px * u[1]];
+        const pushesBefore = pushes.length;
+        await page.mouse.move(cx, cy);
+        await page.mouse.down();
+        let minK = before;
+        let moved = -Infinity;
+        let arrow = false;
+        let vmax = 0;
+        let felt = false;
+        const look = async () => {
+          const s = await page.evaluate(() => ({
+            ...window.phri.latest,
+            arrow: window.phri.arm3d().forceShown(),
+          }));
+          // Only the cycle's states count (an idle one reports k 0). A cycle over before the
+          // drag was felt is no verdict: the host was too slow to begin it in time.
+          if (s.mode !== "running") {
+            if (felt) return s;
+            await page.mouse.up();
+            throw new CycleOver(`the cycle ended before the drag reached the arm (mode ${s.mode})`);
+          }
+          felt ||= norm3(s.f) > 0;
+          minK = Math.min(minK, s.k);
+          vmax = Math.max(vmax, norm3(s.v));
+          moved = Math.max(
+            moved,
+            [0, 1, 2].reduce((a, k) => a + (s.p[k] - s.p_d[k]) * dir[k], 0),
+          );
+          arrow ||= s.arrow;
+          return s;
+        };
+        for (let i = 1; i <= 10; i++) {
+          await page.mouse.move(...at(5 * i), { steps: 2 });
+          await sleep(100);
+          await look();
+        }
+        // Held where the steps left it until the robot has yielded and moved, however long this
+        // host takes (the verdict is the robot's reaction, not what a fixed window caught).
+        for (
+          const end = Date.now() + 20000;
+          !(minK < 0.8 * before && moved > 0.005 && arrow) && Date.now() < end;
+        ) {
+          await page.mouse.move(...at(50), { steps: 1 });
+          await sleep(100);
+          if ((await look()).mode !== "running") break;
+        }
+        await page.screenshot({ path: join(ART, "drag3d.png") });
+        // A last pull, well ahead of the arm, so that the drag's whole force (its 20 N cap) is
+        // released.
+        await page.mouse.move(...at(110), { steps: 2 });
+        await sleep(300);
+        // What the controller takes in: the force conditioned for eq. (14) (a 5 Hz low-pass and a
+        // 5 N dead band, docs/control.md), exactly zero without a push; and the raw estimate.
+        // Released while that force is held: it is read until it passes 1 N, for up to 5 s. It
+        // runs near the dead band, so the speed fade, the operator tank, or a stall of the
+        // browser, the server or the bridge longer than the 150 ms deadman can take it under
+        // for a moment (ci52 read 0 N once).
+        let last = await page.evaluate(() => window.phri.latest);
+        for (const end = Date.now() + 5000; !(norm3(last.f) > 1) && Date.now() < end;) {
+          await sleep(20);
+          last = await page.evaluate(() => window.phri.latest);
+        }
+        const held = norm3(last.f);
+        const heldRaw = applied(last.f_ext);
+        await page.mouse.up();
+        // The states from the release on, in the bridge's time, as the page receives them.
+        const after = await page.evaluate(
+          () =>
+            new Promise((done) => {
+              const t0 = window.phri.releasedAt;
+              const seen = [];
+              const tick = () => {
+                const s = window.phri.latest;
+                if (s.t > t0 && (!seen.length || s.t > seen[seen.length - 1][0]))
+                  seen.push([s.t, Math.hypot(...s.f)]);
+                if (s.t > t0 + 1.5) done({ t0, seen });
+                else requestAnimationFrame(tick);
+              };
+              tick();
+            }),
         );
-        arrow ||= s.arrow;
-        return s;
-      };
-      for (let i = 1; i <= 10; i++) {
-        await page.mouse.move(...at(5 * i), { steps: 2 });
-        await sleep(100);
-        await look();
-      }
-      // Held where the steps left it until the robot has yielded and moved, however long this
-      // host takes (the verdict is the robot's reaction, not what a fixed window caught).
-      for (
-        const end = Date.now() + 20000;
-        !(minK < 0.8 * before && moved > 0.005 && arrow) && Date.now() < end;
-      ) {
-        await page.mouse.move(...at(50), { steps: 1 });
-        await sleep(100);
-        if ((await look()).mode !== "running") break;
-      }
-      await page.screenshot({ path: join(ART, "drag3d.png") });
-      // A last pull, well ahead of the arm, so that the drag's whole force (its 20 N cap) is
-      // released.
-      await page.mouse.move(...at(110), { steps: 2 });
-      await sleep(300);
-      // What the controller takes in: the force conditioned for eq. (14) (a 5 Hz low-pass and a
-      // 5 N dead band, docs/control.md), exactly zero without a push; and the raw estimate.
-      // Released while that force is held: it is read until it passes 1 N, for up to 5 s. It
-      // runs near the dead band, so the speed fade, the operator tank, or a stall of the
-      // browser, the server or the bridge longer than the 150 ms deadman can take it under
-      // for a moment (ci52 read 0 N once).
-      let last = await page.evaluate(() => window.phri.latest);
-      for (const end = Date.now() + 5000; !(norm3(last.f) > 1) && Date.now() < end;) {
-        await sleep(20);
-        last = await page.evaluate(() => window.phri.latest);
-      }
-      const held = norm3(last.f);
-      const heldRaw = applied(last.f_ext);
-      await page.mouse.up();
-      // The states from the release on, in the bridge's time, as the page receives them.
-      const after = await page.evaluate(
-        () =>
-          new Promise((done) => {
-            const t0 = window.phri.releasedAt;
-            const seen = [];
-            const tick = () => {
-              const s = window.phri.latest;
-              if (s.t > t0 && (!seen.length || s.t > seen[seen.length - 1][0]))
-                seen.push([s.t, Math.hypot(...s.f)]);
-              if (s.t > t0 + 1.5) done({ t0, seen });
-              else requestAnimationFrame(tick);
-            };
-            tick();
-          }),
-      );
-      if (pushes.length <= pushesBefore) throw new Error("the drag sent no force");
-      if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
-      if (!(moved > 0.005))
-        throw new Error(`the arm moved ${moved} m off its reference in the drag's direction`);
-      if (!arrow) throw new Error("no force arrow while dragging");
-      if (!(held > 1))
-        throw new Error(
-          `only ${held} N (${heldRaw} N raw) held at the release, in mode ${last.mode} at t ${last.t} (operator's force ${last.f_op}, its tank ${last.op_tank} J, its delay ${last.op_delay_ms} ms, speed ${norm3(last.v)} m/s): nothing to end`,
+        if (pushes.length <= pushesBefore) throw new Error("the drag sent no force");
+        if (!(minK < 0.8 * before)) throw new Error(`k ${before} -> min ${minK}`);
+        if (!(moved > 0.005))
+          throw new Error(`the arm moved ${moved} m off its reference in the drag's direction`);
+        if (!arrow) throw new Error("no force arrow while dragging");
+        if (!(held > 1))
+          throw new Error(
+            `only ${held} N (${heldRaw} N raw) held at the release, in mode ${last.mode} at t ${last.t} (operator's force ${last.f_op}, its tank ${last.op_tank} J, its delay ${last.op_delay_ms} ms, speed ${norm3(last.v)} m/s): nothing to end`,
+          );
+        const zero = pushes[pushes.length - 1];
+        if (zero.some((c) => c !== 0)) throw new Error(`the last force sent is ${zero}, not zero`);
+        // Ended: a state whose conditioned force is back inside the dead band (zero) within the
+        // 1.5 s watched, and it stays ended. How soon is reported, not asserted: it runs through
+        // the browser, the server and Zenoh (usually 0.1-0.2 s; ci36 once saw 0.33 s under load).
+        const gone = after.seen.find(([, f]) => f === 0);
+        if (!gone)
+          throw new Error(`the force did not end within 1.5 s: ${after.seen.map(([, f]) => f.toFixed(1))}`);
+        const late = after.seen.filter(([t]) => t > gone[0]);
+        if (late.some(([, f]) => f !== 0))
+          throw new Error(`a force came back after it ended: ${late.map(([, f]) => f.toFixed(1))}`);
+        console.log(
+          `3-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, ${(moved * 1000).toFixed(1)} mm off the reference in the drag's direction, ${held.toFixed(1)} N conditioned (${heldRaw.toFixed(1)} N raw) held, ended ${((gone[0] - after.t0) * 1000).toFixed(0)} ms after the release, at most ${vmax.toFixed(2)} m/s`,
         );
-      const zero = pushes[pushes.length - 1];
-      if (zero.some((c) => c !== 0)) throw new Error(`the last force sent is ${zero}, not zero`);
-      // Ended: a state whose conditioned force is back inside the dead band (zero) within the
-      // 1.5 s watched, and it stays ended. How soon is reported, not asserted: it runs through
-      // the browser, the server and Zenoh (usually 0.1-0.2 s; ci36 once saw 0.33 s under load).
-      const gone = after.seen.find(([, f]) => f === 0);
-      if (!gone)
-        throw new Error(`the force did not end within 1.5 s: ${after.seen.map(([, f]) => f.toFixed(1))}`);
-      const late = after.seen.filter(([t]) => t > gone[0]);
-      if (late.some(([, f]) => f !== 0))
-        throw new Error(`a force came back after it ended: ${late.map(([, f]) => f.toFixed(1))}`);
-      console.log(
-        `3-D drag: k ${before.toFixed(0)} -> ${minK.toFixed(0)} N/m, ${(moved * 1000).toFixed(1)} mm off the reference in the drag's direction, ${held.toFixed(1)} N conditioned (${heldRaw.toFixed(1)} N raw) held, ended ${((gone[0] - after.t0) * 1000).toFixed(0)} ms after the release, at most ${vmax.toFixed(2)} m/s`,
-      );
-    },
+      }),
   );
 
   await step("a gamepad jogs the idle arm while its deadman is held, and only then", async () => {
