@@ -14,6 +14,7 @@ pub mod event;
 pub mod health;
 pub mod key;
 pub mod recording;
+pub mod ros2;
 pub mod schema;
 pub mod state;
 pub mod stream;

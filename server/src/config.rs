@@ -32,6 +32,32 @@ pub struct ServerConfig {
     pub limits: LimitsSection,
     /// The live Foxglove server.
     pub foxglove: FoxgloveSection,
+    /// The robots as ROS 2 topics, over rmw_zenoh's wire format.
+    pub ros2: Ros2Section,
+}
+
+/// `[ros2]`: every live robot as ROS 2 topics on the server's Zenoh session, in rmw_zenoh's
+/// key expressions, liveliness tokens and CDR (docs/ros2.md), for `ros2 topic echo`, RViz
+/// and rosbag2 with `RMW_IMPLEMENTATION=rmw_zenoh_cpp`.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Ros2Section {
+    /// Publish the topics. Default true.
+    pub enabled: bool,
+    /// The ROS domain (`ROS_DOMAIN_ID`), 0-232. Default 0.
+    pub domain_id: u32,
+    /// Rate of every topic but `robot_description`, Hz (1-1000). Default 100.
+    pub rate_hz: u32,
+}
+
+impl Default for Ros2Section {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            domain_id: contract::ros2::DEFAULT_DOMAIN_ID,
+            rate_hz: 100,
+        }
+    }
 }
 
 /// `[foxglove]`: the Foxglove WebSocket server (docs/server.md), for the Foxglove app's live
@@ -190,6 +216,7 @@ impl Default for ServerConfig {
             workspace: WorkspaceSection::default(),
             limits: LimitsSection::default(),
             foxglove: FoxgloveSection::default(),
+            ros2: Ros2Section::default(),
         }
     }
 }
@@ -255,6 +282,18 @@ impl ServerConfig {
             return Err(ConfigError(format!(
                 "foxglove.rate_hz = {} is outside [1, 1000]",
                 self.foxglove.rate_hz
+            )));
+        }
+        if !(1..=1000).contains(&self.ros2.rate_hz) {
+            return Err(ConfigError(format!(
+                "ros2.rate_hz = {} is outside [1, 1000]",
+                self.ros2.rate_hz
+            )));
+        }
+        if self.ros2.domain_id > 232 {
+            return Err(ConfigError(format!(
+                "ros2.domain_id = {} is outside [0, 232]",
+                self.ros2.domain_id
             )));
         }
         if !(1..=1000).contains(&self.http.stream_hz) {

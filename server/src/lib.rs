@@ -22,6 +22,7 @@ pub mod ingest;
 pub mod record;
 pub mod reference;
 pub mod robots;
+pub mod ros2;
 pub mod scene;
 
 use std::net::SocketAddr;
@@ -115,6 +116,7 @@ pub struct Server {
     /// The Foxglove server's address, when it runs.
     pub foxglove: Option<SocketAddr>,
     foxglove_server: Option<foxglove::FoxgloveServer>,
+    ros2: Option<ros2::Ros2Face>,
     state: AppState,
     /// Held while the server runs: a second server on the same data directory is refused.
     _lock: std::fs::File,
@@ -185,6 +187,10 @@ impl Server {
                 }
             }
         };
+        let ros2 = config
+            .ros2
+            .enabled
+            .then(|| ros2::Ros2Face::start(&config.ros2, robots.clone()));
         let listener = tokio::net::TcpListener::bind(config.http.listen)
             .await
             .map_err(|e| anyhow::anyhow!("http.listen {}: {e}", config.http.listen))?;
@@ -225,6 +231,7 @@ impl Server {
             new_token,
             foxglove: foxglove_server.as_ref().map(|f| f.address),
             foxglove_server,
+            ros2,
             state,
             _lock: lock,
             shutdown,
@@ -243,6 +250,9 @@ impl Server {
         self.task.await??;
         if let Some(f) = self.foxglove_server {
             f.stop().await;
+        }
+        if let Some(r) = self.ros2 {
+            r.stop();
         }
         self.state
             .robots

@@ -15,6 +15,7 @@ use std::collections::BTreeMap;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
+use contract::RobotId;
 use control::{Demonstration, DmpModel};
 
 use crate::db::RunSummary;
@@ -273,6 +274,70 @@ fn write_to(
     let file = inner.into_inner().map_err(|e| e.into_error())?;
     file.sync_all()?;
     Ok(())
+}
+
+/// `samples` of `robot` as an MCAP file in ROS 2's encoding (profile `ros2`, `ros2msg`
+/// schemas, `cdr` messages): the topics the ROS 2 face publishes live
+/// ([`crate::ros2`]), each sample's messages at its log time, and `robot_description` (the
+/// URDF) once at the start, so that rosbag2, Foxglove and PlotJuggler open it as a ROS 2
+/// recording. zstd chunks.
+pub fn ros2_mcap(robot: &RobotId, samples: &[StateSample]) -> anyhow::Result<Vec<u8>> {
+    use contract::ros2;
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .profile("ros2")
+        .library("phri-server")
+        .create(std::io::Cursor::new(Vec::new()))?;
+    let ns = ros2::namespace(robot);
+    let mut schemas = BTreeMap::new();
+    let mut channels = BTreeMap::new();
+    for (topic, (t, _)) in ros2::topics() {
+        let schema = match schemas.get(t.name) {
+            Some(id) => *id,
+            None => {
+                let id = w.add_schema(t.name, "ros2msg", ros2::ros2msg_schema(&t).as_bytes())?;
+                schemas.insert(t.name, id);
+                id
+            }
+        };
+        let channel = w.add_channel(schema, &format!("{ns}/{topic}"), "cdr", &BTreeMap::new())?;
+        channels.insert(topic, channel);
+    }
+    let mut sequence = 0u32;
+    let mut put = |w: &mut mcap::Writer<_>, topic: &str, time: u64, data: &[u8]| {
+        sequence += 1;
+        let channel_id = *channels
+            .get(topic)
+            .ok_or_else(|| anyhow::anyhow!("no channel {topic}"))?;
+        w.write_to_known_channel(
+            &mcap::records::MessageHeader {
+                channel_id,
+                sequence,
+                log_time: time,
+                publish_time: time,
+            },
+            data,
+        )?;
+        anyhow::Ok(())
+    };
+    if let Some(first) = samples.first() {
+        put(
+            &mut w,
+            "robot_description",
+            log_time(first),
+            &ros2::string(sim::URDF),
+        )?;
+    }
+    let names = crate::ros2::joint_names();
+    let joints: Vec<&str> = names.iter().map(String::as_str).collect();
+    for s in samples {
+        let time = log_time(s);
+        for (topic, data) in crate::ros2::messages(robot.as_str(), s, &joints) {
+            put(&mut w, topic, time, &data)?;
+        }
+    }
+    w.finish()?;
+    Ok(w.into_inner().into_inner())
 }
 
 /// Reads the state samples back from a run's MCAP file.

@@ -84,32 +84,50 @@ fn axis_angle(axis: [f64; 3], angle: f64) -> [f64; 4] {
     [axis[0] * s, axis[1] * s, axis[2] * s, c]
 }
 
-/// `foxglove.FrameTransforms` of `robot` at joint angles `q`: base to link 1, ..., link 6
-/// to link 7, link 7 to the flange (identity), each parent to child.
-pub fn frame_transforms(robot: &str, time: u64, q: &[f64; 7]) -> Value {
-    let t = time_json(time);
-    let mut transforms: Vec<Value> = joints()
+/// One parent-to-child frame of the arm: the parent frame, the child, the translation (m) and
+/// the rotation `[x, y, z, w]`.
+pub type LinkTransform = (String, String, [f64; 3], [f64; 4]);
+
+/// The arm's frames of `robot` at joint angles `q`: base to link 1, ..., link 6 to link 7,
+/// link 7 to the flange (identity), each parent to child.
+pub fn link_transforms(robot: &str, q: &[f64; 7]) -> Vec<LinkTransform> {
+    let mut transforms: Vec<LinkTransform> = joints()
         .iter()
         .zip(q)
         .enumerate()
         .map(|(i, ((origin, axis), angle))| {
-            let r = axis_angle(*axis, *angle);
+            (
+                link_frame(robot, i),
+                link_frame(robot, i + 1),
+                *origin,
+                axis_angle(*axis, *angle),
+            )
+        })
+        .collect();
+    transforms.push((
+        link_frame(robot, 7),
+        flange_frame(robot),
+        [0.0; 3],
+        [0.0, 0.0, 0.0, 1.0],
+    ));
+    transforms
+}
+
+/// `foxglove.FrameTransforms` of `robot` at joint angles `q` ([`link_transforms`]).
+pub fn frame_transforms(robot: &str, time: u64, q: &[f64; 7]) -> Value {
+    let t = time_json(time);
+    let transforms: Vec<Value> = link_transforms(robot, q)
+        .into_iter()
+        .map(|(parent, child, o, r)| {
             json!({
                 "timestamp": t,
-                "parent_frame_id": link_frame(robot, i),
-                "child_frame_id": link_frame(robot, i + 1),
-                "translation": {"x": origin[0], "y": origin[1], "z": origin[2]},
+                "parent_frame_id": parent,
+                "child_frame_id": child,
+                "translation": {"x": o[0], "y": o[1], "z": o[2]},
                 "rotation": {"x": r[0], "y": r[1], "z": r[2], "w": r[3]},
             })
         })
         .collect();
-    transforms.push(json!({
-        "timestamp": t,
-        "parent_frame_id": link_frame(robot, 7),
-        "child_frame_id": flange_frame(robot),
-        "translation": {"x": 0.0, "y": 0.0, "z": 0.0},
-        "rotation": {"x": 0.0, "y": 0.0, "z": 0.0, "w": 1.0},
-    }));
     json!({"transforms": transforms})
 }
 

@@ -2,6 +2,7 @@
 
 mod dmp;
 mod krc_sim;
+mod ros2;
 mod sim;
 mod sim_study;
 mod up;
@@ -41,6 +42,9 @@ enum Command {
     /// The secured Zenoh profile: `phri zenoh init DIR` (TLS, passwords, access control).
     #[command(subcommand)]
     Zenoh(zenoh::ZenohCommand),
+    /// ROS 2: `phri ros2 mcap RUN.mcap` writes a run in ROS 2's encoding (docs/ros2.md).
+    #[command(subcommand)]
+    Ros2(ros2::Ros2Command),
     /// The whole system on this machine: server, dashboard, Zenoh router and a simulated
     /// (or `--backend fri`) robot, with an example model. The default command.
     Up(up::UpArgs),
@@ -59,6 +63,7 @@ pub(crate) fn run(args: Args) -> Result<(), CliError> {
         Command::Bridge(args) => bridge::cli::run(args).map_err(CliError::Other),
         Command::Server(args) => server::cli::run(args).map_err(CliError::Other),
         Command::Zenoh(cmd) => zenoh::run(cmd),
+        Command::Ros2(cmd) => ros2::run(cmd),
     }
 }
 

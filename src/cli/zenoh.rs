@@ -348,6 +348,10 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         "declare_liveliness_subscriber",
         "liveliness_query",
     ];
+    let ros2_keys = [
+        format!("{}/**", contract::ros2::DEFAULT_DOMAIN_ID),
+        "@ros2_lv/**".to_string(),
+    ];
     let mut rules = vec![
         json!({ "id": "server-commands", "messages": all, "flows": ["ingress", "egress"],
                 "permission": "allow", "key_exprs": ["phri/**"] }),
@@ -367,6 +371,18 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         // A remote operator: its force samples on any robot's `teleop`, nothing else.
         json!({ "id": "operator-publishes-teleop", "messages": ["put"], "flows": ["ingress"],
                 "permission": "allow", "key_exprs": ["phri/*/teleop"] }),
+        // ROS 2 (docs/ros2.md): the server publishes the robots' topics and its nodes'
+        // tokens; a viewer's ROS node subscribes, receives, and declares its own node's
+        // tokens (the graph `ros2 node list` reads). Nobody else publishes there.
+        json!({ "id": "server-ros2", "messages": all, "flows": ["ingress", "egress"],
+                "permission": "allow", "key_exprs": ros2_keys }),
+        json!({ "id": "viewer-ros2-subscribes",
+                "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
+                "flows": ["ingress"], "permission": "allow", "key_exprs": ros2_keys }),
+        json!({ "id": "viewer-ros2-receives", "messages": ["put", "liveliness_token", "reply"],
+                "flows": ["egress"], "permission": "allow", "key_exprs": ros2_keys }),
+        json!({ "id": "ros2-node-tokens", "messages": ["liveliness_token"], "flows": ["ingress"],
+                "permission": "allow", "key_exprs": ["@ros2_lv/**"] }),
     ];
     let mut subjects = vec![
         json!({ "id": "server", "usernames": ["server"] }),
@@ -374,11 +390,13 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         json!({ "id": "operators", "usernames": ["operator"] }),
     ];
     let mut policies = vec![
-        json!({ "rules": ["server-commands"], "subjects": ["server"] }),
-        json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives"],
+        json!({ "rules": ["server-commands", "server-ros2"], "subjects": ["server"] }),
+        json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
+                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens"],
                 "subjects": ["viewers"] }),
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
-                          "operator-publishes-teleop", "publishers-learn-subscriptions"],
+                          "operator-publishes-teleop", "publishers-learn-subscriptions",
+                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens"],
                 "subjects": ["operators"] }),
     ];
     for (robot, id) in bridges {

@@ -33,6 +33,16 @@ DOCS = ["README.md", "ARCHITECTURE.md"] + sorted(
 # Each command the docs show, as they show it, with the test that runs it or what runs it.
 # "shorter": the test runs it with these replacements (a long measurement, shortened).
 COMMANDS = {
+    # docs/ros2.md
+    "export RMW_IMPLEMENTATION=rmw_zenoh_cpp": "no ROS install here",
+    "ros2 node list": "no ROS install here",
+    "ros2 topic list": "no ROS install here",
+    "ros2 topic echo /lwr/joint_states": "no ROS install here",
+    "ros2 topic hz /lwr/signals/tau": "no ROS install here",
+    "phri ros2 mcap data/runs/<run>.mcap": "test_ros2",
+    "phri ros2 mcap data/runs/<run>.mcap -o run.mcap": "test_ros2",
+    # docs/benchmarks.md
+    "PHRI=target/release/phri .venv/bin/python scripts/ros2_loop.py --seconds 60": "test_ros2_loop_figure",
     # README
     "cargo run --release -- dmp train examples/data/paper_movement.csv --out model.json": "test_dmp_train_and_rollout",
     "cargo run --release -- dmp rollout model.json --out rollout.csv": "test_dmp_train_and_rollout",
@@ -109,6 +119,11 @@ ELSEWHERE = {
                              "and its configurations are checked against a generated profile by test_config_checks",
     "stress by hand": "scripts/stress runs both suites three times under a CPU load, the better part of an "
                       "hour: a documented command, not part of the test command (docs/testing.md records a run)",
+    "no ROS install here": "there is no ROS 2 installation on these machines: tests/python/test_ros2.py "
+                           "checks what these tools read (keys, liveliness tokens, type hashes, CDR, "
+                           "attachments) with decoders we did not write (docs/ros2.md)",
+    "test_ros2": "tests/python/test_ros2.py runs `phri ros2 mcap` on a run's file and compares what it "
+                 "writes, message for message, with the REST endpoint's ROS 2 MCAP",
     "fuzzing by hand": "fuzzing is a documented command, not part of the test command: cargo-fuzz "
                        "compiles from source and the fuzzer runs for minutes (docs/fri.md)",
 }
@@ -579,3 +594,15 @@ def test_examples_of_the_method():
         assert shown_rows == printed, (
             f"{doc}:{start + 1}: the table differs from what `{text}` prints:\n"
             + "\n".join(difflib.unified_diff(shown_rows, printed, "page", "printed", lineterm="")))
+
+
+def test_ros2_loop_figure():
+    # docs/benchmarks.md's side by side of the loop with the ROS 2 face off and on, shortened:
+    # both runs report, and with the face on a subscriber got its samples. The figures are
+    # not judged.
+    out = run(cmd("PHRI=target/release/phri .venv/bin/python scripts/ros2_loop.py --seconds 60"), ROOT,
+              **{"--seconds 60": "--seconds 3"})
+    runs = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    assert [r["ros2"] for r in runs] == [False, True], out
+    assert runs[0]["ros2_samples"] == 0 and runs[1]["ros2_samples"] > 0, runs
+    assert all(isinstance(r["missed_deadlines"], int) for r in runs), runs

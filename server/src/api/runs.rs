@@ -91,26 +91,67 @@ pub(super) async fn run_trace(
     .await
 }
 
-/// A run's MCAP file (Foxglove, the `mcap` Python package).
+/// Query of a run's MCAP file.
+#[derive(Debug, Deserialize, IntoParams)]
+#[into_params(parameter_in = Query)]
+#[serde(deny_unknown_fields)]
+pub(super) struct McapQuery {
+    /// `json` (default: the file as recorded, JSON messages with JSON Schemas, Foxglove's
+    /// topics) or `ros2` (`ros2msg` schemas and `cdr` messages of the ROS 2 topics,
+    /// docs/ros2.md).
+    pub encoding: Option<String>,
+    /// A ticket of `POST /api/tickets` for this path, for a browser's download link.
+    // Declared for the OpenAPI document; the authentication layer reads it.
+    #[expect(dead_code, reason = "read by the authentication layer, not here")]
+    pub ticket: Option<String>,
+}
+
+/// A run's MCAP file (Foxglove, the `mcap` Python package), as recorded or in ROS 2's
+/// encoding (`encoding=ros2`: rosbag2, PlotJuggler).
 #[utoipa::path(get, path = "/api/runs/{id}/mcap", tag = "runs",
-    params(("id" = i64, Path, description = "run id"),
-        ("ticket" = Option<String>, Query, description = "a ticket of `POST /api/tickets` for this path, for a browser's download link")),
+    params(("id" = i64, Path, description = "run id"), McapQuery),
     responses((status = 200, content_type = "application/octet-stream", body = Vec<u8>),
-        (status = 404, body = Problem, content_type = "application/problem+json")))]
-pub(super) async fn run_mcap(State(state): State<AppState>, Id(id): Id) -> ApiResult<Response> {
+        (status = "4XX", body = Problem, content_type = "application/problem+json")))]
+pub(super) async fn run_mcap(
+    State(state): State<AppState>,
+    Id(id): Id,
+    q: Result<Query<McapQuery>, QueryRejection>,
+) -> ApiResult<Response> {
+    let q = query(q)?;
+    let encoding = q.encoding.unwrap_or_else(|| "json".into());
+    if encoding != "json" && encoding != "ros2" {
+        return Err(
+            ApiError::invalid(format!("encoding `{encoding}`: expected json or ros2"))
+                .at("encoding"),
+        );
+    }
     blocking(move || {
         let (run, file) = state
             .db
             .run(id)?
             .ok_or_else(|| ApiError::not_found("run", id))?;
-        let bytes = std::fs::read(state.runs_dir.join(&file))
-            .map_err(|e| ApiError::internal(format!("run {}'s recording {file}: {e}", run.id)))?;
+        let path = state.runs_dir.join(&file);
+        let (name, bytes) = if encoding == "ros2" {
+            let samples = record::read_states(&path)
+                .map_err(|e| ApiError::internal(format!("run {id}'s recording {file}: {e}")))?;
+            let robot = RobotId::new(&run.robot)
+                .map_err(|e| ApiError::internal(format!("run {id}'s robot: {e}")))?;
+            let bytes = record::ros2_mcap(&robot, &samples)
+                .map_err(|e| ApiError::internal(format!("run {id} in ROS 2's encoding: {e}")))?;
+            let stem = file.strip_suffix(".mcap").unwrap_or(&file);
+            (format!("{stem}.ros2.mcap"), bytes)
+        } else {
+            let bytes = std::fs::read(&path).map_err(|e| {
+                ApiError::internal(format!("run {}'s recording {file}: {e}", run.id))
+            })?;
+            (file, bytes)
+        };
         Ok((
             [
                 (header::CONTENT_TYPE, "application/octet-stream".to_string()),
                 (
                     header::CONTENT_DISPOSITION,
-                    format!("attachment; filename=\"{file}\""),
+                    format!("attachment; filename=\"{name}\""),
                 ),
             ],
             bytes,

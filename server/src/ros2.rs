@@ -1,0 +1,305 @@
+//! Every live robot as ROS 2 topics, on the server's own Zenoh session, in rmw_zenoh's wire
+//! format ([`contract::ros2`], docs/ros2.md): a ROS 2 node with
+//! `RMW_IMPLEMENTATION=rmw_zenoh_cpp` that reaches this session (by default the server is the
+//! router on `tcp/127.0.0.1:7447`, where rmw_zenoh looks for one) sees a node `phri` in the
+//! robot's namespace and its topics, at `ros2.rate_hz`, from the latest state the server
+//! holds:
+//!
+//! - `joint_states` (`sensor_msgs/JointState`, the URDF's joint names), where the backend
+//!   reports joint angles;
+//! - `tf` (`tf2_msgs/TFMessage`), the arm's link frames, `<robot>/lwr_link_0` to
+//!   `<robot>/flange`, as Foxglove gets them;
+//! - `robot_description` (`std_msgs/String`, the URDF), latched: sent at once to the graph
+//!   and again every second;
+//! - `pose`, `pose_desired` (`geometry_msgs/PoseStamped`), `p` and `p_d` in the base frame;
+//! - `wrench` (`geometry_msgs/WrenchStamped`), the external force and moment estimate;
+//! - `signals/k`, `signals/tau`, `signals/xi`, `signals/tank`, `signals/beta`
+//!   (`std_msgs/Float64`), the paper's signals.
+//!
+//! It only publishes: nothing a ROS node sends reaches a robot. Its puts are dropped, not
+//! queued, when the network is congested; the robots' loops are in other processes and never
+//! wait for it.
+
+use std::collections::{BTreeMap, HashMap};
+use std::sync::Arc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use contract::RobotId;
+use contract::Sample;
+use contract::ros2::{self, MessageType, Qos};
+use zenoh::liveliness::LivelinessToken;
+use zenoh::pubsub::Publisher;
+use zenoh::qos::CongestionControl;
+
+use crate::config::Ros2Section;
+use crate::robots::Robots;
+use crate::scene;
+
+/// How often `robot_description` is sent again.
+const DESCRIPTION_EVERY: Duration = Duration::from_secs(1);
+
+/// One ROS 2 publisher: its Zenoh publisher, its liveliness token, its gid and the sequence
+/// number of its next sample.
+struct Ros2Publisher {
+    publisher: Publisher<'static>,
+    _token: LivelinessToken,
+    gid: [u8; 16],
+    sequence: i64,
+}
+
+impl Ros2Publisher {
+    async fn put(&mut self, payload: Vec<u8>) {
+        let now = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as i64);
+        let attachment = ros2::attachment(self.sequence, now, &self.gid);
+        self.sequence += 1;
+        if let Err(e) = self
+            .publisher
+            .put(payload)
+            .attachment(attachment.to_vec())
+            .await
+        {
+            tracing::debug!("ros2 put on {}: {e}", self.publisher.key_expr());
+        }
+    }
+}
+
+/// One robot's node: its token and its publishers by topic (relative to the namespace).
+struct Node {
+    _token: LivelinessToken,
+    publishers: BTreeMap<String, Ros2Publisher>,
+    last_seq: Option<u64>,
+    described: Option<Instant>,
+}
+
+/// Entity ids of this session, as rmw_zenoh numbers a context's nodes and publishers.
+#[derive(Default)]
+struct Ids(u32);
+
+impl Ids {
+    fn next(&mut self) -> u32 {
+        let id = self.0;
+        self.0 += 1;
+        id
+    }
+}
+
+async fn declare_node(
+    session: &zenoh::Session,
+    domain: u32,
+    robot: &RobotId,
+    ids: &mut Ids,
+) -> zenoh::Result<Node> {
+    let zid = session.zid().to_string();
+    let ns = ros2::namespace(robot);
+    let node_id = ids.next();
+    let token = session
+        .liveliness()
+        .declare_token(ros2::node_token(
+            domain,
+            &zid,
+            node_id,
+            &ns,
+            ros2::NODE_NAME,
+        ))
+        .await?;
+    let mut publishers = BTreeMap::new();
+    for (topic, (t, qos)) in ros2::topics() {
+        let full = format!("{ns}/{topic}");
+        let p = declare_publisher(
+            session,
+            domain,
+            &zid,
+            node_id,
+            ids.next(),
+            &ns,
+            &full,
+            &t,
+            qos,
+        )
+        .await?;
+        publishers.insert(topic, p);
+    }
+    Ok(Node {
+        _token: token,
+        publishers,
+        last_seq: None,
+        described: None,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn declare_publisher(
+    session: &zenoh::Session,
+    domain: u32,
+    zid: &str,
+    node_id: u32,
+    id: u32,
+    ns: &str,
+    topic: &str,
+    t: &MessageType,
+    qos: Qos,
+) -> zenoh::Result<Ros2Publisher> {
+    let token_key =
+        ros2::publisher_token(domain, zid, node_id, id, ns, ros2::NODE_NAME, topic, t, qos);
+    let publisher = session
+        .declare_publisher(ros2::topic_keyexpr(domain, topic, t))
+        .congestion_control(CongestionControl::Drop)
+        .await?;
+    let token = session
+        .liveliness()
+        .declare_token(token_key.clone())
+        .await?;
+    Ok(Ros2Publisher {
+        publisher,
+        _token: token,
+        gid: ros2::gid(&token_key),
+        sequence: 1,
+    })
+}
+
+/// The URDF's revolute joints' names, in the chain's order: `sensor_msgs/JointState`'s names.
+pub fn joint_names() -> Vec<String> {
+    sim::URDF
+        .split("<joint ")
+        .skip(1)
+        .filter(|j| j.contains("type=\"revolute\""))
+        .filter_map(|j| {
+            let rest = j.split_once("name=\"")?.1;
+            Some(rest.split_once('"')?.0.to_string())
+        })
+        .collect()
+}
+
+/// The robot's messages of one sample, by topic.
+pub(crate) fn messages(robot: &str, s: &Sample, joints: &[&str]) -> Vec<(&'static str, Vec<u8>)> {
+    let time = crate::record::log_time(s);
+    let base = scene::base_frame(robot);
+    // The contract's `[w, x, y, z]` as ROS's `[x, y, z, w]`; none: no rotation.
+    let xyzw = |q: Option<[f64; 4]>| {
+        let [w, x, y, z] = q.unwrap_or([1.0, 0.0, 0.0, 0.0]);
+        [x, y, z, w]
+    };
+    let mut m = vec![
+        (
+            "pose",
+            ros2::pose_stamped(time, &base, s.p, xyzw(s.orientation)),
+        ),
+        (
+            "pose_desired",
+            ros2::pose_stamped(time, &base, s.p_d, xyzw(s.orientation_d.or(s.orientation))),
+        ),
+        (
+            "wrench",
+            ros2::wrench_stamped(time, &base, s.f_ext, s.m_ext),
+        ),
+        ("signals/k", ros2::float64(s.k)),
+        ("signals/tau", ros2::float64(s.tau)),
+        ("signals/xi", ros2::float64(s.xi)),
+        ("signals/tank", ros2::float64(s.tank)),
+        ("signals/beta", ros2::float64(s.beta)),
+    ];
+    if let Some(q) = &s.q {
+        m.push(("joint_states", ros2::joint_state(time, "", joints, q)));
+        let frames = scene::link_transforms(robot, q);
+        let transforms: Vec<ros2::Transform<'_>> = frames
+            .iter()
+            .map(|(parent, child, t, r)| ros2::Transform {
+                parent,
+                child,
+                translation: *t,
+                rotation: *r,
+            })
+            .collect();
+        m.push(("tf", ros2::tf_message(time, &transforms)));
+    }
+    m
+}
+
+/// The ROS 2 face: a task that publishes every live robot's topics until stopped.
+pub struct Ros2Face {
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl Ros2Face {
+    /// Publishes every live robot of `robots` on its session, as `config` says.
+    pub fn start(config: &Ros2Section, robots: Arc<Robots>) -> Self {
+        let (domain, rate_hz) = (config.domain_id, config.rate_hz);
+        let task = tokio::spawn(async move {
+            let session = robots.session().clone();
+            let names = joint_names();
+            let joints: Vec<&str> = names.iter().map(String::as_str).collect();
+            let description = ros2::string(sim::URDF);
+            let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(rate_hz)));
+            tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+            let mut nodes: HashMap<RobotId, Node> = HashMap::new();
+            let mut ids = Ids::default();
+            loop {
+                tick.tick().await;
+                let alive = robots.alive_ids();
+                // A robot gone leaves the graph: its tokens are undeclared with its node.
+                nodes.retain(|id, _| alive.contains(id));
+                for robot in alive {
+                    let Some((Some(text), _)) = robots.latest(&robot) else {
+                        continue;
+                    };
+                    let Ok(s) = serde_json::from_str::<Sample>(&text) else {
+                        continue;
+                    };
+                    if !nodes.contains_key(&robot) {
+                        match declare_node(&session, domain, &robot, &mut ids).await {
+                            Ok(n) => {
+                                nodes.insert(robot.clone(), n);
+                            }
+                            Err(e) => {
+                                tracing::warn!("ros2 node of {robot}: {e}");
+                                continue;
+                            }
+                        }
+                    }
+                    let Some(node) = nodes.get_mut(&robot) else {
+                        continue;
+                    };
+                    if node
+                        .described
+                        .is_none_or(|t| t.elapsed() >= DESCRIPTION_EVERY)
+                    {
+                        node.described = Some(Instant::now());
+                        if let Some(p) = node.publishers.get_mut("robot_description") {
+                            p.put(description.clone()).await;
+                        }
+                    }
+                    if node.last_seq == Some(s.seq) {
+                        continue;
+                    }
+                    node.last_seq = Some(s.seq);
+                    for (topic, payload) in messages(robot.as_str(), &s, &joints) {
+                        if let Some(p) = node.publishers.get_mut(topic) {
+                            p.put(payload).await;
+                        }
+                    }
+                }
+            }
+        });
+        Self { task }
+    }
+
+    /// Stops publishing; the robots' nodes leave the graph.
+    pub fn stop(self) {
+        self.task.abort();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_joint_names_are_the_urdfs_seven_in_order() {
+        let n = joint_names();
+        assert_eq!(n.len(), 7, "{n:?}");
+        assert_eq!(n[0], "lwr_a1_joint");
+        assert_eq!(n[6], "lwr_a6_joint");
+    }
+}
