@@ -102,8 +102,40 @@ pub const WRENCH_STAMPED: MessageType = MessageType {
     definition: "std_msgs/Header header\nWrench wrench\n",
 };
 
+/// `service_msgs/msg/ServiceEventInfo` (its constants left out: they are not fields).
+pub const SERVICE_EVENT_INFO: MessageType = MessageType {
+    name: "service_msgs/msg/ServiceEventInfo",
+    definition: "uint8 event_type\nbuiltin_interfaces/Time stamp\nchar[16] client_gid\nint64 sequence_number\n",
+};
+/// `std_srvs/srv/Trigger`'s request: empty, so rosidl gives it one placeholder field.
+pub const TRIGGER_REQUEST: MessageType = MessageType {
+    name: "std_srvs/srv/Trigger_Request",
+    definition: "uint8 structure_needs_at_least_one_member\n",
+};
+/// `std_srvs/srv/Trigger`'s response.
+pub const TRIGGER_RESPONSE: MessageType = MessageType {
+    name: "std_srvs/srv/Trigger_Response",
+    definition: "bool success\nstring message\n",
+};
+/// `std_srvs/srv/Trigger`'s event (a service's introspection message).
+pub const TRIGGER_EVENT: MessageType = MessageType {
+    name: "std_srvs/srv/Trigger_Event",
+    definition: "service_msgs/ServiceEventInfo info\nTrigger_Request[<=1] request\nTrigger_Response[<=1] response\n",
+};
+/// `std_srvs/srv/Trigger`, the service as REP 2011 describes one: its request, response and
+/// event messages as fields.
+pub const TRIGGER: MessageType = MessageType {
+    name: "std_srvs/srv/Trigger",
+    definition: "Trigger_Request request_message\nTrigger_Response response_message\nTrigger_Event event_message\n",
+};
+
 /// Every message type phri speaks.
 pub const TYPES: &[MessageType] = &[
+    SERVICE_EVENT_INFO,
+    TRIGGER_REQUEST,
+    TRIGGER_RESPONSE,
+    TRIGGER_EVENT,
+    TRIGGER,
     TIME,
     HEADER,
     STRING,
@@ -136,6 +168,7 @@ struct Field {
 fn primitive_type_id(t: &str) -> Option<u8> {
     Some(match t {
         "int8" => 2,
+        // A `.msg` `char` is IDL's `uint8` (rosidl_adapter), so a uint8 in the description.
         "uint8" | "char" => 3,
         "int16" => 4,
         "uint16" => 5,
@@ -153,13 +186,22 @@ fn primitive_type_id(t: &str) -> Option<u8> {
     })
 }
 
-/// The fields of `t`'s definition; a nested type without a package is of `t`'s package.
+/// The fields of `t`'s definition; a nested type without a package is of `t`'s package and
+/// kind (`msg`, or `srv` for a service's parts), one with a package is a message.
 fn fields(t: &MessageType) -> Vec<Field> {
-    let package = t.name.split('/').next().unwrap_or_default();
+    let mut parts = t.name.split('/');
+    let package = parts.next().unwrap_or_default();
+    let kind = parts.next().unwrap_or("msg");
     t.definition
         .lines()
         .map(|l| l.split('#').next().unwrap_or_default().trim())
-        .filter(|l| !l.is_empty() && !l.contains('='))
+        // A constant, `type NAME=value`, is not a field (a bound, `type[<=N]`, is in the type).
+        .filter(|l| {
+            !l.is_empty()
+                && !l
+                    .split_once(char::is_whitespace)
+                    .is_some_and(|(_, rest)| rest.contains('='))
+        })
         .map(|line| {
             let mut words = line.split_whitespace();
             let (ty, name) = (words.next().unwrap_or_default(), words.next());
@@ -181,10 +223,10 @@ fn fields(t: &MessageType) -> Vec<Field> {
             };
             let (type_id, nested_type_name) = match primitive_type_id(base) {
                 Some(id) => (id, String::new()),
-                None => {
-                    let (pkg, msg) = base.split_once('/').unwrap_or((package, base));
-                    (1, format!("{pkg}/msg/{msg}"))
-                }
+                None => match base.split_once('/') {
+                    Some((pkg, msg)) => (1, format!("{pkg}/msg/{msg}")),
+                    None => (1, format!("{package}/{kind}/{base}")),
+                },
             };
             Field {
                 name: name.to_string(),
@@ -374,6 +416,27 @@ pub fn node_token(domain: u32, zid: &str, node_id: u32, namespace: &str, node: &
     )
 }
 
+/// What an entity of a node is, in its liveliness token.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum EntityKind {
+    /// A publisher, `MP`.
+    Publisher,
+    /// A subscription, `MS`.
+    Subscription,
+    /// A service server, `SS`.
+    Service,
+}
+
+impl EntityKind {
+    fn code(self) -> &'static str {
+        match self {
+            EntityKind::Publisher => "MP",
+            EntityKind::Subscription => "MS",
+            EntityKind::Service => "SS",
+        }
+    }
+}
+
 /// The liveliness token of a publisher (`MP`) of the node `node_id`: the node's parts, then
 /// the topic, its DDS type name, its type hash and its QoS.
 #[allow(clippy::too_many_arguments)]
@@ -388,8 +451,38 @@ pub fn publisher_token(
     t: &MessageType,
     qos: Qos,
 ) -> String {
+    entity_token(
+        EntityKind::Publisher,
+        domain,
+        zid,
+        node_id,
+        entity_id,
+        namespace,
+        node,
+        topic,
+        t,
+        qos,
+    )
+}
+
+/// The liveliness token of an entity of `kind` (a publisher, a subscription, a service) of
+/// the node `node_id`, on `topic` (a service's name) of type `t`.
+#[allow(clippy::too_many_arguments)]
+pub fn entity_token(
+    kind: EntityKind,
+    domain: u32,
+    zid: &str,
+    node_id: u32,
+    entity_id: u32,
+    namespace: &str,
+    node: &str,
+    topic: &str,
+    t: &MessageType,
+    qos: Qos,
+) -> String {
     format!(
-        "@ros2_lv/{domain}/{zid}/{node_id}/{entity_id}/MP/%/{}/{}/{}/{}/{}/{}",
+        "@ros2_lv/{domain}/{zid}/{node_id}/{entity_id}/{}/%/{}/{}/{}/{}/{}/{}",
+        kind.code(),
         mangle(namespace),
         mangle(node),
         mangle(topic),
@@ -422,6 +515,141 @@ pub fn attachment(sequence: i64, timestamp_ns: i64, gid: &[u8; 16]) -> [u8; 33] 
     a
 }
 
+/// Why a ROS 2 payload or attachment was refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what}: {why}")]
+pub struct Ros2Error {
+    /// What was read.
+    pub what: &'static str,
+    /// What is wrong with it.
+    pub why: String,
+}
+
+fn refuse(what: &'static str, why: impl Into<String>) -> Ros2Error {
+    Ros2Error {
+        what,
+        why: why.into(),
+    }
+}
+
+/// An rmw_zenoh attachment ([`attachment`]) read back: the sequence number, the source
+/// timestamp and the gid.
+pub fn parse_attachment(a: &[u8]) -> Result<(i64, i64, [u8; 16]), Ros2Error> {
+    if a.len() != 33 || a[16] != 16 {
+        return Err(refuse(
+            "the attachment",
+            format!(
+                "{} bytes, expected 33: an int64 sequence number, an int64 timestamp and a 16-byte gid with its length",
+                a.len()
+            ),
+        ));
+    }
+    let int = |b: &[u8]| i64::from_le_bytes(b.try_into().unwrap_or([0; 8]));
+    let mut gid = [0u8; 16];
+    gid.copy_from_slice(&a[17..]);
+    Ok((int(&a[..8]), int(&a[8..16]), gid))
+}
+
+/// A CDR message being read: after its encapsulation header, which says the byte order.
+struct CdrReader<'a> {
+    data: &'a [u8],
+    at: usize,
+    little: bool,
+    what: &'static str,
+}
+
+impl<'a> CdrReader<'a> {
+    fn new(data: &'a [u8], what: &'static str) -> Result<Self, Ros2Error> {
+        let little = match data.get(..2) {
+            Some([0, 1]) => true,
+            Some([0, 0]) => false,
+            _ => {
+                return Err(refuse(
+                    what,
+                    "no CDR encapsulation header (00 00 big-endian or 00 01 little-endian)",
+                ));
+            }
+        };
+        if data.len() < 4 {
+            return Err(refuse(what, "shorter than its CDR header"));
+        }
+        Ok(Self {
+            data,
+            at: 4,
+            little,
+            what,
+        })
+    }
+
+    fn take(&mut self, n: usize, align: usize) -> Result<&'a [u8], Ros2Error> {
+        let off = (self.at - 4) % align;
+        if off != 0 {
+            self.at += align - off;
+        }
+        let end = self.at + n;
+        let b = self.data.get(self.at..end).ok_or_else(|| {
+            refuse(
+                self.what,
+                format!("ends at byte {} of {end} needed", self.data.len()),
+            )
+        })?;
+        self.at = end;
+        Ok(b)
+    }
+
+    fn u32(&mut self) -> Result<u32, Ros2Error> {
+        let b: [u8; 4] = self.take(4, 4)?.try_into().unwrap_or([0; 4]);
+        Ok(if self.little {
+            u32::from_le_bytes(b)
+        } else {
+            u32::from_be_bytes(b)
+        })
+    }
+
+    fn f64(&mut self) -> Result<f64, Ros2Error> {
+        let b: [u8; 8] = self.take(8, 8)?.try_into().unwrap_or([0; 8]);
+        Ok(if self.little {
+            f64::from_le_bytes(b)
+        } else {
+            f64::from_be_bytes(b)
+        })
+    }
+
+    fn string(&mut self) -> Result<&'a str, Ros2Error> {
+        let n = self.u32()? as usize;
+        if n == 0 {
+            return Err(refuse(self.what, "a string without its terminating NUL"));
+        }
+        let b = self.take(n, 1)?;
+        std::str::from_utf8(&b[..n - 1]).map_err(|e| refuse(self.what, format!("a string: {e}")))
+    }
+}
+
+/// A `geometry_msgs/WrenchStamped`'s force and torque, read from its CDR (either byte order).
+pub fn parse_wrench_stamped(data: &[u8]) -> Result<([f64; 3], [f64; 3]), Ros2Error> {
+    let mut r = CdrReader::new(data, "a geometry_msgs/WrenchStamped")?;
+    r.u32()?; // stamp.sec
+    r.u32()?; // stamp.nanosec
+    r.string()?; // frame_id
+    let mut v = [0.0; 6];
+    for x in &mut v {
+        *x = r.f64()?;
+    }
+    Ok(([v[0], v[1], v[2]], [v[3], v[4], v[5]]))
+}
+
+/// A `std_srvs/Trigger` response.
+pub fn trigger_response(success: bool, message: &str) -> Vec<u8> {
+    Cdr::new().bool(success).string(message).finish()
+}
+
+/// The services a robot's node offers when `ros2.commands` is on (`std_srvs/Trigger`), and
+/// the topic it takes the operator's force on (`geometry_msgs/WrenchStamped`), relative to
+/// its namespace.
+pub const SERVICES: &[&str] = &["start_cycle", "stop"];
+/// The operator's force topic (`geometry_msgs/WrenchStamped`), relative to the namespace.
+pub const OPERATOR_FORCE: &str = "operator_force";
+
 /// A CDR (XCDR1) little-endian message being written: its 4-byte encapsulation header
 /// (`00 01 00 00`), then each value aligned to its size from the end of the header.
 #[derive(Debug, Clone)]
@@ -444,6 +672,12 @@ impl Cdr {
         if off != 0 {
             self.0.resize(self.0.len() + n - off, 0);
         }
+    }
+
+    /// A `bool` (one byte).
+    pub fn bool(&mut self, v: bool) -> &mut Self {
+        self.0.push(u8::from(v));
+        self
     }
 
     /// An `int32`.
@@ -690,6 +924,64 @@ mod tests {
         assert_eq!(Qos::LATCHED.keyexpr(), "::,1:,:,:,,");
         assert_eq!(namespace(&RobotId::new("dash-1").unwrap()), "/dash_1");
         assert_eq!(namespace(&RobotId::new("7x").unwrap()), "/r7x");
+    }
+
+    #[test]
+    fn a_wrench_reads_back_in_either_byte_order_and_a_short_one_is_refused() {
+        let m = wrench_stamped(5, "base", [1.0, -2.0, 3.0], [0.5, 0.0, 0.0]);
+        assert_eq!(
+            parse_wrench_stamped(&m),
+            Ok(([1.0, -2.0, 3.0], [0.5, 0.0, 0.0]))
+        );
+        // The same by hand, big-endian: header 00 00, sec, nanosec, "" (length 1, NUL), pad.
+        let mut be = vec![0u8, 0, 0, 0];
+        be.extend_from_slice(&5u32.to_be_bytes());
+        be.extend_from_slice(&0u32.to_be_bytes());
+        be.extend_from_slice(&1u32.to_be_bytes());
+        be.extend_from_slice(&[0, 0, 0, 0]);
+        for v in [1.0f64, 2.0, 3.0, 0.0, 0.0, 0.0] {
+            be.extend_from_slice(&v.to_be_bytes());
+        }
+        assert_eq!(parse_wrench_stamped(&be), Ok(([1.0, 2.0, 3.0], [0.0; 3])));
+        let e = parse_wrench_stamped(&m[..m.len() - 1]).unwrap_err();
+        assert!(e.to_string().contains("ends at byte"), "{e}");
+        assert!(parse_wrench_stamped(b"nope").is_err());
+    }
+
+    #[test]
+    fn a_services_parts_are_its_own_kind_and_a_response_is_a_byte_and_a_string() {
+        let text = hashed_text(&TRIGGER);
+        assert!(
+            text.contains("\"nested_type_name\": \"std_srvs/srv/Trigger_Request\""),
+            "{text}"
+        );
+        assert!(text.contains("\"type_name\": \"service_msgs/msg/ServiceEventInfo\""));
+        // char[16]: an array (48) of uint8 (3), capacity 16.
+        assert!(
+            text.contains("\"name\": \"client_gid\", \"type\": {\"type_id\": 51, \"capacity\": 16")
+        );
+        assert_eq!(dds_type_name(&TRIGGER), "std_srvs::srv::dds_::Trigger_");
+        assert_eq!(
+            trigger_response(true, "ok"),
+            [0, 1, 0, 0, 1, 0, 0, 0, 3, 0, 0, 0, b'o', b'k', 0]
+        );
+        assert!(parse_attachment(&attachment(3, 4, &[9; 16])) == Ok((3, 4, [9; 16])));
+        assert!(parse_attachment(&[0; 20]).is_err());
+    }
+
+    #[test]
+    fn the_hashes_are_the_published_ones() {
+        // std_msgs/msg/String.json of ROS 2's packages (`type_hashes`), and the key of a
+        // public rmw_zenoh client's std_srvs/srv/Trigger service (tests/python/test_ros2.py
+        // checks every type against rosbags' implementation).
+        assert_eq!(
+            type_hash(&STRING),
+            "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+        );
+        assert_eq!(
+            type_hash(&TRIGGER),
+            "RIHS01_eeff2cd6fa5ad9d27cdf4dec64818317839b62f212a91e6b5304b634b2062c5f"
+        );
     }
 
     #[test]

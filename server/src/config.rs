@@ -48,6 +48,10 @@ pub struct Ros2Section {
     pub domain_id: u32,
     /// Rate of every topic but `robot_description`, Hz (1-1000). Default 100.
     pub rate_hz: u32,
+    /// Take commands from ROS 2: the services `start_cycle` and `stop` (`std_srvs/Trigger`)
+    /// and the operator's force on `operator_force` (`geometry_msgs/WrenchStamped`, as
+    /// teleop: deadman, cap, tank). Default false: the face only publishes.
+    pub commands: bool,
 }
 
 impl Default for Ros2Section {
@@ -56,6 +60,7 @@ impl Default for Ros2Section {
             enabled: true,
             domain_id: contract::ros2::DEFAULT_DOMAIN_ID,
             rate_hz: 100,
+            commands: false,
         }
     }
 }

@@ -16,7 +16,10 @@
 //! - `signals/k`, `signals/tau`, `signals/xi`, `signals/tank`, `signals/beta`
 //!   (`std_msgs/Float64`), the paper's signals.
 //!
-//! It only publishes: nothing a ROS node sends reaches a robot. Its puts are dropped, not
+//! With `ros2.commands` (off by default) the node also offers `start_cycle` and `stop`
+//! (`std_srvs/Trigger`: a cycle of the model the robot has, a controlled stop) and takes the
+//! operator's force on `operator_force` (`geometry_msgs/WrenchStamped`, forwarded as teleop
+//! samples); otherwise nothing a ROS node sends reaches a robot. Its puts are dropped, not
 //! queued, when the network is congested; the robots' loops are in other processes and never
 //! wait for it.
 
@@ -24,9 +27,8 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
-use contract::RobotId;
-use contract::Sample;
-use contract::ros2::{self, MessageType, Qos};
+use contract::ros2::{self, EntityKind, MessageType, Qos};
+use contract::{Command, CycleAction, CycleRequest, RobotId, Sample, Topic};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
@@ -65,12 +67,124 @@ impl Ros2Publisher {
     }
 }
 
-/// One robot's node: its token and its publishers by topic (relative to the namespace).
+/// One robot's node: its token and its publishers by topic (relative to the namespace), and
+/// with `ros2.commands` the tasks that serve its services and take its operator's force (with
+/// their tokens), ended with it.
 struct Node {
     _token: LivelinessToken,
     publishers: BTreeMap<String, Ros2Publisher>,
     last_seq: Option<u64>,
     described: Option<Instant>,
+    commands: Vec<(tokio::task::JoinHandle<()>, LivelinessToken)>,
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        for (task, _) in &self.commands {
+            task.abort();
+        }
+    }
+}
+
+/// A `std_srvs/Trigger` service of `robot`: each request's attachment read (a request
+/// without rmw_zenoh's is answered with an error naming it, and does nothing), the command
+/// sent to the bridge, and the bridge's answer as the response (`success`, `message`),
+/// with the request's sequence number and the client's gid.
+async fn serve_trigger(
+    queryable: zenoh::query::Queryable<zenoh::handlers::FifoChannelHandler<zenoh::query::Query>>,
+    robots: Arc<Robots>,
+    robot: RobotId,
+    action: CycleAction,
+) {
+    while let Ok(query) = queryable.recv_async().await {
+        let request = query
+            .attachment()
+            .map(|a| a.to_bytes().to_vec())
+            .ok_or_else(|| "the request has no attachment: expected rmw_zenoh's (sequence number, timestamp, gid)".to_string())
+            .and_then(|a| ros2::parse_attachment(&a).map_err(|e| e.to_string()));
+        let (sequence, _, gid) = match request {
+            Ok(r) => r,
+            Err(why) => {
+                if let Err(e) = query
+                    .reply_err(format!("{}: {why}", query.key_expr()))
+                    .await
+                {
+                    tracing::debug!("ros2 reply on {}: {e}", query.key_expr());
+                }
+                continue;
+            }
+        };
+        let body = serde_json::to_string(&CycleRequest { action }).unwrap_or_default();
+        let (success, message) = match robots
+            .query(&robot, Topic::Command(Command::Cycle), Some(body))
+            .await
+        {
+            Ok(_) => (true, format!("{action:?}").to_lowercase()),
+            Err(e) => (false, e.to_string()),
+        };
+        let now = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos() as i64);
+        let reply = query
+            .reply(
+                query.key_expr().clone(),
+                ros2::trigger_response(success, &message),
+            )
+            .attachment(ros2::attachment(sequence, now, &gid).to_vec())
+            .await;
+        if let Err(e) = reply {
+            tracing::debug!("ros2 reply on {}: {e}", query.key_expr());
+        }
+    }
+}
+
+/// The operator's force of `robot` from ROS 2 (`geometry_msgs/WrenchStamped`): each sample's
+/// force forwarded as a teleop sample (the bridge's deadman, cap and tank apply: a stream that
+/// stops ends the force); its torque is not taken (the jog is a translation). A sample that
+/// does not read, or whose force is not finite or above the teleop cap, is dropped and said
+/// (the first, then every 1000th).
+async fn take_operator_force(
+    subscriber: zenoh::pubsub::Subscriber<
+        zenoh::handlers::FifoChannelHandler<zenoh::sample::Sample>,
+    >,
+    robots: Arc<Robots>,
+    robot: RobotId,
+) {
+    let mut refused = 0u64;
+    while let Ok(sample) = subscriber.recv_async().await {
+        let force = ros2::parse_wrench_stamped(&sample.payload().to_bytes())
+            .map_err(|e| e.to_string())
+            .and_then(|(force, _)| {
+                let s = contract::TeleopSample {
+                    seq: 0,
+                    stamp_ns: 0,
+                    force,
+                };
+                match s.invalid_component() {
+                    None => Ok(force),
+                    Some((i, v)) => Err(format!(
+                        "force[{i}] = {v}: not finite or above {} N",
+                        contract::TELEOP_FORCE_MAX
+                    )),
+                }
+            });
+        match force {
+            Ok(f) => {
+                if let Err(e) = robots.teleop(&robot, f).await {
+                    tracing::debug!("ros2 operator force of {robot}: {e}");
+                }
+            }
+            Err(why) => {
+                if refused.is_multiple_of(1000) {
+                    tracing::warn!(
+                        "ros2 operator force of {robot} refused ({} so far): {why}",
+                        refused + 1
+                    );
+                }
+                refused += 1;
+            }
+        }
+    }
 }
 
 /// Entity ids of this session, as rmw_zenoh numbers a context's nodes and publishers.
@@ -86,11 +200,13 @@ impl Ids {
 }
 
 async fn declare_node(
-    session: &zenoh::Session,
+    robots: &Arc<Robots>,
     domain: u32,
     robot: &RobotId,
     ids: &mut Ids,
+    commands: bool,
 ) -> zenoh::Result<Node> {
+    let session = robots.session();
     let zid = session.zid().to_string();
     let ns = ros2::namespace(robot);
     let node_id = ids.next();
@@ -121,11 +237,71 @@ async fn declare_node(
         .await?;
         publishers.insert(topic, p);
     }
+    let mut tasks = Vec::new();
+    if commands {
+        for (service, action) in ros2::SERVICES
+            .iter()
+            .zip([CycleAction::Start, CycleAction::Stop])
+        {
+            let name = format!("{ns}/{service}");
+            let token = session
+                .liveliness()
+                .declare_token(ros2::entity_token(
+                    EntityKind::Service,
+                    domain,
+                    &zid,
+                    node_id,
+                    ids.next(),
+                    &ns,
+                    ros2::NODE_NAME,
+                    &name,
+                    &ros2::TRIGGER,
+                    Qos::DEFAULT,
+                ))
+                .await?;
+            let queryable = session
+                .declare_queryable(ros2::topic_keyexpr(domain, &name, &ros2::TRIGGER))
+                .await?;
+            let task = tokio::spawn(serve_trigger(
+                queryable,
+                robots.clone(),
+                robot.clone(),
+                action,
+            ));
+            tasks.push((task, token));
+        }
+        let topic = format!("{ns}/{}", ros2::OPERATOR_FORCE);
+        let token = session
+            .liveliness()
+            .declare_token(ros2::entity_token(
+                EntityKind::Subscription,
+                domain,
+                &zid,
+                node_id,
+                ids.next(),
+                &ns,
+                ros2::NODE_NAME,
+                &topic,
+                &ros2::WRENCH_STAMPED,
+                Qos::DEFAULT,
+            ))
+            .await?;
+        let subscriber = session
+            .declare_subscriber(ros2::topic_keyexpr(domain, &topic, &ros2::WRENCH_STAMPED))
+            .await?;
+        let task = tokio::spawn(take_operator_force(
+            subscriber,
+            robots.clone(),
+            robot.clone(),
+        ));
+        tasks.push((task, token));
+    }
     Ok(Node {
         _token: token,
         publishers,
         last_seq: None,
         described: None,
+        commands: tasks,
     })
 }
 
@@ -225,9 +401,8 @@ pub struct Ros2Face {
 impl Ros2Face {
     /// Publishes every live robot of `robots` on its session, as `config` says.
     pub fn start(config: &Ros2Section, robots: Arc<Robots>) -> Self {
-        let (domain, rate_hz) = (config.domain_id, config.rate_hz);
+        let (domain, rate_hz, commands) = (config.domain_id, config.rate_hz, config.commands);
         let task = tokio::spawn(async move {
-            let session = robots.session().clone();
             let names = joint_names();
             let joints: Vec<&str> = names.iter().map(String::as_str).collect();
             let description = ros2::string(sim::URDF);
@@ -248,7 +423,7 @@ impl Ros2Face {
                         continue;
                     };
                     if !nodes.contains_key(&robot) {
-                        match declare_node(&session, domain, &robot, &mut ids).await {
+                        match declare_node(&robots, domain, &robot, &mut ids, commands).await {
                             Ok(n) => {
                                 nodes.insert(robot.clone(), n);
                             }

@@ -352,6 +352,12 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         format!("{}/**", contract::ros2::DEFAULT_DOMAIN_ID),
         "@ros2_lv/**".to_string(),
     ];
+    let domain = contract::ros2::DEFAULT_DOMAIN_ID;
+    let ros2_commands: Vec<String> = contract::ros2::SERVICES
+        .iter()
+        .chain([&contract::ros2::OPERATOR_FORCE])
+        .map(|name| format!("{domain}/*/{name}/**"))
+        .collect();
     let mut rules = vec![
         json!({ "id": "server-commands", "messages": all, "flows": ["ingress", "egress"],
                 "permission": "allow", "key_exprs": ["phri/**"] }),
@@ -383,6 +389,12 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
                 "flows": ["egress"], "permission": "allow", "key_exprs": ros2_keys }),
         json!({ "id": "ros2-node-tokens", "messages": ["liveliness_token"], "flows": ["ingress"],
                 "permission": "allow", "key_exprs": ["@ros2_lv/**"] }),
+        // With `ros2.commands`: an operator's ROS node calls a robot's services and streams
+        // its force, as it would our own keys; it learns where their server is.
+        json!({ "id": "operator-ros2-commands", "messages": ["query", "put"], "flows": ["ingress"],
+                "permission": "allow", "key_exprs": ros2_commands }),
+        json!({ "id": "operator-ros2-learns", "messages": ["declare_subscriber", "declare_queryable"],
+                "flows": ["egress"], "permission": "allow", "key_exprs": ros2_commands }),
     ];
     let mut subjects = vec![
         json!({ "id": "server", "usernames": ["server"] }),
@@ -396,7 +408,8 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
                 "subjects": ["viewers"] }),
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
                           "operator-publishes-teleop", "publishers-learn-subscriptions",
-                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens"],
+                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens",
+                          "operator-ros2-commands", "operator-ros2-learns"],
                 "subjects": ["operators"] }),
     ];
     for (robot, id) in bridges {

@@ -39,6 +39,8 @@ COMMANDS = {
     "ros2 topic list": "no ROS install here",
     "ros2 topic echo /lwr/joint_states": "no ROS install here",
     "ros2 topic hz /lwr/signals/tau": "no ROS install here",
+    "ros2 service call /lwr/start_cycle std_srvs/srv/Trigger": "no ROS install here",
+    'ros2 topic pub -r 100 /lwr/operator_force geometry_msgs/msg/WrenchStamped "{wrench: {force: {x: 5.0}}}"': "no ROS install here",
     "phri ros2 mcap data/runs/<run>.mcap": "test_ros2",
     "phri ros2 mcap data/runs/<run>.mcap -o run.mcap": "test_ros2",
     # docs/benchmarks.md

@@ -298,3 +298,154 @@ def test_a_runs_ros2_mcap_reads_with_readers_we_did_not_write(system):
             return [(c.topic, s.name, m.log_time, m.sequence, bytes(m.data))
                     for s, c, m in make_reader(io.BytesIO(data)).iter_messages(log_time_order=False)]
         assert messages(open(out, "rb").read()) == messages(raw)
+
+
+# std_srvs/srv/Trigger's type hash as a public rmw_zenoh client has it (a microcontroller's
+# ROS 2 service key, taken from a ROS 2 install).
+TRIGGER_RIHS01 = "RIHS01_eeff2cd6fa5ad9d27cdf4dec64818317839b62f212a91e6b5304b634b2062c5f"
+TRIGGER_RESPONSE = "bool success\nstring message\n"
+
+
+def trigger_response(payload):
+    """A std_srvs/Trigger response read with rosbags, from the service's own .srv text."""
+    from rosbags.typesys import get_types_from_msg
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    ts.register(get_types_from_msg(TRIGGER_RESPONSE, "std_srvs/msg/Trigger_Response"))
+    return ts.deserialize_cdr(payload, "std_srvs/msg/Trigger_Response")
+
+
+def call(session, key, attachment, payload=b"\x00\x01\x00\x00\x00"):
+    """A service call as rmw_zenoh's client makes it: a query with the request's CDR (an
+    empty request's one placeholder byte) and the attachment; its one reply."""
+    kw = {"payload": payload, "timeout": 10}
+    if attachment is not None:
+        kw["attachment"] = attachment
+    replies = list(session.get(key, **kw))
+    assert len(replies) == 1, replies
+    return replies[0]
+
+
+def test_commands_from_ros2_are_off_by_default_and_on_are_the_robots_own_commands(system):
+    # Off (the module's server has the defaults): no service, no subscription in the graph.
+    tokens = [str(r.ok.key_expr) for r in system.session.liveliness().get("@ros2_lv/0/**", timeout=5)
+              if r.ok is not None]
+    assert tokens and not any("/SS/" in t or "/MS/" in t for t in tokens), tokens
+    with tempfile.TemporaryDirectory() as tmp:
+        s = System(tmp)
+        with open(os.path.join(tmp, "server.toml"), "a") as f:
+            f.write("[ros2]\ncommands = true\n")
+        session = None
+        try:
+            s.start_server()
+            s.start_bridge()
+            session = zenoh.open(zenoh.Config.from_json5(
+                '{mode:"client",connect:{endpoints:["tcp/127.0.0.1:%d"]},scouting:{multicast:{enabled:false}}}'
+                % s.zenoh))
+            ns = "%" + s.robot
+            def services():
+                t = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=5)
+                     if r.ok is not None and "/SS/" in str(r.ok.key_expr)]
+                return t if len(t) >= 2 else None
+            tokens = wait("the two services in the graph", services, 30)
+            keys = {}
+            for service in ("start_cycle", "stop"):
+                mine = [t for t in tokens if f"/SS/%/{ns}/phri/{ns}%{service}/" in t]
+                assert len(mine) == 1, (service, tokens)
+                p = mine[0].split("/")
+                assert p[10] == "std_srvs::srv::dds_::Trigger_" and p[11] == TRIGGER_RIHS01, p
+                keys[service] = f"0/{s.robot}/{service}/std_srvs::srv::dds_::Trigger_/{TRIGGER_RIHS01}"
+            subs = [str(r.ok.key_expr) for r in session.liveliness().get("@ros2_lv/0/**", timeout=5)
+                    if r.ok is not None and "/MS/" in str(r.ok.key_expr)]
+            h = TYPES.hash_rihs01("geometry_msgs/msg/WrenchStamped")
+            assert any(f"/MS/%/{ns}/phri/{ns}%operator_force/geometry_msgs::msg::dds_::WrenchStamped_/{h}/" in t
+                       for t in subs), subs
+            force_key = f"0/{s.robot}/operator_force/geometry_msgs::msg::dds_::WrenchStamped_/{h}"
+
+            # A model on the robot: one cycle through REST.
+            code, demo = s.api.post("/demonstrations", demonstration_csv(s.robot_state()["p"], 1.0),
+                                    content_type="text/csv")
+            assert code == 201, demo
+            code, model = s.api.post("/models", {"demonstration_id": demo["id"]})
+            assert code == 201, model
+            run_cycle(s, model["id"])
+            wait("idle", lambda: (s.robot_state() or {}).get("mode") == "idle", 30)
+
+            # A request without rmw_zenoh's attachment: an error that names it, and nothing moves.
+            r = call(session, keys["start_cycle"], None)
+            assert r.err is not None and "attachment" in r.err.payload.to_string(), r
+            seq_before = s.robot_state()["seq"]
+            wait("a second of the robot's periods", lambda: s.robot_state()["seq"] > seq_before + 1000, 30)
+            assert s.robot_state()["mode"] == "idle"
+
+            # A proper call, as rmw_zenoh's client makes it (its attachment in zenoh's own
+            # serialization): the cycle starts; the reply carries the request's sequence
+            # number and the client's gid.
+            gid = bytes(range(16))
+            att = zenoh.ext.z_serialize((zenoh.ext.Int64(7), zenoh.ext.Int64(time.time_ns()), gid))
+            r = call(session, keys["start_cycle"], att)
+            assert r.ok is not None, r
+            resp = trigger_response(bytes(r.ok.payload.to_bytes()))
+            assert resp.success, resp.message
+            seq, _, back = zenoh.ext.z_deserialize(
+                tuple[zenoh.ext.Int64, zenoh.ext.Int64, bytes], r.ok.attachment)
+            assert seq == 7 and back == gid
+            wait("the cycle ROS 2 started", lambda: (s.robot_state() or {}).get("mode") in ("moving_to_start", "running"), 30)
+            # Asked again while it runs: the bridge's refusal is the response, not an error.
+            r = call(session, keys["start_cycle"],
+                     zenoh.ext.z_serialize((zenoh.ext.Int64(8), zenoh.ext.Int64(time.time_ns()), gid)))
+            resp = trigger_response(bytes(r.ok.payload.to_bytes()))
+            assert not resp.success and resp.message, resp
+            r = call(session, keys["stop"],
+                     zenoh.ext.z_serialize((zenoh.ext.Int64(9), zenoh.ext.Int64(time.time_ns()), gid)))
+            assert trigger_response(bytes(r.ok.payload.to_bytes())).success
+            wait("stopped", lambda: (s.robot_state() or {}).get("mode") == "idle", 30)
+
+            # The operator's force, a WrenchStamped stream (serialized by rosbags): it reaches
+            # the idle arm as teleop (the state's f_op), and when the stream stops it ends
+            # (the deadman). A force above the teleop cap is dropped.
+            msg = TYPES.types["geometry_msgs/msg/WrenchStamped"]
+            Header = TYPES.types["std_msgs/msg/Header"]
+            Time = TYPES.types["builtin_interfaces/msg/Time"]
+            Wrench = TYPES.types["geometry_msgs/msg/Wrench"]
+            Vector3 = TYPES.types["geometry_msgs/msg/Vector3"]
+
+            def wrench(fx):
+                return bytes(TYPES.serialize_cdr(msg(header=Header(stamp=Time(sec=0, nanosec=0), frame_id=""),
+                                               wrench=Wrench(force=Vector3(x=fx, y=0.0, z=0.0),
+                                                             torque=Vector3(x=0.0, y=0.0, z=0.0))),
+                                           "geometry_msgs/msg/WrenchStamped"))
+            pub = session.declare_publisher(force_key)
+
+            def pushing():
+                pub.put(wrench(5.0))
+                time.sleep(0.01)
+                return (s.robot_state() or {}).get("f_op", [0, 0, 0])[0] > 0
+            wait("the operator's force on the arm", pushing, 30)
+            wait("the force ended with the stream", lambda: (s.robot_state() or {}).get("f_op") == [0.0, 0.0, 0.0], 30)
+            # What reached the bridge, taken or dropped (its health, once a second).
+            def health():
+                return s.api.get(f"/robots/{s.robot}")[1].get("health") or {}
+
+            def arrived(h=None):
+                h = h or health()
+                return sum(h.get(k, 0) for k in
+                           ("teleop_received", "teleop_stale", "teleop_rejected", "teleop_refused"))
+            # The count from a report made after the stream had ended (once a second, in the
+            # bridge's time): the stream's last samples are in it.
+            ended = s.robot_state()["t"]
+            before = arrived(wait("a health report after the stream",
+                                  lambda: (lambda h: h if h.get("t", 0) > ended + 1.0 else None)(health()), 30))
+            for _ in range(50):
+                pub.put(wrench(1e6))
+            pub.put(b"not cdr")
+            # Then one good sample: one session's samples arrive in order, so once it has
+            # arrived, whatever of the bad ones the server forwarded would have too.
+            pub.put(wrench(1.0))
+            after = wait("the good sample after the bad ones",
+                         lambda: (lambda n: n if n > before else None)(arrived()), 30)
+            assert after == before + 1, f"{after - before} samples reached the bridge: only the good one may"
+            pub.undeclare()
+        finally:
+            if session is not None:
+                session.close()
+            s.close()

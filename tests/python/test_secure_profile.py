@@ -164,6 +164,17 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             sub = viewer.declare_subscriber(f"phri/{robot}/state", lambda s: states.append(s))
             wait("state for the viewer", lambda: len(states) > 10, 20)
             sub.undeclare()
+            # The robot's ROS 2 topics (docs/ros2.md) reach the viewer through the access
+            # rules, and its graph: the server's node token for the robot.
+            ros2 = {}
+            sub = viewer.declare_subscriber(f"0/{robot}/**", lambda s: ros2.setdefault(str(s.key_expr), []).append(
+                bytes(s.payload.to_bytes())))
+            wait("ROS 2 joint states for the viewer", lambda: any("/joint_states/" in k for k in list(ros2)), 30)
+            sub.undeclare()
+            tokens = [str(r.ok.key_expr) for r in viewer.liveliness().get("@ros2_lv/0/**", timeout=5)
+                      if r.ok is not None]
+            assert any(t.endswith(f"/NN/%/%{robot}/phri") for t in tokens), tokens
+            joint_states = next(k for k in ros2 if "/joint_states/" in k)
             # A query sent as a session opens can reach the router before the route to the
             # bridge's queryable does (test_interop.py's read_gains): asked again, at most
             # three times, as a client of an idempotent query would.
@@ -191,6 +202,14 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             for target in (robot, other):
                 answers = list(impostor.get(f"phri/{target}/cmd/gains", payload=json.dumps(gains), timeout=3.0))
                 assert not answers, f"a bridge identity commands phri/{target}"
+            # Nor does it publish on the robot's ROS 2 topics: only the server does. What
+            # arrives there while it tries is the server's own CDR, never its bytes.
+            seen = []
+            watch = viewer.declare_subscriber(joint_states, lambda s: seen.append(bytes(s.payload.to_bytes())))
+            received(viewer, f"phri/{other}/events", impostor, marker,
+                     lambda: [impostor.put(joint_states, b"impersonated") for _ in range(20)])
+            watch.undeclare()
+            assert seen and b"impersonated" not in seen, "a bridge identity published a ROS 2 topic"
             assert rest_idempotent("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
 
             # Teleop: only the operator identity's samples reach the bridge; the viewer's and
