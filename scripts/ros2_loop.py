@@ -40,7 +40,8 @@ def run(phri, seconds, ros2):
                     f'[zenoh]\nlisten = ["tcp/127.0.0.1:{zport}"]\n[foxglove]\nlisten = ""\n'
                     f'[ros2]\nenabled = {"true" if ros2 else "false"}\n')
         with open(os.path.join(tmp, "bridge.toml"), "w") as f:
-            f.write(f'robot = "{robot}"\nbackend = "sim"\n[realtime]\npriority = 0\nlock_memory = false\n'
+            # The loop as deployed: SCHED_FIFO 80 and mlockall by default, where permitted.
+            f.write(f'robot = "{robot}"\nbackend = "sim"\n'
                     f'[zenoh]\nmode = "client"\nconnect = ["tcp/127.0.0.1:{zport}"]\nlisten = []\n')
         env = dict(os.environ, PHRI_TOKEN="ros2-loop-token-0123456789")
         procs = [subprocess.Popen([phri, "server", "--config", f"{tmp}/server.toml"], env=env,
