@@ -9,8 +9,9 @@
 //!   reports joint angles;
 //! - `tf` (`tf2_msgs/TFMessage`), the arm's link frames, `<robot>/lwr_link_0` to
 //!   `<robot>/flange`, as Foxglove gets them;
-//! - `robot_description` (`std_msgs/String`, the URDF), latched: sent at once to the graph
-//!   and again every second;
+//! - `robot_description` (`std_msgs/String`, the URDF), latched: sent once, and kept in its
+//!   publisher's cache for subscribers that come later (zenoh-ext's advanced publisher, as
+//!   rmw_zenoh makes a transient local one);
 //! - `pose`, `pose_desired` (`geometry_msgs/PoseStamped`), `p` and `p_d` in the base frame;
 //! - `wrench` (`geometry_msgs/WrenchStamped`), the external force and moment estimate;
 //! - `signals/k`, `signals/tau`, `signals/xi`, `signals/tank`, `signals/beta`
@@ -25,25 +26,36 @@
 
 use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use contract::ros2::{self, EntityKind, MessageType, Qos};
 use contract::{Command, CycleAction, CycleRequest, RobotId, Sample, Topic};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
 use zenoh::qos::CongestionControl;
+use zenoh_ext::{AdvancedPublisher, AdvancedPublisherBuilderExt, CacheConfig, MissDetectionConfig};
 
 use crate::config::Ros2Section;
 use crate::robots::Robots;
 use crate::scene;
 
-/// How often `robot_description` is sent again.
-const DESCRIPTION_EVERY: Duration = Duration::from_secs(1);
+/// The sample-miss heartbeat of a latched topic's publisher, rmw_zenoh's
+/// (`SAMPLE_MISS_DETECTION_HEARTBEAT_PERIOD`).
+const HEARTBEAT: Duration = Duration::from_millis(500);
+
+/// A topic's Zenoh publisher: a plain one (volatile), or for a transient local topic
+/// zenoh-ext's advanced publisher with a cache of its depth, detectable by late subscribers
+/// and with sample-miss heartbeats, as rmw_zenoh declares one
+/// (`rmw_zenoh_cpp/src/detail/rmw_publisher_data.cpp`).
+enum Outlet {
+    Volatile(Publisher<'static>),
+    Latched(AdvancedPublisher<'static>),
+}
 
 /// One ROS 2 publisher: its Zenoh publisher, its liveliness token, its gid and the sequence
 /// number of its next sample.
 struct Ros2Publisher {
-    publisher: Publisher<'static>,
+    outlet: Outlet,
     _token: LivelinessToken,
     gid: [u8; 16],
     sequence: i64,
@@ -54,15 +66,14 @@ impl Ros2Publisher {
         let now = SystemTime::now()
             .duration_since(UNIX_EPOCH)
             .map_or(0, |d| d.as_nanos() as i64);
-        let attachment = ros2::attachment(self.sequence, now, &self.gid);
+        let attachment = ros2::attachment(self.sequence, now, &self.gid).to_vec();
         self.sequence += 1;
-        if let Err(e) = self
-            .publisher
-            .put(payload)
-            .attachment(attachment.to_vec())
-            .await
-        {
-            tracing::debug!("ros2 put on {}: {e}", self.publisher.key_expr());
+        let result = match &self.outlet {
+            Outlet::Volatile(p) => p.put(payload).attachment(attachment).await,
+            Outlet::Latched(p) => p.put(payload).attachment(attachment).await,
+        };
+        if let Err(e) = result {
+            tracing::debug!("ros2 put: {e}");
         }
     }
 }
@@ -74,7 +85,7 @@ struct Node {
     _token: LivelinessToken,
     publishers: BTreeMap<String, Ros2Publisher>,
     last_seq: Option<u64>,
-    described: Option<Instant>,
+    described: bool,
     commands: Vec<(tokio::task::JoinHandle<()>, LivelinessToken)>,
 }
 
@@ -300,7 +311,7 @@ async fn declare_node(
         _token: token,
         publishers,
         last_seq: None,
-        described: None,
+        described: false,
         commands: tasks,
     })
 }
@@ -319,16 +330,26 @@ async fn declare_publisher(
 ) -> zenoh::Result<Ros2Publisher> {
     let token_key =
         ros2::publisher_token(domain, zid, node_id, id, ns, ros2::NODE_NAME, topic, t, qos);
-    let publisher = session
+    let builder = session
         .declare_publisher(ros2::topic_keyexpr(domain, topic, t))
-        .congestion_control(CongestionControl::Drop)
-        .await?;
+        .congestion_control(CongestionControl::Drop);
+    let outlet = if qos.transient_local {
+        Outlet::Latched(
+            builder
+                .cache(CacheConfig::default().max_samples(qos.depth as usize))
+                .publisher_detection()
+                .sample_miss_detection(MissDetectionConfig::default().sporadic_heartbeat(HEARTBEAT))
+                .await?,
+        )
+    } else {
+        Outlet::Volatile(builder.await?)
+    };
     let token = session
         .liveliness()
         .declare_token(token_key.clone())
         .await?;
     Ok(Ros2Publisher {
-        publisher,
+        outlet,
         _token: token,
         gid: ros2::gid(&token_key),
         sequence: 1,
@@ -436,11 +457,9 @@ impl Ros2Face {
                     let Some(node) = nodes.get_mut(&robot) else {
                         continue;
                     };
-                    if node
-                        .described
-                        .is_none_or(|t| t.elapsed() >= DESCRIPTION_EVERY)
-                    {
-                        node.described = Some(Instant::now());
+                    // Once: the publisher's cache keeps it for late subscribers.
+                    if !node.described {
+                        node.described = true;
                         if let Some(p) = node.publishers.get_mut("robot_description") {
                             p.put(description.clone()).await;
                         }

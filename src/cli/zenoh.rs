@@ -348,8 +348,11 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         "declare_liveliness_subscriber",
         "liveliness_query",
     ];
+    // `**` matches no verbatim chunk: the advanced publisher's cache, heartbeat and token
+    // (zenoh-ext, a latched topic) are under `<key>/@adv/...`, named apart.
     let ros2_keys = [
         format!("{}/**", contract::ros2::DEFAULT_DOMAIN_ID),
+        format!("{}/**/@adv/**", contract::ros2::DEFAULT_DOMAIN_ID),
         "@ros2_lv/**".to_string(),
     ];
     let domain = contract::ros2::DEFAULT_DOMAIN_ID;
@@ -389,6 +392,10 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
                 "flows": ["egress"], "permission": "allow", "key_exprs": ros2_keys }),
         json!({ "id": "ros2-node-tokens", "messages": ["liveliness_token"], "flows": ["ingress"],
                 "permission": "allow", "key_exprs": ["@ros2_lv/**"] }),
+        // A latched topic's history: the query of a transient local subscription.
+        json!({ "id": "viewer-ros2-history", "messages": ["query"], "flows": ["ingress"],
+                "permission": "allow", "key_exprs": [format!("{domain}/*/robot_description/**"),
+                                                     format!("{domain}/*/robot_description/**/@adv/**")] }),
         // With `ros2.commands`: an operator's ROS node calls a robot's services and streams
         // its force, as it would our own keys; it learns where their server is.
         json!({ "id": "operator-ros2-commands", "messages": ["query", "put"], "flows": ["ingress"],
@@ -404,12 +411,13 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
     let mut policies = vec![
         json!({ "rules": ["server-commands", "server-ros2"], "subjects": ["server"] }),
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
-                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens"],
+                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens",
+                          "viewer-ros2-history"],
                 "subjects": ["viewers"] }),
         json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
                           "operator-publishes-teleop", "publishers-learn-subscriptions",
                           "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens",
-                          "operator-ros2-commands", "operator-ros2-learns"],
+                          "viewer-ros2-history", "operator-ros2-commands", "operator-ros2-learns"],
                 "subjects": ["operators"] }),
     ];
     for (robot, id) in bridges {

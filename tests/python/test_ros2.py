@@ -128,6 +128,13 @@ def collect(system, n_each):
 
     subs = [system.session.declare_subscriber(prefix + "**", on_ros),
             system.session.declare_subscriber(f"phri/{system.robot}/state", on_state)]
+    # robot_description is latched, published once: what comes later reads it from its
+    # publisher's cache, as rmw_zenoh's transient local subscription does (zenoh-ext's
+    # advanced subscriber, querying the history of the publishers it detects).
+    t = TOPICS["robot_description"]
+    subs.append(zenoh.ext.declare_advanced_subscriber(
+        system.session, f"{prefix}robot_description/{dds_name(t)}/{TYPES.hash_rihs01(t)}", on_ros,
+        history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=1)))
     wait("every ROS 2 topic", lambda: all(
         len(v) >= (1 if k == "robot_description" else n_each) for k, v in got.items()), 60)
     for s in subs:

@@ -21,6 +21,7 @@ import urllib.request
 
 import pytest
 import zenoh
+import zenoh.ext
 
 from helpers import free_port, received, start_router, wait, zget
 
@@ -175,6 +176,14 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
                       if r.ok is not None]
             assert any(t.endswith(f"/NN/%/%{robot}/phri") for t in tokens), tokens
             joint_states = next(k for k in ros2 if "/joint_states/" in k)
+            # The latched robot_description from its publisher's cache, as a transient local
+            # subscription reads it (the viewer's history query).
+            described = []
+            latched = zenoh.ext.declare_advanced_subscriber(
+                viewer, f"0/{robot}/robot_description/**", lambda s: described.append(s),
+                history=zenoh.ext.HistoryConfig(detect_late_publishers=True, max_samples=1))
+            wait("the robot description from the cache", lambda: described, 30)
+            latched.undeclare()
             # A query sent as a session opens can reach the router before the route to the
             # bridge's queryable does (test_interop.py's read_gains): asked again, at most
             # three times, as a client of an idempotent query would.
