@@ -107,7 +107,7 @@ pub const SERVICE_EVENT_INFO: MessageType = MessageType {
     name: "service_msgs/msg/ServiceEventInfo",
     definition: "uint8 event_type\nbuiltin_interfaces/Time stamp\nchar[16] client_gid\nint64 sequence_number\n",
 };
-/// `std_srvs/srv/Trigger`'s request: empty, so rosidl gives it one placeholder field.
+/// `std_srvs/srv/Trigger`'s request: it has no fields of its own, so rosidl gives it one, `structure_needs_at_least_one_member`.
 pub const TRIGGER_REQUEST: MessageType = MessageType {
     name: "std_srvs/srv/Trigger_Request",
     definition: "uint8 structure_needs_at_least_one_member\n",

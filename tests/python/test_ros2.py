@@ -323,7 +323,8 @@ def trigger_response(payload):
 
 def call(session, key, attachment, payload=b"\x00\x01\x00\x00\x00"):
     """A service call as rmw_zenoh's client makes it: a query with the request's CDR (an
-    empty request's one placeholder byte) and the attachment; its one reply."""
+    request of no fields has one byte, rosidl's structure_needs_at_least_one_member) and the
+    attachment; its one reply."""
     kw = {"payload": payload, "timeout": 10}
     if attachment is not None:
         kw["attachment"] = attachment
