@@ -653,7 +653,7 @@ try {
     if (!(gap(p0, p1) < 0.002)) throw new Error(`the arm moved ${gap(p0, p1)} m without the deadman`);
     // The deadman held (L1): the pad's 20 N along +x, and the idle arm jogs along +x.
     await page.evaluate(() => (window.e2ePad.buttons[4].pressed = true));
-    await until("the jog", async () => (await latest()).p[0] - p1[0] > 0.02, 10000);
+    await until("the jog", async () => (await latest()).p[0] - p1[0] > 0.02);
     const p2 = (await latest()).p;
     const text = await page.textContent("#gamepad");
     if (!text.includes("pushing 20 N")) throw new Error(`the pad's line says: ${text}`);
@@ -664,19 +664,24 @@ try {
       throw new Error(`the jog went across: ${p1} -> ${p2}`);
     // The deadman let go, the stick still up: one zero force, then nothing; the arm stops.
     await page.evaluate(() => (window.e2ePad.buttons[4].pressed = false));
-    await until("a zero force sent", () => pushes[pushes.length - 1].every((c) => c === 0), 5000);
-    // At rest in three polls in a row: one slow sample in the hold's settling is not rest
-    // (a run saw the arm drift 3.7 mm after such a sample).
-    let still = 0;
-    await until(
-      "the arm at rest, no operator force",
-      async () => {
-        const s = await latest();
-        still = (s.f_op ?? [0, 0, 0]).every((c) => c === 0) && norm3(s.v) < 0.005 ? still + 1 : 0;
-        return still >= 3;
-      },
-      8000,
-    );
+    await until("a zero force sent", () => pushes[pushes.length - 1].every((c) => c === 0));
+    // At rest: no operator force and under 5 mm/s in three polls in a row that span at least
+    // 0.3 s of the bridge's time. One slow sample in the hold's settling is not rest (a run saw
+    // the arm drift 3.7 mm after such a sample), and the span is the bridge's, not the wall's: a
+    // loaded host answers the page's polls seconds apart, or many within one state.
+    let still = [];
+    let last;
+    try {
+      await until("the arm at rest, no operator force", async () => {
+        const s = (last = await latest());
+        const rest = (s.f_op ?? [0, 0, 0]).every((c) => c === 0) && norm3(s.v) < 0.005;
+        still = rest ? [...still, s.t] : [];
+        return still.length >= 3 && still[still.length - 1] - still[0] >= 0.3;
+      });
+    } catch (e) {
+      const had = last && { mode: last.mode, t: last.t, v: norm3(last.v), f_op: last.f_op };
+      throw new Error(`${e.message}: the last state ${JSON.stringify(had)}, ${pushes.length} forces sent`);
+    }
     const n1 = pushes.length;
     const p3 = (await latest()).p;
     await sleep(500);
