@@ -255,11 +255,11 @@ impl FromStr for Key {
 
 /// Key expressions that match many keys, for subscribers and queryables.
 pub mod select {
-    use super::{ROOT, RobotId};
+    use super::{ROOT, RobotId, Topic};
 
     /// `phri/*/state`, `phri/*/health`, ...: one topic of every robot.
-    pub fn every_robot(suffix: &str) -> String {
-        format!("{ROOT}/*/{suffix}")
+    pub fn every_robot(topic: Topic) -> String {
+        format!("{ROOT}/*/{}", topic.suffix())
     }
 
     /// `phri/<robot>/cycles/*`: the recordings queryable.
@@ -270,6 +270,16 @@ pub mod select {
     /// `phri/<robot>/**`: everything of one robot.
     pub fn robot(robot: &RobotId) -> String {
         format!("{ROOT}/{robot}/**")
+    }
+
+    /// `phri/**`: everything of every robot (access control rules).
+    pub fn all() -> String {
+        format!("{ROOT}/**")
+    }
+
+    /// `phri/*/cycles/**`: every robot's recordings (access control rules).
+    pub fn every_robots_cycles() -> String {
+        format!("{ROOT}/*/cycles/**")
     }
 }
 
@@ -303,6 +313,21 @@ mod tests {
             assert_eq!(key.to_string(), text);
             assert_eq!(text.parse::<Key>().unwrap(), key);
         }
+    }
+
+    #[test]
+    fn selectors_are_the_documented_expressions() {
+        let lwr = RobotId::new("lwr").unwrap();
+        assert_eq!(select::all(), "phri/**");
+        assert_eq!(select::robot(&lwr), "phri/lwr/**");
+        assert_eq!(select::cycles(&lwr), "phri/lwr/cycles/*");
+        assert_eq!(select::every_robots_cycles(), "phri/*/cycles/**");
+        assert_eq!(select::every_robot(Topic::Teleop), "phri/*/teleop");
+        assert_eq!(select::every_robot(Topic::Alive), "phri/*/alive");
+        assert_eq!(
+            select::every_robot(Topic::Command(Command::Gains)),
+            "phri/*/cmd/gains"
+        );
     }
 
     #[test]

@@ -6,6 +6,29 @@ use serde::{Deserialize, Serialize};
 
 use crate::state::{Mode, Sample};
 
+/// The topic of one of a robot's channels in a run's MCAP file and on the live Foxglove
+/// server, the same in both: `/phri/<robot>/<what>` (`state`, `tf`, `scene`,
+/// `pose/actual`, ...).
+pub fn mcap_topic(robot: &str, what: &str) -> String {
+    format!("/{}/{robot}/{what}", crate::key::ROOT)
+}
+
+/// Whether an MCAP channel's topic is a robot's state: `/phri/<robot>/state`, or
+/// `/phri/state` in files written before the robot was in the topic.
+pub fn is_state_topic(topic: &str) -> bool {
+    let Some(rest) = topic
+        .strip_prefix('/')
+        .and_then(|t| t.strip_prefix(crate::key::ROOT))
+        .and_then(|t| t.strip_prefix('/'))
+    else {
+        return false;
+    };
+    rest == "state"
+        || rest
+            .strip_suffix("/state")
+            .is_some_and(|robot| !robot.is_empty() && !robot.contains('/'))
+}
+
 /// What a recording holds.
 #[cfg_attr(feature = "openapi", derive(utoipa::ToSchema))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, JsonSchema)]
@@ -171,4 +194,26 @@ pub struct RecordingIndex {
     pub bridge: String,
     /// The recordings.
     pub cycles: Vec<RecordingEntry>,
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn mcap_topics_are_the_documented_names() {
+        assert_eq!(
+            super::mcap_topic("lwr", "pose/actual"),
+            "/phri/lwr/pose/actual"
+        );
+        assert!(super::is_state_topic("/phri/lwr/state"));
+        assert!(super::is_state_topic("/phri/state"));
+        for other in [
+            "/phri/lwr/tf",
+            "/phri/lwr/pose/state",
+            "/phri//state",
+            "phri/lwr/state",
+            "/other/lwr/state",
+        ] {
+            assert!(!super::is_state_topic(other), "{other}");
+        }
+    }
 }

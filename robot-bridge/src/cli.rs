@@ -52,6 +52,7 @@ pub struct BridgeArgs {
 
 /// Runs the bridge until SIGINT or SIGTERM.
 pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
+    init_logging();
     let text = match &args.config {
         Some(p) => std::fs::read_to_string(p).with_context(|| format!("{}", p.display()))?,
         None => String::new(),
@@ -140,15 +141,16 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             None => "recordings in memory only".into(),
         };
         println!(
-            "configuration valid: robot `{}` (keys under phri/{}/), {link}, {zenoh}, {recordings}",
-            config.robot, config.robot
+            "configuration valid: robot `{}` (keys {}), {link}, {zenoh}, {recordings}",
+            config.robot,
+            contract::key::select::robot(&config.robot)
         );
         return Ok(());
     }
     // The recordings a previous process left unacknowledged, and the numbering after them.
     let (store, warnings) = crate::recordings::RecordingStore::open(config.recordings.clone())?;
     for w in warnings {
-        eprintln!("phri-bridge: warning: {w}");
+        tracing::warn!("{w}");
     }
     core.continue_numbering_after(store.last_cycle());
     let (link, virtual_force): (Box<dyn RobotLink>, _) = match config.backend {
@@ -186,7 +188,7 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         },
     );
     for w in &handle.warnings {
-        eprintln!("phri-bridge: warning: {w}");
+        tracing::warn!("{w}");
     }
     let stop = Arc::new(AtomicBool::new(false));
     {
@@ -202,14 +204,14 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     let described = config.zenoh.describe();
     let keep_waiting = || !stop.load(Ordering::Acquire) && handle.control.is_running();
     let session = crate::zenoh_io::open_session(&config.zenoh, keep_waiting, || {
-        eprintln!(
-            "phri-bridge: waiting for the Zenoh router ({described}); the loop holds the arm meanwhile"
+        tracing::info!(
+            "waiting for the Zenoh router ({described}); the loop holds the arm meanwhile"
         );
     })
     .map_err(|e| anyhow::anyhow!(e))?;
     let Some(session) = session else {
         if stop.load(Ordering::Acquire) {
-            eprintln!("phri-bridge: stopping before the router answered (controlled stop)");
+            tracing::info!("stopping before the router answered (controlled stop)");
         }
         return handle.control.stop().context("the control loop");
     };
@@ -229,9 +231,11 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
         config.teleop.max_age,
     )
     .map_err(|e| anyhow::anyhow!(e))?;
-    eprintln!(
-        "phri-bridge: robot `{}` on {:?}, keys under phri/{}/",
-        config.robot, config.backend, config.robot
+    tracing::info!(
+        "robot `{}` on {:?}, keys {}",
+        config.robot,
+        config.backend,
+        contract::key::select::robot(&config.robot)
     );
     // The loop ends only when asked to; if it ends on its own (a socket error, a panic), the
     // process says so on `events`, drops its liveliness token and exits non-zero, so that a
@@ -244,15 +248,29 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
             Err(e) => e.to_string(),
             Ok(()) => "the control loop ended".to_string(),
         };
-        eprintln!("phri-bridge: the control loop stopped: {reason}");
+        tracing::error!("the control loop stopped: {reason}");
         zenoh.close_after_loop_stopped(&reason);
         anyhow::bail!("the control loop stopped: {reason}");
     }
-    eprintln!("phri-bridge: stopping (controlled stop)");
+    tracing::info!("stopping (controlled stop)");
     let result = control.stop();
     zenoh.close();
     result.context("the control loop")?;
     Ok(())
+}
+
+/// Logs to stderr through `tracing`: `RUST_LOG` if set, else the bridge's own records at
+/// `info` (its start, the router it waits for, warnings, its stop) and zenoh's at `warn`.
+/// Nothing in the control loop logs: the loop reports through its state, events and health.
+fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| EnvFilter::new("bridge=info,zenoh=warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
 }
 
 static STOP: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);

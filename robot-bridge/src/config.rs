@@ -190,26 +190,46 @@ pub struct BridgeConfig {
 }
 
 /// A configuration that could not be used; the message names the key.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ConfigError(pub String);
-
-impl fmt::Display for ConfigError {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(&self.0)
-    }
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    /// Not TOML, or not this file's shape (an unknown key, a value of the wrong type): the
+    /// TOML parser's message, on one line.
+    #[error("{0}")]
+    Syntax(String),
+    /// A key whose value is outside what it allows.
+    #[error("{key} = {value} is invalid: {allowed}")]
+    Invalid {
+        /// The key, dotted (`fri.mode`).
+        key: String,
+        /// The value given.
+        value: String,
+        /// What it allows.
+        allowed: String,
+    },
+    /// A controller parameter out of its range (`[controller]`).
+    #[error("controller.{0}")]
+    Controller(control::ParamError),
+    /// A supervisor limit out of its range or above its ceiling (`[limits]`).
+    #[error("limits.{0}")]
+    Limits(crate::supervisor::InvalidLimit),
+    /// A teleoperation parameter out of its range (`[teleop]`).
+    #[error("{0}")]
+    Teleop(control::ParamError),
 }
 
-impl std::error::Error for ConfigError {}
-
 fn invalid(key: &str, value: impl fmt::Display, allowed: &str) -> ConfigError {
-    ConfigError(format!("{key} = {value} is invalid: {allowed}"))
+    ConfigError::Invalid {
+        key: key.to_string(),
+        value: value.to_string(),
+        allowed: allowed.to_string(),
+    }
 }
 
 impl BridgeConfig {
     /// Parses and checks TOML text.
     pub fn from_toml(text: &str) -> Result<Self, ConfigError> {
         let f: File = toml::from_str(text)
-            .map_err(|e| ConfigError(e.to_string().trim().replace('\n', " ")))?;
+            .map_err(|e| ConfigError::Syntax(e.to_string().trim().replace('\n', " ")))?;
         let robot = RobotId::new(&f.robot).map_err(|_| {
             invalid(
                 "robot",
@@ -217,14 +237,9 @@ impl BridgeConfig {
                 "1-64 letters, digits, '_' and '-' (it is a Zenoh key segment)",
             )
         })?;
-        let controller =
-            ValidParams::new(f.controller).map_err(|e| ConfigError(format!("controller.{e}")))?;
-        f.limits
-            .validate()
-            .map_err(|e| ConfigError(format!("limits.{e}")))?;
-        f.teleop
-            .validate()
-            .map_err(|e| ConfigError(e.to_string()))?;
+        let controller = ValidParams::new(f.controller).map_err(ConfigError::Controller)?;
+        f.limits.validate().map_err(ConfigError::Limits)?;
+        f.teleop.validate().map_err(ConfigError::Teleop)?;
         if f.teleop.max_force > f.limits.max_external_force {
             return Err(invalid(
                 "teleop.max_force",

@@ -7,7 +7,9 @@ fn main() -> std::process::ExitCode {
     match bridge::cli::run(bridge::cli::BridgeArgs::parse()) {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("phri-bridge: {e:#}");
+            // Through the subscriber `run` sets up first of all, under the library's target
+            // (its filter's `bridge=info`).
+            tracing::error!(target: "bridge", "{e:#}");
             std::process::ExitCode::from(2)
         }
     }

@@ -18,6 +18,41 @@ use contract::{CycleRef, Recording, RecordingEntry};
 /// How many finished recordings stay in memory, acknowledged or not.
 pub const IN_MEMORY: usize = 8;
 
+/// Why the store could not keep, give or let go of a recording.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordingError {
+    /// A file of the store could not be written, read or removed.
+    #[error("{}: {source}", .path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What the system said.
+        source: std::io::Error,
+    },
+    /// `cycles/index` asked for as one recording.
+    #[error("the index is not a recording")]
+    Index,
+    /// No recording of that cycle is kept.
+    #[error(
+        "no recording of cycle {0} (the last {IN_MEMORY} are kept, and those the server has not acknowledged)"
+    )]
+    NoCycle(u64),
+    /// `latest` with no recording at all.
+    #[error("no recording yet")]
+    NoneYet,
+    /// Known, but neither in memory nor on disk any more.
+    #[error("cycle {0}: no longer kept")]
+    NoLongerKept(u64),
+    /// An acknowledgement of a recording the store does not know.
+    #[error("no recording of cycle {cycle} by bridge {bridge} is kept here")]
+    Unknown {
+        /// The bridge the acknowledgement named.
+        bridge: String,
+        /// The cycle it named.
+        cycle: u64,
+    },
+}
+
 /// Where and how much to keep on disk (`[recordings]` of the bridge's configuration).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StoreConfig {
@@ -134,7 +169,7 @@ impl RecordingStore {
 
     /// Keeps a finished recording: its JSON in memory, and on disk until acknowledged. An
     /// error writing the file is returned; the recording is kept in memory all the same.
-    pub fn add(&mut self, rec: &Recording, json: Vec<u8>) -> Result<(), String> {
+    pub fn add(&mut self, rec: &Recording, json: Vec<u8>) -> Result<(), RecordingError> {
         let json: Arc<[u8]> = Arc::from(json);
         let mut result = Ok(());
         let file = match &self.config.dir {
@@ -145,8 +180,8 @@ impl RecordingStore {
                 }
                 match write_synced(&path, &json) {
                     Ok(()) => Some((path, json.len() as u64)),
-                    Err(e) => {
-                        result = Err(format!("{}: {e}", path.display()));
+                    Err(source) => {
+                        result = Err(RecordingError::Io { path, source });
                         None
                     }
                 }
@@ -202,48 +237,51 @@ impl RecordingStore {
     }
 
     /// The JSON of one recording, from memory or from its file.
-    pub fn get(&self, which: CycleRef) -> Result<Arc<[u8]>, String> {
+    pub fn get(&self, which: CycleRef) -> Result<Arc<[u8]>, RecordingError> {
         let s = match which {
-            CycleRef::Index => return Err("the index is not a recording".into()),
+            CycleRef::Index => return Err(RecordingError::Index),
             CycleRef::Latest => self.entries.back(),
             CycleRef::Number(n) => self.entries.iter().find(|s| s.entry.cycle == n),
         };
         let Some(s) = s else {
             return Err(match which {
-                CycleRef::Number(n) => format!(
-                    "no recording of cycle {n} (the last {IN_MEMORY} are kept, and those the \
-                     server has not acknowledged)"
-                ),
-                _ => "no recording yet".into(),
+                CycleRef::Number(n) => RecordingError::NoCycle(n),
+                _ => RecordingError::NoneYet,
             });
         };
         if let Some(j) = &s.json {
             return Ok(j.clone());
         }
         match &s.file {
-            Some((path, _)) => std::fs::read(path)
-                .map(Arc::from)
-                .map_err(|e| format!("{}: {e}", path.display())),
-            None => Err(format!("cycle {}: no longer kept", s.entry.cycle)),
+            Some((path, _)) => {
+                std::fs::read(path)
+                    .map(Arc::from)
+                    .map_err(|source| RecordingError::Io {
+                        path: path.clone(),
+                        source,
+                    })
+            }
+            None => Err(RecordingError::NoLongerKept(s.entry.cycle)),
         }
     }
 
     /// The server stored `(bridge, cycle)`: its file goes. `Ok(false)` for one already
     /// acknowledged; an error for one the store does not know.
-    pub fn acknowledge(&mut self, bridge: &str, cycle: u64) -> Result<bool, String> {
+    pub fn acknowledge(&mut self, bridge: &str, cycle: u64) -> Result<bool, RecordingError> {
         let Some(s) = self
             .entries
             .iter_mut()
             .find(|s| s.entry.cycle == cycle && s.entry.bridge == bridge)
         else {
-            return Err(format!(
-                "no recording of cycle {cycle} by bridge {bridge} is kept here"
-            ));
+            return Err(RecordingError::Unknown {
+                bridge: bridge.to_string(),
+                cycle,
+            });
         };
         let first = !s.entry.acknowledged;
         s.entry.acknowledged = true;
         if let Some((path, _)) = s.file.take() {
-            std::fs::remove_file(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+            std::fs::remove_file(&path).map_err(|source| RecordingError::Io { path, source })?;
         }
         self.trim();
         Ok(first)
@@ -326,9 +364,14 @@ mod tests {
         }
         assert!(s.acknowledge("old", 2).unwrap());
         assert!(!s.acknowledge("old", 2).unwrap(), "twice is not an error");
+        let e = s.acknowledge("other", 1).unwrap_err();
         assert!(
-            s.acknowledge("other", 1).is_err(),
-            "another process's cycle 1"
+            matches!(&e, RecordingError::Unknown { bridge, cycle: 1 } if bridge == "other"),
+            "another process's cycle 1: {e:?}"
+        );
+        assert_eq!(
+            e.to_string(),
+            "no recording of cycle 1 by bridge other is kept here"
         );
         drop(s);
         // A half-written file of a crash and a corrupt one.
@@ -359,7 +402,13 @@ mod tests {
         let cycles: Vec<u64> = s.index().iter().map(|e| e.cycle).collect();
         assert_eq!(cycles, (5..=12).collect::<Vec<_>>());
         assert!(s.get(CycleRef::Number(5)).is_ok());
-        assert!(s.get(CycleRef::Number(4)).is_err());
+        let e = s.get(CycleRef::Number(4)).unwrap_err();
+        assert!(matches!(e, RecordingError::NoCycle(4)), "{e:?}");
+        assert!(
+            e.to_string()
+                .starts_with("no recording of cycle 4 (the last 8 are kept")
+        );
+        assert!(matches!(s.get(CycleRef::Index), Err(RecordingError::Index)));
 
         let mut small = config(dir.path());
         small.max_bytes = 1;

@@ -19,7 +19,7 @@ use control::{ControllerParams, DmpModel, ValidParams};
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
 
-use crate::core::{BridgeCommand, Recording, Sample};
+use crate::core::{BridgeCommand, CommandError, Recording, Sample};
 use crate::link::{VirtualForce, wall_clock_ns};
 use crate::recordings::RecordingStore;
 use crate::runtime::{BridgeHandle, COMMAND_DEADLINE, LoopControl, Request};
@@ -111,12 +111,84 @@ impl ZenohSide {
     }
 }
 
+/// Why a command's query was answered with an error: its text is the reply's `error`
+/// ([`contract::ErrorReply`]), which the server passes on.
+#[derive(Debug, thiserror::Error)]
+pub enum AnswerError {
+    /// The payload is not the command's request.
+    #[error("{key}: {detail}; expected {expected}")]
+    Request {
+        /// The command's key suffix (`cmd/acknowledge`).
+        key: String,
+        /// What the JSON parser said.
+        detail: String,
+        /// The request's shape.
+        expected: &'static str,
+    },
+    /// A request whose action is not one of the command's, or that is malformed.
+    #[error("{key}: unknown action or malformed request ({detail}); expected {expected}")]
+    Action {
+        /// The command's key suffix (`cmd/cycle`).
+        key: String,
+        /// What the JSON parser said.
+        detail: String,
+        /// The request's shape.
+        expected: &'static str,
+    },
+    /// The gains are not [`ControllerParams`] JSON.
+    #[error("gains: {0}")]
+    GainsJson(serde_json::Error),
+    /// A gain out of its range.
+    #[error("gains: {0}")]
+    Gains(control::ParamError),
+    /// The model is not a DMP model file.
+    #[error(transparent)]
+    Model(#[from] control::ModelError),
+    /// `cmd/acknowledge` reached the command thread; the recordings thread answers it.
+    #[error("{} is answered by the recordings thread", Topic::Command(Command::Acknowledge).suffix())]
+    Misrouted,
+    /// A virtual force with a backend other than the simulator.
+    #[error("virtual forces exist only with the simulator backend")]
+    NoVirtualForce,
+    /// A virtual force's component that is not finite or beyond [`VIRTUAL_FORCE_MAX`].
+    #[error(
+        "{}: force[{index}] = {value}: each component finite and within {VIRTUAL_FORCE_MAX} N",
+        Topic::Command(Command::VirtualForce).suffix()
+    )]
+    VirtualForce {
+        /// The component.
+        index: usize,
+        /// Its value, N.
+        value: f64,
+    },
+    /// The loop refused the command (its verdict).
+    #[error(transparent)]
+    Refused(#[from] CommandError),
+    /// The loop's queue is full or gone.
+    #[error("the control loop is not taking commands")]
+    NotTaking,
+    /// The loop did not answer in time; the request expires there unapplied.
+    #[error("the control loop did not answer within {0} ms: nothing was applied")]
+    NoAnswer(u128),
+    /// The recording store's answer.
+    #[error(transparent)]
+    Store(#[from] crate::recordings::RecordingError),
+    /// A query on the recordings queryable for a key that is not `cycles/<which>`.
+    #[error("{0} is not a recordings key")]
+    NotRecordings(String),
+    /// A key that is not one of the contract's.
+    #[error(transparent)]
+    Key(#[from] contract::KeyError),
+}
+
 /// The answer to `cmd/acknowledge`: the recording's file goes, its copy in memory stays while
 /// among the last ones. Storage IO: the recordings thread runs it, between its writes, so no
 /// command waits behind a write (docs/safety.md).
-fn acknowledge(store: &Mutex<RecordingStore>, text: &str) -> Result<String, String> {
-    let r: AcknowledgeRequest = serde_json::from_str(text).map_err(|e| {
-        format!("cmd/acknowledge: {e}; expected {{\"bridge\": \"...\", \"cycle\": n}}")
+fn acknowledge(store: &Mutex<RecordingStore>, text: &str) -> Result<String, AnswerError> {
+    let r: AcknowledgeRequest = serde_json::from_str(text).map_err(|e| AnswerError::Request {
+        key: Topic::Command(Command::Acknowledge).suffix(),
+        detail: e.to_string(),
+        expected: "{\"bridge\": \"...\", \"cycle\": n}",
     })?;
     let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
     store.acknowledge(&r.bridge, r.cycle)?;
@@ -149,37 +221,36 @@ impl Commands {
         &self,
         command: Command,
         text: &str,
-        send: &mut dyn FnMut(BridgeCommand) -> Result<(), String>,
-    ) -> Result<String, String> {
+        send: &mut dyn FnMut(BridgeCommand) -> Result<(), AnswerError>,
+    ) -> Result<String, AnswerError> {
         let ok = || to_json(&Ack::OK);
         match command {
             Command::Gains if text.trim().is_empty() => Ok(to_json(&*self.gains())),
             Command::Gains => {
                 // Validated here, where the gains enter the process; nothing behind re-checks.
                 let p: ControllerParams =
-                    serde_json::from_str(text).map_err(|e| format!("gains: {e}"))?;
-                let p = ValidParams::new(p).map_err(|e| format!("gains: {e}"))?;
+                    serde_json::from_str(text).map_err(AnswerError::GainsJson)?;
+                let p = ValidParams::new(p).map_err(AnswerError::Gains)?;
                 send(BridgeCommand::SetGains(Box::new(p)))?;
                 *self.gains() = p;
                 Ok(to_json(&p))
             }
             Command::Model => {
-                let m = DmpModel::from_json(text).map_err(|e| e.to_string())?;
+                let m = DmpModel::from_json(text)?;
                 // Of the model as the file format writes it, whatever spacing the sender used:
                 // what the server computes of the JSON it stored.
                 let fingerprint = ModelFingerprint::of_json(&m.to_json());
                 send(BridgeCommand::LoadModel(Box::new(m), Some(fingerprint))).map(|()| ok())
             }
             // The command thread hands it to the recordings thread (`acknowledge`).
-            Command::Acknowledge => {
-                Err("cmd/acknowledge is answered by the recordings thread".into())
-            }
+            Command::Acknowledge => Err(AnswerError::Misrouted),
             Command::Cycle => {
-                let r: CycleRequest = serde_json::from_str(text).map_err(|e| {
-                    format!(
-                        "cmd/cycle: unknown action or malformed request ({e}); expected {{\"action\": \"start\" | \"stop\" | \"reset\"}}"
-                    )
-                })?;
+                let r: CycleRequest =
+                    serde_json::from_str(text).map_err(|e| AnswerError::Action {
+                        key: Topic::Command(command).suffix(),
+                        detail: e.to_string(),
+                        expected: "{\"action\": \"start\" | \"stop\" | \"reset\"}",
+                    })?;
                 send(match r.action {
                     CycleAction::Start => BridgeCommand::StartCycle,
                     CycleAction::Stop => BridgeCommand::Stop,
@@ -188,11 +259,12 @@ impl Commands {
                 .map(|()| ok())
             }
             Command::Teach => {
-                let r: TeachRequest = serde_json::from_str(text).map_err(|e| {
-                    format!(
-                        "cmd/teach: unknown action or malformed request ({e}); expected {{\"action\": \"start\" | \"stop\"}}"
-                    )
-                })?;
+                let r: TeachRequest =
+                    serde_json::from_str(text).map_err(|e| AnswerError::Action {
+                        key: Topic::Command(command).suffix(),
+                        detail: e.to_string(),
+                        expected: "{\"action\": \"start\" | \"stop\"}",
+                    })?;
                 send(match r.action {
                     TeachAction::Start => BridgeCommand::StartTeach,
                     TeachAction::Stop => BridgeCommand::StopTeach,
@@ -203,14 +275,15 @@ impl Commands {
                 let vf = self
                     .virtual_force
                     .as_ref()
-                    .ok_or("virtual forces exist only with the simulator backend".to_string())?;
-                let r: VirtualForceRequest = serde_json::from_str(text).map_err(|e| {
-                    format!("virtual_force: {e}; expected {{\"force\": [x, y, z]}}")
-                })?;
-                if let Some((i, c)) = r.invalid_component() {
-                    return Err(format!(
-                        "virtual_force: force[{i}] = {c}: each component finite and within {VIRTUAL_FORCE_MAX} N"
-                    ));
+                    .ok_or(AnswerError::NoVirtualForce)?;
+                let r: VirtualForceRequest =
+                    serde_json::from_str(text).map_err(|e| AnswerError::Request {
+                        key: Topic::Command(command).suffix(),
+                        detail: e.to_string(),
+                        expected: "{\"force\": [x, y, z]}",
+                    })?;
+                if let Some((index, value)) = r.invalid_component() {
+                    return Err(AnswerError::VirtualForce { index, value });
                 }
                 vf.set_for(r.force, Duration::from_millis(VIRTUAL_FORCE_HOLD_MS));
                 Ok(to_json(&Ack {
@@ -462,7 +535,7 @@ pub fn start(
                         if let Err(e) = stored {
                             // Kept in memory all the same; the server still gets it if it
                             // asks before it falls out of the last ones.
-                            eprintln!("phri-bridge: warning: recording not kept on disk: {e}");
+                            tracing::warn!("recording not kept on disk: {e}");
                         }
                         let _ = session
                             .put(&events_key, to_json(&event))
@@ -477,23 +550,27 @@ pub fn start(
                                 topic: Topic::Cycles(which),
                                 ..
                             }) => Ok(which),
-                            Ok(_) => Err(format!("{key} is not a recordings key")),
-                            Err(e) => Err(e.to_string()),
+                            Ok(_) => Err(AnswerError::NotRecordings(key.clone())),
+                            Err(e) => Err(AnswerError::Key(e)),
                         };
-                        let reply: Result<zenoh::bytes::ZBytes, String> = which.and_then(|which| {
-                            let store = store.lock().unwrap_or_else(|e| e.into_inner());
-                            match which {
-                                CycleRef::Index => Ok(to_json(&RecordingIndex {
-                                    bridge: zid.clone(),
-                                    cycles: store.index(),
-                                })
-                                .into()),
-                                which => store.get(which).map(|bytes| bytes.to_vec().into()),
-                            }
-                        });
+                        let reply: Result<zenoh::bytes::ZBytes, AnswerError> =
+                            which.and_then(|which| {
+                                let store = store.lock().unwrap_or_else(|e| e.into_inner());
+                                match which {
+                                    CycleRef::Index => Ok(to_json(&RecordingIndex {
+                                        bridge: zid.clone(),
+                                        cycles: store.index(),
+                                    })
+                                    .into()),
+                                    which => store
+                                        .get(which)
+                                        .map(|bytes| bytes.to_vec().into())
+                                        .map_err(AnswerError::Store),
+                                }
+                            });
                         let _ = match reply {
                             Ok(bytes) => query.reply(key.as_str(), bytes).wait(),
-                            Err(msg) => query.reply_err(error_reply(&msg)).wait(),
+                            Err(e) => query.reply_err(error_reply(&e.to_string())).wait(),
                         };
                     }
                     while let Ok(query) = ack_rx.try_recv() {
@@ -504,7 +581,7 @@ pub fn start(
                             .unwrap_or_default();
                         let _ = match acknowledge(&store, &String::from_utf8_lossy(&payload)) {
                             Ok(body) => query.reply(query.key_expr().clone(), body).wait(),
-                            Err(msg) => query.reply_err(error_reply(&msg)).wait(),
+                            Err(e) => query.reply_err(error_reply(&e.to_string())).wait(),
                         };
                     }
                     if idle {
@@ -544,7 +621,7 @@ pub fn start(
                     .declare_token(robot.key(Topic::Alive).to_string())
                     .wait();
                 let mut next_id = 1u64;
-                let mut send = |command: BridgeCommand| -> Result<(), String> {
+                let mut send = |command: BridgeCommand| -> Result<(), AnswerError> {
                     let id = next_id;
                     next_id += 1;
                     let request = Request::new(id, command);
@@ -552,20 +629,17 @@ pub fn start(
                     // period; past the deadline and a margin the loop itself is stuck, and
                     // the request, if it is ever popped, expires there unapplied.
                     let end = request.deadline + Duration::from_millis(200);
-                    requests
-                        .push(request)
-                        .map_err(|_| "the control loop is not taking commands".to_string())?;
+                    requests.push(request).map_err(|_| AnswerError::NotTaking)?;
                     while Instant::now() < end {
                         if let Ok(r) = replies.pop()
                             && r.id == id
                         {
-                            return r.result.map_err(|e| e.to_string());
+                            return r.result.map_err(AnswerError::Refused);
                         }
                         std::thread::sleep(Duration::from_micros(200));
                     }
-                    Err(format!(
-                        "the control loop did not answer within {} ms: nothing was applied",
-                        (COMMAND_DEADLINE + Duration::from_millis(200)).as_millis()
+                    Err(AnswerError::NoAnswer(
+                        (COMMAND_DEADLINE + Duration::from_millis(200)).as_millis(),
                     ))
                 };
                 while !stop.load(Ordering::Acquire) {
@@ -587,7 +661,7 @@ pub fn start(
                             let result = commands.answer(*command, &text, &mut send);
                             let _ = match result {
                                 Ok(body) => query.reply(query.key_expr().clone(), body).wait(),
-                                Err(msg) => query.reply_err(error_reply(&msg)).wait(),
+                                Err(e) => query.reply_err(error_reply(&e.to_string())).wait(),
                             };
                         }
                     }

@@ -92,6 +92,27 @@ fn errors_name_the_key() {
 }
 
 #[test]
+fn errors_are_typed_by_what_is_wrong() {
+    use bridge::config::ConfigError;
+    let err = |text: &str| BridgeConfig::from_toml(text).unwrap_err();
+    assert!(matches!(err("backend = 3"), ConfigError::Syntax(_)));
+    assert!(matches!(err("[fri]\nmode = \"joint\""),
+            ConfigError::Invalid { key, value, .. } if key == "fri.mode" && value == "joint"));
+    assert!(matches!(
+        err("[controller.impedance]\nk_c = 100000.0"),
+        ConfigError::Controller(e) if e.to_string().starts_with("impedance.k_c = 100000")
+    ));
+    assert!(matches!(
+        err("[limits]\nmax_speed = 0.0"),
+        ConfigError::Limits(_)
+    ));
+    assert!(matches!(
+        err("[teleop]\nmax_force = 500.0"),
+        ConfigError::Teleop(_)
+    ));
+}
+
+#[test]
 fn the_compose_configuration_loads() {
     let c = BridgeConfig::from_toml(include_str!("../../config/compose/bridge.toml")).unwrap();
     assert_eq!(c.backend, Backend::Fri);

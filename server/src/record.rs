@@ -348,8 +348,7 @@ pub fn read_states(path: &Path) -> anyhow::Result<Vec<StateSample>> {
         let message = message?;
         // `/phri/<robot>/state`; `/phri/state` in files written before the robot was in the
         // topic.
-        let topic = &message.channel.topic;
-        if topic == "/phri/state" || (topic.starts_with("/phri/") && topic.ends_with("/state")) {
+        if contract::recording::is_state_topic(&message.channel.topic) {
             out.push(serde_json::from_slice(&message.data)?);
         }
     }

@@ -97,8 +97,8 @@ pub enum CommandError {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("zenoh {what} subscriber: {message}")]
 pub struct SubscribeError {
-    /// Which: liveliness, state, health or events.
-    pub what: &'static str,
+    /// Which: the key expression, and `liveliness` for the robots' tokens.
+    pub what: String,
     /// What zenoh said.
     pub message: String,
 }
@@ -146,12 +146,13 @@ pub fn mode_of(state: &str) -> Option<Mode> {
 async fn keep_latest(
     session: &zenoh::Session,
     entries: &Arc<Mutex<HashMap<RobotId, Entry>>>,
-    what: &'static str,
+    topic: Topic,
     set: fn(&mut Entry, Arc<str>),
 ) -> Result<zenoh::pubsub::Subscriber<()>, SubscribeError> {
     let entries = entries.clone();
+    let what = select::every_robot(topic);
     session
-        .declare_subscriber(select::every_robot(what))
+        .declare_subscriber(&what)
         .callback(move |sample| {
             let Some(robot) = robot_of(sample.key_expr().as_str()) else {
                 return;
@@ -188,7 +189,7 @@ impl Robots {
         subscribers.push(
             session
                 .liveliness()
-                .declare_subscriber(select::every_robot("alive"))
+                .declare_subscriber(select::every_robot(Topic::Alive))
                 .history(true)
                 .callback(move |sample| {
                     let Some(robot) = robot_of(sample.key_expr().as_str()) else {
@@ -210,20 +211,20 @@ impl Robots {
                 })
                 .await
                 .map_err(|e| SubscribeError {
-                    what: "liveliness",
+                    what: format!("liveliness {}", select::every_robot(Topic::Alive)),
                     message: e.to_string(),
                 })?,
         );
 
         subscribers.push(
-            keep_latest(&session, &entries, "state", |e, text| {
+            keep_latest(&session, &entries, Topic::State, |e, text| {
                 e.state = Some(text);
                 e.state_at = Some(Instant::now());
             })
             .await?,
         );
         subscribers.push(
-            keep_latest(&session, &entries, "health", |e, text| {
+            keep_latest(&session, &entries, Topic::Health, |e, text| {
                 e.health = Some(text)
             })
             .await?,
@@ -232,7 +233,7 @@ impl Robots {
         let events_tx = events.clone();
         subscribers.push(
             session
-                .declare_subscriber(select::every_robot("events"))
+                .declare_subscriber(select::every_robot(Topic::Events))
                 .callback(move |sample| {
                     let Some(robot) = robot_of(sample.key_expr().as_str()) else {
                         return;
@@ -256,7 +257,7 @@ impl Robots {
                 })
                 .await
                 .map_err(|e| SubscribeError {
-                    what: "events",
+                    what: select::every_robot(Topic::Events),
                     message: e.to_string(),
                 })?,
         );

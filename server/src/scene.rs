@@ -29,7 +29,7 @@ fn joints() -> [([f64; 3], [f64; 3]); 7] {
 /// A Foxglove topic of `robot`: `/phri/<robot>/<what>` (`state`, `tf`, `scene`,
 /// `pose/actual`, ...), the same live and in a run's MCAP file.
 pub fn topic(robot: &str, what: &str) -> String {
-    format!("/phri/{robot}/{what}")
+    contract::recording::mcap_topic(robot, what)
 }
 
 /// The frame of link `i` (0 = the base) of `robot`.

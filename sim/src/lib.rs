@@ -27,4 +27,4 @@ pub use plant::{
 };
 pub use point_mass::PointMass;
 pub use rng::Rng;
-pub use wall::Wall;
+pub use wall::{Wall, WallError, WallProblem};

@@ -3,6 +3,40 @@
 
 use nalgebra::Vector3;
 
+/// A wall's text that [`Wall::parse`] refused: the text and what is wrong with it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("wall `{text}`: {problem}")]
+pub struct WallError {
+    /// The text given.
+    pub text: String,
+    /// What is wrong with it.
+    pub problem: WallProblem,
+}
+
+/// What is wrong with a wall's text.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum WallProblem {
+    /// Not a direction, an axis, `=` and a number.
+    #[error("{WALL_FORM}")]
+    Form,
+    /// An axis other than x, y or z.
+    #[error("axis `{0}`: {WALL_FORM}")]
+    Axis(String),
+    /// The position is not a number.
+    #[error("position `{position}`: {why}")]
+    Position {
+        /// The text after `=`.
+        position: String,
+        /// Why it is not a number.
+        why: String,
+    },
+    /// The position is beyond the arm's reach, m.
+    #[error("position {0} m is outside the arm's reach [-2, 2]")]
+    Reach(f64),
+}
+
+const WALL_FORM: &str = "expected a direction and an axis, `=` and a position in m, e.g. `+x=0.55`";
+
 /// A flat wall: its face is the plane `normal . p = offset`; a point with `normal . p <
 /// offset` is inside it by the difference, and the wall pushes it out along `normal` with
 /// `stiffness * depth - damping * (normal . v)`, never a pull.
@@ -40,32 +74,38 @@ impl Wall {
 
     /// Parses `+x=0.55` (a wall at x = 0.55 m stopping motion towards +x), `-z=0.3` and the
     /// like; the error names what is wrong.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        let expected = "expected a direction and an axis, `=` and a position in m, e.g. `+x=0.55`";
+    pub fn parse(text: &str) -> Result<Self, WallError> {
+        let error = |problem| WallError {
+            text: text.to_string(),
+            problem,
+        };
         let (side, position) = text
             .split_once('=')
-            .ok_or_else(|| format!("wall `{text}`: {expected}"))?;
+            .ok_or_else(|| error(WallProblem::Form))?;
         let positive = match side.chars().next() {
             Some('+') => true,
             Some('-') => false,
-            _ => return Err(format!("wall `{text}`: {expected}")),
+            _ => return Err(error(WallProblem::Form)),
         };
         let axis = match &side[1..] {
             "x" => 0,
             "y" => 1,
             "z" => 2,
-            other => return Err(format!("wall `{text}`: axis `{other}`: {expected}")),
+            other => return Err(error(WallProblem::Axis(other.to_string()))),
         };
-        let position: f64 = position
+        let parsed: f64 = position
             .trim()
             .parse()
-            .map_err(|e| format!("wall `{text}`: position `{position}`: {e}"))?;
-        if !position.is_finite() || position.abs() > 2.0 {
-            return Err(format!(
-                "wall `{text}`: position {position} m is outside the arm's reach [-2, 2]"
-            ));
+            .map_err(|e: std::num::ParseFloatError| {
+                error(WallProblem::Position {
+                    position: position.to_string(),
+                    why: e.to_string(),
+                })
+            })?;
+        if !parsed.is_finite() || parsed.abs() > 2.0 {
+            return Err(error(WallProblem::Reach(parsed)));
         }
-        Ok(Self::across(axis, position, positive))
+        Ok(Self::across(axis, parsed, positive))
     }
 
     /// How far `p` is inside the wall, m (0 outside).
@@ -118,7 +158,7 @@ mod tests {
             ("+x=far", "position `far`"),
             ("+x=9", "outside the arm's reach"),
         ] {
-            let e = Wall::parse(text).unwrap_err();
+            let e = Wall::parse(text).unwrap_err().to_string();
             assert!(e.contains(says), "{text}: {e}");
         }
     }

@@ -49,6 +49,9 @@ pub(super) struct UpArgs {
     pub krc_address: Option<String>,
 }
 
+/// The robot id of the bridge `phri up` starts.
+const UP_ROBOT: &str = "lwr";
+
 static STOP: AtomicBool = AtomicBool::new(false);
 
 extern "C" fn on_signal(_: libc::c_int) {
@@ -144,7 +147,7 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         fri.push_str(&format!("krc_address = {}\n", quote(krc)));
     }
     let bridge_text = format!(
-        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"lwr\"\nbackend = {}\n[fri]\n{fri}[recordings]\ndir = {}\n[zenoh]\nmode = \"client\"\nconnect = [{}]\nlisten = []\n",
+        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"{UP_ROBOT}\"\nbackend = {}\n[fri]\n{fri}[recordings]\ndir = {}\n[zenoh]\nmode = \"client\"\nconnect = [{}]\nlisten = []\n",
         quote(&backend),
         quote(&data_dir.join("recordings").to_string_lossy()),
         quote(&zenoh),
@@ -218,12 +221,13 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(50));
     }
     eprintln!(
-        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys phri/lwr/...)\n  Foxglove   {foxglove_line}\n  data       {}\nCtrl-C stops everything.",
+        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys {})\n  Foxglove   {foxglove_line}\n  data       {}\nCtrl-C stops everything.",
         if new_token {
             ", with a new API token"
         } else {
             ""
         },
+        contract::key::select::robot(&UP_ROBOT.parse().expect("a valid robot id")),
         data_dir.display()
     );
     let result = loop {

@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use contract::RobotId;
+use contract::key::{Topic, select};
 use rcgen::{
     BasicConstraints, CertificateParams, DnType, ExtendedKeyUsagePurpose, IsCa, Issuer, KeyPair,
     KeyUsagePurpose,
@@ -304,16 +305,22 @@ fn profile(
         (
             "viewer.json5".to_string(),
             json5_file(
-                "A user's client (Python: zenoh.Config.from_file): subscribes to phri/** and \
-                 reads recordings; its commands are refused by the router.",
+                &format!(
+                    "A user's client (Python: zenoh.Config.from_file): subscribes to {} and \
+                     reads recordings; its commands are refused by the router.",
+                    select::all()
+                ),
                 &client("client", &viewer),
             ),
         ),
         (
             "operator.json5".to_string(),
             json5_file(
-                "A remote operator's client (examples/python/teleop.py --config): what a viewer \
-                 may, and publish force samples on phri/<robot>/teleop (docs/teleop.md).",
+                &format!(
+                    "A remote operator's client (examples/python/teleop.py --config): what a \
+                     viewer may, and publish force samples on {} (docs/teleop.md).",
+                    select::every_robot(Topic::Teleop)
+                ),
                 &client("client", &operator),
             ),
         ),
@@ -323,8 +330,9 @@ fn profile(
             format!("bridge-{robot}.json5"),
             json5_file(
                 &format!(
-                    "The bridge of robot `{robot}`: publishes and answers under phri/{robot}/** \
-                     only, and takes commands only from the server."
+                    "The bridge of robot `{robot}`: publishes and answers under {} only, and \
+                     takes commands only from the server.",
+                    select::robot(robot)
                 ),
                 &client("client", id),
             ),
@@ -361,25 +369,27 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         .chain([&contract::ros2::OPERATOR_FORCE])
         .map(|name| format!("{domain}/*/{name}/**"))
         .collect();
+    let all_keys = select::all();
+    let teleops = select::every_robot(Topic::Teleop);
     let mut rules = vec![
         json!({ "id": "server-commands", "messages": all, "flows": ["ingress", "egress"],
-                "permission": "allow", "key_exprs": ["phri/**"] }),
+                "permission": "allow", "key_exprs": [all_keys] }),
         json!({ "id": "viewer-subscribes",
                 "messages": ["declare_subscriber", "declare_liveliness_subscriber", "liveliness_query"],
-                "flows": ["ingress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+                "flows": ["ingress"], "permission": "allow", "key_exprs": [all_keys] }),
         json!({ "id": "viewer-reads-recordings", "messages": ["query"], "flows": ["ingress"],
-                "permission": "allow", "key_exprs": ["phri/*/cycles/**"] }),
+                "permission": "allow", "key_exprs": [select::every_robots_cycles()] }),
         json!({ "id": "viewer-receives", "messages": ["put", "delete", "reply", "liveliness_token"],
-                "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+                "flows": ["egress"], "permission": "allow", "key_exprs": [all_keys] }),
         // Knowing where subscribers are is what lets a bridge send its state, and an
         // operator's declared publisher its samples, at all; it reveals key expressions, not
         // data.
         json!({ "id": "publishers-learn-subscriptions",
                 "messages": ["declare_subscriber", "declare_liveliness_subscriber"],
-                "flows": ["egress"], "permission": "allow", "key_exprs": ["phri/**"] }),
+                "flows": ["egress"], "permission": "allow", "key_exprs": [all_keys] }),
         // A remote operator: its force samples on any robot's `teleop`, nothing else.
         json!({ "id": "operator-publishes-teleop", "messages": ["put"], "flows": ["ingress"],
-                "permission": "allow", "key_exprs": ["phri/*/teleop"] }),
+                "permission": "allow", "key_exprs": [teleops] }),
         // ROS 2 (docs/ros2.md): the server publishes the robots' topics and its nodes'
         // tokens; a viewer's ROS node subscribes, receives, and declares its own node's
         // tokens (the graph `ros2 node list` reads). Nobody else publishes there.
@@ -421,7 +431,7 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
                 "subjects": ["operators"] }),
     ];
     for (robot, id) in bridges {
-        let own = format!("phri/{robot}/**");
+        let own = select::robot(robot);
         rules.push(json!({
             "id": format!("bridge-{robot}-publishes"),
             "messages": ["put", "delete", "declare_queryable", "reply", "liveliness_token",
@@ -433,7 +443,7 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
             "messages": ["query"],
             "flows": ["egress"], "permission": "allow", "key_exprs": [own],
         }));
-        let teleop = format!("phri/{robot}/teleop");
+        let teleop = robot.key(Topic::Teleop).to_string();
         rules.push(json!({
             "id": format!("bridge-{robot}-subscribes-teleop"),
             "messages": ["declare_subscriber"],
