@@ -42,6 +42,6 @@ pub use health::{HealthReport, Percentiles};
 pub use key::{Command, CycleRef, Key, KeyError, RobotId, Topic};
 pub use recording::{ModelFingerprint, Recording, RecordingEntry, RecordingIndex, RecordingKind};
 pub use state::{Mode, Sample};
-pub use stream::StreamMessage;
+pub use stream::{StreamKind, StreamMessage};
 pub use trace::{TRACE_COLUMNS, TRACE_WIDTH, TracePoint};
 pub use zenoh_config::{ZenohConfigError, ZenohMode, ZenohSection, ZenohTable};

@@ -1,6 +1,7 @@
 //! `/api/robots/{id}/stream`: a WebSocket of the robot's state, health and events.
 
 use super::prelude::*;
+use contract::{StreamKind, StreamMessage};
 
 /// Query of the stream.
 #[derive(Debug, Deserialize, IntoParams)]
@@ -102,11 +103,14 @@ pub(super) async fn stream_to(mut socket: WebSocket, state: AppState, robot: Rob
         tokio::select! {
             _ = tick.tick() => {
                 let (st, h) = state.robots.latest(&robot).unwrap_or((None, None));
-                for (kind, now, last) in [("state", st, &mut last_state), ("health", h, &mut last_health)] {
+                for (kind, now, last) in [
+                    (StreamKind::State, st, &mut last_state),
+                    (StreamKind::Health, h, &mut last_health),
+                ] {
                     if let Some(now) = now
                         && last.as_ref().is_none_or(|l| !Arc::ptr_eq(l, &now))
                     {
-                        let msg = format!("{{\"type\":\"{kind}\",\"data\":{now}}}");
+                        let msg = StreamMessage::wrap(kind, &now);
                         *last = Some(now);
                         if !send(&mut socket, msg, timeout).await {
                             return;
@@ -116,7 +120,7 @@ pub(super) async fn stream_to(mut socket: WebSocket, state: AppState, robot: Rob
             }
             e = events.recv() => match e {
                 Ok(e) if e.robot == robot => {
-                    let msg = format!("{{\"type\":\"event\",\"data\":{}}}", e.json);
+                    let msg = StreamMessage::wrap(StreamKind::Event, &e.json);
                     if !send(&mut socket, msg, timeout).await {
                         return;
                     }
