@@ -279,14 +279,25 @@ def start_cycle(c, model_id):
     """POST a cycle; through a dropped link (see Campaign.read) it is asked again only if the
     robot is still idle, so it never starts twice."""
     timed_out = False
+    # The cycle number before the start: only the campaign starts cycles, so a higher one in
+    # the robot's state is the one this start began.
+    before = (c.info().get("state") or {}).get("cycle", 0)
     for _ in range(5):
         s, b, _ = c.http.call("POST", f"/api/robots/{c.robot}/cycles", {"model_id": model_id})
         if s == 202:
             return
+        busy = s == 409 and ("not while running" in b.get("detail", "")
+                             or "not while moving_to_start" in b.get("detail", ""))
         # A start answered 504 may have been applied, and the state that says so may still be
         # on its way: the robot then refuses the next start as busy, and that is our own.
-        if s == 409 and timed_out and ("not while running" in b.get("detail", "")
-                                       or "not while moving_to_start" in b.get("detail", "")):
+        if busy and timed_out:
+            return
+        # The server asks a command again when its query ended with no reply (a stale route,
+        # zenoh#2767); over a link re-opened under the reply the first ask was applied, and
+        # the server's second is refused as busy: a 409 for a start that did start (a known
+        # defect of the server's retry, docs/reliability.md). Ours if the robot's cycle is
+        # a new one.
+        if busy and (c.info().get("state") or {}).get("cycle", 0) > before:
             return
         assert s in (404, 504), b
         # A 404 through a link being re-opened may also have reached the robot.
