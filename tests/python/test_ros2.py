@@ -21,6 +21,7 @@ import os
 import re
 import subprocess
 import tempfile
+import threading
 import time
 
 import pytest
@@ -424,11 +425,22 @@ def test_commands_from_ros2_are_off_by_default_and_on_are_the_robots_own_command
                                            "geometry_msgs/msg/WrenchStamped"))
             pub = session.declare_publisher(force_key)
 
-            def pushing():
-                pub.put(wrench(5.0))
-                time.sleep(0.01)
-                return (s.robot_state() or {}).get("f_op", [0, 0, 0])[0] > 0
-            wait("the operator's force on the arm", pushing, 30)
+            # A stream at 100 Hz, as a ROS node's publisher sends it, until the force is felt.
+            streaming = threading.Event()
+            streaming.set()
+
+            def stream():
+                while streaming.is_set():
+                    pub.put(wrench(5.0))
+                    time.sleep(0.01)
+            streamer = threading.Thread(target=stream)
+            streamer.start()
+            try:
+                wait("the operator's force on the arm",
+                     lambda: (s.robot_state() or {}).get("f_op", [0, 0, 0])[0] > 0, 30)
+            finally:
+                streaming.clear()
+                streamer.join()
             wait("the force ended with the stream", lambda: (s.robot_state() or {}).get("f_op") == [0.0, 0.0, 0.0], 30)
             # What reached the bridge, taken or dropped (its health, once a second).
             def health():
