@@ -406,14 +406,62 @@ impl Qos {
     }
 }
 
-/// The liveliness token of a node (`NN`): `@ros2_lv/<domain>/<zid>/<node id>/<node id>/NN/
-/// <enclave>/<namespace>/<name>`, the enclave the root (`%`).
-pub fn node_token(domain: u32, zid: &str, node_id: u32, namespace: &str, node: &str) -> String {
-    format!(
-        "@ros2_lv/{domain}/{zid}/{node_id}/{node_id}/NN/%/{}/{}",
-        mangle(namespace),
-        mangle(node)
-    )
+/// A node of a Zenoh session, as its liveliness tokens name it: the ROS domain, the session's
+/// Zenoh id, the node's entity id in the session, its namespace and its name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct NodeId<'a> {
+    /// The ROS domain.
+    pub domain: u32,
+    /// The session's Zenoh id.
+    pub zid: &'a str,
+    /// The node's entity id in the session.
+    pub id: u32,
+    /// Its namespace (`/lwr`).
+    pub namespace: &'a str,
+    /// Its name.
+    pub name: &'a str,
+}
+
+impl NodeId<'_> {
+    /// The node's own liveliness token (`NN`): `@ros2_lv/<domain>/<zid>/<node id>/<node id>/
+    /// NN/<enclave>/<namespace>/<name>`, the enclave the root (`%`).
+    pub fn token(&self) -> String {
+        format!(
+            "@ros2_lv/{}/{}/{}/{}/NN/%/{}/{}",
+            self.domain,
+            self.zid,
+            self.id,
+            self.id,
+            mangle(self.namespace),
+            mangle(self.name)
+        )
+    }
+
+    /// The liveliness token of an entity of `kind` (a publisher, a subscription, a service)
+    /// of this node, number `entity_id` of the session, on `topic` (a service's name) of type
+    /// `t`: the node's parts, then the topic, its DDS type name, its type hash and its QoS.
+    pub fn entity_token(
+        &self,
+        kind: EntityKind,
+        entity_id: u32,
+        topic: &str,
+        t: &MessageType,
+        qos: Qos,
+    ) -> String {
+        format!(
+            "@ros2_lv/{}/{}/{}/{entity_id}/{}/%/{}/{}/{}/{}/{}/{}",
+            self.domain,
+            self.zid,
+            self.id,
+            kind.code(),
+            mangle(self.namespace),
+            mangle(self.name),
+            mangle(topic),
+            dds_type_name(t),
+            type_hash(t),
+            qos.keyexpr()
+        )
+    }
 }
 
 /// What an entity of a node is, in its liveliness token.
@@ -435,61 +483,6 @@ impl EntityKind {
             EntityKind::Service => "SS",
         }
     }
-}
-
-/// The liveliness token of a publisher (`MP`) of the node `node_id`: the node's parts, then
-/// the topic, its DDS type name, its type hash and its QoS.
-#[allow(clippy::too_many_arguments)]
-pub fn publisher_token(
-    domain: u32,
-    zid: &str,
-    node_id: u32,
-    entity_id: u32,
-    namespace: &str,
-    node: &str,
-    topic: &str,
-    t: &MessageType,
-    qos: Qos,
-) -> String {
-    entity_token(
-        EntityKind::Publisher,
-        domain,
-        zid,
-        node_id,
-        entity_id,
-        namespace,
-        node,
-        topic,
-        t,
-        qos,
-    )
-}
-
-/// The liveliness token of an entity of `kind` (a publisher, a subscription, a service) of
-/// the node `node_id`, on `topic` (a service's name) of type `t`.
-#[allow(clippy::too_many_arguments)]
-pub fn entity_token(
-    kind: EntityKind,
-    domain: u32,
-    zid: &str,
-    node_id: u32,
-    entity_id: u32,
-    namespace: &str,
-    node: &str,
-    topic: &str,
-    t: &MessageType,
-    qos: Qos,
-) -> String {
-    format!(
-        "@ros2_lv/{domain}/{zid}/{node_id}/{entity_id}/{}/%/{}/{}/{}/{}/{}/{}",
-        kind.code(),
-        mangle(namespace),
-        mangle(node),
-        mangle(topic),
-        dds_type_name(t),
-        type_hash(t),
-        qos.keyexpr()
-    )
 }
 
 /// A publisher's gid as rmw_zenoh computes it: the XXH3 128-bit hash of its liveliness
@@ -904,21 +897,15 @@ mod tests {
                 type_hash(&JOINT_STATE)
             )
         );
-        assert_eq!(
-            node_token(0, "abc", 0, "/lwr", NODE_NAME),
-            "@ros2_lv/0/abc/0/0/NN/%/%lwr/phri"
-        );
-        let t = publisher_token(
-            0,
-            "abc",
-            0,
-            3,
-            "/lwr",
-            NODE_NAME,
-            topic,
-            &JOINT_STATE,
-            Qos::DEFAULT,
-        );
+        let node = NodeId {
+            domain: 0,
+            zid: "abc",
+            id: 0,
+            namespace: "/lwr",
+            name: NODE_NAME,
+        };
+        assert_eq!(node.token(), "@ros2_lv/0/abc/0/0/NN/%/%lwr/phri");
+        let t = node.entity_token(EntityKind::Publisher, 3, topic, &JOINT_STATE, Qos::DEFAULT);
         assert!(t.starts_with("@ros2_lv/0/abc/0/3/MP/%/%lwr/phri/%lwr%joint_states/sensor_msgs::msg::dds_::JointState_/RIHS01_"));
         assert!(t.ends_with("/:2:,10:,:,:,,"), "{t}");
         assert_eq!(Qos::LATCHED.keyexpr(), "::,1:,:,:,,");

@@ -116,20 +116,23 @@ impl ZenohSide {
 #[derive(Debug, thiserror::Error)]
 pub enum AnswerError {
     /// The payload is not the command's request.
-    #[error("{key}: {detail}; expected {expected}")]
+    #[error("{}: {detail}; expected {expected}", Topic::Command(*.command).suffix())]
     Request {
-        /// The command's key suffix (`cmd/acknowledge`).
-        key: String,
+        /// The command.
+        command: Command,
         /// What the JSON parser said.
         detail: String,
         /// The request's shape.
         expected: &'static str,
     },
     /// A request whose action is not one of the command's, or that is malformed.
-    #[error("{key}: unknown action or malformed request ({detail}); expected {expected}")]
+    #[error(
+        "{}: unknown action or malformed request ({detail}); expected {expected}",
+        Topic::Command(*.command).suffix()
+    )]
     Action {
-        /// The command's key suffix (`cmd/cycle`).
-        key: String,
+        /// The command.
+        command: Command,
         /// What the JSON parser said.
         detail: String,
         /// The request's shape.
@@ -181,13 +184,22 @@ pub enum AnswerError {
     Key(#[from] contract::KeyError),
 }
 
+/// `text` as a command's request; `malformed` makes the error for a text that is not one,
+/// from what the JSON parser said.
+fn request<T: serde::de::DeserializeOwned>(
+    text: &str,
+    malformed: impl FnOnce(String) -> AnswerError,
+) -> Result<T, AnswerError> {
+    serde_json::from_str(text).map_err(|e| malformed(e.to_string()))
+}
+
 /// The answer to `cmd/acknowledge`: the recording's file goes, its copy in memory stays while
 /// among the last ones. Storage IO: the recordings thread runs it, between its writes, so no
 /// command waits behind a write (docs/safety.md).
 fn acknowledge(store: &Mutex<RecordingStore>, text: &str) -> Result<String, AnswerError> {
-    let r: AcknowledgeRequest = serde_json::from_str(text).map_err(|e| AnswerError::Request {
-        key: Topic::Command(Command::Acknowledge).suffix(),
-        detail: e.to_string(),
+    let r: AcknowledgeRequest = request(text, |detail| AnswerError::Request {
+        command: Command::Acknowledge,
+        detail,
         expected: "{\"bridge\": \"...\", \"cycle\": n}",
     })?;
     let mut store = store.lock().unwrap_or_else(|e| e.into_inner());
@@ -245,12 +257,11 @@ impl Commands {
             // The command thread hands it to the recordings thread (`acknowledge`).
             Command::Acknowledge => Err(AnswerError::Misrouted),
             Command::Cycle => {
-                let r: CycleRequest =
-                    serde_json::from_str(text).map_err(|e| AnswerError::Action {
-                        key: Topic::Command(command).suffix(),
-                        detail: e.to_string(),
-                        expected: "{\"action\": \"start\" | \"stop\" | \"reset\"}",
-                    })?;
+                let r: CycleRequest = request(text, |detail| AnswerError::Action {
+                    command,
+                    detail,
+                    expected: "{\"action\": \"start\" | \"stop\" | \"reset\"}",
+                })?;
                 send(match r.action {
                     CycleAction::Start => BridgeCommand::StartCycle,
                     CycleAction::Stop => BridgeCommand::Stop,
@@ -259,12 +270,11 @@ impl Commands {
                 .map(|()| ok())
             }
             Command::Teach => {
-                let r: TeachRequest =
-                    serde_json::from_str(text).map_err(|e| AnswerError::Action {
-                        key: Topic::Command(command).suffix(),
-                        detail: e.to_string(),
-                        expected: "{\"action\": \"start\" | \"stop\"}",
-                    })?;
+                let r: TeachRequest = request(text, |detail| AnswerError::Action {
+                    command,
+                    detail,
+                    expected: "{\"action\": \"start\" | \"stop\"}",
+                })?;
                 send(match r.action {
                     TeachAction::Start => BridgeCommand::StartTeach,
                     TeachAction::Stop => BridgeCommand::StopTeach,
@@ -276,12 +286,11 @@ impl Commands {
                     .virtual_force
                     .as_ref()
                     .ok_or(AnswerError::NoVirtualForce)?;
-                let r: VirtualForceRequest =
-                    serde_json::from_str(text).map_err(|e| AnswerError::Request {
-                        key: Topic::Command(command).suffix(),
-                        detail: e.to_string(),
-                        expected: "{\"force\": [x, y, z]}",
-                    })?;
+                let r: VirtualForceRequest = request(text, |detail| AnswerError::Request {
+                    command,
+                    detail,
+                    expected: "{\"force\": [x, y, z]}",
+                })?;
                 if let Some((index, value)) = r.invalid_component() {
                     return Err(AnswerError::VirtualForce { index, value });
                 }

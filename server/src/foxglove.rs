@@ -133,7 +133,7 @@ fn channel(
     what: &str,
     schema: FoxgloveSchema,
 ) -> Result<Arc<RawChannel>, foxglove::FoxgloveError> {
-    ChannelBuilder::new(scene::topic(robot.as_str(), what))
+    ChannelBuilder::new(contract::recording::mcap_topic(robot.as_str(), what))
         .context(ctx)
         .message_encoding("json")
         .schema(Schema::new(

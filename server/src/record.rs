@@ -179,7 +179,7 @@ fn write_to(
     let poses = schema(scene::poses_in_frame_schema())?;
     let transforms = schema(scene::frame_transforms_schema())?;
     let scene_update = schema(scene::scene_update_schema())?;
-    let topic = |what: &str| scene::topic(robot, what);
+    let topic = |what: &str| contract::recording::mcap_topic(robot, what);
     let state = w.add_channel(state_schema, &topic("state"), "json", &no_meta)?;
     let actual = w.add_channel(pose, &topic("pose/actual"), "json", &no_meta)?;
     let desired = w.add_channel(pose, &topic("pose/desired"), "json", &no_meta)?;

@@ -28,7 +28,7 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::Arc;
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
-use contract::ros2::{self, EntityKind, MessageType, Qos};
+use contract::ros2::{self, EntityKind, MessageType, NodeId, Qos};
 use contract::{Command, CycleAction, CycleRequest, RobotId, Sample, Topic};
 use zenoh::liveliness::LivelinessToken;
 use zenoh::pubsub::Publisher;
@@ -220,32 +220,20 @@ async fn declare_node(
     let session = robots.session();
     let zid = session.zid().to_string();
     let ns = ros2::namespace(robot);
-    let node_id = ids.next();
-    let token = session
-        .liveliness()
-        .declare_token(ros2::node_token(
-            domain,
-            &zid,
-            node_id,
-            &ns,
-            ros2::NODE_NAME,
-        ))
-        .await?;
+    let node = NodeId {
+        domain,
+        zid: &zid,
+        id: ids.next(),
+        namespace: &ns,
+        name: ros2::NODE_NAME,
+    };
+    let token = session.liveliness().declare_token(node.token()).await?;
+    // An entity's token, declared: what `ros2 node info` lists of the node.
+    let declare_entity = |token: String| session.liveliness().declare_token(token);
     let mut publishers = BTreeMap::new();
     for (topic, (t, qos)) in ros2::topics() {
         let full = format!("{ns}/{topic}");
-        let p = declare_publisher(
-            session,
-            domain,
-            &zid,
-            node_id,
-            ids.next(),
-            &ns,
-            &full,
-            &t,
-            qos,
-        )
-        .await?;
+        let p = declare_publisher(session, &node, ids.next(), &full, &t, qos).await?;
         publishers.insert(topic, p);
     }
     let mut tasks = Vec::new();
@@ -255,21 +243,14 @@ async fn declare_node(
             .zip([CycleAction::Start, CycleAction::Stop])
         {
             let name = format!("{ns}/{service}");
-            let token = session
-                .liveliness()
-                .declare_token(ros2::entity_token(
-                    EntityKind::Service,
-                    domain,
-                    &zid,
-                    node_id,
-                    ids.next(),
-                    &ns,
-                    ros2::NODE_NAME,
-                    &name,
-                    &ros2::TRIGGER,
-                    Qos::DEFAULT,
-                ))
-                .await?;
+            let token = declare_entity(node.entity_token(
+                EntityKind::Service,
+                ids.next(),
+                &name,
+                &ros2::TRIGGER,
+                Qos::DEFAULT,
+            ))
+            .await?;
             let queryable = session
                 .declare_queryable(ros2::topic_keyexpr(domain, &name, &ros2::TRIGGER))
                 .await?;
@@ -282,21 +263,14 @@ async fn declare_node(
             tasks.push((task, token));
         }
         let topic = format!("{ns}/{}", ros2::OPERATOR_FORCE);
-        let token = session
-            .liveliness()
-            .declare_token(ros2::entity_token(
-                EntityKind::Subscription,
-                domain,
-                &zid,
-                node_id,
-                ids.next(),
-                &ns,
-                ros2::NODE_NAME,
-                &topic,
-                &ros2::WRENCH_STAMPED,
-                Qos::DEFAULT,
-            ))
-            .await?;
+        let token = declare_entity(node.entity_token(
+            EntityKind::Subscription,
+            ids.next(),
+            &topic,
+            &ros2::WRENCH_STAMPED,
+            Qos::DEFAULT,
+        ))
+        .await?;
         let subscriber = session
             .declare_subscriber(ros2::topic_keyexpr(domain, &topic, &ros2::WRENCH_STAMPED))
             .await?;
@@ -316,22 +290,17 @@ async fn declare_node(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
 async fn declare_publisher(
     session: &zenoh::Session,
-    domain: u32,
-    zid: &str,
-    node_id: u32,
+    node: &NodeId<'_>,
     id: u32,
-    ns: &str,
     topic: &str,
     t: &MessageType,
     qos: Qos,
 ) -> zenoh::Result<Ros2Publisher> {
-    let token_key =
-        ros2::publisher_token(domain, zid, node_id, id, ns, ros2::NODE_NAME, topic, t, qos);
+    let token_key = node.entity_token(EntityKind::Publisher, id, topic, t, qos);
     let builder = session
-        .declare_publisher(ros2::topic_keyexpr(domain, topic, t))
+        .declare_publisher(ros2::topic_keyexpr(node.domain, topic, t))
         .congestion_control(CongestionControl::Drop);
     let outlet = if qos.transient_local {
         Outlet::Latched(

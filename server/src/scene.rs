@@ -26,12 +26,6 @@ fn joints() -> [([f64; 3], [f64; 3]); 7] {
     })
 }
 
-/// A Foxglove topic of `robot`: `/phri/<robot>/<what>` (`state`, `tf`, `scene`,
-/// `pose/actual`, ...), the same live and in a run's MCAP file.
-pub fn topic(robot: &str, what: &str) -> String {
-    contract::recording::mcap_topic(robot, what)
-}
-
 /// The frame of link `i` (0 = the base) of `robot`.
 pub fn link_frame(robot: &str, i: usize) -> String {
     format!("{robot}/lwr_link_{i}")
