@@ -232,11 +232,15 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
                     for k in ("teleop_received", "teleop_stale", "teleop_rejected", "teleop_refused")
                 )
             seq = [0]
+            # Each sample blocks rather than drops on a full queue, here and at every hop: the
+            # check below is that all 50 of the operator's arrive (a put's default, drop, lost
+            # some on a loaded host's TLS link, the warm run of 4700f05).
             def put_teleop(session, n=50):
                 for _ in range(n):
                     seq[0] += 1
                     session.put(f"phri/{robot}/teleop",
-                                json.dumps({"seq": seq[0], "stamp_ns": time.time_ns(), "force": [0.0, 0.0, 0.0]}))
+                                json.dumps({"seq": seq[0], "stamp_ns": time.time_ns(), "force": [0.0, 0.0, 0.0]}),
+                                congestion_control=zenoh.CongestionControl.BLOCK)
             operator = zenoh.open(conf(profile, "operator.json5"))
             sessions.append(operator)
             # Zenoh propagates a new session's routes asynchronously: what it puts before its
@@ -259,7 +263,14 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             put_teleop(viewer)
             put_teleop(impostor)
             put_teleop(operator)
-            after = wait("the operator's samples", lambda: (lambda n: n if n >= before + 50 else None)(teleop_arrived()), 20)
+            seen = [before]
+            def all_fifty():
+                seen[0] = teleop_arrived()
+                return seen[0] if seen[0] >= before + 50 else None
+            try:
+                after = wait("the operator's samples", all_fifty, 20)
+            except AssertionError as e:
+                raise AssertionError(f"{e}: {seen[0] - before} of the operator's 50 arrived") from None
             assert after == before + 50, f"{after - before} arrived: only the operator's 50 may"
 
             # A wrong password does not connect, where the same file with its own password
