@@ -4,7 +4,7 @@
     pip install eclipse-zenoh==1.10.2
     python examples/python/teleop.py                            # the keyboard, `phri up`'s router
     python examples/python/teleop.py --pattern line --seconds 1 --force 20
-    python examples/python/teleop.py --config zenoh/operator.json5 --robot lwr   # the secured profile
+    python examples/python/teleop.py --config zenoh/operator-lwr.json5 --robot lwr   # the secured profile
     python examples/python/teleop.py --latency 50               # measure the latency, idle robot
 
 Idle, the robot's held position moves with the force (20 N: 0.1 m/s); during a cycle the force
@@ -54,7 +54,7 @@ def main():
     ap.add_argument("--robot", default="lwr")
     ap.add_argument("--connect", default="tcp/127.0.0.1:7447", help="Zenoh router endpoint")
     ap.add_argument("--mode", default="client", choices=["client", "peer"])
-    ap.add_argument("--config", help="a Zenoh config file (the secured profile's operator.json5)")
+    ap.add_argument("--config", help="a Zenoh config file (the secured profile's operator-<robot>.json5)")
     ap.add_argument("--pattern", help="line, square or circle instead of the keyboard")
     ap.add_argument("--force", type=float, default=20.0, help="N (the bridge caps it, 40 N by default)")
     ap.add_argument("--seconds", type=float, default=4.0, help="how long a pattern runs")

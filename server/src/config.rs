@@ -133,6 +133,10 @@ pub struct LimitsSection {
     /// Longest training, s: then the worker is cancelled and the request answered 503.
     /// Default 60.
     pub training_s: f64,
+    /// Trainings at once (uploads' and retrainings', automatic ones included). Default 2;
+    /// the next is answered 429 with `Retry-After`, and the server stays responsive: each
+    /// training holds one of the blocking pool's threads, never the request threads.
+    pub trainings: usize,
 }
 
 impl Default for LimitsSection {
@@ -145,6 +149,7 @@ impl Default for LimitsSection {
             demonstration_samples: 600_000,
             kernels: 1000,
             training_s: 60.0,
+            trainings: 2,
         }
     }
 }
@@ -327,7 +332,7 @@ impl ServerConfig {
             )));
         }
         let l = &self.limits;
-        let checks: [(&str, f64, f64, f64); 7] = [
+        let checks: [(&str, f64, f64, f64); 8] = [
             (
                 "limits.stream_clients",
                 l.stream_clients as f64,
@@ -355,6 +360,7 @@ impl ServerConfig {
             ),
             ("limits.kernels", l.kernels as f64, 2.0, 5000.0),
             ("limits.training_s", l.training_s, 0.1, 3600.0),
+            ("limits.trainings", l.trainings as f64, 1.0, 64.0),
         ];
         for (key, v, lo, hi) in checks {
             if !(v.is_finite() && lo <= v && v <= hi) {

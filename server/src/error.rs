@@ -38,6 +38,8 @@ pub struct ApiError {
     pub field: Option<String>,
     /// The limit's configuration key, when a limit refused.
     pub limit: Option<String>,
+    /// When to try again, s: sent as `Retry-After` (a 429 or a 503 that will pass).
+    pub retry_after_s: Option<u32>,
 }
 
 impl ApiError {
@@ -48,6 +50,15 @@ impl ApiError {
             detail: detail.into(),
             field: None,
             limit: None,
+            retry_after_s: None,
+        }
+    }
+
+    /// 429: the limit `key` is reached for now; try again after `retry_after_s` seconds.
+    pub fn too_many(key: &'static str, detail: impl Into<String>, retry_after_s: u32) -> Self {
+        Self {
+            retry_after_s: Some(retry_after_s),
+            ..Self::limited(StatusCode::TOO_MANY_REQUESTS, key, detail)
         }
     }
 
@@ -126,6 +137,11 @@ impl IntoResponse for ApiError {
             header::CONTENT_TYPE,
             HeaderValue::from_static("application/problem+json"),
         );
+        if let Some(s) = self.retry_after_s {
+            response
+                .headers_mut()
+                .insert(header::RETRY_AFTER, HeaderValue::from(s));
+        }
         response
     }
 }

@@ -205,6 +205,7 @@ impl Server {
             ingest: ingest_tx,
             tickets: Default::default(),
             stream_clients: Default::default(),
+            trainings: Default::default(),
             demonstrated,
         });
         // Files a crash left without their rows become runs before anything else is served.

@@ -60,6 +60,7 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
         ingest: tx,
         tickets: Default::default(),
         stream_clients: Default::default(),
+        trainings: Default::default(),
         demonstrated: Default::default(),
     });
     tokio::spawn(server::ingest::run_ingest(state.clone(), rx));
@@ -1777,6 +1778,64 @@ async fn training_past_its_time_is_cancelled_and_stores_nothing() {
     assert_eq!(a.status, StatusCode::SERVICE_UNAVAILABLE);
     assert_eq!(a.problem()["limit"], "limits.training_s");
     assert_eq!(get(&t, "/api/models").await.json(), json!([]));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn trainings_past_the_limit_are_answered_429_with_retry_after() {
+    use std::sync::atomic::Ordering;
+    let t = setup_with(|c| c.limits.trainings = 2).await;
+    let id = upload(&t, 1.0).await;
+    // Two trainings hold both slots (as two long ones would, whatever the machine's speed).
+    t.state.trainings.store(2, Ordering::Release);
+    let body = json!({"demonstration_id": id}).to_string();
+    let headers = [("content-type", "application/json")];
+    let (a, h) = send(
+        &t,
+        [127, 0, 0, 1],
+        "POST",
+        "/api/models",
+        &headers,
+        body.clone().into(),
+        Some(TOKEN),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::TOO_MANY_REQUESTS);
+    assert_eq!(a.problem()["limit"], "limits.trainings");
+    assert_eq!(
+        h.get(header::RETRY_AFTER).map(|v| v.to_str().unwrap()),
+        Some("1")
+    );
+    assert_eq!(
+        get(&t, "/api/models").await.json(),
+        json!([]),
+        "nothing stored"
+    );
+    // The server answers everything else meanwhile.
+    assert_eq!(get(&t, "/api/health").await.status, StatusCode::OK);
+    assert_eq!(
+        t.state.trainings.load(Ordering::Acquire),
+        2,
+        "a refusal takes no slot"
+    );
+    // One slot free: the next training runs, and gives its slot back.
+    t.state.trainings.store(1, Ordering::Release);
+    let (a, _) = send(
+        &t,
+        [127, 0, 0, 1],
+        "POST",
+        "/api/models",
+        &headers,
+        body.into(),
+        Some(TOKEN),
+    )
+    .await;
+    assert_eq!(
+        a.status,
+        StatusCode::CREATED,
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    assert_eq!(t.state.trainings.load(Ordering::Acquire), 1);
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -186,7 +186,9 @@ fn describe(name: &str) -> &'static str {
         "router.json5" => "the router (the server's own session, or zenohd)",
         "server.json5" => "the server as a client of a separate router (zenohd)",
         "viewer.json5" => "a user's client: subscribe and read recordings, no commands",
-        "operator.json5" => "a remote operator's client: a viewer's rights and teleop",
+        n if n.starts_with("operator-") => {
+            "a remote operator's client: a viewer's rights and its robot's teleop only"
+        }
         _ => "a bridge: publishes and answers only under its robot's keys",
     }
 }
@@ -230,15 +232,20 @@ fn profile(
     // The identities.
     let server = Identity::new("server")?;
     let viewer = Identity::new("viewer")?;
-    let operator = Identity::new("operator")?;
     let bridges: Vec<(RobotId, Identity)> = robots
         .iter()
         .map(|r| Ok((r.clone(), Identity::new(&format!("bridge-{r}"))?)))
         .collect::<anyhow::Result<_>>()?;
+    // One operator per robot: a remote operator jogs the robot it was given, no other.
+    let operators: Vec<(RobotId, Identity)> = robots
+        .iter()
+        .map(|r| Ok((r.clone(), Identity::new(&format!("operator-{r}"))?)))
+        .collect::<anyhow::Result<_>>()?;
     let mut users = String::new();
     for id in std::iter::once(&server)
         .chain(bridges.iter().map(|(_, i)| i))
-        .chain([&viewer, &operator])
+        .chain([&viewer])
+        .chain(operators.iter().map(|(_, i)| i))
     {
         users.push_str(&format!("{}:{}\n", id.user, id.password));
     }
@@ -264,7 +271,7 @@ fn profile(
             },
             "auth": { "usrpwd": { "dictionary_file": path("users.txt") } },
         },
-        "access_control": access_control(&bridges),
+        "access_control": access_control(&bridges, &operators),
     });
     let client = |mode: &str, id: &Identity| {
         json!({
@@ -313,18 +320,20 @@ fn profile(
                 &client("client", &viewer),
             ),
         ),
-        (
-            "operator.json5".to_string(),
+    ];
+    for (robot, id) in &operators {
+        files.push((
+            format!("operator-{robot}.json5"),
             json5_file(
                 &format!(
-                    "A remote operator's client (examples/python/teleop.py --config): what a \
-                     viewer may, and publish force samples on {} (docs/teleop.md).",
-                    select::every_robot(Topic::Teleop)
+                    "The remote operator of robot `{robot}` (examples/python/teleop.py --config): \
+                     what a viewer may, and publish force samples on {} only (docs/teleop.md).",
+                    robot.key(Topic::Teleop)
                 ),
-                &client("client", &operator),
+                &client("client", id),
             ),
-        ),
-    ];
+        ));
+    }
     for (robot, id) in &bridges {
         files.push((
             format!("bridge-{robot}.json5"),
@@ -343,8 +352,9 @@ fn profile(
 
 /// The access control: deny by default; the server may do anything under `phri/**`; each
 /// bridge may publish, declare and answer only under its own robot's keys and receives only
-/// the queries addressed to them; viewers subscribe and read recordings.
-fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
+/// the queries addressed to them; viewers subscribe and read recordings; each robot's
+/// operator may also jog that robot, and no other.
+fn access_control(bridges: &[(RobotId, Identity)], operators: &[(RobotId, Identity)]) -> Value {
     let all = [
         "put",
         "delete",
@@ -364,13 +374,16 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         "@ros2_lv/**".to_string(),
     ];
     let domain = contract::ros2::DEFAULT_DOMAIN_ID;
-    let ros2_commands: Vec<String> = contract::ros2::SERVICES
-        .iter()
-        .chain([&contract::ros2::OPERATOR_FORCE])
-        .map(|name| format!("{domain}/*/{name}/**"))
-        .collect();
+    // A robot's services and operator force topic (docs/ros2.md), under its namespace.
+    let ros2_commands = |robot: &RobotId| -> Vec<String> {
+        let ns = contract::ros2::namespace(robot);
+        contract::ros2::SERVICES
+            .iter()
+            .chain([&contract::ros2::OPERATOR_FORCE])
+            .map(|name| format!("{domain}/{}/{name}/**", ns.trim_matches('/')))
+            .collect()
+    };
     let all_keys = select::all();
-    let teleops = select::every_robot(Topic::Teleop);
     let mut rules = vec![
         json!({ "id": "server-commands", "messages": all, "flows": ["ingress", "egress"],
                 "permission": "allow", "key_exprs": [all_keys] }),
@@ -387,9 +400,6 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         json!({ "id": "publishers-learn-subscriptions",
                 "messages": ["declare_subscriber", "declare_liveliness_subscriber"],
                 "flows": ["egress"], "permission": "allow", "key_exprs": [all_keys] }),
-        // A remote operator: its force samples on any robot's `teleop`, nothing else.
-        json!({ "id": "operator-publishes-teleop", "messages": ["put"], "flows": ["ingress"],
-                "permission": "allow", "key_exprs": [teleops] }),
         // ROS 2 (docs/ros2.md): the server publishes the robots' topics and its nodes'
         // tokens; a viewer's ROS node subscribes, receives, and declares its own node's
         // tokens (the graph `ros2 node list` reads). Nobody else publishes there.
@@ -406,17 +416,10 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
         json!({ "id": "viewer-ros2-history", "messages": ["query"], "flows": ["ingress"],
                 "permission": "allow", "key_exprs": [format!("{domain}/*/robot_description/**"),
                                                      format!("{domain}/*/robot_description/**/@adv/**")] }),
-        // With `ros2.commands`: an operator's ROS node calls a robot's services and streams
-        // its force, as it would our own keys; it learns where their server is.
-        json!({ "id": "operator-ros2-commands", "messages": ["query", "put"], "flows": ["ingress"],
-                "permission": "allow", "key_exprs": ros2_commands }),
-        json!({ "id": "operator-ros2-learns", "messages": ["declare_subscriber", "declare_queryable"],
-                "flows": ["egress"], "permission": "allow", "key_exprs": ros2_commands }),
     ];
     let mut subjects = vec![
         json!({ "id": "server", "usernames": ["server"] }),
         json!({ "id": "viewers", "usernames": ["viewer"] }),
-        json!({ "id": "operators", "usernames": ["operator"] }),
     ];
     let mut policies = vec![
         json!({ "rules": ["server-commands", "server-ros2"], "subjects": ["server"] }),
@@ -424,12 +427,36 @@ fn access_control(bridges: &[(RobotId, Identity)]) -> Value {
                           "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens",
                           "viewer-ros2-history"],
                 "subjects": ["viewers"] }),
-        json!({ "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
-                          "operator-publishes-teleop", "publishers-learn-subscriptions",
-                          "viewer-ros2-subscribes", "viewer-ros2-receives", "ros2-node-tokens",
-                          "viewer-ros2-history", "operator-ros2-commands", "operator-ros2-learns"],
-                "subjects": ["operators"] }),
     ];
+    for (robot, id) in operators {
+        // Robot `robot`'s remote operator: its force samples on that robot's `teleop` and,
+        // with `ros2.commands`, its ROS node's calls of that robot's services and its force
+        // stream (learning where their server is), nothing else.
+        rules.push(json!({
+            "id": format!("operator-{robot}-publishes-teleop"), "messages": ["put"],
+            "flows": ["ingress"], "permission": "allow",
+            "key_exprs": [robot.key(Topic::Teleop).to_string()],
+        }));
+        rules.push(json!({
+            "id": format!("operator-{robot}-ros2-commands"), "messages": ["query", "put"],
+            "flows": ["ingress"], "permission": "allow", "key_exprs": ros2_commands(robot),
+        }));
+        rules.push(json!({
+            "id": format!("operator-{robot}-ros2-learns"),
+            "messages": ["declare_subscriber", "declare_queryable"],
+            "flows": ["egress"], "permission": "allow", "key_exprs": ros2_commands(robot),
+        }));
+        subjects.push(json!({ "id": format!("operator-{robot}"), "usernames": [id.user] }));
+        policies.push(json!({
+            "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
+                      "publishers-learn-subscriptions", "viewer-ros2-subscribes",
+                      "viewer-ros2-receives", "ros2-node-tokens", "viewer-ros2-history",
+                      format!("operator-{robot}-publishes-teleop"),
+                      format!("operator-{robot}-ros2-commands"),
+                      format!("operator-{robot}-ros2-learns")],
+            "subjects": [format!("operator-{robot}")],
+        }));
+    }
     for (robot, id) in bridges {
         let own = select::robot(robot);
         rules.push(json!({
@@ -570,7 +597,8 @@ mod tests {
                 "router.json5",
                 "server.json5",
                 "viewer.json5",
-                "operator.json5",
+                "operator-lwr.json5",
+                "operator-arm2.json5",
                 "bridge-lwr.json5",
                 "bridge-arm2.json5"
             ]

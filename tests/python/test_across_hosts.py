@@ -125,7 +125,7 @@ def test_three_hosts_rate_latency_and_a_5_s_cut_of_the_robot_link():
             # identity): the teleop round trip across the namespaces, for docs/teleop.md.
             lat = subprocess.run(["ip", "netns", "exec", NS["server"], sys.executable,
                                   os.path.join(ROOT, "examples/python/teleop.py"), "--config",
-                                  f"{profile}/operator.json5", "--robot", "lwr", "--latency", "40"],
+                                  f"{profile}/operator-lwr.json5", "--robot", "lwr", "--latency", "40"],
                                  capture_output=True, text=True, timeout=120)
             assert lat.returncode == 0 and lat.stdout.count("(40 steps)") == 2, lat.stdout + lat.stderr
             ask("start")

@@ -403,6 +403,32 @@ def run_campaign(c):
     c.record("REST, token", "100000 kernels", "422 (limits.kernels), no model",
              f"{problem(s, b)}, {len(api.call('GET', '/api/models')[1]) - nmodels} models",
              s == 422 and b.get("limit") == "limits.kernels")
+    # 20 trainings at once: each is trained or answered 429 past limits.trainings (how many
+    # of each depends on the machine, so the page names neither count), and the server
+    # answers the rest meanwhile.
+    demo_id = api.call("GET", "/api/demonstrations")[1][0]["id"]
+    nmodels = len(api.call("GET", "/api/models")[1])
+    answers = []
+
+    def train():
+        st, body, hdrs = api.call("POST", "/api/models", {"demonstration_id": demo_id, "kernels": 400})
+        answers.append((st, body, hdrs.get("Retry-After")))
+    threads = [threading.Thread(target=train) for _ in range(20)]
+    for t in threads:
+        t.start()
+    health = api.call("GET", "/api/health")[0]
+    for t in threads:
+        t.join()
+    created = sum(1 for a in answers if a[0] == 201)
+    refused_well = all(a[0] == 201 or (a[0] == 429 and a[1].get("limit") == "limits.trainings" and a[2] == "1")
+                       for a in answers)
+    stored = len(api.call("GET", "/api/models")[1]) - nmodels
+    c.record("REST, token", "20 trainings at once", "each 201 or 429 (limits.trainings) with Retry-After: 1, "
+             "a model per 201, the server answers meanwhile",
+             f"{'each 201 or 429 (limits.trainings) with Retry-After: 1' if refused_well else answers}, "
+             f"{'a model per 201' if stored == created else f'{stored} models for {created} answers 201'}, "
+             f"health {health}",
+             refused_well and len(answers) == 20 and stored == created and health == 200)
     s, b, _ = api.call("POST", "/api/models", {"demonstration_id": 999999})
     c.record("REST, token", "a model of a demonstration that does not exist", "404 (demonstration_id)",
              problem(s, b), s == 404 and b.get("field") == "demonstration_id")

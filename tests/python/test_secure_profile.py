@@ -124,13 +124,13 @@ def test_init_writes_private_files_and_refuses_to_overwrite():
         assert stat.S_IMODE(os.stat(profile).st_mode) == 0o700
         names = sorted(os.listdir(profile))
         assert names == sorted(["ca.pem", "ca-key.pem", "router.pem", "router-key.pem", "users.txt", "router.json5",
-                                "server.json5", "viewer.json5", "operator.json5", "bridge-lwr.json5",
-                                "bridge-arm2.json5"]), names
+                                "server.json5", "viewer.json5", "operator-lwr.json5", "operator-arm2.json5",
+                                "bridge-lwr.json5", "bridge-arm2.json5"]), names
         for n in names:
             assert stat.S_IMODE(os.stat(os.path.join(profile, n)).st_mode) == 0o600, n
         users = dict(line.split(":") for line in open(os.path.join(profile, "users.txt")).read().split())
-        assert set(users) == {"server", "viewer", "operator", "bridge-lwr", "bridge-arm2"}
-        assert len(set(users.values())) == 5 and all(re.fullmatch("[0-9a-f]{48}", p) for p in users.values())
+        assert set(users) == {"server", "viewer", "operator-lwr", "operator-arm2", "bridge-lwr", "bridge-arm2"}
+        assert len(set(users.values())) == 6 and all(re.fullmatch("[0-9a-f]{48}", p) for p in users.values())
         # A second profile has other passwords (nothing is shipped or derived).
         os.makedirs(os.path.join(tmp, "b"))
         other = init_profile(os.path.join(tmp, "b"), 7447, ["lwr"])
@@ -221,8 +221,9 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             assert seen and b"impersonated" not in seen, "a bridge identity published a ROS 2 topic"
             assert rest_idempotent("GET", f"{base}/robots/{robot}/gains")["stiffness"]["k_max"] == 1800.0
 
-            # Teleop: only the operator identity's samples reach the bridge; the viewer's and
-            # another bridge's, sent first, are never counted (docs/teleop.md). What is counted
+            # Teleop: only this robot's operator identity's samples reach the bridge; the
+            # viewer's, another bridge's and the other robot's operator's, sent first, are
+            # never counted (docs/teleop.md). What is counted
             # is every sample that reached the bridge, taken or dropped as stale or malformed:
             # on a stalled host a sample can arrive older than `teleop.max_age`.
             def teleop_arrived():
@@ -241,8 +242,11 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
                     session.put(f"phri/{robot}/teleop",
                                 json.dumps({"seq": seq[0], "stamp_ns": time.time_ns(), "force": [0.0, 0.0, 0.0]}),
                                 congestion_control=zenoh.CongestionControl.BLOCK)
-            operator = zenoh.open(conf(profile, "operator.json5"))
+            operator = zenoh.open(conf(profile, f"operator-{robot}.json5"))
             sessions.append(operator)
+            # The other robot's operator: it may jog that robot, never this one.
+            foreign_operator = zenoh.open(conf(profile, f"operator-{other}.json5"))
+            sessions.append(foreign_operator)
             # Zenoh propagates a new session's routes asynchronously: what it puts before its
             # route to the bridge's subscriber is in place reaches nobody (ci39 lost all 50 so).
             # The operator sends one sample at a time until the bridge has one, as a remote
@@ -262,6 +266,7 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
             before = teleop_arrived()
             put_teleop(viewer)
             put_teleop(impostor)
+            put_teleop(foreign_operator)
             put_teleop(operator)
             seen = [before]
             def all_fifty():

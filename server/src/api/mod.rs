@@ -91,6 +91,8 @@ pub struct Inner {
     pub tickets: Tickets,
     /// Stream clients connected now (at most `limits.stream_clients`).
     pub stream_clients: std::sync::atomic::AtomicUsize,
+    /// Trainings running now (at most `limits.trainings`).
+    pub trainings: std::sync::atomic::AtomicUsize,
     /// The path of the model each robot was last given, for the live Foxglove view.
     pub demonstrated: Arc<crate::foxglove::DemonstratedPaths>,
 }

@@ -84,6 +84,35 @@ pub(super) struct ModelFull {
     pub dmp: serde_json::Value,
 }
 
+/// One training counted in `trainings` while it lives.
+struct TrainingSlot<'a>(&'a AppState);
+
+impl<'a> TrainingSlot<'a> {
+    /// A slot, or 429 (`Retry-After: 1`) when `limits.trainings` run already.
+    fn admit(state: &'a AppState) -> ApiResult<Self> {
+        let max = state.config.limits.trainings;
+        state
+            .trainings
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |n| {
+                (n < max).then_some(n + 1)
+            })
+            .map(|_| TrainingSlot(state))
+            .map_err(|_| {
+                ApiError::too_many(
+                    "limits.trainings",
+                    format!("{max} trainings run already, the most limits.trainings allows"),
+                    1,
+                )
+            })
+    }
+}
+
+impl Drop for TrainingSlot<'_> {
+    fn drop(&mut self) {
+        self.0.trainings.fetch_sub(1, Ordering::AcqRel);
+    }
+}
+
 /// Trains within `limits.training_s`, giving up when `cancel` is set (the request was
 /// dropped); the kernels within `limits.kernels`.
 pub(super) fn train_model(
@@ -93,6 +122,7 @@ pub(super) fn train_model(
     cancel: &AtomicBool,
 ) -> ApiResult<DmpModel> {
     let limits = &state.config.limits;
+    let _slot = TrainingSlot::admit(state)?;
     let opts = req.options();
     if opts.dmp.kernels > limits.kernels {
         return Err(ApiError::limited(
