@@ -101,6 +101,16 @@ function chain(msg) {
 }
 
 let client;
+let serverInfo;
+// What a handshake from a browser page at `origin` is answered: 101, or the refusal's status.
+const handshakeFrom = (origin) =>
+  new Promise((ok) => {
+    const ws = new WebSocket(`ws://127.0.0.1:${fport}`, ["foxglove.sdk.v1"], { origin });
+    ws.on("upgrade", () => ok(101));
+    ws.on("open", () => ws.close());
+    ws.on("unexpected-response", (_req, res) => ok(res.statusCode));
+    ws.on("error", (e) => ok(`error ${e.message}`));
+  });
 try {
   // The server's Foxglove port answers once the server is up; the robot's channels appear
   // with its first state.
@@ -116,6 +126,7 @@ try {
         });
         // Before anything arrives: the advertisement follows the handshake at once.
         c.on("advertise", (cs) => (channels = channels.concat(cs)));
+        c.on("serverInfo", (info) => (serverInfo = info));
         c.on("open", () => ok(c));
         c.on("error", fail);
       });
@@ -143,6 +154,18 @@ try {
       byTopic["/phri/lwr/pose/actual"].schemaName === "foxglove.PoseInFrame",
     JSON.stringify(channels.map((c) => [c.topic, c.encoding, c.schemaName])),
   );
+
+  // Nothing a client sends can move a robot: the only capability advertised is the assets'
+  // fetch (the URDF); no client publishing, services or parameters.
+  check(
+    "the server advertises fetching assets, and no capability a client could act through",
+    JSON.stringify(serverInfo?.capabilities) === JSON.stringify(["assets"]),
+    JSON.stringify(serverInfo),
+  );
+  // A page of another site is refused at the handshake; the Foxglove app's origin passes.
+  const foreign = await handshakeFrom("http://evil.example");
+  const app = await handshakeFrom("https://app.foxglove.dev");
+  check("a foreign page's handshake is refused 403, the app's passes", foreign === 403 && app === 101, `${foreign}, ${app}`);
 
   const messages = {};
   const topicOf = new Map();

@@ -74,10 +74,18 @@ pub struct FoxgloveSection {
     pub listen: String,
     /// Rate of every topic, Hz (1-1000). Default 250.
     pub rate_hz: u32,
-    /// Listen off loopback. The protocol has no authentication: whoever reaches the port
-    /// sees every robot's state (it takes no commands). Default false: an address off
-    /// loopback is refused.
+    /// Listen off loopback: then only over TLS (`tls_certificate`, `tls_private_key`) and
+    /// with a single-use ticket per connection (`POST /api/tickets {"path": "/foxglove"}`,
+    /// `wss://HOST:PORT/?ticket=...`). Default false: an address off loopback is refused.
     pub public: bool,
+    /// The origins a browser page may connect from; a connection with another `Origin` is
+    /// refused 403 (a client without one, the desktop app or a script, is not a page).
+    /// Default `["https://app.foxglove.dev"]`.
+    pub allowed_origins: Vec<String>,
+    /// The PEM certificate chain the server presents (TLS, required off loopback).
+    pub tls_certificate: Option<std::path::PathBuf>,
+    /// Its PEM private key.
+    pub tls_private_key: Option<std::path::PathBuf>,
 }
 
 impl Default for FoxgloveSection {
@@ -86,6 +94,9 @@ impl Default for FoxgloveSection {
             listen: "127.0.0.1:8765".into(),
             rate_hz: 250,
             public: false,
+            allowed_origins: vec!["https://app.foxglove.dev".into()],
+            tls_certificate: None,
+            tls_private_key: None,
         }
     }
 }
@@ -104,9 +115,28 @@ impl FoxgloveSection {
         })?;
         if !a.ip().is_loopback() && !self.public {
             return Err(ConfigError(format!(
-                "foxglove.listen = {a} is off loopback, and the Foxglove protocol has no authentication: \
-                 anyone reaching it sees every robot's state; set foxglove.public = true to mean it"
+                "foxglove.listen = {a} is off loopback, where anyone reaching it would see every \
+                 robot's state; set foxglove.public = true, with foxglove.tls_certificate and \
+                 foxglove.tls_private_key, to serve it over TLS with a ticket per connection"
             )));
+        }
+        if self.tls_certificate.is_some() != self.tls_private_key.is_some() {
+            return Err(ConfigError(
+                "foxglove.tls_certificate and foxglove.tls_private_key go together".into(),
+            ));
+        }
+        if !a.ip().is_loopback() && self.tls_certificate.is_none() {
+            return Err(ConfigError(format!(
+                "foxglove.listen = {a} is off loopback without TLS: set foxglove.tls_certificate \
+                 and foxglove.tls_private_key (a PEM certificate chain and its key)"
+            )));
+        }
+        for o in &self.allowed_origins {
+            if !(o.starts_with("http://") || o.starts_with("https://")) || o.ends_with('/') {
+                return Err(ConfigError(format!(
+                    "foxglove.allowed_origins: {o:?} is not an origin (scheme://host[:port], no path)"
+                )));
+            }
         }
         Ok(Some(a))
     }

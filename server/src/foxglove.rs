@@ -96,6 +96,8 @@ pub struct FoxgloveServer {
     pub address: SocketAddr,
     handle: foxglove::WebSocketServerHandle,
     task: tokio::task::JoinHandle<()>,
+    /// The front door on `address` (Origin, ticket, TLS).
+    gate: crate::gate::Gate,
 }
 
 /// Why the Foxglove server did not start.
@@ -242,12 +244,16 @@ impl FoxgloveServer {
         rate_hz: u32,
         robots: Arc<Robots>,
         demonstrated: Arc<DemonstratedPaths>,
+        policy: crate::gate::Policy,
+        tls: Option<tokio_rustls::TlsAcceptor>,
     ) -> Result<Self, FoxgloveError> {
         let ctx = Context::new();
         let subscriptions = Arc::new(SceneSubscriptions::default());
+        // The SDK's server on an ephemeral loopback port, behind the gate (gate.rs): it
+        // advertises no capability, so a client can neither publish nor call anything.
         let handle = WebSocketServer::new()
             .name("phri")
-            .bind(address.ip().to_string(), address.port())
+            .bind("127.0.0.1", 0)
             .context(&ctx)
             .listener(subscriptions.clone())
             .fetch_asset_handler_blocking_fn(|_client, uri: String| {
@@ -263,7 +269,14 @@ impl FoxgloveServer {
                 address,
                 message: e.to_string(),
             })?;
-        let address = SocketAddr::new(address.ip(), handle.port());
+        let upstream = SocketAddr::from(([127, 0, 0, 1], handle.port()));
+        let gate = crate::gate::Gate::start(address, upstream, policy, tls)
+            .await
+            .map_err(|e| FoxgloveError {
+                address,
+                message: e.to_string(),
+            })?;
+        let address = gate.address;
         let task = tokio::spawn(async move {
             let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / f64::from(rate_hz)));
             tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
@@ -311,11 +324,13 @@ impl FoxgloveServer {
             address,
             handle,
             task,
+            gate,
         })
     }
 
     /// Stops publishing and closes every client's connection.
     pub async fn stop(self) {
+        self.gate.stop();
         self.task.abort();
         self.handle.stop().wait().await;
     }

@@ -18,6 +18,7 @@ pub mod dashboard;
 pub mod db;
 pub mod error;
 pub mod foxglove;
+pub mod gate;
 pub mod ingest;
 pub mod record;
 pub mod reference;
@@ -168,14 +169,31 @@ impl Server {
         // The Foxglove server is a viewer beside the product: when its port is taken, the
         // server runs without it and says so.
         let demonstrated = Arc::new(foxglove::DemonstratedPaths::default());
+        let tickets = Arc::new(api::Tickets::default());
         let foxglove_server = match config.foxglove.address().map_err(anyhow::Error::msg)? {
             None => None,
             Some(a) => {
+                let f = &config.foxglove;
+                // A TLS file that cannot be read is the operator's error: no start.
+                let tls = match (&f.tls_certificate, &f.tls_private_key) {
+                    (Some(c), Some(k)) => Some(
+                        gate::tls_acceptor(c, k)
+                            .map_err(|e| anyhow::anyhow!("foxglove.tls_certificate: {e}"))?,
+                    ),
+                    _ => None,
+                };
+                let policy = gate::Policy {
+                    allowed_origins: f.allowed_origins.clone(),
+                    require_ticket: !a.ip().is_loopback(),
+                    tickets: tickets.clone(),
+                };
                 match foxglove::FoxgloveServer::start(
                     a,
-                    config.foxglove.rate_hz,
+                    f.rate_hz,
                     robots.clone(),
                     demonstrated.clone(),
+                    policy,
+                    tls,
                 )
                 .await
                 {
@@ -203,7 +221,7 @@ impl Server {
             token: token.clone(),
             runs_dir,
             ingest: ingest_tx,
-            tickets: Default::default(),
+            tickets,
             stream_clients: Default::default(),
             trainings: Default::default(),
             demonstrated,

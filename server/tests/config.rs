@@ -25,6 +25,22 @@ fn errors_name_the_key() {
         ("[robots]\ntimeout_ms = 5\n", "robots.timeout_ms"),
         ("[workspace]\nmin = [0, 0, 2]\n", "workspace.min[2]"),
         ("[http]\ncolour = 1\n", "colour"),
+        (
+            "[foxglove]\nlisten = \"0.0.0.0:8765\"\n",
+            "foxglove.public = true",
+        ),
+        (
+            "[foxglove]\nlisten = \"0.0.0.0:8765\"\npublic = true\n",
+            "foxglove.tls_certificate",
+        ),
+        (
+            "[foxglove]\ntls_certificate = \"c.pem\"\n",
+            "foxglove.tls_private_key go together",
+        ),
+        (
+            "[foxglove]\nallowed_origins = [\"https://app.foxglove.dev/\"]\n",
+            "foxglove.allowed_origins",
+        ),
     ] {
         let e = ServerConfig::from_toml(text).unwrap_err();
         assert!(e.to_string().contains(key), "{text:?}: {e}");

@@ -77,7 +77,7 @@ class Campaign:
         self.pid = os.getpid()
         self.robot = f"hs{self.pid}"
         self.fri_robot = f"hf{self.pid}"
-        self.zport, self.hport = free_port(), free_port()
+        self.zport, self.hport, self.fport = free_port(), free_port(), free_port()
         self.http = Http(self.hport)
         out = subprocess.run([os.environ["PHRI"], "zenoh", "init", f"{tmp}/profile", "--port", str(self.zport),
                               "--robot", self.robot, "--robot", self.fri_robot],
@@ -91,7 +91,8 @@ class Campaign:
         self.write("server.toml",
                    f'[http]\nlisten = "127.0.0.1:{self.hport}"\nbody_limit = 1048576\n[storage]\ndata_dir = "{self.data}"\n'
                    f'[zenoh]\nconfig_file = "{self.profile}/server.json5"\n'
-                   f'[limits]\nstream_clients = 4\nstream_send_timeout_ms = 1000\n')
+                   f'[limits]\nstream_clients = 4\nstream_send_timeout_ms = 1000\n'
+                   f'[foxglove]\nlisten = "127.0.0.1:{self.fport}"\n')
         # (http.body_limit is 1 MiB here: a body far over it would break the connection before
         # the answer is read)
         self.write("bridge.toml",
@@ -312,13 +313,14 @@ def wait_idle(c, limit=60):
     wait("idle", lambda: c.mode() == "idle", limit)
 
 
-def ws_open(port, path, origin=None):
+def ws_open(port, path, origin=None, protocol=None):
     """A raw WebSocket handshake with the token: (status line, socket)."""
     sock = socket.socket()
     sock.connect(("127.0.0.1", port))
     hdr = (f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
            f"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
-           f"Authorization: Bearer {TOKEN}\r\n" + (f"Origin: {origin}\r\n" if origin else "") + "\r\n")
+           f"Authorization: Bearer {TOKEN}\r\n" + (f"Origin: {origin}\r\n" if origin else "")
+           + (f"Sec-WebSocket-Protocol: {protocol}\r\n" if protocol else "") + "\r\n")
     sock.sendall(hdr.encode())
     sock.settimeout(10)
     head = b""
@@ -481,6 +483,24 @@ def run_campaign(c):
     for _, sock in held:
         sock.close()
 
+    # --- Foxglove -------------------------------------------------------------------------
+    line, s1 = ws_open(c.fport, "/", origin="http://evil.example", protocol="foxglove.sdk.v1")
+    s1.close()
+    line_app, s1 = ws_open(c.fport, "/", origin="https://app.foxglove.dev", protocol="foxglove.sdk.v1")
+    s1.close()
+    c.record("Foxglove", "the live view opened by another site's page", "403 (the app's origin: 101)",
+             f"{line} (the app's: {line_app})", " 403 " in line and " 101 " in line_app)
+    c.write("foxglove-public.toml", f'[http]\nlisten = "127.0.0.1:{free_port()}"\n[storage]\ndata_dir = "{c.tmp}/fg"\n'
+            f'[zenoh]\nmode = "peer"\nlisten = []\n[ros2]\nenabled = false\n'
+            f'[foxglove]\nlisten = "0.0.0.0:{free_port()}"\npublic = true\n')
+    r = subprocess.run([os.environ["PHRI"], "server", "--config", f"{c.tmp}/foxglove-public.toml"],
+                       capture_output=True, text=True, timeout=60, env=dict(os.environ, PHRI_TOKEN=TOKEN))
+    named = "foxglove.tls_certificate" in r.stderr
+    c.record("Foxglove", "off loopback without TLS (foxglove.public = true, no certificate)",
+             "the server refuses to start, naming foxglove.tls_certificate",
+             f"exit {'non-zero' if r.returncode else '0'}, {'names' if named else 'does not name'} "
+             "foxglove.tls_certificate", r.returncode != 0 and named)
+
     # --- Zenoh commands ------------------------------------------------------------------
     key = f"phri/{c.robot}/cmd"
     good_conf = open(f"{c.profile}/viewer.json5").read()
@@ -531,6 +551,16 @@ def run_campaign(c):
              "no answer, no event arrives, gains unchanged",
              f"{text}, impersonated event {'arrived' if imp else 'dropped'}, gains {g}",
              ok is None and not imp and g == "unchanged")
+    # Robot B's operator jogs robot A: the router drops its samples (the positive control: a
+    # marker on B's own teleop, which it may put, sent after them).
+    foreign = zenoh.open(zenoh.Config.from_file(f"{c.profile}/operator-{c.fri_robot}.json5"))
+    jog = json.dumps({"seq": 1, "stamp_ns": time.time_ns(), "force": [20.0, 0.0, 0.0]})
+    got = received(c.admin, f"phri/{c.robot}/teleop", foreign, f"phri/{c.fri_robot}/teleop",
+                   lambda: [foreign.put(f"phri/{c.robot}/teleop", jog) for _ in range(20)])
+    foreign.close()
+    c.record("Zenoh, another operator", "robot B's operator identity jogs robot A",
+             "none of its 20 samples reaches A's teleop, robot stays idle",
+             f"{len(got)} of 20 reached it, robot {c.mode()}", not got and c.mode() == "idle")
     for name, topic, payload, must in [
         ("cmd/gains with malformed JSON", "gains", "{k_max: 1", "gains"),
         ("cmd/gains outside the envelope", "gains", json.dumps(dict(gains0, stiffness=dict(gains0["stiffness"], k_max=9000.0))), "k_max"),

@@ -24,7 +24,7 @@ pub struct Tickets(Mutex<HashMap<String, (String, Instant)>>);
 
 impl Tickets {
     /// A new ticket for `path`.
-    pub(super) fn issue(&self, path: &str) -> std::io::Result<String> {
+    pub fn issue(&self, path: &str) -> std::io::Result<String> {
         let mut bytes = [0u8; 16];
         std::io::Read::read_exact(&mut std::fs::File::open("/dev/urandom")?, &mut bytes)?;
         let ticket: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
@@ -44,7 +44,7 @@ impl Tickets {
     }
 
     /// Whether `ticket` is valid for `path`; it is used up either way.
-    fn redeem(&self, ticket: &str, path: &str) -> bool {
+    pub fn redeem(&self, ticket: &str, path: &str) -> bool {
         let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
         match map.remove(ticket) {
             Some((p, at)) => p == path && at.elapsed() < TICKET_LIFETIME,
@@ -82,10 +82,15 @@ pub(super) async fn create_ticket(
     State(state): State<AppState>,
     JsonBody(req): JsonBody<TicketRequest>,
 ) -> ApiResult<Response> {
-    if !req.path.starts_with("/api/") || req.path.contains(['?', '#']) || req.path.len() > 512 {
+    let foxglove = req.path == crate::gate::TICKET_PATH;
+    if !(req.path.starts_with("/api/") || foxglove)
+        || req.path.contains(['?', '#'])
+        || req.path.len() > 512
+    {
         return Err(ApiError::invalid(format!(
-            "path {:?}: expected a path under /api/, without a query",
-            req.path
+            "path {:?}: expected a path under /api/, without a query, or {} (the Foxglove server)",
+            req.path,
+            crate::gate::TICKET_PATH
         ))
         .at("path"));
     }

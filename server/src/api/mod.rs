@@ -88,7 +88,7 @@ pub struct Inner {
     /// To the ingest task.
     pub ingest: mpsc::Sender<Ingest>,
     /// Single-use tickets for URLs a browser opens (the stream, downloads).
-    pub tickets: Tickets,
+    pub tickets: Arc<Tickets>,
     /// Stream clients connected now (at most `limits.stream_clients`).
     pub stream_clients: std::sync::atomic::AtomicUsize,
     /// Trainings running now (at most `limits.trainings`).
