@@ -41,6 +41,7 @@ fn post_models(c: &mut Criterion) {
             ingest: tx,
             tickets: Default::default(),
             stream_clients: Default::default(),
+            trainings: Default::default(),
             demonstrated: Default::default(),
         })
     });
