@@ -165,7 +165,11 @@ try {
   // A page of another site is refused at the handshake; the Foxglove app's origin passes.
   const foreign = await handshakeFrom("http://evil.example");
   const app = await handshakeFrom("https://app.foxglove.dev");
-  check("a foreign page's handshake is refused 403, the app's passes", foreign === 403 && app === 101, `${foreign}, ${app}`);
+  check(
+    "a foreign page's handshake is refused 403, the app's passes",
+    foreign === 403 && app === 101,
+    `${foreign}, ${app}`,
+  );
 
   const messages = {};
   const topicOf = new Map();
