@@ -94,7 +94,7 @@ impl Policy {
             .find(|h| h.name.eq_ignore_ascii_case("origin"))
             .map(|h| String::from_utf8_lossy(h.value).into_owned());
         if let Some(origin) = origin
-            && !self.allowed_origins.iter().any(|o| *o == origin)
+            && !self.allowed_origins.contains(&origin)
         {
             return Err(Refusal::new(
                 403,
