@@ -3,8 +3,9 @@
 //! tests/python/test_interop.py runs against the server's router and against zenohd.
 //!
 //! ```text
-//! cargo run --release --example zenoh_peer -- tcp/127.0.0.1:7447 lwr 3
-//! cargo run --release --example zenoh_peer -- --config zenoh/viewer.json5 --peer lwr 3
+//! cargo run --release --example zenoh_peer -- --config data/zenoh/server.json5 --peer lwr 3
+//! cargo run --release --example zenoh_peer -- --config zenoh/server.json5 --peer lwr 3
+//! cargo run --release --example zenoh_peer -- tcp/127.0.0.1:7447 lwr 3   # an open router
 //! ```
 //!
 //! It prints one JSON line: how many `state` samples arrived over that many seconds of the

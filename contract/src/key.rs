@@ -267,6 +267,11 @@ pub mod select {
         format!("{ROOT}/{robot}/cycles/*")
     }
 
+    /// Every command of one robot: `phri/<robot>/cmd/*`.
+    pub fn commands(robot: &RobotId) -> String {
+        format!("{ROOT}/{robot}/cmd/*")
+    }
+
     /// `phri/<robot>/**`: everything of one robot.
     pub fn robot(robot: &RobotId) -> String {
         format!("{ROOT}/{robot}/**")

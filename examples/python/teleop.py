@@ -7,6 +7,10 @@
     python examples/python/teleop.py --config zenoh/operator-lwr.json5 --robot lwr   # the secured profile
     python examples/python/teleop.py --latency 50               # measure the latency, idle robot
 
+It connects as the robot's operator: by default with the identity `phri up` writes,
+data/zenoh/operator-<robot>.json5 under the directory it was started in (docs/topics.md);
+without an identity the router refuses the session.
+
 Idle, the robot's held position moves with the force (20 N: 0.1 m/s); during a cycle the force
 acts as a second person's push (docs/teleop.md). The bridge stops obeying 100 ms after the last
 sample (the deadman), so this sends at `--rate` Hz all the time the force is wanted, and zero
@@ -16,6 +20,7 @@ force for 0.3 s.
 import argparse
 import json
 import math
+import os
 import select
 import sys
 import time
@@ -24,13 +29,15 @@ import zenoh
 
 
 def config(args):
-    if args.config:
-        return zenoh.Config.from_file(args.config)
-    return zenoh.Config.from_json5(json.dumps({
-        "mode": args.mode,
-        "connect": {"endpoints": [args.connect]},
-        "scouting": {"multicast": {"enabled": False}},
-    }))
+    path = args.config or os.path.join("data", "zenoh", f"operator-{args.robot}.json5")
+    if not os.path.exists(path):
+        raise SystemExit(f"{path}: no operator identity here; run this from the directory `phri up` "
+                         "runs in, or pass --config (docs/topics.md)")
+    conf = zenoh.Config.from_file(path)
+    conf.insert_json5("mode", json.dumps(args.mode))
+    if args.connect:
+        conf.insert_json5("connect/endpoints", json.dumps([args.connect]))
+    return conf
 
 
 def pattern(name, force, t):
@@ -52,9 +59,10 @@ KEYS = {"w": (0, 1), "s": (0, -1), "a": (1, 1), "d": (1, -1), "r": (2, 1), "f": 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--robot", default="lwr")
-    ap.add_argument("--connect", default="tcp/127.0.0.1:7447", help="Zenoh router endpoint")
+    ap.add_argument("--connect", help="Zenoh router endpoint, instead of the identity file's")
     ap.add_argument("--mode", default="client", choices=["client", "peer"])
-    ap.add_argument("--config", help="a Zenoh config file (the secured profile's operator-<robot>.json5)")
+    ap.add_argument("--config", help="the operator's identity (default: data/zenoh/operator-<robot>.json5, "
+                    "as phri up writes it; the secured profile's operator-<robot>.json5)")
     ap.add_argument("--pattern", help="line, square or circle instead of the keyboard")
     ap.add_argument("--force", type=float, default=20.0, help="N (the bridge caps it, 40 N by default)")
     ap.add_argument("--seconds", type=float, default=4.0, help="how long a pattern runs")

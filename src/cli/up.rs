@@ -132,11 +132,16 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
     std::fs::create_dir_all(&conf).with_context(|| conf.display().to_string())?;
     let server_toml = conf.join("server.toml");
     let bridge_toml = conf.join("bridge.toml");
+    // Zenoh on loopback takes identities too: without one no local process, another user's
+    // included, sees or commands the robot (docs/topics.md).
+    let robot: contract::RobotId = UP_ROBOT.parse().expect("a valid robot id");
+    let profile =
+        super::zenoh::local_profile(&data_dir.join(super::zenoh::LOCAL_DIR), &zenoh, &robot)?;
     let server_text = format!(
-        "# Written by `phri up`; config/server.toml documents every key.\n[http]\nlisten = {}\n[storage]\ndata_dir = {}\n[zenoh]\nmode = \"router\"\nlisten = [{}]\n[foxglove]\nlisten = {}\n",
+        "# Written by `phri up`; config/server.toml documents every key.\n[http]\nlisten = {}\n[storage]\ndata_dir = {}\n[zenoh]\nconfig_file = {}\n[foxglove]\nlisten = {}\n",
         quote(&http.to_string()),
         quote(&data_dir.to_string_lossy()),
-        quote(&zenoh),
+        quote(&profile.router.to_string_lossy()),
         quote(&foxglove),
     );
     let mut fri = String::new();
@@ -147,10 +152,10 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         fri.push_str(&format!("krc_address = {}\n", quote(krc)));
     }
     let bridge_text = format!(
-        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"{UP_ROBOT}\"\nbackend = {}\n[fri]\n{fri}[recordings]\ndir = {}\n[zenoh]\nmode = \"client\"\nconnect = [{}]\nlisten = []\n",
+        "# Written by `phri up`; config/bridge.toml documents every key.\nrobot = \"{UP_ROBOT}\"\nbackend = {}\n[fri]\n{fri}[recordings]\ndir = {}\n[zenoh]\nconfig_file = {}\n",
         quote(&backend),
         quote(&data_dir.join("recordings").to_string_lossy()),
-        quote(&zenoh),
+        quote(&profile.bridge.to_string_lossy()),
     );
     // Checked by the same code the children use, before anything starts.
     server::ServerConfig::from_toml(&server_text)
@@ -221,13 +226,14 @@ pub(super) fn run(args: UpArgs) -> Result<(), CliError> {
         std::thread::sleep(Duration::from_millis(50));
     }
     eprintln!(
-        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys {})\n  Foxglove   {foxglove_line}\n  data       {}\nCtrl-C stops everything.",
+        "phri is up ({backend} backend){}:\n  dashboard  http://{http}/#token={token}\n  REST       http://{http}/api  (docs at /api/docs)\n  Zenoh      {zenoh}  (keys {}; identities {}: viewer.json5 subscribes, operator-{UP_ROBOT}.json5 jogs and commands)\n  Foxglove   {foxglove_line}\n  data       {}\nCtrl-C stops everything.",
         if new_token {
             ", with a new API token"
         } else {
             ""
         },
-        contract::key::select::robot(&UP_ROBOT.parse().expect("a valid robot id")),
+        contract::key::select::robot(&robot),
+        profile.dir.display(),
         data_dir.display()
     );
     let result = loop {

@@ -271,7 +271,7 @@ fn profile(
             },
             "auth": { "usrpwd": { "dictionary_file": path("users.txt") } },
         },
-        "access_control": access_control(&bridges, &operators),
+        "access_control": access_control(&bridges, &operators, false),
     });
     let client = |mode: &str, id: &Identity| {
         json!({
@@ -353,8 +353,13 @@ fn profile(
 /// The access control: deny by default; the server may do anything under `phri/**`; each
 /// bridge may publish, declare and answer only under its own robot's keys and receives only
 /// the queries addressed to them; viewers subscribe and read recordings; each robot's
-/// operator may also jog that robot, and no other.
-fn access_control(bridges: &[(RobotId, Identity)], operators: &[(RobotId, Identity)]) -> Value {
+/// operator may also jog that robot, and no other, and with `operators_command` (the operator
+/// at the robot's own PC, `phri up`) send it commands too.
+fn access_control(
+    bridges: &[(RobotId, Identity)],
+    operators: &[(RobotId, Identity)],
+    operators_command: bool,
+) -> Value {
     let all = [
         "put",
         "delete",
@@ -447,15 +452,28 @@ fn access_control(bridges: &[(RobotId, Identity)], operators: &[(RobotId, Identi
             "flows": ["egress"], "permission": "allow", "key_exprs": ros2_commands(robot),
         }));
         subjects.push(json!({ "id": format!("operator-{robot}"), "usernames": [id.user] }));
-        policies.push(json!({
-            "rules": ["viewer-subscribes", "viewer-reads-recordings", "viewer-receives",
-                      "publishers-learn-subscriptions", "viewer-ros2-subscribes",
-                      "viewer-ros2-receives", "ros2-node-tokens", "viewer-ros2-history",
-                      format!("operator-{robot}-publishes-teleop"),
-                      format!("operator-{robot}-ros2-commands"),
-                      format!("operator-{robot}-ros2-learns")],
-            "subjects": [format!("operator-{robot}")],
-        }));
+        let mut own = vec![
+            json!("viewer-subscribes"),
+            json!("viewer-reads-recordings"),
+            json!("viewer-receives"),
+            json!("publishers-learn-subscriptions"),
+            json!("viewer-ros2-subscribes"),
+            json!("viewer-ros2-receives"),
+            json!("ros2-node-tokens"),
+            json!("viewer-ros2-history"),
+            json!(format!("operator-{robot}-publishes-teleop")),
+            json!(format!("operator-{robot}-ros2-commands")),
+            json!(format!("operator-{robot}-ros2-learns")),
+        ];
+        if operators_command {
+            rules.push(json!({
+                "id": format!("operator-{robot}-commands"), "messages": ["query"],
+                "flows": ["ingress"], "permission": "allow",
+                "key_exprs": [select::commands(robot)],
+            }));
+            own.push(json!(format!("operator-{robot}-commands")));
+        }
+        policies.push(json!({ "rules": own, "subjects": [format!("operator-{robot}")] }));
     }
     for (robot, id) in bridges {
         let own = select::robot(robot);
@@ -498,6 +516,158 @@ fn access_control(bridges: &[(RobotId, Identity)], operators: &[(RobotId, Identi
     })
 }
 
+/// The directory of `phri up`'s own profile inside its data directory.
+pub(super) const LOCAL_DIR: &str = "zenoh";
+
+/// What [`local_profile`] made: where the router's and the bridge's files are.
+pub(super) struct LocalProfile {
+    /// The router's configuration: the server's own session.
+    pub router: PathBuf,
+    /// The bridge's.
+    pub bridge: PathBuf,
+    /// The directory, for the announcement.
+    pub dir: PathBuf,
+}
+
+/// `phri up`'s own profile in `dir` (mode 0700, every file 0600): the secured profile's
+/// identities (the server, the bridge of `robot`, a viewer, the robot's operator) and access
+/// control, over plain TCP on loopback at `endpoint`: no process on this machine, another
+/// user's included, sees or commands the robot through Zenoh without an identity's file.
+///
+/// The passwords are kept from one start to the next (`users.txt`), so a script's file stays
+/// good; the configuration files are written again at every start, for `endpoint` may change.
+pub(super) fn local_profile(
+    dir: &Path,
+    endpoint: &str,
+    robot: &RobotId,
+) -> Result<LocalProfile, CliError> {
+    if !contract::zenoh_config::is_loopback(endpoint) {
+        return Err(CliError::Input(format!(
+            "{endpoint}: phri up's own profile is for loopback only"
+        )));
+    }
+    let users_path = dir.join("users.txt");
+    let known: std::collections::BTreeMap<String, String> = match fs::read_to_string(&users_path) {
+        Ok(text) => text
+            .lines()
+            .filter_map(|l| l.split_once(':'))
+            .map(|(u, p)| (u.to_string(), p.to_string()))
+            .collect(),
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Default::default(),
+        Err(e) => {
+            return Err(CliError::Other(anyhow::anyhow!(
+                "{}: {e}",
+                users_path.display()
+            )));
+        }
+    };
+    let identity = |user: String| -> Result<Identity, CliError> {
+        match known.get(&user) {
+            Some(p) if p.len() >= 32 && p.bytes().all(|b| b.is_ascii_hexdigit()) => Ok(Identity {
+                user,
+                password: p.clone(),
+            }),
+            _ => Identity::new(&user).map_err(CliError::Other),
+        }
+    };
+    let server = identity("server".into())?;
+    let viewer = identity("viewer".into())?;
+    let bridges = vec![(robot.clone(), identity(format!("bridge-{robot}"))?)];
+    let operators = vec![(robot.clone(), identity(format!("operator-{robot}"))?)];
+    let mut users = String::new();
+    for id in [&server, &bridges[0].1, &viewer, &operators[0].1] {
+        users.push_str(&format!("{}:{}\n", id.user, id.password));
+    }
+    let path = |name: &str| dir.join(name).display().to_string();
+    let tx_queue =
+        json!({ "queue": { "size": { "data": contract::zenoh_config::DATA_TX_QUEUE_BATCHES } } });
+    let no_scouting = json!({ "multicast": { "enabled": false }, "gossip": { "enabled": false } });
+    let router = json!({
+        "mode": "router",
+        "listen": { "endpoints": [endpoint] },
+        "connect": { "endpoints": [] },
+        "scouting": no_scouting,
+        "transport": {
+            "link": { "tx": tx_queue },
+            "auth": { "usrpwd": { "dictionary_file": path("users.txt") } },
+        },
+        "access_control": access_control(&bridges, &operators, true),
+    });
+    let client = |id: &Identity| {
+        json!({
+            "mode": "client",
+            "connect": { "endpoints": [endpoint] },
+            "listen": { "endpoints": [] },
+            "scouting": no_scouting,
+            "transport": {
+                "link": { "tx": tx_queue },
+                "auth": { "usrpwd": { "user": id.user, "password": id.password } },
+            },
+        })
+    };
+    let files = [
+        ("users.txt".to_string(), users),
+        (
+            "router.json5".to_string(),
+            json5_file(
+                &format!(
+                    "phri up's router (the server's own session): plain TCP on loopback ({endpoint}), \
+                     the dictionary's users only, and access control."
+                ),
+                &router,
+            ),
+        ),
+        (
+            "server.json5".to_string(),
+            json5_file(
+                "The server's identity: it may command the bridge, as the REST token may.",
+                &client(&server),
+            ),
+        ),
+        (
+            format!("bridge-{robot}.json5"),
+            json5_file(
+                &format!(
+                    "The bridge of robot `{robot}`: publishes and answers under {} only.",
+                    select::robot(robot)
+                ),
+                &client(&bridges[0].1),
+            ),
+        ),
+        (
+            "viewer.json5".to_string(),
+            json5_file(
+                &format!(
+                    "A script's client (Python: zenoh.Config.from_file): subscribes to {} and \
+                     reads recordings; its commands are refused by the router.",
+                    select::all()
+                ),
+                &client(&viewer),
+            ),
+        ),
+        (
+            format!("operator-{robot}.json5"),
+            json5_file(
+                &format!(
+                    "The operator of robot `{robot}` (examples/python/teleop.py): what a viewer may, \
+                     and publish force samples on {} (docs/teleop.md).",
+                    robot.key(Topic::Teleop)
+                ),
+                &client(&operators[0].1),
+            ),
+        ),
+    ];
+    create_private_dir(dir)?;
+    for (name, text) in &files {
+        write_private(&dir.join(name), text.as_bytes())?;
+    }
+    Ok(LocalProfile {
+        router: dir.join("router.json5"),
+        bridge: dir.join(format!("bridge-{robot}.json5")),
+        dir: dir.to_path_buf(),
+    })
+}
+
 impl Identity {
     fn new(user: &str) -> anyhow::Result<Self> {
         let mut bytes = [0u8; 24];
@@ -521,8 +691,9 @@ fn host_part(host: &str) -> String {
 
 /// A JSON5 file: the comment, then the value as JSON (which JSON5 reads).
 fn json5_file(comment: &str, value: &Value) -> String {
-    let mut s =
-        String::from("// Generated by `phri zenoh init`; holds a password: keep it private.\n");
+    let mut s = String::from(
+        "// Generated by `phri zenoh init` or `phri up`; holds a password: keep it private.\n",
+    );
     for line in comment.lines() {
         s.push_str("// ");
         s.push_str(line);
@@ -610,5 +781,40 @@ mod tests {
             assert_eq!(data, "16", "{name}");
             assert!(!text.contains("  may"), "{name}: a comment broken mid-line");
         }
+    }
+
+    #[test]
+    fn phri_ups_profile_keeps_its_passwords_and_follows_the_endpoint() {
+        let dir = tempfile::tempdir().unwrap();
+        let at = dir.path().join("zenoh");
+        let lwr = RobotId::new("lwr").unwrap();
+        let p = local_profile(&at, "tcp/127.0.0.1:7447", &lwr).unwrap();
+        let users = fs::read_to_string(at.join("users.txt")).unwrap();
+        let names: Vec<&str> = users.lines().filter_map(|l| l.split(':').next()).collect();
+        assert_eq!(names, ["server", "bridge-lwr", "viewer", "operator-lwr"]);
+        for name in [
+            "router.json5",
+            "server.json5",
+            "bridge-lwr.json5",
+            "viewer.json5",
+            "operator-lwr.json5",
+        ] {
+            let text = fs::read_to_string(at.join(name)).unwrap();
+            // Zenoh's own parser is the oracle, and our exposure check passes it: loopback.
+            let c = zenoh::Config::from_json5(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            assert!(contract::zenoh_config::exposure(&c).is_none(), "{name}");
+            assert!(text.contains("tcp/127.0.0.1:7447"), "{name}");
+        }
+        assert_eq!(p.router, at.join("router.json5"));
+        // A second start on another port: the same passwords, the new endpoint.
+        local_profile(&at, "tcp/127.0.0.1:7500", &lwr).unwrap();
+        assert_eq!(fs::read_to_string(at.join("users.txt")).unwrap(), users);
+        assert!(
+            fs::read_to_string(at.join("viewer.json5"))
+                .unwrap()
+                .contains("tcp/127.0.0.1:7500")
+        );
+        // Off loopback it is not the profile to use.
+        assert!(local_profile(&at, "tcp/0.0.0.0:7447", &lwr).is_err());
     }
 }

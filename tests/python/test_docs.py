@@ -100,12 +100,10 @@ COMMANDS = {
     "cargo nextest run --release --workspace --locked --no-fail-fast": "scripts/test",
     "cargo test --release --workspace --locked --doc": "scripts/test",
     # docs/topics.md: the Python snippets, by their first line
-    "python: import json, zenoh": "test_server_bridge_and_topics_snippet",
-    "python: import json, time, zenoh": "test_server_bridge_and_topics_snippet",
-    "python: conf = zenoh.Config.from_json5('{mode: \"client\", connect: {endpoints: [\"tcp/127.0.0.1:7447\"]}}')": "test_interop",
-    "python: conf = zenoh.Config.from_json5('{mode: \"peer\", connect: {endpoints: [\"tcp/127.0.0.1:7447\"]}, '": "test_interop",
-    "python: conf = zenoh.Config.from_file(\"zenoh/viewer.json5\")": "test_interop",
-    "cargo run --release --example zenoh_peer -- tcp/127.0.0.1:7447 lwr 3": "test_interop",
+    "python: import json, zenoh": "test_up_as_the_readme_says",
+    "python: import zenoh": "test_up_as_the_readme_says",
+    "python: import json, time, zenoh": "test_up_as_the_readme_says",
+    "cargo run --release --example zenoh_peer -- --config data/zenoh/server.json5 --peer lwr 3": "test_interop",
     "cargo run --release --example zenoh_peer -- --config zenoh/server.json5 --peer lwr 3": "test_interop",
 }
 
@@ -389,6 +387,31 @@ def test_up_as_the_readme_says():
         assert b"phri dashboard" in get("http://127.0.0.1:8080/")
         token = open(os.path.join(d, "data", "token")).read().strip()
         assert token in up.output(), "the token is printed"
+        # docs/topics.md's Python snippets, as shown, from where phri up runs (its identities
+        # are in data/zenoh): the viewer's state as a peer, then the gains with the server's.
+        text = open(os.path.join(ROOT, "docs/topics.md")).read()
+        snippets = re.findall(r"```python\n(.*?)```", text, re.S)
+        assert snippets[0].startswith(cmd("python: import json, zenoh")[len("python: "):])
+        p = subprocess.run([sys.executable, "-c", snippets[0]], capture_output=True, text=True, timeout=120, cwd=d)
+        assert p.returncode == 0, p.stderr
+        lines = p.stdout.strip().splitlines()
+        assert len(lines) == 1000, len(lines)
+        k, tau, tank = (float(v) for v in lines[0].split())
+        assert k >= 0 and tau >= 0 and tank >= 0  # idle: tau is 0
+        assert snippets[1].startswith(cmd("python: import zenoh")[len("python: "):] + "\nwith zenoh.open(zenoh.Config.from_file(\"data/zenoh/server.json5\"))")
+        p = subprocess.run([sys.executable, "-c", snippets[1]], capture_output=True, text=True, timeout=120, cwd=d)
+        assert p.returncode == 0, p.stderr
+        assert json.loads(p.stdout.strip().splitlines()[-1])["stiffness"]["k_max"] == 2000.0
+        # docs/teleop.md's operator snippet, as shown: 20 N along +x for 1 s jogs the idle arm.
+        text = open(os.path.join(ROOT, "docs/teleop.md")).read()
+        snippet = re.search(r"```python\n(.*?)```", text, re.S).group(1)
+        assert snippet.startswith(cmd("python: import json, time, zenoh")[len("python: "):])
+        position = lambda: get("http://127.0.0.1:8080/api/robots/lwr")["state"]["p"]
+        before = position()
+        p = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=120, cwd=d)
+        assert p.returncode == 0, p.stderr
+        # Along +x (how far depends on how steadily this host let the snippet send).
+        wait("the jog", lambda: position()[0] - before[0] > 0.01, 10)
     finally:
         stop_all(up)
     assert os.path.exists(os.path.join(d, "data", "phri.sqlite3"))
@@ -403,27 +426,6 @@ def test_server_bridge_and_topics_snippet():
         server.wait_for("phri-server: http://127.0.0.1:8080")
         bridge = Started(cmd("cargo run --release -- bridge --config config/bridge.toml"), d)
         wait("the robot", lambda: [r for r in get("http://127.0.0.1:8080/api/robots") if r["alive"]])
-        # docs/topics.md's Python snippet, as shown, with the venv's eclipse-zenoh.
-        text = open(os.path.join(ROOT, "docs/topics.md")).read()
-        snippet = re.search(r"```python\n(.*?)```", text, re.S).group(1)
-        assert snippet.startswith(cmd("python: import json, zenoh")[len("python: "):])
-        p = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=120)
-        assert p.returncode == 0, p.stderr
-        lines = p.stdout.strip().splitlines()
-        assert len(lines) == 1001, len(lines)
-        k, tau, tank = (float(v) for v in lines[0].split())
-        assert k >= 0 and tau >= 0 and tank >= 0  # idle, no model yet: tau is 0
-        assert json.loads(lines[-1])["stiffness"]["k_max"] == 2000.0
-        # docs/teleop.md's operator snippet, as shown: 20 N along +x for 1 s jogs the idle arm.
-        text = open(os.path.join(ROOT, "docs/teleop.md")).read()
-        snippet = re.search(r"```python\n(.*?)```", text, re.S).group(1)
-        assert snippet.startswith(cmd("python: import json, time, zenoh")[len("python: "):])
-        position = lambda: get("http://127.0.0.1:8080/api/robots/lwr")["state"]["p"]
-        before = position()
-        p = subprocess.run([sys.executable, "-c", snippet], capture_output=True, text=True, timeout=120)
-        assert p.returncode == 0, p.stderr
-        # Along +x (how far depends on how steadily this host let the snippet send).
-        wait("the jog", lambda: position()[0] - before[0] > 0.01, 10)
     finally:
         stop_all(*([bridge] if bridge else []), server)
     assert "controlled stop" in bridge.output()

@@ -1,15 +1,17 @@
-"""Every stock Zenoh session sees the robot, in every mode a user may start it in (issue 15).
+"""Every stock Zenoh session with an identity sees the robot, in every mode a user may start it
+in (issue 15), and one without an identity gets nothing (issue 34).
 
 Two deployments, each with a simulated bridge in its default configuration:
 
-- `phri up`: the server is the router, on loopback, plain TCP;
+- `phri up`: the server is the router, on loopback, plain TCP, with `phri up`'s own profile
+  (data/zenoh: passwords and access control);
 - docker-compose's: a standalone router (`zenohd -c router.json5`, here `phri zenoh router`, helpers.router_command) from `phri zenoh init`, the server
   and the bridge its clients, over TLS with passwords and access control.
 
-Against each, the official Python client as a client, as a peer in Zenoh's default
-configuration (plus the connect endpoint), as a peer with gossip off, and the Rust zenoh crate
-as a peer (examples/zenoh_peer.rs) subscribe to `state` for 3 s and must see the periods of
-that window in order (how many it lacks is printed), and read `cmd/gains`. docs/topics.md shows each snippet.
+Against each, the official Python client with the viewer's file as a client and as a peer,
+and the Rust zenoh crate as a peer (examples/zenoh_peer.rs), subscribe to `state` for 3 s and
+must see the periods of that window in order (how many it lacks is printed), and read
+`cmd/gains` with the server's identity. docs/topics.md shows each snippet.
 """
 import json
 import os
@@ -105,33 +107,6 @@ def check(name, got):
     assert "stiffness" in got["gains"], f"{name}: cmd/gains answered {got['gains']}"
 
 
-def doc_conf(first, replace):
-    """The `conf` of the docs/topics.md Python block that starts with `first`, run with the
-    test's endpoint or profile path in place of the page's."""
-    text = open(os.path.join(ROOT, "docs", "topics.md")).read()
-    blocks = [b for b in re.findall(r"```python\n(.*?)```", text, re.S) if b.startswith(first)]
-    assert len(blocks) == 1, f"docs/topics.md shows one block starting {first!r}: {blocks}"
-    code = blocks[0]
-    for old, new in replace.items():
-        assert old in code, (old, code)
-        code = code.replace(old, new)
-    scope = {"zenoh": zenoh}
-    exec(code, scope)
-    return scope["conf"]
-
-
-def peer_default(endpoint):
-    """Zenoh's default configuration (a peer, multicast and gossip scouting on) plus the
-    router's endpoint: what a newcomer writes, as the first block of docs/topics.md opens it."""
-    text = open(os.path.join(ROOT, "docs", "topics.md")).read()
-    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if b.startswith("import json, zenoh"))
-    opening = block[:block.index("with zenoh.open(conf)")]
-    assert "zenoh.Config()" in opening and "insert_json5(\"mode\"" not in opening, opening
-    scope = {}
-    exec(opening.replace("tcp/127.0.0.1:7447", endpoint), scope)
-    return scope["conf"]
-
-
 @pytest.fixture(scope="module")
 def up_stack():
     """`phri up`: the server's router on loopback and a simulated bridge."""
@@ -144,7 +119,7 @@ def up_stack():
                 wait("the robot", lambda: [r for r in get(f"http://127.0.0.1:{http}/api/robots") if r["alive"]])
             except AssertionError:
                 raise AssertionError(f"no live robot; phri up said:\n{up_log(p)}")
-            yield f"tcp/127.0.0.1:{zport}"
+            yield {"endpoint": f"tcp/127.0.0.1:{zport}", "profile": os.path.join(tmp, "data", "zenoh")}
         finally:
             p.send_signal(2)
             p.wait(timeout=30)
@@ -175,32 +150,72 @@ def router_stack():
             router.wait(timeout=20)
 
 
-def test_up_python_client(up_stack):
-    conf = doc_conf('conf = zenoh.Config.from_json5(\'{mode: "client"', {"tcp/127.0.0.1:7447": up_stack})
-    check("python client", python_client(conf, "lwr"))
-
-
-def test_up_python_peer_in_the_default_configuration(up_stack):
-    check("python peer (default configuration)", python_client(peer_default(up_stack), "lwr"))
-
-
-def test_up_python_peer_without_gossip(up_stack):
-    conf = doc_conf('conf = zenoh.Config.from_json5(\'{mode: "peer"', {"tcp/127.0.0.1:7447": up_stack})
-    check("python peer (gossip off)", python_client(conf, "lwr"))
+@pytest.mark.parametrize("mode", ["client", "peer"])
+def test_up_python_viewer(up_stack, mode):
+    profile = up_stack["profile"]
+    got = python_client(profile_conf(profile, "viewer.json5", mode), "lwr",
+                        gains_conf=profile_conf(profile, "server.json5", mode))
+    check(f"python {mode} with phri up's viewer identity", got)
 
 
 def test_up_rust_peer(up_stack):
-    got = rust_peer([up_stack], "lwr")
+    got = rust_peer(["--config", os.path.join(up_stack["profile"], "server.json5"), "--peer"], "lwr")
     assert got["mode"] == "peer", got
     check("rust peer", got)
 
 
+def test_up_a_session_without_an_identity_gets_nothing(up_stack):
+    """Zenoh's default configuration plus the endpoint, no identity: as a client the router
+    refuses it; as a peer (which opens without a router) it receives no state, its command
+    and its read of the gains get no answer, and its jog does not move the arm."""
+    anonymous = zenoh.Config()
+    anonymous.insert_json5("connect/endpoints", json.dumps([up_stack["endpoint"]]))
+    client = zenoh.Config.from_json5(json.dumps({"mode": "client", "connect": {"endpoints": [up_stack["endpoint"]]}}))
+    with pytest.raises(zenoh.ZError):
+        zenoh.open(client)
+    # The positive control: the viewer's file receives state on the same router, now.
+    viewer = zenoh.open(profile_conf(up_stack["profile"], "viewer.json5", "client"))
+    try:
+        seen = []
+        sub = viewer.declare_subscriber("phri/lwr/state", lambda s: seen.append(json.loads(s.payload.to_bytes())))
+        wait("state for the viewer", lambda: seen, 20)
+        before = seen[-1]
+        session = zenoh.open(anonymous)
+        try:
+            got = []
+            session.declare_subscriber("phri/lwr/state", lambda s: got.append(1))
+            gains = read_gains(session, "lwr", attempts=1, timeout=3.0)
+            started = [r for r in session.get("phri/lwr/cmd/cycle", payload=json.dumps({"action": "start"}), timeout=3.0)]
+            for i in range(200):
+                session.put("phri/lwr/teleop", json.dumps({"seq": i + 1, "stamp_ns": time.time_ns(), "force": [30.0, 0, 0]}))
+                time.sleep(0.002)
+            # A second of the robot's own periods after the jog, read by the viewer.
+            wait("a second of the robot's periods", lambda: seen[-1]["seq"] >= before["seq"] + 1000 + 400, 60)
+            after = seen[-1]
+        finally:
+            session.close()
+        sub.undeclare()
+    finally:
+        viewer.close()
+    assert got == [], f"{len(got)} state samples reached a session without an identity"
+    assert gains == {"error": "no reply"} and started == [], (gains, started)
+    assert after["mode"] == "idle" and max(abs(a - b) for a, b in zip(after["p"], before["p"])) < 0.002, (before, after)
+
+
 def profile_conf(profile, name, mode):
-    """docs/topics.md's profile block for identity `name` in `mode`."""
-    replace = {"zenoh/viewer.json5": os.path.join(profile, name)}
+    """docs/topics.md's first block's configuration with identity `name` of `profile` (the
+    page's `data/zenoh/viewer.json5`), in `mode`."""
+    text = open(os.path.join(ROOT, "docs", "topics.md")).read()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", text, re.S) if b.startswith("import json, zenoh"))
+    opening = block[:block.index("with zenoh.open(conf)")]
+    page = 'zenoh.Config.from_file("data/zenoh/viewer.json5")'
+    assert page in opening, opening
+    opening = opening.replace(page, f"zenoh.Config.from_file({os.path.join(profile, name)!r})")
     if mode == "client":
-        replace['conf.insert_json5("mode", \'"peer"\')'] = "pass"
-    return doc_conf("conf = zenoh.Config.from_file(", replace)
+        opening = opening.replace('conf.insert_json5("mode", \'"peer"\')', "pass")
+    scope = {}
+    exec(opening, scope)
+    return scope["conf"]
 
 
 @pytest.mark.router

@@ -4,6 +4,7 @@ import os
 import re
 import shutil
 import signal
+import stat
 import subprocess
 import sys
 import tempfile
@@ -61,10 +62,15 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
             for a in assets:
                 assert len(get(f"{base}/{a}")) > 100, a
 
+            # Zenoh on loopback takes an identity (docs/topics.md): phri up wrote its own, mode
+            # 0600 in a directory of mode 0700, and the examples, run where phri up runs, find
+            # theirs there with no flag.
+            profile = os.path.join(data, "zenoh")
+            assert stat.S_IMODE(os.stat(profile).st_mode) == 0o700
+            assert all(stat.S_IMODE(os.stat(os.path.join(profile, f)).st_mode) == 0o600 for f in os.listdir(profile))
             sub = subprocess.run(
-                [sys.executable, os.path.join(ROOT, "examples/python/subscribe.py"),
-                 "--connect", f"tcp/127.0.0.1:{zport}", "--count", "5"],
-                capture_output=True, text=True, timeout=60)
+                [sys.executable, os.path.join(ROOT, "examples/python/subscribe.py"), "--count", "5"],
+                capture_output=True, text=True, timeout=60, cwd=tmp)
             assert sub.returncode == 0, sub.stderr
             rows = sub.stdout.strip().splitlines()
             assert len(rows) == 6 and rows[1].split()[0] == "lwr", sub.stdout
@@ -88,10 +94,18 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
                 return st["mode"], st["p"]
             wait("the robot idle after the workflow", lambda: position()[0] == "idle")
             before = position()[1]
+            # The viewer's identity may not jog: the router drops its samples, the arm stays.
+            held = subprocess.run(
+                [sys.executable, os.path.join(ROOT, "examples/python/teleop.py"), "--config",
+                 os.path.join(profile, "viewer.json5"), "--pattern", "line", "--force", "20", "--seconds", "1"],
+                capture_output=True, text=True, timeout=60, cwd=tmp)
+            assert held.returncode == 0, held.stdout + held.stderr
+            still = position()[1]
+            assert max(abs(a - b) for a, b in zip(still, before)) < 0.002, (before, still)
             jog = subprocess.run(
                 [sys.executable, os.path.join(ROOT, "examples/python/teleop.py"),
-                 "--connect", f"tcp/127.0.0.1:{zport}", "--pattern", "line", "--force", "20", "--seconds", "1"],
-                capture_output=True, text=True, timeout=60)
+                 "--pattern", "line", "--force", "20", "--seconds", "1"],
+                capture_output=True, text=True, timeout=60, cwd=tmp)
             assert jog.returncode == 0 and "sent" in jog.stdout, jog.stdout + jog.stderr
             # Along +x, and only along it (how far depends on how steadily this host let the
             # example send: a stalled sender meets the deadman sooner).
@@ -102,9 +116,8 @@ def test_up_seeds_serves_runs_the_examples_and_stops_cleanly():
             # only that every step was seen applied and timed.
             wait("the robot idle after the jog", lambda: position()[0] == "idle")
             lat = subprocess.run(
-                [sys.executable, os.path.join(ROOT, "examples/python/teleop.py"),
-                 "--connect", f"tcp/127.0.0.1:{zport}", "--latency", "40"],
-                capture_output=True, text=True, timeout=120)
+                [sys.executable, os.path.join(ROOT, "examples/python/teleop.py"), "--latency", "40"],
+                capture_output=True, text=True, timeout=120, cwd=tmp)
             assert lat.returncode == 0, lat.stdout + lat.stderr
             print(lat.stdout)
             figures = re.findall(r"p50 ([0-9.]+) ms, p95 ([0-9.]+) ms, max ([0-9.]+) ms \((\d+) steps\)", lat.stdout)
