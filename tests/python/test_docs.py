@@ -453,12 +453,11 @@ def test_up_with_fri_and_krc_sim():
         # machine's vCPUs are taken away for tens of milliseconds now and then) is a silence its
         # watchdog counts, and 40 ms of it is a fault, idle or not. An operator resets it; so
         # does this test, whenever it sees one, and says so. Only such a fault is reset: the
-        # faults arrive on the robot's events (a stock client of phri up's router), and any
-        # other kind fails the test.
+        # faults arrive on the robot's events (a stock client of phri up's router, with the
+        # viewer's identity phri up wrote), and any other kind fails the test.
         resets, faults = [], []
         import zenoh
-        session = zenoh.open(zenoh.Config.from_json5(
-            '{mode:"client",connect:{endpoints:["tcp/127.0.0.1:7447"]},scouting:{multicast:{enabled:false}}}'))
+        session = zenoh.open(zenoh.Config.from_file(os.path.join(d, "data", "zenoh", "viewer.json5")))
         session.declare_subscriber("phri/lwr/events", lambda s: (lambda e: faults.append(e["fault"])
                                    if e.get("event") == "faulted" else None)(json.loads(s.payload.to_bytes())))
         watchdog = ("missed_measurements", "link")
