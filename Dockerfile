@@ -16,10 +16,13 @@ ENV PHRI_DASHBOARD_BUILD=0
 RUN cargo build --release --locked -p phri
 
 FROM debian:bookworm-slim
-# /srv/phri/zenoh belongs to the user, so a named volume mounted there (the secured Zenoh
-# profile of docker-compose.yml) is theirs to write once and read.
-RUN useradd --system --home /data phri && mkdir -p /data /srv/phri/zenoh \
-    && chown phri /data /srv/phri/zenoh
+# The user phri (uid 10001, which docker-compose.yml names for zenohd) owns the mount points,
+# so a named volume mounted there starts as theirs: /data, the profile's place
+# /srv/phri/zenoh, and zenoh-init's /srv/out/<identity> (docker-compose.yml).
+RUN useradd --system --uid 10001 --home /data phri \
+    && mkdir -p /data /srv/phri/zenoh /srv/out/ca /srv/out/router /srv/out/server \
+       /srv/out/bridge-lwr /srv/out/viewer /srv/out/operator-lwr \
+    && chown -R phri /data /srv/phri/zenoh /srv/out
 COPY --from=build /src/target/release/phri /usr/local/bin/phri
 COPY config /srv/phri/config
 WORKDIR /srv/phri

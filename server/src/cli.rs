@@ -26,6 +26,10 @@ pub struct ServerArgs {
     /// (`zenoh.insecure`; `phri zenoh init` makes the secured profile instead).
     #[arg(long)]
     insecure_zenoh: bool,
+    /// Serve plain HTTP off loopback (`http.insecure`): the token and every answer then cross
+    /// the network readable; `http.tls_certificate` serves HTTPS instead.
+    #[arg(long)]
+    insecure_http: bool,
     /// Overrides foxglove.listen (an address, or "" for off).
     #[arg(long)]
     foxglove: Option<String>,
@@ -132,14 +136,36 @@ async fn serve(args: ServerArgs) -> anyhow::Result<()> {
     if args.insecure_zenoh {
         config.zenoh.insecure = true;
     }
+    if args.insecure_http {
+        config.http.insecure = true;
+    }
     if let Some(f) = args.foxglove {
         config.foxglove.listen = f;
-        config
-            .validate()
-            .map_err(|e| anyhow::anyhow!("--foxglove: {e}"))?;
     }
+    // The file was checked as it was read; the overrides are checked with it.
+    config
+        .validate()
+        .map_err(|e| anyhow::anyhow!("--http / --zenoh-listen / --foxglove: {e}"))?;
     if args.check {
         config.zenoh_config().map_err(anyhow::Error::msg)?;
+        for (key, tls) in [
+            (
+                "http",
+                (&config.http.tls_certificate, &config.http.tls_private_key),
+            ),
+            (
+                "foxglove",
+                (
+                    &config.foxglove.tls_certificate,
+                    &config.foxglove.tls_private_key,
+                ),
+            ),
+        ] {
+            if let (Some(c), Some(k)) = tls {
+                crate::tls::acceptor(c, k)
+                    .map_err(|e| anyhow::anyhow!("{key}.tls_certificate: {e}"))?;
+            }
+        }
         println!(
             "configuration valid: http on {}, data in {}, Zenoh {} listening on {:?}",
             config.http.listen,

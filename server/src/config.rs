@@ -213,6 +213,15 @@ pub struct HttpSection {
     /// copy embedded in the binary at build time: for working on the dashboard without
     /// rebuilding the server. Default unset (the embedded copy).
     pub dashboard_dir: Option<PathBuf>,
+    /// The PEM certificate chain of HTTPS: with it (and `tls_private_key`) the REST API and
+    /// the dashboard are served over TLS only, with HSTS. Required off loopback unless
+    /// `insecure`. `phri zenoh init` issues one (`http.pem`).
+    pub tls_certificate: Option<PathBuf>,
+    /// Its PEM private key (`http-key.pem`).
+    pub tls_private_key: Option<PathBuf>,
+    /// Serve plain HTTP off loopback (`--insecure-http`): the token and everything else then
+    /// cross the network readable. Default false: the server refuses to start so.
+    pub insecure: bool,
 }
 
 /// `[storage]`.
@@ -272,6 +281,9 @@ impl Default for HttpSection {
             allowed_hosts: Vec::new(),
             allowed_origins: Vec::new(),
             dashboard_dir: None,
+            tls_certificate: None,
+            tls_private_key: None,
+            insecure: false,
         }
     }
 }
@@ -396,6 +408,21 @@ impl ServerConfig {
             if !(v.is_finite() && lo <= v && v <= hi) {
                 return Err(ConfigError(format!("{key} = {v} is outside [{lo}, {hi}]")));
             }
+        }
+        let h = &self.http;
+        if h.tls_certificate.is_some() != h.tls_private_key.is_some() {
+            return Err(ConfigError(
+                "http.tls_certificate and http.tls_private_key go together".into(),
+            ));
+        }
+        if !h.listen.ip().is_loopback() && h.tls_certificate.is_none() && !h.insecure {
+            return Err(ConfigError(format!(
+                "http.listen = {} is off loopback over plain HTTP, where the token and every \
+                 answer cross the network readable: set http.tls_certificate and \
+                 http.tls_private_key (`phri zenoh init` issues http.pem and http-key.pem), or \
+                 --insecure-http (http.insecure = true) for a network that is the robot's alone",
+                h.listen
+            )));
         }
         if self.http.stream_hz > l.stream_hz {
             return Err(ConfigError(format!(

@@ -231,33 +231,6 @@ async fn pass<S: AsyncRead + AsyncWrite + Unpin>(
     Ok(())
 }
 
-/// A TLS acceptor from a PEM certificate chain and its PEM private key.
-pub fn tls_acceptor(
-    certificate: &std::path::Path,
-    key: &std::path::Path,
-) -> Result<TlsAcceptor, String> {
-    use rustls::pki_types::pem::PemObject;
-    use rustls::pki_types::{CertificateDer, PrivateKeyDer};
-    let chain: Vec<CertificateDer<'static>> = CertificateDer::pem_file_iter(certificate)
-        .and_then(|it| it.collect::<Result<_, _>>())
-        .map_err(|e| format!("{}: {e}", certificate.display()))?;
-    if chain.is_empty() {
-        return Err(format!("{}: no certificate in it", certificate.display()));
-    }
-    let key = PrivateKeyDer::from_pem_file(key).map_err(|e| format!("{}: {e}", key.display()))?;
-    // ring, the provider zenoh's TLS links use already (aws-lc-rs would be a second C
-    // build); its key exchanges are the classical ones, as zenoh's.
-    #[allow(deprecated)]
-    let provider = rustls::crypto::ring::default_provider();
-    let config = rustls::ServerConfig::builder_with_provider(Arc::new(provider))
-        .with_safe_default_protocol_versions()
-        .map_err(|e| e.to_string())?
-        .with_no_client_auth()
-        .with_single_cert(chain, key)
-        .map_err(|e| format!("{}: {e}", certificate.display()))?;
-    Ok(TlsAcceptor::from(Arc::new(config)))
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

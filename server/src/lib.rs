@@ -25,6 +25,7 @@ pub mod reference;
 pub mod robots;
 pub mod ros2;
 pub mod scene;
+pub mod tls;
 
 use std::net::SocketAddr;
 use std::path::Path;
@@ -177,7 +178,7 @@ impl Server {
                 // A TLS file that cannot be read is the operator's error: no start.
                 let tls = match (&f.tls_certificate, &f.tls_private_key) {
                     (Some(c), Some(k)) => Some(
-                        gate::tls_acceptor(c, k)
+                        tls::acceptor(c, k)
                             .map_err(|e| anyhow::anyhow!("foxglove.tls_certificate: {e}"))?,
                     ),
                     _ => None,
@@ -209,6 +210,13 @@ impl Server {
             .ros2
             .enabled
             .then(|| ros2::Ros2Face::start(&config.ros2, robots.clone()));
+        // A TLS file that cannot be read is the operator's error: no start.
+        let tls = match (&config.http.tls_certificate, &config.http.tls_private_key) {
+            (Some(c), Some(k)) => Some(
+                tls::acceptor(c, k).map_err(|e| anyhow::anyhow!("http.tls_certificate: {e}"))?,
+            ),
+            _ => None,
+        };
         let listener = tokio::net::TcpListener::bind(config.http.listen)
             .await
             .map_err(|e| anyhow::anyhow!("http.listen {}: {e}", config.http.listen))?;
@@ -234,16 +242,33 @@ impl Server {
         tokio::spawn(ingest::run_ingest(state.clone(), ingest_rx));
         let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
         let router = app(state.clone());
-        let task = tokio::spawn(async move {
-            axum::serve(
-                listener,
-                router.into_make_service_with_connect_info::<SocketAddr>(),
-            )
-            .with_graceful_shutdown(async {
-                let _ = rx.await;
-            })
-            .await
-        });
+        let task = match tls {
+            None => tokio::spawn(async move {
+                axum::serve(
+                    listener,
+                    router.into_make_service_with_connect_info::<SocketAddr>(),
+                )
+                .with_graceful_shutdown(async {
+                    let _ = rx.await;
+                })
+                .await
+            }),
+            Some(acceptor) => {
+                use axum::serve::ListenerExt;
+                // `tap_io` gives the listener axum's connect info (the peer's address).
+                let listener = tls::TlsListener::new(listener, acceptor)?.tap_io(|_| {});
+                tokio::spawn(async move {
+                    axum::serve(
+                        listener,
+                        router.into_make_service_with_connect_info::<SocketAddr>(),
+                    )
+                    .with_graceful_shutdown(async {
+                        let _ = rx.await;
+                    })
+                    .await
+                })
+            }
+        };
         Ok(Self {
             http,
             token,

@@ -6,7 +6,8 @@ use std::net::SocketAddr;
 use std::sync::Arc;
 
 use server::api::Tickets;
-use server::gate::{Gate, Policy, TICKET_PATH, tls_acceptor};
+use server::gate::{Gate, Policy, TICKET_PATH};
+use server::tls::acceptor as tls_acceptor;
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 use tokio::net::{TcpListener, TcpStream};
 

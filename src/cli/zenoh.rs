@@ -66,6 +66,24 @@ pub(super) struct InitArgs {
     /// every start).
     #[arg(long)]
     keep: bool,
+    /// Write each identity's files to a directory of its own (`DIR/router`, `DIR/server`,
+    /// `DIR/bridge-<robot>`, `DIR/viewer`, `DIR/operator-<robot>`, and the CA's key alone in
+    /// `DIR/ca`), each to be mounted where `--mounted-at` says: a process then holds only its
+    /// own key and the CA's certificate (docker-compose.yml).
+    #[arg(long)]
+    split: bool,
+}
+
+/// Where a file of the profile goes with `--split`: the identity directories that get it.
+fn owners(name: &str) -> Vec<String> {
+    let base = name.trim_end_matches(".json5");
+    match name {
+        "ca-key.pem" => vec!["ca".into()],
+        "ca.pem" => vec![], // every directory: see `init`
+        "router.pem" | "router-key.pem" | "users.txt" | "router.json5" => vec!["router".into()],
+        "http.pem" | "http-key.pem" | "server.json5" => vec!["server".into()],
+        _ => vec![base.to_string()],
+    }
 }
 
 pub(super) fn run(cmd: ZenohCommand) -> Result<(), CliError> {
@@ -133,11 +151,16 @@ fn init(args: InitArgs) -> Result<(), CliError> {
             )));
         }
     }
-    if args.dir.join("users.txt").exists() && args.keep {
+    let users = if args.split {
+        args.dir.join("router").join("users.txt")
+    } else {
+        args.dir.join("users.txt")
+    };
+    if users.exists() && args.keep {
         println!("secured Zenoh profile in {}: kept", args.dir.display());
         return Ok(());
     }
-    if args.dir.join("users.txt").exists() && !args.force {
+    if users.exists() && !args.force {
         return Err(CliError::Input(format!(
             "{}: a profile is already there; --force replaces it (every bridge and viewer then \
              needs the new files)",
@@ -153,8 +176,32 @@ fn init(args: InitArgs) -> Result<(), CliError> {
     let files = profile(&robots, &args, &mounted, connect_host).map_err(CliError::Other)?;
 
     create_private_dir(&args.dir)?;
-    for (name, text) in &files {
-        write_private(&args.dir.join(name), text.as_bytes())?;
+    if args.split {
+        let mut dirs: Vec<String> = vec!["ca".into()];
+        for (name, _) in &files {
+            for d in owners(name) {
+                if !dirs.contains(&d) {
+                    dirs.push(d);
+                }
+            }
+        }
+        for d in &dirs {
+            create_private_dir(&args.dir.join(d))?;
+        }
+        for (name, text) in &files {
+            let to = if name == "ca.pem" {
+                dirs.clone()
+            } else {
+                owners(name)
+            };
+            for d in to {
+                write_private(&args.dir.join(d).join(name), text.as_bytes())?;
+            }
+        }
+    } else {
+        for (name, text) in &files {
+            write_private(&args.dir.join(name), text.as_bytes())?;
+        }
     }
     println!(
         "secured Zenoh profile in {} (every file mode 0600):",
@@ -182,6 +229,8 @@ fn describe(name: &str) -> &'static str {
         "ca-key.pem" => "the CA's key (keep it offline once the profile is made)",
         "router.pem" => "the router's certificate",
         "router-key.pem" => "the router's key",
+        "http.pem" => "the server's HTTPS certificate (http.tls_certificate)",
+        "http-key.pem" => "its key (http.tls_private_key)",
         "users.txt" => "the router's user:password dictionary",
         "router.json5" => "the router (the server's own session, or zenohd)",
         "server.json5" => "the server as a client of a separate router (zenohd)",
@@ -219,6 +268,15 @@ fn profile(
             names.push(h.clone());
         }
     }
+    // The server's HTTPS certificate, for the same names (http.tls_certificate).
+    let http_key = KeyPair::generate()?;
+    let mut http = CertificateParams::new(names.clone())?;
+    http.distinguished_name
+        .push(DnType::CommonName, connect_host.to_string());
+    http.extended_key_usages = vec![ExtendedKeyUsagePurpose::ServerAuth];
+    http.key_usages = vec![KeyUsagePurpose::DigitalSignature];
+    http.not_after = rcgen::date_time_ymd(2036, 1, 1);
+    let http_cert = http.signed_by(&http_key, &issuer)?;
     let router_key = KeyPair::generate()?;
     let mut router = CertificateParams::new(names)?;
     router
@@ -291,6 +349,8 @@ fn profile(
         ("ca-key.pem".to_string(), ca_key.serialize_pem()),
         ("router.pem".to_string(), router_cert.pem()),
         ("router-key.pem".to_string(), router_key.serialize_pem()),
+        ("http.pem".to_string(), http_cert.pem()),
+        ("http-key.pem".to_string(), http_key.serialize_pem()),
         ("users.txt".to_string(), users),
         (
             "router.json5".to_string(),
@@ -749,6 +809,7 @@ mod tests {
             mounted_at: None,
             force: false,
             keep: false,
+            split: false,
         }
     }
 

@@ -501,6 +501,17 @@ def run_campaign(c):
              f"exit {'non-zero' if r.returncode else '0'}, {'names' if named else 'does not name'} "
              "foxglove.tls_certificate", r.returncode != 0 and named)
 
+    # --- REST off loopback ------------------------------------------------------------------
+    c.write("http-public.toml", f'[http]\nlisten = "0.0.0.0:{free_port()}"\n[storage]\ndata_dir = "{c.tmp}/hp"\n'
+            f'[zenoh]\nmode = "peer"\nlisten = []\n[ros2]\nenabled = false\n[foxglove]\nlisten = ""\n')
+    r = subprocess.run([os.environ["PHRI"], "server", "--config", f"{c.tmp}/http-public.toml"],
+                       capture_output=True, text=True, timeout=60, env=dict(os.environ, PHRI_TOKEN=TOKEN))
+    named = "http.tls_certificate" in r.stderr and "--insecure-http" in r.stderr
+    c.record("REST, off loopback", "plain HTTP on 0.0.0.0 (no certificate)",
+             "the server refuses to start, naming http.tls_certificate and --insecure-http",
+             f"exit {'non-zero' if r.returncode else '0'}, {'names both' if named else 'does not name them'}",
+             r.returncode != 0 and named and not os.path.exists(f"{c.tmp}/hp/phri.sqlite3"))
+
     # --- Zenoh commands ------------------------------------------------------------------
     key = f"phri/{c.robot}/cmd"
     good_conf = open(f"{c.profile}/viewer.json5").read()
@@ -519,6 +530,13 @@ def run_campaign(c):
     observed = connects(zenoh.Config.from_json5(bad_conf))
     c.record("Zenoh, no credentials", "a session with a guessed password",
              "refused at connect (the same file with its password connects)", f"{observed}; its own: {control}",
+             observed == "refused at connect" and control == "connected")
+    # No identity at all: the viewer's file without its user and password (TLS and the CA kept).
+    anonymous = json.loads(re.sub(r"^//.*$", "", good_conf, flags=re.M))
+    del anonymous["transport"]["auth"]
+    observed = connects(zenoh.Config.from_json5(json.dumps(anonymous)))
+    c.record("Zenoh, no credentials", "a session without an identity (TLS and the CA, no user)",
+             "refused at connect (the viewer's identity connects)", f"{observed}; the viewer: {control}",
              observed == "refused at connect" and control == "connected")
     plain = zenoh.Config.from_json5('{mode:"client",connect:{endpoints:["tcp/127.0.0.1:%d"]},'
                                     'scouting:{multicast:{enabled:false}}}' % c.zport)

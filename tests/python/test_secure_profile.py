@@ -23,7 +23,7 @@ import pytest
 import zenoh
 import zenoh.ext
 
-from helpers import free_port, received, start_router, wait, zget
+from helpers import ROOT, free_port, received, start_router, wait, zget
 
 TOKEN = "secure-test-token-0123456789"
 
@@ -123,7 +123,8 @@ def test_init_writes_private_files_and_refuses_to_overwrite():
         profile = init_profile(tmp, 7447, ["lwr", "arm2"])
         assert stat.S_IMODE(os.stat(profile).st_mode) == 0o700
         names = sorted(os.listdir(profile))
-        assert names == sorted(["ca.pem", "ca-key.pem", "router.pem", "router-key.pem", "users.txt", "router.json5",
+        assert names == sorted(["ca.pem", "ca-key.pem", "router.pem", "router-key.pem", "http.pem", "http-key.pem",
+                                "users.txt", "router.json5",
                                 "server.json5", "viewer.json5", "operator-lwr.json5", "operator-arm2.json5",
                                 "bridge-lwr.json5", "bridge-arm2.json5"]), names
         for n in names:
@@ -320,3 +321,45 @@ def test_with_a_separate_router_only_the_servers_identity_commands():
             stop(procs)
             router.terminate()
             router.wait(timeout=20)
+
+
+def test_compose_gives_each_container_only_its_own_key():
+    """docker-compose.yml's services against what `phri zenoh init --split` (zenoh-init's
+    command, run here as written) puts in each volume: no service but zenoh-init mounts the
+    CA's key, each holds only its own private key, and each finds the files its
+    configuration names in its own volume."""
+    import yaml
+    compose = yaml.safe_load(open(os.path.join(ROOT, "docker-compose.yml")))
+    services = compose["services"]
+    init = services["zenoh-init"]
+    assert init["command"][:2] == ["zenoh", "init"] and "--split" in init["command"], init["command"]
+    with tempfile.TemporaryDirectory() as tmp:
+        args = list(init["command"])
+        out = args[2]
+        args[2] = os.path.join(tmp, "out")
+        subprocess.run([os.environ["PHRI"], *args], check=True, capture_output=True, text=True)
+        # Where zenoh-init mounts each volume is what it writes there.
+        written = {}
+        for v in init["volumes"]:
+            volume, at = v.split(":")[:2]
+            assert at.startswith(out + "/"), v
+            written[volume] = sorted(os.listdir(os.path.join(tmp, "out", at[len(out) + 1:])))
+        assert written["zenoh-ca"] == ["ca-key.pem", "ca.pem"], written
+        own_keys = {"zenohd": ["router-key.pem"], "server": ["http-key.pem"], "bridge": []}
+        for name, service in services.items():
+            if name == "zenoh-init":
+                continue
+            files = [f for v in service.get("volumes", []) for f in written.get(v.split(":")[0], [])]
+            keys = sorted(f for f in files if f.endswith("-key.pem"))
+            assert keys == own_keys[name], f"{name} holds {keys}"
+            assert all(v.endswith(":ro") for v in service.get("volumes", []) if v.split(":")[0] in written), name
+            assert service.get("read_only") is True, f"{name}: a writable root filesystem"
+        # Each finds what its configuration names, in its own volume, mounted at /srv/phri/zenoh.
+        mounted = lambda service: [f for v in services[service]["volumes"] if v.split(":")[1] == "/srv/phri/zenoh"
+                                   for f in written[v.split(":")[0]]]
+        assert "router.json5" in mounted("zenohd") and "users.txt" in mounted("zenohd")
+        assert {"server.json5", "http.pem", "http-key.pem", "ca.pem"} <= set(mounted("server"))
+        assert {"bridge-lwr.json5", "ca.pem"} <= set(mounted("bridge"))
+        for name, text in [("server", "config/compose/server.toml"), ("bridge", "config/compose/bridge.toml")]:
+            for ref in re.findall(r'"zenoh/([^"]+)"', open(os.path.join(ROOT, text)).read()):
+                assert ref in mounted(name), f"{text} names zenoh/{ref}, not in {name}'s volume"

@@ -273,10 +273,21 @@ pub(super) const CSP: &str = "default-src 'self'; script-src 'self'; style-src '
     'unsafe-inline'; img-src 'self' data: blob:; connect-src 'self'; object-src 'none'; \
     base-uri 'none'; form-action 'self'; frame-ancestors 'none'";
 
-/// Adds the security headers to every answer.
-pub(super) async fn security_headers(req: Request, next: Next) -> Response {
+/// Adds the security headers to every answer; over TLS, HSTS too (a year: a browser that
+/// saw the server once never talks plain HTTP to it again).
+pub(super) async fn security_headers(
+    State(state): State<AppState>,
+    req: Request,
+    next: Next,
+) -> Response {
     let mut r = next.run(req).await;
     let h = r.headers_mut();
+    if state.config.http.tls_certificate.is_some() {
+        h.insert(
+            header::STRICT_TRANSPORT_SECURITY,
+            header::HeaderValue::from_static("max-age=31536000"),
+        );
+    }
     for (name, value) in [
         ("content-security-policy", CSP),
         ("x-frame-options", "DENY"),

@@ -153,7 +153,10 @@ pub fn app(state: AppState) -> Router {
         .fallback(get(dashboard_file))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth))
         .layer(axum::middleware::from_fn_with_state(state.clone(), guard))
-        .layer(axum::middleware::from_fn(security_headers))
+        .layer(axum::middleware::from_fn_with_state(
+            state.clone(),
+            security_headers,
+        ))
         .layer(axum::middleware::from_fn(log::request))
         .layer(axum::extract::DefaultBodyLimit::max(
             state.config.http.body_limit,
