@@ -28,7 +28,7 @@ pub mod scene;
 pub mod tls;
 
 use std::net::SocketAddr;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
@@ -57,11 +57,22 @@ pub fn resolve_token(config: &ServerConfig, data_dir: &Path) -> anyhow::Result<(
         );
         return Ok((t, false));
     }
+    let token = new_token()?;
+    store_token(&path, &token)?;
+    Ok((token, true))
+}
+
+/// 24 random bytes, in hex.
+fn new_token() -> anyhow::Result<String> {
     let mut bytes = [0u8; 24];
     std::fs::File::open("/dev/urandom")
         .and_then(|mut f| std::io::Read::read_exact(&mut f, &mut bytes))
         .map_err(|e| anyhow::anyhow!("/dev/urandom: {e}"))?;
-    let token: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+    Ok(bytes.iter().map(|b| format!("{b:02x}")).collect())
+}
+
+/// Writes `token` to `path` (mode 0600) through a temporary file renamed into place.
+fn store_token(path: &Path, token: &str) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp");
     {
         use std::io::Write;
@@ -73,8 +84,53 @@ pub fn resolve_token(config: &ServerConfig, data_dir: &Path) -> anyhow::Result<(
         f.write_all(token.as_bytes())?;
         f.sync_all()?;
     }
-    std::fs::rename(&tmp, &path)?;
-    Ok((token, true))
+    std::fs::rename(&tmp, path)?;
+    Ok(())
+}
+
+/// `phri token rotate`: a new token in `data_dir/token`, which a server running on that
+/// directory takes within [`api::TOKEN_POLL`], refusing the old one from then on.
+pub fn rotate_token(data_dir: &Path) -> anyhow::Result<String> {
+    anyhow::ensure!(
+        data_dir.is_dir(),
+        "{}: no such data directory",
+        data_dir.display()
+    );
+    let token = new_token()?;
+    store_token(&data_dir.join("token"), &token)?;
+    Ok(token)
+}
+
+/// Follows `data_dir/token`: when its content changes to a valid token (16 characters or
+/// more), that is the token from then on, wherever the one at the start came from.
+fn follow_token(state: AppState, data_dir: PathBuf) -> tokio::task::JoinHandle<()> {
+    let path = data_dir.join("token");
+    let read = move || {
+        std::fs::read_to_string(&path)
+            .ok()
+            .map(|t| t.trim().to_string())
+    };
+    let mut seen = read();
+    tokio::spawn(async move {
+        loop {
+            tokio::time::sleep(api::TOKEN_POLL).await;
+            let now = read();
+            if now != seen {
+                seen = now.clone();
+                match now {
+                    Some(t) if t.len() >= 16 => {
+                        state.token.set(t);
+                        tracing::info!("API token rotated: {}/token changed", data_dir.display());
+                    }
+                    Some(_) => tracing::warn!(
+                        "{}/token: a token of under 16 characters is not taken",
+                        data_dir.display()
+                    ),
+                    None => {}
+                }
+            }
+        }
+    })
 }
 
 /// Takes the data directory for this process: an exclusive lock on `server.lock` (released
@@ -124,6 +180,8 @@ pub struct Server {
     _lock: std::fs::File,
     shutdown: tokio::sync::oneshot::Sender<()>,
     task: tokio::task::JoinHandle<std::io::Result<()>>,
+    /// Follows the data directory's `token` file (`phri token rotate`).
+    token_follower: tokio::task::JoinHandle<()>,
 }
 
 impl Server {
@@ -226,7 +284,7 @@ impl Server {
             robots,
             auto_retrain: AtomicBool::new(config.robots.auto_retrain),
             config,
-            token: token.clone(),
+            token: api::Token::new(token.clone()),
             runs_dir,
             ingest: ingest_tx,
             tickets,
@@ -240,6 +298,7 @@ impl Server {
             tracing::warn!("runs directory reconciled: {r:?}");
         }
         tokio::spawn(ingest::run_ingest(state.clone(), ingest_rx));
+        let token_follower = follow_token(state.clone(), state.config.storage.data_dir.clone());
         let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
         let router = app(state.clone());
         let task = match tls {
@@ -280,6 +339,7 @@ impl Server {
             _lock: lock,
             shutdown,
             task,
+            token_follower,
         })
     }
 
@@ -290,6 +350,7 @@ impl Server {
 
     /// Stops accepting requests, finishes those under way and closes the Zenoh session.
     pub async fn stop(self) -> anyhow::Result<()> {
+        self.token_follower.abort();
         let _ = self.shutdown.send(());
         self.task.await??;
         if let Some(f) = self.foxglove_server {

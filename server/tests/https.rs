@@ -126,3 +126,55 @@ fn off_loopback_plain_http_is_refused_unless_told() {
     c.http.tls_private_key = Some("http-key.pem".into());
     c.validate().unwrap();
 }
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_rotated_token_is_taken_and_the_old_one_refused_without_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = server::Server::start(config(dir.path())).await.unwrap();
+    let call = |token: String| async move {
+        let mut tcp = TcpStream::connect(s.http).await.unwrap();
+        let body = r#"{"auto_retrain": false}"#;
+        tcp.write_all(
+            format!(
+                "PUT /api/settings HTTP/1.1\r\nHost: localhost\r\nAuthorization: Bearer {token}\r\n\
+                 Content-Type: application/json\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{body}",
+                body.len()
+            )
+            .as_bytes(),
+        )
+        .await
+        .unwrap();
+        let mut a = Vec::new();
+        let _ = tcp.read_to_end(&mut a).await;
+        String::from_utf8_lossy(&a)
+            .lines()
+            .next()
+            .unwrap_or("")
+            .to_string()
+    };
+    assert!(
+        call(TOKEN.into()).await.contains(" 200 "),
+        "the first token works"
+    );
+    let new = server::rotate_token(&dir.path().join("data")).unwrap();
+    assert_ne!(new, TOKEN);
+    // Taken within the poll (however long this host takes to run the follower).
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
+    while !call(new.clone()).await.contains(" 200 ") {
+        assert!(
+            std::time::Instant::now() < deadline,
+            "the new token was never taken"
+        );
+        tokio::time::sleep(server::api::TOKEN_POLL).await;
+    }
+    assert!(
+        call(TOKEN.into()).await.contains(" 401 "),
+        "the old token is refused"
+    );
+    // A file that is not a token (too short) is not taken.
+    std::fs::write(dir.path().join("data/token"), "short").unwrap();
+    tokio::time::sleep(server::api::TOKEN_POLL * 3).await;
+    assert!(call(new.clone()).await.contains(" 200 "));
+    assert!(server::rotate_token(&dir.path().join("nowhere")).is_err());
+    s.stop().await.unwrap();
+}

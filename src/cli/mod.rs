@@ -42,6 +42,10 @@ enum Command {
     /// The secured Zenoh profile: `phri zenoh init DIR` (TLS, passwords, access control).
     #[command(subcommand)]
     Zenoh(zenoh::ZenohCommand),
+    /// The API token: `phri token rotate` writes a new one, which a running server takes
+    /// within a second, refusing the old one from then on.
+    #[command(subcommand)]
+    Token(TokenCommand),
     /// ROS 2: `phri ros2 mcap RUN.mcap` writes a run in ROS 2's encoding (docs/ros2.md).
     #[command(subcommand)]
     Ros2(ros2::Ros2Command),
@@ -64,7 +68,29 @@ pub(crate) fn run(args: Args) -> Result<(), CliError> {
         Command::Server(args) => server::cli::run(args).map_err(CliError::Other),
         Command::Zenoh(cmd) => zenoh::run(cmd),
         Command::Ros2(cmd) => ros2::run(cmd),
+        Command::Token(TokenCommand::Rotate { data_dir }) => {
+            let token = server::rotate_token(&data_dir)
+                .map_err(|e| CliError::Input(format!("--data-dir: {e}")))?;
+            println!(
+                "new API token in {}: {token}\n(a server on that directory takes it within a \
+                 second and refuses the old one from then on; scripts and the dashboard need the \
+                 new one)",
+                data_dir.join("token").display()
+            );
+            Ok(())
+        }
     }
+}
+
+/// `phri token`.
+#[derive(Debug, Subcommand)]
+enum TokenCommand {
+    /// Write a new random token to DATA_DIR/token (mode 0600).
+    Rotate {
+        /// The server's data directory.
+        #[arg(long, default_value = "data")]
+        data_dir: std::path::PathBuf,
+    },
 }
 
 /// The axes of a sweep, for its heat maps.

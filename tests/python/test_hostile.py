@@ -10,6 +10,7 @@ server as the `server` identity, a simulated bridge, and an FRI bridge driven by
 Observed texts are what the processes said (statuses, fields, modes, counts), never times,
 so the page only changes when the behaviour does.
 """
+import http.client
 import json
 import os
 import re
@@ -461,6 +462,22 @@ def run_campaign(c):
              f"{problem(s2, b2)}, auto_retrain {api.call('GET', '/api/settings')[1]['auto_retrain']}",
              s2 == 401 and api.call("GET", "/api/settings")[1]["auto_retrain"] is False)
 
+    # A rotated token: the new one is taken without a restart and the old one refused; then
+    # the campaign's own is put back the same way.
+    r = subprocess.run([os.environ["PHRI"], "token", "rotate", "--data-dir", c.data], capture_output=True, text=True)
+    new = re.search(r": ([0-9a-f]{48})\n", r.stdout)
+    settings = lambda token: api.call("PUT", "/api/settings", {"auto_retrain": False}, token=token)[0]
+    if new:
+        wait("the rotated token", lambda: settings(new.group(1)) == 200, 30)
+    old = settings(TOKEN)
+    with open(os.path.join(c.data, "token"), "w") as f:
+        f.write(TOKEN)
+    wait("the campaign's token back", lambda: settings(TOKEN) == 200, 30)
+    c.record("REST, token", "a rotated token (phri token rotate, the server running)",
+             "the new one is taken, the old one refused (401)",
+             f"new token {'taken' if new else 'not printed: ' + r.stderr}, the old one {old}",
+             bool(new) and old == 401)
+
     # --- WebSocket -----------------------------------------------------------------------
     def ws(path, origin=None):
         return ws_open(c.hport, path, origin)
@@ -511,6 +528,8 @@ def run_campaign(c):
              "the server refuses to start, naming http.tls_certificate and --insecure-http",
              f"exit {'non-zero' if r.returncode else '0'}, {'names both' if named else 'does not name them'}",
              r.returncode != 0 and named and not os.path.exists(f"{c.tmp}/hp/phri.sqlite3"))
+
+    tls_cases(c)
 
     # --- Zenoh commands ------------------------------------------------------------------
     key = f"phri/{c.robot}/cmd"
@@ -579,6 +598,16 @@ def run_campaign(c):
     c.record("Zenoh, another operator", "robot B's operator identity jogs robot A",
              "none of its 20 samples reaches A's teleop, robot stays idle",
              f"{len(got)} of 20 reached it, robot {c.mode()}", not got and c.mode() == "idle")
+    # A remote operator jogs its robot, and commands nothing (only the server does, in the
+    # secured profile): its query of the recording index answers, its cycle start does not.
+    own = zenoh.open(zenoh.Config.from_file(f"{c.profile}/operator-{c.robot}.json5"))
+    index_ok, _ = c.zquery(own, f"phri/{c.robot}/cycles/index")
+    ok, text = c.zquery(own, f"{key}/cycle", json.dumps({"action": "start"}))
+    own.close()
+    c.record("Zenoh, operator", "cmd/cycle start from the robot's own remote operator identity",
+             "no answer (its recording index answers), robot stays idle",
+             f"{text} (index {'answers' if index_ok else 'NO ANSWER'}), robot {c.mode()}",
+             ok is None and index_ok and c.mode() == "idle")
     for name, topic, payload, must in [
         ("cmd/gains with malformed JSON", "gains", "{k_max: 1", "gains"),
         ("cmd/gains outside the envelope", "gains", json.dumps(dict(gains0, stiffness=dict(gains0["stiffness"], k_max=9000.0))), "k_max"),
@@ -600,6 +629,105 @@ def run_campaign(c):
 
     # --- Faults ----------------------------------------------------------------------------
     faults(c, model_id)
+
+
+def tls_request(port, method, path, ca, body=None, token=None):
+    """An HTTP/1.1 request over TLS, the certificate checked against `ca` for `localhost`:
+    (status, headers lower-cased, body)."""
+    import ssl
+    ctx = ssl.create_default_context(cafile=ca)
+    with ctx.wrap_socket(socket.create_connection(("127.0.0.1", port), timeout=30), server_hostname="localhost") as sock:
+        data = json.dumps(body).encode() if body is not None else b""
+        head = (f"{method} {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nConnection: close\r\n"
+                f"Content-Length: {len(data)}\r\nContent-Type: application/json\r\n"
+                + (f"Authorization: Bearer {token}\r\n" if token else "") + "\r\n")
+        sock.sendall(head.encode() + data)
+        raw = b""
+        while chunk := sock.recv(65536):
+            raw += chunk
+    head, _, payload = raw.partition(b"\r\n\r\n")
+    lines = head.decode(errors="replace").split("\r\n")
+    headers = dict((k.strip().lower(), v.strip()) for k, v in (l.split(":", 1) for l in lines[1:] if ":" in l))
+    return int(lines[0].split()[1]), headers, payload
+
+
+def tls_ws(port, path, ca):
+    """A WebSocket handshake over TLS (the Foxglove subprotocol): the status line."""
+    import ssl
+    ctx = ssl.create_default_context(cafile=ca)
+    with ctx.wrap_socket(socket.create_connection(("127.0.0.1", port), timeout=30), server_hostname="localhost") as sock:
+        sock.sendall((f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+                      "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
+                      "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n").encode())
+        head = b""
+        while b"\r\n\r\n" not in head:
+            chunk = sock.recv(1)
+            if not chunk:
+                break
+            head += chunk
+    return head.split(b"\r\n")[0].decode()
+
+
+def tls_cases(c):
+    """A second server with the profile's certificate: HTTPS with HSTS, nothing over plain HTTP,
+    a handshake that never completes holding up nobody, and its Foxglove server off loopback
+    over TLS, where only a ticket opens a connection, once. Then where docker-compose puts the
+    CA's key."""
+    hport, fport = free_port(), free_port()
+    ca, cert, key = (f"{c.profile}/{f}" for f in ("ca.pem", "http.pem", "http-key.pem"))
+    c.write("https.toml", f'[http]\nlisten = "127.0.0.1:{hport}"\ntls_certificate = "{cert}"\ntls_private_key = "{key}"\n'
+            f'[storage]\ndata_dir = "{c.tmp}/https"\n[zenoh]\nmode = "peer"\nlisten = []\n[ros2]\nenabled = false\n'
+            f'[foxglove]\nlisten = "0.0.0.0:{fport}"\npublic = true\ntls_certificate = "{cert}"\ntls_private_key = "{key}"\n')
+    c.start("https-server", [os.environ["PHRI"], "server", "--config", f"{c.tmp}/https.toml"])
+
+    def healthy():
+        try:
+            return tls_request(hport, "GET", "/api/health", ca)[0] == 200
+        except OSError:
+            return False
+    wait("the HTTPS server", healthy, 60)
+    status, headers, _ = tls_request(hport, "GET", "/api/health", ca)
+    try:
+        with urllib.request.urlopen(f"http://127.0.0.1:{hport}/api/health", timeout=10) as r:
+            plain = f"answered {r.status}"
+    except urllib.error.HTTPError as e:
+        plain = f"answered {e.code}"
+    except (urllib.error.URLError, OSError, http.client.HTTPException):
+        # A TLS alert, or nothing: not an HTTP answer.
+        plain = "no HTTP answer"
+    hsts = headers.get("strict-transport-security") == "max-age=31536000"
+    c.record("REST, TLS", "HTTPS with the profile's CA, then plain HTTP to the same port",
+             "200 with HSTS; plain HTTP gets no HTTP answer",
+             f"{status}, HSTS {'sent' if hsts else 'absent'}; plain HTTP: {plain}",
+             status == 200 and hsts and plain == "no HTTP answer")
+    stalled = socket.create_connection(("127.0.0.1", hport), timeout=30)
+    status = tls_request(hport, "GET", "/api/health", ca)[0]
+    stalled.close()
+    c.record("REST, TLS", "a TLS handshake that never completes, then another client",
+             "the other client is answered 200", f"{status}", status == 200)
+    without = tls_ws(fport, "/", ca)
+    _, _, body = tls_request(hport, "POST", "/api/tickets", ca, {"path": "/foxglove"}, token=TOKEN)
+    ticket = json.loads(body)["ticket"]
+    first = tls_ws(fport, f"/?ticket={ticket}", ca)
+    again = tls_ws(fport, f"/?ticket={ticket}", ca)
+    c.record("Foxglove", "off loopback over TLS: no ticket, a ticket, the same ticket again",
+             "401, 101, 401", f"{without}; {first}; {again}",
+             " 401 " in without and " 101 " in first and " 401 " in again)
+    c.kill("https-server", signal.SIGTERM)
+
+    # The CA's key: in the volumes of no container but the one that makes the profile
+    # (zenoh-init's own command, run here; test_secure_profile.py checks every key and file).
+    import yaml
+    services = yaml.safe_load(open(os.path.join(ROOT, "docker-compose.yml")))["services"]
+    init = services["zenoh-init"]
+    args, out = list(init["command"]), init["command"][2]
+    args[2] = os.path.join(c.tmp, "split")
+    subprocess.run([os.environ["PHRI"], *args], check=True, capture_output=True, text=True)
+    where = {m.split(":")[0]: os.path.join(c.tmp, "split", m.split(":")[1][len(out) + 1:]) for m in init["volumes"]}
+    holders = sorted({name for name, s in services.items() for v in s.get("volumes", [])
+                      if v.split(":")[0] in where and "ca-key.pem" in os.listdir(where[v.split(":")[0]])})
+    c.record("deployment", "the CA's key in docker-compose's containers", "only in zenoh-init's",
+             ", ".join(holders) or "none", holders == ["zenoh-init"])
 
 
 def fri_cases(c):

@@ -14,6 +14,38 @@ pub(super) fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
 
 /// How long a ticket stays valid.
 pub(super) const TICKET_LIFETIME: Duration = Duration::from_secs(30);
+/// The API's bearer token, which can change while the server runs: a new one in the data
+/// directory's `token` file (`phri token rotate`) is taken within [`TOKEN_POLL`], and from
+/// then on the old one is refused.
+pub struct Token(std::sync::RwLock<String>);
+
+/// How often the server looks at the data directory's `token` file.
+pub const TOKEN_POLL: std::time::Duration = std::time::Duration::from_millis(500);
+
+impl Token {
+    /// The token `t`.
+    pub fn new(t: impl Into<String>) -> Self {
+        Self(std::sync::RwLock::new(t.into()))
+    }
+
+    /// Whether `candidate` is the token, in constant time.
+    pub fn matches(&self, candidate: &str) -> bool {
+        let t = self.0.read().unwrap_or_else(|e| e.into_inner());
+        constant_time_eq(candidate.as_bytes(), t.as_bytes())
+    }
+
+    /// Replaces it.
+    pub fn set(&self, t: String) {
+        *self.0.write().unwrap_or_else(|e| e.into_inner()) = t;
+    }
+}
+
+impl From<&str> for Token {
+    fn from(t: &str) -> Self {
+        Self::new(t)
+    }
+}
+
 /// Tickets outstanding at once; the oldest goes first.
 const MAX_TICKETS: usize = 1024;
 
@@ -163,7 +195,7 @@ pub(super) async fn auth(
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::to_string);
     match header_token {
-        Some(t) if constant_time_eq(t.as_bytes(), state.token.as_bytes()) => next.run(req).await,
+        Some(t) if state.token.matches(&t) => next.run(req).await,
         Some(_) => ApiError::new(StatusCode::UNAUTHORIZED, "the bearer token is not valid")
             .at("Authorization")
             .into_response(),

@@ -17,7 +17,7 @@ mod runs;
 mod settings;
 mod stream;
 
-pub use auth::Tickets;
+pub use auth::{TOKEN_POLL, Tickets, Token};
 pub use models::TrainRequest;
 pub use openapi::ApiDoc;
 pub use runs::retrain_run;
@@ -80,7 +80,7 @@ pub struct Inner {
     /// The configuration.
     pub config: ServerConfig,
     /// The bearer token.
-    pub token: String,
+    pub token: Token,
     /// Where the MCAP files are.
     pub runs_dir: PathBuf,
     /// Retrain automatically after a cycle in which the user intervened.
