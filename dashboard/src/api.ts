@@ -1,6 +1,6 @@
 /** The REST API: JSON in and out; a refused request throws an ApiError with the problem. */
 
-import type { Problem, Ticket } from "./rest";
+import type { Problem, Session } from "./rest";
 
 export class ApiError extends Error {
   constructor(
@@ -12,17 +12,38 @@ export class ApiError extends Error {
   }
 }
 
+// Earlier versions kept the token in the page (localStorage, then sessionStorage).
 const TOKEN_KEY = "phri.token";
 
-/** The API token: this tab's only (sessionStorage), never in a URL the server sees. */
-export function token(): string {
-  return sessionStorage.getItem(TOKEN_KEY) ?? "";
+/**
+ * Signs in with the API token: the server answers a session cookie (HttpOnly, SameSite=Strict,
+ * Secure over TLS) that stands for the token until it expires (`http.session_s`). The token
+ * itself is sent once, in a header, and kept nowhere: the page cannot read its cookie either.
+ */
+export async function signIn(t: string): Promise<Session> {
+  sessionStorage.removeItem(TOKEN_KEY);
+  localStorage.removeItem(TOKEN_KEY);
+  const r = await fetch("/api/session", {
+    method: "POST",
+    headers: { Authorization: `Bearer ${t.trim()}` },
+  });
+  const json: unknown = await r.json().catch(() => null);
+  if (!r.ok) {
+    const p = (json ?? {}) as Partial<Problem>;
+    throw new ApiError(r.status, p.detail ?? `${r.status} ${r.statusText}`, p.field ?? undefined);
+  }
+  return json as Session;
 }
 
-export function setToken(t: string) {
-  sessionStorage.setItem(TOKEN_KEY, t.trim());
-  // Earlier versions kept it in localStorage, for every tab and page of the origin.
-  localStorage.removeItem(TOKEN_KEY);
+/** Whether this page has a valid session (its cookie is not readable from here). */
+export async function signedIn(): Promise<boolean> {
+  const r = await fetch("/api/session");
+  return r.ok;
+}
+
+/** Ends the session and clears its cookie. */
+export async function signOut(): Promise<void> {
+  await fetch("/api/session", { method: "DELETE" });
 }
 
 /** One request; `T` is the answer's type from `rest.ts` (generated from the OpenAPI document). */
@@ -32,9 +53,8 @@ export async function api<T>(
   body?: unknown,
   contentType = "application/json",
 ): Promise<T> {
+  // The session's cookie goes with every request of this origin; no token is kept here.
   const headers: Record<string, string> = {};
-  const t = token();
-  if (t) headers["Authorization"] = `Bearer ${t}`;
   let payload: BodyInit | undefined;
   if (body !== undefined) {
     headers["Content-Type"] = contentType;
@@ -56,32 +76,25 @@ export async function api<T>(
 }
 
 /**
- * `/api<path>` with a single-use ticket (`POST /api/tickets`) when a token is set: what a
- * browser opens by URL (a WebSocket, a download) cannot carry the header, and the token
- * itself never goes into a URL. Without a token (reads open on loopback) the plain path.
+ * `/api<path>` with `query`: what a browser opens by URL (a WebSocket, a download) carries the
+ * session's cookie like any request, so no token or ticket goes into a URL.
  */
-export async function ticketed(path: string, query = ""): Promise<string> {
+export function ticketed(path: string, query = ""): string {
   const full = `/api${path}`;
-  const params = new URLSearchParams(query);
-  if (token()) {
-    const t = await api<Ticket>("POST", "/tickets", { path: full });
-    params.set("ticket", t.ticket);
-  }
-  const q = params.toString();
-  return q ? `${full}?${q}` : full;
+  return query ? `${full}?${query}` : full;
 }
 
 /** The stream's URL, with a fresh ticket: ask again for every connection. */
 export async function streamUrl(robot: string, hz: number): Promise<string> {
   const proto = location.protocol === "https:" ? "wss" : "ws";
-  const path = await ticketed(`/robots/${encodeURIComponent(robot)}/stream`, `hz=${hz}`);
+  const path = ticketed(`/robots/${encodeURIComponent(robot)}/stream`, `hz=${hz}`);
   return `${proto}://${location.host}${path}`;
 }
 
 /** Downloads `/api<path>` (a run's CSV or MCAP) as `name`, through a ticket. */
 export async function download(path: string, name: string): Promise<void> {
   const a = document.createElement("a");
-  a.href = await ticketed(path);
+  a.href = ticketed(path);
   a.download = name;
   document.body.append(a);
   a.click();

@@ -2,7 +2,7 @@
 
 import "uplot/dist/uPlot.min.css";
 import "./style.css";
-import { setToken, token } from "./api";
+import { signIn, signedIn } from "./api";
 import { $, el } from "./dom";
 import { refreshRobots, switchRobot } from "./robot";
 import { register, show } from "./shell";
@@ -13,7 +13,7 @@ import { runsView } from "./views/runs";
 
 register({ live: liveView, gains: gainsView, models: modelsView, runs: runsView });
 
-function start() {
+async function start() {
   const tabs = $("tabs");
   for (const [name, label] of [
     ["live", "Live"],
@@ -25,25 +25,31 @@ function start() {
     b.onclick = () => show(name);
     tabs.append(b);
   }
-  const tokenButton = el("button", { id: "token" }, token() ? "token ✓" : "set token");
-  tokenButton.onclick = () => {
-    const t = prompt(
-      "API token (printed by the server at its first start, stored in its data directory)",
-      token(),
-    );
-    if (t !== null) {
-      setToken(t);
-      tokenButton.textContent = t ? "token ✓" : "set token";
+  const tokenButton = el("button", { id: "token" }, "sign in");
+  const signInWith = async (t: string) => {
+    try {
+      await signIn(t);
+      tokenButton.textContent = "signed in ✓";
+    } catch (e) {
+      tokenButton.textContent = "sign in";
+      alert(`sign in: ${(e as Error).message}`);
     }
+  };
+  tokenButton.onclick = () => {
+    const t = prompt("API token (printed by the server at its first start, stored in its data directory)");
+    if (t) void signInWith(t);
   };
   tabs.append(tokenButton);
   // `phri up` prints the dashboard's address with the token in the fragment (`#token=`),
-  // which the browser never sends to a server; it is taken and removed from the address.
+  // which the browser never sends to a server: it signs in with it once (a session cookie
+  // stands for it from then on), and it is removed from the address and kept nowhere.
   const fragment = new URLSearchParams(location.hash.slice(1));
-  if (fragment.get("token")) {
-    setToken(fragment.get("token")!);
-    tokenButton.textContent = "token ✓";
+  const fromAddress = fragment.get("token");
+  if (fromAddress) {
     history.replaceState(null, "", location.pathname + location.search);
+    await signInWith(fromAddress);
+  } else if (await signedIn()) {
+    tokenButton.textContent = "signed in ✓";
   }
   ($("robot") as HTMLSelectElement).onchange = (e) => switchRobot((e.target as HTMLSelectElement).value);
   refreshRobots();
@@ -51,4 +57,4 @@ function start() {
   show("live");
 }
 
-start();
+void start();

@@ -373,6 +373,12 @@ export interface Sample {
   xi: number;
 }
 
+/** A session. */
+export interface Session {
+  /** Seconds it stays valid (`http.session_s`). */
+  expires_in_s: number;
+}
+
 /** Server-wide settings that can change while it runs. */
 export interface Settings {
   /**

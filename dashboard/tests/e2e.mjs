@@ -241,8 +241,8 @@ try {
     });
   });
   // Reads are closed on loopback here: every request, the stream and the downloads need the
-  // token, which the page takes from the fragment (never sent to the server) and keeps for the
-  // tab; what opens by URL carries a single-use ticket instead.
+  // token, which the page takes from the fragment (never sent to the server) to sign in once:
+  // a session cookie stands for it from then on, and the page keeps no token.
   const urls = [];
   page.on("request", (r) => urls.push(r.url()));
   page.on("websocket", (ws) => urls.push(ws.url()));
@@ -324,7 +324,7 @@ try {
     );
   });
 
-  await step("the run's CSV downloads from the dashboard, through a ticket", async () => {
+  await step("the run's CSV downloads from the dashboard, on the session's cookie", async () => {
     const [download] = await Promise.all([
       page.waitForEvent("download", { timeout: 15000 }),
       page.click('#runs [data-file="csv"]'),
@@ -793,8 +793,20 @@ try {
       if (csp.length) throw new Error(`CSP refused: ${csp.join("; ")}`);
       const leaked = urls.filter((u) => u.includes(TOKEN));
       if (leaked.length) throw new Error(`the token in ${leaked.length} URLs: ${leaked[0]}`);
-      if (!urls.some((u) => u.includes("/stream?") && u.includes("ticket=")))
-        throw new Error("the stream was opened without a ticket");
+      // The page keeps no token: the session's cookie, which its scripts cannot read, stands
+      // for it; it is HttpOnly and SameSite=Strict, and expires.
+      const kept = await page.evaluate((t) => {
+        const all = [...Object.values(sessionStorage), ...Object.values(localStorage), document.cookie];
+        return (
+          all.filter((v) => String(v).includes(t)).length + (document.cookie.includes("phri_session") ? 1 : 0)
+        );
+      }, TOKEN);
+      if (kept) throw new Error("the token or the session is readable by the page");
+      const session = (await page.context().cookies()).find((c) => c.name === "phri_session");
+      if (!session || !session.httpOnly || session.sameSite !== "Strict" || !(session.expires > 0))
+        throw new Error(`the session cookie: ${JSON.stringify(session)}`);
+      if (!urls.some((u) => u.includes("/stream?")) || urls.some((u) => u.includes("ticket=")))
+        throw new Error("the stream was not opened on its cookie alone");
     },
     "both",
   );

@@ -42,6 +42,7 @@ fn post_models(c: &mut Criterion) {
             tickets: Default::default(),
             stream_clients: Default::default(),
             trainings: Default::default(),
+            sessions: Default::default(),
             demonstrated: Default::default(),
         })
     });

@@ -222,6 +222,10 @@ pub struct HttpSection {
     /// Serve plain HTTP off loopback (`--insecure-http`): the token and everything else then
     /// cross the network readable. Default false: the server refuses to start so.
     pub insecure: bool,
+    /// How long a browser session lasts, s (1-604800): the dashboard's cookie
+    /// (`POST /api/session`), after which the page asks for the token again. Default 28800
+    /// (8 hours).
+    pub session_s: u64,
 }
 
 /// `[storage]`.
@@ -284,6 +288,7 @@ impl Default for HttpSection {
             tls_certificate: None,
             tls_private_key: None,
             insecure: false,
+            session_s: 28_800,
         }
     }
 }
@@ -410,6 +415,12 @@ impl ServerConfig {
             }
         }
         let h = &self.http;
+        if !(1..=604_800).contains(&h.session_s) {
+            return Err(ConfigError(format!(
+                "http.session_s = {} is outside [1, 604800]",
+                h.session_s
+            )));
+        }
         if h.tls_certificate.is_some() != h.tls_private_key.is_some() {
             return Err(ConfigError(
                 "http.tls_certificate and http.tls_private_key go together".into(),

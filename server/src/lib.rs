@@ -290,6 +290,7 @@ impl Server {
             tickets,
             stream_clients: Default::default(),
             trainings: Default::default(),
+            sessions: Default::default(),
             demonstrated,
         });
         // Files a crash left without their rows become runs before anything else is served.

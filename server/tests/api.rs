@@ -61,6 +61,7 @@ async fn setup_with(tweak: impl FnOnce(&mut ServerConfig)) -> T {
         tickets: Default::default(),
         stream_clients: Default::default(),
         trainings: Default::default(),
+        sessions: Default::default(),
         demonstrated: Default::default(),
     });
     tokio::spawn(server::ingest::run_ingest(state.clone(), rx));
@@ -1778,6 +1779,134 @@ async fn training_past_its_time_is_cancelled_and_stores_nothing() {
     assert_eq!(a.status, StatusCode::SERVICE_UNAVAILABLE);
     assert_eq!(a.problem()["limit"], "limits.training_s");
     assert_eq!(get(&t, "/api/models").await.json(), json!([]));
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_browser_session_stands_for_the_token_until_it_expires_or_ends() {
+    let t = setup_with(|c| {
+        c.http.open_reads_on_loopback = false;
+        c.http.session_s = 1;
+    })
+    .await;
+    let (a, h) = send(
+        &t,
+        [127, 0, 0, 1],
+        "POST",
+        "/api/session",
+        &[],
+        Body::empty(),
+        Some(TOKEN),
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::CREATED);
+    let cookie = h
+        .get(header::SET_COOKIE)
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .to_string();
+    for attribute in ["HttpOnly", "SameSite=Strict", "Path=/", "Max-Age=1"] {
+        assert!(cookie.contains(attribute), "{cookie}");
+    }
+    assert!(
+        !cookie.contains("Secure"),
+        "no Secure without TLS (a browser would drop it): {cookie}"
+    );
+    let id = cookie.split(';').next().unwrap().to_string();
+    let with = |method: &'static str, uri: &'static str, body: &'static str| {
+        let id = id.clone();
+        let t = &t;
+        async move {
+            let headers = [
+                ("cookie", id.as_str()),
+                ("content-type", "application/json"),
+            ];
+            send(t, [10, 0, 0, 2], method, uri, &headers, body.into(), None)
+                .await
+                .0
+        }
+    };
+    // From another address, with the cookie only: reads and mutations pass.
+    assert_eq!(with("GET", "/api/runs", "").await.status, StatusCode::OK);
+    assert_eq!(
+        with("PUT", "/api/settings", r#"{"auto_retrain": false}"#)
+            .await
+            .status,
+        StatusCode::OK
+    );
+    assert_eq!(with("GET", "/api/session", "").await.status, StatusCode::OK);
+    // A forged one does not.
+    let forged = [("cookie", "phri_session=00ff")];
+    let (a, _) = send(
+        &t,
+        [10, 0, 0, 2],
+        "GET",
+        "/api/runs",
+        &forged,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
+    // Past its lifetime it is refused, and says so.
+    tokio::time::sleep(Duration::from_millis(1100)).await;
+    let a = with("PUT", "/api/settings", r#"{"auto_retrain": false}"#).await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
+    assert!(
+        a.problem()["detail"].as_str().unwrap().contains("expired"),
+        "{}",
+        String::from_utf8_lossy(&a.body)
+    );
+    // Signing out ends a valid one.
+    let (_, h) = send(
+        &t,
+        [127, 0, 0, 1],
+        "POST",
+        "/api/session",
+        &[],
+        Body::empty(),
+        Some(TOKEN),
+    )
+    .await;
+    let id2 = h
+        .get(header::SET_COOKIE)
+        .unwrap()
+        .to_str()
+        .unwrap()
+        .split(';')
+        .next()
+        .unwrap()
+        .to_string();
+    let c2 = [("cookie", id2.as_str())];
+    let (a, h) = send(
+        &t,
+        [10, 0, 0, 2],
+        "DELETE",
+        "/api/session",
+        &c2,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::NO_CONTENT);
+    assert!(
+        h.get(header::SET_COOKIE)
+            .unwrap()
+            .to_str()
+            .unwrap()
+            .contains("Max-Age=0")
+    );
+    let (a, _) = send(
+        &t,
+        [10, 0, 0, 2],
+        "GET",
+        "/api/runs",
+        &c2,
+        Body::empty(),
+        None,
+    )
+    .await;
+    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
 }
 
 #[tokio::test(flavor = "multi_thread")]

@@ -90,7 +90,8 @@ class Campaign:
         os.makedirs(self.data)
         subprocess.run(["mount", "-t", "tmpfs", "-o", "size=48m", "tmpfs", self.data], check=True)
         self.write("server.toml",
-                   f'[http]\nlisten = "127.0.0.1:{self.hport}"\nbody_limit = 1048576\n[storage]\ndata_dir = "{self.data}"\n'
+                   f'[http]\nlisten = "127.0.0.1:{self.hport}"\nbody_limit = 1048576\nsession_s = 2\n'
+                   f'[storage]\ndata_dir = "{self.data}"\n'
                    f'[zenoh]\nconfig_file = "{self.profile}/server.json5"\n'
                    f'[limits]\nstream_clients = 4\nstream_send_timeout_ms = 1000\n'
                    f'[foxglove]\nlisten = "127.0.0.1:{self.fport}"\n')
@@ -477,6 +478,22 @@ def run_campaign(c):
              "the new one is taken, the old one refused (401)",
              f"new token {'taken' if new else 'not printed: ' + r.stderr}, the old one {old}",
              bool(new) and old == 401)
+
+    # A browser's session: it stands for the token, then expires (session_s = 2 here) and is
+    # refused, saying so.
+    s, _, h = api.call("POST", "/api/session")
+    cookie = (h.get("Set-Cookie") or "").split(";")[0]
+    during = api.call("PUT", "/api/settings", {"auto_retrain": False}, token=None, headers={"Cookie": cookie})[0]
+    expired = {}
+
+    def refused():
+        st, body, _ = api.call("PUT", "/api/settings", {"auto_retrain": False}, token=None, headers={"Cookie": cookie})
+        expired.update(status=st, detail=body.get("detail", "") if isinstance(body, dict) else "")
+        return st == 401
+    wait("the session's expiry", refused, 30)
+    c.record("REST, session", "a browser session used past http.session_s", "200 while valid, then 401 (expired)",
+             f"{during}, then {expired['status']} ({'expired' if 'expired' in expired['detail'] else expired['detail']})",
+             s == 201 and during == 200 and "expired" in expired["detail"])
 
     # --- WebSocket -----------------------------------------------------------------------
     def ws(path, origin=None):

@@ -46,6 +46,166 @@ impl From<&str> for Token {
     }
 }
 
+/// The dashboard's session cookie.
+pub const SESSION_COOKIE: &str = "phri_session";
+
+/// Sessions open at once; the oldest goes first.
+const MAX_SESSIONS: usize = 1024;
+
+/// The browser sessions (`POST /api/session`): a random id in an HttpOnly, SameSite=Strict
+/// cookie (Secure over TLS) that stands for the token until `http.session_s` after its
+/// start, so the page keeps no token. Kept in memory: a restart signs every browser out.
+#[derive(Default)]
+pub struct Sessions(Mutex<HashMap<String, Instant>>);
+
+/// What a session cookie is worth now.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionState {
+    /// Valid: it stands for the token.
+    Valid,
+    /// It was one, and has expired.
+    Expired,
+    /// Never one of ours (or forgotten after a restart).
+    Unknown,
+}
+
+impl Sessions {
+    /// A new session valid for `lifetime`.
+    pub fn open(&self, lifetime: Duration) -> std::io::Result<String> {
+        let mut bytes = [0u8; 32];
+        std::io::Read::read_exact(&mut std::fs::File::open("/dev/urandom")?, &mut bytes)?;
+        let id: String = bytes.iter().map(|b| format!("{b:02x}")).collect();
+        let now = Instant::now();
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        map.retain(|_, until| *until > now);
+        if map.len() >= MAX_SESSIONS
+            && let Some(oldest) = map.iter().min_by_key(|(_, u)| **u).map(|(k, _)| k.clone())
+        {
+            map.remove(&oldest);
+        }
+        map.insert(id.clone(), now + lifetime);
+        Ok(id)
+    }
+
+    /// What `id` is worth now; an expired one is forgotten once said.
+    pub fn check(&self, id: &str) -> SessionState {
+        let mut map = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        match map.get(id) {
+            Some(until) if *until > Instant::now() => SessionState::Valid,
+            Some(_) => {
+                map.remove(id);
+                SessionState::Expired
+            }
+            None => SessionState::Unknown,
+        }
+    }
+
+    /// Ends `id`.
+    pub fn close(&self, id: &str) {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).remove(id);
+    }
+}
+
+/// The value of the session cookie in `headers`, if any.
+fn session_cookie(headers: &header::HeaderMap) -> Option<String> {
+    headers
+        .get_all(header::COOKIE)
+        .iter()
+        .filter_map(|v| v.to_str().ok())
+        .flat_map(|v| v.split(';'))
+        .find_map(|kv| {
+            kv.trim()
+                .strip_prefix(SESSION_COOKIE)?
+                .strip_prefix('=')
+                .map(str::to_string)
+        })
+}
+
+/// A session.
+#[derive(Debug, Serialize, ToSchema)]
+pub(super) struct Session {
+    /// Seconds it stays valid (`http.session_s`).
+    pub expires_in_s: u64,
+}
+
+/// A browser session: answers a cookie (`phri_session`, HttpOnly, SameSite=Strict, Secure
+/// over TLS) that stands for the token for `http.session_s`, so the page keeps no token. Needs
+/// the token (or a session, which this renews into a new one).
+#[utoipa::path(post, path = "/api/session", tag = "server",
+    responses((status = 201, body = Session),
+        (status = "4XX", body = Problem, content_type = "application/problem+json")),
+    security(("bearer" = [])))]
+pub(super) async fn create_session(
+    State(state): State<AppState>,
+    req: Request,
+) -> ApiResult<Response> {
+    if let Some(old) = session_cookie(req.headers()) {
+        state.sessions.close(&old);
+    }
+    let lifetime = Duration::from_secs(state.config.http.session_s);
+    let id = state
+        .sessions
+        .open(lifetime)
+        .map_err(|e| ApiError::internal(format!("/dev/urandom: {e}")))?;
+    let secure = if state.config.http.tls_certificate.is_some() {
+        "; Secure"
+    } else {
+        ""
+    };
+    let cookie = format!(
+        "{SESSION_COOKIE}={id}; Path=/; HttpOnly; SameSite=Strict; Max-Age={}{secure}",
+        lifetime.as_secs()
+    );
+    let mut r = created(Session {
+        expires_in_s: lifetime.as_secs(),
+    });
+    r.headers_mut().insert(
+        header::SET_COOKIE,
+        header::HeaderValue::from_str(&cookie)
+            .map_err(|e| ApiError::internal(format!("the session cookie: {e}")))?,
+    );
+    Ok(r)
+}
+
+/// Whether this request carries a valid session (200) or not (401): what the page asks when it
+/// loads, since it cannot read its HttpOnly cookie.
+#[utoipa::path(get, path = "/api/session", tag = "server",
+    responses((status = 200, body = Session),
+        (status = "4XX", body = Problem, content_type = "application/problem+json")))]
+pub(super) async fn get_session(
+    State(state): State<AppState>,
+    req: Request,
+) -> ApiResult<Json<Session>> {
+    match session_cookie(req.headers()).map(|id| state.sessions.check(&id)) {
+        Some(SessionState::Valid) => Ok(Json(Session {
+            expires_in_s: state.config.http.session_s,
+        })),
+        Some(SessionState::Expired) => Err(ApiError::new(
+            StatusCode::UNAUTHORIZED,
+            "the session expired: sign in again with the token",
+        )
+        .at("Cookie")),
+        _ => Err(ApiError::new(StatusCode::UNAUTHORIZED, "no session").at("Cookie")),
+    }
+}
+
+/// Ends this request's session and clears its cookie.
+#[utoipa::path(delete, path = "/api/session", tag = "server",
+    responses((status = 204, description = "signed out")))]
+pub(super) async fn delete_session(State(state): State<AppState>, req: Request) -> Response {
+    if let Some(id) = session_cookie(req.headers()) {
+        state.sessions.close(&id);
+    }
+    let mut r = StatusCode::NO_CONTENT.into_response();
+    r.headers_mut().insert(
+        header::SET_COOKIE,
+        header::HeaderValue::from_static(
+            "phri_session=; Path=/; HttpOnly; SameSite=Strict; Max-Age=0",
+        ),
+    );
+    r
+}
+
 /// Tickets outstanding at once; the oldest goes first.
 const MAX_TICKETS: usize = 1024;
 
@@ -194,6 +354,33 @@ pub(super) async fn auth(
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::to_string);
+    // A browser's session stands for the token (the page keeps none); signing out and asking
+    // about one's own session need no more than the cookie, whatever it is worth.
+    if header_token.is_none()
+        && let Some(id) = session_cookie(req.headers())
+    {
+        if path == "/api/session" && *req.method() != Method::POST {
+            return next.run(req).await;
+        }
+        return match state.sessions.check(&id) {
+            SessionState::Valid => next.run(req).await,
+            SessionState::Expired => ApiError::new(
+                StatusCode::UNAUTHORIZED,
+                "the session expired: sign in again with the token",
+            )
+            .at("Cookie")
+            .into_response(),
+            SessionState::Unknown => ApiError::new(
+                StatusCode::UNAUTHORIZED,
+                "the session is not valid (the server restarted, or it was ended): sign in again",
+            )
+            .at("Cookie")
+            .into_response(),
+        };
+    }
+    if header_token.is_none() && path == "/api/session" && *req.method() != Method::POST {
+        return next.run(req).await;
+    }
     match header_token {
         Some(t) if state.token.matches(&t) => next.run(req).await,
         Some(_) => ApiError::new(StatusCode::UNAUTHORIZED, "the bearer token is not valid")

@@ -17,7 +17,7 @@ mod runs;
 mod settings;
 mod stream;
 
-pub use auth::{TOKEN_POLL, Tickets, Token};
+pub use auth::{SESSION_COOKIE, SessionState, Sessions, TOKEN_POLL, Tickets, Token};
 pub use models::TrainRequest;
 pub use openapi::ApiDoc;
 pub use runs::retrain_run;
@@ -89,6 +89,8 @@ pub struct Inner {
     pub ingest: mpsc::Sender<Ingest>,
     /// Single-use tickets for URLs a browser opens (the stream, downloads).
     pub tickets: Arc<Tickets>,
+    /// Browser sessions (`POST /api/session`).
+    pub sessions: Sessions,
     /// Stream clients connected now (at most `limits.stream_clients`).
     pub stream_clients: std::sync::atomic::AtomicUsize,
     /// Trainings running now (at most `limits.trainings`).
@@ -120,6 +122,10 @@ pub fn app(state: AppState) -> Router {
         .route("/docs.js", get(docs_script))
         .route("/docs.css", get(docs_style))
         .route("/tickets", post(create_ticket))
+        .route(
+            "/session",
+            post(create_session).get(get_session).delete(delete_session),
+        )
         .route("/settings", get(get_settings).put(put_settings))
         .route(
             "/demonstrations",

@@ -22,10 +22,11 @@ impl utoipa::Modify for Security {
     paths(health, get_settings, put_settings, create_demonstration, demonstration_from_run, list_demonstrations,
         get_demonstration, delete_demonstration, create_model, list_models, get_model, list_runs, get_run,
         run_trace, run_mcap, retrain, list_robots, get_robot, get_gains, put_gains, start_cycle, stop_robot,
-        reset_robot, teach, teleop, virtual_force, stream, create_ticket),
+        reset_robot, teach, teleop, virtual_force, stream, create_ticket, create_session, get_session,
+        delete_session),
     components(schemas(Problem, Health, Settings, DemonstrationInfo, DemonstrationFull, DemonstrationUpload, FromRun,
         ModelInfo, ModelFull, CreateModel, TrainRequest, RunInfo, RunSummary, RobotSummary, RobotDetail,
-        StartCycle, Accepted, TeachBody, VirtualForce, TicketRequest, Ticket, contract::Sample, contract::Mode, contract::HealthReport,
+        StartCycle, Accepted, TeachBody, VirtualForce, TicketRequest, Ticket, Session, contract::Sample, contract::Mode, contract::HealthReport,
         contract::Percentiles, contract::RecordingKind)),
     modifiers(&Security),
     tags((name = "server"), (name = "demonstrations"), (name = "models"), (name = "runs"), (name = "robots"))
