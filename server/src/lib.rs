@@ -88,6 +88,27 @@ fn store_token(path: &Path, token: &str) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Serves `router` on `listener` until `stop` fires, each request knowing its peer's address.
+async fn serve<L>(
+    listener: L,
+    router: axum::Router,
+    stop: tokio::sync::oneshot::Receiver<()>,
+) -> std::io::Result<()>
+where
+    L: axum::serve::Listener,
+    L::Addr: std::fmt::Debug,
+    for<'a> SocketAddr: axum::extract::connect_info::Connected<axum::serve::IncomingStream<'a, L>>,
+{
+    axum::serve(
+        listener,
+        router.into_make_service_with_connect_info::<SocketAddr>(),
+    )
+    .with_graceful_shutdown(async {
+        let _ = stop.await;
+    })
+    .await
+}
+
 /// `phri token rotate`: a new token in `data_dir/token`, which a server running on that
 /// directory takes within [`api::TOKEN_POLL`], refusing the old one from then on.
 pub fn rotate_token(data_dir: &Path) -> anyhow::Result<String> {
@@ -303,30 +324,12 @@ impl Server {
         let (shutdown, rx) = tokio::sync::oneshot::channel::<()>();
         let router = app(state.clone());
         let task = match tls {
-            None => tokio::spawn(async move {
-                axum::serve(
-                    listener,
-                    router.into_make_service_with_connect_info::<SocketAddr>(),
-                )
-                .with_graceful_shutdown(async {
-                    let _ = rx.await;
-                })
-                .await
-            }),
+            None => tokio::spawn(serve(listener, router, rx)),
             Some(acceptor) => {
                 use axum::serve::ListenerExt;
                 // `tap_io` gives the listener axum's connect info (the peer's address).
                 let listener = tls::TlsListener::new(listener, acceptor)?.tap_io(|_| {});
-                tokio::spawn(async move {
-                    axum::serve(
-                        listener,
-                        router.into_make_service_with_connect_info::<SocketAddr>(),
-                    )
-                    .with_graceful_shutdown(async {
-                        let _ = rx.await;
-                    })
-                    .await
-                })
+                tokio::spawn(serve(listener, router, rx))
             }
         };
         Ok(Self {

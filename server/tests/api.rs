@@ -1781,15 +1781,10 @@ async fn training_past_its_time_is_cancelled_and_stores_nothing() {
     assert_eq!(get(&t, "/api/models").await.json(), json!([]));
 }
 
-#[tokio::test(flavor = "multi_thread")]
-async fn a_browser_session_stands_for_the_token_until_it_expires_or_ends() {
-    let t = setup_with(|c| {
-        c.http.open_reads_on_loopback = false;
-        c.http.session_s = 1;
-    })
-    .await;
+/// A session's cookie (`name=value`), signed in from loopback with the token.
+async fn sign_in(t: &T) -> String {
     let (a, h) = send(
-        &t,
+        t,
         [127, 0, 0, 1],
         "POST",
         "/api/session",
@@ -1799,114 +1794,85 @@ async fn a_browser_session_stands_for_the_token_until_it_expires_or_ends() {
     )
     .await;
     assert_eq!(a.status, StatusCode::CREATED);
-    let cookie = h
-        .get(header::SET_COOKIE)
-        .unwrap()
-        .to_str()
-        .unwrap()
-        .to_string();
+    h[header::SET_COOKIE].to_str().unwrap().to_string()
+}
+
+/// A request from another address carrying `cookie` and no token.
+async fn with_cookie(
+    t: &T,
+    cookie: &str,
+    method: &str,
+    uri: &str,
+    body: &'static str,
+) -> (Answer, axum::http::HeaderMap) {
+    let headers = [("cookie", cookie), ("content-type", "application/json")];
+    send(t, [10, 0, 0, 2], method, uri, &headers, body.into(), None).await
+}
+
+#[tokio::test(flavor = "multi_thread")]
+async fn a_browser_session_stands_for_the_token_until_it_expires_or_ends() {
+    let t = setup_with(|c| {
+        c.http.open_reads_on_loopback = false;
+        c.http.session_s = 1;
+    })
+    .await;
+    let set = sign_in(&t).await;
     for attribute in ["HttpOnly", "SameSite=Strict", "Path=/", "Max-Age=1"] {
-        assert!(cookie.contains(attribute), "{cookie}");
+        assert!(set.contains(attribute), "{set}");
     }
     assert!(
-        !cookie.contains("Secure"),
-        "no Secure without TLS (a browser would drop it): {cookie}"
+        !set.contains("Secure"),
+        "no Secure without TLS (a browser would drop it): {set}"
     );
-    let id = cookie.split(';').next().unwrap().to_string();
-    let with = |method: &'static str, uri: &'static str, body: &'static str| {
-        let id = id.clone();
-        let t = &t;
-        async move {
-            let headers = [
-                ("cookie", id.as_str()),
-                ("content-type", "application/json"),
-            ];
-            send(t, [10, 0, 0, 2], method, uri, &headers, body.into(), None)
-                .await
-                .0
-        }
-    };
-    // From another address, with the cookie only: reads and mutations pass.
-    assert_eq!(with("GET", "/api/runs", "").await.status, StatusCode::OK);
+    let id = set.split(';').next().unwrap();
+    let settings = r#"{"auto_retrain": false}"#;
+    // From another address, with the cookie only: reads and mutations pass; a forged one not.
     assert_eq!(
-        with("PUT", "/api/settings", r#"{"auto_retrain": false}"#)
+        with_cookie(&t, id, "GET", "/api/runs", "").await.0.status,
+        StatusCode::OK
+    );
+    assert_eq!(
+        with_cookie(&t, id, "PUT", "/api/settings", settings)
             .await
+            .0
             .status,
         StatusCode::OK
     );
-    assert_eq!(with("GET", "/api/session", "").await.status, StatusCode::OK);
-    // A forged one does not.
-    let forged = [("cookie", "phri_session=00ff")];
-    let (a, _) = send(
-        &t,
-        [10, 0, 0, 2],
-        "GET",
-        "/api/runs",
-        &forged,
-        Body::empty(),
-        None,
-    )
-    .await;
-    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
+    assert_eq!(
+        with_cookie(&t, id, "GET", "/api/session", "")
+            .await
+            .0
+            .status,
+        StatusCode::OK
+    );
+    let forged = with_cookie(&t, "phri_session=00ff", "GET", "/api/runs", "")
+        .await
+        .0;
+    assert_eq!(forged.status, StatusCode::UNAUTHORIZED);
     // Past its lifetime it is refused, and says so.
     tokio::time::sleep(Duration::from_millis(1100)).await;
-    let a = with("PUT", "/api/settings", r#"{"auto_retrain": false}"#).await;
+    let (a, _) = with_cookie(&t, id, "PUT", "/api/settings", settings).await;
     assert_eq!(a.status, StatusCode::UNAUTHORIZED);
     assert!(
         a.problem()["detail"].as_str().unwrap().contains("expired"),
         "{}",
         String::from_utf8_lossy(&a.body)
     );
-    // Signing out ends a valid one.
-    let (_, h) = send(
-        &t,
-        [127, 0, 0, 1],
-        "POST",
-        "/api/session",
-        &[],
-        Body::empty(),
-        Some(TOKEN),
-    )
-    .await;
-    let id2 = h
-        .get(header::SET_COOKIE)
-        .unwrap()
-        .to_str()
-        .unwrap()
-        .split(';')
-        .next()
-        .unwrap()
-        .to_string();
-    let c2 = [("cookie", id2.as_str())];
-    let (a, h) = send(
-        &t,
-        [10, 0, 0, 2],
-        "DELETE",
-        "/api/session",
-        &c2,
-        Body::empty(),
-        None,
-    )
-    .await;
+    // Signing out ends a valid one and clears its cookie.
+    let set = sign_in(&t).await;
+    let id = set.split(';').next().unwrap();
+    let (a, h) = with_cookie(&t, id, "DELETE", "/api/session", "").await;
     assert_eq!(a.status, StatusCode::NO_CONTENT);
     assert!(
-        h.get(header::SET_COOKIE)
-            .unwrap()
+        h[header::SET_COOKIE]
             .to_str()
             .unwrap()
             .contains("Max-Age=0")
     );
-    let (a, _) = send(
-        &t,
-        [10, 0, 0, 2],
-        "GET",
-        "/api/runs",
-        &c2,
-        Body::empty(),
-        None,
-    )
-    .await;
-    assert_eq!(a.status, StatusCode::UNAUTHORIZED);
+    assert_eq!(
+        with_cookie(&t, id, "GET", "/api/runs", "").await.0.status,
+        StatusCode::UNAUTHORIZED
+    );
 }
 
 #[tokio::test(flavor = "multi_thread")]

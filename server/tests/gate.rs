@@ -2,6 +2,8 @@
 //! app and non-browsers pass to the server behind it, off loopback only a ticket opens a
 //! connection, and over TLS the same holds for a client that checks the certificate.
 
+mod common;
+
 use std::net::SocketAddr;
 use std::sync::Arc;
 
@@ -112,22 +114,11 @@ async fn the_gate_refuses_foreign_pages_and_passes_the_rest_whole() {
 
 #[tokio::test]
 async fn over_tls_only_a_ticket_opens_a_connection() {
-    use rcgen::{BasicConstraints, CertificateParams, IsCa, Issuer, KeyPair};
     let dir = tempfile::tempdir().unwrap();
-    let ca_key = KeyPair::generate().unwrap();
-    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
-    ca.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
-    let ca_cert = ca.self_signed(&ca_key).unwrap();
-    let issuer = Issuer::new(ca, &ca_key);
-    let key = KeyPair::generate().unwrap();
-    let cert = CertificateParams::new(vec!["localhost".to_string()])
-        .unwrap()
-        .signed_by(&key, &issuer)
-        .unwrap();
-    std::fs::write(dir.path().join("c.pem"), cert.pem()).unwrap();
-    std::fs::write(dir.path().join("k.pem"), key.serialize_pem()).unwrap();
-    let acceptor = tls_acceptor(&dir.path().join("c.pem"), &dir.path().join("k.pem")).unwrap();
-    assert!(tls_acceptor(&dir.path().join("k.pem"), &dir.path().join("k.pem")).is_err());
+    let ca = common::certificates(dir.path());
+    let (cert, key) = (dir.path().join("http.pem"), dir.path().join("http-key.pem"));
+    let acceptor = tls_acceptor(&cert, &key).unwrap();
+    assert!(tls_acceptor(&key, &key).is_err());
 
     let tickets = Arc::new(Tickets::default());
     let up = upstream().await;
@@ -139,16 +130,7 @@ async fn over_tls_only_a_ticket_opens_a_connection() {
     )
     .await
     .unwrap();
-    let mut roots = rustls::RootCertStore::empty();
-    roots.add(ca_cert.der().clone()).unwrap();
-    #[allow(deprecated)]
-    let provider = rustls::crypto::ring::default_provider();
-    let config = rustls::ClientConfig::builder_with_provider(Arc::new(provider))
-        .with_safe_default_protocol_versions()
-        .unwrap()
-        .with_root_certificates(roots)
-        .with_no_client_auth();
-    let connector = tokio_rustls::TlsConnector::from(Arc::new(config));
+    let connector = common::connector(ca);
     let tls = || async {
         let tcp = TcpStream::connect(gate.address).await.unwrap();
         connector

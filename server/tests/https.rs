@@ -2,31 +2,14 @@
 //! the certificate against its CA gets the API with HSTS; plain HTTP on the same port gets
 //! no HTTP answer; and off loopback the server does not start without TLS unless told.
 
-use std::sync::Arc;
+mod common;
 
+use common::{certificates, connector};
 use server::config::ServerConfig;
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::net::TcpStream;
 
 const TOKEN: &str = "https-test-token-0123456789";
-
-/// A CA and a certificate for `localhost` signed by it, written to `dir`: the CA's DER.
-fn certificates(dir: &std::path::Path) -> rustls::pki_types::CertificateDer<'static> {
-    use rcgen::{BasicConstraints, CertificateParams, IsCa, Issuer, KeyPair};
-    let ca_key = KeyPair::generate().unwrap();
-    let mut ca = CertificateParams::new(Vec::<String>::new()).unwrap();
-    ca.is_ca = IsCa::Ca(BasicConstraints::Constrained(0));
-    let ca_cert = ca.self_signed(&ca_key).unwrap();
-    let issuer = Issuer::new(ca, &ca_key);
-    let key = KeyPair::generate().unwrap();
-    let cert = CertificateParams::new(vec!["localhost".to_string()])
-        .unwrap()
-        .signed_by(&key, &issuer)
-        .unwrap();
-    std::fs::write(dir.join("http.pem"), cert.pem()).unwrap();
-    std::fs::write(dir.join("http-key.pem"), key.serialize_pem()).unwrap();
-    ca_cert.der().clone()
-}
 
 fn config(dir: &std::path::Path) -> ServerConfig {
     let mut c = ServerConfig::default();
@@ -65,16 +48,7 @@ async fn over_tls_the_api_answers_with_hsts_and_plain_http_gets_nothing() {
     c.http.tls_private_key = Some(dir.path().join("http-key.pem"));
     let s = server::Server::start(c).await.unwrap();
 
-    let mut roots = rustls::RootCertStore::empty();
-    roots.add(ca).unwrap();
-    #[allow(deprecated)]
-    let provider = rustls::crypto::ring::default_provider();
-    let client = rustls::ClientConfig::builder_with_provider(Arc::new(provider))
-        .with_safe_default_protocol_versions()
-        .unwrap()
-        .with_root_certificates(roots)
-        .with_no_client_auth();
-    let connector = tokio_rustls::TlsConnector::from(Arc::new(client));
+    let connector = connector(ca);
     let tcp = TcpStream::connect(s.http).await.unwrap();
     let tls = connector
         .connect("localhost".try_into().unwrap(), tcp)
