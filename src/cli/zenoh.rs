@@ -49,9 +49,16 @@ pub(super) struct InitArgs {
     /// publish and answer only under `phri/<robot>/**`.
     #[arg(long = "robot")]
     robots: Vec<String>,
-    /// The router's TLS port.
+    /// The router's port (UDP for QUIC, TCP for TLS).
     #[arg(long, default_value_t = 7447)]
     port: u16,
+    /// The encrypted transport: `quic` (TLS 1.3 inside QUIC, on UDP) or `tls` (over TCP).
+    /// Default quic: zenoh 1.10.2's TLS link reads and writes one rustls connection from two
+    /// tasks at once (eclipse-zenoh/zenoh#2557), which under bursts of queries breaks the link
+    /// ("handshake not complete" on its TX task) and re-opens it, losing what was in flight;
+    /// its QUIC link does not (docs/deployment.md).
+    #[arg(long, default_value = "quic", value_parser = ["quic", "tls"])]
+    transport: String,
     /// The address the router listens on.
     #[arg(long, default_value = "0.0.0.0")]
     listen: String,
@@ -211,8 +218,11 @@ fn init(args: InitArgs) -> Result<(), CliError> {
         println!("  {name:<22} {}", describe(name));
     }
     println!(
-        "router: tls/{}:{}; the clients connect to tls/{connect_host}:{}",
-        args.listen, args.port, args.port
+        "router: {t}/{}:{}; the clients connect to {t}/{connect_host}:{}",
+        args.listen,
+        args.port,
+        args.port,
+        t = args.transport
     );
     println!(
         "use: the server's [zenoh] config_file = \"{}/router.json5\" (it is the router), each \
@@ -316,7 +326,7 @@ fn profile(
     let no_scouting = json!({ "multicast": { "enabled": false }, "gossip": { "enabled": false } });
     let router_conf = json!({
         "mode": "router",
-        "listen": { "endpoints": [format!("tls/{}:{}", host_part(&args.listen), args.port)] },
+        "listen": { "endpoints": [format!("{}/{}:{}", args.transport, host_part(&args.listen), args.port)] },
         "connect": { "endpoints": [] },
         "scouting": no_scouting,
         "transport": {
@@ -334,7 +344,7 @@ fn profile(
     let client = |mode: &str, id: &Identity| {
         json!({
             "mode": mode,
-            "connect": { "endpoints": [format!("tls/{}:{}", host_part(connect_host), args.port)] },
+            "connect": { "endpoints": [format!("{}/{}:{}", args.transport, host_part(connect_host), args.port)] },
             "listen": { "endpoints": [] },
             "scouting": no_scouting,
             "transport": {
@@ -807,6 +817,7 @@ mod tests {
             port: 7447,
             listen: "0.0.0.0".into(),
             mounted_at: None,
+            transport: "quic".into(),
             force: false,
             keep: false,
             split: false,

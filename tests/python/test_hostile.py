@@ -137,7 +137,9 @@ class Campaign:
 
     def start_router(self):
         p = self.start("router", [sys.executable, "-c", ROUTER, f"{self.profile}/router.json5"])
-        wait("the router", lambda: socket.create_connection(("127.0.0.1", self.zport), timeout=1).close() or True)
+        # It prints "up" once its session is open (the router listens on UDP: QUIC).
+        log = os.path.join(self.tmp, "router.log")
+        wait("the router", lambda: "up" in open(log).read().split())
         return p
 
     def start_server(self):
@@ -178,16 +180,10 @@ class Campaign:
         self.sub = self.viewer.declare_subscriber(f"phri/{self.robot}/events", on_event)
 
     def read(self, path):
-        """A GET of a robot route. Over TLS, the bridge's link to the router is sometimes
-        dropped and re-opened within milliseconds under bursts of queries (zenoh 1.10.2: the
-        router logs "peer closed connection without sending TLS close_notify"; over TCP with
-        the same access control it never happens), which makes a read answer 404 or 504 for
-        that moment: reads are retried a few times, commands never."""
-        for _ in range(10):
-            s, body, h = self.http.call("GET", path)
-            if s not in (404, 504):
-                break
-            time.sleep(0.3)
+        """A GET of a robot route, asked once: over the profile's QUIC link bursts of queries
+        no longer re-open the link (zenoh 1.10.2's TLS link did, eclipse-zenoh/zenoh#2557, and
+        reads were retried here then; docs/deployment.md)."""
+        s, body, h = self.http.call("GET", path)
         return s, body, h
 
     def info(self, robot=None):
@@ -577,8 +573,8 @@ def run_campaign(c):
     plain = zenoh.Config.from_json5('{mode:"client",connect:{endpoints:["tcp/127.0.0.1:%d"]},'
                                     'scouting:{multicast:{enabled:false}}}' % c.zport)
     observed = connects(plain)
-    c.record("Zenoh, no credentials", "plain TCP to the TLS router", "refused at connect (TLS there connects)",
-             f"{observed}; TLS: {control}", observed == "refused at connect" and control == "connected")
+    c.record("Zenoh, no credentials", "plain TCP to the encrypted router's port", "refused at connect (its encrypted transport connects)",
+             f"{observed}; encrypted: {control}", observed == "refused at connect" and control == "connected")
     # The viewer's route to the bridge answers what it may ask (a recording index), so that
     # its command meeting no answer is the access control's doing.
     index_ok, _ = c.zquery(c.viewer, f"phri/{c.robot}/cycles/index")

@@ -279,6 +279,31 @@ def test_the_server_as_router_commands_its_bridge_and_nobody_else_does():
                 raise AssertionError(f"{e}: {seen[0] - before} of the operator's 50 arrived") from None
             assert after == before + 50, f"{after - before} arrived: only the operator's 50 may"
 
+            # Bursts of queries through the encrypted link (issue 34): 300 back-to-back reads of
+            # the gains, then 4 clients at once, all answered 200. Over zenoh 1.10.2's TLS link
+            # such bursts broke the link and re-opened it (eclipse-zenoh/zenoh#2557: 42 x 404 and
+            # 4 x 504 in 300; 55-81 x 404 in 2400 with 8 clients); the profile is on QUIC.
+            import collections
+            import threading
+            statuses = collections.Counter()
+
+            def read(n):
+                for _ in range(n):
+                    req = urllib.request.Request(f"{base}/robots/{robot}/gains",
+                                                 headers={"Authorization": f"Bearer {TOKEN}"})
+                    try:
+                        with urllib.request.urlopen(req, timeout=30) as r:
+                            statuses[r.status] += 1
+                    except urllib.error.HTTPError as e:
+                        statuses[e.code] += 1
+            read(300)
+            clients = [threading.Thread(target=read, args=(100,)) for _ in range(4)]
+            for t in clients:
+                t.start()
+            for t in clients:
+                t.join()
+            assert statuses == {200: 700}, dict(statuses)
+
             # A wrong password does not connect, where the same file with its own password
             # does (the positive control: the same router, port, certificate and user).
             with open(os.path.join(profile, "viewer.json5")) as f:
