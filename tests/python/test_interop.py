@@ -199,6 +199,12 @@ def test_up_a_session_without_an_identity_gets_nothing(up_stack):
         viewer.close()
     assert got == [], f"{len(got)} state samples reached a session without an identity"
     assert gains == {"error": "no reply"} and started == [], (gains, started)
+    # The printed operator identity may command its robot: its read of the gains answers.
+    operator = zenoh.open(profile_conf(up_stack["profile"], "operator-lwr.json5", "client"))
+    try:
+        assert "stiffness" in read_gains(operator, "lwr"), "the operator's query of cmd/gains"
+    finally:
+        operator.close()
     assert after["mode"] == "idle" and max(abs(a - b) for a, b in zip(after["p"], before["p"])) < 0.002, (before, after)
 
 
