@@ -138,16 +138,15 @@ fn follow_token(state: AppState, data_dir: PathBuf) -> tokio::task::JoinHandle<(
             let now = read();
             if now != seen {
                 seen = now.clone();
-                match now {
-                    Some(t) if t.len() >= 16 => {
-                        state.token.set(t);
+                if let Some(t) = now {
+                    if state.token.offer(&t) {
                         tracing::info!("API token rotated: {}/token changed", data_dir.display());
+                    } else {
+                        tracing::warn!(
+                            "{}/token: a token of under 16 characters is not taken",
+                            data_dir.display()
+                        );
                     }
-                    Some(_) => tracing::warn!(
-                        "{}/token: a token of under 16 characters is not taken",
-                        data_dir.display()
-                    ),
-                    None => {}
                 }
             }
         }

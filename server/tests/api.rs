@@ -1813,11 +1813,11 @@ async fn with_cookie(
 async fn a_browser_session_stands_for_the_token_until_it_expires_or_ends() {
     let t = setup_with(|c| {
         c.http.open_reads_on_loopback = false;
-        c.http.session_s = 1;
+        c.http.session_s = 3600;
     })
     .await;
     let set = sign_in(&t).await;
-    for attribute in ["HttpOnly", "SameSite=Strict", "Path=/", "Max-Age=1"] {
+    for attribute in ["HttpOnly", "SameSite=Strict", "Path=/", "Max-Age=3600"] {
         assert!(set.contains(attribute), "{set}");
     }
     assert!(
@@ -1849,9 +1849,13 @@ async fn a_browser_session_stands_for_the_token_until_it_expires_or_ends() {
         .await
         .0;
     assert_eq!(forged.status, StatusCode::UNAUTHORIZED);
-    // Past its lifetime it is refused, and says so.
-    tokio::time::sleep(Duration::from_millis(1100)).await;
-    let (a, _) = with_cookie(&t, id, "PUT", "/api/settings", settings).await;
+    // Past its lifetime it is refused, and says so: one opened with no lifetime left.
+    let spent = format!(
+        "{}={}",
+        server::api::SESSION_COOKIE,
+        t.state.sessions.open(Duration::ZERO).unwrap()
+    );
+    let (a, _) = with_cookie(&t, &spent, "PUT", "/api/settings", settings).await;
     assert_eq!(a.status, StatusCode::UNAUTHORIZED);
     assert!(
         a.problem()["detail"].as_str().unwrap().contains("expired"),

@@ -130,24 +130,22 @@ async fn a_rotated_token_is_taken_and_the_old_one_refused_without_a_restart() {
         call(TOKEN.into()).await.contains(" 200 "),
         "the first token works"
     );
+    // Each new content of the token file is decided on: wait for that, not for a time.
+    let mut decided = s.state().token.decisions();
     let new = server::rotate_token(&dir.path().join("data")).unwrap();
     assert_ne!(new, TOKEN);
-    // Taken within the poll (however long this host takes to run the follower).
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(30);
-    while !call(new.clone()).await.contains(" 200 ") {
-        assert!(
-            std::time::Instant::now() < deadline,
-            "the new token was never taken"
-        );
-        tokio::time::sleep(server::api::TOKEN_POLL).await;
-    }
+    decided.changed().await.unwrap();
+    assert!(
+        call(new.clone()).await.contains(" 200 "),
+        "the new token is taken"
+    );
     assert!(
         call(TOKEN.into()).await.contains(" 401 "),
         "the old token is refused"
     );
-    // A file that is not a token (too short) is not taken.
+    // A file that is not a token (too short) is decided on, and not taken.
     std::fs::write(dir.path().join("data/token"), "short").unwrap();
-    tokio::time::sleep(server::api::TOKEN_POLL * 3).await;
+    decided.changed().await.unwrap();
     assert!(call(new.clone()).await.contains(" 200 "));
     assert!(server::rotate_token(&dir.path().join("nowhere")).is_err());
     s.stop().await.unwrap();

@@ -90,7 +90,7 @@ class Campaign:
         os.makedirs(self.data)
         subprocess.run(["mount", "-t", "tmpfs", "-o", "size=48m", "tmpfs", self.data], check=True)
         self.write("server.toml",
-                   f'[http]\nlisten = "127.0.0.1:{self.hport}"\nbody_limit = 1048576\nsession_s = 2\n'
+                   f'[http]\nlisten = "127.0.0.1:{self.hport}"\nbody_limit = 1048576\nsession_s = 10\n'
                    f'[storage]\ndata_dir = "{self.data}"\n'
                    f'[zenoh]\nconfig_file = "{self.profile}/server.json5"\n'
                    f'[limits]\nstream_clients = 4\nstream_send_timeout_ms = 1000\n'
@@ -321,13 +321,18 @@ def ws_open(port, path, origin=None, protocol=None):
            + (f"Sec-WebSocket-Protocol: {protocol}\r\n" if protocol else "") + "\r\n")
     sock.sendall(hdr.encode())
     sock.settimeout(10)
+    return status_line(sock), sock
+
+
+def status_line(sock):
+    """The first line of the answer on `sock`, read up to the end of its head."""
     head = b""
     while b"\r\n\r\n" not in head:
         chunk = sock.recv(1)
         if not chunk:
             break
         head += chunk
-    return head.split(b"\r\n")[0].decode(), sock
+    return head.split(b"\r\n")[0].decode()
 
 
 def test_the_hostile_campaign(campaign):
@@ -475,7 +480,7 @@ def run_campaign(c):
              f"new token {'taken' if new else 'not printed: ' + r.stderr}, the old one {old}",
              bool(new) and old == 401)
 
-    # A browser's session: it stands for the token, then expires (session_s = 2 here) and is
+    # A browser's session: it stands for the token, then expires (session_s = 10 here: the check while valid is one request after the sign-in) and is
     # refused, saying so.
     s, _, h = api.call("POST", "/api/session")
     cookie = (h.get("Set-Cookie") or "").split(";")[0]
@@ -486,7 +491,7 @@ def run_campaign(c):
         st, body, _ = api.call("PUT", "/api/settings", {"auto_retrain": False}, token=None, headers={"Cookie": cookie})
         expired.update(status=st, detail=body.get("detail", "") if isinstance(body, dict) else "")
         return st == 401
-    wait("the session's expiry", refused, 30)
+    wait("the session's expiry", refused, 60)
     c.record("REST, session", "a browser session used past http.session_s", "200 while valid, then 401 (expired)",
              f"{during}, then {expired['status']} ({'expired' if 'expired' in expired['detail'] else expired['detail']})",
              s == 201 and during == 200 and "expired" in expired["detail"])
@@ -672,13 +677,7 @@ def tls_ws(port, path, ca):
         sock.sendall((f"GET {path} HTTP/1.1\r\nHost: 127.0.0.1:{port}\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
                       "Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n"
                       "Sec-WebSocket-Protocol: foxglove.sdk.v1\r\n\r\n").encode())
-        head = b""
-        while b"\r\n\r\n" not in head:
-            chunk = sock.recv(1)
-            if not chunk:
-                break
-            head += chunk
-    return head.split(b"\r\n")[0].decode()
+        return status_line(sock)
 
 
 def tls_cases(c):

@@ -187,8 +187,8 @@ def test_up_a_session_without_an_identity_gets_nothing(up_stack):
             gains = read_gains(session, "lwr", attempts=1, timeout=3.0)
             started = [r for r in session.get("phri/lwr/cmd/cycle", payload=json.dumps({"action": "start"}), timeout=3.0)]
             for i in range(200):
-                session.put("phri/lwr/teleop", json.dumps({"seq": i + 1, "stamp_ns": time.time_ns(), "force": [30.0, 0, 0]}))
-                time.sleep(0.002)
+                session.put("phri/lwr/teleop", json.dumps({"seq": i + 1, "stamp_ns": time.time_ns(), "force": [30.0, 0, 0]}),
+                            congestion_control=zenoh.CongestionControl.BLOCK)
             # A second of the robot's own periods after the jog, read by the viewer.
             wait("a second of the robot's periods", lambda: seen[-1]["seq"] >= before["seq"] + 1000 + 400, 60)
             after = seen[-1]

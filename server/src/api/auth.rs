@@ -17,7 +17,12 @@ pub(super) const TICKET_LIFETIME: Duration = Duration::from_secs(30);
 /// The API's bearer token, which can change while the server runs: a new one in the data
 /// directory's `token` file (`phri token rotate`) is taken within [`TOKEN_POLL`], and from
 /// then on the old one is refused.
-pub struct Token(std::sync::RwLock<String>);
+pub struct Token {
+    value: std::sync::RwLock<String>,
+    /// How many new contents of the token file were decided on (taken or refused): what a
+    /// test waits for instead of a time.
+    decisions: tokio::sync::watch::Sender<u64>,
+}
 
 /// How often the server looks at the data directory's `token` file.
 pub const TOKEN_POLL: std::time::Duration = std::time::Duration::from_millis(500);
@@ -25,18 +30,32 @@ pub const TOKEN_POLL: std::time::Duration = std::time::Duration::from_millis(500
 impl Token {
     /// The token `t`.
     pub fn new(t: impl Into<String>) -> Self {
-        Self(std::sync::RwLock::new(t.into()))
+        Self {
+            value: std::sync::RwLock::new(t.into()),
+            decisions: tokio::sync::watch::Sender::new(0),
+        }
     }
 
     /// Whether `candidate` is the token, in constant time.
     pub fn matches(&self, candidate: &str) -> bool {
-        let t = self.0.read().unwrap_or_else(|e| e.into_inner());
+        let t = self.value.read().unwrap_or_else(|e| e.into_inner());
         constant_time_eq(candidate.as_bytes(), t.as_bytes())
     }
 
-    /// Replaces it.
-    pub fn set(&self, t: String) {
-        *self.0.write().unwrap_or_else(|e| e.into_inner()) = t;
+    /// Takes `content` of the token file if it is a token (16 characters or more); either
+    /// way the decision is counted ([`Token::decisions`]). Whether it was taken.
+    pub fn offer(&self, content: &str) -> bool {
+        let taken = content.len() >= 16;
+        if taken {
+            *self.value.write().unwrap_or_else(|e| e.into_inner()) = content.to_string();
+        }
+        self.decisions.send_modify(|n| *n += 1);
+        taken
+    }
+
+    /// Counts the token file's contents decided on so far.
+    pub fn decisions(&self) -> tokio::sync::watch::Receiver<u64> {
+        self.decisions.subscribe()
     }
 }
 
